@@ -1,0 +1,52 @@
+# avmap: cross-modal HMM audio-to-visual mapping (Fu et al., IEEE Trans. Multimedia 2005).
+#
+# Dependency list (one way only; a folder may use the ones to its right):
+#   apps    -> io hmm kernels
+#   bench   -> io hmm kernels
+#   tests   -> io hmm kernels
+#   io      -> hmm kernels        (model and data files; libzip, zlib)
+#   hmm     -> kernels            (GMM-HMM engine; oneTBB)
+#   kernels ->                    (numeric building blocks; Eigen, xsimd)
+cmake_minimum_required(VERSION 3.20)
+project(avmap VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# AVMAP_NATIVE=ON: everything compiled for this machine (-march=native), for
+# benchmarking. OFF: a portable x86-64 build; the SIMD kernels are still
+# compiled for SSE2, AVX2+FMA and AVX-512 and chosen at run time.
+option(AVMAP_NATIVE "Compile for the build machine (-march=native)" ON)
+option(AVMAP_BUILD_TESTS "Build the Catch2 test suite" ON)
+option(AVMAP_BUILD_BENCH "Build the Google Benchmark programs" ON)
+
+if(AVMAP_NATIVE)
+  add_compile_options(-march=native)
+endif()
+# -Wno-maybe-uninitialized: GCC 12 false positives inside its own AVX-512 intrinsic headers.
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(TBB REQUIRED)
+find_package(xsimd REQUIRED)
+find_package(fmt REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
+
+add_subdirectory(kernels)
+add_subdirectory(hmm)
+add_subdirectory(io)
+add_subdirectory(apps)
+
+if(AVMAP_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(AVMAP_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

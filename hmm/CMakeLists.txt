@@ -1,0 +1,12 @@
+add_library(avmap_hmm
+  src/model.cpp
+  src/sequences.cpp
+  src/emissions.cpp
+  src/forward_backward.cpp
+  src/initialize.cpp
+  src/baum_welch.cpp
+  src/sample.cpp
+)
+target_include_directories(avmap_hmm PUBLIC include)
+target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)
+add_library(avmap::hmm ALIAS avmap_hmm)

@@ -1,0 +1,89 @@
+// Baum-Welch training of a GMM-HMM over many variable-length sequences, and
+// the parallel scoring and decoding of a sequence set (SPEC §1.1, §5).
+//
+// The E-step runs in three parallel phases whose work split does not depend
+// on the thread count, and nothing is summed across threads, so a trained
+// model is bit-identical for any number of threads:
+//   1. component log-joints of fixed blocks of frames (one GEMM each);
+//   2. forward-backward per sequence (posteriors, transition counts);
+//   3. per component, its occupancy, mean and covariance statistics over all
+//      frames in frame order, two-pass (centred on the new mean), from the
+//      frames whose posterior exceeds posterior_threshold (SPEC §5).
+#pragma once
+
+#include "avmap/hmm/emissions.hpp"
+#include "avmap/hmm/forward_backward.hpp"
+#include "avmap/hmm/model.hpp"
+#include "avmap/hmm/sequences.hpp"
+#include "avmap/kernels/regularize.hpp"
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace avmap::hmm {
+
+struct TrainingOptions {
+  int max_iterations = 100;
+  // Stop when |L_i − L_{i−1}| / |L_{i−1}| falls below this (0: never).
+  double tolerance = 1e-4;
+  int threads = 0;  // 0: all cores
+  DensityForm density = DensityForm::automatic;
+  kernels::CovarianceRegularization regularization;
+  // Frames whose posterior for a component is at most this (of the frame's
+  // unit mass) are left out of that component's mean and covariance
+  // statistics; 0 keeps every frame (dense statistics).
+  double posterior_threshold = 1e-10;
+  // A component whose occupancy Σ_t γ_t(j, m) is below this is re-seeded
+  // (split from the heaviest component of its state); a state whose total
+  // occupancy is below it keeps its parameters. Both are reported.
+  double min_occupancy = 1e-3;
+  bool update_initial = true;
+  bool update_transitions = true;
+  bool update_weights = true;
+  bool update_means = true;
+  bool update_covariances = true;
+};
+
+struct IterationRecord {
+  int iteration = 0;              // 1-based
+  double log_likelihood = 0.0;    // Σ log p(X_s | λ) of the model entering this iteration
+  double relative_change = 0.0;   // (L_i − L_{i−1}) / |L_{i−1}|; 0 on the first
+  double seconds = 0.0;           // wall time of this iteration (E- and M-step)
+  double statistics_fraction = 1.0;  // fraction of (frame, component) pairs kept by the threshold
+  DensityForm density = DensityForm::cholesky;  // the kernel the E-step used
+  std::vector<std::string> events;  // what the M-step repaired, re-seeded or kept
+};
+
+struct TrainingReport {
+  std::vector<IterationRecord> iterations;
+  bool converged = false;
+  double seconds = 0.0;
+};
+
+using IterationCallback = std::function<void(const IterationRecord&)>;
+
+// Trains `model` in place, starting from its current parameters. Throws
+// avmap::Error if the data do not match the model or a sequence has zero
+// likelihood under it.
+TrainingReport train(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options = {},
+                     const IterationCallback& on_iteration = {});
+
+// log p(X_s | λ) of every sequence, in parallel.
+std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int threads = 0,
+                          DensityForm density = DensityForm::automatic);
+
+// The Viterbi path of every sequence, in parallel.
+std::vector<ViterbiPath> decode(const GmmHmm& model, const SequenceSet& data, int threads = 0,
+                                DensityForm density = DensityForm::automatic);
+
+struct Posteriors {
+  RowMatrix components;                 // T_total×K: γ_t(j, m), frames in data order
+  std::vector<double> log_likelihoods;  // per sequence
+};
+
+// Component posteriors of every frame (phases 1–2 of the E-step).
+Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads = 0,
+                      DensityForm density = DensityForm::automatic);
+
+}  // namespace avmap::hmm

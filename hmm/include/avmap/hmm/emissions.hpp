@@ -1,0 +1,55 @@
+// The emission side of a GMM-HMM, cached for evaluation: mixture log-weights
+// and one batched Gaussian log-density kernel for all K components.
+#pragma once
+
+#include "avmap/hmm/model.hpp"
+#include "avmap/kernels/gaussian.hpp"
+
+#include <string_view>
+#include <variant>
+#include <vector>
+
+namespace avmap::hmm {
+
+// Which full-covariance kernel evaluates the densities. automatic takes the
+// natural-parameter form (half the flops) unless the precisions are too far
+// from unit scale for it to be accurate, and the Cholesky form otherwise.
+enum class DensityForm { automatic, cholesky, natural };
+std::string_view to_string(DensityForm form) noexcept;
+DensityForm parse_density_form(std::string_view text, std::string_view who);
+
+// In the frame scaling of NaturalGaussians, a max_k trace(P'_k) above this
+// makes automatic choose the Cholesky form: the natural form then loses more
+// than ~1e-9 relative to cancellation.
+inline constexpr double kNaturalFormMaxPrecisionTrace = 1e7;
+
+class Emissions {
+ public:
+  // Factors the model's covariances; throws avmap::Error naming `who` if one
+  // is not positive definite.
+  explicit Emissions(const GmmHmm& model, DensityForm form = DensityForm::automatic,
+                     std::string_view who = "Emissions");
+  // With the Cholesky factors of the full covariances already at hand
+  // (ignored for diagonal models).
+  Emissions(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form);
+
+  // out(t, k) = log c_k + log N(x_t; μ_k, U_k), out T×K.
+  void log_joint(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+  // out(t, k) = log N(x_t; μ_k, U_k).
+  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+
+  int dim() const noexcept { return dim_; }
+  int components() const noexcept { return static_cast<int>(log_weights_.size()); }
+  // The form actually used (never automatic; cholesky for diagonal models).
+  DensityForm form() const noexcept { return form_; }
+
+ private:
+  void build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form);
+
+  int dim_ = 0;
+  DensityForm form_ = DensityForm::cholesky;
+  Eigen::RowVectorXd log_weights_;  // K, component-major
+  std::variant<std::monostate, kernels::CholeskyGaussians, kernels::NaturalGaussians, kernels::DiagonalGaussians> cache_;
+};
+
+}  // namespace avmap::hmm

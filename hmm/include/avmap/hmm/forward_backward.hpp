@@ -1,0 +1,65 @@
+// Forward-backward and Viterbi for a GMM-HMM on one sequence, given the
+// per-frame component log-joints l_t(k) = log c_k + log N(x_t; μ_k, U_k).
+#pragma once
+
+#include "avmap/hmm/model.hpp"
+#include "avmap/kernels/linalg.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace avmap::hmm {
+
+// The Markov chain of a model in the forms the recursions use.
+struct Chain {
+  int states = 0;
+  Eigen::VectorXd initial;         // π (linear)
+  Eigen::MatrixXd transition;      // A (linear), (i, j) = P(j | i)
+  Eigen::VectorXd log_initial;     // log π
+  RowMatrix log_transition_rows;   // log A, row-major (row = from-state) for the max-plus kernel
+};
+Chain make_chain(const GmmHmm& model);
+
+struct ForwardBackwardResult {
+  double log_likelihood = 0.0;
+  // The scaled recursion hit a frame whose predicted mass vanished in double
+  // precision; outputs are invalid, use reference::forward_backward instead.
+  bool underflow = false;
+};
+
+// Scaled forward-backward (Rabiner 1989 §V-A, eqs. 91–92), with emissions
+// shifted in the log domain per frame by the largest log-joint among the
+// states the forward pass can reach there, so that nothing underflows or
+// overflows on sequences of any length:
+//   α̂_t(j) ∝ (Σ_i α̂_{t−1}(i) a_ij) b_j(x_t),  log p(X|λ) = Σ_t (m_t + log s_t).
+// In:  log_joint, T×K (K = N·M, component k = j·M + m).
+// Out: log_joint ← component posteriors γ_t(j, m); state_posteriors (T×N)
+//      ← γ_t(j); transition_counts (N×N) += Σ_t ξ_t(i, j).
+ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatrixRef log_joint,
+                                       RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts,
+                                       Workspace& workspace);
+
+// log p(X | λ) alone: the forward pass of forward_backward. log_joint is
+// overwritten with scratch values.
+ForwardBackwardResult forward_log_likelihood(const Chain& chain, int mixtures, RowMatrixRef log_joint,
+                                             Workspace& workspace);
+
+struct ViterbiPath {
+  std::vector<std::int32_t> states;      // q_t, T
+  std::vector<std::int32_t> components;  // best mixture m of state q_t at frame t, T
+  double log_probability = 0.0;          // max_q log p(X, q | λ)
+};
+
+// Log-domain Viterbi (Rabiner 1989 eqs. 105a–105b) with the vectorized
+// max-plus step; ties go to the lowest state index.
+ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace& workspace);
+
+namespace reference {
+// The same contract as hmm::forward_backward, computed entirely in the log
+// domain with log-sum-exp (Rabiner 1989 eqs. 19–27): the slow twin the
+// scaled recursion is tested against, and its fallback.
+ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatrixRef log_joint,
+                                       RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts);
+}  // namespace reference
+
+}  // namespace avmap::hmm

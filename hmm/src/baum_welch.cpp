@@ -1,0 +1,395 @@
+#include "avmap/hmm/baum_welch.hpp"
+
+#include "avmap/kernels/error.hpp"
+#include "avmap/hmm/initialize.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <Eigen/Dense>
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace avmap::hmm {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr Eigen::Index kFrameTask = 512;  // frames per log-density task
+enum Slot : std::size_t { kStatePosteriors = 8, kGathered = 9, kGatheredWeights = 10 };
+
+using Workspaces = tbb::enumerable_thread_specific<Workspace>;
+
+template <class F>
+decltype(auto) in_arena(int threads, F&& body) {
+  tbb::task_arena arena(threads > 0 ? threads : tbb::info::default_concurrency());
+  return arena.execute(std::forward<F>(body));
+}
+
+void check_data(const GmmHmm& model, const SequenceSet& data, std::string_view who) {
+  if (data.dim() != model.dim) fail("{}: data have {} dimensions, the model {}", who, data.dim(), model.dim);
+}
+
+// Phase 1: log_joint(t, k) = log c_k + log N(x_t; k) for all frames.
+void compute_log_joint(const Emissions& emissions, const SequenceSet& data, RowMatrix& log_joint, Workspaces& workspaces) {
+  const Eigen::Index total = data.total_frames();
+  log_joint.resize(total, emissions.components());
+  const Eigen::Index tasks = (total + kFrameTask - 1) / kFrameTask;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tasks, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+    Workspace& w = workspaces.local();
+    for (Eigen::Index b = range.begin(); b < range.end(); ++b) {
+      const Eigen::Index begin = b * kFrameTask;
+      const Eigen::Index rows = std::min(kFrameTask, total - begin);
+      emissions.log_joint(data.frames().middleRows(begin, rows), log_joint.middleRows(begin, rows), w);
+    }
+  });
+}
+
+struct SequenceOutcome {
+  double log_likelihood = 0.0;
+  bool fell_back = false;
+};
+
+// Phase 2: forward-backward per sequence; log_joint rows become component
+// posteriors. transitions/initial, when given, receive each sequence's
+// expected transition counts and first-frame state posterior.
+std::vector<SequenceOutcome> run_forward_backward(const Chain& chain, int mixtures, const Emissions& emissions,
+                                                  const SequenceSet& data, RowMatrix& log_joint,
+                                                  std::vector<Eigen::MatrixXd>* transitions,
+                                                  std::vector<Eigen::VectorXd>* initial, Workspaces& workspaces) {
+  const int n = chain.states;
+  std::vector<SequenceOutcome> outcomes(std::size_t(data.size()));
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+    Workspace& w = workspaces.local();
+    Eigen::MatrixXd scratch_counts(n, n);
+    for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
+      const Eigen::Index length = data.length(s);
+      auto block = log_joint.middleRows(data.offset(s), length);
+      RowMap state_posteriors(w.reserve(std::size_t(length * n), kStatePosteriors), length, n);
+      Eigen::MatrixXd& counts = transitions ? (*transitions)[std::size_t(s)] : scratch_counts;
+      counts.setZero(n, n);
+      ForwardBackwardResult r = forward_backward(chain, mixtures, block, state_posteriors, counts, w);
+      SequenceOutcome& outcome = outcomes[std::size_t(s)];
+      if (r.underflow) {
+        emissions.log_joint(data.sequence(s), block, w);
+        counts.setZero();
+        r = reference::forward_backward(chain, mixtures, block, state_posteriors, counts);
+        outcome.fell_back = true;
+      }
+      outcome.log_likelihood = r.log_likelihood;
+      if (initial) (*initial)[std::size_t(s)] = state_posteriors.row(0).transpose();
+    }
+  });
+  return outcomes;
+}
+
+// Per-component statistics of phase 3.
+struct ComponentStatistics {
+  Eigen::VectorXd occupancy;               // K: Σ_t γ_t(k) over all frames
+  Eigen::MatrixXd means;                   // d×K
+  std::vector<Eigen::MatrixXd> covariances;  // full: K of d×d, centred on `centers`
+  Eigen::MatrixXd variances;               // diagonal: d×K
+  Eigen::Index kept_pairs = 0;
+};
+
+// Phase 3. posteriors_by_component is K×T (component-major). Statistics of
+// component k are accumulated by one task, in frame order.
+ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteriors_by_component, const GmmHmm& model,
+                               const TrainingOptions& options, Workspaces& workspaces) {
+  const Eigen::Index k_count = posteriors_by_component.rows();
+  const Eigen::Index total = posteriors_by_component.cols();
+  const Eigen::Index d = data.dim();
+  const bool full = model.covariance == CovarianceType::full;
+  ComponentStatistics stats;
+  stats.occupancy.resize(k_count);
+  stats.means.resize(d, k_count);
+  if (full)
+    stats.covariances.assign(std::size_t(k_count), Eigen::MatrixXd());
+  else
+    stats.variances.resize(d, k_count);
+  std::vector<Eigen::Index> kept(std::size_t(k_count), 0);
+  const double threshold = options.posterior_threshold;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, k_count, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+    Workspace& w = workspaces.local();
+    for (Eigen::Index k = range.begin(); k < range.end(); ++k) {
+      const double* gamma = posteriors_by_component.row(k).data();
+      double occupancy = 0.0;
+      Eigen::Index count = 0;
+      for (Eigen::Index t = 0; t < total; ++t) {
+        occupancy += gamma[t];
+        count += gamma[t] > threshold;
+      }
+      stats.occupancy(k) = occupancy;
+      kept[std::size_t(k)] = count;
+      // Gather the kept frames and their weights.
+      RowMap x(w.reserve(std::size_t(std::max<Eigen::Index>(count, 1) * d), kGathered), count, d);
+      Eigen::Map<Eigen::VectorXd> weight(w.reserve(std::size_t(std::max<Eigen::Index>(count, 1)), kGatheredWeights), count);
+      Eigen::Index r = 0;
+      for (Eigen::Index t = 0; t < total; ++t) {
+        if (gamma[t] > threshold) {
+          x.row(r) = data.frames().row(t);
+          weight(r++) = gamma[t];
+        }
+      }
+      const double mass = weight.sum();
+      if (!(mass > 0.0)) {
+        stats.means.col(k) = model.means.col(k);
+        if (full) stats.covariances[std::size_t(k)] = model.covariance_of(int(k));
+        else stats.variances.col(k) = model.variances.col(k);
+        continue;
+      }
+      stats.means.col(k) = x.transpose() * weight / mass;
+      const Eigen::VectorXd center = options.update_means ? Eigen::VectorXd(stats.means.col(k)) : Eigen::VectorXd(model.means.col(k));
+      // Two-pass second moment about the centre: rows √γ_t (x_t − μ).
+      x.rowwise() -= center.transpose();
+      x.array().colwise() *= weight.array().sqrt();
+      if (full) {
+        Eigen::MatrixXd u = Eigen::MatrixXd::Zero(d, d);
+        u.selfadjointView<Eigen::Lower>().rankUpdate(x.transpose());
+        u = u.selfadjointView<Eigen::Lower>();
+        stats.covariances[std::size_t(k)] = u / mass;
+      } else {
+        stats.variances.col(k) = x.colwise().squaredNorm().transpose() / mass;
+      }
+    }
+  });
+  for (Eigen::Index c : kept) stats.kept_pairs += c;
+  return stats;
+}
+
+void transpose_parallel(const RowMatrix& in, RowMatrix& out) {
+  out.resize(in.cols(), in.rows());
+  const Eigen::Index tasks = (in.rows() + kFrameTask - 1) / kFrameTask;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tasks, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+    for (Eigen::Index b = range.begin(); b < range.end(); ++b) {
+      const Eigen::Index begin = b * kFrameTask;
+      const Eigen::Index rows = std::min(kFrameTask, in.rows() - begin);
+      out.middleCols(begin, rows) = in.middleRows(begin, rows).transpose();
+    }
+  });
+}
+
+std::vector<Eigen::MatrixXd> factor_all(GmmHmm& model, std::vector<std::string>& events) {
+  std::vector<Eigen::MatrixXd> lower;
+  if (model.covariance != CovarianceType::full) {
+    for (int k = 0; k < model.components(); ++k) {
+      const int repaired = kernels::repair_variances(model.variances.col(k));
+      if (repaired > 0) events.push_back(fmt::format("component {}: {} variance(s) raised to the minimum", k, repaired));
+    }
+    return lower;
+  }
+  lower.reserve(model.covariances.size());
+  for (std::size_t k = 0; k < model.covariances.size(); ++k) {
+    kernels::CovarianceFactor f = kernels::factor_covariance(model.covariances[k]);
+    if (f.jitter > 0.0)
+      events.push_back(fmt::format("component {}: covariance was singular; added {:.3g} to its diagonal", k, f.jitter));
+    lower.push_back(std::move(f.lower));
+  }
+  return lower;
+}
+
+// The M-step (Rabiner 1989 eqs. 40a–c, 52–54), in place.
+void maximize(GmmHmm& model, const ComponentStatistics& stats, const Eigen::MatrixXd& transitions,
+              const Eigen::VectorXd& initial, const Eigen::VectorXd& variance, const TrainingOptions& options,
+              std::vector<std::string>& events) {
+  const int n = model.states;
+  const int m = model.mixtures;
+  const bool full = model.covariance == CovarianceType::full;
+  if (options.update_initial) model.log_initial = (initial / initial.sum()).array().log();
+  if (options.update_transitions) {
+    for (int i = 0; i < n; ++i) {
+      const double out = transitions.row(i).sum();
+      if (out > 0.0)
+        model.log_transition.row(i) = (transitions.row(i) / out).array().log();
+      else
+        events.push_back(fmt::format("state {}: no expected transitions out; kept its transition row", i));
+    }
+  }
+  int floored = 0;
+  for (int j = 0; j < n; ++j) {
+    const double state_occupancy = stats.occupancy.segment(j * m, m).sum();
+    if (state_occupancy < options.min_occupancy) {
+      events.push_back(fmt::format("state {}: occupancy {:.3g}; kept its parameters", j, state_occupancy));
+      continue;
+    }
+    if (options.update_weights)
+      for (int c = 0; c < m; ++c) model.log_weights(j, c) = std::log(stats.occupancy(j * m + c) / state_occupancy);
+    for (int c = 0; c < m; ++c) {
+      const int k = j * m + c;
+      if (stats.occupancy(k) < options.min_occupancy) continue;  // re-seeded below
+      if (options.update_means) model.means.col(k) = stats.means.col(k);
+      if (!options.update_covariances) continue;
+      if (full) {
+        model.covariances[std::size_t(k)] = stats.covariances[std::size_t(k)];
+        floored += kernels::regularize_covariance(model.covariances[std::size_t(k)], variance, options.regularization);
+      } else {
+        model.variances.col(k) = stats.variances.col(k);
+        floored += kernels::regularize_variances(model.variances.col(k), variance, options.regularization);
+      }
+    }
+    // Re-seed empty components by splitting the heaviest one of the state.
+    for (int c = 0; c < m; ++c) {
+      const int k = j * m + c;
+      if (stats.occupancy(k) >= options.min_occupancy) continue;
+      Eigen::Index heaviest = 0;
+      stats.occupancy.segment(j * m, m).maxCoeff(&heaviest);
+      const int h = j * m + int(heaviest);
+      const Eigen::VectorXd spread = model.covariance_of(h).diagonal().cwiseSqrt();
+      model.means.col(k) = model.means.col(h) + 0.2 * spread;
+      model.means.col(h) -= 0.2 * spread;
+      if (full) model.covariances[std::size_t(k)] = model.covariances[std::size_t(h)];
+      else model.variances.col(k) = model.variances.col(h);
+      const double half = model.log_weights(j, int(heaviest)) - std::log(2.0);
+      model.log_weights(j, int(heaviest)) = half;
+      model.log_weights(j, c) = half;
+      const double norm = std::log(model.log_weights.row(j).array().exp().sum());
+      model.log_weights.row(j).array() -= norm;
+      events.push_back(fmt::format("state {}, mixture {}: occupancy {:.3g}; re-seeded by splitting mixture {}", j, c,
+                                   stats.occupancy(k), heaviest));
+    }
+  }
+  if (floored > 0) events.push_back(fmt::format("variance floor raised {} diagonal entries", floored));
+}
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+}  // namespace
+
+TrainingReport train(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options,
+                     const IterationCallback& on_iteration) {
+  validate(model, "train");
+  check_data(model, data, "train");
+  if (options.max_iterations < 0) fail("train: max_iterations must be ≥ 0, got {}", options.max_iterations);
+  if (!(options.tolerance >= 0.0)) fail("train: tolerance must be ≥ 0, got {}", options.tolerance);
+  if (!(options.posterior_threshold >= 0.0 && options.posterior_threshold < 1.0))
+    fail("train: posterior threshold must be in [0, 1), got {}", options.posterior_threshold);
+  const auto start = std::chrono::steady_clock::now();
+  const Eigen::VectorXd variance = global_variance(data);
+  TrainingReport report;
+  in_arena(options.threads, [&] {
+    Workspaces workspaces;
+    RowMatrix log_joint, by_component;
+    std::vector<Eigen::MatrixXd> transitions(std::size_t(data.size()));
+    std::vector<Eigen::VectorXd> initial(std::size_t(data.size()));
+    std::vector<std::string> events;
+    std::vector<Eigen::MatrixXd> lower = factor_all(model, events);
+    double previous = 0.0;
+    for (int iteration = 1; iteration <= options.max_iterations; ++iteration) {
+      const auto iteration_start = std::chrono::steady_clock::now();
+      IterationRecord record;
+      record.iteration = iteration;
+      record.events = std::move(events);
+      events.clear();
+      // E-step.
+      const Emissions emissions(model, lower, options.density);
+      const Chain chain = make_chain(model);
+      record.density = emissions.form();
+      compute_log_joint(emissions, data, log_joint, workspaces);
+      const std::vector<SequenceOutcome> outcomes =
+          run_forward_backward(chain, model.mixtures, emissions, data, log_joint, &transitions, &initial, workspaces);
+      double log_likelihood = 0.0;
+      Eigen::MatrixXd transition_total = Eigen::MatrixXd::Zero(model.states, model.states);
+      Eigen::VectorXd initial_total = Eigen::VectorXd::Zero(model.states);
+      for (std::size_t s = 0; s < outcomes.size(); ++s) {
+        if (!std::isfinite(outcomes[s].log_likelihood))
+          fail("train: sequence {} has zero likelihood under the model", s);
+        if (outcomes[s].fell_back)
+          record.events.push_back(fmt::format("sequence {}: scaled recursion underflowed; used the log-domain one", s));
+        log_likelihood += outcomes[s].log_likelihood;
+        transition_total += transitions[s];
+        initial_total += initial[s];
+      }
+      transpose_parallel(log_joint, by_component);
+      const ComponentStatistics stats = accumulate(data, by_component, model, options, workspaces);
+      record.log_likelihood = log_likelihood;
+      record.relative_change = iteration == 1 ? 0.0 : (log_likelihood - previous) / std::abs(previous);
+      record.statistics_fraction = double(stats.kept_pairs) / double(by_component.size());
+      // M-step.
+      maximize(model, stats, transition_total, initial_total, variance, options, events);
+      lower = factor_all(model, events);
+      record.seconds = seconds_since(iteration_start);
+      report.iterations.push_back(record);
+      if (on_iteration) on_iteration(report.iterations.back());
+      if (iteration > 1 && std::abs(record.relative_change) < options.tolerance) {
+        report.converged = true;
+        break;
+      }
+      previous = log_likelihood;
+    }
+  });
+  report.seconds = seconds_since(start);
+  return report;
+}
+
+std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
+  validate(model, "score");
+  check_data(model, data, "score");
+  const Emissions emissions(model, density, "score");
+  const Chain chain = make_chain(model);
+  std::vector<double> result(std::size_t(data.size()));
+  in_arena(threads, [&] {
+    Workspaces workspaces;
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+      Workspace& w = workspaces.local();
+      RowMatrix log_joint;
+      for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
+        log_joint.resize(data.length(s), model.components());
+        emissions.log_joint(data.sequence(s), log_joint, w);
+        ForwardBackwardResult r = forward_log_likelihood(chain, model.mixtures, log_joint, w);
+        if (r.underflow) {
+          emissions.log_joint(data.sequence(s), log_joint, w);
+          RowMatrix state_posteriors(log_joint.rows(), model.states);
+          Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(model.states, model.states);
+          r = reference::forward_backward(chain, model.mixtures, log_joint, state_posteriors, counts);
+        }
+        result[std::size_t(s)] = r.log_likelihood;
+      }
+    });
+  });
+  return result;
+}
+
+std::vector<ViterbiPath> decode(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
+  validate(model, "decode");
+  check_data(model, data, "decode");
+  const Emissions emissions(model, density, "decode");
+  const Chain chain = make_chain(model);
+  std::vector<ViterbiPath> result(std::size_t(data.size()));
+  in_arena(threads, [&] {
+    Workspaces workspaces;
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+      Workspace& w = workspaces.local();
+      RowMatrix log_joint;
+      for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
+        log_joint.resize(data.length(s), model.components());
+        emissions.log_joint(data.sequence(s), log_joint, w);
+        result[std::size_t(s)] = viterbi(chain, model.mixtures, log_joint, w);
+      }
+    });
+  });
+  return result;
+}
+
+Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
+  validate(model, "posteriors");
+  check_data(model, data, "posteriors");
+  const Emissions emissions(model, density, "posteriors");
+  const Chain chain = make_chain(model);
+  Posteriors result;
+  in_arena(threads, [&] {
+    Workspaces workspaces;
+    compute_log_joint(emissions, data, result.components, workspaces);
+    const auto outcomes =
+        run_forward_backward(chain, model.mixtures, emissions, data, result.components, nullptr, nullptr, workspaces);
+    for (const auto& o : outcomes) result.log_likelihoods.push_back(o.log_likelihood);
+  });
+  return result;
+}
+
+}  // namespace avmap::hmm

@@ -1,0 +1,226 @@
+#include "avmap/hmm/forward_backward.hpp"
+
+#include "avmap/kernels/simd.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace avmap::hmm {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Workspace slots used here (the Gaussian kernels use 0 and 1).
+enum Slot : std::size_t { kEmission = 2, kAlpha, kBeta, kNextMass, kScaledAlpha, kPredicted };
+
+struct Recursion {
+  const Chain& chain;
+  int mixtures;
+  Eigen::Index frames;
+  RowMap emission;  // T×N: e_t(j) = Σ_m exp(l_t(j, m) − m_t), clamped ≤ 1 per component
+  RowMap alpha;     // T×N: α̂_t, each row summing to one
+
+  Recursion(const Chain& c, int m, Eigen::Index t, Workspace& w)
+      : chain(c),
+        mixtures(m),
+        frames(t),
+        emission(w.reserve(std::size_t(t * c.states), kEmission), t, c.states),
+        alpha(w.reserve(std::size_t(t * c.states), kAlpha), t, c.states) {}
+
+  // The forward pass. On return log_joint holds exp(l_t(k) − m_t) (≤ 1).
+  ForwardBackwardResult forward(RowMatrixRef log_joint, Workspace& workspace) {
+    const int n = chain.states;
+    const int m = mixtures;
+    const Eigen::Index k = Eigen::Index(n) * m;
+    Eigen::Map<Eigen::VectorXd> predicted(workspace.reserve(std::size_t(n), kPredicted), n);
+    ForwardBackwardResult result;
+    for (Eigen::Index t = 0; t < frames; ++t) {
+      double* l = log_joint.row(t).data();
+      if (t == 0)
+        predicted = chain.initial;
+      else
+        predicted.noalias() = chain.transition.transpose() * alpha.row(t - 1).transpose();
+      // Shift by the largest log-joint among the states reachable at t, so
+      // that a reachable state always keeps a representable emission.
+      double shift = -kInf;
+      for (int j = 0; j < n; ++j) {
+        if (!(predicted(j) > 0.0)) continue;
+        const double best = m == 1 ? l[j] : kernels::max({l + j * m, std::size_t(m)});
+        shift = std::max(shift, best);
+      }
+      if (!std::isfinite(shift)) return {-kInf, true};
+      kernels::exp_shifted({l, std::size_t(k)}, shift, {l, std::size_t(k)});
+      // Unreachable states may exceed the shift; their mass is multiplied by
+      // zero below, and clamping keeps the backward pass finite.
+      for (Eigen::Index c = 0; c < k; ++c) l[c] = std::min(l[c], 1.0);
+      double total = 0.0;
+      for (int j = 0; j < n; ++j) {
+        const double e = m == 1 ? l[j] : kernels::sum({l + j * m, std::size_t(m)});
+        emission(t, j) = e;
+        const double a = predicted(j) * e;
+        alpha(t, j) = a;
+        total += a;
+      }
+      if (!(total > 0.0) || !std::isfinite(total)) return {-kInf, true};
+      alpha.row(t) /= total;
+      result.log_likelihood += shift + std::log(total);
+    }
+    return result;
+  }
+};
+
+}  // namespace
+
+Chain make_chain(const GmmHmm& model) {
+  Chain c;
+  c.states = model.states;
+  c.log_initial = model.log_initial;
+  c.initial = model.log_initial.array().exp();
+  c.transition = model.log_transition.array().exp();
+  c.log_transition_rows = model.log_transition;
+  return c;
+}
+
+ForwardBackwardResult forward_log_likelihood(const Chain& chain, int mixtures, RowMatrixRef log_joint,
+                                             Workspace& workspace) {
+  Recursion recursion(chain, mixtures, log_joint.rows(), workspace);
+  return recursion.forward(log_joint, workspace);
+}
+
+ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatrixRef log_joint,
+                                       RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts,
+                                       Workspace& workspace) {
+  const Eigen::Index t_count = log_joint.rows();
+  const int n = chain.states;
+  const int m = mixtures;
+  Recursion recursion(chain, mixtures, t_count, workspace);
+  ForwardBackwardResult result = recursion.forward(log_joint, workspace);
+  if (result.underflow) return result;
+  const RowMap& emission = recursion.emission;
+  const RowMap& alpha = recursion.alpha;
+
+  // Backward pass, β̂_t normalised to sum one. next_mass row t holds
+  // u_{t+1} = e_{t+1} ∘ β̂_{t+1}, scaled_alpha row t holds α̂_t / z_t, where
+  // z_t = Σ_ij α̂_t(i) a_ij u_{t+1}(j) normalises ξ_t.
+  RowMap beta(workspace.reserve(std::size_t(t_count * n), kBeta), t_count, n);
+  RowMap next_mass(workspace.reserve(std::size_t(std::max<Eigen::Index>(t_count - 1, 1) * n), kNextMass),
+                   std::max<Eigen::Index>(t_count - 1, 0), n);
+  RowMap scaled_alpha(workspace.reserve(std::size_t(std::max<Eigen::Index>(t_count - 1, 1) * n), kScaledAlpha),
+                      std::max<Eigen::Index>(t_count - 1, 0), n);
+  Eigen::Map<Eigen::VectorXd> raw(workspace.reserve(std::size_t(n), kPredicted), n);
+  beta.row(t_count - 1).setConstant(1.0 / n);
+  for (Eigen::Index t = t_count - 2; t >= 0; --t) {
+    next_mass.row(t) = emission.row(t + 1).cwiseProduct(beta.row(t + 1));
+    raw.noalias() = chain.transition * next_mass.row(t).transpose();
+    const double z = alpha.row(t).dot(raw);
+    const double r = raw.sum();
+    if (!(z > 0.0) || !(r > 0.0) || !std::isfinite(z)) return {-kInf, true};
+    scaled_alpha.row(t) = alpha.row(t) / z;
+    beta.row(t) = raw.transpose() / r;
+  }
+  if (t_count > 1)
+    transition_counts.array() += chain.transition.array() * (scaled_alpha.transpose() * next_mass).array();
+
+  // Posteriors: γ_t(j) ∝ α̂_t(j) β̂_t(j); γ_t(j, m) = γ_t(j) e_t(j, m) / e_t(j).
+  for (Eigen::Index t = 0; t < t_count; ++t) {
+    auto gamma = state_posteriors.row(t);
+    gamma = alpha.row(t).cwiseProduct(beta.row(t));
+    const double total = gamma.sum();
+    if (!(total > 0.0)) return {-kInf, true};
+    gamma /= total;
+    double* l = log_joint.row(t).data();
+    if (m == 1) {
+      std::copy(gamma.data(), gamma.data() + n, l);
+      continue;
+    }
+    for (int j = 0; j < n; ++j) {
+      const double e = emission(t, j);
+      const double scale = e > 0.0 ? gamma(j) / e : 0.0;
+      for (int c = 0; c < m; ++c) l[j * m + c] *= scale;
+    }
+  }
+  return result;
+}
+
+ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace& workspace) {
+  const Eigen::Index t_count = log_joint.rows();
+  const int n = chain.states;
+  const int m = mixtures;
+  RowMap state_log(workspace.reserve(std::size_t(t_count * n), kEmission), t_count, n);
+  for (Eigen::Index t = 0; t < t_count; ++t)
+    for (int j = 0; j < n; ++j)
+      state_log(t, j) = m == 1 ? log_joint(t, j) : kernels::log_sum_exp({log_joint.row(t).data() + j * m, std::size_t(m)});
+  std::vector<std::int32_t> back(std::size_t(t_count * n), 0);
+  Eigen::VectorXd delta = chain.log_initial + state_log.row(0).transpose();
+  Eigen::VectorXd next(n);
+  for (Eigen::Index t = 1; t < t_count; ++t) {
+    kernels::max_plus({delta.data(), std::size_t(n)}, chain.log_transition_rows.data(), {next.data(), std::size_t(n)},
+                      {back.data() + t * n, std::size_t(n)});
+    delta = next + state_log.row(t).transpose();
+  }
+  ViterbiPath path;
+  path.states.resize(std::size_t(t_count));
+  path.components.resize(std::size_t(t_count));
+  Eigen::Index best = 0;
+  for (int j = 1; j < n; ++j)
+    if (delta(j) > delta(best)) best = j;
+  path.log_probability = delta(best);
+  for (Eigen::Index t = t_count - 1; t >= 0; --t) {
+    path.states[std::size_t(t)] = static_cast<std::int32_t>(best);
+    int best_component = 0;
+    for (int c = 1; c < m; ++c)
+      if (log_joint(t, best * m + c) > log_joint(t, best * m + best_component)) best_component = c;
+    path.components[std::size_t(t)] = best_component;
+    if (t > 0) best = back[std::size_t(t * n + best)];
+  }
+  return path;
+}
+
+namespace reference {
+
+ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatrixRef log_joint,
+                                       RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts) {
+  const Eigen::Index t_count = log_joint.rows();
+  const int n = chain.states;
+  const int m = mixtures;
+  const Eigen::MatrixXd log_a = chain.log_transition_rows;
+  RowMatrix state_log(t_count, n), log_alpha(t_count, n), log_beta(t_count, n);
+  for (Eigen::Index t = 0; t < t_count; ++t)
+    for (int j = 0; j < n; ++j)
+      state_log(t, j) = kernels::reference::log_sum_exp({log_joint.row(t).data() + j * m, std::size_t(m)});
+  std::vector<double> terms(static_cast<std::size_t>(n));
+  for (int j = 0; j < n; ++j) log_alpha(0, j) = chain.log_initial(j) + state_log(0, j);
+  for (Eigen::Index t = 1; t < t_count; ++t)
+    for (int j = 0; j < n; ++j) {
+      for (int i = 0; i < n; ++i) terms[std::size_t(i)] = log_alpha(t - 1, i) + log_a(i, j);
+      log_alpha(t, j) = kernels::reference::log_sum_exp(terms) + state_log(t, j);
+    }
+  const double log_likelihood =
+      kernels::reference::log_sum_exp({log_alpha.row(t_count - 1).data(), std::size_t(n)});
+  if (!std::isfinite(log_likelihood)) return {log_likelihood, false};
+  log_beta.row(t_count - 1).setZero();
+  for (Eigen::Index t = t_count - 2; t >= 0; --t)
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < n; ++j) terms[std::size_t(j)] = log_a(i, j) + state_log(t + 1, j) + log_beta(t + 1, j);
+      log_beta(t, i) = kernels::reference::log_sum_exp(terms);
+    }
+  for (Eigen::Index t = 0; t + 1 < t_count; ++t)
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        transition_counts(i, j) +=
+            std::exp(log_alpha(t, i) + log_a(i, j) + state_log(t + 1, j) + log_beta(t + 1, j) - log_likelihood);
+  for (Eigen::Index t = 0; t < t_count; ++t)
+    for (int j = 0; j < n; ++j) {
+      const double gamma = std::exp(log_alpha(t, j) + log_beta(t, j) - log_likelihood);
+      state_posteriors(t, j) = gamma;
+      for (int c = 0; c < m; ++c) {
+        double& l = log_joint(t, j * m + c);
+        l = std::isfinite(state_log(t, j)) ? gamma * std::exp(l - state_log(t, j)) : 0.0;
+      }
+    }
+  return {log_likelihood, false};
+}
+
+}  // namespace reference
+}  // namespace avmap::hmm

@@ -1,0 +1,31 @@
+#include "avmap/hmm/sequences.hpp"
+
+#include "avmap/kernels/error.hpp"
+
+#include <cmath>
+
+namespace avmap::hmm {
+
+SequenceSet::SequenceSet(RowMatrix frames, std::vector<Eigen::Index> lengths, std::string_view who)
+    : frames_(std::move(frames)), lengths_(std::move(lengths)) {
+  if (lengths_.empty()) fail("{}: no sequences", who);
+  if (frames_.cols() < 1) fail("{}: frames have no dimensions", who);
+  offsets_.reserve(lengths_.size());
+  Eigen::Index total = 0;
+  for (std::size_t i = 0; i < lengths_.size(); ++i) {
+    if (lengths_[i] < 1) fail("{}: sequence {} is empty (length {})", who, i, lengths_[i]);
+    offsets_.push_back(total);
+    total += lengths_[i];
+  }
+  if (total != frames_.rows())
+    fail("{}: sequence lengths sum to {} frames but the data has {}", who, total, frames_.rows());
+  if (!frames_.allFinite()) {
+    for (std::size_t i = 0; i < lengths_.size(); ++i)
+      for (Eigen::Index t = 0; t < lengths_[i]; ++t)
+        for (Eigen::Index c = 0; c < frames_.cols(); ++c)
+          if (!std::isfinite(frames_(offsets_[i] + t, c)))
+            fail("{}: sequence {}, frame {}, dimension {} is {}", who, i, t, c, frames_(offsets_[i] + t, c));
+  }
+}
+
+}  // namespace avmap::hmm

@@ -1,0 +1,36 @@
+// Array conventions shared by the whole library.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <array>
+#include <cstddef>
+#include <vector>
+
+namespace avmap {
+
+// Frames are rows: a sequence of T frames of dimension d is a T×d row-major
+// matrix, so that one frame is contiguous.
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using RowMatrixRef = Eigen::Ref<RowMatrix>;
+using ConstRowMatrixRef = Eigen::Ref<const RowMatrix>;
+using RowMap = Eigen::Map<RowMatrix>;
+
+// Caller-owned scratch memory (one per thread): a fixed set of slots, each
+// growing only, so that a kernel called in a loop allocates on its first call
+// at most. Slots 0–1 belong to the Gaussian kernels, 2–7 to forward-backward,
+// 8 and up to their callers.
+class Workspace {
+ public:
+  static constexpr std::size_t kSlots = 12;
+  double* reserve(std::size_t count, std::size_t slot = 0) {
+    auto& buffer = slots_.at(slot);
+    if (buffer.size() < count) buffer.resize(count);
+    return buffer.data();
+  }
+
+ private:
+  std::array<std::vector<double, Eigen::aligned_allocator<double>>, kSlots> slots_;
+};
+
+}  // namespace avmap

@@ -1,0 +1,65 @@
+// Vectorized span kernels: log-sum-exp, shifted exp, max, sum and the
+// max-plus step of the Viterbi recursion. Each has a scalar twin in
+// avmap::kernels::reference, which the tests hold the SIMD paths to.
+//
+// The SIMD bodies are written once as templates over the xsimd
+// architecture (kernels/src/simd_impl.hpp) and instantiated for SSE2,
+// AVX2+FMA and AVX-512; the best one the CPU supports is chosen at start-up.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string_view>
+
+namespace avmap::kernels {
+
+// log Σ_i exp(x_i), computed as m + log Σ_i exp(x_i − m) with m = max_i x_i.
+// Empty or all −inf: −inf. Any +inf: +inf. Any NaN: NaN.
+double log_sum_exp(std::span<const double> x) noexcept;
+
+// max_i x_i; −inf for an empty span. NaN inputs give an unspecified element.
+double max(std::span<const double> x) noexcept;
+
+// Σ_i x_i.
+double sum(std::span<const double> x) noexcept;
+
+// y_i = exp(x_i − shift). y may alias x; y.size() == x.size().
+void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept;
+
+// One step of the Viterbi recursion (Rabiner 1989 eq. 33a):
+//   out_j = max_i (delta_i + log_a[i·n + j]),  argmax_j = the smallest such i,
+// with log_a the n×n row-major log transition matrix (row = from-state).
+void max_plus(std::span<const double> delta, const double* log_a, std::span<double> out,
+              std::span<std::int32_t> argmax) noexcept;
+
+// The instruction sets the kernels are compiled for.
+enum class SimdTarget { sse2, avx2, avx512 };
+
+// The target the dispatched kernels above use on this CPU.
+SimdTarget active_target() noexcept;
+bool target_available(SimdTarget target) noexcept;
+std::string_view target_name(SimdTarget target) noexcept;
+
+// The same kernels for one named target (which must be available), so that
+// tests can reach every instantiation, not only the dispatched one.
+struct KernelTable {
+  double (*log_sum_exp)(const double* x, std::size_t n) noexcept;
+  double (*max)(const double* x, std::size_t n) noexcept;
+  double (*sum)(const double* x, std::size_t n) noexcept;
+  void (*exp_shifted)(const double* x, std::size_t n, double shift, double* y) noexcept;
+  void (*max_plus)(const double* delta, const double* log_a, std::size_t n, double* out,
+                   std::int32_t* argmax) noexcept;
+};
+const KernelTable& kernel_table(SimdTarget target) noexcept;
+
+namespace reference {
+double log_sum_exp(std::span<const double> x) noexcept;
+double max(std::span<const double> x) noexcept;
+double sum(std::span<const double> x) noexcept;
+void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept;
+void max_plus(std::span<const double> delta, const double* log_a, std::span<double> out,
+              std::span<std::int32_t> argmax) noexcept;
+}  // namespace reference
+
+}  // namespace avmap::kernels

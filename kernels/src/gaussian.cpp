@@ -1,0 +1,215 @@
+#include "avmap/kernels/gaussian.hpp"
+
+#include "avmap/kernels/error.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace avmap::kernels {
+namespace {
+
+constexpr double kLog2Pi = 1.8378770664093454835606594728112;  // log 2π
+// Frames per block: the natural-form feature block (B × d(d+1)/2) and the
+// Cholesky-form product block stay within the last-level cache.
+constexpr Eigen::Index kFrameBlock = 128;
+// Columns of the stacked Cholesky product per pass (component groups).
+constexpr Eigen::Index kCholeskyColumns = 1024;
+
+void check_factors(const char* who, const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower) {
+  if (means.cols() != static_cast<Eigen::Index>(lower.size()))
+    fail("{}: {} means but {} covariance factors", who, means.cols(), lower.size());
+  for (std::size_t k = 0; k < lower.size(); ++k) {
+    if (lower[k].rows() != means.rows() || lower[k].cols() != means.rows())
+      fail("{}: factor {} is {}×{}, expected {}×{}", who, k, lower[k].rows(), lower[k].cols(), means.rows(),
+           means.rows());
+    if (!(lower[k].diagonal().array() > 0.0).all())
+      fail("{}: factor {} has a non-positive diagonal", who, k);
+  }
+}
+
+Eigen::MatrixXd factor_variances(std::span<const Eigen::MatrixXd> lower, Eigen::Index dim) {
+  Eigen::MatrixXd variances(dim, static_cast<Eigen::Index>(lower.size()));
+  for (std::size_t k = 0; k < lower.size(); ++k)
+    variances.col(static_cast<Eigen::Index>(k)) = lower[k].rowwise().squaredNorm();  // diag(L Lᵀ)
+  return variances;
+}
+
+// Writes the scaled frames x' = (x − c) ∘ s⁻¹ of one block into `scaled`.
+void scale_block(ConstRowMatrixRef frames, Eigen::Index begin, Eigen::Index rows, const Eigen::VectorXd& center,
+                 const Eigen::VectorXd& inverse_scale, RowMap& scaled) {
+  scaled.noalias() = ((frames.middleRows(begin, rows).rowwise() - center.transpose()).array().rowwise() *
+                     inverse_scale.transpose().array())
+                        .matrix();
+}
+
+}  // namespace
+
+FrameScaling mixture_scaling(const Eigen::MatrixXd& means, const Eigen::MatrixXd& variances) {
+  FrameScaling scaling;
+  const Eigen::Index k = means.cols();
+  scaling.center = means.rowwise().mean();
+  const Eigen::VectorXd spread =
+      variances.rowwise().mean() + (means.colwise() - scaling.center).rowwise().squaredNorm() / double(k);
+  scaling.scale = spread.unaryExpr([](double v) { return std::isfinite(v) && v > 0.0 ? std::sqrt(v) : 1.0; });
+  return scaling;
+}
+
+// ---------------------------------------------------------------------------
+CholeskyGaussians::CholeskyGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower) {
+  check_factors("CholeskyGaussians", means, lower);
+  dim_ = static_cast<int>(means.rows());
+  count_ = static_cast<int>(means.cols());
+  const Eigen::Index d = dim_;
+  center_ = means.rowwise().mean();
+  stacked_.resize(d, d * count_);
+  offsets_.resize(d * count_);
+  log_norm_.resize(count_);
+  for (Eigen::Index k = 0; k < count_; ++k) {
+    const auto& l = lower[static_cast<std::size_t>(k)];
+    const Eigen::MatrixXd r = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(d, d));
+    stacked_.middleCols(k * d, d) = r.transpose();
+    offsets_.segment(k * d, d) = (r * (means.col(k) - center_)).transpose();
+    log_norm_(k) = -0.5 * (double(d) * kLog2Pi + 2.0 * l.diagonal().array().log().sum());
+  }
+}
+
+void CholeskyGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+  AVMAP_DCHECK(frames.cols() == dim_ && out.rows() == frames.rows() && out.cols() == count_);
+  const Eigen::Index d = dim_;
+  const Eigen::Index group = std::max<Eigen::Index>(1, kCholeskyColumns / d);
+  const Eigen::Index t_total = frames.rows();
+  double* centered_memory = workspace.reserve(std::size_t(kFrameBlock * d), 0);
+  double* product_memory = workspace.reserve(std::size_t(kFrameBlock * group * d), 1);
+  for (Eigen::Index t0 = 0; t0 < t_total; t0 += kFrameBlock) {
+    const Eigen::Index rows = std::min(kFrameBlock, t_total - t0);
+    RowMap centered(centered_memory, rows, d);
+    centered.noalias() = frames.middleRows(t0, rows).rowwise() - center_.transpose();
+    for (Eigen::Index k0 = 0; k0 < count_; k0 += group) {
+      const Eigen::Index ks = std::min(group, Eigen::Index(count_) - k0);
+      RowMap product(product_memory, rows, ks * d);
+      product.noalias() = centered * stacked_.middleCols(k0 * d, ks * d);
+      product.rowwise() -= offsets_.segment(k0 * d, ks * d);
+      for (Eigen::Index t = 0; t < rows; ++t)
+        for (Eigen::Index k = 0; k < ks; ++k)
+          out(t0 + t, k0 + k) = log_norm_(k0 + k) - 0.5 * product.row(t).segment(k * d, d).squaredNorm();
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------
+NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower) {
+  check_factors("NaturalGaussians", means, lower);
+  dim_ = static_cast<int>(means.rows());
+  count_ = static_cast<int>(means.cols());
+  const Eigen::Index d = dim_;
+  const FrameScaling scaling = mixture_scaling(means, factor_variances(lower, d));
+  center_ = scaling.center;
+  inverse_scale_ = scaling.scale.cwiseInverse();
+  const double log_jacobian = scaling.scale.array().log().sum();
+  weights_.resize(feature_count(dim_), count_);
+  for (Eigen::Index k = 0; k < count_; ++k) {
+    // Scaled factor L' = S⁻¹ L, so U' = S⁻¹ U S⁻¹; R' = L'⁻¹, P' = R'ᵀ R'.
+    const Eigen::MatrixXd l = inverse_scale_.asDiagonal() * lower[static_cast<std::size_t>(k)];
+    const Eigen::MatrixXd r = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(d, d));
+    const Eigen::MatrixXd precision = r.transpose() * r;
+    const Eigen::VectorXd mean = (means.col(k) - center_).cwiseProduct(inverse_scale_);
+    const Eigen::VectorXd whitened = r * mean;
+    max_precision_trace_ = std::max(max_precision_trace_, precision.trace());
+    auto w = weights_.col(k);
+    w(0) = -0.5 * (double(d) * kLog2Pi + 2.0 * l.diagonal().array().log().sum() + whitened.squaredNorm()) -
+           log_jacobian;
+    w.segment(1, d) = r.transpose() * whitened;  // P' μ'
+    Eigen::Index o = 1 + d;
+    for (Eigen::Index i = 0; i < d; ++i) {
+      w(o++) = -0.5 * precision(i, i);
+      for (Eigen::Index j = i + 1; j < d; ++j) w(o++) = -precision(i, j);
+    }
+  }
+}
+
+void NaturalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+  AVMAP_DCHECK(frames.cols() == dim_ && out.rows() == frames.rows() && out.cols() == count_);
+  const Eigen::Index d = dim_;
+  const Eigen::Index features = weights_.rows();
+  const Eigen::Index t_total = frames.rows();
+  double* scaled_memory = workspace.reserve(std::size_t(kFrameBlock * d), 0);
+  double* feature_memory = workspace.reserve(std::size_t(kFrameBlock * features), 1);
+  for (Eigen::Index t0 = 0; t0 < t_total; t0 += kFrameBlock) {
+    const Eigen::Index rows = std::min(kFrameBlock, t_total - t0);
+    RowMap scaled(scaled_memory, rows, d);
+    scale_block(frames, t0, rows, center_, inverse_scale_, scaled);
+    // φ(x') = [1, x', x'_i x'_j for i ≤ j], row-major, in the order of weights_.
+    RowMap phi(feature_memory, rows, features);
+    for (Eigen::Index t = 0; t < rows; ++t) {
+      const double* x = scaled_memory + t * d;
+      double* p = feature_memory + t * features;
+      p[0] = 1.0;
+      std::copy(x, x + d, p + 1);
+      p += 1 + d;
+      for (Eigen::Index i = 0; i < d; ++i) {
+        const double xi = x[i];
+        for (Eigen::Index j = i; j < d; ++j) *p++ = xi * x[j];
+      }
+    }
+    out.middleRows(t0, rows).noalias() = phi * weights_;
+  }
+}
+
+// ---------------------------------------------------------------------------
+DiagonalGaussians::DiagonalGaussians(const Eigen::MatrixXd& means, const Eigen::MatrixXd& variances) {
+  if (means.rows() != variances.rows() || means.cols() != variances.cols())
+    fail("DiagonalGaussians: means are {}×{} but variances {}×{}", means.rows(), means.cols(), variances.rows(),
+         variances.cols());
+  if (!(variances.array() > 0.0).all()) fail("DiagonalGaussians: a variance is not positive");
+  dim_ = static_cast<int>(means.rows());
+  count_ = static_cast<int>(means.cols());
+  const Eigen::Index d = dim_;
+  const FrameScaling scaling = mixture_scaling(means, variances);
+  center_ = scaling.center;
+  inverse_scale_ = scaling.scale.cwiseInverse();
+  const double log_jacobian = scaling.scale.array().log().sum();
+  weights_.resize(2 * d + 1, count_);
+  for (Eigen::Index k = 0; k < count_; ++k) {
+    const Eigen::ArrayXd var = variances.col(k).array() * inverse_scale_.array().square();
+    const Eigen::ArrayXd mean = (means.col(k) - center_).array() * inverse_scale_.array();
+    const Eigen::ArrayXd precision = var.inverse();
+    weights_(0, k) = -0.5 * ((kLog2Pi + var.log()).sum() + (mean.square() * precision).sum()) - log_jacobian;
+    weights_.col(k).segment(1, d) = (mean * precision).matrix();
+    weights_.col(k).segment(1 + d, d) = (-0.5 * precision).matrix();
+  }
+}
+
+void DiagonalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+  AVMAP_DCHECK(frames.cols() == dim_ && out.rows() == frames.rows() && out.cols() == count_);
+  const Eigen::Index d = dim_;
+  const Eigen::Index t_total = frames.rows();
+  double* feature_memory = workspace.reserve(std::size_t(kFrameBlock * (2 * d + 1)), 1);
+  double* scaled_memory = workspace.reserve(std::size_t(kFrameBlock * d), 0);
+  for (Eigen::Index t0 = 0; t0 < t_total; t0 += kFrameBlock) {
+    const Eigen::Index rows = std::min(kFrameBlock, t_total - t0);
+    RowMap scaled(scaled_memory, rows, d);
+    scale_block(frames, t0, rows, center_, inverse_scale_, scaled);
+    RowMap phi(feature_memory, rows, 2 * d + 1);
+    phi.col(0).setOnes();
+    phi.middleCols(1, d) = scaled;
+    phi.middleCols(1 + d, d) = scaled.array().square().matrix();
+    out.middleRows(t0, rows).noalias() = phi * weights_;
+  }
+}
+
+namespace reference {
+double gaussian_log_density(const Eigen::VectorXd& x, const Eigen::VectorXd& mean,
+                            const Eigen::MatrixXd& covariance) {
+  const Eigen::LLT<Eigen::MatrixXd> llt(covariance);
+  if (llt.info() != Eigen::Success) fail("gaussian_log_density: covariance is not positive definite");
+  const Eigen::VectorXd z = llt.matrixL().solve(x - mean);
+  const double log_det = 2.0 * llt.matrixL().toDenseMatrix().diagonal().array().log().sum();
+  return -0.5 * (double(x.size()) * kLog2Pi + log_det + z.squaredNorm());
+}
+}  // namespace reference
+
+}  // namespace avmap::kernels

@@ -1,0 +1,133 @@
+#include "avmap/kernels/simd.hpp"
+
+#include <xsimd/xsimd.hpp>
+
+#include <cmath>
+#include <limits>
+
+namespace avmap::kernels {
+namespace detail {
+KernelTable make_table_sse2() noexcept;
+KernelTable make_table_avx2() noexcept;
+KernelTable make_table_avx512() noexcept;
+}  // namespace detail
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+struct Tables {
+  KernelTable sse2 = detail::make_table_sse2();
+  KernelTable avx2 = detail::make_table_avx2();
+  KernelTable avx512 = detail::make_table_avx512();
+  SimdTarget best = choose_best();
+
+  SimdTarget choose_best() const noexcept {
+    const auto cpu = xsimd::available_architectures();
+    if (cpu.avx512f && avx512.max != nullptr) return SimdTarget::avx512;
+    if (cpu.avx2 && cpu.fma3_avx2 && avx2.max != nullptr) return SimdTarget::avx2;
+    return SimdTarget::sse2;
+  }
+};
+
+const Tables& tables() noexcept {
+  static const Tables instance;
+  return instance;
+}
+
+const KernelTable& active() noexcept {
+  static const KernelTable& table = kernel_table(tables().best);
+  return table;
+}
+
+}  // namespace
+
+SimdTarget active_target() noexcept { return tables().best; }
+
+bool target_available(SimdTarget target) noexcept {
+  const auto cpu = xsimd::available_architectures();
+  switch (target) {
+    case SimdTarget::sse2: return tables().sse2.max != nullptr;
+    case SimdTarget::avx2: return cpu.avx2 && cpu.fma3_avx2 && tables().avx2.max != nullptr;
+    case SimdTarget::avx512: return cpu.avx512f && tables().avx512.max != nullptr;
+  }
+  return false;
+}
+
+std::string_view target_name(SimdTarget target) noexcept {
+  switch (target) {
+    case SimdTarget::sse2: return "sse2";
+    case SimdTarget::avx2: return "avx2+fma";
+    case SimdTarget::avx512: return "avx512";
+  }
+  return "unknown";
+}
+
+const KernelTable& kernel_table(SimdTarget target) noexcept {
+  switch (target) {
+    case SimdTarget::avx512: return tables().avx512;
+    case SimdTarget::avx2: return tables().avx2;
+    case SimdTarget::sse2: break;
+  }
+  return tables().sse2;
+}
+
+double log_sum_exp(std::span<const double> x) noexcept { return active().log_sum_exp(x.data(), x.size()); }
+double max(std::span<const double> x) noexcept { return active().max(x.data(), x.size()); }
+double sum(std::span<const double> x) noexcept { return active().sum(x.data(), x.size()); }
+void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept {
+  active().exp_shifted(x.data(), x.size(), shift, y.data());
+}
+void max_plus(std::span<const double> delta, const double* log_a, std::span<double> out,
+              std::span<std::int32_t> argmax) noexcept {
+  active().max_plus(delta.data(), log_a, delta.size(), out.data(), argmax.data());
+}
+
+namespace reference {
+
+double max(std::span<const double> x) noexcept {
+  double m = -kInf;
+  for (double v : x) m = v > m ? v : m;
+  return m;
+}
+
+double sum(std::span<const double> x) noexcept {
+  double s = 0.0;
+  for (double v : x) s += v;
+  return s;
+}
+
+double log_sum_exp(std::span<const double> x) noexcept {
+  for (double v : x)
+    if (std::isnan(v)) return v;
+  const double m = max(x);
+  if (m == kInf || m == -kInf) return m;
+  double s = 0.0;
+  for (double v : x) s += std::exp(v - m);
+  return m + std::log(s);
+}
+
+void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept {
+  for (std::size_t i = 0; i < x.size(); ++i) y[i] = std::exp(x[i] - shift);
+}
+
+void max_plus(std::span<const double> delta, const double* log_a, std::span<double> out,
+              std::span<std::int32_t> argmax) noexcept {
+  const std::size_t n = delta.size();
+  for (std::size_t j = 0; j < n; ++j) {
+    double best = -kInf;
+    std::int32_t index = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double candidate = delta[i] + log_a[i * n + j];
+      if (candidate > best) {
+        best = candidate;
+        index = static_cast<std::int32_t>(i);
+      }
+    }
+    out[j] = best;
+    argmax[j] = index;
+  }
+}
+
+}  // namespace reference
+}  // namespace avmap::kernels

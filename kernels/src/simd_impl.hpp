@@ -1,0 +1,108 @@
+// SIMD kernel bodies, written once over the xsimd architecture. Included
+// only by the per-architecture translation units (simd_<target>.cpp), each
+// compiled with that target's instruction-set flags.
+#pragma once
+
+#include "avmap/kernels/simd.hpp"
+
+#include <xsimd/xsimd.hpp>
+
+#include <cmath>
+#include <limits>
+
+namespace avmap::kernels::detail {
+
+template <class Arch>
+struct Simd {
+  using Batch = xsimd::batch<double, Arch>;
+  static constexpr std::size_t kWidth = Batch::size;
+  static constexpr double kInf = std::numeric_limits<double>::infinity();
+
+  // Loads the last n < kWidth elements, the rest filled with `fill`, so that
+  // tails take the same arithmetic path as full batches.
+  static Batch load_tail(const double* x, std::size_t n, double fill) noexcept {
+    alignas(64) double buffer[kWidth];
+    for (std::size_t i = 0; i < kWidth; ++i) buffer[i] = i < n ? x[i] : fill;
+    return Batch::load_aligned(buffer);
+  }
+
+  static double max(const double* x, std::size_t n) noexcept {
+    Batch best(-kInf);
+    std::size_t i = 0;
+    for (; i + kWidth <= n; i += kWidth) best = xsimd::max(best, Batch::load_unaligned(x + i));
+    if (i < n) best = xsimd::max(best, load_tail(x + i, n - i, -kInf));
+    alignas(64) double lanes[kWidth];
+    best.store_aligned(lanes);
+    double m = lanes[0];
+    for (std::size_t k = 1; k < kWidth; ++k) m = lanes[k] > m ? lanes[k] : m;
+    return m;
+  }
+
+  static double sum(const double* x, std::size_t n) noexcept {
+    Batch acc(0.0);
+    std::size_t i = 0;
+    for (; i + kWidth <= n; i += kWidth) acc += Batch::load_unaligned(x + i);
+    if (i < n) acc += load_tail(x + i, n - i, 0.0);
+    return xsimd::hadd(acc);
+  }
+
+  static double log_sum_exp(const double* x, std::size_t n) noexcept {
+    const double m = max(x, n);
+    if (m == kInf || m == -kInf) {
+      // All −inf, or a +inf present; a NaN anywhere still wins.
+      for (std::size_t i = 0; i < n; ++i)
+        if (std::isnan(x[i])) return x[i];
+      return m;
+    }
+    const Batch shift(m);
+    Batch acc(0.0);
+    std::size_t i = 0;
+    for (; i + kWidth <= n; i += kWidth) acc += xsimd::exp(Batch::load_unaligned(x + i) - shift);
+    if (i < n) acc += xsimd::exp(load_tail(x + i, n - i, -kInf) - shift);
+    return m + std::log(xsimd::hadd(acc));  // NaN in x propagates through exp.
+  }
+
+  static void exp_shifted(const double* x, std::size_t n, double shift, double* y) noexcept {
+    const Batch s(shift);
+    std::size_t i = 0;
+    for (; i + kWidth <= n; i += kWidth) xsimd::exp(Batch::load_unaligned(x + i) - s).store_unaligned(y + i);
+    if (i < n) {
+      alignas(64) double lanes[kWidth];
+      xsimd::exp(load_tail(x + i, n - i, -kInf) - s).store_aligned(lanes);
+      for (std::size_t k = 0; i + k < n; ++k) y[i + k] = lanes[k];
+    }
+  }
+
+  // out_j = max_i delta_i + log_a[i n + j]; the index is carried as a double
+  // (exact below 2^53) so that it selects with the same mask as the value.
+  static void max_plus(const double* delta, const double* log_a, std::size_t n, double* out,
+                       std::int32_t* argmax) noexcept {
+    alignas(64) double lanes[kWidth];
+    alignas(64) double index_lanes[kWidth];
+    for (std::size_t j = 0; j < n; j += kWidth) {
+      const std::size_t width = n - j < kWidth ? n - j : kWidth;
+      Batch best(-kInf);
+      Batch best_index(0.0);
+      for (std::size_t i = 0; i < n; ++i) {
+        const double* row = log_a + i * n + j;
+        const Batch a = width == kWidth ? Batch::load_unaligned(row) : load_tail(row, width, -kInf);
+        const Batch candidate = Batch(delta[i]) + a;
+        const auto better = candidate > best;
+        best = xsimd::select(better, candidate, best);
+        best_index = xsimd::select(better, Batch(static_cast<double>(i)), best_index);
+      }
+      best.store_aligned(lanes);
+      best_index.store_aligned(index_lanes);
+      for (std::size_t k = 0; k < width; ++k) {
+        out[j + k] = lanes[k];
+        argmax[j + k] = static_cast<std::int32_t>(index_lanes[k]);
+      }
+    }
+  }
+
+  static KernelTable table() noexcept {
+    return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus};
+  }
+};
+
+}  // namespace avmap::kernels::detail
