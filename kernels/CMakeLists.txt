@@ -13,5 +13,7 @@ add_library(avmap_kernels
 set_source_files_properties(src/simd_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 set_source_files_properties(src/simd_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512cd;-mavx512dq;-mavx512bw;-mfma;-Wno-uninitialized;-Wno-maybe-uninitialized")
 target_include_directories(avmap_kernels PUBLIC include)
-target_link_libraries(avmap_kernels PUBLIC Eigen3::Eigen fmt::fmt PRIVATE xsimd)
+# xsimd is header-only; take its include path only (Debian's target also asks for xtl).
+target_include_directories(avmap_kernels PRIVATE $<TARGET_PROPERTY:xsimd,INTERFACE_INCLUDE_DIRECTORIES>)
+target_link_libraries(avmap_kernels PUBLIC Eigen3::Eigen fmt::fmt)
 add_library(avmap::kernels ALIAS avmap_kernels)

@@ -51,25 +51,38 @@ KMeansResult kmeans(ConstRowMatrixRef raw_points, int k, std::uint64_t seed, int
   const RowMatrix points = raw_points.rowwise() - origin;
   std::mt19937_64 rng(seed);
 
-  // k-means++ seeding: each next centre drawn with probability ∝ D(x)².
+  // Greedy k-means++ seeding (as scikit-learn): each next centre is the best,
+  // by total potential Σ D(x)², of 2 + ⌊log k⌋ candidates drawn ∝ D(x)².
+  const int trials = 2 + int(std::log(double(k)));
   Eigen::MatrixXd centers(d, k);
-  Eigen::VectorXd distance(n);
+  Eigen::VectorXd distance(n), candidate_distance(n), best_distance(n);
   centers.col(0) = points.row(std::uniform_int_distribution<Eigen::Index>(0, n - 1)(rng)).transpose();
   distance = (points.rowwise() - centers.col(0).transpose()).rowwise().squaredNorm();
   for (int c = 1; c < k; ++c) {
     const double total = distance.sum();
-    Eigen::Index chosen = 0;
-    if (total > 0.0) {
-      double target = std::uniform_real_distribution<double>(0.0, total)(rng);
-      for (chosen = 0; chosen < n - 1; ++chosen) {
-        target -= distance(chosen);
-        if (target < 0.0) break;
+    double best_potential = std::numeric_limits<double>::infinity();
+    Eigen::Index best = 0;
+    for (int trial = 0; trial < trials; ++trial) {
+      Eigen::Index chosen = 0;
+      if (total > 0.0) {
+        double target = std::uniform_real_distribution<double>(0.0, total)(rng);
+        for (chosen = 0; chosen < n - 1; ++chosen) {
+          target -= distance(chosen);
+          if (target < 0.0) break;
+        }
+      } else {
+        chosen = std::uniform_int_distribution<Eigen::Index>(0, n - 1)(rng);
       }
-    } else {
-      chosen = std::uniform_int_distribution<Eigen::Index>(0, n - 1)(rng);
+      candidate_distance = distance.cwiseMin((points.rowwise() - points.row(chosen)).rowwise().squaredNorm());
+      const double potential = candidate_distance.sum();
+      if (potential < best_potential) {
+        best_potential = potential;
+        best = chosen;
+        best_distance = candidate_distance;
+      }
     }
-    centers.col(c) = points.row(chosen).transpose();
-    distance = distance.cwiseMin((points.rowwise() - centers.col(c).transpose()).rowwise().squaredNorm());
+    centers.col(c) = points.row(best).transpose();
+    distance = best_distance;
   }
 
   KMeansResult result;

@@ -16,7 +16,8 @@ struct KMeansResult {
   std::vector<Eigen::Index> sizes;
 };
 
-// Lloyd's algorithm from k-means++ seeds (Arthur & Vassilvitskii 2007),
+// Lloyd's algorithm from greedy k-means++ seeds (Arthur & Vassilvitskii 2007;
+// 2 + ⌊log k⌋ candidates per centre, as scikit-learn),
 // deterministic for a given seed. A cluster that empties is re-seeded at the
 // point farthest from its centre. Needs at least one point.
 KMeansResult kmeans(ConstRowMatrixRef points, int k, std::uint64_t seed, int iterations = 25);

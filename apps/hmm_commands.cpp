@@ -1,0 +1,289 @@
+// avmap hmm fit | score | decode, and avmap demo.
+#include "commands.hpp"
+
+#include "avmap/hmm/baum_welch.hpp"
+#include "avmap/hmm/initialize.hpp"
+#include "avmap/hmm/sample.hpp"
+#include "avmap/io/files.hpp"
+#include "avmap/io/model_file.hpp"
+#include "avmap/io/sequences_file.hpp"
+#include "avmap/kernels/error.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <numeric>
+#include <optional>
+#include <string>
+
+namespace avmap::apps {
+namespace {
+
+struct DataOptions {
+  std::string data;
+  std::string lengths;
+  int threads = 0;
+  std::string density = "auto";
+
+  hmm::SequenceSet load() const {
+    std::optional<std::filesystem::path> l;
+    if (!lengths.empty()) l = lengths;
+    return io::load_sequences(data, l);
+  }
+};
+
+void add_data_options(CLI::App* command, DataOptions& o) {
+  command->add_option("--data", o.data, "Frames: .npz (X, lengths), .npy, or CSV/text (blank line ends a sequence)")->required();
+  command->add_option("--lengths", o.lengths, "Sequence lengths: .npy or text of integers");
+  command->add_option("--threads", o.threads, "Worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  command->add_option("--density", o.density, "Full-covariance kernel: auto | cholesky | natural");
+}
+
+void print_iteration(const hmm::IterationRecord& r, const Output& output) {
+  if (output.json) {
+    nlohmann::json j = {{"iteration", r.iteration},          {"log_likelihood", r.log_likelihood},
+                        {"relative_change", r.relative_change}, {"seconds", r.seconds},
+                        {"statistics_fraction", r.statistics_fraction}, {"density", hmm::to_string(r.density)},
+                        {"events", r.events}};
+    std::printf("%s\n", j.dump().c_str());
+  } else if (!output.quiet) {
+    const std::string change = r.iteration == 1 ? "         -" : fmt::format("{:10.3e}", r.relative_change);
+    std::printf("iter %4d  loglik %.10e  change %s  %8.3f s  stats %5.1f%% of pairs\n", r.iteration, r.log_likelihood,
+                change.c_str(), r.seconds, 100.0 * r.statistics_fraction);
+    for (const auto& e : r.events) std::printf("           note: %s\n", e.c_str());
+  }
+  std::fflush(stdout);
+}
+
+struct FitOptions {
+  DataOptions data;
+  int states = 0;
+  int mixtures = 1;
+  std::string covariance = "full";
+  std::string topology = "ergodic";
+  int iterations = 100;
+  double tolerance = 1e-4;
+  std::uint64_t seed = 0;
+  std::string init;
+  double variance_floor = 1e-3;
+  double diagonal_prior = 0.0;
+  double posterior_threshold = 1e-10;
+  std::string out;
+};
+
+void run_fit(const FitOptions& o, const Output& output) {
+  const hmm::SequenceSet data = o.data.load();
+  kernels::CovarianceRegularization regularization{o.variance_floor, o.diagonal_prior};
+  hmm::GmmHmm model;
+  if (!o.init.empty()) {
+    model = io::load_model(o.init);
+    if (model.dim != data.dim())
+      fail("fit: initial model {} has dimension {}, the data {}", o.init, model.dim, data.dim());
+  } else {
+    if (o.states < 1) fail("fit: --states must be at least 1 (or give --init MODEL)");
+    hmm::InitializationOptions init;
+    init.seed = o.seed;
+    init.regularization = regularization;
+    model = hmm::initialize_model(data, o.states, o.mixtures, hmm::parse_covariance_type(o.covariance, "fit"),
+                                  hmm::parse_topology(o.topology, "fit"), init);
+  }
+  if (!output.quiet && !output.json)
+    std::printf("fit: %lld sequences, %lld frames, d=%d; N=%d, M=%d, %s covariance, %s%s\n", (long long)data.size(),
+                (long long)data.total_frames(), model.dim, model.states, model.mixtures,
+                std::string(hmm::to_string(model.covariance)).c_str(), std::string(hmm::to_string(model.topology)).c_str(),
+                o.init.empty() ? fmt::format(", k-means init (seed {})", o.seed).c_str() : (", init " + o.init).c_str());
+  hmm::TrainingOptions options;
+  options.max_iterations = o.iterations;
+  options.tolerance = o.tolerance;
+  options.threads = o.data.threads;
+  options.density = hmm::parse_density_form(o.data.density, "fit");
+  options.regularization = regularization;
+  options.posterior_threshold = o.posterior_threshold;
+  const hmm::TrainingReport report =
+      hmm::train(model, data, options, [&](const hmm::IterationRecord& r) { print_iteration(r, output); });
+  io::save_model(o.out, model);
+  const double last = report.iterations.empty() ? 0.0 : report.iterations.back().log_likelihood;
+  if (output.json) {
+    std::printf("%s\n", nlohmann::json({{"model", o.out},
+                                        {"iterations", report.iterations.size()},
+                                        {"converged", report.converged},
+                                        {"log_likelihood", last},
+                                        {"seconds", report.seconds}})
+                            .dump()
+                            .c_str());
+  } else {
+    std::printf("fit: %s after %zu iterations (%.3f s); log-likelihood %.10e; wrote %s\n",
+                report.converged ? "converged" : "stopped at the iteration cap", report.iterations.size(), report.seconds,
+                last, o.out.c_str());
+  }
+}
+
+void run_score(const std::string& model_path, const DataOptions& o, const Output& output) {
+  const hmm::GmmHmm model = io::load_model(model_path);
+  const hmm::SequenceSet data = o.load();
+  const auto scores = hmm::score(model, data, o.threads, hmm::parse_density_form(o.density, "score"));
+  const double total = std::accumulate(scores.begin(), scores.end(), 0.0);
+  if (output.json) {
+    std::printf("%s\n", nlohmann::json({{"log_likelihoods", scores},
+                                        {"total", total},
+                                        {"per_frame", total / double(data.total_frames())}})
+                            .dump()
+                            .c_str());
+    return;
+  }
+  if (!output.quiet)
+    for (std::size_t s = 0; s < scores.size(); ++s)
+      std::printf("sequence %zu  frames %lld  loglik %.10e\n", s, (long long)data.length(Eigen::Index(s)), scores[s]);
+  std::printf("total loglik %.10e over %lld frames (%.6f per frame)\n", total, (long long)data.total_frames(),
+              total / double(data.total_frames()));
+}
+
+void run_decode(const std::string& model_path, const DataOptions& o, const std::string& out, const Output& output) {
+  const hmm::GmmHmm model = io::load_model(model_path);
+  const hmm::SequenceSet data = o.load();
+  const auto paths = hmm::decode(model, data, o.threads, hmm::parse_density_form(o.density, "decode"));
+  std::string csv = "sequence,frame,state,component\n";
+  for (std::size_t s = 0; s < paths.size(); ++s)
+    for (std::size_t t = 0; t < paths[s].states.size(); ++t)
+      csv += fmt::format("{},{},{},{}\n", s, t, paths[s].states[t], paths[s].components[t]);
+  if (out.empty() || out == "-") std::fwrite(csv.data(), 1, csv.size(), stdout);
+  else io::write_file_atomically(out, csv);
+  if (!out.empty() && out != "-" && !output.quiet) {
+    double total = 0.0;
+    for (const auto& p : paths) total += p.log_probability;
+    std::printf("decode: %zu sequences; best-path log-probability %.10e; wrote %s\n", paths.size(), total, out.c_str());
+  }
+}
+
+// The demo: sample from a known HMM, train from k-means, decode, compare.
+struct DemoOptions {
+  int states = 5;
+  int dim = 14;
+  int sequences = 240;
+  int length = 180;
+  int threads = 0;
+  std::uint64_t seed = 1;
+};
+
+void run_demo(const DemoOptions& o, const Output& output) {
+  if (o.states < 2 || o.dim < 1 || o.sequences < 1 || o.length < 2) fail("demo: sizes must be positive (states ≥ 2)");
+  std::mt19937_64 rng(o.seed);
+  // A known model: well-separated means, random SPD covariances, sticky A.
+  hmm::GmmHmm truth = hmm::make_model(o.states, 1, o.dim, hmm::CovarianceType::full, hmm::Topology::ergodic);
+  std::normal_distribution<double> normal;
+  for (int j = 0; j < o.states; ++j) {
+    for (int i = 0; i < o.dim; ++i) truth.means(i, j) = 3.0 * normal(rng);
+    Eigen::MatrixXd b(o.dim, o.dim);
+    for (int r = 0; r < o.dim; ++r)
+      for (int c = 0; c < o.dim; ++c) b(r, c) = 0.3 * normal(rng);
+    truth.covariances[std::size_t(j)] = b * b.transpose() + Eigen::MatrixXd::Identity(o.dim, o.dim);
+    for (int k = 0; k < o.states; ++k) truth.log_transition(j, k) = std::log(j == k ? 0.9 : 0.1 / (o.states - 1));
+  }
+  RowMatrix frames(Eigen::Index(o.sequences) * o.length, o.dim);
+  std::vector<int> true_states;
+  for (int s = 0; s < o.sequences; ++s) {
+    const auto seq = hmm::sample(truth, o.length, rng);
+    frames.middleRows(Eigen::Index(s) * o.length, o.length) = seq.frames;
+    true_states.insert(true_states.end(), seq.states.begin(), seq.states.end());
+  }
+  const hmm::SequenceSet data(std::move(frames), std::vector<Eigen::Index>(std::size_t(o.sequences), o.length), "demo");
+  if (!output.quiet)
+    std::printf("demo: %d sequences x %d frames (d=%d) sampled from a known %d-state full-covariance HMM\n", o.sequences,
+                o.length, o.dim, o.states);
+  hmm::InitializationOptions init;
+  init.seed = o.seed;
+  hmm::GmmHmm model = hmm::initialize_model(data, o.states, 1, hmm::CovarianceType::full, hmm::Topology::ergodic, init);
+  hmm::TrainingOptions options;
+  options.threads = o.threads;
+  options.tolerance = 1e-7;
+  options.max_iterations = 200;
+  const auto report = hmm::train(model, data, options, [&](const hmm::IterationRecord& r) { print_iteration(r, output); });
+  const auto truth_scores = hmm::score(truth, data, o.threads);
+  const auto model_scores = hmm::score(model, data, o.threads);
+  const double truth_ll = std::accumulate(truth_scores.begin(), truth_scores.end(), 0.0);
+  const double model_ll = std::accumulate(model_scores.begin(), model_scores.end(), 0.0);
+  // Decode and match learned states to true ones by majority.
+  const auto paths = hmm::decode(model, data, o.threads);
+  Eigen::MatrixXd confusion = Eigen::MatrixXd::Zero(o.states, o.states);
+  std::size_t f = 0;
+  for (const auto& p : paths)
+    for (int q : p.states) confusion(q, true_states[f++]) += 1.0;
+  double agree = 0.0;
+  for (int j = 0; j < o.states; ++j) agree += confusion.row(j).maxCoeff();
+  const double accuracy = agree / double(true_states.size());
+  if (output.json) {
+    std::printf("%s\n", nlohmann::json({{"iterations", report.iterations.size()},
+                                        {"converged", report.converged},
+                                        {"seconds", report.seconds},
+                                        {"log_likelihood_trained", model_ll},
+                                        {"log_likelihood_true_model", truth_ll},
+                                        {"viterbi_state_agreement", accuracy}})
+                            .dump()
+                            .c_str());
+    return;
+  }
+  std::printf("demo: Baum-Welch %s after %zu iterations in %.3f s\n", report.converged ? "converged" : "stopped",
+              report.iterations.size(), report.seconds);
+  std::printf("demo: log-likelihood per frame: trained %.6f, true model %.6f\n", model_ll / double(data.total_frames()),
+              truth_ll / double(data.total_frames()));
+  std::printf("demo: Viterbi states agree with the true states on %.2f%% of frames\n", 100.0 * accuracy);
+}
+
+}  // namespace
+
+void add_hmm_commands(CLI::App& app, const Output& output) {
+  CLI::App* hmm = app.add_subcommand("hmm", "Train, score and decode a GMM-HMM on numeric sequences");
+  hmm->require_subcommand(1);
+
+  auto fit_options = std::make_shared<FitOptions>();
+  CLI::App* fit = hmm->add_subcommand("fit", "Baum-Welch training from k-means or from a given model");
+  add_data_options(fit, fit_options->data);
+  fit->add_option("--states,-N", fit_options->states, "Number of states N");
+  fit->add_option("--mixtures,-M", fit_options->mixtures, "Gaussians per state M")->check(CLI::PositiveNumber);
+  fit->add_option("--cov", fit_options->covariance, "Covariance: full | diag");
+  fit->add_option("--topology", fit_options->topology, "ergodic | left-to-right");
+  fit->add_option("--iterations", fit_options->iterations, "Iteration cap")->check(CLI::NonNegativeNumber);
+  fit->add_option("--tol", fit_options->tolerance, "Relative log-likelihood change that counts as converged");
+  fit->add_option("--seed", fit_options->seed, "Seed of the k-means++ initialisation");
+  fit->add_option("--init", fit_options->init, "Start from this model file instead of k-means");
+  fit->add_option("--variance-floor", fit_options->variance_floor, "Diagonal floor, fraction of the global variance (HTK vFloor)");
+  fit->add_option("--diagonal-prior", fit_options->diagonal_prior, "Added to every covariance diagonal (hmmlearn min_covar)");
+  fit->add_option("--posterior-threshold", fit_options->posterior_threshold, "Skip statistics where γ ≤ this (0: dense)");
+  fit->add_option("-o,--output", fit_options->out, "Model file to write (.npz)")->required();
+  fit->callback([fit_options, &output] { run_fit(*fit_options, output); });
+
+  auto score_data = std::make_shared<DataOptions>();
+  auto score_model = std::make_shared<std::string>();
+  CLI::App* score = hmm->add_subcommand("score", "Log-likelihood of each sequence");
+  score->add_option("--model", *score_model, "Model file")->required();
+  add_data_options(score, *score_data);
+  score->callback([=, &output] { run_score(*score_model, *score_data, output); });
+
+  auto decode_data = std::make_shared<DataOptions>();
+  auto decode_model = std::make_shared<std::string>();
+  auto decode_out = std::make_shared<std::string>();
+  CLI::App* decode = hmm->add_subcommand("decode", "Viterbi state (and mixture) path of each sequence, as CSV");
+  decode->add_option("--model", *decode_model, "Model file")->required();
+  add_data_options(decode, *decode_data);
+  decode->add_option("-o,--output", *decode_out, "CSV file to write (default: standard output)");
+  decode->callback([=, &output] { run_decode(*decode_model, *decode_data, *decode_out, output); });
+}
+
+void add_demo_command(CLI::App& app, const Output& output) {
+  auto o = std::make_shared<DemoOptions>();
+  CLI::App* demo = app.add_subcommand("demo", "Train on data sampled from a known HMM and check what is recovered");
+  demo->add_option("--states", o->states, "States of the true model");
+  demo->add_option("--dim", o->dim, "Observation dimension");
+  demo->add_option("--sequences", o->sequences, "Number of sequences");
+  demo->add_option("--length", o->length, "Frames per sequence");
+  demo->add_option("--threads", o->threads, "Worker threads (0: all cores)");
+  demo->add_option("--seed", o->seed, "Random seed");
+  demo->callback([o, &output] { run_demo(*o, output); });
+}
+
+}  // namespace avmap::apps

@@ -1,0 +1,144 @@
+#include "avmap/io/sequences_file.hpp"
+
+#include "avmap/io/files.hpp"
+#include "avmap/io/npy.hpp"
+#include "avmap/kernels/error.hpp"
+
+#include <charconv>
+
+namespace avmap::io {
+namespace {
+
+bool is_separator(char c) { return c == ',' || c == ';' || c == ' ' || c == '\t' || c == '\r'; }
+
+// Parses the numbers of one text line; false if a field is not a number.
+bool parse_numbers(std::string_view line, std::vector<double>& out) {
+  out.clear();
+  std::size_t p = 0;
+  while (p < line.size()) {
+    while (p < line.size() && is_separator(line[p])) ++p;
+    if (p >= line.size()) break;
+    std::size_t end = p;
+    while (end < line.size() && !is_separator(line[end])) ++end;
+    double v = 0.0;
+    const char* first = line.data() + p;
+    if (*first == '+') ++first;
+    const auto [ptr, ec] = std::from_chars(first, line.data() + end, v);
+    if (ec != std::errc() || ptr != line.data() + end) return false;
+    out.push_back(v);
+    p = end;
+  }
+  return true;
+}
+
+struct Text {
+  RowMatrix frames;
+  std::vector<Eigen::Index> blocks;
+};
+
+Text read_text(const std::filesystem::path& path) {
+  const std::string name = path.string();
+  const std::string contents = read_file(path);
+  std::vector<double> values, row;
+  std::vector<Eigen::Index> blocks;
+  Eigen::Index columns = -1, rows = 0, current = 0;
+  std::size_t line_number = 0, start = 0;
+  bool seen_data = false;
+  while (start <= contents.size()) {
+    std::size_t end = contents.find('\n', start);
+    if (end == std::string::npos) end = contents.size();
+    std::string_view line(contents.data() + start, end - start);
+    ++line_number;
+    start = end + 1;
+    if (const auto hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
+    bool blank = true;
+    for (char c : line) blank = blank && is_separator(c);
+    if (blank) {
+      if (current > 0) blocks.push_back(current);
+      current = 0;
+      if (end == contents.size()) break;
+      continue;
+    }
+    if (!parse_numbers(line, row)) {
+      if (!seen_data && line_number == 1) continue;  // header line
+      fail("{}: line {}: not a list of numbers", name, line_number);
+    }
+    seen_data = true;
+    if (columns < 0) columns = Eigen::Index(row.size());
+    if (Eigen::Index(row.size()) != columns)
+      fail("{}: line {}: {} values, expected {} as on the first data line", name, line_number, row.size(), columns);
+    values.insert(values.end(), row.begin(), row.end());
+    ++rows;
+    ++current;
+    if (end == contents.size()) break;
+  }
+  if (current > 0) blocks.push_back(current);
+  if (rows == 0) fail("{}: no frames", name);
+  Text text;
+  text.frames = Eigen::Map<const RowMatrix>(values.data(), rows, columns);
+  text.blocks = std::move(blocks);
+  return text;
+}
+
+std::vector<Eigen::Index> read_lengths(const std::filesystem::path& path) {
+  const std::string name = path.string();
+  std::vector<Eigen::Index> lengths;
+  if (path.extension() == ".npy") {
+    for (auto v : read_npy(path).to_int64(name)) lengths.push_back(Eigen::Index(v));
+  } else {
+    const Text text = read_text(path);
+    for (Eigen::Index i = 0; i < text.frames.size(); ++i) {
+      const double v = text.frames.data()[i];
+      if (v != std::floor(v)) fail("{}: length {} is not an integer", name, v);
+      lengths.push_back(Eigen::Index(v));
+    }
+  }
+  if (lengths.empty()) fail("{}: no lengths", name);
+  return lengths;
+}
+
+RowMatrix frames_from_npy(const NpyArray& a, std::string_view where) {
+  if (a.shape.size() != 1 && a.shape.size() != 2)
+    fail("{}: expected a 2-D (frames, dims) array, found {} dimensions", where, a.shape.size());
+  const Eigen::Index rows = a.shape[0];
+  const Eigen::Index cols = a.shape.size() == 2 ? a.shape[1] : 1;
+  if (rows == 0 || cols == 0) fail("{}: the array is empty", where);
+  const std::vector<double> v = a.to_doubles(where);
+  return Eigen::Map<const RowMatrix>(v.data(), rows, cols);
+}
+
+}  // namespace
+
+hmm::SequenceSet load_sequences(const std::filesystem::path& data, const std::optional<std::filesystem::path>& lengths) {
+  const std::string name = data.string();
+  std::error_code ec;
+  if (!std::filesystem::exists(data, ec)) fail("{}: no such file", name);
+  RowMatrix frames;
+  std::vector<Eigen::Index> found;
+  const auto extension = data.extension();
+  if (extension == ".npz") {
+    const auto arrays = read_npz(data);
+    const auto x = arrays.find("X");
+    if (x == arrays.end()) fail("{}: no member 'X' (frames)", name);
+    frames = frames_from_npy(x->second, name + " [X]");
+    if (const auto l = arrays.find("lengths"); l != arrays.end())
+      for (auto v : l->second.to_int64(name + " [lengths]")) found.push_back(Eigen::Index(v));
+  } else if (extension == ".npy") {
+    frames = frames_from_npy(read_npy(data), name);
+  } else {
+    Text text = read_text(data);
+    frames = std::move(text.frames);
+    found = std::move(text.blocks);
+  }
+  if (lengths) found = read_lengths(*lengths);
+  if (found.empty()) found.push_back(frames.rows());
+  return hmm::SequenceSet(std::move(frames), std::move(found), name);
+}
+
+void save_sequences(const std::filesystem::path& path, const hmm::SequenceSet& data) {
+  std::vector<std::int64_t> lengths(data.lengths().begin(), data.lengths().end());
+  write_npz(path, {{"X", format_npy(data.frames().data(), {data.total_frames(), data.dim()})},
+                   {"lengths", format_npy(lengths.data(), {std::int64_t(lengths.size())})}});
+}
+
+}  // namespace avmap::io
