@@ -49,6 +49,10 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
     nlohmann::json j = {{"iteration", r.iteration},          {"log_likelihood", r.log_likelihood},
                         {"relative_change", r.relative_change}, {"seconds", r.seconds},
                         {"statistics_fraction", r.statistics_fraction}, {"density", hmm::to_string(r.density)},
+                        {"phase_seconds", {{"densities", r.phase_seconds.densities},
+                                           {"forward_backward", r.phase_seconds.forward_backward},
+                                           {"statistics", r.phase_seconds.statistics},
+                                           {"maximization", r.phase_seconds.maximization}}},
                         {"events", r.events}};
     std::printf("%s\n", j.dump().c_str());
   } else if (!output.quiet) {

@@ -116,22 +116,20 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, k_count, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
     Workspace& w = workspaces.local();
     for (Eigen::Index k = range.begin(); k < range.end(); ++k) {
-      const double* gamma = posteriors_by_component.row(k).data();
-      double occupancy = 0.0;
-      Eigen::Index count = 0;
-      for (Eigen::Index t = 0; t < total; ++t) {
-        occupancy += gamma[t];
-        count += gamma[t] > threshold;
-      }
-      stats.occupancy(k) = occupancy;
-      kept[std::size_t(k)] = count;
+      const auto gamma_row = posteriors_by_component.row(k);
+      const double* gamma = gamma_row.data();
+      stats.occupancy(k) = gamma_row.sum();
       // Gather the kept frames and their weights.
+      Eigen::Index count = 0;
+      for (Eigen::Index t = 0; t < total; ++t) count += gamma[t] > threshold;
+      kept[std::size_t(k)] = count;
       RowMap x(w.reserve(std::size_t(std::max<Eigen::Index>(count, 1) * d), kGathered), count, d);
       Eigen::Map<Eigen::VectorXd> weight(w.reserve(std::size_t(std::max<Eigen::Index>(count, 1)), kGatheredWeights), count);
+      const double* frames = data.frames().data();
       Eigen::Index r = 0;
       for (Eigen::Index t = 0; t < total; ++t) {
         if (gamma[t] > threshold) {
-          x.row(r) = data.frames().row(t);
+          x.row(r) = Eigen::Map<const Eigen::RowVectorXd>(frames + t * d, d);
           weight(r++) = gamma[t];
         }
       }
@@ -145,8 +143,7 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
       stats.means.col(k) = x.transpose() * weight / mass;
       const Eigen::VectorXd center = options.update_means ? Eigen::VectorXd(stats.means.col(k)) : Eigen::VectorXd(model.means.col(k));
       // Two-pass second moment about the centre: rows √γ_t (x_t − μ).
-      x.rowwise() -= center.transpose();
-      x.array().colwise() *= weight.array().sqrt();
+      for (Eigen::Index i = 0; i < count; ++i) x.row(i) = (x.row(i) - center.transpose()) * std::sqrt(weight(i));
       if (full) {
         Eigen::MatrixXd u = Eigen::MatrixXd::Zero(d, d);
         u.selfadjointView<Eigen::Lower>().rankUpdate(x.transpose());
@@ -246,7 +243,7 @@ void maximize(GmmHmm& model, const ComponentStatistics& stats, const Eigen::Matr
       const double half = model.log_weights(j, int(heaviest)) - std::log(2.0);
       model.log_weights(j, int(heaviest)) = half;
       model.log_weights(j, c) = half;
-      const double norm = std::log(model.log_weights.row(j).array().exp().sum());
+      const double norm = std::log(exp_exact(model.log_weights.row(j)).sum());
       model.log_weights.row(j).array() -= norm;
       events.push_back(fmt::format("state {}, mixture {}: occupancy {:.3g}; re-seeded by splitting mixture {}", j, c,
                                    stats.occupancy(k), heaviest));
@@ -261,68 +258,112 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 
 }  // namespace
 
-TrainingReport train(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options,
-                     const IterationCallback& on_iteration) {
+struct BaumWelch::State {
+  GmmHmm& model;
+  const SequenceSet& data;
+  TrainingOptions options;
+  Eigen::VectorXd variance;
+  tbb::task_arena arena;
+  Workspaces workspaces;
+  RowMatrix log_joint, by_component;
+  std::vector<Eigen::MatrixXd> transitions;
+  std::vector<Eigen::VectorXd> initial;
+  std::vector<std::string> events;
+  std::vector<Eigen::MatrixXd> lower;
+  int iteration = 0;
+  double previous = 0.0;
+
+  State(GmmHmm& m, const SequenceSet& d, const TrainingOptions& o)
+      : model(m),
+        data(d),
+        options(o),
+        variance(global_variance(d)),
+        arena(o.threads > 0 ? o.threads : tbb::info::default_concurrency()),
+        transitions(std::size_t(d.size())),
+        initial(std::size_t(d.size())) {}
+};
+
+BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options) {
   validate(model, "train");
   check_data(model, data, "train");
   if (options.max_iterations < 0) fail("train: max_iterations must be ≥ 0, got {}", options.max_iterations);
   if (!(options.tolerance >= 0.0)) fail("train: tolerance must be ≥ 0, got {}", options.tolerance);
   if (!(options.posterior_threshold >= 0.0 && options.posterior_threshold < 1.0))
     fail("train: posterior threshold must be in [0, 1), got {}", options.posterior_threshold);
-  const auto start = std::chrono::steady_clock::now();
-  const Eigen::VectorXd variance = global_variance(data);
-  TrainingReport report;
-  in_arena(options.threads, [&] {
-    Workspaces workspaces;
-    RowMatrix log_joint, by_component;
-    std::vector<Eigen::MatrixXd> transitions(std::size_t(data.size()));
-    std::vector<Eigen::VectorXd> initial(std::size_t(data.size()));
-    std::vector<std::string> events;
-    std::vector<Eigen::MatrixXd> lower = factor_all(model, events);
-    double previous = 0.0;
-    for (int iteration = 1; iteration <= options.max_iterations; ++iteration) {
-      const auto iteration_start = std::chrono::steady_clock::now();
-      IterationRecord record;
-      record.iteration = iteration;
-      record.events = std::move(events);
-      events.clear();
-      // E-step.
-      const Emissions emissions(model, lower, options.density);
-      const Chain chain = make_chain(model);
-      record.density = emissions.form();
-      compute_log_joint(emissions, data, log_joint, workspaces);
-      const std::vector<SequenceOutcome> outcomes =
-          run_forward_backward(chain, model.mixtures, emissions, data, log_joint, &transitions, &initial, workspaces);
-      double log_likelihood = 0.0;
-      Eigen::MatrixXd transition_total = Eigen::MatrixXd::Zero(model.states, model.states);
-      Eigen::VectorXd initial_total = Eigen::VectorXd::Zero(model.states);
-      for (std::size_t s = 0; s < outcomes.size(); ++s) {
-        if (!std::isfinite(outcomes[s].log_likelihood))
-          fail("train: sequence {} has zero likelihood under the model", s);
-        if (outcomes[s].fell_back)
-          record.events.push_back(fmt::format("sequence {}: scaled recursion underflowed; used the log-domain one", s));
-        log_likelihood += outcomes[s].log_likelihood;
-        transition_total += transitions[s];
-        initial_total += initial[s];
-      }
-      transpose_parallel(log_joint, by_component);
-      const ComponentStatistics stats = accumulate(data, by_component, model, options, workspaces);
-      record.log_likelihood = log_likelihood;
-      record.relative_change = iteration == 1 ? 0.0 : (log_likelihood - previous) / std::abs(previous);
-      record.statistics_fraction = double(stats.kept_pairs) / double(by_component.size());
-      // M-step.
-      maximize(model, stats, transition_total, initial_total, variance, options, events);
-      lower = factor_all(model, events);
-      record.seconds = seconds_since(iteration_start);
-      report.iterations.push_back(record);
-      if (on_iteration) on_iteration(report.iterations.back());
-      if (iteration > 1 && std::abs(record.relative_change) < options.tolerance) {
-        report.converged = true;
-        break;
-      }
-      previous = log_likelihood;
+  state_ = std::make_unique<State>(model, data, options);
+  state_->lower = factor_all(model, state_->events);
+}
+
+BaumWelch::~BaumWelch() = default;
+
+IterationRecord BaumWelch::iterate() {
+  State& st = *state_;
+  GmmHmm& model = st.model;
+  IterationRecord record;
+  st.arena.execute([&] {
+    auto clock = std::chrono::steady_clock::now();
+    const auto iteration_start = clock;
+    const auto lap = [&clock] {
+      const auto now = std::chrono::steady_clock::now();
+      const double seconds = std::chrono::duration<double>(now - clock).count();
+      clock = now;
+      return seconds;
+    };
+    record.iteration = ++st.iteration;
+    record.events = std::move(st.events);
+    st.events.clear();
+    // E-step, phase 1: log-joints of all frames.
+    const Emissions emissions(model, st.lower, st.options.density);
+    const Chain chain = make_chain(model);
+    record.density = emissions.form();
+    compute_log_joint(emissions, st.data, st.log_joint, st.workspaces);
+    record.phase_seconds.densities = lap();
+    // Phase 2: forward-backward per sequence, reduced in sequence order.
+    const std::vector<SequenceOutcome> outcomes = run_forward_backward(
+        chain, model.mixtures, emissions, st.data, st.log_joint, &st.transitions, &st.initial, st.workspaces);
+    double log_likelihood = 0.0;
+    Eigen::MatrixXd transition_total = Eigen::MatrixXd::Zero(model.states, model.states);
+    Eigen::VectorXd initial_total = Eigen::VectorXd::Zero(model.states);
+    for (std::size_t s = 0; s < outcomes.size(); ++s) {
+      if (!std::isfinite(outcomes[s].log_likelihood)) fail("train: sequence {} has zero likelihood under the model", s);
+      if (outcomes[s].fell_back)
+        record.events.push_back(fmt::format("sequence {}: scaled recursion underflowed; used the log-domain one", s));
+      log_likelihood += outcomes[s].log_likelihood;
+      transition_total += st.transitions[s];
+      initial_total += st.initial[s];
     }
+    record.phase_seconds.forward_backward = lap();
+    // Phase 3: per-component statistics.
+    transpose_parallel(st.log_joint, st.by_component);
+    const ComponentStatistics stats = accumulate(st.data, st.by_component, model, st.options, st.workspaces);
+    record.phase_seconds.statistics = lap();
+    record.log_likelihood = log_likelihood;
+    record.relative_change = record.iteration == 1 ? 0.0 : (log_likelihood - st.previous) / std::abs(st.previous);
+    record.statistics_fraction = double(stats.kept_pairs) / double(st.by_component.size());
+    st.previous = log_likelihood;
+    // M-step, and the factors the next E-step needs.
+    maximize(model, stats, transition_total, initial_total, st.variance, st.options, st.events);
+    st.lower = factor_all(model, st.events);
+    record.phase_seconds.maximization = lap();
+    record.seconds = seconds_since(iteration_start);
   });
+  return record;
+}
+
+TrainingReport train(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options,
+                     const IterationCallback& on_iteration) {
+  const auto start = std::chrono::steady_clock::now();
+  BaumWelch trainer(model, data, options);
+  TrainingReport report;
+  for (int iteration = 1; iteration <= options.max_iterations; ++iteration) {
+    report.iterations.push_back(trainer.iterate());
+    const IterationRecord& record = report.iterations.back();
+    if (on_iteration) on_iteration(record);
+    if (iteration > 1 && std::abs(record.relative_change) < options.tolerance) {
+      report.converged = true;
+      break;
+    }
+  }
   report.seconds = seconds_since(start);
   return report;
 }

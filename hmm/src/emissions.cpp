@@ -49,7 +49,8 @@ void Emissions::build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lowe
     form_ = DensityForm::cholesky;
     return;
   }
-  if (form != DensityForm::cholesky) {
+  const bool natural_pays = model.components() >= kNaturalFormMinComponents;
+  if (form == DensityForm::natural || (form == DensityForm::automatic && natural_pays)) {
     kernels::NaturalGaussians natural(model.means, lower);
     if (form == DensityForm::natural || natural.max_precision_trace() <= kNaturalFormMaxPrecisionTrace) {
       cache_.emplace<kernels::NaturalGaussians>(std::move(natural));

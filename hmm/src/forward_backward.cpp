@@ -76,8 +76,8 @@ Chain make_chain(const GmmHmm& model) {
   Chain c;
   c.states = model.states;
   c.log_initial = model.log_initial;
-  c.initial = model.log_initial.array().exp();
-  c.transition = model.log_transition.array().exp();
+  c.initial = exp_exact(model.log_initial);
+  c.transition = exp_exact(model.log_transition);
   c.log_transition_rows = model.log_transition;
   return c;
 }

@@ -197,7 +197,7 @@ GmmHmm initialize_model(const SequenceSet& data, int states, int mixtures, Covar
         model.variances.col(k) = v;
       }
     }
-    const double norm = std::log(model.log_weights.row(j).array().exp().sum());
+    const double norm = std::log(exp_exact(model.log_weights.row(j)).sum());
     model.log_weights.row(j).array() -= norm;
   }
   return model;

@@ -1,6 +1,7 @@
 #include "avmap/hmm/model.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/linalg.hpp"
 
 #include <Eigen/Cholesky>
 
@@ -86,7 +87,7 @@ void check_log_probabilities(const Eigen::Ref<const Eigen::MatrixXd>& log_p, std
   }
   const Eigen::Index n = rows ? log_p.rows() : 1;
   for (Eigen::Index r = 0; r < n; ++r) {
-    const double total = rows ? log_p.row(r).array().exp().sum() : log_p.array().exp().sum();
+    const double total = rows ? exp_exact(log_p.row(r)).sum() : exp_exact(log_p).sum();
     if (std::abs(total - 1.0) > 1e-6)
       fail("{}: {}{} sums to {} instead of 1", who, what, rows ? fmt::format(" row {}", r) : "", total);
   }

@@ -50,9 +50,17 @@ Text read_text(const std::filesystem::path& path) {
     std::string_view line(contents.data() + start, end - start);
     ++line_number;
     start = end + 1;
-    if (const auto hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
+    bool comment_only = false;
+    if (const auto hash = line.find('#'); hash != std::string_view::npos) {
+      line = line.substr(0, hash);
+      comment_only = true;
+    }
     bool blank = true;
     for (char c : line) blank = blank && is_separator(c);
+    if (blank && comment_only) {
+      if (end == contents.size()) break;
+      continue;
+    }
     if (blank) {
       if (current > 0) blocks.push_back(current);
       current = 0;

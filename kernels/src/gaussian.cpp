@@ -83,19 +83,24 @@ void CholeskyGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out
   const Eigen::Index group = std::max<Eigen::Index>(1, kCholeskyColumns / d);
   const Eigen::Index t_total = frames.rows();
   double* centered_memory = workspace.reserve(std::size_t(kFrameBlock * d), 0);
-  double* product_memory = workspace.reserve(std::size_t(kFrameBlock * group * d), 1);
+  double* product_memory = workspace.reserve(std::size_t(kFrameBlock * (group * d + 1)), 1);
   for (Eigen::Index t0 = 0; t0 < t_total; t0 += kFrameBlock) {
     const Eigen::Index rows = std::min(kFrameBlock, t_total - t0);
     RowMap centered(centered_memory, rows, d);
     centered.noalias() = frames.middleRows(t0, rows).rowwise() - center_.transpose();
     for (Eigen::Index k0 = 0; k0 < count_; k0 += group) {
       const Eigen::Index ks = std::min(group, Eigen::Index(count_) - k0);
-      RowMap product(product_memory, rows, ks * d);
+      // Column-major, so that each coordinate of each component is a
+      // contiguous column over frames and the squared norms vectorise.
+      Eigen::Map<Eigen::MatrixXd> product(product_memory, rows, ks * d);
+      Eigen::Map<Eigen::ArrayXd> norm(product_memory + rows * ks * d, rows);
       product.noalias() = centered * stacked_.middleCols(k0 * d, ks * d);
-      product.rowwise() -= offsets_.segment(k0 * d, ks * d);
-      for (Eigen::Index t = 0; t < rows; ++t)
-        for (Eigen::Index k = 0; k < ks; ++k)
-          out(t0 + t, k0 + k) = log_norm_(k0 + k) - 0.5 * product.row(t).segment(k * d, d).squaredNorm();
+      for (Eigen::Index k = 0; k < ks; ++k) {
+        norm.setZero();
+        for (Eigen::Index i = 0; i < d; ++i)
+          norm += (product.col(k * d + i).array() - offsets_((k0 + k) * d + i)).square();
+        out.col(k0 + k).segment(t0, rows) = (log_norm_(k0 + k) - 0.5 * norm).matrix();
+      }
     }
   }
 }

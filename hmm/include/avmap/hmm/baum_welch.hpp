@@ -18,6 +18,7 @@
 #include "avmap/kernels/regularize.hpp"
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,12 @@ struct IterationRecord {
   double log_likelihood = 0.0;    // Σ log p(X_s | λ) of the model entering this iteration
   double relative_change = 0.0;   // (L_i − L_{i−1}) / |L_{i−1}|; 0 on the first
   double seconds = 0.0;           // wall time of this iteration (E- and M-step)
+  struct PhaseSeconds {
+    double densities = 0.0;         // E-step phase 1: component log-joints
+    double forward_backward = 0.0;  // phase 2
+    double statistics = 0.0;        // phase 3: occupancies, means, covariances
+    double maximization = 0.0;      // M-step and re-factorisation
+  } phase_seconds;
   double statistics_fraction = 1.0;  // fraction of (frame, component) pairs kept by the threshold
   DensityForm density = DensityForm::cholesky;  // the kernel the E-step used
   std::vector<std::string> events;  // what the M-step repaired, re-seeded or kept
@@ -62,6 +69,25 @@ struct TrainingReport {
 };
 
 using IterationCallback = std::function<void(const IterationRecord&)>;
+
+// Baum-Welch one iteration at a time, keeping its buffers and worker
+// threads between iterations (train() is a loop over iterate()).
+class BaumWelch {
+ public:
+  // Validates model, data and options; `model` is updated in place by
+  // iterate() and must outlive this object, as must `data`.
+  BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options = {});
+  ~BaumWelch();
+  BaumWelch(const BaumWelch&) = delete;
+  BaumWelch& operator=(const BaumWelch&) = delete;
+
+  // One E-step (the log-likelihood of the current model) and M-step.
+  IterationRecord iterate();
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
 
 // Trains `model` in place, starting from its current parameters. Throws
 // avmap::Error if the data do not match the model or a sequence has zero

@@ -12,8 +12,9 @@
 namespace avmap::hmm {
 
 // Which full-covariance kernel evaluates the densities. automatic takes the
-// natural-parameter form (half the flops) unless the precisions are too far
-// from unit scale for it to be accurate, and the Cholesky form otherwise.
+// natural-parameter form (half the flops) when there are enough components
+// for its narrow GEMM to run well, and the precisions are close enough to
+// unit scale for it to be accurate; the Cholesky form otherwise.
 enum class DensityForm { automatic, cholesky, natural };
 std::string_view to_string(DensityForm form) noexcept;
 DensityForm parse_density_form(std::string_view text, std::string_view who);
@@ -22,6 +23,10 @@ DensityForm parse_density_form(std::string_view text, std::string_view who);
 // makes automatic choose the Cholesky form: the natural form then loses more
 // than ~1e-9 relative to cancellation.
 inline constexpr double kNaturalFormMaxPrecisionTrace = 1e7;
+// Below this many components the natural form's T×K GEMM is too narrow to
+// beat the Cholesky form (bench_kernels: at K = 5 it is 2–3× slower for
+// d = 14…154, at K = 24 level or faster, at K ≥ 48 up to 1.6× faster).
+inline constexpr int kNaturalFormMinComponents = 20;
 
 class Emissions {
  public:

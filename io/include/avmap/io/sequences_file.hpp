@@ -5,8 +5,8 @@
 //   .npz   members "X" (T_total, d) and optionally "lengths" (S,) integers;
 //   .npy   a (T_total, d) or (T_total,) array;
 //   other  text: one frame per line, values separated by commas, semicolons
-//          or white space; '#' starts a comment; an optional header line;
-//          a blank line ends a sequence.
+//          or white space; '#' starts a comment (a comment-only line is
+//          skipped); an optional header line; a blank line ends a sequence.
 // A separate lengths file (.npy of integers, or text of integers) overrides
 // lengths found in the data file. Without any lengths, the data is one
 // sequence (or, for text, its blank-line-separated blocks).

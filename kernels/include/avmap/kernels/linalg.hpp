@@ -4,6 +4,7 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <vector>
 
@@ -15,6 +16,14 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 using RowMatrixRef = Eigen::Ref<RowMatrix>;
 using ConstRowMatrixRef = Eigen::Ref<const RowMatrix>;
 using RowMap = Eigen::Map<RowMatrix>;
+
+// Element-wise exp through std::exp. Eigen's vectorised exp clamps its
+// argument, so that exp(−inf) comes out as ~5.6e−309 instead of 0: never use
+// it on log-probabilities, where −inf must stay an exact zero.
+template <class Derived>
+auto exp_exact(const Eigen::DenseBase<Derived>& x) {
+  return x.derived().unaryExpr([](double v) { return std::exp(v); });
+}
 
 // Caller-owned scratch memory (one per thread): a fixed set of slots, each
 // growing only, so that a kernel called in a loop allocates on its first call

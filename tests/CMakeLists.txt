@@ -1,0 +1,20 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+add_library(avmap_test_main STATIC main.cpp)
+target_link_libraries(avmap_test_main PUBLIC Catch2::Catch2)
+
+function(avmap_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE avmap_test_main avmap::io avmap::hmm avmap::kernels)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE AVMAP_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp")
+  catch_discover_tests(${name})
+endfunction()
+
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+avmap_test(test_kernels kernels/test_simd.cpp kernels/test_gaussian.cpp kernels/test_regularize.cpp)
+avmap_test(test_hmm hmm/test_forward_backward.cpp hmm/test_baum_welch.cpp)
+avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file.cpp)
+
+add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli)

@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# End-to-end checks of `avmap hmm fit | score | decode` and their errors.
+# Usage: test_cli.sh AVMAP_BINARY WORK_DIR
+set -u
+avmap=$1
+work=$2
+rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
+failures=0
+pass() { echo "ok: $1"; }
+failed() { echo "FAILED: $1"; failures=$((failures + 1)); }
+
+# Three sequences of 2-D frames from two well-separated clusters.
+awk 'BEGIN { srand(7); for (s = 0; s < 3; s++) { for (t = 0; t < 60; t++) {
+  c = (int(t / 15) % 2) * 6; printf "%.6f,%.6f\n", c + rand() - 0.5, -c + rand() - 0.5 } print "" } }' > frames.csv
+
+if "$avmap" hmm fit --data frames.csv --states 2 --cov full --seed 1 -o model.npz > fit.log 2>&1 &&
+   grep -q "^iter    1" fit.log && grep -q "wrote model.npz" fit.log && [ -s model.npz ]; then
+  pass "fit writes a model and prints iterations"
+else
+  failed "fit"; cat fit.log
+fi
+
+if "$avmap" hmm score --model model.npz --data frames.csv > score.log 2>&1 && grep -q "^total loglik" score.log &&
+   [ "$(grep -c '^sequence' score.log)" -eq 3 ]; then
+  pass "score prints one line per sequence and the total"
+else
+  failed "score"; cat score.log
+fi
+
+if "$avmap" hmm decode --model model.npz --data frames.csv -o states.csv > decode.log 2>&1 &&
+   [ "$(wc -l < states.csv)" -eq 181 ] && head -1 states.csv | grep -q "sequence,frame,state,component"; then
+  # The two clusters must decode to two different states.
+  a=$(awk -F, 'NR == 2 { print $3 }' states.csv); b=$(awk -F, 'NR == 17 { print $3 }' states.csv)
+  if [ "$a" != "$b" ]; then pass "decode writes one row per frame and separates the clusters"; else failed "decode states"; fi
+else
+  failed "decode"; cat decode.log
+fi
+
+if "$avmap" --json hmm fit --data frames.csv --init model.npz --iterations 3 -o model2.npz > json.log 2>&1 &&
+   [ "$(grep -c '"log_likelihood"' json.log)" -ge 2 ] && [ -s model2.npz ]; then
+  pass "fit --init MODEL with --json"
+else
+  failed "fit --init / --json"; cat json.log
+fi
+
+# Bad input: one clear line on stderr, non-zero exit, no output file.
+expect_error() {  # description, expected message fragment, command...
+  local what=$1 fragment=$2; shift 2
+  rm -f out.npz
+  if "$@" > err.out 2> err.log; then failed "$what: exit status 0"; return; fi
+  if [ "$(wc -l < err.log)" -ne 1 ] || ! grep -q -- "$fragment" err.log; then failed "$what: message"; cat err.log; return; fi
+  if [ -e out.npz ]; then failed "$what: left an output file"; return; fi
+  pass "$what"
+}
+expect_error "missing data file" "absent.csv: no such file" "$avmap" hmm fit --data absent.csv --states 2 -o out.npz
+expect_error "zero states" "--states must be at least 1" "$avmap" hmm fit --data frames.csv --states 0 -o out.npz
+printf '1,2\n3,nan\n' > nan.csv
+expect_error "NaN in data" "nan.csv: sequence 0, frame 1, dimension 1 is nan" "$avmap" hmm fit --data nan.csv --states 1 -o out.npz
+printf 'not a model' > junk.npz
+expect_error "corrupt model" "junk.npz: " "$avmap" hmm score --model junk.npz --data frames.csv
+expect_error "unknown covariance" "unknown covariance type 'bogus'" "$avmap" hmm fit --data frames.csv --states 2 --cov bogus -o out.npz
+printf '1,2,3\n' > three.csv
+expect_error "dimension mismatch" "data have 3 dimensions, the model 2" "$avmap" hmm score --model model.npz --data three.csv
+
+echo "$((11 - failures)) passed, $failures failed"
+[ "$failures" -eq 0 ]

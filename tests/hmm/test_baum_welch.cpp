@@ -1,0 +1,212 @@
+// Baum-Welch: monotone likelihood, recovery of known parameters, thread-count
+// independence, robustness to singular data, and its alternative kernels.
+#include "avmap/hmm/baum_welch.hpp"
+
+#include "avmap/hmm/initialize.hpp"
+#include "avmap/kernels/error.hpp"
+#include "test_support.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <numeric>
+
+using namespace avmap;
+using namespace avmap::hmm;
+
+namespace {
+bool identical(const GmmHmm& a, const GmmHmm& b) {
+  if (a.states != b.states || a.mixtures != b.mixtures || a.dim != b.dim) return false;
+  if (a.log_initial != b.log_initial || a.log_transition != b.log_transition || a.log_weights != b.log_weights ||
+      a.means != b.means || a.variances != b.variances || a.covariances.size() != b.covariances.size())
+    return false;
+  for (std::size_t k = 0; k < a.covariances.size(); ++k)
+    if (a.covariances[k] != b.covariances[k]) return false;
+  return true;
+}
+
+bool all_finite(const GmmHmm& m) {
+  bool ok = !m.log_initial.array().isNaN().any() && !m.log_transition.array().isNaN().any() &&
+            !m.log_weights.array().isNaN().any() && m.means.allFinite();
+  for (const auto& u : m.covariances) ok = ok && u.allFinite();
+  return ok && (m.variances.size() == 0 || m.variances.allFinite());
+}
+
+TrainingOptions plain_em(int iterations) {
+  TrainingOptions o;
+  o.max_iterations = iterations;
+  o.tolerance = 0.0;
+  o.regularization = {0.0, 0.0};  // exact EM: no floor, no prior
+  return o;
+}
+}  // namespace
+
+TEST_CASE("Baum-Welch never decreases the log-likelihood", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(21);
+  for (auto type : {CovarianceType::full, CovarianceType::diagonal}) {
+    for (auto topology : {Topology::ergodic, Topology::left_to_right}) {
+      INFO(to_string(type) << " " << to_string(topology));
+      const GmmHmm truth = test::random_model(3, 2, 3, type, rng, 2.0, topology);
+      const SequenceSet data = test::sample_set(truth, 30, 80, rng);
+      GmmHmm model = initialize_model(data, 4, 2, type, topology, {.seed = 1});
+      const TrainingReport report = train(model, data, plain_em(25));
+      REQUIRE(report.iterations.size() == 25);
+      for (std::size_t i = 1; i < report.iterations.size(); ++i) {
+        const double prev = report.iterations[i - 1].log_likelihood;
+        CHECK(report.iterations[i].log_likelihood >= prev - 1e-9 * std::abs(prev));
+      }
+      CHECK(all_finite(model));
+    }
+  }
+}
+
+TEST_CASE("Baum-Welch recovers the parameters of the HMM that generated the data", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(22);
+  GmmHmm truth = make_model(3, 1, 2, CovarianceType::full, Topology::ergodic);
+  truth.means << 0.0, 4.0, -4.0, 0.0, 4.0, 4.0;
+  truth.covariances[0] << 1.0, 0.3, 0.3, 0.5;
+  truth.covariances[1] << 0.6, -0.2, -0.2, 1.2;
+  truth.covariances[2] << 0.8, 0.0, 0.0, 0.8;
+  Eigen::Matrix3d a;
+  a << 0.8, 0.15, 0.05, 0.1, 0.7, 0.2, 0.25, 0.05, 0.7;
+  truth.log_transition = a.array().log();
+  const SequenceSet data = test::sample_set(truth, 200, 100, rng);
+  GmmHmm model = initialize_model(data, 3, 1, CovarianceType::full, Topology::ergodic, {.seed = 3});
+  TrainingOptions options;
+  options.tolerance = 1e-8;
+  const TrainingReport report = train(model, data, options);
+  CHECK(report.converged);
+  // Match learned states to true ones by nearest mean.
+  std::vector<int> match(3);
+  for (int j = 0; j < 3; ++j) {
+    Eigen::Index best;
+    (model.means.colwise() - truth.means.col(j)).colwise().squaredNorm().minCoeff(&best);
+    match[std::size_t(j)] = int(best);
+  }
+  std::vector<int> sorted = match;
+  std::sort(sorted.begin(), sorted.end());
+  REQUIRE(sorted == std::vector<int>{0, 1, 2});
+  for (int j = 0; j < 3; ++j) {
+    const int l = match[std::size_t(j)];
+    CHECK((model.means.col(l) - truth.means.col(j)).norm() < 0.05);
+    CHECK((model.covariances[std::size_t(l)] - truth.covariances[std::size_t(j)]).norm() < 0.06);
+    for (int i = 0; i < 3; ++i)
+      CHECK(std::exp(model.log_transition(l, match[std::size_t(i)])) == Approx(a(j, i)).margin(0.02));
+  }
+}
+
+TEST_CASE("the trained model is bit-identical for 1 and 2 threads", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(23);
+  const GmmHmm truth = test::random_model(4, 2, 5, CovarianceType::full, rng, 1.5);
+  const SequenceSet data = test::sample_set(truth, 37, 61, rng);  // several frame blocks and sequences
+  for (auto type : {CovarianceType::full, CovarianceType::diagonal}) {
+    const GmmHmm start = initialize_model(data, 6, 2, type, Topology::ergodic, {.seed = 9});
+    GmmHmm one = start, two = start;
+    TrainingOptions options = plain_em(8);
+    options.threads = 1;
+    const auto r1 = train(one, data, options);
+    options.threads = 2;
+    const auto r2 = train(two, data, options);
+    CHECK(identical(one, two));
+    for (std::size_t i = 0; i < r1.iterations.size(); ++i)
+      CHECK(r1.iterations[i].log_likelihood == r2.iterations[i].log_likelihood);
+  }
+}
+
+TEST_CASE("duplicated and constant dimensions train without NaN", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(24);
+  const GmmHmm truth = test::random_model(3, 1, 2, CovarianceType::full, rng, 3.0);
+  const SequenceSet base = test::sample_set(truth, 20, 50, rng);
+  RowMatrix frames(base.total_frames(), 4);
+  frames.leftCols(2) = base.frames();
+  frames.col(2) = base.frames().col(0);  // duplicated dimension
+  frames.col(3).setConstant(7.0);        // constant dimension
+  const SequenceSet data(frames, base.lengths());
+  for (auto type : {CovarianceType::full, CovarianceType::diagonal}) {
+    GmmHmm model = initialize_model(data, 3, 2, type, Topology::ergodic, {.seed = 2});
+    bool repaired = false;
+    const auto report = train(model, data, plain_em(10), [&](const IterationRecord& r) {
+      for (const auto& e : r.events) repaired = repaired || e.find("singular") != std::string::npos ||
+                                                e.find("raised") != std::string::npos;
+    });
+    CHECK(all_finite(model));
+    for (const auto& r : report.iterations) CHECK(std::isfinite(r.log_likelihood));
+    CHECK(repaired);  // the training log says what was repaired
+  }
+}
+
+TEST_CASE("NaN input is rejected with a clear error", "[hmm][baum_welch]") {
+  RowMatrix frames = RowMatrix::Ones(10, 2);
+  frames(7, 1) = std::nan("");
+  try {
+    SequenceSet bad(frames, {4, 6}, "train");
+    FAIL("no error");
+  } catch (const avmap::Error& e) {
+    CHECK(std::string(e.what()) == "train: sequence 1, frame 3, dimension 1 is nan");
+  }
+  CHECK_THROWS_AS(SequenceSet(RowMatrix::Ones(10, 2), {4, 5}), avmap::Error);
+  CHECK_THROWS_AS(SequenceSet(RowMatrix::Ones(10, 2), {10, 0}), avmap::Error);
+  GmmHmm model = make_model(2, 1, 3, CovarianceType::full, Topology::ergodic);
+  CHECK_THROWS_AS(train(model, SequenceSet(RowMatrix::Ones(10, 2), {10})), avmap::Error);
+}
+
+TEST_CASE("posterior-sparse statistics and the natural form keep the likelihood trajectory", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(25);
+  const GmmHmm truth = test::random_model(5, 2, 6, CovarianceType::full, rng, 2.5);
+  SequenceSet data = test::sample_set(truth, 25, 120, rng);
+  const GmmHmm start = initialize_model(data, 5, 2, CovarianceType::full, Topology::ergodic, {.seed = 4});
+  auto run = [&](DensityForm form, double threshold) {
+    GmmHmm m = start;
+    TrainingOptions o = plain_em(12);
+    o.density = form;
+    o.posterior_threshold = threshold;
+    return std::make_pair(train(m, data, o), m);
+  };
+  const auto [dense, dense_model] = run(DensityForm::cholesky, 0.0);
+  const auto [sparse, sparse_model] = run(DensityForm::cholesky, 1e-10);
+  const auto [natural, natural_model] = run(DensityForm::natural, 1e-10);
+  CHECK(sparse.iterations.back().statistics_fraction < 0.9);
+  for (std::size_t i = 0; i < dense.iterations.size(); ++i) {
+    const double l = dense.iterations[i].log_likelihood;
+    CHECK(std::abs(sparse.iterations[i].log_likelihood - l) <= 1e-9 * std::abs(l));
+    CHECK(std::abs(natural.iterations[i].log_likelihood - l) <= 1e-9 * std::abs(l));
+    CHECK(natural.iterations[i].density == DensityForm::natural);
+  }
+  CHECK((natural_model.means - dense_model.means).cwiseAbs().maxCoeff() < 1e-6);
+}
+
+TEST_CASE("empty components are re-seeded and empty states kept, and both are reported", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(26);
+  const GmmHmm truth = test::random_model(2, 1, 2, CovarianceType::full, rng, 3.0);
+  const SequenceSet data = test::sample_set(truth, 10, 60, rng);
+  GmmHmm model = initialize_model(data, 3, 2, CovarianceType::full, Topology::ergodic, {.seed = 5});
+  model.means.col(1).setConstant(1e4);  // state 0, mixture 1: far from all data
+  model.means.col(4).setConstant(-1e4);  // state 2: far from all data
+  model.means.col(5).setConstant(-1e4);
+  std::vector<std::string> events;
+  train(model, data, plain_em(3), [&](const IterationRecord& r) { events.insert(events.end(), r.events.begin(), r.events.end()); });
+  const auto mentions = [&](const std::string& s) {
+    return std::any_of(events.begin(), events.end(), [&](const std::string& e) { return e.find(s) != std::string::npos; });
+  };
+  CHECK(mentions("state 0, mixture 1: occupancy"));
+  CHECK(mentions("re-seeded"));
+  CHECK(mentions("state 2: occupancy"));
+  CHECK(all_finite(model));
+  CHECK(model.means(0, 1) < 1e3);  // moved next to its sibling
+}
+
+TEST_CASE("score, decode and posteriors agree with each other", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(27);
+  const GmmHmm model = test::random_model(4, 2, 3, CovarianceType::full, rng, 2.0);
+  const SequenceSet data = test::sample_set(model, 9, 70, rng);
+  const auto scores = score(model, data, 2);
+  const auto post = posteriors(model, data, 2);
+  const auto paths = decode(model, data, 2);
+  REQUIRE(scores.size() == 9);
+  for (std::size_t s = 0; s < 9; ++s) {
+    CHECK(scores[s] == Approx(post.log_likelihoods[s]).epsilon(1e-12));
+    CHECK(paths[s].log_probability <= scores[s]);
+    CHECK(paths[s].states.size() == 70);
+  }
+  CHECK((post.components.rowwise().sum().array() - 1.0).abs().maxCoeff() < 1e-12);
+}

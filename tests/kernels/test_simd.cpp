@@ -1,0 +1,126 @@
+// The SIMD span kernels against their scalar reference twins, for every
+// compiled target the CPU supports, over sizes that exercise loop tails.
+#include "avmap/kernels/simd.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+using namespace avmap::kernels;
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+const std::vector<std::size_t> kSizes = {0, 1, 2, 3, 4, 5, 7, 8, 9, 15, 16, 17, 31, 32, 33, 63, 64, 65, 154, 255, 1000};
+
+std::vector<double> random_values(std::size_t n, std::mt19937_64& rng, bool with_neg_inf) {
+  std::uniform_real_distribution<double> u(-60.0, 8.0);
+  std::vector<double> x(n);
+  for (auto& v : x) v = u(rng);
+  if (with_neg_inf)
+    for (std::size_t i = 0; i < n; i += 5) x[i] = -kInf;
+  return x;
+}
+
+std::vector<SimdTarget> available_targets() {
+  std::vector<SimdTarget> out;
+  for (SimdTarget t : {SimdTarget::sse2, SimdTarget::avx2, SimdTarget::avx512})
+    if (target_available(t)) out.push_back(t);
+  return out;
+}
+}  // namespace
+
+TEST_CASE("the dispatched target is available and compiled", "[kernels][simd]") {
+  REQUIRE(target_available(active_target()));
+  REQUIRE(kernel_table(active_target()).log_sum_exp != nullptr);
+  REQUIRE(target_available(SimdTarget::sse2));
+}
+
+TEST_CASE("SIMD log-sum-exp, max, sum and exp equal their references over awkward sizes", "[kernels][simd]") {
+  std::mt19937_64 rng(42);
+  for (SimdTarget target : available_targets()) {
+    const KernelTable& k = kernel_table(target);
+    for (std::size_t n : kSizes) {
+      for (bool neg_inf : {false, true}) {
+        INFO("target " << target_name(target) << ", n = " << n << ", -inf entries " << neg_inf);
+        const auto x = random_values(n, rng, neg_inf);
+        const double lse_ref = reference::log_sum_exp(x);
+        const double lse = k.log_sum_exp(x.data(), n);
+        if (std::isinf(lse_ref)) {
+          CHECK(lse == lse_ref);
+        } else {
+          CHECK(std::abs(lse - lse_ref) <= 1e-14 * (1.0 + std::abs(lse_ref)));
+        }
+        CHECK(k.max(x.data(), n) == reference::max(x));
+        if (!neg_inf) {
+          double scale = 0.0;
+          for (double v : x) scale += std::abs(v);
+          CHECK(std::abs(k.sum(x.data(), n) - reference::sum(x)) <= 1e-13 * (1.0 + scale));
+        }
+        std::vector<double> y(n), y_ref(n);
+        const double top = reference::max(x);
+        const double shift = std::isfinite(top) ? top : 0.0;
+        k.exp_shifted(x.data(), n, shift, y.data());
+        reference::exp_shifted(x, shift, y_ref);
+        for (std::size_t i = 0; i < n; ++i) CHECK(std::abs(y[i] - y_ref[i]) <= 2e-16 * 4 * std::abs(y_ref[i]));
+        // In place (y aliasing x) gives the same.
+        auto z = x;
+        k.exp_shifted(z.data(), n, shift, z.data());
+        CHECK(z == y);
+      }
+    }
+  }
+}
+
+TEST_CASE("log-sum-exp edge cases", "[kernels][simd]") {
+  for (SimdTarget target : available_targets()) {
+    const KernelTable& k = kernel_table(target);
+    INFO("target " << target_name(target));
+    std::vector<double> empty;
+    CHECK(k.log_sum_exp(empty.data(), 0) == -kInf);
+    std::vector<double> all_neg_inf(11, -kInf);
+    CHECK(k.log_sum_exp(all_neg_inf.data(), 11) == -kInf);
+    std::vector<double> with_inf = {1.0, kInf, 3.0};
+    CHECK(k.log_sum_exp(with_inf.data(), 3) == kInf);
+    std::vector<double> with_nan = {1.0, 2.0, std::nan(""), 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0};
+    CHECK(std::isnan(k.log_sum_exp(with_nan.data(), with_nan.size())));
+    std::vector<double> nan_and_inf = {kInf, std::nan("")};
+    CHECK(std::isnan(k.log_sum_exp(nan_and_inf.data(), 2)));
+    // Large magnitudes do not overflow: log(e^1000 + e^1000) = 1000 + log 2.
+    std::vector<double> big = {1000.0, 1000.0};
+    CHECK(k.log_sum_exp(big.data(), 2) == Approx(1000.0 + std::log(2.0)).epsilon(1e-15));
+  }
+}
+
+TEST_CASE("SIMD max-plus Viterbi step equals its reference", "[kernels][simd]") {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-20.0, 0.0);
+  for (SimdTarget target : available_targets()) {
+    const KernelTable& k = kernel_table(target);
+    for (std::size_t n : kSizes) {
+      if (n == 0) continue;
+      INFO("target " << target_name(target) << ", n = " << n);
+      std::vector<double> delta(n), log_a(n * n);
+      for (auto& v : delta) v = u(rng);
+      for (std::size_t i = 0; i < n * n; ++i) log_a[i] = (i % 7 == 3) ? -kInf : u(rng);
+      delta[0] = -kInf;
+      std::vector<double> out(n), out_ref(n);
+      std::vector<std::int32_t> arg(n), arg_ref(n);
+      k.max_plus(delta.data(), log_a.data(), n, out.data(), arg.data());
+      reference::max_plus(delta, log_a.data(), out_ref, arg_ref);
+      CHECK(out == out_ref);
+      CHECK(arg == arg_ref);
+    }
+    // Ties go to the lowest index; an all −inf column gives index 0.
+    std::vector<double> delta(9, 0.0), log_a(81, -1.0), out(9);
+    std::vector<std::int32_t> arg(9, -1);
+    for (std::size_t i = 0; i < 9; ++i) log_a[i * 9 + 4] = -kInf;
+    k.max_plus(delta.data(), log_a.data(), 9, out.data(), arg.data());
+    for (std::size_t j = 0; j < 9; ++j) {
+      CHECK(arg[j] == 0);
+      CHECK(out[j] == (j == 4 ? -kInf : -1.0));
+    }
+  }
+}
