@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Regenerates results/engine/README.md: the engine benchmarks (bench_kernels,
+# bench_hmm) with 5 repetitions each, medians, next to the same run's GEMM.
+# Usage: results/engine/run.sh   (after scripts/build.sh native)
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+build=${AVMAP_BUILD:-$here/../../build}
+reps=${REPETITIONS:-5}
+out=$(mktemp -d)
+common=(--benchmark_format=json --benchmark_repetitions="$reps" --benchmark_report_aggregates_only=true)
+"$build/bench/bench_kernels" "${common[@]}" --benchmark_min_time=0.2 > "$out/kernels.json"
+"$build/bench/bench_hmm" "${common[@]}" --benchmark_min_time=0.5 > "$out/hmm.json"
+cp "$out/kernels.json" "$out/hmm.json" "$here/"
+python3 "$here/make_table.py" "$here/kernels.json" "$here/hmm.json" > "$here/README.md.new"
+mv "$here/README.md.new" "$here/README.md"
+echo "wrote $here/README.md"
