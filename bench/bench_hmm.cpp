@@ -65,7 +65,8 @@ const Setup& setup(int d, int n, int m) {
 
 // One steady-state Baum-Welch iteration (E-step, M-step, re-factorisation)
 // of a trainer that has already done one, so that first-touch allocation is
-// not counted. Nominal flops 3·T·N·M·d² (SPEC §5); GFLOPS and of_gemm count
+// not counted; every repetition restarts from the same model, so that runs
+// with 1 and 2 threads time identical work. Nominal flops 3·T·N·M·d² (SPEC §5); GFLOPS and of_gemm count
 // those.
 void baum_welch_iteration(benchmark::State& state) {
   const int d = int(state.range(0)), n = int(state.range(1)), m = int(state.range(2)), threads = int(state.range(3));
@@ -75,9 +76,14 @@ void baum_welch_iteration(benchmark::State& state) {
   GmmHmm model = s.start;
   BaumWelch trainer(model, s.data, options);
   trainer.iterate();
+  const GmmHmm snapshot = model;  // every timed iteration starts from this model
   IterationRecord last;
   IterationRecord::PhaseSeconds phases;
   for (auto _ : state) {
+    state.PauseTiming();
+    model = snapshot;
+    trainer.model_changed();
+    state.ResumeTiming();
     last = trainer.iterate();
     phases.densities += last.phase_seconds.densities;
     phases.forward_backward += last.phase_seconds.forward_backward;

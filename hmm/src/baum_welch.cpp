@@ -11,7 +11,9 @@
 
 #include <Eigen/Dense>
 
+#include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cmath>
 #include <limits>
 
@@ -96,12 +98,15 @@ struct ComponentStatistics {
   Eigen::Index kept_pairs = 0;
 };
 
-// Phase 3. posteriors_by_component is K×T (component-major). Statistics of
-// component k are accumulated by one task, in frame order.
-ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteriors_by_component, const GmmHmm& model,
+// Phase 3. posteriors is T×K (frame-major). Components are taken in chunks
+// of up to 8 (one cache line of a posterior row); one task scans all frames
+// for its chunk, listing each component's kept frames, then reduces each
+// component's statistics in frame order: the result does not depend on
+// how chunks are spread over threads.
+ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteriors, const GmmHmm& model,
                                const TrainingOptions& options, Workspaces& workspaces) {
-  const Eigen::Index k_count = posteriors_by_component.rows();
-  const Eigen::Index total = posteriors_by_component.cols();
+  const Eigen::Index k_count = posteriors.cols();
+  const Eigen::Index total = posteriors.rows();
   const Eigen::Index d = data.dim();
   const bool full = model.covariance == CovarianceType::full;
   ComponentStatistics stats;
@@ -113,61 +118,68 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
     stats.variances.resize(d, k_count);
   std::vector<Eigen::Index> kept(std::size_t(k_count), 0);
   const double threshold = options.posterior_threshold;
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, k_count, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+  constexpr Eigen::Index kMaxChunk = 8;
+  const Eigen::Index chunk = std::clamp<Eigen::Index>(k_count / 8, 1, kMaxChunk);
+  const Eigen::Index chunks = (k_count + chunk - 1) / chunk;
+  const double* frames = data.frames().data();
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, chunks, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
     Workspace& w = workspaces.local();
-    for (Eigen::Index k = range.begin(); k < range.end(); ++k) {
-      const auto gamma_row = posteriors_by_component.row(k);
-      const double* gamma = gamma_row.data();
-      stats.occupancy(k) = gamma_row.sum();
-      // Gather the kept frames and their weights.
-      Eigen::Index count = 0;
-      for (Eigen::Index t = 0; t < total; ++t) count += gamma[t] > threshold;
-      kept[std::size_t(k)] = count;
-      RowMap x(w.reserve(std::size_t(std::max<Eigen::Index>(count, 1) * d), kGathered), count, d);
-      Eigen::Map<Eigen::VectorXd> weight(w.reserve(std::size_t(std::max<Eigen::Index>(count, 1)), kGatheredWeights), count);
-      const double* frames = data.frames().data();
-      Eigen::Index r = 0;
+    for (Eigen::Index c = range.begin(); c < range.end(); ++c) {
+      const Eigen::Index k0 = c * chunk;
+      const Eigen::Index ks = std::min(chunk, k_count - k0);
+      // Kept frames and weights of component k0 + j at [j·T, j·T + count_j).
+      Eigen::Index* index = w.reserve_indices(std::size_t(ks * total));
+      double* weight = w.reserve(std::size_t(ks * total), kGatheredWeights);
+      Eigen::Index count[kMaxChunk] = {};
+      double occupancy[kMaxChunk] = {};
       for (Eigen::Index t = 0; t < total; ++t) {
-        if (gamma[t] > threshold) {
-          x.row(r) = Eigen::Map<const Eigen::RowVectorXd>(frames + t * d, d);
-          weight(r++) = gamma[t];
+        const double* g = posteriors.row(t).data() + k0;
+        for (Eigen::Index j = 0; j < ks; ++j) {
+          occupancy[j] += g[j];
+          if (g[j] > threshold) {
+            index[j * total + count[j]] = t;
+            weight[j * total + count[j]++] = g[j];
+          }
         }
       }
-      const double mass = weight.sum();
-      if (!(mass > 0.0)) {
-        stats.means.col(k) = model.means.col(k);
-        if (full) stats.covariances[std::size_t(k)] = model.covariance_of(int(k));
-        else stats.variances.col(k) = model.variances.col(k);
-        continue;
-      }
-      stats.means.col(k) = x.transpose() * weight / mass;
-      const Eigen::VectorXd center = options.update_means ? Eigen::VectorXd(stats.means.col(k)) : Eigen::VectorXd(model.means.col(k));
-      // Two-pass second moment about the centre: rows √γ_t (x_t − μ).
-      for (Eigen::Index i = 0; i < count; ++i) x.row(i) = (x.row(i) - center.transpose()) * std::sqrt(weight(i));
-      if (full) {
-        Eigen::MatrixXd u = Eigen::MatrixXd::Zero(d, d);
-        u.selfadjointView<Eigen::Lower>().rankUpdate(x.transpose());
-        u = u.selfadjointView<Eigen::Lower>();
-        stats.covariances[std::size_t(k)] = u / mass;
-      } else {
-        stats.variances.col(k) = x.colwise().squaredNorm().transpose() / mass;
+      for (Eigen::Index j = 0; j < ks; ++j) {
+        const Eigen::Index k = k0 + j;
+        const Eigen::Index n = count[j];
+        stats.occupancy(k) = occupancy[j];
+        kept[std::size_t(k)] = n;
+        const Eigen::Map<const Eigen::VectorXd> weights(weight + j * total, n);
+        const double mass = weights.sum();
+        if (!(mass > 0.0)) {
+          stats.means.col(k) = model.means.col(k);
+          if (full) stats.covariances[std::size_t(k)] = model.covariance_of(int(k));
+          else stats.variances.col(k) = model.variances.col(k);
+          continue;
+        }
+        // Gather the kept frames; the mean in frame order.
+        RowMap x(w.reserve(std::size_t(std::max<Eigen::Index>(n, 1) * d), kGathered), n, d);
+        const Eigen::Index* rows = index + j * total;
+        for (Eigen::Index r = 0; r < n; ++r)
+          std::memcpy(x.row(r).data(), frames + rows[r] * d, sizeof(double) * std::size_t(d));
+        stats.means.col(k) = x.transpose() * weights / mass;
+        const Eigen::RowVectorXd center = options.update_means ? Eigen::RowVectorXd(stats.means.col(k).transpose())
+                                                               : Eigen::RowVectorXd(model.means.col(k).transpose());
+        // Rows √γ_t (x_t − μ): the second moment about the centre (two-pass).
+        x.rowwise() -= center;
+        x.array().colwise() *= weights.array().sqrt();
+        if (full) {
+          // ZᵀZ as a rank update of the column-major view of Z (d × n).
+          Eigen::MatrixXd u = Eigen::MatrixXd::Zero(d, d);
+          u.selfadjointView<Eigen::Lower>().rankUpdate(Eigen::Map<const Eigen::MatrixXd>(x.data(), d, n));
+          u = u.selfadjointView<Eigen::Lower>();
+          stats.covariances[std::size_t(k)] = u / mass;
+        } else {
+          stats.variances.col(k) = x.colwise().squaredNorm().transpose() / mass;
+        }
       }
     }
   });
   for (Eigen::Index c : kept) stats.kept_pairs += c;
   return stats;
-}
-
-void transpose_parallel(const RowMatrix& in, RowMatrix& out) {
-  out.resize(in.cols(), in.rows());
-  const Eigen::Index tasks = (in.rows() + kFrameTask - 1) / kFrameTask;
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tasks, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
-    for (Eigen::Index b = range.begin(); b < range.end(); ++b) {
-      const Eigen::Index begin = b * kFrameTask;
-      const Eigen::Index rows = std::min(kFrameTask, in.rows() - begin);
-      out.middleCols(begin, rows) = in.middleRows(begin, rows).transpose();
-    }
-  });
 }
 
 std::vector<Eigen::MatrixXd> factor_all(GmmHmm& model, std::vector<std::string>& events) {
@@ -265,7 +277,7 @@ struct BaumWelch::State {
   Eigen::VectorXd variance;
   tbb::task_arena arena;
   Workspaces workspaces;
-  RowMatrix log_joint, by_component;
+  RowMatrix log_joint;
   std::vector<Eigen::MatrixXd> transitions;
   std::vector<Eigen::VectorXd> initial;
   std::vector<std::string> events;
@@ -295,6 +307,12 @@ BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptio
 }
 
 BaumWelch::~BaumWelch() = default;
+
+void BaumWelch::model_changed() {
+  validate(state_->model, "train");
+  check_data(state_->model, state_->data, "train");
+  state_->lower = factor_all(state_->model, state_->events);
+}
 
 IterationRecord BaumWelch::iterate() {
   State& st = *state_;
@@ -334,12 +352,11 @@ IterationRecord BaumWelch::iterate() {
     }
     record.phase_seconds.forward_backward = lap();
     // Phase 3: per-component statistics.
-    transpose_parallel(st.log_joint, st.by_component);
-    const ComponentStatistics stats = accumulate(st.data, st.by_component, model, st.options, st.workspaces);
+    const ComponentStatistics stats = accumulate(st.data, st.log_joint, model, st.options, st.workspaces);
     record.phase_seconds.statistics = lap();
     record.log_likelihood = log_likelihood;
     record.relative_change = record.iteration == 1 ? 0.0 : (log_likelihood - st.previous) / std::abs(st.previous);
-    record.statistics_fraction = double(stats.kept_pairs) / double(st.by_component.size());
+    record.statistics_fraction = double(stats.kept_pairs) / double(st.log_joint.size());
     st.previous = log_likelihood;
     // M-step, and the factors the next E-step needs.
     maximize(model, stats, transition_total, initial_total, st.variance, st.options, st.events);

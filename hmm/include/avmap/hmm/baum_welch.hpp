@@ -83,6 +83,9 @@ class BaumWelch {
 
   // One E-step (the log-likelihood of the current model) and M-step.
   IterationRecord iterate();
+  // Call after changing the model from outside (e.g. tying or resetting
+  // parameters) between iterations: re-validates and re-factors it.
+  void model_changed();
 
  private:
   struct State;

@@ -37,9 +37,15 @@ class Workspace {
     if (buffer.size() < count) buffer.resize(count);
     return buffer.data();
   }
+  // One slot of indices, for gathers.
+  Eigen::Index* reserve_indices(std::size_t count) {
+    if (indices_.size() < count) indices_.resize(count);
+    return indices_.data();
+  }
 
  private:
   std::array<std::vector<double, Eigen::aligned_allocator<double>>, kSlots> slots_;
+  std::vector<Eigen::Index> indices_;
 };
 
 }  // namespace avmap
