@@ -6,6 +6,7 @@ add_library(avmap_hmm
   src/initialize.cpp
   src/baum_welch.cpp
   src/sample.cpp
+  src/cross_modal.cpp
 )
 target_include_directories(avmap_hmm PUBLIC include)
 target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)

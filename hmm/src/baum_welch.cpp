@@ -89,26 +89,17 @@ std::vector<SequenceOutcome> run_forward_backward(const Chain& chain, int mixtur
   return outcomes;
 }
 
-// Per-component statistics of phase 3.
-struct ComponentStatistics {
-  Eigen::VectorXd occupancy;               // K: Σ_t γ_t(k) over all frames
-  Eigen::MatrixXd means;                   // d×K
-  std::vector<Eigen::MatrixXd> covariances;  // full: K of d×d, centred on `centers`
-  Eigen::MatrixXd variances;               // diagonal: d×K
-  Eigen::Index kept_pairs = 0;
-};
-
 // Phase 3. posteriors is T×K (frame-major). Components are taken in chunks
 // of up to 8 (one cache line of a posterior row); one task scans all frames
 // for its chunk, listing each component's kept frames, then reduces each
 // component's statistics in frame order: the result does not depend on
 // how chunks are spread over threads.
-ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteriors, const GmmHmm& model,
-                               const TrainingOptions& options, Workspaces& workspaces) {
+ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteriors, CovarianceType type,
+                               double threshold, const Eigen::MatrixXd* centers, Workspaces& workspaces) {
   const Eigen::Index k_count = posteriors.cols();
   const Eigen::Index total = posteriors.rows();
   const Eigen::Index d = data.dim();
-  const bool full = model.covariance == CovarianceType::full;
+  const bool full = type == CovarianceType::full;
   ComponentStatistics stats;
   stats.occupancy.resize(k_count);
   stats.means.resize(d, k_count);
@@ -117,7 +108,6 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
   else
     stats.variances.resize(d, k_count);
   std::vector<Eigen::Index> kept(std::size_t(k_count), 0);
-  const double threshold = options.posterior_threshold;
   constexpr Eigen::Index kMaxChunk = 8;
   const Eigen::Index chunk = std::clamp<Eigen::Index>(k_count / 8, 1, kMaxChunk);
   const Eigen::Index chunks = (k_count + chunk - 1) / chunk;
@@ -150,9 +140,9 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
         const Eigen::Map<const Eigen::VectorXd> weights(weight + j * total, n);
         const double mass = weights.sum();
         if (!(mass > 0.0)) {
-          stats.means.col(k) = model.means.col(k);
-          if (full) stats.covariances[std::size_t(k)] = model.covariance_of(int(k));
-          else stats.variances.col(k) = model.variances.col(k);
+          stats.means.col(k).setZero();
+          if (full) stats.covariances[std::size_t(k)] = Eigen::MatrixXd::Zero(d, d);
+          else stats.variances.col(k).setZero();
           continue;
         }
         // Gather the kept frames; the mean in frame order.
@@ -161,8 +151,8 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
         for (Eigen::Index r = 0; r < n; ++r)
           std::memcpy(x.row(r).data(), frames + rows[r] * d, sizeof(double) * std::size_t(d));
         stats.means.col(k) = x.transpose() * weights / mass;
-        const Eigen::RowVectorXd center = options.update_means ? Eigen::RowVectorXd(stats.means.col(k).transpose())
-                                                               : Eigen::RowVectorXd(model.means.col(k).transpose());
+        const Eigen::RowVectorXd center = centers ? Eigen::RowVectorXd(centers->col(k).transpose())
+                                                  : Eigen::RowVectorXd(stats.means.col(k).transpose());
         // Rows √γ_t (x_t − μ): the second moment about the centre (two-pass).
         x.rowwise() -= center;
         x.array().colwise() *= weights.array().sqrt();
@@ -352,7 +342,8 @@ IterationRecord BaumWelch::iterate() {
     }
     record.phase_seconds.forward_backward = lap();
     // Phase 3: per-component statistics.
-    const ComponentStatistics stats = accumulate(st.data, st.log_joint, model, st.options, st.workspaces);
+    const ComponentStatistics stats = accumulate(st.data, st.log_joint, model.covariance, st.options.posterior_threshold,
+                                                 st.options.update_means ? nullptr : &model.means, st.workspaces);
     record.phase_seconds.statistics = lap();
     record.log_likelihood = log_likelihood;
     record.relative_change = record.iteration == 1 ? 0.0 : (log_likelihood - st.previous) / std::abs(st.previous);
@@ -432,6 +423,18 @@ std::vector<ViterbiPath> decode(const GmmHmm& model, const SequenceSet& data, in
     });
   });
   return result;
+}
+
+ComponentStatistics component_statistics(const SequenceSet& data, const RowMatrix& posteriors, CovarianceType type,
+                                         double posterior_threshold, int threads) {
+  if (posteriors.rows() != data.total_frames())
+    fail("component_statistics: {} posterior rows for {} frames", posteriors.rows(), data.total_frames());
+  ComponentStatistics stats;
+  in_arena(threads, [&] {
+    Workspaces workspaces;
+    stats = accumulate(data, posteriors, type, posterior_threshold, nullptr, workspaces);
+  });
+  return stats;
 }
 
 Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {

@@ -106,6 +106,22 @@ std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int thre
 std::vector<ViterbiPath> decode(const GmmHmm& model, const SequenceSet& data, int threads = 0,
                                 DensityForm density = DensityForm::automatic);
 
+// Posterior-weighted statistics of `data` (Rabiner 1989 eqs. 52–53; Fu et
+// al. 2005 eq. 2): per component k, occupancy n_k = Σ_t γ_t(k), mean
+// Σ_t γ_t(k) x_t / n_k and covariance Σ_t γ_t(k)(x_t − μ_k)(x_t − μ_k)ᵀ / n_k
+// (or its diagonal), over the frames with γ_t(k) > posterior_threshold.
+// posteriors is T_total×K, one row per frame of `data`. A component with no
+// mass gets zero mean and covariance (its occupancy says so).
+struct ComponentStatistics {
+  Eigen::VectorXd occupancy;                 // K
+  Eigen::MatrixXd means;                     // d×K
+  std::vector<Eigen::MatrixXd> covariances;  // full: K of d×d
+  Eigen::MatrixXd variances;                 // diagonal: d×K
+  Eigen::Index kept_pairs = 0;               // (frame, component) pairs above the threshold
+};
+ComponentStatistics component_statistics(const SequenceSet& data, const RowMatrix& posteriors, CovarianceType type,
+                                         double posterior_threshold = 1e-10, int threads = 0);
+
 struct Posteriors {
   RowMatrix components;                 // T_total×K: γ_t(j, m), frames in data order
   std::vector<double> log_likelihoods;  // per sequence

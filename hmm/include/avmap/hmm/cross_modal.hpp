@@ -1,0 +1,123 @@
+// The three cross-modal HMM audio-to-visual mappings compared by Fu et al.
+// 2005 (§II; SPEC §1.2–1.4):
+//   R-HMM   Brand's remapping HMM: a visual HMM on [v, Δv], its audio twin by
+//           remapping (eq. 2), synthesis by audio Viterbi and the maximum-
+//           likelihood smooth trajectory (eq. 3);
+//   LMS-HMM Chen & Rao: a joint [a; v] HMM, audio Viterbi, and the
+//           conditional mean E[v | a, state] (eq. 5 with SPEC's corrected
+//           regression in place of eq. 6);
+//   HMMI    Choi & Hwang: the same joint HMM, with the visual sequence
+//           re-estimated by EM from the LMS-HMM start (eq. 7).
+#pragma once
+
+#include "avmap/hmm/baum_welch.hpp"
+#include "avmap/hmm/initialize.hpp"
+#include "avmap/hmm/model.hpp"
+#include "avmap/hmm/sequences.hpp"
+
+#include <span>
+#include <string_view>
+#include <vector>
+
+namespace avmap::hmm {
+
+enum class MappingMethod { rhmm, lms, hmmi };
+std::string_view to_string(MappingMethod method) noexcept;
+// "rhmm" | "lms" | "hmmi" (also "r-hmm", "lms-hmm"); throws naming `who`.
+MappingMethod parse_mapping_method(std::string_view text, std::string_view who);
+
+struct HmmiOptions {
+  int max_iterations = 50;
+  double tolerance = 1e-7;  // on the relative change of log p(a, v̂ | λ)
+};
+
+struct MapperOptions {
+  MappingMethod method = MappingMethod::hmmi;
+  int states = 8;
+  int mixtures = 1;
+  CovarianceType covariance = CovarianceType::full;
+  Topology topology = Topology::ergodic;
+  TrainingOptions training;
+  InitializationOptions initialization;
+  HmmiOptions hmmi;
+};
+
+// What one synthesis did (HMMI only: the EM over the visual sequence).
+struct SynthesisReport {
+  int hmmi_iterations = 0;            // M-steps done
+  bool hmmi_converged = false;
+  std::vector<double> log_likelihoods;  // log p(a, v̂ | λ) before and after each M-step
+};
+
+// A trained mapper. R-HMM keeps `visual` (on [v, Δv], 2K dims) and `audio`
+// (remapped); LMS-HMM and HMMI keep `joint` (on [a; v]) and `audio` (its
+// marginal).
+struct CrossModalHmm {
+  MappingMethod method = MappingMethod::hmmi;
+  int audio_dim = 0;
+  int visual_dim = 0;
+  GmmHmm visual;
+  GmmHmm audio;
+  GmmHmm joint;
+  HmmiOptions hmmi;
+
+  // The visual trajectory (T×K) for one audio sequence (T×D).
+  RowMatrix synthesize(ConstRowMatrixRef audio_frames, SynthesisReport* report = nullptr) const;
+  // Every sequence of `audio`, in parallel (TBB).
+  std::vector<RowMatrix> synthesize(const SequenceSet& audio_set, int threads = 0,
+                                    std::vector<SynthesisReport>* reports = nullptr) const;
+};
+
+// Throws avmap::Error naming `who` unless audio and visual hold the same
+// number of sequences of equal lengths.
+void check_pairs(const SequenceSet& audio, const SequenceSet& visual, std::string_view who);
+
+// Trains a mapper on frame-synchronous (audio, visual) sequence pairs.
+// `report`, when given, receives the Baum-Welch run of the trained HMM.
+CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
+                           const IterationCallback& on_iteration = {}, TrainingReport* report = nullptr);
+
+// Validates a mapper (shapes of its HMMs against its dimensions).
+void validate(const CrossModalHmm& mapper, std::string_view who);
+
+// ---- Building blocks (public for tests and for other mappers) ----
+
+// [v_t, v_t − v_{t−1}] per frame, Δv_0 = 0: T×2K.
+RowMatrix with_deltas(ConstRowMatrixRef visual);
+
+// The marginal HMM over dimensions [first, first + count) of `model`
+// (same π, A, c; sub-vectors of the means, sub-blocks of the covariances).
+GmmHmm marginal(const GmmHmm& model, int first, int count);
+
+// R-HMM remapping (eq. 2 with v_t replaced by a_t): an HMM with the chain and
+// weights of `visual_model` and the audio means and covariances weighted by
+// the visual HMM's component posteriors on the training set.
+GmmHmm remap(const GmmHmm& visual_model, const SequenceSet& visual_observations, const SequenceSet& audio,
+             const TrainingOptions& options);
+
+// The maximum-likelihood trajectory of eq. 3: argmax_v Σ_t log N([v_t; v_t −
+// v_{t−1}]; μ_k(t), U_k(t)) for component k(t) of a model on [v, Δv], solved
+// as the block-tridiagonal SPD system (Wᵀ P W) v = Wᵀ P μ in O(T·K³).
+RowMatrix smooth_trajectory(const GmmHmm& visual_model, std::span<const int> components);
+
+// LMS-HMM: v̂_t = Σ_m w_m (μ^v_m + U^va_m (U^aa_m)⁻¹ (a_t − μ^a_m)) over the
+// mixtures m of state q_t, w_m ∝ c_m N(a_t; μ^a_m, U^aa_m).
+RowMatrix conditional_mean(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, std::span<const int> states);
+
+// One HMMI M-step: given component posteriors γ_t(k) (T×K) of the joint
+// model on [a_t; v̂_t], the v̂ maximising Baum's auxiliary function,
+//   v̂_t = (Σ_k γ_t(k) P^vv_k)⁻¹ Σ_k γ_t(k) (P^vv_k μ^v_k − P^va_k (a_t − μ^a_k)).
+RowMatrix hmmi_m_step(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, const RowMatrix& posteriors);
+
+struct HmmiResult {
+  RowMatrix visual;
+  int iterations = 0;
+  bool converged = false;
+  std::vector<double> log_likelihoods;
+};
+// HMMI EM from `start` until the relative change of log p(a, v̂ | λ) is below
+// the tolerance or the iteration cap.
+HmmiResult hmmi_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start,
+                       const HmmiOptions& options);
+
+}  // namespace avmap::hmm
