@@ -1,12 +1,13 @@
 # avmap: cross-modal HMM audio-to-visual mapping (Fu et al., IEEE Trans. Multimedia 2005).
 #
 # Dependency list (one way only; a folder may use the ones to its right):
-#   apps    -> io hmm kernels
-#   bench   -> io hmm kernels
-#   tests   -> io hmm kernels
-#   io      -> hmm kernels        (model and data files; libzip, zlib)
-#   hmm     -> kernels            (GMM-HMM engine; oneTBB)
-#   kernels ->                    (numeric building blocks; Eigen, xsimd)
+#   apps     -> io features hmm kernels
+#   bench    -> io features hmm kernels
+#   tests    -> io features hmm kernels
+#   io       -> hmm kernels        (model, mapper and data files; libzip)
+#   features -> kernels            (front-end, metrics, synthetic data)
+#   hmm      -> kernels            (GMM-HMM engine and mappers; oneTBB)
+#   kernels  ->                    (numeric building blocks; Eigen, xsimd)
 cmake_minimum_required(VERSION 3.20)
 project(avmap VERSION 0.1.0 LANGUAGES CXX)
 
@@ -35,11 +36,13 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
 find_package(xsimd REQUIRED)
 find_package(fmt REQUIRED)
+find_package(nlohmann_json REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
 add_subdirectory(kernels)
 add_subdirectory(hmm)
+add_subdirectory(features)
 add_subdirectory(io)
 add_subdirectory(apps)
 

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   app.add_flag("--json", output.json, "Print machine-readable JSON lines");
   avmap::apps::add_hmm_commands(app, output);
   avmap::apps::add_demo_command(app, output);
+  avmap::apps::add_synthetic_command(app, output);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,9 +1,9 @@
-find_package(nlohmann_json REQUIRED)
 add_library(avmap_io
   src/files.cpp
   src/npy.cpp
   src/model_file.cpp
   src/sequences_file.cpp
+  src/mapper_file.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
 target_link_libraries(avmap_io PUBLIC avmap::hmm PRIVATE PkgConfig::LIBZIP nlohmann_json::nlohmann_json)

@@ -28,4 +28,23 @@ SequenceSet::SequenceSet(RowMatrix frames, std::vector<Eigen::Index> lengths, st
   }
 }
 
+SequenceSet SequenceSet::concatenate(const std::vector<RowMatrix>& sequences, std::string_view who) {
+  if (sequences.empty()) fail("{}: no sequences", who);
+  Eigen::Index total = 0;
+  std::vector<Eigen::Index> lengths;
+  for (std::size_t i = 0; i < sequences.size(); ++i) {
+    if (sequences[i].cols() != sequences.front().cols())
+      fail("{}: sequence {} has {} dimensions, the first {}", who, i, sequences[i].cols(), sequences.front().cols());
+    total += sequences[i].rows();
+    lengths.push_back(sequences[i].rows());
+  }
+  RowMatrix frames(total, sequences.front().cols());
+  Eigen::Index offset = 0;
+  for (const auto& s : sequences) {
+    frames.middleRows(offset, s.rows()) = s;
+    offset += s.rows();
+  }
+  return SequenceSet(std::move(frames), std::move(lengths), who);
+}
+
 }  // namespace avmap::hmm

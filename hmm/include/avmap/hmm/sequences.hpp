@@ -17,6 +17,8 @@ class SequenceSet {
   // to frames.rows(), and every value is finite (a NaN is reported with its
   // sequence, frame and dimension).
   SequenceSet(RowMatrix frames, std::vector<Eigen::Index> lengths, std::string_view who = "SequenceSet");
+  // The sequences one after the other (all of the same width).
+  static SequenceSet concatenate(const std::vector<RowMatrix>& sequences, std::string_view who = "SequenceSet");
 
   Eigen::Index size() const noexcept { return static_cast<Eigen::Index>(lengths_.size()); }
   Eigen::Index dim() const noexcept { return frames_.cols(); }

@@ -1,0 +1,7 @@
+add_library(avmap_features
+  src/metrics.cpp
+  src/synthetic.cpp
+)
+target_include_directories(avmap_features PUBLIC include)
+target_link_libraries(avmap_features PUBLIC avmap::kernels)
+add_library(avmap::features ALIAS avmap_features)

@@ -1,0 +1,69 @@
+#include "avmap/io/mapper_file.hpp"
+
+#include "avmap/kernels/error.hpp"
+
+#include <nlohmann/json.hpp>
+
+namespace avmap::io {
+
+void add_mapper_members(NpzMembers& members, const hmm::CrossModalHmm& m) {
+  hmm::validate(m, "save_mapper");
+  const nlohmann::json meta = {{"format", kMapperFormatName},
+                               {"version", kMapperFormatVersion},
+                               {"method", hmm::to_string(m.method)},
+                               {"audio_dim", m.audio_dim},
+                               {"visual_dim", m.visual_dim},
+                               {"hmmi_max_iterations", m.hmmi.max_iterations},
+                               {"hmmi_tolerance", m.hmmi.tolerance}};
+  members.emplace_back("meta", format_npy_bytes(meta.dump()));
+  if (m.method == hmm::MappingMethod::rhmm) {
+    add_model_members(members, m.visual, "visual/");
+    add_model_members(members, m.audio, "audio/");
+  } else {
+    add_model_members(members, m.joint, "joint/");
+  }
+}
+
+hmm::CrossModalHmm mapper_from_members(const std::map<std::string, NpyArray>& arrays, std::string_view where) {
+  const auto it = arrays.find("meta");
+  if (it == arrays.end()) fail("{}: not an avmap mapper (no 'meta' member)", where);
+  hmm::CrossModalHmm m;
+  try {
+    const nlohmann::json meta = nlohmann::json::parse(it->second.to_bytes_string(where));
+    const std::string format = meta.at("format").get<std::string>();
+    if (format != kMapperFormatName) fail("{}: not an avmap mapper (format '{}')", where, format);
+    const int version = meta.at("version").get<int>();
+    if (version != kMapperFormatVersion)
+      fail("{}: mapper file format version {}; this avmap reads version {}", where, version, kMapperFormatVersion);
+    m.method = hmm::parse_mapping_method(meta.at("method").get<std::string>(), where);
+    m.audio_dim = meta.at("audio_dim").get<int>();
+    m.visual_dim = meta.at("visual_dim").get<int>();
+    m.hmmi.max_iterations = meta.at("hmmi_max_iterations").get<int>();
+    m.hmmi.tolerance = meta.at("hmmi_tolerance").get<double>();
+  } catch (const nlohmann::json::exception& e) {
+    fail("{}: mapper header is invalid: {}", where, e.what());
+  }
+  if (m.method == hmm::MappingMethod::rhmm) {
+    m.visual = model_from_members(arrays, "visual/", where);
+    m.audio = model_from_members(arrays, "audio/", where);
+  } else {
+    m.joint = model_from_members(arrays, "joint/", where);
+    if (m.audio_dim < 1 || m.audio_dim >= m.joint.dim)
+      fail("{}: audio dimension {} for a joint model of dimension {}", where, m.audio_dim, m.joint.dim);
+    m.audio = hmm::marginal(m.joint, 0, m.audio_dim);
+  }
+  hmm::validate(m, where);
+  return m;
+}
+
+void save_mapper(const std::filesystem::path& path, const hmm::CrossModalHmm& mapper) {
+  NpzMembers members;
+  add_mapper_members(members, mapper);
+  write_npz(path, members);
+}
+
+hmm::CrossModalHmm load_mapper(const std::filesystem::path& path) {
+  return mapper_from_members(read_npz(path), path.string());
+}
+
+}  // namespace avmap::io

@@ -1,0 +1,228 @@
+// The cross-modal mappers: the trajectory solve against a dense solve, the
+// LMS-HMM regression against Monte Carlo, the HMMI M-step against finite
+// differences, and the paper's synthetic experiment.
+#include "avmap/hmm/cross_modal.hpp"
+
+#include "avmap/features/metrics.hpp"
+#include "avmap/features/synthetic.hpp"
+#include "avmap/hmm/emissions.hpp"
+#include "avmap/kernels/error.hpp"
+#include "avmap/kernels/gaussian.hpp"
+#include "test_support.hpp"
+
+#include <Eigen/Dense>
+#include <catch2/catch.hpp>
+
+using namespace avmap;
+using namespace avmap::hmm;
+
+namespace {
+SequenceSet to_set(const std::vector<RowMatrix>& parts) { return SequenceSet::concatenate(parts); }
+
+// Σ_t Σ_k γ_t(k) log N([a_t; v_t]; μ_k, U_k): Baum's auxiliary function in v.
+double auxiliary(const GmmHmm& joint, const RowMatrix& audio, const RowMatrix& visual, const RowMatrix& gamma) {
+  double q = 0.0;
+  for (Eigen::Index t = 0; t < audio.rows(); ++t) {
+    Eigen::VectorXd o(joint.dim);
+    o << audio.row(t).transpose(), visual.row(t).transpose();
+    for (int k = 0; k < joint.components(); ++k)
+      q += gamma(t, k) * kernels::reference::gaussian_log_density(o, joint.means.col(k), joint.covariance_of(k));
+  }
+  return q;
+}
+
+struct Experiment {
+  double cc_rhmm, cc_lms, cc_hmmi, nmse_lms, nmse_hmmi;
+};
+
+Experiment run_synthetic(features::SpeedRatio ratio, double test_switch_probability) {
+  features::SyntheticOptions g;
+  g.ratio = ratio;
+  g.sequences = 20;
+  g.length = 200;
+  const auto train = features::make_synthetic(g);
+  g.sequences = 5;
+  g.seed = 7920;
+  g.switch_probability = test_switch_probability;
+  const auto test = features::make_synthetic(g);
+  MapperOptions o;
+  o.states = 8;
+  o.training.max_iterations = 300;
+  o.training.tolerance = 1e-7;
+  o.initialization.seed = 1;
+  o.method = MappingMethod::rhmm;
+  const CrossModalHmm rhmm = train_mapper(to_set(train.audio), to_set(train.visual), o);
+  o.method = MappingMethod::lms;
+  const CrossModalHmm lms = train_mapper(to_set(train.audio), to_set(train.visual), o);
+  CrossModalHmm hmmi = lms;
+  hmmi.method = MappingMethod::hmmi;
+  const SequenceSet audio = to_set(test.audio);
+  const auto e_rhmm = features::evaluate(rhmm.synthesize(audio), test.visual);
+  const auto e_lms = features::evaluate(lms.synthesize(audio), test.visual);
+  const auto e_hmmi = features::evaluate(hmmi.synthesize(audio), test.visual);
+  return {e_rhmm.pooled.correlation.mean(), e_lms.pooled.correlation.mean(), e_hmmi.pooled.correlation.mean(),
+          e_lms.pooled.nmse.mean(), e_hmmi.pooled.nmse.mean()};
+}
+}  // namespace
+
+TEST_CASE("the R-HMM trajectory equals a dense solve of the normal equations", "[hmm][cross_modal]") {
+  std::mt19937_64 rng(61);
+  const int kv = 2;
+  const GmmHmm model = test::random_model(3, 2, 2 * kv, CovarianceType::full, rng, 1.0);
+  for (int t_count : {1, 2, 7}) {
+    std::vector<int> components(static_cast<std::size_t>(t_count));
+    for (auto& c : components) c = std::uniform_int_distribution<int>(0, model.components() - 1)(rng);
+    const RowMatrix v = smooth_trajectory(model, components);
+    // Dense: o = W v with o_t = [v_t; v_t − v_{t−1}] (Δv_0 = 0), P block diagonal.
+    const int n = t_count * kv;
+    Eigen::MatrixXd w = Eigen::MatrixXd::Zero(2 * n, n), p = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+    Eigen::VectorXd mu(2 * n);
+    for (int t = 0; t < t_count; ++t) {
+      w.block(2 * kv * t, kv * t, kv, kv).setIdentity();
+      if (t > 0) {
+        w.block(2 * kv * t + kv, kv * t, kv, kv).setIdentity();
+        w.block(2 * kv * t + kv, kv * (t - 1), kv, kv) = -Eigen::MatrixXd::Identity(kv, kv);
+      }
+      const int k = components[std::size_t(t)];
+      p.block(2 * kv * t, 2 * kv * t, 2 * kv, 2 * kv) = model.covariance_of(k).inverse();
+      mu.segment(2 * kv * t, 2 * kv) = model.means.col(k);
+    }
+    const Eigen::VectorXd dense = (w.transpose() * p * w).ldlt().solve(w.transpose() * p * mu);
+    const Eigen::VectorXd ours = Eigen::Map<const Eigen::VectorXd>(v.data(), n);
+    CHECK((ours - dense).norm() <= 1e-10 * (1.0 + dense.norm()));
+  }
+}
+
+TEST_CASE("the LMS-HMM estimate equals a Monte-Carlo conditional expectation", "[hmm][cross_modal]") {
+  // One state, two mixtures, 1-D audio and 2-D video.
+  std::mt19937_64 rng(62);
+  GmmHmm joint = make_model(1, 2, 3, CovarianceType::full, Topology::ergodic);
+  joint.log_weights << std::log(0.3), std::log(0.7);
+  joint.means << 0.0, 1.0, 1.0, -1.0, 2.0, 0.5;
+  joint.covariances[0] << 1.0, 0.6, -0.3, 0.6, 1.0, 0.1, -0.3, 0.1, 0.8;
+  joint.covariances[1] << 0.5, -0.2, 0.25, -0.2, 0.7, 0.0, 0.25, 0.0, 0.6;
+  const double a0 = 0.4, h = 0.01;
+  // Nadaraya-Watson: E[v | a ≈ a0] from joint samples, box kernel of half-width h.
+  const auto samples = hmm::sample(joint, 2000000, rng);
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  double count = 0.0;
+  for (Eigen::Index t = 0; t < samples.frames.rows(); ++t)
+    if (std::abs(samples.frames(t, 0) - a0) < h) sum += samples.frames.row(t).tail(2).transpose(), count += 1.0;
+  REQUIRE(count > 5000);
+  const Eigen::Vector2d monte_carlo = sum / count;
+  RowMatrix audio(1, 1);
+  audio << a0;
+  const std::vector<int> states = {0};
+  const RowMatrix estimate = conditional_mean(joint, 1, audio, states);
+  // Standard error ≈ σ_v / √count ≈ 0.01; allow 4 of them.
+  CHECK(std::abs(estimate(0, 0) - monte_carlo(0)) < 0.04);
+  CHECK(std::abs(estimate(0, 1) - monte_carlo(1)) < 0.04);
+}
+
+TEST_CASE("one HMMI M-step maximises the auxiliary function, and HMMI never lowers log p(a, v)", "[hmm][cross_modal]") {
+  std::mt19937_64 rng(63);
+  const int d = 3, kv = 2;
+  const GmmHmm joint = test::random_model(4, 2, d + kv, CovarianceType::full, rng, 1.5);
+  const auto seq = hmm::sample(joint, 40, rng);
+  const RowMatrix audio = seq.frames.leftCols(d);
+  RowMatrix start = seq.frames.rightCols(kv);
+  std::normal_distribution<double> normal;
+  for (Eigen::Index i = 0; i < start.size(); ++i) start.data()[i] += 0.5 * normal(rng);
+  // E-step on [a; v0].
+  RowMatrix frames(40, d + kv);
+  frames << audio, start;
+  RowMatrix gamma(40, joint.components()), states(40, joint.states);
+  Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(joint.states, joint.states);
+  Workspace w;
+  Emissions(joint).log_joint(frames, gamma, w);
+  REQUIRE_FALSE(forward_backward(make_chain(joint), joint.mixtures, gamma, states, counts, w).underflow);
+  const RowMatrix best = hmmi_m_step(joint, d, audio, gamma);
+  const double q = auxiliary(joint, audio, best, gamma);
+  CHECK(q >= auxiliary(joint, audio, start, gamma));
+  // Finite differences: a zero gradient and a maximum along every coordinate.
+  const double eps = 1e-4;
+  for (Eigen::Index t : {0, 13, 39})
+    for (int i = 0; i < kv; ++i) {
+      RowMatrix plus = best, minus = best;
+      plus(t, i) += eps;
+      minus(t, i) -= eps;
+      const double qp = auxiliary(joint, audio, plus, gamma), qm = auxiliary(joint, audio, minus, gamma);
+      CHECK(std::abs(qp - qm) / (2 * eps) < 1e-5);
+      CHECK(qp < q);
+      CHECK(qm < q);
+    }
+  const HmmiResult r = hmmi_refine(joint, d, audio, start, {100, 1e-12});
+  REQUIRE(r.log_likelihoods.size() >= 2);
+  for (std::size_t i = 1; i < r.log_likelihoods.size(); ++i)
+    CHECK(r.log_likelihoods[i] >= r.log_likelihoods[i - 1] - 1e-9 * std::abs(r.log_likelihoods[i - 1]));
+  CHECK(r.iterations == int(r.log_likelihoods.size()) - 1);
+}
+
+TEST_CASE("synthetic data: all methods map 1:1 and 2:1; one-to-many 1:2 defeats them", "[hmm][cross_modal][synthetic]") {
+  const Experiment one = run_synthetic(features::SpeedRatio::one_to_one, 0.5);
+  const Experiment two = run_synthetic(features::SpeedRatio::two_to_one, 0.5);
+  const Experiment half = run_synthetic(features::SpeedRatio::one_to_two, 0.5);
+  const Experiment half_no_switch = run_synthetic(features::SpeedRatio::one_to_two, 0.0);
+  for (const Experiment* e : {&one, &two}) {
+    CHECK(e->cc_rhmm > 0.95);
+    CHECK(e->cc_lms > 0.9);
+    CHECK(e->cc_hmmi > 0.9);
+  }
+  // LMS-HMM and HMMI fail on 1:2. R-HMM's Viterbi recovers the video phase
+  // from circle switches (which happen only at the junction); without
+  // switches in the test audio the phase is unobservable and it fails too.
+  CHECK(half.cc_lms < 0.7);
+  CHECK(half.cc_hmmi < 0.7);
+  CHECK(half_no_switch.cc_rhmm < 0.7);
+  CHECK(half_no_switch.cc_lms < 0.7);
+  // HMMI starts from LMS-HMM and only raises log p(a, v̂): its error is at most LMS-HMM's on 1:1.
+  CHECK(one.nmse_hmmi <= one.nmse_lms * (1.0 + 1e-9));
+}
+
+TEST_CASE("R-HMM works with several mixtures per state", "[hmm][cross_modal]") {
+  features::SyntheticOptions g;
+  g.sequences = 15;
+  const auto train = features::make_synthetic(g);
+  g.seed = 99;
+  g.sequences = 3;
+  const auto test = features::make_synthetic(g);
+  MapperOptions o;
+  o.method = MappingMethod::rhmm;
+  o.states = 6;
+  o.mixtures = 2;
+  o.initialization.seed = 2;
+  const CrossModalHmm m = train_mapper(to_set(train.audio), to_set(train.visual), o);
+  const auto e = features::evaluate(m.synthesize(to_set(test.audio)), test.visual);
+  CHECK(e.pooled.correlation.mean() > 0.9);
+}
+
+TEST_CASE("parallel synthesis equals one-by-one synthesis", "[hmm][cross_modal]") {
+  features::SyntheticOptions g;
+  g.sequences = 6;
+  const auto data = features::make_synthetic(g);
+  MapperOptions o;
+  o.method = MappingMethod::hmmi;
+  const CrossModalHmm m = train_mapper(to_set(data.audio), to_set(data.visual), o);
+  const SequenceSet audio = to_set(data.audio);
+  const auto all = m.synthesize(audio, 2);
+  for (Eigen::Index s = 0; s < audio.size(); ++s) CHECK(all[std::size_t(s)] == m.synthesize(audio.sequence(s)));
+}
+
+TEST_CASE("mismatched, empty and wrongly shaped mapper input gets clear errors", "[hmm][cross_modal]") {
+  features::SyntheticOptions g;
+  g.sequences = 3;
+  g.length = 50;
+  const auto data = features::make_synthetic(g);
+  const SequenceSet audio = to_set(data.audio);
+  std::vector<RowMatrix> short_visual = data.visual;
+  short_visual[1] = short_visual[1].topRows(49);
+  MapperOptions o;
+  o.states = 3;
+  CHECK_THROWS_WITH(train_mapper(audio, to_set(short_visual), o),
+                    Catch::Contains("sequence 1: audio has 50 frames, video 49"));
+  CHECK_THROWS_WITH(train_mapper(audio, to_set({data.visual[0]}), o), Catch::Contains("3 audio sequences but 1 visual"));
+  CHECK_THROWS_AS(SequenceSet(RowMatrix(0, 2), {0}), avmap::Error);
+  const CrossModalHmm m = train_mapper(audio, to_set(data.visual), o);
+  CHECK_THROWS_WITH(m.synthesize(RowMatrix::Zero(10, 3)), Catch::Contains("audio has 3 dimensions, the model expects 2"));
+  CHECK_THROWS_WITH(m.synthesize(RowMatrix::Zero(0, 2)), Catch::Contains("empty"));
+}
