@@ -172,22 +172,28 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
   return stats;
 }
 
+// Cholesky factors of every covariance (repairing singular ones), in
+// parallel over components; events are reported in component order.
 std::vector<Eigen::MatrixXd> factor_all(GmmHmm& model, std::vector<std::string>& events) {
+  const int k_count = model.components();
   std::vector<Eigen::MatrixXd> lower;
   if (model.covariance != CovarianceType::full) {
-    for (int k = 0; k < model.components(); ++k) {
+    for (int k = 0; k < k_count; ++k) {
       const int repaired = kernels::repair_variances(model.variances.col(k));
       if (repaired > 0) events.push_back(fmt::format("component {}: {} variance(s) raised to the minimum", k, repaired));
     }
     return lower;
   }
-  lower.reserve(model.covariances.size());
-  for (std::size_t k = 0; k < model.covariances.size(); ++k) {
-    kernels::CovarianceFactor f = kernels::factor_covariance(model.covariances[k]);
-    if (f.jitter > 0.0)
-      events.push_back(fmt::format("component {}: covariance was singular; added {:.3g} to its diagonal", k, f.jitter));
-    lower.push_back(std::move(f.lower));
-  }
+  lower.resize(std::size_t(k_count));
+  std::vector<double> jitter(std::size_t(k_count), 0.0);
+  tbb::parallel_for(0, k_count, [&](int k) {
+    kernels::CovarianceFactor f = kernels::factor_covariance(model.covariances[std::size_t(k)]);
+    jitter[std::size_t(k)] = f.jitter;
+    lower[std::size_t(k)] = std::move(f.lower);
+  });
+  for (int k = 0; k < k_count; ++k)
+    if (jitter[std::size_t(k)] > 0.0)
+      events.push_back(fmt::format("component {}: covariance was singular; added {:.3g} to its diagonal", k, jitter[std::size_t(k)]));
   return lower;
 }
 
