@@ -1,6 +1,8 @@
 add_library(avmap_features
   src/metrics.cpp
   src/synthetic.cpp
+  src/framing.cpp
+  src/lpc.cpp
 )
 target_include_directories(avmap_features PUBLIC include)
 target_link_libraries(avmap_features PUBLIC avmap::kernels)

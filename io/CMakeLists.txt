@@ -4,7 +4,8 @@ add_library(avmap_io
   src/model_file.cpp
   src/sequences_file.cpp
   src/mapper_file.cpp
+  src/audio.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
-target_link_libraries(avmap_io PUBLIC avmap::hmm PRIVATE PkgConfig::LIBZIP nlohmann_json::nlohmann_json)
+target_link_libraries(avmap_io PUBLIC avmap::hmm PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR nlohmann_json::nlohmann_json)
 add_library(avmap::io ALIAS avmap_io)
