@@ -3,6 +3,7 @@ add_library(avmap_features
   src/synthetic.cpp
   src/framing.cpp
   src/lpc.cpp
+  src/spectral.cpp
 )
 target_include_directories(avmap_features PUBLIC include)
 target_link_libraries(avmap_features PUBLIC avmap::kernels)

@@ -28,7 +28,7 @@ RowMatrix frame_signal(std::span<const double> samples, double sample_rate, Eige
     fail("frame_signal: sample rate, frame rate and window length must be positive");
   if (frames < 1) fail("frame_signal: at least one frame is needed, got {}", frames);
   const Eigen::Index length = window_length(sample_rate, o);
-  const Eigen::VectorXd window = hamming_window(length);
+  const Eigen::VectorXd window = o.hamming ? hamming_window(length) : Eigen::VectorXd::Ones(length);
   const auto n = Eigen::Index(samples.size());
   auto at = [&](Eigen::Index i) { return i >= 0 && i < n ? samples[std::size_t(i)] : 0.0; };
   RowMatrix out(frames, length);

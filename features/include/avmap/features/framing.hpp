@@ -14,6 +14,7 @@ struct FrameOptions {
   double frame_rate = 60.0;   // frames per second (the visual rate)
   double window_hops = 2.5;   // window length in hops (SPEC: ~2–3)
   double preemphasis = 0.97;  // α; 0 disables
+  bool hamming = true;        // false: rectangular window
 };
 
 // Samples per window for a given sample rate (even number ≥ 2).

@@ -2,6 +2,7 @@
 // real speech (tests named "sptk …", selected by `ctest -R sptk`).
 #include "avmap/features/framing.hpp"
 #include "avmap/features/lpc.hpp"
+#include "avmap/features/spectral.hpp"
 
 #include "avmap/io/audio.hpp"
 #include "avmap/io/files.hpp"
@@ -151,4 +152,36 @@ TEST_CASE("sptk: LSF agrees with SPTK lpc2lsp on real speech", "[features][lpc][
   INFO("frames compared " << compared << ", worst LSF difference " << worst << " rad");
   CHECK(compared > 100);
   CHECK(worst < 5e-5);  // measured 8.6e-6 rad: SPTK's root interpolation stops at 1e-6
+}
+
+TEST_CASE("sptk: MFCC agrees with SPTK mfcc on real speech", "[features][mfcc][sptk]") {
+  // Raw frames; SPTK pre-emphasises (y_0 = (1 − α) x_0, y_n = x_n − α x_{n−1}) and windows each one.
+  const io::Audio audio = io::read_audio(kSpeech, 16000.0);
+  FrameOptions raw;
+  raw.preemphasis = 0.0;
+  raw.hamming = false;
+  const RowMatrix frames = frame_signal(audio.samples, audio.sample_rate,
+                                        frame_count(audio.samples.size(), audio.sample_rate, 60.0), raw)
+                               .cast<float>()
+                               .cast<double>();
+  const auto dir = test::temp_dir("sptk_mfcc");
+  write_floats(dir / "frames.f32", frames);
+  // SPTK's input scale: 16-bit integers.
+  run(fmt::format("sptk sopr -m 32768 < {} | sptk mfcc -l {} -m 12 -n 20 -c 22 -a 0.97 -s 16 > {}",
+                  (dir / "frames.f32").string(), frames.cols(), (dir / "mfcc.f32").string()));
+  const RowMatrix sptk = read_floats(dir / "mfcc.f32", 12);
+  REQUIRE(sptk.rows() == frames.rows());
+  RowMatrix windowed = 32768.0 * frames;
+  const Eigen::VectorXd window = hamming_window(frames.cols());
+  for (Eigen::Index t = 0; t < windowed.rows(); ++t) {
+    for (Eigen::Index n = windowed.cols() - 1; n > 0; --n) windowed(t, n) -= 0.97 * windowed(t, n - 1);
+    windowed(t, 0) *= 1.0 - 0.97;
+    windowed.row(t) = windowed.row(t).cwiseProduct(window.transpose());
+  }
+  const RowMatrix ours = mfcc(windowed, 16000.0);
+  double worst = 0.0;
+  for (Eigen::Index t = 0; t < ours.rows(); ++t)
+    worst = std::max(worst, (ours.row(t) - sptk.row(t)).cwiseAbs().maxCoeff() / (1.0 + sptk.row(t).cwiseAbs().maxCoeff()));
+  INFO("worst relative MFCC difference " << worst);
+  CHECK(worst < 1e-6);  // measured 5.5e-8: float32 I/O
 }

@@ -1,0 +1,44 @@
+// Filterbank features of windowed frames (SPEC §2.1): mel-frequency cepstral
+// coefficients and perceptual critical-band log energies.
+//
+// MFCC follows HTK (HTK Book §5.4) as SPTK's `mfcc` does: magnitude spectrum
+// |X(k)|, k = 1…L/2 − 1, of the zero-padded L-point FFT; n triangular filters
+// with centres equally spaced on the mel scale m(f) = 1127.01048 ln(1 + f/700)
+// at c·m(fs/2)/(n+1), c = 1…n; log energies floored at `floor`; DCT-II
+// c_i = √(2/n) Σ_j e_j cos(π i (j − ½)/n), i = 1…p; liftering
+// c_i ← (1 + (Q/2) sin(π i/Q)) c_i.
+// PCBF: log energies of triangular filters equally spaced on the Bark scale
+// z(f) = 13 atan(0.00076 f) + 3.5 atan((f/7500)²) (Zwicker & Terhardt 1980),
+// from the power spectrum.
+#pragma once
+
+#include "avmap/kernels/linalg.hpp"
+
+namespace avmap::features {
+
+// Smallest power of two strictly above `length` (SPTK's default FFT length).
+Eigen::Index fft_length_for(Eigen::Index length);
+
+// |X(k)| for k = 0…L/2 of each (already windowed) frame, zero-padded to L.
+RowMatrix magnitude_spectrum(ConstRowMatrixRef frames, Eigen::Index fft_length);
+
+struct MfccOptions {
+  int coefficients = 12;  // c1…c12
+  int channels = 20;
+  int lifter = 22;        // Q; 0 disables
+  double floor = 1.0;     // of the filterbank energies before the log (SPTK -e)
+  Eigen::Index fft_length = 0;  // 0: fft_length_for(window)
+};
+
+// frames: windowed (and pre-emphasised) frames; sample_rate in Hz.
+RowMatrix mfcc(ConstRowMatrixRef frames, double sample_rate, const MfccOptions& options = {});
+
+struct CriticalBandOptions {
+  int bands = 12;
+  double floor = 1e-10;  // of the band energies before the log
+  Eigen::Index fft_length = 0;
+};
+
+RowMatrix critical_band_energies(ConstRowMatrixRef frames, double sample_rate, const CriticalBandOptions& options = {});
+
+}  // namespace avmap::features
