@@ -4,6 +4,7 @@ add_library(avmap_features
   src/framing.cpp
   src/lpc.cpp
   src/spectral.cpp
+  src/pitch.cpp
 )
 target_include_directories(avmap_features PUBLIC include)
 target_link_libraries(avmap_features PUBLIC avmap::kernels)

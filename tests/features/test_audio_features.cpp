@@ -3,6 +3,7 @@
 #include "avmap/features/framing.hpp"
 #include "avmap/features/lpc.hpp"
 #include "avmap/features/spectral.hpp"
+#include "avmap/features/pitch.hpp"
 
 #include "avmap/io/audio.hpp"
 #include "avmap/io/files.hpp"
@@ -184,4 +185,66 @@ TEST_CASE("sptk: MFCC agrees with SPTK mfcc on real speech", "[features][mfcc][s
     worst = std::max(worst, (ours.row(t) - sptk.row(t)).cwiseAbs().maxCoeff() / (1.0 + sptk.row(t).cwiseAbs().maxCoeff()));
   INFO("worst relative MFCC difference " << worst);
   CHECK(worst < 1e-6);  // measured 5.5e-8: float32 I/O
+}
+
+TEST_CASE("YIN finds the F0 of a harmonic tone and calls silence unvoiced", "[features][pitch]") {
+  const double fs = 16000.0;
+  for (double f0 : {80.0, 150.0, 233.0}) {
+    std::vector<double> x(8000, 0.0);
+    for (std::size_t n = 4000; n < x.size(); ++n)
+      for (int h = 1; h <= 5; ++h) x[n] += std::sin(2 * std::numbers::pi * f0 * h * double(n) / fs) / h;
+    const std::vector<Eigen::Index> centres = {1000, 6000};
+    const PitchTrack t = yin_pitch(x, fs, centres);
+    CHECK_FALSE(t.voiced[0]);
+    REQUIRE(t.voiced[1]);
+    CHECK(t.f0(1) == Approx(f0).epsilon(0.005));
+  }
+  PitchTrack gaps;
+  gaps.f0 = Eigen::VectorXd::Zero(6);
+  gaps.voiced = {false, true, false, false, true, false};
+  gaps.f0(1) = 100.0;
+  gaps.f0(4) = 130.0;
+  const Eigen::VectorXd filled = interpolate_unvoiced(gaps);
+  CHECK(filled(0) == 100.0);
+  CHECK(filled(2) == Approx(110.0));
+  CHECK(filled(3) == Approx(120.0));
+  CHECK(filled(5) == 130.0);
+}
+
+TEST_CASE("sptk: F0 agrees with SPTK pitch (SWIPE' and RAPT) on real speech", "[features][pitch][sptk]") {
+  const io::Audio audio = io::read_audio(kSpeech, 16000.0);
+  const auto dir = test::temp_dir("sptk_pitch");
+  write_floats(dir / "wave.f32", (32768.0 * Eigen::Map<const Eigen::RowVectorXd>(audio.samples.data(), Eigen::Index(audio.samples.size()))).eval());
+  PitchOptions o;
+  o.min_f0 = 60.0;
+  o.max_f0 = 240.0;
+  for (int algorithm : {1, 0}) {
+    INFO((algorithm == 1 ? "SWIPE'" : "RAPT"));
+    const auto out = dir / fmt::format("f0_{}.f32", algorithm);
+    run(fmt::format("sptk pitch -a {} -s 16 -p 80 -L 60 -H 240 -o 1 < {} > {}", algorithm, (dir / "wave.f32").string(), out.string()));
+    const RowMatrix reference = read_floats(out, 1);
+    std::vector<Eigen::Index> centres;
+    for (Eigen::Index i = 0; i < reference.rows(); ++i) centres.push_back(80 * i);
+    const PitchTrack ours = yin_pitch(audio.samples, 16000.0, centres, o);
+    int agree = 0, both = 0, gross = 0;
+    double relative = 0.0;
+    for (Eigen::Index i = 0; i < reference.rows(); ++i) {
+      const bool v = ours.voiced[std::size_t(i)], r = reference(i, 0) > 0.0;
+      agree += v == r;
+      if (v && r) {
+        ++both;
+        const double e = std::abs(ours.f0(i) - reference(i, 0)) / reference(i, 0);
+        if (e > 0.2) ++gross;
+        else relative += e;
+      }
+    }
+    const double agreement = double(agree) / double(reference.rows());
+    const double mean_error = relative / double(both - gross);
+    INFO("voicing agreement " << agreement << ", frames voiced in both " << both << ", gross errors " << gross
+                              << ", mean relative error " << mean_error);
+    CHECK(both > 400);
+    CHECK(agreement > 0.8);              // measured 0.876 (SWIPE'), 0.843 (RAPT)
+    CHECK(double(gross) / both < 0.02);  // measured 0
+    CHECK(mean_error < 0.035);           // measured 0.011 (SWIPE'), 0.024 (RAPT)
+  }
 }

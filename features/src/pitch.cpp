@@ -1,0 +1,100 @@
+#include "avmap/features/pitch.hpp"
+
+#include "avmap/kernels/error.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace avmap::features {
+
+std::vector<Eigen::Index> frame_centres(Eigen::Index frames, double sample_rate, double frame_rate) {
+  std::vector<Eigen::Index> c(std::size_t(std::max<Eigen::Index>(frames, 0)));
+  for (Eigen::Index k = 0; k < frames; ++k) c[std::size_t(k)] = Eigen::Index(std::llround(double(k) * sample_rate / frame_rate));
+  return c;
+}
+
+PitchTrack yin_pitch(std::span<const double> samples, double sample_rate, std::span<const Eigen::Index> centres,
+                     const PitchOptions& o) {
+  if (!(o.min_f0 > 0.0 && o.max_f0 > o.min_f0 && o.max_f0 < sample_rate / 2.0))
+    fail("yin_pitch: need 0 < min_f0 < max_f0 < fs/2, got {} and {}", o.min_f0, o.max_f0);
+  const auto tau_min = Eigen::Index(std::floor(sample_rate / o.max_f0));
+  const auto tau_max = Eigen::Index(std::ceil(sample_rate / o.min_f0));
+  const Eigen::Index window = tau_max;  // integration window W
+  const auto n = Eigen::Index(samples.size());
+  PitchTrack track;
+  track.f0 = Eigen::VectorXd::Zero(Eigen::Index(centres.size()));
+  track.aperiodicity = Eigen::VectorXd::Ones(Eigen::Index(centres.size()));
+  track.voiced.assign(centres.size(), false);
+  std::vector<double> segment(std::size_t(window + tau_max + 2)), d(std::size_t(tau_max + 2)), dn(std::size_t(tau_max + 2));
+  for (std::size_t f = 0; f < centres.size(); ++f) {
+    const Eigen::Index start = centres[f] - (window + tau_max) / 2;
+    for (std::size_t j = 0; j < segment.size(); ++j) {
+      const Eigen::Index i = start + Eigen::Index(j);
+      segment[j] = i >= 0 && i < n ? samples[std::size_t(i)] : 0.0;
+    }
+    // Difference function and its cumulative-mean normalisation.
+    d[0] = 0.0;
+    dn[0] = 1.0;
+    double running = 0.0;
+    for (Eigen::Index tau = 1; tau <= tau_max + 1; ++tau) {
+      double s = 0.0;
+      for (Eigen::Index j = 0; j < window; ++j) {
+        const double diff = segment[std::size_t(j)] - segment[std::size_t(j + tau)];
+        s += diff * diff;
+      }
+      d[std::size_t(tau)] = s;
+      running += s;
+      dn[std::size_t(tau)] = running > 0.0 ? s * double(tau) / running : 1.0;
+    }
+    // First dip below the threshold, followed down to its local minimum.
+    Eigen::Index best = -1;
+    for (Eigen::Index tau = std::max<Eigen::Index>(tau_min, 2); tau <= tau_max; ++tau) {
+      if (dn[std::size_t(tau)] < o.threshold) {
+        while (tau + 1 <= tau_max && dn[std::size_t(tau + 1)] < dn[std::size_t(tau)]) ++tau;
+        best = tau;
+        break;
+      }
+    }
+    if (best < 0) continue;
+    // Parabolic interpolation of d' around the minimum.
+    const double a = dn[std::size_t(best - 1)], b = dn[std::size_t(best)], c = dn[std::size_t(best + 1)];
+    const double denominator = a - 2.0 * b + c;
+    const double shift = denominator > 0.0 ? 0.5 * (a - c) / denominator : 0.0;
+    const double period = double(best) + std::clamp(shift, -1.0, 1.0);
+    track.f0(Eigen::Index(f)) = sample_rate / period;
+    track.voiced[f] = true;
+    track.aperiodicity(Eigen::Index(f)) = b;
+  }
+  return track;
+}
+
+Eigen::VectorXd interpolate_unvoiced(const PitchTrack& track) {
+  const Eigen::Index n = track.f0.size();
+  Eigen::VectorXd out = track.f0;
+  Eigen::Index previous = -1;
+  for (Eigen::Index t = 0; t <= n; ++t) {
+    if (t < n && !track.voiced[std::size_t(t)]) continue;
+    // Fill (previous, t) between voiced frames previous and t.
+    for (Eigen::Index u = previous + 1; u < t; ++u) {
+      if (previous < 0 && t == n) out(u) = 0.0;
+      else if (previous < 0) out(u) = track.f0(t);
+      else if (t == n) out(u) = track.f0(previous);
+      else out(u) = track.f0(previous) + (track.f0(t) - track.f0(previous)) * double(u - previous) / double(t - previous);
+    }
+    previous = t;
+  }
+  return out;
+}
+
+RowMatrix prosodic_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
+                            const FrameOptions& framing, const PitchOptions& pitch) {
+  const RowMatrix windowed = frame_signal(samples, sample_rate, frames, framing);
+  const std::vector<Eigen::Index> centres = frame_centres(frames, sample_rate, framing.frame_rate);
+  const PitchTrack track = yin_pitch(samples, sample_rate, centres, pitch);
+  RowMatrix out(frames, 2);
+  out.col(0) = (windowed.rowwise().squaredNorm().array() + 1e-10).log().matrix();
+  out.col(1) = interpolate_unvoiced(track);
+  return out;
+}
+
+}  // namespace avmap::features
