@@ -5,6 +5,8 @@ add_library(avmap_features
   src/lpc.cpp
   src/spectral.cpp
   src/pitch.cpp
+  src/transforms.cpp
+  src/audio_features.cpp
 )
 target_include_directories(avmap_features PUBLIC include)
 target_link_libraries(avmap_features PUBLIC avmap::kernels)
