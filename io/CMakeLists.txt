@@ -5,7 +5,8 @@ add_library(avmap_io
   src/sequences_file.cpp
   src/mapper_file.cpp
   src/audio.cpp
+  src/motion.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
-target_link_libraries(avmap_io PUBLIC avmap::hmm PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR nlohmann_json::nlohmann_json)
+target_link_libraries(avmap_io PUBLIC avmap::hmm PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json)
 add_library(avmap::io ALIAS avmap_io)

@@ -9,7 +9,7 @@ packages=(
   catch2 libbenchmark-dev
   libfmt-dev libcli11-dev nlohmann-json3-dev
   libzip-dev zlib1g-dev
-  libsndfile1-dev libsoxr-dev
+  libsndfile1-dev libsoxr-dev libmatio-dev
   sptk pocketsphinx-testdata
   python3 python3-numpy python3-matplotlib
 )

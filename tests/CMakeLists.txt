@@ -18,4 +18,19 @@ avmap_test(test_hmm hmm/test_forward_backward.cpp hmm/test_baum_welch.cpp hmm/te
 avmap_test(test_features features/test_metrics.cpp features/test_audio_features.cpp features/test_transforms.cpp)
 avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file.cpp io/test_mapper_file.cpp io/test_audio.cpp)
 
+# Tests on the real corpora run when the data folder exists at configure time:
+# AVMAP_DATA (environment) or ../shared/data beside the source tree.
+if(DEFINED ENV{AVMAP_DATA})
+  set(AVMAP_DATA_DIR $ENV{AVMAP_DATA})
+else()
+  get_filename_component(AVMAP_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+endif()
+if(EXISTS "${AVMAP_DATA_DIR}/stem-e2va")
+  avmap_test(test_corpus corpus/test_readers.cpp)
+  target_compile_definitions(test_corpus PRIVATE AVMAP_DATA_DIR="${AVMAP_DATA_DIR}")
+  message(STATUS "avmap: corpus tests use ${AVMAP_DATA_DIR}")
+else()
+  message(STATUS "avmap: no corpus at ${AVMAP_DATA_DIR}; corpus tests are not built")
+endif()
+
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli)
