@@ -6,6 +6,7 @@ add_library(avmap_io
   src/mapper_file.cpp
   src/audio.cpp
   src/motion.cpp
+  src/corpus.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
 target_link_libraries(avmap_io PUBLIC avmap::hmm PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json)
