@@ -7,6 +7,7 @@ add_library(avmap_io
   src/audio.cpp
   src/motion.cpp
   src/corpus.cpp
+  src/feature_cache.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
 target_link_libraries(avmap_io PUBLIC avmap::hmm PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json)

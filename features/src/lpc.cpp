@@ -54,8 +54,16 @@ namespace {
 // e^{jnω} S(e^{jω}) = s_n + 2 Σ_{k<n} s_k cos((n − k) ω).
 double cosine_series(const std::vector<double>& s, double omega) {
   const std::size_t n = (s.size() - 1) / 2;
+  // cos(mω) by the Chebyshev recurrence cos((m+1)ω) = 2 cos ω cos(mω) − cos((m−1)ω).
+  const double c1 = std::cos(omega);
+  double previous = 1.0, current = c1;  // cos(0ω), cos(1ω)
   double g = s[n];
-  for (std::size_t k = 0; k < n; ++k) g += 2.0 * s[k] * std::cos(double(n - k) * omega);
+  for (std::size_t m = 1; m <= n; ++m) {
+    g += 2.0 * s[n - m] * current;
+    const double next = 2.0 * c1 * current - previous;
+    previous = current;
+    current = next;
+  }
   return g;
 }
 
@@ -122,7 +130,7 @@ bool line_spectral_frequencies(std::span<const double> a, std::span<double> lsf)
     qs.resize(p);
     for (std::size_t k = 0; k < p; ++k) qs[k] = difference[k] + (k >= 2 ? qs[k - 2] : 0.0);
   }
-  for (int grid : {1024, 16384}) {
+  for (int grid : {256, 4096, 65536}) {
     std::vector<double> roots = unit_circle_roots(ps, grid);
     const std::vector<double> q_roots = qs.size() > 1 ? unit_circle_roots(qs, grid) : std::vector<double>{};
     roots.insert(roots.end(), q_roots.begin(), q_roots.end());

@@ -4,6 +4,7 @@
 #include "avmap/features/transforms.hpp"
 #include "avmap/features/visual.hpp"
 #include "avmap/io/corpus.hpp"
+#include "avmap/io/feature_cache.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
 #include "test_support.hpp"
@@ -81,4 +82,25 @@ TEST_CASE("STEM-E2VA utterance: frame-synchronous audio features, visual PCA and
   CHECK(pca.explained > 0.8);
   const RowMatrix back = pca.back_project(pca.project(visual[0]));
   CHECK((back - visual[0]).cwiseAbs().mean() < 1.0);  // mm
+}
+
+TEST_CASE("the feature cache returns what was stored, keyed by content and settings", "[io][corpus][cache]") {
+  const auto dir = test::temp_dir("cache");
+  std::filesystem::remove_all(dir / "entries");
+  const io::FeatureCache cache(dir / "entries");
+  io::write_file_atomically(dir / "a.txt", "first");
+  const std::string k1 = io::FeatureCache::key({dir / "a.txt"}, "lpc order 12");
+  CHECK(io::FeatureCache::key({dir / "a.txt"}, "lpc order 12") == k1);
+  CHECK(io::FeatureCache::key({dir / "a.txt"}, "lpc order 10") != k1);
+  CHECK_FALSE(cache.load(k1).has_value());
+  RowMatrix m(2, 3);
+  m << 1, 2, 3, 4, 5, 6;
+  cache.store(k1, {{"lpc", m}});
+  const auto back = cache.load(k1);
+  REQUIRE(back.has_value());
+  CHECK(back->at("lpc") == m);
+  io::write_file_atomically(dir / "a.txt", "changed");
+  CHECK(io::FeatureCache::key({dir / "a.txt"}, "lpc order 12") != k1);
+  io::write_file_atomically(dir / "entries" / (k1 + ".npz"), "garbage");
+  CHECK_FALSE(cache.load(k1).has_value());  // damaged: a miss
 }

@@ -1,0 +1,56 @@
+#include "avmap/io/feature_cache.hpp"
+
+#include "avmap/io/files.hpp"
+#include "avmap/io/npy.hpp"
+#include "avmap/kernels/error.hpp"
+
+namespace avmap::io {
+
+std::uint64_t fnv1a(std::string_view bytes, std::uint64_t seed) noexcept {
+  std::uint64_t h = seed;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+FeatureCache::FeatureCache(std::filesystem::path folder) : folder_(std::move(folder)) {
+  std::error_code ec;
+  std::filesystem::create_directories(folder_, ec);
+  if (ec) fail("{}: cannot create the feature cache folder: {}", folder_.string(), ec.message());
+}
+
+std::string FeatureCache::key(const std::vector<std::filesystem::path>& inputs, std::string_view settings) {
+  std::uint64_t h = fnv1a(settings);
+  for (const auto& path : inputs) {
+    const std::uint64_t content = fnv1a(read_file(path));
+    h = fnv1a(std::string_view(reinterpret_cast<const char*>(&content), sizeof content), h);
+  }
+  return fmt::format("{:016x}", h);
+}
+
+std::optional<std::map<std::string, RowMatrix>> FeatureCache::load(const std::string& key) const {
+  const auto path = folder_ / (key + ".npz");
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return std::nullopt;
+  try {
+    std::map<std::string, RowMatrix> out;
+    for (const auto& [name, array] : read_npz(path)) {
+      if (array.shape.size() != 2) return std::nullopt;
+      const std::vector<double> v = array.to_doubles(path.string());
+      out.emplace(name, Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]));
+    }
+    return out;
+  } catch (const Error&) {
+    return std::nullopt;  // damaged entry: recompute
+  }
+}
+
+void FeatureCache::store(const std::string& key, const std::map<std::string, RowMatrix>& matrices) const {
+  std::vector<std::pair<std::string, std::string>> members;
+  for (const auto& [name, m] : matrices) members.emplace_back(name, format_npy(m.data(), {m.rows(), m.cols()}));
+  write_npz(folder_ / (key + ".npz"), members);
+}
+
+}  // namespace avmap::io
