@@ -9,6 +9,7 @@ add_library(avmap_kernels
   src/gaussian.cpp
   src/regularize.cpp
   src/block_tridiagonal.cpp
+  src/kmeans.cpp
 )
 # Every build compiles all targets, so that each can be tested where the CPU has it.
 set_source_files_properties(src/simd_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")

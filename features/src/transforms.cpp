@@ -1,6 +1,7 @@
 #include "avmap/features/transforms.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/kmeans.hpp"
 
 #include <Eigen/Eigenvalues>
 
@@ -80,6 +81,15 @@ LinearDiscriminant LinearDiscriminant::fit(ConstRowMatrixRef x, std::span<const 
   lda.projection = solver.eigenvectors().rightCols(dims).rowwise().reverse() * std::sqrt(double(n));
   lda.eigenvalues = solver.eigenvalues().tail(dims).reverse();
   return lda;
+}
+
+LinearDiscriminant LinearDiscriminant::fit_to_visual(ConstRowMatrixRef audio, ConstRowMatrixRef visual, int dims,
+                                                     int codewords, std::uint64_t seed) {
+  if (audio.rows() != visual.rows())
+    fail("LinearDiscriminant::fit_to_visual: {} audio frames but {} visual frames", audio.rows(), visual.rows());
+  if (codewords < 2) fail("LinearDiscriminant::fit_to_visual: need at least 2 codewords, got {}", codewords);
+  const kernels::KMeansResult classes = kernels::kmeans(visual, codewords, seed);
+  return fit(audio, classes.labels, dims);
 }
 
 RowMatrix LinearDiscriminant::apply(ConstRowMatrixRef x) const {

@@ -96,3 +96,28 @@ TEST_CASE("PCA keeps the largest-variance directions and back-projects in least 
   CHECK(z.colwise().mean().cwiseAbs().maxCoeff() < 1e-9);
   CHECK((z.colwise().squaredNorm() / double(z.rows())).array().sqrt().isApprox(Eigen::RowVectorXd::Ones(5).array(), 1e-12));
 }
+
+TEST_CASE("LDA to 10 dimensions with classes from k-means of the visual vectors", "[features][transforms]") {
+  // Audio (150-D) carries the visual position linearly in a few directions.
+  std::mt19937_64 rng(83);
+  std::normal_distribution<double> normal;
+  const int n = 3000;
+  RowMatrix visual(n, 4), audio(n, 150);
+  const Eigen::MatrixXd mixing = Eigen::MatrixXd::Random(4, 150);
+  for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < 4; ++k) visual(i, k) = normal(rng);
+    for (int k = 0; k < 150; ++k) audio(i, k) = normal(rng);
+    audio.row(i) += 2.0 * visual.row(i) * mixing;
+  }
+  const LinearDiscriminant lda = LinearDiscriminant::fit_to_visual(audio, visual, 10, 32, 1);
+  const RowMatrix y = lda.apply(audio);
+  CHECK(y.cols() == 10);
+  // The leading discriminants recover the visual signal: a linear fit of the
+  // visual vector from the 10 LDA dimensions explains most of its variance.
+  Eigen::MatrixXd design(n, 11);
+  design << y, Eigen::VectorXd::Ones(n);
+  const Eigen::MatrixXd fit = design.colPivHouseholderQr().solve(visual);
+  const double explained = 1.0 - (design * fit - visual).squaredNorm() / (visual.rowwise() - visual.colwise().mean()).squaredNorm();
+  CHECK(explained > 0.9);
+  CHECK_THROWS_AS(LinearDiscriminant::fit_to_visual(audio, visual.topRows(10), 10), avmap::Error);
+}

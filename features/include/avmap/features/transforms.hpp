@@ -5,6 +5,7 @@
 
 #include "avmap/kernels/linalg.hpp"
 
+#include <cstdint>
 #include <span>
 #include <vector>
 
@@ -35,6 +36,12 @@ struct LinearDiscriminant {
   // mismatch, fewer than 2 classes, or k > d.
   static LinearDiscriminant fit(ConstRowMatrixRef x, std::span<const int> labels, int dims, double ridge = 1e-8);
   RowMatrix apply(ConstRowMatrixRef x) const;  // (x − mean) W
+
+  // The paper's LDA of COMB (SPEC §2.1): classes are the k-means codewords
+  // (greedy k-means++, `seed`) of the frame-synchronous training visual
+  // vectors; audio and visual have one row per frame.
+  static LinearDiscriminant fit_to_visual(ConstRowMatrixRef audio, ConstRowMatrixRef visual, int dims = 10,
+                                          int codewords = 32, std::uint64_t seed = 0);
 };
 
 // PCA to k components; least-squares back-projection (the components are

@@ -1,8 +1,9 @@
-// k-means (with k-means++ seeding) and the initial GMM-HMM built from it.
+// The initial GMM-HMM for Baum-Welch, built from k-means.
 #pragma once
 
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sequences.hpp"
+#include "avmap/kernels/kmeans.hpp"
 #include "avmap/kernels/regularize.hpp"
 
 #include <cstdint>
@@ -10,17 +11,9 @@
 
 namespace avmap::hmm {
 
-struct KMeansResult {
-  Eigen::MatrixXd centers;     // d×k
-  std::vector<int> labels;     // one per point
-  std::vector<Eigen::Index> sizes;
-};
-
-// Lloyd's algorithm from greedy k-means++ seeds (Arthur & Vassilvitskii 2007;
-// 2 + ⌊log k⌋ candidates per centre, as scikit-learn),
-// deterministic for a given seed. A cluster that empties is re-seeded at the
-// point farthest from its centre. Needs at least one point.
-KMeansResult kmeans(ConstRowMatrixRef points, int k, std::uint64_t seed, int iterations = 25);
+// k-means lives in kernels/ (features/ uses it too).
+using kernels::KMeansResult;
+using kernels::kmeans;
 
 // Per-dimension population variance of all frames.
 Eigen::VectorXd global_variance(const SequenceSet& data);
