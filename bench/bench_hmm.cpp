@@ -7,6 +7,7 @@
 #include "avmap/hmm/initialize.hpp"
 #include "avmap/hmm/sample.hpp"
 #include "gemm_reference.hpp"
+#include "random_model.hpp"
 
 #include <Eigen/Dense>
 #include <benchmark/benchmark.h>
@@ -23,23 +24,6 @@ namespace {
 constexpr int kSequences = 240;
 constexpr int kLength = 180;
 
-GmmHmm random_model(int n, int m, int d, std::mt19937_64& rng) {
-  GmmHmm model = make_model(n, m, d, CovarianceType::full, Topology::ergodic);
-  std::normal_distribution<double> normal;
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) model.log_transition(i, j) = std::log(i == j ? 0.8 : 0.2 / std::max(n - 1, 1));
-  if (n == 1) model.log_transition(0, 0) = 0.0;
-  for (int k = 0; k < n * m; ++k) {
-    Eigen::MatrixXd b(d, d);
-    for (int r = 0; r < d; ++r) {
-      model.means(r, k) = 2.0 * normal(rng);
-      for (int c = 0; c < d; ++c) b(r, c) = 0.3 * normal(rng);
-    }
-    model.covariances[std::size_t(k)] = b * b.transpose() + Eigen::MatrixXd::Identity(d, d);
-  }
-  return model;
-}
-
 struct Setup {
   SequenceSet data;
   GmmHmm start;
@@ -52,7 +36,7 @@ const Setup& setup(int d, int n, int m) {
   auto& slot = cache[{d, n, m}];
   if (!slot) {
     std::mt19937_64 rng(std::uint64_t(d * 1000 + n * 10 + m));
-    const GmmHmm truth = random_model(n, m, d, rng);
+    const GmmHmm truth = bench::random_model(n, m, d, 2.0, rng);
     RowMatrix frames(Eigen::Index(kSequences) * kLength, d);
     for (int s = 0; s < kSequences; ++s)
       frames.middleRows(Eigen::Index(s) * kLength, kLength) = sample(truth, kLength, rng).frames;
@@ -119,7 +103,7 @@ void baum_welch_sizes(benchmark::internal::Benchmark* b) {
 void forward_backward_frames(benchmark::State& state) {
   const int n = int(state.range(0));
   std::mt19937_64 rng(5);
-  const GmmHmm model = random_model(n, 1, 1, rng);
+  const GmmHmm model = bench::random_model(n, 1, 1, 2.0, rng);
   const Chain chain = make_chain(model);
   std::normal_distribution<double> normal;
   RowMatrix log_joint(kLength, n);

@@ -6,6 +6,7 @@
 //   bench_mappers --benchmark_format=json
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/sample.hpp"
+#include "random_model.hpp"
 
 #include <benchmark/benchmark.h>
 
@@ -39,19 +40,7 @@ const Setup& setup(int audio_dim, int n, int m) {
   if (slot) return *slot;
   std::mt19937_64 rng(std::uint64_t(audio_dim * 100 + n * 10 + m));
   const int d = audio_dim + kVisual;
-  GmmHmm truth = make_model(n, m, d, CovarianceType::full, Topology::ergodic);
-  std::normal_distribution<double> normal;
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) truth.log_transition(i, j) = std::log(i == j ? 0.8 : 0.2 / std::max(n - 1, 1));
-  if (n == 1) truth.log_transition(0, 0) = 0.0;
-  for (int k = 0; k < n * m; ++k) {
-    Eigen::MatrixXd b(d, d);
-    for (int r = 0; r < d; ++r) {
-      truth.means(r, k) = 1.5 * normal(rng);
-      for (int c = 0; c < d; ++c) b(r, c) = 0.3 * normal(rng);
-    }
-    truth.covariances[std::size_t(k)] = b * b.transpose() + Eigen::MatrixXd::Identity(d, d);
-  }
+  const GmmHmm truth = bench::random_model(n, m, d, 1.5, rng);
   std::mt19937_64 a_rng(1), v_rng(1);  // same draws for both streams: frame-synchronous pairs
   const SequenceSet train_audio = sample_set(truth, 240, 180, 0, audio_dim, a_rng);
   const SequenceSet train_visual = sample_set(truth, 240, 180, audio_dim, kVisual, v_rng);

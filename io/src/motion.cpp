@@ -109,15 +109,13 @@ bool numbers(std::string_view line, std::vector<double>& out) {
   return true;
 }
 
-// Rows of numbers of a whitespace-separated text file, each of `columns` values.
-std::vector<std::vector<double>> numeric_rows(const std::filesystem::path& path, std::size_t columns) {
-  const std::string name = path.string();
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", name);
-  const std::string text = read_file(path);
+// The non-blank lines of `text` from byte `start` on (numbered from
+// `first_line`) as rows of numbers, each of `columns` values.
+std::vector<std::vector<double>> parse_rows(const std::string& text, std::size_t start, std::size_t first_line,
+                                            std::size_t columns, std::string_view name) {
   std::vector<std::vector<double>> rows;
   std::vector<double> row;
-  std::size_t start = 0, line = 0;
+  std::size_t line = first_line - 1;
   while (start < text.size()) {
     std::size_t end = text.find('\n', start);
     if (end == std::string::npos) end = text.size();
@@ -131,6 +129,17 @@ std::vector<std::vector<double>> numeric_rows(const std::filesystem::path& path,
   }
   if (rows.empty()) fail("{}: no frames", name);
   return rows;
+}
+
+std::string read_existing(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", path.string());
+  return read_file(path);
+}
+
+// Rows of numbers of a whitespace-separated text file, each of `columns` values.
+std::vector<std::vector<double>> numeric_rows(const std::filesystem::path& path, std::size_t columns) {
+  return parse_rows(read_existing(path), 0, 1, columns, path.string());
 }
 
 std::vector<std::string> xy_names(std::initializer_list<const char*> sensors) {
@@ -240,9 +249,7 @@ Motion read_xrmb(const std::filesystem::path& path) {
 Motion read_marker_csv(const std::filesystem::path& path, double rate) {
   const std::string name = path.string();
   if (!(rate > 0.0)) fail("{}: the marker rate must be positive", name);
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", name);
-  const std::string text = read_file(path);
+  const std::string text = read_existing(path);
   const std::size_t first_end = text.find('\n');
   const std::string header = text.substr(0, first_end);
   Motion m;
@@ -256,22 +263,10 @@ Motion read_marker_csv(const std::filesystem::path& path, double rate) {
     m.channels.push_back(field);
     p = e + 1;
   }
-  std::vector<double> values, row;
-  std::size_t start = first_end == std::string::npos ? text.size() : first_end + 1, line = 1;
-  Eigen::Index frames = 0;
-  while (start < text.size()) {
-    std::size_t end = text.find('\n', start);
-    if (end == std::string::npos) end = text.size();
-    ++line;
-    const std::string_view l(text.data() + start, end - start);
-    start = end + 1;
-    if (l.find_first_not_of(" \t\r") == std::string_view::npos) continue;
-    if (!numbers(l, row)) fail("{}: line {}: not a list of numbers", name, line);
-    if (row.size() != m.channels.size()) fail("{}: line {}: {} values for {} channels", name, line, row.size(), m.channels.size());
-    values.insert(values.end(), row.begin(), row.end());
-    ++frames;
-  }
-  if (frames == 0) fail("{}: no frames", name);
+  const auto rows = parse_rows(text, first_end == std::string::npos ? text.size() : first_end + 1, 2, m.channels.size(), name);
+  const auto frames = Eigen::Index(rows.size());
+  std::vector<double> values;
+  for (const auto& r : rows) values.insert(values.end(), r.begin(), r.end());
   m.samples = Eigen::Map<const RowMatrix>(values.data(), frames, Eigen::Index(m.channels.size()));
   fill_missing(m, name);
   return m;
