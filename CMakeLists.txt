@@ -4,7 +4,8 @@
 #   apps     -> io features hmm kernels
 #   bench    -> io features hmm kernels
 #   tests    -> io features hmm kernels
-#   io       -> hmm kernels        (model, mapper and data files; libzip)
+#   io       -> features hmm kernels (model, mapper, transform and corpus files;
+#                                   libzip, libsndfile, soxr, matio)
 #   features -> kernels            (front-end, metrics, synthetic data)
 #   hmm      -> kernels            (GMM-HMM engine and mappers; oneTBB)
 #   kernels  ->                    (numeric building blocks; Eigen, xsimd)

@@ -8,7 +8,8 @@ add_library(avmap_io
   src/motion.cpp
   src/corpus.cpp
   src/feature_cache.cpp
+  src/transform_file.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
-target_link_libraries(avmap_io PUBLIC avmap::hmm PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json)
+target_link_libraries(avmap_io PUBLIC avmap::hmm avmap::features PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json)
 add_library(avmap::io ALIAS avmap_io)
