@@ -31,7 +31,7 @@ if(AVMAP_NATIVE)
   add_compile_options(-march=native)
 endif()
 # -Wno-maybe-uninitialized: GCC 12 false positives inside its own AVX-512 intrinsic headers.
-add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized -Wno-missing-field-initializers)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)

@@ -9,6 +9,8 @@ add_library(avmap_io
   src/corpus.cpp
   src/feature_cache.cpp
   src/transform_file.cpp
+  src/dataset.cpp
+  src/av_model.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
 target_link_libraries(avmap_io PUBLIC avmap::hmm avmap::features PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json)
