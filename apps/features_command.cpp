@@ -2,8 +2,7 @@
 #include "commands.hpp"
 
 #include "avmap/features/audio_features.hpp"
-#include "avmap/features/visual.hpp"
-#include "avmap/io/corpus.hpp"
+#include "avmap/io/dataset.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -36,56 +35,50 @@ std::vector<std::string> column_names(const std::string& base, Eigen::Index per_
 }
 
 void run_features(const FeaturesOptions& o, const Output& output) {
-  features::AudioFeatureOptions audio_options;
-  audio_options.framing.frame_rate = o.frame_rate;
-  io::Audio audio;
-  io::Motion motion;
-  std::string format;
+  io::DatasetOptions data;
+  data.sample_rate = o.sample_rate;
+  data.audio.framing.frame_rate = o.frame_rate;
+  const bool visual = o.set == "visual" || o.set == "articulators";
+  io::UtteranceStreams streams;
+  std::vector<std::string> visual_names, articulator_names;
   if (!o.audio.empty()) {
-    audio = io::read_audio(o.audio, o.sample_rate);
+    if (visual) fail("features: set '{}' needs an utterance with motion, not a bare audio file", o.set);
+    const io::Audio audio = io::read_audio(o.audio, o.sample_rate);
+    const Eigen::Index frames = features::frame_count(audio.samples.size(), audio.sample_rate, o.frame_rate);
+    streams.audio = features::compute_audio_features(audio.samples, audio.sample_rate, frames, data.audio);
   } else {
     if (o.utterance.empty()) fail("features: give --utterance ID (with --stem-e2va or --manifest) or --audio FILE");
     const io::Corpus corpus = !o.manifest.empty() ? io::load_manifest(o.manifest)
                               : !o.stem.empty()   ? io::stem_e2va(o.stem)
                                                   : (fail("features: give --stem-e2va ROOT or --manifest FILE"), io::Corpus{});
-    const io::Utterance* u = nullptr;
+    std::vector<io::Utterance> chosen;
     for (const auto& c : corpus.utterances)
-      if (c.id == o.utterance) u = &c;
-    if (!u) fail("features: no utterance '{}' in {}", o.utterance, corpus.name);
-    io::LoadedUtterance loaded = io::load_utterance(corpus, *u, o.sample_rate);
-    audio = std::move(loaded.audio);
-    motion = std::move(loaded.motion);
-    format = corpus.motion_format;
+      if (c.id == o.utterance) chosen.push_back(c);
+    if (chosen.empty()) fail("features: no utterance '{}' in {}", o.utterance, corpus.name);
+    streams = std::move(io::load_streams(corpus, chosen, data).front());
+    const io::VisualLayout layout = io::visual_layout(corpus.motion_format);
+    visual_names = layout.channels;
+    for (const auto& a : layout.articulators) articulator_names.push_back(a.name);
   }
-  const Eigen::Index frames = features::frame_count(audio.samples.size(), audio.sample_rate, o.frame_rate);
   RowMatrix values;
   std::vector<std::string> names;
-  if (o.set == "visual" || o.set == "articulators") {
-    if (motion.samples.size() == 0) fail("features: set '{}' needs an utterance with motion", o.set);
-    const io::VisualLayout layout = io::visual_layout(format);
-    const io::Motion resampled = io::resample_motion(motion, o.frame_rate, frames);
-    values = io::select_channels(resampled, layout.channels, o.utterance);
-    names = layout.channels;
-    if (o.set == "articulators") {
-      std::vector<features::ArticulatorDefinition> defs;
-      names.clear();
-      for (const auto& a : layout.articulators) {
-        defs.push_back({a.name, resampled.channel(a.plus, o.utterance), resampled.channel(a.minus, o.utterance)});
-        names.push_back(a.name);
-      }
-      values = features::articulators(resampled.samples, defs);
-    }
+  if (o.set == "visual") {
+    values = streams.visual;
+    names = visual_names;
+  } else if (o.set == "articulators") {
+    values = streams.articulators;
+    names = articulator_names;
   } else {
     const features::FeatureSet set = features::parse_feature_set(o.set, "features");
-    const features::AudioFeatures f = features::compute_audio_features(audio.samples, audio.sample_rate, frames, audio_options);
-    values = features::feature_matrix(f, set, o.context, audio_options.context);
+    const auto& a = data.audio;
+    values = features::feature_matrix(streams.audio, set, o.context, a.context);
     if (set == features::FeatureSet::comb) {
       for (const char* part : {"pp", "lpc", "lsf", "mfcc", "pcbf"}) {
-        const auto n = column_names(part, std::string(part) == "pp" ? 2 : audio_options.order, true, audio_options.context);
+        const auto n = column_names(part, std::string(part) == "pp" ? 2 : a.order, true, a.context);
         names.insert(names.end(), n.begin(), n.end());
       }
     } else {
-      names = column_names(o.set, values.cols() / (o.context ? 3 : 1), o.context, audio_options.context);
+      names = column_names(o.set, values.cols() / (o.context ? 3 : 1), o.context, a.context);
     }
   }
   std::string csv = "frame,time";

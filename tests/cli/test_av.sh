@@ -7,9 +7,7 @@ avmap=$1
 work=$2
 data=$3
 rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
-failures=0
-pass() { echo "ok: $1"; }
-failed() { echo "FAILED: $1"; failures=$((failures + 1)); }
+source "$(dirname "$0")/lib.sh"
 stem=$data/stem-e2va
 # Six training utterances of one speaker, as a manifest.
 {
@@ -46,14 +44,6 @@ else
   failed "eval"; cat eval.log
 fi
 
-expect_error() {  # description, expected message fragment, output file that must not appear, command...
-  local what=$1 fragment=$2 output=$3; shift 3
-  rm -f "$output"
-  if "$@" > err.out 2> err.log; then failed "$what: exit status 0"; return; fi
-  if [ "$(wc -l < err.log)" -ne 1 ] || ! grep -q -- "$fragment" err.log; then failed "$what: message"; cat err.log; return; fi
-  if [ -e "$output" ]; then failed "$what: left $output"; return; fi
-  pass "$what"
-}
 expect_error "N < 1" "--states must be at least 1" out.npz "$avmap" train --manifest mini.json --states 0 -o out.npz
 expect_error "unknown feature" "unknown feature set 'plp'" out.npz "$avmap" train --manifest mini.json --features plp -o out.npz
 expect_error "missing manifest" "absent.json: no such file" out.npz "$avmap" train --manifest absent.json -o out.npz
@@ -83,5 +73,4 @@ with zipfile.ZipFile("model.npz") as z, zipfile.ZipFile("future.npz", "w") as ou
 PY
 expect_error "model from another version" "format version 99" out.csv "$avmap" synth --model future.npz --audio "$stem/wavfiles/CXYFIA01.wav" -o out.csv
 
-echo "$((10 - failures)) passed, $failures failed"
-[ "$failures" -eq 0 ]
+finish

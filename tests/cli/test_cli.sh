@@ -5,9 +5,7 @@ set -u
 avmap=$1
 work=$2
 rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
-failures=0
-pass() { echo "ok: $1"; }
-failed() { echo "FAILED: $1"; failures=$((failures + 1)); }
+source "$(dirname "$0")/lib.sh"
 
 # Three sequences of 2-D frames from two well-separated clusters.
 awk 'BEGIN { srand(7); for (s = 0; s < 3; s++) { for (t = 0; t < 60; t++) {
@@ -44,23 +42,14 @@ else
 fi
 
 # Bad input: one clear line on stderr, non-zero exit, no output file.
-expect_error() {  # description, expected message fragment, command...
-  local what=$1 fragment=$2; shift 2
-  rm -f out.npz
-  if "$@" > err.out 2> err.log; then failed "$what: exit status 0"; return; fi
-  if [ "$(wc -l < err.log)" -ne 1 ] || ! grep -q -- "$fragment" err.log; then failed "$what: message"; cat err.log; return; fi
-  if [ -e out.npz ]; then failed "$what: left an output file"; return; fi
-  pass "$what"
-}
-expect_error "missing data file" "absent.csv: no such file" "$avmap" hmm fit --data absent.csv --states 2 -o out.npz
-expect_error "zero states" "--states must be at least 1" "$avmap" hmm fit --data frames.csv --states 0 -o out.npz
+expect_error "missing data file" "absent.csv: no such file" out.npz "$avmap" hmm fit --data absent.csv --states 2 -o out.npz
+expect_error "zero states" "--states must be at least 1" out.npz "$avmap" hmm fit --data frames.csv --states 0 -o out.npz
 printf '1,2\n3,nan\n' > nan.csv
-expect_error "NaN in data" "nan.csv: sequence 0, frame 1, dimension 1 is nan" "$avmap" hmm fit --data nan.csv --states 1 -o out.npz
+expect_error "NaN in data" "nan.csv: sequence 0, frame 1, dimension 1 is nan" out.npz "$avmap" hmm fit --data nan.csv --states 1 -o out.npz
 printf 'not a model' > junk.npz
-expect_error "corrupt model" "junk.npz: " "$avmap" hmm score --model junk.npz --data frames.csv
-expect_error "unknown covariance" "unknown covariance type 'bogus'" "$avmap" hmm fit --data frames.csv --states 2 --cov bogus -o out.npz
+expect_error "corrupt model" "junk.npz: " out.npz "$avmap" hmm score --model junk.npz --data frames.csv
+expect_error "unknown covariance" "unknown covariance type 'bogus'" out.npz "$avmap" hmm fit --data frames.csv --states 2 --cov bogus -o out.npz
 printf '1,2,3\n' > three.csv
-expect_error "dimension mismatch" "data have 3 dimensions, the model 2" "$avmap" hmm score --model model.npz --data three.csv
+expect_error "dimension mismatch" "data have 3 dimensions, the model 2" out.npz "$avmap" hmm score --model model.npz --data three.csv
 
-echo "$((11 - failures)) passed, $failures failed"
-[ "$failures" -eq 0 ]
+finish

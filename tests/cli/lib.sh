@@ -1,0 +1,19 @@
+# Shared helpers of the CLI test scripts: pass/failed counters and
+# expect_error, which checks one clear line on stderr, a non-zero exit and
+# that no output file was left.
+failures=0
+passes=0
+pass() { echo "ok: $1"; passes=$((passes + 1)); }
+failed() { echo "FAILED: $1"; failures=$((failures + 1)); }
+expect_error() {  # description, expected message fragment, output file that must not appear, command...
+  local what=$1 fragment=$2 output=$3; shift 3
+  rm -f "$output"
+  if "$@" > err.out 2> err.log; then failed "$what: exit status 0"; return; fi
+  if [ "$(wc -l < err.log)" -ne 1 ] || ! grep -q -- "$fragment" err.log; then failed "$what: message"; cat err.log; return; fi
+  if [ -e "$output" ]; then failed "$what: left $output"; return; fi
+  pass "$what"
+}
+finish() {
+  echo "$passes passed, $failures failed"
+  [ "$failures" -eq 0 ]
+}
