@@ -150,9 +150,9 @@ void run_synth(const SynthOptions& o, const Output& output) {
   features::AudioFeatureOptions a;
   a.framing.frame_rate = model.frame_rate;
   const Eigen::Index frames = features::frame_count(audio.samples.size(), audio.sample_rate, model.frame_rate);
-  const auto f = features::compute_audio_features(audio.samples, audio.sample_rate, frames, a);
   if (frames <= 2 * model.context_offset && model.context)
     fail("synth: {} is {} frames long, shorter than the ±{}-frame context", o.audio, frames, model.context_offset);
+  const auto f = features::compute_audio_features(audio.samples, audio.sample_rate, frames, a);
   const io::AvModel::Prediction p = model.predict(f);
   std::string csv = "frame,time";
   for (Eigen::Index c = 0; c < p.components.cols(); ++c) csv += fmt::format(",pc_{}", c + 1);

@@ -31,7 +31,7 @@ AudioFeatures compute_audio_features(std::span<const double> samples, double sam
   if (samples.empty()) fail("compute_audio_features: no samples");
   AudioFeatures f;
   const RowMatrix windowed = frame_signal(samples, sample_rate, frames, o.framing);
-  f.pp = prosodic_features(samples, sample_rate, frames, o.framing, o.pitch);
+  f.pp = prosodic_features(windowed, samples, sample_rate, o.framing.frame_rate, o.pitch);
   f.lpc.resize(frames, o.order);
   Eigen::VectorXd gain(frames);
   linear_prediction(windowed, o.order, f.lpc, gain);

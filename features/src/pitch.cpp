@@ -86,10 +86,10 @@ Eigen::VectorXd interpolate_unvoiced(const PitchTrack& track) {
   return out;
 }
 
-RowMatrix prosodic_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
-                            const FrameOptions& framing, const PitchOptions& pitch) {
-  const RowMatrix windowed = frame_signal(samples, sample_rate, frames, framing);
-  const std::vector<Eigen::Index> centres = frame_centres(frames, sample_rate, framing.frame_rate);
+RowMatrix prosodic_features(ConstRowMatrixRef windowed, std::span<const double> samples, double sample_rate,
+                            double frame_rate, const PitchOptions& pitch) {
+  const Eigen::Index frames = windowed.rows();
+  const std::vector<Eigen::Index> centres = frame_centres(frames, sample_rate, frame_rate);
   const PitchTrack track = yin_pitch(samples, sample_rate, centres, pitch);
   RowMatrix out(frames, 2);
   out.col(0) = (windowed.rowwise().squaredNorm().array() + 1e-10).log().matrix();

@@ -40,9 +40,10 @@ std::vector<Eigen::Index> frame_centres(Eigen::Index frames, double sample_rate,
 // neighbouring voiced frames (held constant at the ends; 0 if none is voiced).
 Eigen::VectorXd interpolate_unvoiced(const PitchTrack& track);
 
-// PP: frames × 2, [log(Σ w_n² x_n² + 1e-10) of the windowed frame, F0 in Hz
-// with unvoiced frames interpolated].
-RowMatrix prosodic_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
-                            const FrameOptions& framing = {}, const PitchOptions& pitch = {});
+// PP: frames × 2, [log(Σ w_n² x_n² + 1e-10) of each windowed frame (the
+// rows of `windowed`, as frame_signal makes them), F0 in Hz at the frame
+// centres with unvoiced frames interpolated].
+RowMatrix prosodic_features(ConstRowMatrixRef windowed, std::span<const double> samples, double sample_rate,
+                            double frame_rate, const PitchOptions& pitch = {});
 
 }  // namespace avmap::features
