@@ -1,5 +1,6 @@
 // avmap train | synth | eval: the audio-to-visual mappers on real corpora.
 #include "commands.hpp"
+#include "corpus_options.hpp"
 
 #include "avmap/io/av_model.hpp"
 #include "avmap/io/files.hpp"
@@ -13,39 +14,6 @@
 
 namespace avmap::apps {
 namespace {
-
-struct CorpusOptions {
-  std::string stem, manifest, speaker, split;
-  std::string cache;
-  int threads = 0;
-
-  io::Corpus corpus() const {
-    if (!manifest.empty()) return io::load_manifest(manifest);
-    if (!stem.empty()) return io::stem_e2va(stem);
-    fail("give --stem-e2va DIR or --manifest FILE");
-  }
-  std::vector<io::Utterance> utterances(const io::Corpus& c) const {
-    auto u = c.select(split, speaker);
-    if (u.empty()) fail("{}: no utterances in split '{}'{}", c.name, split, speaker.empty() ? "" : " for speaker " + speaker);
-    return u;
-  }
-  io::DatasetOptions dataset() const {
-    io::DatasetOptions d;
-    d.cache = cache;
-    d.threads = threads;
-    return d;
-  }
-};
-
-void add_corpus_options(CLI::App* c, CorpusOptions& o, const std::string& default_split) {
-  o.split = default_split;
-  c->add_option("--stem-e2va", o.stem, "STEM-E2VA folder (wavfiles/, matfiles/)");
-  c->add_option("--manifest", o.manifest, "Corpus manifest (JSON)");
-  c->add_option("--speaker", o.speaker, "Only this speaker's utterances");
-  c->add_option("--split", o.split, "Split to use");
-  c->add_option("--cache", o.cache, "Feature cache folder");
-  c->add_option("--threads", o.threads, "Worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
-}
 
 struct TrainOptions {
   CorpusOptions corpus;

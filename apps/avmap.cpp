@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   avmap::apps::add_synthetic_command(app, output);
   avmap::apps::add_features_command(app, output);
   avmap::apps::add_av_commands(app, output);
+  avmap::apps::add_sweep_command(app, output);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

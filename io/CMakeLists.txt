@@ -11,7 +11,8 @@ add_library(avmap_io
   src/transform_file.cpp
   src/dataset.cpp
   src/av_model.cpp
+  src/sweep.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
-target_link_libraries(avmap_io PUBLIC avmap::hmm avmap::features PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json)
+target_link_libraries(avmap_io PUBLIC avmap::hmm avmap::features PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json fmt::fmt)
 add_library(avmap::io ALIAS avmap_io)

@@ -61,8 +61,7 @@ RowMatrix feature_matrix(const AudioFeatures& f, FeatureSet set, bool context, i
     case FeatureSet::pcbf: return maybe(f.pcbf);
     case FeatureSet::comb: break;
   }
-  const RowMatrix parts[] = {with_context(f.pp, offset), with_context(f.lpc, offset), with_context(f.lsf, offset),
-                             with_context(f.mfcc, offset), with_context(f.pcbf, offset)};
+  const RowMatrix parts[] = {maybe(f.pp), maybe(f.lpc), maybe(f.lsf), maybe(f.mfcc), maybe(f.pcbf)};
   Eigen::Index columns = 0;
   for (const auto& p : parts) columns += p.cols();
   RowMatrix out(f.pp.rows(), columns);

@@ -5,7 +5,6 @@
 #include "avmap/kernels/error.hpp"
 
 #include <nlohmann/json.hpp>
-#include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -42,23 +41,16 @@ AvModel train_av_model(const std::vector<UtteranceStreams>& train, const Corpus&
   if (!is_lda(o.features)) features::parse_feature_set(o.features, "train");
   AvModel m;
   m.features = o.features;
-  m.context = is_lda(o.features) ? true : o.context;
+  m.context = o.context;
   m.context_offset = data.audio.context;
   m.sample_rate = data.sample_rate;
   m.frame_rate = data.audio.framing.frame_rate;
   m.motion_format = corpus.motion_format;
   const VisualLayout layout = visual_layout(corpus.motion_format);
   m.visual_channels = layout.channels;
-  for (const auto& a : layout.articulators) {
-    auto find = [&](const std::string& name) {
-      for (std::size_t i = 0; i < layout.channels.size(); ++i)
-        if (layout.channels[i] == name) return Eigen::Index(i);
-      return Eigen::Index(-1);
-    };
-    const Eigen::Index plus = find(a.plus), minus = find(a.minus);
-    if (plus < 0 || minus < 0) continue;  // articulator not measurable from the visual vector
+  for (const auto& a : articulator_columns(layout)) {
     m.articulator_names.push_back(a.name);
-    m.articulator_columns.emplace_back(plus, minus);
+    m.articulator_columns.emplace_back(a.plus, a.minus);
   }
   // Visual PCA, fitted on the training visual vectors.
   std::vector<RowMatrix> visual;
@@ -142,13 +134,15 @@ AvEvaluation evaluate_av_model(const AvModel& model, const std::vector<Utterance
   if (utterances.empty()) fail("eval: no utterances");
   AvEvaluation e;
   std::vector<RowMatrix> predicted(utterances.size()), truth(utterances.size());
-  tbb::task_arena arena(threads > 0 ? threads : tbb::info::default_concurrency());
-  arena.execute([&] {
+  e.reports.resize(utterances.size());
+  auto predict_all = [&] {
     tbb::parallel_for(std::size_t(0), utterances.size(), [&](std::size_t i) {
-      predicted[i] = model.predict(utterances[i].audio).articulators;
+      predicted[i] = model.predict(utterances[i].audio, &e.reports[i]).articulators;
       truth[i] = utterances[i].articulators;
     });
-  });
+  };
+  if (threads > 0) tbb::task_arena(threads).execute(predict_all);
+  else predict_all();
   for (const auto& u : utterances) e.ids.push_back(u.id);
   e.articulators = features::evaluate(predicted, truth, mean_filter);
   return e;

@@ -151,6 +151,20 @@ VisualLayout visual_layout(std::string_view format) {
   return l;
 }
 
+std::vector<ArticulatorColumns> articulator_columns(const VisualLayout& layout) {
+  auto find = [&](const std::string& name) {
+    for (std::size_t i = 0; i < layout.channels.size(); ++i)
+      if (layout.channels[i] == name) return Eigen::Index(i);
+    return Eigen::Index(-1);
+  };
+  std::vector<ArticulatorColumns> out;
+  for (const auto& a : layout.articulators) {
+    const Eigen::Index plus = find(a.plus), minus = find(a.minus);
+    if (plus >= 0 && minus >= 0) out.push_back({a.name, plus, minus});
+  }
+  return out;
+}
+
 RowMatrix select_channels(const Motion& motion, const std::vector<std::string>& names, std::string_view where) {
   RowMatrix out(motion.samples.rows(), Eigen::Index(names.size()));
   for (std::size_t i = 0; i < names.size(); ++i) out.col(Eigen::Index(i)) = motion.samples.col(motion.channel(names[i], where));

@@ -6,8 +6,8 @@ set -u
 avmap=$1
 work=$2
 data=$3
+source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
 rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
-source "$(dirname "$0")/lib.sh"
 stem=$data/stem-e2va
 # Six training utterances of one speaker, as a manifest.
 {
@@ -72,5 +72,46 @@ with zipfile.ZipFile("model.npz") as z, zipfile.ZipFile("future.npz", "w") as ou
         out.writestr(item, data)
 PY
 expect_error "model from another version" "format version 99" out.csv "$avmap" synth --model future.npz --audio "$stem/wavfiles/CXYFIA01.wav" -o out.csv
+
+# sweep: one row per configuration, resumable.
+sweep() { "$avmap" sweep --manifest mini.json --eval-splits train --features lpc --methods lms,hmmi "$@"; }
+if sweep -N 3,4 -o sweep.csv > sweep1.log 2>&1 && [ "$(wc -l < sweep.csv)" -eq 5 ] &&
+   head -1 sweep.csv | grep -q "^speaker,method,features,context,states,mixtures,covariance,seed,.*,cc_MH_train," &&
+   grep -q "^CXYF,hmmi,lpc,1,4,1,full,0," sweep.csv; then
+  pass "sweep writes one row per configuration"
+else
+  failed "sweep"; cat sweep1.log sweep.csv
+fi
+cp sweep.csv sweep_first.csv
+if sweep -N 3,4,5 -o sweep.csv > sweep2.log 2>&1 && grep -q "6 configurations, 4 already in sweep.csv, 2 to run" sweep2.log &&
+   [ "$(grep -c '^\[' sweep2.log)" -eq 2 ] && [ "$(wc -l < sweep.csv)" -eq 7 ] &&
+   [ "$(grep -F -x -c -f sweep_first.csv sweep.csv)" -eq 5 ]; then
+  pass "sweep resumes: finished configurations are kept as they were and not redone"
+else
+  failed "sweep resume"; cat sweep2.log
+fi
+cp sweep.csv sweep_second.csv
+if sweep -N 3,4,5 -o sweep.csv > sweep3.log 2>&1 && grep -q "0 to run" sweep3.log && cmp -s sweep.csv sweep_second.csv; then
+  pass "a finished sweep runs nothing and leaves its file unchanged"
+else
+  failed "finished sweep"; cat sweep3.log
+fi
+grep -v "^CXYF,lms,lpc,1,4," sweep_second.csv > sweep.csv
+if sweep -N 3,4,5 -o sweep.csv > sweep4.log 2>&1 && grep -q "1 to run" sweep4.log && grep -q "CXYF,lms,lpc,1,4,1,full,0: CC" sweep4.log &&
+   [ "$(wc -l < sweep.csv)" -eq 7 ]; then
+  pass "sweep reruns only the configuration missing from its file"
+else
+  failed "sweep partial resume"; cat sweep4.log
+fi
+expect_error "sweep N < 1" "N must be at least 1" new.csv sweep -N 0,3 -o new.csv
+expect_error "sweep unknown feature" "unknown feature set 'plp'" new.csv "$avmap" sweep --manifest mini.json --features lpc,plp -o new.csv
+cp sweep.csv other.csv
+if "$avmap" sweep --manifest mini.json --features lpc -N 3 -o other.csv > err.out 2> err.log; then
+  failed "sweep onto another grid's file: exit status 0"
+elif [ "$(wc -l < err.log)" -eq 1 ] && grep -q "other.csv: this sweep file has other columns" err.log && cmp -s other.csv sweep.csv; then
+  pass "sweep onto a file with other columns: one error, the file untouched"
+else
+  failed "sweep onto another grid's file"; cat err.log
+fi
 
 finish

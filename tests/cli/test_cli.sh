@@ -4,8 +4,8 @@
 set -u
 avmap=$1
 work=$2
+source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
 rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
-source "$(dirname "$0")/lib.sh"
 
 # Three sequences of 2-D frames from two well-separated clusters.
 awk 'BEGIN { srand(7); for (s = 0; s < 3; s++) { for (t = 0; t < 60; t++) {

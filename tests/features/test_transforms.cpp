@@ -35,6 +35,10 @@ TEST_CASE("COMB has 150 dimensions and each set the paper's size", "[features][t
   CHECK(comb.cols() == 150);
   CHECK(comb.rows() == frames);
   CHECK(comb.allFinite());
+  const RowMatrix plain = feature_matrix(f, FeatureSet::comb, false);
+  CHECK(plain.cols() == 50);
+  CHECK(plain.leftCols(2) == f.pp);  // PP, then LPC, … without the context taps
+  CHECK(plain.middleCols(2, 12) == f.lpc);
   CHECK_THROWS_WITH(parse_feature_set("plp", "train"), Catch::Contains("unknown feature set 'plp'"));
 }
 

@@ -37,7 +37,9 @@ struct AudioFeatures {
 AudioFeatures compute_audio_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
                                      const AudioFeatureOptions& options = {});
 
-// One feature set; COMB always carries context.
+// One feature set, with the ±offset tapped-delay context (eq. 9) or
+// without; COMB is the concatenation of the five (150 dims with context, 50
+// without).
 RowMatrix feature_matrix(const AudioFeatures& features, FeatureSet set, bool context, int offset = 5);
 
 }  // namespace avmap::features

@@ -65,8 +65,10 @@ AvModel load_av_model(const std::filesystem::path& path);
 struct AvEvaluation {
   std::vector<std::string> ids;
   features::Evaluation articulators;  // per articulator: CC, NMSE per sentence and pooled
+  std::vector<hmm::SynthesisReport> reports;  // per utterance
 };
-// Predicts every utterance (in parallel) and scores its articulators.
+// Predicts every utterance in parallel (on `threads` threads; 0: in the
+// calling task arena) and scores its articulators.
 AvEvaluation evaluate_av_model(const AvModel& model, const std::vector<UtteranceStreams>& utterances, bool mean_filter,
                                int threads = 0);
 

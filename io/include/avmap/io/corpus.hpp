@@ -81,6 +81,14 @@ struct VisualLayout {
 };
 VisualLayout visual_layout(std::string_view motion_format);
 
+// The articulators of `layout` whose two channels are in its visual vector,
+// with their columns in it.
+struct ArticulatorColumns {
+  std::string name;
+  Eigen::Index plus = 0, minus = 0;
+};
+std::vector<ArticulatorColumns> articulator_columns(const VisualLayout& layout);
+
 // The named channels of `motion`, in order (throws naming `where` if one is absent).
 RowMatrix select_channels(const Motion& motion, const std::vector<std::string>& names, std::string_view where);
 

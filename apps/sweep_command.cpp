@@ -1,0 +1,169 @@
+// avmap sweep: a grid of audio-to-visual models, one CSV row per configuration.
+#include "commands.hpp"
+#include "corpus_options.hpp"
+
+#include "avmap/io/files.hpp"
+#include "avmap/io/sweep.hpp"
+#include "avmap/kernels/error.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <set>
+
+namespace avmap::apps {
+namespace {
+
+struct SweepCommandOptions {
+  CorpusOptions corpus;
+  std::vector<std::string> speakers, methods = {"rhmm", "lms", "hmmi"}, features = {"lda"}, contexts = {"on"},
+                                     covariances = {"full"}, eval_splits = {"validation", "test"};
+  std::vector<int> states = {24}, mixtures = {1};
+  std::vector<std::uint64_t> seeds = {0};
+  std::string train_split = "train", out;
+  int iterations = 100;
+  double tolerance = 1e-4;
+  bool list = false;
+};
+
+bool parse_switch(const std::string& text) {
+  if (text == "on" || text == "1" || text == "true" || text == "yes") return true;
+  if (text == "off" || text == "0" || text == "false" || text == "no") return false;
+  fail("sweep: --context takes on | off, got '{}'", text);
+}
+
+// Orders rows by their configuration columns, numbers by value.
+bool natural_less(const std::string& a, const std::string& b) {
+  std::size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    const std::size_t ei = std::min(a.find(',', i), a.size()), ej = std::min(b.find(',', j), b.size());
+    const std::string x = a.substr(i, ei - i), y = b.substr(j, ej - j);
+    if (x != y) {
+      const bool nx = !x.empty() && std::all_of(x.begin(), x.end(), ::isdigit), ny = !y.empty() && std::all_of(y.begin(), y.end(), ::isdigit);
+      if (nx && ny && x.size() != y.size()) return x.size() < y.size();
+      return x < y;
+    }
+    i = ei + 1;
+    j = ej + 1;
+  }
+  return a.size() < b.size();
+}
+
+std::string duration(double seconds) {
+  const long s = long(seconds + 0.5);
+  return s >= 3600 ? fmt::format("{}h{:02}m", s / 3600, s / 60 % 60) : s >= 60 ? fmt::format("{}m{:02}s", s / 60, s % 60) : fmt::format("{}s", s);
+}
+
+void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
+  const io::Corpus corpus = o.corpus.corpus();
+  io::SweepGrid grid;
+  grid.speakers = o.speakers;
+  if (grid.speakers.empty()) {  // every speaker of the corpus, separately
+    std::set<std::string> seen;
+    for (const auto& u : corpus.utterances)
+      if (seen.insert(u.speaker).second) grid.speakers.push_back(u.speaker);
+  }
+  for (const auto& m : o.methods) grid.methods.push_back(hmm::parse_mapping_method(m, "sweep"));
+  grid.features = o.features;
+  for (const auto& c : o.contexts) grid.contexts.push_back(parse_switch(c));
+  grid.states = o.states;
+  grid.mixtures = o.mixtures;
+  for (const auto& c : o.covariances) grid.covariances.push_back(hmm::parse_covariance_type(c, "sweep"));
+  grid.seeds = o.seeds;
+  const std::vector<io::SweepConfig> configs = grid.expand();
+
+  const std::string header = io::sweep_header(o.eval_splits, io::sweep_articulators(corpus));
+  std::map<std::string, std::string> rows = io::read_sweep_file(o.out, header);
+  std::set<std::string> done;
+  std::size_t to_run = 0;
+  for (const auto& c : configs)
+    if (rows.count(c.key())) done.insert(c.key());
+    else ++to_run;
+  if (!output.json && !output.quiet)
+    std::printf("sweep: %zu configurations, %zu already in %s, %zu to run\n", configs.size(), done.size(), o.out.c_str(), to_run);
+  if (o.list) {
+    for (const auto& c : configs)
+      if (!done.count(c.key())) std::printf("%s\n", c.key().c_str());
+    return;
+  }
+  if (to_run == 0) return;
+
+  io::SweepOptions options;
+  options.train_split = o.train_split;
+  options.eval_splits = o.eval_splits;
+  options.data = o.corpus.dataset();
+  options.threads = o.corpus.threads;
+  options.model.mapper.training.max_iterations = o.iterations;
+  options.model.mapper.training.tolerance = o.tolerance;
+
+  auto write = [&] {
+    std::vector<const std::string*> lines;
+    for (const auto& [key, line] : rows) lines.push_back(&line);
+    std::sort(lines.begin(), lines.end(), [](auto* a, auto* b) { return natural_less(*a, *b); });
+    std::string text = header + "\n";
+    for (const auto* line : lines) text += *line + "\n";
+    io::write_file_atomically(o.out, text);
+  };
+  const auto start = std::chrono::steady_clock::now();
+  std::size_t finished = 0, failed = 0;
+  io::run_sweep(corpus, configs, done, options,
+    [&](const io::SweepRow& r) {
+      const std::string line = io::format_sweep_row(r);
+      rows[r.config.key()] = line;
+      write();  // after every row: a stopped sweep keeps what it finished
+      ++finished;
+      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      if (output.json) {
+        nlohmann::json j = {{"done", finished + failed}, {"total", to_run}, {"row", line}, {"elapsed", elapsed}};
+        std::printf("%s\n", j.dump().c_str());
+      } else if (!output.quiet) {
+        std::string scores;
+        for (std::size_t s = 0; s < r.splits.size(); ++s) {
+          double mean = 0.0;
+          for (double cc : r.splits[s].cc) mean += cc / double(r.splits[s].cc.size());
+          scores += fmt::format(" {} {:.3f}", o.eval_splits[s], mean);
+        }
+        const std::size_t n = finished + failed;
+        std::printf("[%*zu/%zu] %s: CC%s (%d its, %.1f s)  elapsed %s, ETA %s\n", int(std::to_string(to_run).size()), n, to_run,
+                    r.config.key().c_str(), scores.c_str(), r.iterations, r.train_seconds, duration(elapsed).c_str(),
+                    duration(elapsed / double(n) * double(to_run - n)).c_str());
+      }
+      std::fflush(stdout);
+    },
+    [&](const io::SweepConfig& c, const std::string& error) {
+      ++failed;
+      std::fprintf(stderr, "avmap: sweep: %s failed: %s\n", c.key().c_str(), error.c_str());
+    });
+  if (!output.json && !output.quiet)
+    std::printf("sweep: %zu configurations finished, %zu failed; wrote %s\n", finished, failed, o.out.c_str());
+  if (failed > 0) fail("sweep: {} configuration(s) failed (not written; running the sweep again retries them)", failed);
+}
+
+}  // namespace
+
+void add_sweep_command(CLI::App& app, const Output& output) {
+  auto o = std::make_shared<SweepCommandOptions>();
+  CLI::App* c = app.add_subcommand("sweep", "Train and score a grid of models (parallel, resumable; one CSV row each)");
+  add_corpus_options(c, o->corpus, "train", false);
+  c->add_option("--speakers", o->speakers, "Speakers, each on its own (default: every speaker; 'all': pooled)")->delimiter(',');
+  c->add_option("--methods", o->methods, "rhmm,lms,hmmi")->delimiter(',')->capture_default_str();
+  c->add_option("--features", o->features, "pp,lpc,lsf,mfcc,pcbf,comb,lda")->delimiter(',')->capture_default_str();
+  c->add_option("--context", o->contexts, "on,off")->delimiter(',')->capture_default_str();
+  c->add_option("--states,-N", o->states, "State counts")->delimiter(',')->capture_default_str();
+  c->add_option("--mixtures,-M", o->mixtures, "Gaussians per state")->delimiter(',')->capture_default_str();
+  c->add_option("--cov", o->covariances, "full,diag")->delimiter(',')->capture_default_str();
+  c->add_option("--seeds", o->seeds, "k-means++ seeds")->delimiter(',')->capture_default_str();
+  c->add_option("--iterations", o->iterations, "Baum-Welch iteration cap")->capture_default_str();
+  c->add_option("--tol", o->tolerance, "Relative log-likelihood change that counts as converged")->capture_default_str();
+  c->add_option("--train-split", o->train_split, "Split the models are trained on")->capture_default_str();
+  c->add_option("--eval-splits", o->eval_splits, "Splits they are scored on")->delimiter(',')->capture_default_str();
+  c->add_flag("--list", o->list, "Print the configurations still to run and stop");
+  c->add_option("-o,--output", o->out, "Sweep CSV (read first: finished configurations are skipped)")->required();
+  c->callback([o, &output] { run_sweep_command(*o, output); });
+}
+
+}  // namespace avmap::apps

@@ -1,0 +1,96 @@
+// Parameter sweeps over audio-to-visual models: a grid of configurations
+// (speaker × method × features × context × N × M × covariance × seed), each
+// trained on the training split and scored on the evaluation splits, run in
+// parallel, one CSV row per configuration, resumable (a configuration whose
+// row is already in the file is not run again).
+//
+// LMS-HMM and HMMI share their joint HMM: configurations that differ only in
+// that method are trained once and evaluated with both synthesis methods.
+#pragma once
+
+#include "avmap/io/av_model.hpp"
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace avmap::io {
+
+struct SweepConfig {
+  std::string speaker;  // one speaker's utterances; "all": every speaker's
+  hmm::MappingMethod method = hmm::MappingMethod::hmmi;
+  std::string features = "lda";
+  bool context = true;
+  int states = 8;
+  int mixtures = 1;
+  hmm::CovarianceType covariance = hmm::CovarianceType::full;
+  std::uint64_t seed = 0;
+
+  // The configuration columns of its CSV row ("CXYF,hmmi,lda,1,24,1,full,1").
+  std::string key() const;
+};
+
+struct SweepGrid {
+  std::vector<std::string> speakers;
+  std::vector<hmm::MappingMethod> methods;
+  std::vector<std::string> features;
+  std::vector<bool> contexts;
+  std::vector<int> states;
+  std::vector<int> mixtures;
+  std::vector<hmm::CovarianceType> covariances;
+  std::vector<std::uint64_t> seeds;
+
+  // Every combination, in grid order, duplicates removed. Throws avmap::Error
+  // on an empty axis, an unknown feature set, N or M < 1, or a speaker name
+  // that cannot be a CSV field.
+  std::vector<SweepConfig> expand() const;
+};
+
+struct SweepOptions {
+  std::string train_split = "train";
+  std::vector<std::string> eval_splits = {"validation", "test"};
+  DatasetOptions data;
+  AvModelOptions model;  // everything but what the grid sets
+  int threads = 0;       // 0: all cores
+};
+
+struct SweepRow {
+  SweepConfig config;
+  int iterations = 0;
+  bool converged = false;
+  double log_likelihood = 0.0;  // per training frame, at the last iteration
+  double train_seconds = 0.0;   // transforms + HMM training (shared by LMS-HMM and HMMI)
+  double synth_seconds = 0.0;   // synthesis of every evaluation utterance, one thread's worth of work
+  double hmmi_iterations = 0.0;  // mean EM iterations per utterance (HMMI only)
+  // Per evaluation split, per articulator: pooled CC and NMSE and the
+  // sentence-mean CC.
+  struct Scores {
+    std::vector<double> cc, nmse, cc_sentence;
+  };
+  std::vector<Scores> splits;  // in SweepOptions::eval_splits order
+};
+
+// The CSV header for these splits and articulators.
+std::string sweep_header(const std::vector<std::string>& eval_splits, const std::vector<std::string>& articulators);
+std::string format_sweep_row(const SweepRow& row);
+
+// The finished configurations of an existing sweep file: key → its CSV line.
+// A missing file is an empty sweep. Throws avmap::Error naming the file if
+// its header differs from `header` (another grid's splits or articulators).
+std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header);
+
+// Runs the configurations of `configs` whose key is not in `done`, in
+// parallel. `on_row` is called (serialised) as each finishes, `on_error` for a
+// configuration whose training or evaluation threw (the sweep goes on).
+void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, const std::set<std::string>& done,
+               const SweepOptions& options, const std::function<void(const SweepRow&)>& on_row,
+               const std::function<void(const SweepConfig&, const std::string&)>& on_error);
+
+// The articulators of a corpus format that a sweep scores.
+std::vector<std::string> sweep_articulators(const Corpus& corpus);
+
+}  // namespace avmap::io

@@ -1,0 +1,246 @@
+#include "avmap/io/sweep.hpp"
+
+#include "avmap/io/files.hpp"
+#include "avmap/kernels/error.hpp"
+
+#include <fmt/format.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <mutex>
+#include <sstream>
+
+namespace avmap::io {
+namespace {
+
+constexpr int kConfigColumns = 8;
+
+bool joint_method(hmm::MappingMethod m) { return m != hmm::MappingMethod::rhmm; }
+
+// Configurations that train the same model: LMS-HMM and HMMI share one.
+std::string training_key(SweepConfig c) {
+  if (joint_method(c.method)) c.method = hmm::MappingMethod::lms;
+  return c.key();
+}
+
+std::string config_columns(const std::string& line) {
+  std::size_t at = 0;
+  for (int i = 0; i < kConfigColumns; ++i) {
+    at = line.find(',', at);
+    if (at == std::string::npos) return line;
+    ++at;
+  }
+  return line.substr(0, at - 1);
+}
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+}  // namespace
+
+std::string SweepConfig::key() const {
+  return fmt::format("{},{},{},{},{},{},{},{}", speaker, hmm::to_string(method), features, context ? 1 : 0, states, mixtures,
+                     hmm::to_string(covariance), seed);
+}
+
+std::vector<SweepConfig> SweepGrid::expand() const {
+  auto need = [](bool empty, const char* axis) {
+    if (empty) fail("sweep: the grid has no {}", axis);
+  };
+  need(speakers.empty(), "speakers");
+  need(methods.empty(), "methods");
+  need(features.empty(), "feature sets");
+  need(contexts.empty(), "context settings");
+  need(states.empty(), "state counts");
+  need(mixtures.empty(), "mixture counts");
+  need(covariances.empty(), "covariance types");
+  need(seeds.empty(), "seeds");
+  for (const auto& s : speakers)
+    if (s.empty() || s.find_first_of(",\"\n\r") != std::string::npos) fail("sweep: speaker name '{}' cannot be a CSV field", s);
+  for (const auto& f : features)
+    if (f != "lda") features::parse_feature_set(f, "sweep");
+  for (int n : states)
+    if (n < 1) fail("sweep: N must be at least 1, got {}", n);
+  for (int m : mixtures)
+    if (m < 1) fail("sweep: M must be at least 1, got {}", m);
+  std::vector<SweepConfig> out;
+  std::set<std::string> seen;
+  for (const auto& speaker : speakers)
+    for (const auto& f : features)
+      for (bool context : contexts)
+        for (auto cov : covariances)
+          for (int m : mixtures)
+            for (int n : states)
+              for (auto seed : seeds)
+                for (auto method : methods) {
+                  SweepConfig c{speaker, method, f, context, n, m, cov, seed};
+                  if (seen.insert(c.key()).second) out.push_back(c);
+                }
+  return out;
+}
+
+std::string sweep_header(const std::vector<std::string>& eval_splits, const std::vector<std::string>& articulators) {
+  std::string h = "speaker,method,features,context,states,mixtures,covariance,seed,iterations,converged,log_likelihood,"
+                  "train_seconds,synth_seconds,hmmi_iterations";
+  for (const auto& s : eval_splits) {
+    h += fmt::format(",cc_mean_{}", s);
+    for (const auto& a : articulators) h += fmt::format(",cc_{0}_{1},nmse_{0}_{1},cc_sentence_{0}_{1}", a, s);
+  }
+  return h;
+}
+
+std::string format_sweep_row(const SweepRow& r) {
+  std::string line = fmt::format("{},{},{},{:.10g},{:.4f},{:.4f},{:.3f}", r.config.key(), r.iterations, r.converged ? 1 : 0,
+                                 r.log_likelihood, r.train_seconds, r.synth_seconds, r.hmmi_iterations);
+  for (const auto& s : r.splits) {
+    double mean = 0.0;
+    for (double cc : s.cc) mean += cc;
+    line += fmt::format(",{:.6f}", s.cc.empty() ? 0.0 : mean / double(s.cc.size()));
+    for (std::size_t a = 0; a < s.cc.size(); ++a) line += fmt::format(",{:.6f},{:.6f},{:.6f}", s.cc[a], s.nmse[a], s.cc_sentence[a]);
+  }
+  return line;
+}
+
+std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header) {
+  std::map<std::string, std::string> rows;
+  if (!std::filesystem::exists(path)) return rows;
+  std::istringstream in(read_file(path));
+  std::string line;
+  if (!std::getline(in, line)) return rows;
+  if (line != header) {
+    auto split = [](const std::string& text) {
+      std::vector<std::string> fields;
+      std::istringstream in(text);
+      for (std::string f; std::getline(in, f, ',');) fields.push_back(f);
+      return fields;
+    };
+    const auto have = split(line), want = split(header);
+    std::size_t i = 0;
+    while (i < have.size() && i < want.size() && have[i] == want[i]) ++i;
+    fail("{}: this sweep file has other columns (column {}: '{}', this sweep's: '{}'); give a new --output", path.string(), i + 1,
+         i < have.size() ? have[i] : "", i < want.size() ? want[i] : "");
+  }
+  const auto columns = std::count(header.begin(), header.end(), ',');
+  for (int number = 2; std::getline(in, line); ++number) {
+    if (line.empty()) continue;
+    if (std::count(line.begin(), line.end(), ',') != columns)
+      fail("{}:{}: row has {} columns, the header {}", path.string(), number, std::count(line.begin(), line.end(), ',') + 1, columns + 1);
+    rows[config_columns(line)] = line;
+  }
+  return rows;
+}
+
+std::vector<std::string> sweep_articulators(const Corpus& corpus) {
+  std::vector<std::string> names;
+  for (const auto& a : articulator_columns(visual_layout(corpus.motion_format))) names.push_back(a.name);
+  return names;
+}
+
+void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, const std::set<std::string>& done,
+               const SweepOptions& options, const std::function<void(const SweepRow&)>& on_row,
+               const std::function<void(const SweepConfig&, const std::string&)>& on_error) {
+  // Group what is left by the model it trains.
+  std::map<std::string, std::vector<SweepConfig>> groups;
+  for (const auto& c : configs)
+    if (!done.count(c.key())) groups[training_key(c)].push_back(c);
+  if (groups.empty()) return;
+
+  tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::info::default_concurrency());
+  // Every speaker's splits, loaded once.
+  struct Streams {
+    std::vector<UtteranceStreams> train;
+    std::vector<std::vector<UtteranceStreams>> eval;
+  };
+  std::map<std::string, Streams> data;
+  for (const auto& [key, group] : groups) {
+    const std::string& speaker = group.front().speaker;
+    if (data.count(speaker)) continue;
+    auto select = [&](const std::string& split) {
+      auto u = corpus.select(split, speaker == "all" ? "" : speaker);
+      if (u.empty()) fail("sweep: {} has no utterances in split '{}' for speaker {}", corpus.name, split, speaker);
+      return u;
+    };
+    Streams s;
+    DatasetOptions d = options.data;
+    d.threads = options.threads;
+    s.train = load_streams(corpus, select(options.train_split), d);
+    for (const auto& split : options.eval_splits) s.eval.push_back(load_streams(corpus, select(split), d));
+    data.emplace(speaker, std::move(s));
+  }
+
+  // Largest models first, so that the last ones to finish are short.
+  std::vector<const std::vector<SweepConfig>*> order;
+  for (const auto& [key, group] : groups) order.push_back(&group);
+  auto cost = [](const SweepConfig& c) {
+    const double d = c.features == "lda" ? 10.0 : c.features == "pp" ? 6.0 : c.features == "comb" ? 150.0 : 36.0;
+    return double(c.states) * c.mixtures * (d + 4) * (d + 4) / (c.context ? 1.0 : 9.0);
+  };
+  std::stable_sort(order.begin(), order.end(), [&](auto* a, auto* b) { return cost(a->front()) > cost(b->front()); });
+
+  std::mutex report;
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 1), [&](const tbb::blocked_range<std::size_t>& range) {
+      for (std::size_t g = range.begin(); g != range.end(); ++g) {
+        const auto& group = *order[g];
+        const SweepConfig& first = group.front();
+        std::vector<SweepRow> rows;
+        try {
+          const Streams& s = data.at(first.speaker);
+          AvModelOptions o = options.model;
+          o.features = first.features;
+          o.context = first.context;
+          o.mapper.method = first.method;
+          o.mapper.states = first.states;
+          o.mapper.mixtures = first.mixtures;
+          o.mapper.covariance = first.covariance;
+          o.mapper.initialization.seed = first.seed;
+          o.mapper.training.threads = 0;
+          hmm::TrainingReport training;
+          const auto start = std::chrono::steady_clock::now();
+          AvModel model = train_av_model(s.train, corpus, options.data, o, {}, &training);
+          const double train_seconds = seconds_since(start);
+          Eigen::Index frames = 0;
+          for (const auto& u : s.train) frames += u.visual.rows();
+          for (const auto& c : group) {
+            model.mapper.method = c.method;
+            SweepRow row;
+            row.config = c;
+            row.iterations = int(training.iterations.size());
+            row.converged = training.converged;
+            row.log_likelihood = training.iterations.empty() ? 0.0 : training.iterations.back().log_likelihood / double(frames);
+            row.train_seconds = train_seconds;
+            const auto synth_start = std::chrono::steady_clock::now();
+            double hmmi_iterations = 0.0, utterances = 0.0;
+            for (const auto& split : s.eval) {
+              const AvEvaluation e = evaluate_av_model(model, split, false);
+              SweepRow::Scores scores;
+              for (Eigen::Index a = 0; a < e.articulators.pooled.correlation.size(); ++a) {
+                scores.cc.push_back(e.articulators.pooled.correlation(a));
+                scores.nmse.push_back(e.articulators.pooled.nmse(a));
+                scores.cc_sentence.push_back(e.articulators.sentence_mean.correlation(a));
+              }
+              row.splits.push_back(std::move(scores));
+              for (const auto& r : e.reports) hmmi_iterations += r.hmmi_iterations;
+              utterances += double(e.reports.size());
+            }
+            row.synth_seconds = seconds_since(synth_start);
+            row.hmmi_iterations = utterances > 0 ? hmmi_iterations / utterances : 0.0;
+            rows.push_back(std::move(row));
+          }
+        } catch (const std::exception& e) {
+          std::lock_guard lock(report);
+          for (const auto& c : group) on_error(c, e.what());
+          continue;
+        }
+        std::lock_guard lock(report);
+        for (const auto& row : rows) on_row(row);
+      }
+    }, tbb::simple_partitioner());
+  });
+}
+
+}  // namespace avmap::io

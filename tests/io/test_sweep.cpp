@@ -1,0 +1,78 @@
+#include "avmap/io/sweep.hpp"
+
+#include "avmap/io/files.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+
+using namespace avmap;
+using namespace avmap::io;
+
+namespace {
+
+SweepGrid small_grid() {
+  SweepGrid g;
+  g.speakers = {"CXYF"};
+  g.methods = {hmm::MappingMethod::lms, hmm::MappingMethod::hmmi};
+  g.features = {"lda", "lpc"};
+  g.contexts = {true, false};
+  g.states = {5, 12};
+  g.mixtures = {1};
+  g.covariances = {hmm::CovarianceType::full};
+  g.seeds = {0};
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("a sweep grid expands to every combination once", "[io][sweep]") {
+  SweepGrid g = small_grid();
+  auto configs = g.expand();
+  CHECK(configs.size() == 2 * 2 * 2 * 2);
+  CHECK(configs.front().key() == "CXYF,lms,lda,1,5,1,full,0");
+  g.states = {5, 12, 5};  // repeated values do not repeat configurations
+  CHECK(g.expand().size() == configs.size());
+  g.states = {0, 5};
+  CHECK_THROWS_WITH(g.expand(), Catch::Contains("N must be at least 1"));
+  g = small_grid();
+  g.features = {"plp"};
+  CHECK_THROWS_WITH(g.expand(), Catch::Contains("unknown feature set 'plp'"));
+  g = small_grid();
+  g.speakers = {"a,b"};
+  CHECK_THROWS_WITH(g.expand(), Catch::Contains("cannot be a CSV field"));
+  g = small_grid();
+  g.methods.clear();
+  CHECK_THROWS_WITH(g.expand(), Catch::Contains("no methods"));
+}
+
+TEST_CASE("sweep rows read back by configuration; other columns are refused", "[io][sweep]") {
+  const auto dir = std::filesystem::temp_directory_path() / "avmap_test_sweep";
+  std::filesystem::create_directories(dir);
+  const auto path = dir / "sweep.csv";
+  std::filesystem::remove(path);
+  const std::string header = sweep_header({"validation", "test"}, {"MH", "MW"});
+  CHECK(read_sweep_file(path, header).empty());  // no file yet: nothing done
+
+  SweepRow row;
+  row.config = small_grid().expand()[3];
+  row.iterations = 17;
+  row.converged = true;
+  row.splits = {{{0.5, 0.25}, {0.8, 1.2}, {0.45, 0.2}}, {{0.4, 0.3}, {0.9, 1.1}, {0.35, 0.25}}};
+  const std::string line = format_sweep_row(row);
+  CHECK(std::count(line.begin(), line.end(), ',') == std::count(header.begin(), header.end(), ','));
+  CHECK(line.rfind(row.config.key() + ",17,1,", 0) == 0);
+  CHECK(line.find(",0.375000,0.500000,0.800000,0.450000,") != std::string::npos);  // mean CC, then MH's CC, NMSE, sentence CC
+
+  write_file_atomically(path, header + "\n" + line + "\n");
+  const auto rows = read_sweep_file(path, header);
+  REQUIRE(rows.size() == 1);
+  CHECK(rows.begin()->first == row.config.key());
+  CHECK(rows.begin()->second == line);
+
+  CHECK_THROWS_WITH(read_sweep_file(path, sweep_header({"validation"}, {"MH", "MW"})),
+                    Catch::Contains("sweep.csv: this sweep file has other columns"));
+  write_file_atomically(path, header + "\n" + line + "\nCXYF,lms,lda,1,5\n");
+  CHECK_THROWS_WITH(read_sweep_file(path, header), Catch::Contains("sweep.csv:3: row has 5 columns"));
+  std::filesystem::remove_all(dir);
+}
