@@ -5,10 +5,21 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/scripts/install-deps.sh"
 bash "$root/scripts/build.sh" native -DAVMAP_BUILD_TESTS=OFF -DAVMAP_BUILD_BENCH=OFF
+avmap=$root/build/apps/avmap
 if [[ $# -ge 1 && -n "$1" ]]; then
-  echo "run: the real-corpus study is not implemented yet; running the synthetic experiment instead of reading $1"
+  # A small version of the STEM-E2VA study (results/study/ has the full one): the three mappers with
+  # LPC, MFCC and LDA features, N ∈ {8, 24}, each speaker separately; N chosen on validation.
+  data=$1
+  [[ -d $data/stem-e2va ]] || { echo "run: no STEM-E2VA corpus under $data (expected $data/stem-e2va)" >&2; exit 1; }
+  out=$root/build/study
+  mkdir -p "$out"
+  "$avmap" sweep --stem-e2va "$data/stem-e2va" --cache "$root/build/feature-cache" --methods rhmm,lms,hmmi \
+    --features lpc,mfcc,lda -N 8,24 -o "$out/sweep.csv"
+  /usr/bin/python3 "$root/results/study/report.py" "$out/sweep.csv" "$out" summary
+  echo "run: rows in $out/sweep.csv; the full study: results/study/*.sh"
+  exit 0
 fi
 # The paper's synthetic experiment (§III): table on stdout, numbers and figures in build/synthetic/.
 out=$root/build/synthetic
-"$root/build/apps/avmap" synthetic --out "$out"
+"$avmap" synthetic --out "$out"
 /usr/bin/python3 "$root/results/synthetic/plot.py" "$out"

@@ -5,10 +5,11 @@
 
 #include <fmt/format.h>
 #include <tbb/info.h>
-#include <tbb/parallel_for.h>
+#include <tbb/task_group.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <mutex>
 #include <sstream>
@@ -181,10 +182,14 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
   };
   std::stable_sort(order.begin(), order.end(), [&](auto* a, auto* b) { return cost(a->front()) > cost(b->front()); });
 
+  // One worker per thread takes the next group in that order (nested training
+  // and synthesis parallelism fills the threads once the queue runs dry).
   std::mutex report;
+  std::atomic<std::size_t> next{0};
   arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 1), [&](const tbb::blocked_range<std::size_t>& range) {
-      for (std::size_t g = range.begin(); g != range.end(); ++g) {
+    tbb::task_group workers;
+    for (int w = 0; w < arena.max_concurrency(); ++w) workers.run([&] {
+      for (std::size_t g; (g = next++) < order.size();) {
         const auto& group = *order[g];
         const SweepConfig& first = group.front();
         std::vector<SweepRow> rows;
@@ -239,7 +244,8 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
         std::lock_guard lock(report);
         for (const auto& row : rows) on_row(row);
       }
-    }, tbb::simple_partitioner());
+    });
+    workers.wait();
   });
 }
 

@@ -1,0 +1,206 @@
+// The Table II driver (Fu et al. 2005): training time of LMS-HMM (and R-HMM)
+// for (N, M) ∈ {(5,1), (12,2), (24,4), (48,8)} with LDA and LPC features, and
+// synthesis time of the three mappers on 15 test sentences, on
+//   paper  the paper's data size: 240 training and 15 test sentences of 180
+//          frames, cut from the real STEM-E2VA recordings joined end to end
+//          (both speakers, every split);
+//   stem   one speaker's STEM-E2VA training split, synthesis of its first 15
+//          test utterances.
+// Training runs to convergence (relative change 1e-4, as `avmap train`) or
+// 100 iterations, on 1 thread and on all cores; synthesis on 1 thread.
+// Each timing is the median of --repetitions runs. Writes JSON.
+//   table2 --stem-e2va DIR [--cache DIR] [--repetitions 3] -o table2.json
+#include "avmap/io/av_model.hpp"
+#include "avmap/io/files.hpp"
+#include "avmap/kernels/error.hpp"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <tbb/info.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <thread>
+
+using namespace avmap;
+
+namespace {
+
+using Streams = std::vector<io::UtteranceStreams>;
+
+io::UtteranceStreams slice(const io::UtteranceStreams& u, Eigen::Index first, Eigen::Index length, int piece) {
+  auto rows = [&](const RowMatrix& m) { return RowMatrix(m.middleRows(first, length)); };
+  return {u.id + "#" + std::to_string(piece),
+          {rows(u.audio.pp), rows(u.audio.lpc), rows(u.audio.lsf), rows(u.audio.mfcc), rows(u.audio.pcbf)},
+          rows(u.visual),
+          rows(u.articulators)};
+}
+
+// `count` sentences of `length` frames cut from the utterances joined end to
+// end, in corpus order (the corpus holds ≈46,000 frames: 256 such sentences).
+Streams paper_sized(const Streams& all, std::size_t count, Eigen::Index length) {
+  Eigen::Index total = 0;
+  for (const auto& u : all) total += u.visual.rows();
+  if (total < Eigen::Index(count) * length)
+    fail("table2: the corpus holds {} frames, {} sentences of {} need {}", total, count, length, Eigen::Index(count) * length);
+  auto join = [&](auto member) {
+    RowMatrix out(total, member(all.front()).cols());
+    Eigen::Index at = 0;
+    for (const auto& u : all) out.middleRows(at, member(u).rows()) = member(u), at += member(u).rows();
+    return out;
+  };
+  const io::UtteranceStreams joined{"corpus",
+                                    {join([](const auto& u) -> const RowMatrix& { return u.audio.pp; }),
+                                     join([](const auto& u) -> const RowMatrix& { return u.audio.lpc; }),
+                                     join([](const auto& u) -> const RowMatrix& { return u.audio.lsf; }),
+                                     join([](const auto& u) -> const RowMatrix& { return u.audio.mfcc; }),
+                                     join([](const auto& u) -> const RowMatrix& { return u.audio.pcbf; })},
+                                    join([](const auto& u) -> const RowMatrix& { return u.visual; }),
+                                    join([](const auto& u) -> const RowMatrix& { return u.articulators; })};
+  Streams out;
+  for (std::size_t i = 0; i < count; ++i) out.push_back(slice(joined, Eigen::Index(i) * length, length, int(i)));
+  return out;
+}
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+std::string cpu_model() {
+  std::ifstream in("/proc/cpuinfo");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+  return "unknown";
+}
+
+struct Case {
+  std::string name;
+  Streams train, test;
+};
+
+nlohmann::json run_case(const Case& c, const io::Corpus& corpus, const io::DatasetOptions& data, int repetitions,
+                        const std::vector<int>& thread_counts) {
+  Eigen::Index train_frames = 0, test_frames = 0;
+  for (const auto& u : c.train) train_frames += u.visual.rows();
+  for (const auto& u : c.test) test_frames += u.visual.rows();
+  nlohmann::json out = {{"name", c.name}, {"train_sentences", c.train.size()}, {"train_frames", train_frames},
+                        {"test_sentences", c.test.size()}, {"test_frames", test_frames}, {"rows", nlohmann::json::array()}};
+  const std::pair<int, int> sizes[] = {{5, 1}, {12, 2}, {24, 4}, {48, 8}};
+  for (const std::string features : {"lda", "lpc"}) {
+    for (const auto& [n, m] : sizes) {
+      nlohmann::json row = {{"features", features}, {"N", n}, {"M", m}};
+      io::AvModelOptions o;
+      o.features = features;
+      o.mapper.states = n;
+      o.mapper.mixtures = m;
+      o.mapper.training.max_iterations = 100;
+      o.mapper.training.tolerance = 1e-4;
+      io::AvModel lms, rhmm;
+      for (const auto method : {hmm::MappingMethod::lms, hmm::MappingMethod::rhmm}) {
+        o.mapper.method = method;
+        const std::string label(hmm::to_string(method));
+        for (int threads : thread_counts) {
+          o.mapper.training.threads = threads;
+          std::vector<double> times;
+          hmm::TrainingReport report;
+          for (int r = 0; r < repetitions; ++r) {
+            const auto start = std::chrono::steady_clock::now();
+            io::AvModel model = io::train_av_model(c.train, corpus, data, o, {}, &report);
+            times.push_back(seconds_since(start));
+            (method == hmm::MappingMethod::lms ? lms : rhmm) = std::move(model);
+          }
+          double per_iteration = 0.0;
+          for (const auto& it : report.iterations) per_iteration += it.seconds;
+          per_iteration /= double(std::max<std::size_t>(1, report.iterations.size()));
+          row["train"][label][std::to_string(threads)] = {{"seconds", median(times)}, {"iterations", report.iterations.size()},
+                                                           {"converged", report.converged}, {"seconds_per_iteration", per_iteration}};
+          std::printf("%s %s N=%d M=%d %s train, %d thread(s): %.3f s, %zu iterations\n", c.name.c_str(), features.c_str(), n, m,
+                      label.c_str(), threads, median(times), report.iterations.size());
+          std::fflush(stdout);
+        }
+      }
+      // Synthesis of the test sentences, one thread, one sentence after another.
+      io::AvModel hmmi = lms;
+      hmmi.mapper.method = hmm::MappingMethod::hmmi;
+      for (const auto& [label, model] : {std::pair{"rhmm", &rhmm}, std::pair{"lms", &lms}, std::pair{"hmmi", &hmmi}}) {
+        std::vector<double> times;
+        double iterations = 0.0;
+        for (int r = 0; r < repetitions; ++r) {
+          iterations = 0.0;
+          const auto start = std::chrono::steady_clock::now();
+          for (const auto& u : c.test) {
+            hmm::SynthesisReport report;
+            model->predict(u.audio, &report);
+            iterations += report.hmmi_iterations;
+          }
+          times.push_back(seconds_since(start));
+        }
+        row["synthesis"][label] = {{"seconds", median(times)}, {"hmmi_iterations_per_sentence", iterations / double(c.test.size())}};
+      }
+      row["synthesis"]["hmmi_fine_tuning"] = {{"seconds", row["synthesis"]["hmmi"]["seconds"].get<double>() -
+                                                               row["synthesis"]["lms"]["seconds"].get<double>()}};
+      std::printf("%s %s N=%d M=%d synthesis: R-HMM %.3f s, LMS-HMM %.3f s, HMMI %.3f s\n", c.name.c_str(), features.c_str(), n, m,
+                  row["synthesis"]["rhmm"]["seconds"].get<double>(), row["synthesis"]["lms"]["seconds"].get<double>(),
+                  row["synthesis"]["hmmi"]["seconds"].get<double>());
+      out["rows"].push_back(row);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Table II of Fu et al. 2005: training and synthesis times on real features"};
+  std::string stem, cache, out, speaker = "CXYF";
+  int repetitions = 3;
+  std::vector<std::string> cases = {"paper", "stem"};
+  app.add_option("--stem-e2va", stem, "STEM-E2VA folder")->required();
+  app.add_option("--cache", cache, "Feature cache folder");
+  app.add_option("--speaker", speaker, "Speaker of the 'stem' case");
+  app.add_option("--repetitions", repetitions, "Runs per timing (median)")->check(CLI::PositiveNumber);
+  app.add_option("--cases", cases, "paper,stem")->delimiter(',');
+  app.add_option("-o,--output", out, "JSON file")->required();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const io::Corpus corpus = io::stem_e2va(stem);
+    io::DatasetOptions data;
+    data.cache = cache;
+    const int cores = tbb::info::default_concurrency();
+    std::vector<int> thread_counts = {1};
+    if (cores > 1) thread_counts.push_back(cores);
+    nlohmann::json result = {{"machine", {{"cpu", cpu_model()}, {"cores", cores}}}, {"repetitions", repetitions}, {"cases", nlohmann::json::array()}};
+    for (const auto& name : cases) {
+      Case c;
+      c.name = name;
+      if (name == "paper") {
+        std::vector<io::Utterance> all;
+        for (const auto& u : corpus.utterances) all.push_back(u);
+        const Streams sentences = paper_sized(io::load_streams(corpus, all, data), 255, 180);
+        c.train.assign(sentences.begin(), sentences.begin() + 240);
+        c.test.assign(sentences.begin() + 240, sentences.end());
+      } else if (name == "stem") {
+        c.train = io::load_streams(corpus, corpus.select("train", speaker), data);
+        Streams test = io::load_streams(corpus, corpus.select("test", speaker), data);
+        c.test.assign(test.begin(), test.begin() + std::min<std::ptrdiff_t>(15, std::ptrdiff_t(test.size())));
+        c.name = "stem-" + speaker;
+      } else {
+        fail("table2: unknown case '{}' (paper | stem)", name);
+      }
+      result["cases"].push_back(run_case(c, corpus, data, repetitions, thread_counts));
+    }
+    io::write_file_atomically(out, result.dump(1));
+    std::printf("table2: wrote %s\n", out.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "table2: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

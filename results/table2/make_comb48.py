@@ -1,0 +1,28 @@
+#!/usr/bin/python3
+"""comb48.md: the 150-dim COMB HMMI model with 48 states, trained to convergence."""
+import json
+import os
+import sys
+
+here = sys.argv[1]
+print("# COMB (150 dims) HMMI with 48 states, trained to convergence\n")
+print("The paper: \"the HMMI/COMB model with 48 states is unable to reach convergence after 500 iterations, or")
+print("about one week of CPU time on a 2.4-GHz Pentium IV PC\". Here: COMB with context (150) + 4 visual PCA")
+print("components = 154-dim joint HMM, N = 48, M = 1, full covariance, seed 0, each speaker's STEM-E2VA")
+print("training split, until the relative log-likelihood change is below 1e-6 (or 500 iterations), all cores.")
+print("Regenerate: `results/table2/run.sh`.\n")
+print("| speaker | iterations | converged | wall time (s) | s/iteration | final log-lik/frame | val CC MH | val CC MW | test CC MH | test CC MW |")
+print("|---|---|---|---|---|---|---|---|---|---|")
+for speaker in ("CXYF", "DPM"):
+    path = os.path.join(here, f"comb48_{speaker}.train.jsonl")
+    if not os.path.exists(path):
+        continue
+    lines = [json.loads(l) for l in open(path) if l.strip()]
+    its = [l for l in lines if "iteration" in l]
+    done = lines[-1]
+    frames = None
+    ev = {s: json.load(open(os.path.join(here, f"comb48_{speaker}.{s}.json"))) for s in ("validation", "test")}
+    per_it = sum(l["seconds"] for l in its) / max(1, len(its))
+    print(f"| {speaker} | {done['iterations']} | {'yes' if done['converged'] else 'no (cap)'} | {done['seconds']:.1f} | {per_it:.3f} | "
+          f"{its[-1]['log_likelihood']:.6e} (total) | {ev['validation']['MH']['cc']:.3f} | {ev['validation']['MW']['cc']:.3f} | "
+          f"{ev['test']['MH']['cc']:.3f} | {ev['test']['MW']['cc']:.3f} |")
