@@ -8,7 +8,8 @@
 //          test utterances.
 // Training runs to convergence (relative change 1e-4, as `avmap train`) or
 // 100 iterations, on 1 thread and on all cores; synthesis on 1 thread.
-// Each timing is the median of --repetitions runs. Writes JSON.
+// Each timing is the median of --repetitions runs (a training over a minute
+// runs once). Writes JSON.
 //   table2 --stem-e2va DIR [--cache DIR] [--repetitions 3] -o table2.json
 #include "avmap/io/av_model.hpp"
 #include "avmap/io/files.hpp"
@@ -110,7 +111,8 @@ nlohmann::json run_case(const Case& c, const io::Corpus& corpus, const io::Datas
           o.mapper.training.threads = threads;
           std::vector<double> times;
           hmm::TrainingReport report;
-          for (int r = 0; r < repetitions; ++r) {
+          // Trainings over a minute run once (they are deterministic; only the time would vary).
+          for (int r = 0; r < repetitions && (times.empty() || times.front() < 60.0); ++r) {
             const auto start = std::chrono::steady_clock::now();
             io::AvModel model = io::train_av_model(c.train, corpus, data, o, {}, &report);
             times.push_back(seconds_since(start));
@@ -120,7 +122,8 @@ nlohmann::json run_case(const Case& c, const io::Corpus& corpus, const io::Datas
           for (const auto& it : report.iterations) per_iteration += it.seconds;
           per_iteration /= double(std::max<std::size_t>(1, report.iterations.size()));
           row["train"][label][std::to_string(threads)] = {{"seconds", median(times)}, {"iterations", report.iterations.size()},
-                                                           {"converged", report.converged}, {"seconds_per_iteration", per_iteration}};
+                                                           {"converged", report.converged}, {"seconds_per_iteration", per_iteration},
+                                                           {"runs", times.size()}};
           std::printf("%s %s N=%d M=%d %s train, %d thread(s): %.3f s, %zu iterations\n", c.name.c_str(), features.c_str(), n, m,
                       label.c_str(), threads, median(times), report.iterations.size());
           std::fflush(stdout);
