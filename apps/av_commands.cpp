@@ -43,11 +43,16 @@ void run_train(const TrainOptions& o, const Output& output) {
                 o.covariance.c_str());
   const auto streams = io::load_streams(corpus, utterances, data);
   hmm::TrainingReport report;
+  double elapsed = 0.0;
   const io::AvModel model = io::train_av_model(streams, corpus, data, m, [&](const hmm::IterationRecord& r) {
     if (output.json)
-      std::printf("%s\n", nlohmann::json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"seconds", r.seconds}}).dump().c_str());
-    else if (!output.quiet)
-      std::printf("iter %4d  loglik %.10e  %8.3f s\n", r.iteration, r.log_likelihood, r.seconds);
+      std::printf("%s\n", nlohmann::json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", r.relative_change}, {"seconds", r.seconds}}).dump().c_str());
+    else if (!output.quiet) {
+      elapsed += r.seconds;
+      const double eta = elapsed / r.iteration * (m.mapper.training.max_iterations - r.iteration);
+      std::printf("iter %4d/%d  loglik %.10e  change %9.2e  %8.3f s  (at most %.0f s more)\n", r.iteration,
+                  m.mapper.training.max_iterations, r.log_likelihood, r.relative_change, r.seconds, eta);
+    }
     std::fflush(stdout);
   }, &report);
   io::save_av_model(o.out, model);

@@ -35,7 +35,9 @@ def main(path, out):
              "after another on 1 thread, features already extracted. Ratio = paper seconds / avmap seconds (the",
              "paper: a 2005 \"high-end PC workstation\", same data size, average of three sessions). The paper's",
              "iteration counts are not given, so the training ratio compares whole trainings as each code",
-             "converges; the per-iteration column is what does not depend on that.", ""]
+             "converges; the per-iteration column is what does not depend on that. In the stem-CXYF section the",
+             "paper's seconds are still those of its own 240-sentence data (a third more frames than ours), so",
+             "its ratios are not like for like.", ""]
     for case in data["cases"]:
         lines += [f"## {case['name']}: {case['train_sentences']} training sentences ({case['train_frames']} frames), "
                   f"{case['test_sentences']} test sentences ({case['test_frames']} frames)", ""]
@@ -68,7 +70,7 @@ def main(path, out):
                              f"{p[1] if p else '—'} | {b:.4f} | {ratio(p[1], b) if p else '—'} | {its} |")
         lines.append("")
     lines += ["The paper's third training column (73, 93, 140, 246 s) is printed under a second \"LDA\" label in the",
-              "text we have; it is shown nowhere above. HMMI fine-tuning = HMMI time − LMS-HMM time (the EM runs from the",
+              "text we have; it is not used above. HMMI fine-tuning = HMMI time − LMS-HMM time (the EM runs from the",
               "LMS-HMM estimate), which is what the paper's HMMI column reports.", ""]
     with open(out + ".tmp", "w") as f:
         f.write("\n".join(lines))
