@@ -10,9 +10,10 @@ print("The paper: \"the HMMI/COMB model with 48 states is unable to reach conver
 print("about one week of CPU time on a 2.4-GHz Pentium IV PC\". Here: COMB with context (150) + 4 visual PCA")
 print("components = 154-dim joint HMM, N = 48, M = 1, full covariance, seed 0, each speaker's STEM-E2VA")
 print("training split, until the relative log-likelihood change is below 1e-6 (or 500 iterations), all cores.")
-print("Regenerate: `results/table2/run.sh`.\n")
-print("| speaker | iterations | converged | wall time (s) | s/iteration | final log-lik/frame | val CC MH | val CC MW | test CC MH | test CC MW |")
+print("Regenerate: `results/table2/comb48.sh`.\n")
+print("| speaker | iterations | converged | wall time (s) | s/iteration | final log-likelihood | val CC MH | val CC MW | test CC MH | test CC MW |")
 print("|---|---|---|---|---|---|---|---|---|---|")
+changes = []
 for speaker in ("CXYF", "DPM"):
     path = os.path.join(here, f"comb48_{speaker}.train.jsonl")
     if not os.path.exists(path):
@@ -24,5 +25,16 @@ for speaker in ("CXYF", "DPM"):
     ev = {s: json.load(open(os.path.join(here, f"comb48_{speaker}.{s}.json"))) for s in ("validation", "test")}
     per_it = sum(l["seconds"] for l in its) / max(1, len(its))
     print(f"| {speaker} | {done['iterations']} | {'yes' if done['converged'] else 'no (cap)'} | {done['seconds']:.1f} | {per_it:.3f} | "
-          f"{its[-1]['log_likelihood']:.6e} (total) | {ev['validation']['MH']['cc']:.3f} | {ev['validation']['MW']['cc']:.3f} | "
+          f"{its[-1]['log_likelihood']:.6e} | {ev['validation']['MH']['cc']:.3f} | {ev['validation']['MW']['cc']:.3f} | "
           f"{ev['test']['MH']['cc']:.3f} | {ev['test']['MW']['cc']:.3f} |")
+    changes.append(f"- {speaker}: " + ", ".join(f"{l['relative_change']:.1e}" for l in its[1:]))
+print("\nRelative log-likelihood change per iteration:\n")
+print("\n".join(changes))
+print("""
+EM reaches a fixed point: in 154 dimensions every frame's posterior is all but hard, and once no frame
+changes state the M-step returns the same model (the last relative change is at rounding level). The
+paper's 500 iterations were on ≈43,000 frames; at the per-iteration rate measured in `../table2.md`
+for that size (0.66 s on 2 cores for LPC, d = 40, 384 components; the engine's d = 154, N = 48 benchmark is 0.6–0.8 s per
+iteration on 43,200 frames, `../engine/README.md`) 500 iterations would take ≈5–10 minutes, against
+the paper's week (≈20 minutes per iteration). The model itself is not good: its CC is below COMB with 5
+states (Table I), because a 154-dim full covariance per state from ≈300 frames per state overfits.""")

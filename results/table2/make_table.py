@@ -36,7 +36,7 @@ def main(path, out):
              "paper: a 2005 \"high-end PC workstation\", same data size, average of three sessions). The paper's",
              "iteration counts are not given, so the training ratio compares whole trainings as each code",
              "converges; the per-iteration column is what does not depend on that. In the stem-CXYF section the",
-             "paper's seconds are still those of its own 240-sentence data (a third more frames than ours), so",
+             "paper's seconds are still those of its own 240-sentence data (three times as many frames as ours), so",
              "its ratios are not like for like.", ""]
     for case in data["cases"]:
         lines += [f"## {case['name']}: {case['train_sentences']} training sentences ({case['train_frames']} frames), "
