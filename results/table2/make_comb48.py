@@ -31,8 +31,9 @@ for speaker in ("CXYF", "DPM"):
 print("\nRelative log-likelihood change per iteration:\n")
 print("\n".join(changes))
 print("""
-EM reaches a fixed point: in 154 dimensions every frame's posterior is all but hard, and once no frame
-changes state the M-step returns the same model (the last relative change is at rounding level). The
+EM reaches a fixed point (the last relative change is at rounding level). Our reading, not measured
+here: in 154 dimensions the frames' state posteriors are nearly hard, so once no frame changes state
+the M-step returns the same model. The
 paper's 500 iterations were on ≈43,000 frames; at the per-iteration rate measured in `../table2.md`
 for that size (0.66 s on 2 cores for LPC, d = 40, 384 components; the engine's d = 154, N = 48 benchmark is 0.6–0.8 s per
 iteration on 43,200 frames, `../engine/README.md`) 500 iterations would take ≈5–10 minutes, against
