@@ -122,11 +122,7 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
         std::printf("%s\n", j.dump().c_str());
       } else if (!output.quiet) {
         std::string scores;
-        for (std::size_t s = 0; s < r.splits.size(); ++s) {
-          double mean = 0.0;
-          for (double cc : r.splits[s].cc) mean += cc / double(r.splits[s].cc.size());
-          scores += fmt::format(" {} {:.3f}", o.eval_splits[s], mean);
-        }
+        for (std::size_t s = 0; s < r.splits.size(); ++s) scores += fmt::format(" {} {:.3f}", o.eval_splits[s], r.splits[s].mean_cc());
         const std::size_t n = finished + failed;
         std::printf("[%*zu/%zu] %s: CC%s (%d its, %.1f s)  elapsed %s, ETA %s\n", int(std::to_string(to_run).size()), n, to_run,
                     r.config.key().c_str(), scores.c_str(), r.iterations, r.train_seconds, duration(elapsed).c_str(),

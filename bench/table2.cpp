@@ -20,6 +20,8 @@
 #include <tbb/info.h>
 
 #include <algorithm>
+#include <array>
+#include <utility>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -31,12 +33,10 @@ namespace {
 
 using Streams = std::vector<io::UtteranceStreams>;
 
-io::UtteranceStreams slice(const io::UtteranceStreams& u, Eigen::Index first, Eigen::Index length, int piece) {
-  auto rows = [&](const RowMatrix& m) { return RowMatrix(m.middleRows(first, length)); };
-  return {u.id + "#" + std::to_string(piece),
-          {rows(u.audio.pp), rows(u.audio.lpc), rows(u.audio.lsf), rows(u.audio.mfcc), rows(u.audio.pcbf)},
-          rows(u.visual),
-          rows(u.articulators)};
+// Every matrix of an utterance's streams, in a fixed order.
+template <class U>
+auto matrices(U& u) {
+  return std::array{&u.audio.pp, &u.audio.lpc, &u.audio.lsf, &u.audio.mfcc, &u.audio.pcbf, &u.visual, &u.articulators};
 }
 
 // `count` sentences of `length` frames cut from the utterances joined end to
@@ -46,22 +46,24 @@ Streams paper_sized(const Streams& all, std::size_t count, Eigen::Index length) 
   for (const auto& u : all) total += u.visual.rows();
   if (total < Eigen::Index(count) * length)
     fail("table2: the corpus holds {} frames, {} sentences of {} need {}", total, count, length, Eigen::Index(count) * length);
-  auto join = [&](auto member) {
-    RowMatrix out(total, member(all.front()).cols());
+  io::UtteranceStreams joined{"corpus", {}, {}, {}};
+  const auto into = matrices(joined);
+  for (std::size_t k = 0; k < into.size(); ++k) {
+    into[k]->resize(total, matrices(all.front())[k]->cols());
     Eigen::Index at = 0;
-    for (const auto& u : all) out.middleRows(at, member(u).rows()) = member(u), at += member(u).rows();
-    return out;
-  };
-  const io::UtteranceStreams joined{"corpus",
-                                    {join([](const auto& u) -> const RowMatrix& { return u.audio.pp; }),
-                                     join([](const auto& u) -> const RowMatrix& { return u.audio.lpc; }),
-                                     join([](const auto& u) -> const RowMatrix& { return u.audio.lsf; }),
-                                     join([](const auto& u) -> const RowMatrix& { return u.audio.mfcc; }),
-                                     join([](const auto& u) -> const RowMatrix& { return u.audio.pcbf; })},
-                                    join([](const auto& u) -> const RowMatrix& { return u.visual; }),
-                                    join([](const auto& u) -> const RowMatrix& { return u.articulators; })};
-  Streams out;
-  for (std::size_t i = 0; i < count; ++i) out.push_back(slice(joined, Eigen::Index(i) * length, length, int(i)));
+    for (const auto& u : all) {
+      const RowMatrix& part = *matrices(u)[k];
+      into[k]->middleRows(at, part.rows()) = part;
+      at += part.rows();
+    }
+  }
+  Streams out(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    out[i].id = "corpus#" + std::to_string(i);
+    const auto from = matrices(std::as_const(joined));
+    const auto to = matrices(out[i]);
+    for (std::size_t k = 0; k < to.size(); ++k) *to[k] = from[k]->middleRows(Eigen::Index(i) * length, length);
+  }
   return out;
 }
 

@@ -94,13 +94,17 @@ std::string sweep_header(const std::vector<std::string>& eval_splits, const std:
   return h;
 }
 
+double SweepRow::Scores::mean_cc() const {
+  double sum = 0.0;
+  for (double c : cc) sum += c;
+  return cc.empty() ? 0.0 : sum / double(cc.size());
+}
+
 std::string format_sweep_row(const SweepRow& r) {
   std::string line = fmt::format("{},{},{},{:.10g},{:.4f},{:.4f},{:.3f}", r.config.key(), r.iterations, r.converged ? 1 : 0,
                                  r.log_likelihood, r.train_seconds, r.synth_seconds, r.hmmi_iterations);
   for (const auto& s : r.splits) {
-    double mean = 0.0;
-    for (double cc : s.cc) mean += cc;
-    line += fmt::format(",{:.6f}", s.cc.empty() ? 0.0 : mean / double(s.cc.size()));
+    line += fmt::format(",{:.6f}", s.mean_cc());
     for (std::size_t a = 0; a < s.cc.size(); ++a) line += fmt::format(",{:.6f},{:.6f},{:.6f}", s.cc[a], s.nmse[a], s.cc_sentence[a]);
   }
   return line;

@@ -57,9 +57,9 @@ class Study:
     def seeds(self, *config, **kw):
         return len(self.rows(*config, **kw))
 
-    def best_n(self, speaker, method, features, **kw):
-        """N with the highest validation mean CC (seed mean)."""
-        scored = [(self.value("cc_mean_validation", speaker, method, features, states=n, **kw), n) for n in STATES]
+    def best_n(self, speaker, method, features, states=STATES, **kw):
+        """N among `states` with the highest validation mean CC (seed mean)."""
+        scored = [(self.value("cc_mean_validation", speaker, method, features, states=n, **kw), n) for n in states]
         scored = [(v, n) for v, n in scored if v is not None]
         return max(scored)[1] if scored else None
 
@@ -283,11 +283,9 @@ def summary(study, out):
     for speaker in study.speakers:
         for m in METHODS:
             for f in features:
-                scored = [(study.value("cc_mean_validation", speaker, m, f, states=n), n) for n in states]
-                scored = [x for x in scored if x[0] is not None]
-                if not scored:
+                n = study.best_n(speaker, m, f, states)
+                if n is None:
                     continue
-                n = max(scored)[1]
                 vals = [study.value(f"cc_{a}_{s}", speaker, m, f, states=n) for s in SPLITS for a in study.articulators]
                 print(f"{speaker:8s} {METHOD_NAMES[m]:8s} {f.upper():8s} {n:3d}  " + "  ".join(f"{fmt(v):>14s}" for v in vals))
 

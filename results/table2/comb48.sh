@@ -3,19 +3,15 @@
 # states that the paper could not train to convergence in a week, trained to
 # convergence on each STEM-E2VA speaker, with its Table I row.
 # Usage: results/table2/comb48.sh   (after scripts/build.sh native; AVMAP_DATA as results/study)
-set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-root=$(cd "$here/../.." && pwd)
-data=${AVMAP_DATA:-$root/../shared/data}
-build=${AVMAP_BUILD:-$root/build}
-cache=$build/feature-cache
+source "$here/../common.sh"
 # COMB (150 dims with context) + 4 visual PCA components, HMMI, N = 48, M = 1, full covariance,
 # relative log-likelihood change 1e-6 or 500 iterations; each speaker's training split.
 for speaker in CXYF DPM; do
-  "$build/apps/avmap" --json train --stem-e2va "$data/stem-e2va" --cache "$cache" --speaker "$speaker" --method hmmi \
+  "$avmap" --json train --stem-e2va "$data/stem-e2va" --cache "$cache" --speaker "$speaker" --method hmmi \
     --features comb -N 48 -M 1 --cov full --iterations 500 --tol 1e-6 --seed 0 -o "$build/comb48_$speaker.npz" > "$here/comb48_$speaker.train.jsonl"
   for split in validation test; do
-    "$build/apps/avmap" --json eval --model "$build/comb48_$speaker.npz" --stem-e2va "$data/stem-e2va" --cache "$cache" \
+    "$avmap" --json eval --model "$build/comb48_$speaker.npz" --stem-e2va "$data/stem-e2va" --cache "$cache" \
       --speaker "$speaker" --split "$split" > "$here/comb48_$speaker.$split.json"
   done
 done

@@ -1,6 +1,7 @@
 #include "avmap/io/sweep.hpp"
 
 #include "avmap/io/files.hpp"
+#include "test_support.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -47,9 +48,7 @@ TEST_CASE("a sweep grid expands to every combination once", "[io][sweep]") {
 }
 
 TEST_CASE("sweep rows read back by configuration; other columns are refused", "[io][sweep]") {
-  const auto dir = std::filesystem::temp_directory_path() / "avmap_test_sweep";
-  std::filesystem::create_directories(dir);
-  const auto path = dir / "sweep.csv";
+  const auto path = test::temp_dir("sweep") / "sweep.csv";
   std::filesystem::remove(path);
   const std::string header = sweep_header({"validation", "test"}, {"MH", "MW"});
   CHECK(read_sweep_file(path, header).empty());  // no file yet: nothing done
@@ -74,5 +73,4 @@ TEST_CASE("sweep rows read back by configuration; other columns are refused", "[
                     Catch::Contains("sweep.csv: this sweep file has other columns"));
   write_file_atomically(path, header + "\n" + line + "\nCXYF,lms,lda,1,5\n");
   CHECK_THROWS_WITH(read_sweep_file(path, header), Catch::Contains("sweep.csv:3: row has 5 columns"));
-  std::filesystem::remove_all(dir);
 }

@@ -70,6 +70,7 @@ struct SweepRow {
   // sentence-mean CC.
   struct Scores {
     std::vector<double> cc, nmse, cc_sentence;
+    double mean_cc() const;  // over the articulators (the paper's "average CC")
   };
   std::vector<Scores> splits;  // in SweepOptions::eval_splits order
 };
