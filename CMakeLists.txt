@@ -1,14 +1,20 @@
 # avmap: cross-modal HMM audio-to-visual mapping (Fu et al., IEEE Trans. Multimedia 2005).
 #
 # Dependency list (one way only; a folder may use the ones to its right):
-#   apps     -> io features hmm kernels
-#   bench    -> io features hmm kernels
-#   tests    -> io features hmm kernels
-#   io       -> features hmm kernels (model, mapper, transform and corpus files;
-#                                   libzip, libsndfile, soxr, matio)
-#   features -> kernels            (front-end, metrics, synthetic data)
-#   hmm      -> kernels            (GMM-HMM engine and mappers; oneTBB)
-#   kernels  ->                    (numeric building blocks; Eigen, xsimd)
+#   apps     -> pipeline io features hmm kernels   (the avmap command line; no library logic)
+#   bench    -> pipeline io features hmm kernels
+#   tests    -> pipeline io features hmm kernels
+#   pipeline -> io features hmm kernels   (corpora and manifests, datasets, feature cache, the
+#                                         audio-visual model bundle, sweeps, the synthetic
+#                                         experiment: the only layer that orchestrates; oneTBB)
+#   io       -> features hmm kernels      (file formats only: npy/npz, audio, motion, model,
+#                                         mapper and transform files, sequence files, atomic
+#                                         writes; libzip, libsndfile, soxr, matio)
+#   features -> kernels                   (front-end, transforms, metrics, synthetic data)
+#   hmm      -> kernels                   (GMM-HMM engine and mappers; oneTBB)
+#   kernels  ->                           (numeric building blocks; Eigen, xsimd)
+#
+#   kernels -> {io, hmm, features} -> pipeline -> apps
 cmake_minimum_required(VERSION 3.20)
 project(avmap VERSION 0.1.0 LANGUAGES CXX)
 
@@ -48,6 +54,7 @@ add_subdirectory(kernels)
 add_subdirectory(hmm)
 add_subdirectory(features)
 add_subdirectory(io)
+add_subdirectory(pipeline)
 add_subdirectory(apps)
 
 if(AVMAP_BUILD_TESTS)

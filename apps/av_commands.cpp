@@ -2,7 +2,7 @@
 #include "commands.hpp"
 #include "corpus_options.hpp"
 
-#include "avmap/io/av_model.hpp"
+#include "avmap/pipeline/av_model.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -17,7 +17,7 @@ namespace {
 
 struct TrainOptions {
   CorpusOptions corpus;
-  io::AvModelOptions model;
+  pipeline::AvModelOptions model;
   std::string method = "hmmi", covariance = "full", out;
   int iterations = 100;
   double tolerance = 1e-4;
@@ -26,25 +26,25 @@ struct TrainOptions {
 void run_train(const TrainOptions& o, const Output& output) {
   if (o.model.mapper.states < 1) fail("train: --states must be at least 1, got {}", o.model.mapper.states);
   if (o.model.mapper.mixtures < 1) fail("train: --mixtures must be at least 1, got {}", o.model.mapper.mixtures);
-  io::AvModelOptions m = o.model;
+  pipeline::AvModelOptions m = o.model;
   m.mapper.method = hmm::parse_mapping_method(o.method, "train");
   m.mapper.covariance = hmm::parse_covariance_type(o.covariance, "train");
   m.mapper.training.max_iterations = o.iterations;
   m.mapper.training.tolerance = o.tolerance;
   m.mapper.training.threads = o.corpus.threads;
   if (m.features != "lda") features::parse_feature_set(m.features, "train");
-  const io::Corpus corpus = o.corpus.corpus();
+  const pipeline::Corpus corpus = o.corpus.corpus();
   const auto utterances = o.corpus.utterances(corpus);
-  const io::DatasetOptions data = o.corpus.dataset();
+  const pipeline::DatasetOptions data = o.corpus.dataset();
   if (!output.quiet && !output.json)
     std::printf("train: %zu utterances of %s (split %s%s); features %s%s; %s, N=%d, M=%d, %s covariance\n", utterances.size(),
                 corpus.name.c_str(), o.corpus.split.c_str(), o.corpus.speaker.empty() ? "" : (", " + o.corpus.speaker).c_str(),
                 m.features.c_str(), m.context ? " with context" : "", o.method.c_str(), m.mapper.states, m.mapper.mixtures,
                 o.covariance.c_str());
-  const auto streams = io::load_streams(corpus, utterances, data);
+  const auto streams = pipeline::load_streams(corpus, utterances, data);
   hmm::TrainingReport report;
   double elapsed = 0.0;
-  const io::AvModel model = io::train_av_model(streams, corpus, data, m, [&](const hmm::IterationRecord& r) {
+  const pipeline::AvModel model = pipeline::train_av_model(streams, corpus, data, m, [&](const hmm::IterationRecord& r) {
     if (output.json)
       std::printf("%s\n", nlohmann::json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", r.relative_change}, {"seconds", r.seconds}}).dump().c_str());
     else if (!output.quiet) {
@@ -55,7 +55,7 @@ void run_train(const TrainOptions& o, const Output& output) {
     }
     std::fflush(stdout);
   }, &report);
-  io::save_av_model(o.out, model);
+  pipeline::save_av_model(o.out, model);
   if (output.json)
     std::printf("%s\n", nlohmann::json({{"model", o.out}, {"iterations", report.iterations.size()}, {"converged", report.converged},
                                         {"seconds", report.seconds}}).dump().c_str());
@@ -71,14 +71,14 @@ struct EvalOptions {
 };
 
 void run_eval(const EvalOptions& o, const Output& output) {
-  const io::AvModel model = io::load_av_model(o.model);
-  const io::Corpus corpus = o.corpus.corpus();
+  const pipeline::AvModel model = pipeline::load_av_model(o.model);
+  const pipeline::Corpus corpus = o.corpus.corpus();
   const auto utterances = o.corpus.utterances(corpus);
-  io::DatasetOptions data = o.corpus.dataset();
+  pipeline::DatasetOptions data = o.corpus.dataset();
   data.sample_rate = model.sample_rate;
   data.audio.framing.frame_rate = model.frame_rate;
-  const auto streams = io::load_streams(corpus, utterances, data);
-  const io::AvEvaluation e = io::evaluate_av_model(model, streams, o.mean_filter, o.corpus.threads);
+  const auto streams = pipeline::load_streams(corpus, utterances, data);
+  const pipeline::AvEvaluation e = pipeline::evaluate_av_model(model, streams, o.mean_filter, o.corpus.threads);
   const auto& names = model.articulator_names;
   std::string csv = "utterance";
   for (const auto& n : names) csv += fmt::format(",cc_{0},nmse_{0}", n);
@@ -118,7 +118,7 @@ struct SynthOptions {
 };
 
 void run_synth(const SynthOptions& o, const Output& output) {
-  const io::AvModel model = io::load_av_model(o.model);
+  const pipeline::AvModel model = pipeline::load_av_model(o.model);
   const io::Audio audio = io::read_audio(o.audio, model.sample_rate);
   features::AudioFeatureOptions a;
   a.framing.frame_rate = model.frame_rate;
@@ -126,7 +126,7 @@ void run_synth(const SynthOptions& o, const Output& output) {
   if (frames <= 2 * model.context_offset && model.context)
     fail("synth: {} is {} frames long, shorter than the ±{}-frame context", o.audio, frames, model.context_offset);
   const auto f = features::compute_audio_features(audio.samples, audio.sample_rate, frames, a);
-  const io::AvModel::Prediction p = model.predict(f);
+  const pipeline::AvModel::Prediction p = model.predict(f);
   std::string csv = "frame,time";
   for (Eigen::Index c = 0; c < p.components.cols(); ++c) csv += fmt::format(",pc_{}", c + 1);
   for (const auto& n : model.visual_channels) csv += "," + n;

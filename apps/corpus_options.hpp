@@ -1,7 +1,7 @@
 // Corpus selection flags shared by the commands that read a corpus split.
 #pragma once
 
-#include "avmap/io/dataset.hpp"
+#include "avmap/pipeline/dataset.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <CLI/CLI.hpp>
@@ -16,18 +16,18 @@ struct CorpusOptions {
   std::string cache;
   int threads = 0;
 
-  io::Corpus corpus() const {
-    if (!manifest.empty()) return io::load_manifest(manifest);
-    if (!stem.empty()) return io::stem_e2va(stem);
+  pipeline::Corpus corpus() const {
+    if (!manifest.empty()) return pipeline::load_manifest(manifest);
+    if (!stem.empty()) return pipeline::stem_e2va(stem);
     fail("give --stem-e2va DIR or --manifest FILE");
   }
-  std::vector<io::Utterance> utterances(const io::Corpus& c) const {
+  std::vector<pipeline::Utterance> utterances(const pipeline::Corpus& c) const {
     auto u = c.select(split, speaker);
     if (u.empty()) fail("{}: no utterances in split '{}'{}", c.name, split, speaker.empty() ? "" : " for speaker " + speaker);
     return u;
   }
-  io::DatasetOptions dataset() const {
-    io::DatasetOptions d;
+  pipeline::DatasetOptions dataset() const {
+    pipeline::DatasetOptions d;
     d.cache = cache;
     d.threads = threads;
     return d;

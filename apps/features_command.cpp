@@ -2,7 +2,7 @@
 #include "commands.hpp"
 
 #include "avmap/features/audio_features.hpp"
-#include "avmap/io/dataset.hpp"
+#include "avmap/pipeline/dataset.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -35,11 +35,11 @@ std::vector<std::string> column_names(const std::string& base, Eigen::Index per_
 }
 
 void run_features(const FeaturesOptions& o, const Output& output) {
-  io::DatasetOptions data;
+  pipeline::DatasetOptions data;
   data.sample_rate = o.sample_rate;
   data.audio.framing.frame_rate = o.frame_rate;
   const bool visual = o.set == "visual" || o.set == "articulators";
-  io::UtteranceStreams streams;
+  pipeline::UtteranceStreams streams;
   std::vector<std::string> visual_names, articulator_names;
   if (!o.audio.empty()) {
     if (visual) fail("features: set '{}' needs an utterance with motion, not a bare audio file", o.set);
@@ -48,15 +48,15 @@ void run_features(const FeaturesOptions& o, const Output& output) {
     streams.audio = features::compute_audio_features(audio.samples, audio.sample_rate, frames, data.audio);
   } else {
     if (o.utterance.empty()) fail("features: give --utterance ID (with --stem-e2va or --manifest) or --audio FILE");
-    const io::Corpus corpus = !o.manifest.empty() ? io::load_manifest(o.manifest)
-                              : !o.stem.empty()   ? io::stem_e2va(o.stem)
-                                                  : (fail("features: give --stem-e2va ROOT or --manifest FILE"), io::Corpus{});
-    std::vector<io::Utterance> chosen;
+    const pipeline::Corpus corpus = !o.manifest.empty() ? pipeline::load_manifest(o.manifest)
+                              : !o.stem.empty()   ? pipeline::stem_e2va(o.stem)
+                                                  : (fail("features: give --stem-e2va ROOT or --manifest FILE"), pipeline::Corpus{});
+    std::vector<pipeline::Utterance> chosen;
     for (const auto& c : corpus.utterances)
       if (c.id == o.utterance) chosen.push_back(c);
     if (chosen.empty()) fail("features: no utterance '{}' in {}", o.utterance, corpus.name);
-    streams = std::move(io::load_streams(corpus, chosen, data).front());
-    const io::VisualLayout layout = io::visual_layout(corpus.motion_format);
+    streams = std::move(pipeline::load_streams(corpus, chosen, data).front());
+    const pipeline::VisualLayout layout = pipeline::visual_layout(corpus.motion_format);
     visual_names = layout.channels;
     for (const auto& a : layout.articulators) articulator_names.push_back(a.name);
   }

@@ -3,7 +3,7 @@
 #include "corpus_options.hpp"
 
 #include "avmap/io/files.hpp"
-#include "avmap/io/sweep.hpp"
+#include "avmap/pipeline/sweep.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <fmt/format.h>
@@ -59,8 +59,8 @@ std::string duration(double seconds) {
 }
 
 void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
-  const io::Corpus corpus = o.corpus.corpus();
-  io::SweepGrid grid;
+  const pipeline::Corpus corpus = o.corpus.corpus();
+  pipeline::SweepGrid grid;
   grid.speakers = o.speakers;
   if (grid.speakers.empty()) {  // every speaker of the corpus, separately
     std::set<std::string> seen;
@@ -74,10 +74,10 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   grid.mixtures = o.mixtures;
   for (const auto& c : o.covariances) grid.covariances.push_back(hmm::parse_covariance_type(c, "sweep"));
   grid.seeds = o.seeds;
-  const std::vector<io::SweepConfig> configs = grid.expand();
+  const std::vector<pipeline::SweepConfig> configs = grid.expand();
 
-  const std::string header = io::sweep_header(o.eval_splits, io::sweep_articulators(corpus));
-  std::map<std::string, std::string> rows = io::read_sweep_file(o.out, header);
+  const std::string header = pipeline::sweep_header(o.eval_splits, pipeline::sweep_articulators(corpus));
+  std::map<std::string, std::string> rows = pipeline::read_sweep_file(o.out, header);
   std::set<std::string> done;
   std::size_t to_run = 0;
   for (const auto& c : configs)
@@ -92,7 +92,7 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   }
   if (to_run == 0) return;
 
-  io::SweepOptions options;
+  pipeline::SweepOptions options;
   options.train_split = o.train_split;
   options.eval_splits = o.eval_splits;
   options.data = o.corpus.dataset();
@@ -110,9 +110,9 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   };
   const auto start = std::chrono::steady_clock::now();
   std::size_t finished = 0, failed = 0;
-  io::run_sweep(corpus, configs, done, options,
-    [&](const io::SweepRow& r) {
-      const std::string line = io::format_sweep_row(r);
+  pipeline::run_sweep(corpus, configs, done, options,
+    [&](const pipeline::SweepRow& r) {
+      const std::string line = pipeline::format_sweep_row(r);
       rows[r.config.key()] = line;
       write();  // after every row: a stopped sweep keeps what it finished
       ++finished;
@@ -130,7 +130,7 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
       }
       std::fflush(stdout);
     },
-    [&](const io::SweepConfig& c, const std::string& error) {
+    [&](const pipeline::SweepConfig& c, const std::string& error) {
       ++failed;
       std::fprintf(stderr, "avmap: sweep: %s failed: %s\n", c.key().c_str(), error.c_str());
     });

@@ -4,7 +4,7 @@
 // Audio is read and resampled once, outside the timing.
 //   AVMAP_DATA=../shared/data bench_features --benchmark_format=json
 #include "avmap/features/audio_features.hpp"
-#include "avmap/io/corpus.hpp"
+#include "avmap/pipeline/corpus.hpp"
 
 #include <benchmark/benchmark.h>
 #include <tbb/parallel_for.h>
@@ -26,7 +26,7 @@ const Corpus& corpus() {
     const char* env = std::getenv("AVMAP_DATA");
     const std::filesystem::path root = std::filesystem::path(env ? env : "../shared/data") / "stem-e2va";
     Corpus out;
-    for (const auto& u : io::stem_e2va(root).utterances) {
+    for (const auto& u : pipeline::stem_e2va(root).utterances) {
       out.audio.push_back(io::read_audio(u.audio, 16000.0));
       out.seconds += out.audio.back().seconds();
     }

@@ -11,7 +11,7 @@
 // Each timing is the median of --repetitions runs (a training over a minute
 // runs once). Writes JSON.
 //   table2 --stem-e2va DIR [--cache DIR] [--repetitions 3] -o table2.json
-#include "avmap/io/av_model.hpp"
+#include "avmap/pipeline/av_model.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -31,7 +31,7 @@ using namespace avmap;
 
 namespace {
 
-using Streams = std::vector<io::UtteranceStreams>;
+using Streams = std::vector<pipeline::UtteranceStreams>;
 
 // Every matrix of an utterance's streams, in a fixed order.
 template <class U>
@@ -46,7 +46,7 @@ Streams paper_sized(const Streams& all, std::size_t count, Eigen::Index length) 
   for (const auto& u : all) total += u.visual.rows();
   if (total < Eigen::Index(count) * length)
     fail("table2: the corpus holds {} frames, {} sentences of {} need {}", total, count, length, Eigen::Index(count) * length);
-  io::UtteranceStreams joined{"corpus", {}, {}, {}};
+  pipeline::UtteranceStreams joined{"corpus", {}, {}, {}};
   const auto into = matrices(joined);
   for (std::size_t k = 0; k < into.size(); ++k) {
     into[k]->resize(total, matrices(all.front())[k]->cols());
@@ -88,7 +88,7 @@ struct Case {
   Streams train, test;
 };
 
-nlohmann::json run_case(const Case& c, const io::Corpus& corpus, const io::DatasetOptions& data, int repetitions,
+nlohmann::json run_case(const Case& c, const pipeline::Corpus& corpus, const pipeline::DatasetOptions& data, int repetitions,
                         const std::vector<int>& thread_counts) {
   Eigen::Index train_frames = 0, test_frames = 0;
   for (const auto& u : c.train) train_frames += u.visual.rows();
@@ -99,13 +99,13 @@ nlohmann::json run_case(const Case& c, const io::Corpus& corpus, const io::Datas
   for (const std::string features : {"lda", "lpc"}) {
     for (const auto& [n, m] : sizes) {
       nlohmann::json row = {{"features", features}, {"N", n}, {"M", m}};
-      io::AvModelOptions o;
+      pipeline::AvModelOptions o;
       o.features = features;
       o.mapper.states = n;
       o.mapper.mixtures = m;
       o.mapper.training.max_iterations = 100;
       o.mapper.training.tolerance = 1e-4;
-      io::AvModel lms, rhmm;
+      pipeline::AvModel lms, rhmm;
       for (const auto method : {hmm::MappingMethod::lms, hmm::MappingMethod::rhmm}) {
         o.mapper.method = method;
         const std::string label(hmm::to_string(method));
@@ -116,7 +116,7 @@ nlohmann::json run_case(const Case& c, const io::Corpus& corpus, const io::Datas
           // Trainings over a minute run once (they are deterministic; only the time would vary).
           for (int r = 0; r < repetitions && (times.empty() || times.front() < 60.0); ++r) {
             const auto start = std::chrono::steady_clock::now();
-            io::AvModel model = io::train_av_model(c.train, corpus, data, o, {}, &report);
+            pipeline::AvModel model = pipeline::train_av_model(c.train, corpus, data, o, {}, &report);
             times.push_back(seconds_since(start));
             (method == hmm::MappingMethod::lms ? lms : rhmm) = std::move(model);
           }
@@ -132,7 +132,7 @@ nlohmann::json run_case(const Case& c, const io::Corpus& corpus, const io::Datas
         }
       }
       // Synthesis of the test sentences, one thread, one sentence after another.
-      io::AvModel hmmi = lms;
+      pipeline::AvModel hmmi = lms;
       hmmi.mapper.method = hmm::MappingMethod::hmmi;
       for (const auto& [label, model] : {std::pair{"rhmm", &rhmm}, std::pair{"lms", &lms}, std::pair{"hmmi", &hmmi}}) {
         std::vector<double> times;
@@ -175,8 +175,8 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", out, "JSON file")->required();
   CLI11_PARSE(app, argc, argv);
   try {
-    const io::Corpus corpus = io::stem_e2va(stem);
-    io::DatasetOptions data;
+    const pipeline::Corpus corpus = pipeline::stem_e2va(stem);
+    pipeline::DatasetOptions data;
     data.cache = cache;
     const int cores = tbb::info::default_concurrency();
     std::vector<int> thread_counts = {1};
@@ -186,14 +186,14 @@ int main(int argc, char** argv) {
       Case c;
       c.name = name;
       if (name == "paper") {
-        std::vector<io::Utterance> all;
+        std::vector<pipeline::Utterance> all;
         for (const auto& u : corpus.utterances) all.push_back(u);
-        const Streams sentences = paper_sized(io::load_streams(corpus, all, data), 255, 180);
+        const Streams sentences = paper_sized(pipeline::load_streams(corpus, all, data), 255, 180);
         c.train.assign(sentences.begin(), sentences.begin() + 240);
         c.test.assign(sentences.begin() + 240, sentences.end());
       } else if (name == "stem") {
-        c.train = io::load_streams(corpus, corpus.select("train", speaker), data);
-        Streams test = io::load_streams(corpus, corpus.select("test", speaker), data);
+        c.train = pipeline::load_streams(corpus, corpus.select("train", speaker), data);
+        Streams test = pipeline::load_streams(corpus, corpus.select("test", speaker), data);
         c.test.assign(test.begin(), test.begin() + std::min<std::ptrdiff_t>(15, std::ptrdiff_t(test.size())));
         c.name = "stem-" + speaker;
       } else {

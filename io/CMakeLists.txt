@@ -4,14 +4,9 @@ add_library(avmap_io
   src/model_file.cpp
   src/sequences_file.cpp
   src/mapper_file.cpp
+  src/transform_file.cpp
   src/audio.cpp
   src/motion.cpp
-  src/corpus.cpp
-  src/feature_cache.cpp
-  src/transform_file.cpp
-  src/dataset.cpp
-  src/av_model.cpp
-  src/sweep.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
 target_link_libraries(avmap_io PUBLIC avmap::hmm avmap::features PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO nlohmann_json::nlohmann_json fmt::fmt)

@@ -6,7 +6,7 @@ target_link_libraries(avmap_test_main PUBLIC Catch2::Catch2)
 
 function(avmap_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE avmap_test_main avmap::io avmap::features avmap::hmm avmap::kernels PkgConfig::SNDFILE)
+  target_link_libraries(${name} PRIVATE avmap_test_main avmap::pipeline avmap::io avmap::features avmap::hmm avmap::kernels PkgConfig::SNDFILE)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE AVMAP_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp")
   catch_discover_tests(${name})
@@ -16,7 +16,8 @@ file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 avmap_test(test_kernels kernels/test_simd.cpp kernels/test_gaussian.cpp kernels/test_regularize.cpp kernels/test_block_tridiagonal.cpp)
 avmap_test(test_hmm hmm/test_forward_backward.cpp hmm/test_baum_welch.cpp hmm/test_cross_modal.cpp)
 avmap_test(test_features features/test_metrics.cpp features/test_audio_features.cpp features/test_transforms.cpp)
-avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file.cpp io/test_mapper_file.cpp io/test_audio.cpp io/test_sweep.cpp)
+avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file.cpp io/test_mapper_file.cpp io/test_audio.cpp)
+avmap_test(test_pipeline pipeline/test_sweep.cpp)
 
 # Tests on the real corpora run when the data folder exists at configure time:
 # AVMAP_DATA (environment) or ../shared/data beside the source tree.

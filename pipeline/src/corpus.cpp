@@ -1,4 +1,4 @@
-#include "avmap/io/corpus.hpp"
+#include "avmap/pipeline/corpus.hpp"
 
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
@@ -9,7 +9,7 @@
 #include <cmath>
 #include <set>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 namespace {
 const std::set<std::string> kFormats = {"stem-e2va", "mview", "mocha", "xrmb", "csv"};
 }
@@ -28,7 +28,7 @@ Corpus load_manifest(const std::filesystem::path& path) {
   const std::filesystem::path base = path.parent_path();
   Corpus c;
   try {
-    const nlohmann::json j = nlohmann::json::parse(read_file(path));
+    const nlohmann::json j = nlohmann::json::parse(io::read_file(path));
     c.name = j.value("name", path.stem().string());
     c.motion_format = j.at("motion_format").get<std::string>();
     if (!kFormats.count(c.motion_format)) fail("{}: unknown motion_format '{}'", name, c.motion_format);
@@ -61,7 +61,7 @@ void save_manifest(const std::filesystem::path& path, const Corpus& c) {
   for (const auto& u : c.utterances)
     j["utterances"].push_back({{"id", u.id}, {"audio", u.audio.string()}, {"motion", u.motion.string()}, {"speaker", u.speaker},
                                {"text", u.text}, {"take", u.take}, {"split", u.split}});
-  write_file_atomically(path, j.dump(2));
+  io::write_file_atomically(path, j.dump(2));
 }
 
 Corpus stem_e2va(const std::filesystem::path& root) {
@@ -99,19 +99,19 @@ Corpus stem_e2va(const std::filesystem::path& root) {
 LoadedUtterance load_utterance(const Corpus& corpus, const Utterance& u, double audio_rate, double tolerance) {
   LoadedUtterance out;
   if (corpus.motion_format == "mview") {
-    Audio embedded;
-    out.motion = read_mview(u.motion, &embedded);
-    out.audio = u.audio.empty() || u.audio == u.motion ? embedded : read_audio(u.audio);
+    io::Audio embedded;
+    out.motion = io::read_mview(u.motion, &embedded);
+    out.audio = u.audio.empty() || u.audio == u.motion ? embedded : io::read_audio(u.audio);
     if (out.audio.sample_rate != audio_rate) {
-      out.audio.samples = resample(out.audio.samples, out.audio.sample_rate, audio_rate);
+      out.audio.samples = io::resample(out.audio.samples, out.audio.sample_rate, audio_rate);
       out.audio.sample_rate = audio_rate;
     }
   } else {
-    out.audio = read_audio(u.audio, audio_rate);
-    if (corpus.motion_format == "stem-e2va") out.motion = read_stem_e2va(u.motion);
-    else if (corpus.motion_format == "mocha") out.motion = read_mocha_ema(u.motion);
-    else if (corpus.motion_format == "xrmb") out.motion = read_xrmb(u.motion);
-    else out.motion = read_marker_csv(u.motion, corpus.motion_rate);
+    out.audio = io::read_audio(u.audio, audio_rate);
+    if (corpus.motion_format == "stem-e2va") out.motion = io::read_stem_e2va(u.motion);
+    else if (corpus.motion_format == "mocha") out.motion = io::read_mocha_ema(u.motion);
+    else if (corpus.motion_format == "xrmb") out.motion = io::read_xrmb(u.motion);
+    else out.motion = io::read_marker_csv(u.motion, corpus.motion_rate);
   }
   const double a = out.audio.seconds(), m = out.motion.seconds();
   if (std::abs(a - m) > tolerance)
@@ -165,10 +165,10 @@ std::vector<ArticulatorColumns> articulator_columns(const VisualLayout& layout) 
   return out;
 }
 
-RowMatrix select_channels(const Motion& motion, const std::vector<std::string>& names, std::string_view where) {
+RowMatrix select_channels(const io::Motion& motion, const std::vector<std::string>& names, std::string_view where) {
   RowMatrix out(motion.samples.rows(), Eigen::Index(names.size()));
   for (std::size_t i = 0; i < names.size(); ++i) out.col(Eigen::Index(i)) = motion.samples.col(motion.channel(names[i], where));
   return out;
 }
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

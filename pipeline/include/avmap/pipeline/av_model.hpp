@@ -7,14 +7,14 @@
 #include "avmap/features/metrics.hpp"
 #include "avmap/features/transforms.hpp"
 #include "avmap/hmm/cross_modal.hpp"
-#include "avmap/io/dataset.hpp"
+#include "avmap/pipeline/dataset.hpp"
 
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 
 inline constexpr int kAvModelFormatVersion = 1;
 
@@ -72,4 +72,4 @@ struct AvEvaluation {
 AvEvaluation evaluate_av_model(const AvModel& model, const std::vector<UtteranceStreams>& utterances, bool mean_filter,
                                int threads = 0);
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

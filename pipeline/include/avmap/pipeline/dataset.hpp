@@ -5,13 +5,13 @@
 #pragma once
 
 #include "avmap/features/audio_features.hpp"
-#include "avmap/io/corpus.hpp"
+#include "avmap/pipeline/corpus.hpp"
 
 #include <filesystem>
 #include <string>
 #include <vector>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 
 struct DatasetOptions {
   double sample_rate = 16000.0;  // analysis rate of the audio
@@ -32,4 +32,4 @@ struct UtteranceStreams {
 std::vector<UtteranceStreams> load_streams(const Corpus& corpus, const std::vector<Utterance>& utterances,
                                            const DatasetOptions& options = {});
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

@@ -16,7 +16,7 @@
 #include <string_view>
 #include <vector>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 
 struct Utterance {
   std::string id;
@@ -53,8 +53,8 @@ Corpus stem_e2va(const std::filesystem::path& root);
 // durations differ by more than `tolerance` seconds the error names both
 // files and durations; otherwise both are cut to the shorter one.
 struct LoadedUtterance {
-  Audio audio;
-  Motion motion;
+  io::Audio audio;
+  io::Motion motion;
 };
 LoadedUtterance load_utterance(const Corpus& corpus, const Utterance& utterance, double audio_rate,
                                double tolerance = 0.05);
@@ -90,6 +90,6 @@ struct ArticulatorColumns {
 std::vector<ArticulatorColumns> articulator_columns(const VisualLayout& layout);
 
 // The named channels of `motion`, in order (throws naming `where` if one is absent).
-RowMatrix select_channels(const Motion& motion, const std::vector<std::string>& names, std::string_view where);
+RowMatrix select_channels(const io::Motion& motion, const std::vector<std::string>& names, std::string_view where);
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

@@ -1,4 +1,4 @@
-#include "avmap/io/sweep.hpp"
+#include "avmap/pipeline/sweep.hpp"
 
 #include "avmap/io/files.hpp"
 #include "test_support.hpp"
@@ -8,7 +8,7 @@
 #include <filesystem>
 
 using namespace avmap;
-using namespace avmap::io;
+using namespace avmap::pipeline;
 
 namespace {
 
@@ -63,7 +63,7 @@ TEST_CASE("sweep rows read back by configuration; other columns are refused", "[
   CHECK(line.rfind(row.config.key() + ",17,1,", 0) == 0);
   CHECK(line.find(",0.375000,0.500000,0.800000,0.450000,") != std::string::npos);  // mean CC, then MH's CC, NMSE, sentence CC
 
-  write_file_atomically(path, header + "\n" + line + "\n");
+  io::write_file_atomically(path, header + "\n" + line + "\n");
   const auto rows = read_sweep_file(path, header);
   REQUIRE(rows.size() == 1);
   CHECK(rows.begin()->first == row.config.key());
@@ -71,6 +71,6 @@ TEST_CASE("sweep rows read back by configuration; other columns are refused", "[
 
   CHECK_THROWS_WITH(read_sweep_file(path, sweep_header({"validation"}, {"MH", "MW"})),
                     Catch::Contains("sweep.csv: this sweep file has other columns"));
-  write_file_atomically(path, header + "\n" + line + "\nCXYF,lms,lda,1,5\n");
+  io::write_file_atomically(path, header + "\n" + line + "\nCXYF,lms,lda,1,5\n");
   CHECK_THROWS_WITH(read_sweep_file(path, header), Catch::Contains("sweep.csv:3: row has 5 columns"));
 }

@@ -8,7 +8,7 @@
 // that method are trained once and evaluated with both synthesis methods.
 #pragma once
 
-#include "avmap/io/av_model.hpp"
+#include "avmap/pipeline/av_model.hpp"
 
 #include <cstdint>
 #include <filesystem>
@@ -18,7 +18,7 @@
 #include <string>
 #include <vector>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 
 struct SweepConfig {
   std::string speaker;  // one speaker's utterances; "all": every speaker's
@@ -94,4 +94,4 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
 // The articulators of a corpus format that a sweep scores.
 std::vector<std::string> sweep_articulators(const Corpus& corpus);
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

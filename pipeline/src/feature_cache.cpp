@@ -1,10 +1,10 @@
-#include "avmap/io/feature_cache.hpp"
+#include "avmap/pipeline/feature_cache.hpp"
 
 #include "avmap/io/files.hpp"
 #include "avmap/io/npy.hpp"
 #include "avmap/kernels/error.hpp"
 
-namespace avmap::io {
+namespace avmap::pipeline {
 
 std::uint64_t fnv1a(std::string_view bytes, std::uint64_t seed) noexcept {
   std::uint64_t h = seed;
@@ -24,7 +24,7 @@ FeatureCache::FeatureCache(std::filesystem::path folder) : folder_(std::move(fol
 std::string FeatureCache::key(const std::vector<std::filesystem::path>& inputs, std::string_view settings) {
   std::uint64_t h = fnv1a(settings);
   for (const auto& path : inputs) {
-    const std::uint64_t content = fnv1a(read_file(path));
+    const std::uint64_t content = fnv1a(io::read_file(path));
     h = fnv1a(std::string_view(reinterpret_cast<const char*>(&content), sizeof content), h);
   }
   return fmt::format("{:016x}", h);
@@ -36,7 +36,7 @@ std::optional<std::map<std::string, RowMatrix>> FeatureCache::load(const std::st
   if (!std::filesystem::is_regular_file(path, ec)) return std::nullopt;
   try {
     std::map<std::string, RowMatrix> out;
-    for (const auto& [name, array] : read_npz(path)) {
+    for (const auto& [name, array] : io::read_npz(path)) {
       if (array.shape.size() != 2) return std::nullopt;
       const std::vector<double> v = array.to_doubles(path.string());
       out.emplace(name, Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]));
@@ -49,8 +49,8 @@ std::optional<std::map<std::string, RowMatrix>> FeatureCache::load(const std::st
 
 void FeatureCache::store(const std::string& key, const std::map<std::string, RowMatrix>& matrices) const {
   std::vector<std::pair<std::string, std::string>> members;
-  for (const auto& [name, m] : matrices) members.emplace_back(name, format_npy(m.data(), {m.rows(), m.cols()}));
-  write_npz(folder_ / (key + ".npz"), members);
+  for (const auto& [name, m] : matrices) members.emplace_back(name, io::format_npy(m.data(), {m.rows(), m.cols()}));
+  io::write_npz(folder_ / (key + ".npz"), members);
 }
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

@@ -1,4 +1,4 @@
-#include "avmap/io/sweep.hpp"
+#include "avmap/pipeline/sweep.hpp"
 
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
@@ -14,7 +14,7 @@
 #include <mutex>
 #include <sstream>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 namespace {
 
 constexpr int kConfigColumns = 8;
@@ -113,7 +113,7 @@ std::string format_sweep_row(const SweepRow& r) {
 std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header) {
   std::map<std::string, std::string> rows;
   if (!std::filesystem::exists(path)) return rows;
-  std::istringstream in(read_file(path));
+  std::istringstream in(io::read_file(path));
   std::string line;
   if (!std::getline(in, line)) return rows;
   if (line != header) {
@@ -253,4 +253,4 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
   });
 }
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

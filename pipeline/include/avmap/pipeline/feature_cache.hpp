@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 
 // 64-bit FNV-1a of bytes (Fowler–Noll–Vo), for cache keys.
 std::uint64_t fnv1a(std::string_view bytes, std::uint64_t seed = 14695981039346656037ull) noexcept;
@@ -36,4 +36,4 @@ class FeatureCache {
   std::filesystem::path folder_;
 };
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

@@ -1,7 +1,7 @@
-#include "avmap/io/dataset.hpp"
+#include "avmap/pipeline/dataset.hpp"
 
 #include "avmap/features/visual.hpp"
-#include "avmap/io/feature_cache.hpp"
+#include "avmap/pipeline/feature_cache.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <nlohmann/json.hpp>
@@ -9,7 +9,7 @@
 #include <tbb/task_arena.h>
 #include <tbb/info.h>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 namespace {
 
 // Bump when the feature code changes what it computes, to invalidate caches.
@@ -38,7 +38,7 @@ UtteranceStreams compute(const Corpus& corpus, const Utterance& u, const Dataset
   UtteranceStreams s;
   s.id = u.id;
   s.audio = features::compute_audio_features(loaded.audio.samples, loaded.audio.sample_rate, frames, o.audio);
-  const Motion motion = resample_motion(loaded.motion, rate, frames);
+  const io::Motion motion = io::resample_motion(loaded.motion, rate, frames);
   const VisualLayout layout = visual_layout(corpus.motion_format);
   s.visual = select_channels(motion, layout.channels, u.id);
   std::vector<features::ArticulatorDefinition> defs;
@@ -81,4 +81,4 @@ std::vector<UtteranceStreams> load_streams(const Corpus& corpus, const std::vect
   return out;
 }
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

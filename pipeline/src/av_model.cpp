@@ -1,4 +1,4 @@
-#include "avmap/io/av_model.hpp"
+#include "avmap/pipeline/av_model.hpp"
 
 #include "avmap/io/mapper_file.hpp"
 #include "avmap/io/transform_file.hpp"
@@ -8,7 +8,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
-namespace avmap::io {
+namespace avmap::pipeline {
 namespace {
 
 bool is_lda(const std::string& f) { return f == "lda"; }
@@ -82,20 +82,20 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
                          {"frame_rate", m.frame_rate},       {"motion_format", m.motion_format},
                          {"visual_channels", m.visual_channels}, {"articulators", m.articulator_names},
                          {"articulator_columns", m.articulator_columns}};
-  NpzMembers members;
-  members.emplace_back("meta", format_npy_bytes(meta.dump()));
-  NpzMembers mapper;
-  add_mapper_members(mapper, m.mapper);
+  io::NpzMembers members;
+  members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
+  io::NpzMembers mapper;
+  io::add_mapper_members(mapper, m.mapper);
   for (auto& [name, image] : mapper) members.emplace_back("mapper/" + name, std::move(image));
-  add_members(members, m.audio_normalizer, "audio/");
-  if (m.lda) add_members(members, *m.lda, "audio/");
-  add_members(members, m.pca, "visual/");
-  write_npz(path, members);
+  io::add_members(members, m.audio_normalizer, "audio/");
+  if (m.lda) io::add_members(members, *m.lda, "audio/");
+  io::add_members(members, m.pca, "visual/");
+  io::write_npz(path, members);
 }
 
 AvModel load_av_model(const std::filesystem::path& path) {
   const std::string where = path.string();
-  const auto arrays = read_npz(path);
+  const auto arrays = io::read_npz(path);
   const auto it = arrays.find("meta");
   if (it == arrays.end()) fail("{}: not an avmap audio-visual model (no 'meta')", where);
   AvModel m;
@@ -118,13 +118,13 @@ AvModel load_av_model(const std::filesystem::path& path) {
   } catch (const nlohmann::json::exception& e) {
     fail("{}: model header is invalid: {}", where, e.what());
   }
-  std::map<std::string, NpyArray> mapper;
+  std::map<std::string, io::NpyArray> mapper;
   for (const auto& [name, array] : arrays)
     if (name.rfind("mapper/", 0) == 0) mapper.emplace(name.substr(7), array);
-  m.mapper = mapper_from_members(mapper, where);
-  m.audio_normalizer = normalizer_from(arrays, "audio/", where);
-  if (arrays.count("audio/lda_mean")) m.lda = lda_from(arrays, "audio/", where);
-  m.pca = pca_from(arrays, "visual/", where);
+  m.mapper = io::mapper_from_members(mapper, where);
+  m.audio_normalizer = io::normalizer_from(arrays, "audio/", where);
+  if (arrays.count("audio/lda_mean")) m.lda = io::lda_from(arrays, "audio/", where);
+  m.pca = io::pca_from(arrays, "visual/", where);
   if (m.pca.components.cols() != m.mapper.visual_dim) fail("{}: PCA has {} components, the mapper {}", where, m.pca.components.cols(), m.mapper.visual_dim);
   return m;
 }
@@ -148,4 +148,4 @@ AvEvaluation evaluate_av_model(const AvModel& model, const std::vector<Utterance
   return e;
 }
 
-}  // namespace avmap::io
+}  // namespace avmap::pipeline

@@ -1,0 +1,10 @@
+add_library(avmap_pipeline
+  src/corpus.cpp
+  src/feature_cache.cpp
+  src/dataset.cpp
+  src/av_model.cpp
+  src/sweep.cpp
+)
+target_include_directories(avmap_pipeline PUBLIC include)
+target_link_libraries(avmap_pipeline PUBLIC avmap::io avmap::hmm avmap::features PRIVATE nlohmann_json::nlohmann_json fmt::fmt TBB::tbb)
+add_library(avmap::pipeline ALIAS avmap_pipeline)
