@@ -4,6 +4,7 @@ add_library(avmap_pipeline
   src/dataset.cpp
   src/av_model.cpp
   src/sweep.cpp
+  src/synthetic_experiment.cpp
 )
 target_include_directories(avmap_pipeline PUBLIC include)
 target_link_libraries(avmap_pipeline PUBLIC avmap::io avmap::hmm avmap::features PRIVATE nlohmann_json::nlohmann_json fmt::fmt TBB::tbb)

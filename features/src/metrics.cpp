@@ -93,4 +93,13 @@ RowMatrix mean_filter3(ConstRowMatrixRef x) {
   return out;
 }
 
+double roughness(const std::vector<RowMatrix>& trajectories) {
+  double sum = 0.0;
+  Eigen::Index count = 0;
+  for (const auto& v : trajectories)
+    for (Eigen::Index t = 1; t + 1 < v.rows(); ++t, ++count)
+      sum += (v.row(t + 1) - 2.0 * v.row(t) + v.row(t - 1)).squaredNorm();
+  return count ? sum / double(count) : 0.0;
+}
+
 }  // namespace avmap::features

@@ -80,3 +80,13 @@ TEST_CASE("the synthetic generator follows its circles and figure eight", "[feat
   bad.switch_probability = 2.0;
   CHECK_THROWS_AS(make_synthetic(bad), avmap::Error);
 }
+
+TEST_CASE("roughness is the mean squared second difference", "[features][metrics]") {
+  RowMatrix line(4, 1), bent(3, 2);
+  line << 0, 1, 2, 3;  // straight: no second difference
+  bent << 0, 0, 1, 2, 0, 0;  // one second difference of (−2, −4): 20
+  CHECK(roughness({line}) == 0.0);
+  CHECK(roughness({bent}) == Approx(20.0));
+  CHECK(roughness({line.leftCols(1), bent.leftCols(1)}) == Approx(4.0 / 3.0));  // (0 + 0 + 4) / 3 frames
+  CHECK(roughness({RowMatrix(2, 1)}) == 0.0);
+}

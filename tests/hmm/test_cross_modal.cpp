@@ -1,6 +1,7 @@
 // The cross-modal mappers: the trajectory solve against a dense solve, the
 // LMS-HMM regression against Monte Carlo, the HMMI M-step against finite
-// differences, and the paper's synthetic experiment.
+// differences; several mixtures, parallel synthesis and bad input. The
+// paper's synthetic experiment is in tests/pipeline/test_synthetic_experiment.cpp.
 #include "avmap/hmm/cross_modal.hpp"
 
 #include "avmap/features/metrics.hpp"
@@ -31,38 +32,6 @@ double auxiliary(const GmmHmm& joint, const RowMatrix& audio, const RowMatrix& v
   return q;
 }
 
-struct Experiment {
-  double cc_rhmm, cc_lms, cc_hmmi, nmse_lms, nmse_hmmi;
-};
-
-Experiment run_synthetic(features::SpeedRatio ratio, double test_switch_probability) {
-  features::SyntheticOptions g;
-  g.ratio = ratio;
-  g.sequences = 20;
-  g.length = 200;
-  const auto train = features::make_synthetic(g);
-  g.sequences = 5;
-  g.seed = 7920;
-  g.switch_probability = test_switch_probability;
-  const auto test = features::make_synthetic(g);
-  MapperOptions o;
-  o.states = 8;
-  o.training.max_iterations = 300;
-  o.training.tolerance = 1e-7;
-  o.initialization.seed = 1;
-  o.method = MappingMethod::rhmm;
-  const CrossModalHmm rhmm = train_mapper(to_set(train.audio), to_set(train.visual), o);
-  o.method = MappingMethod::lms;
-  const CrossModalHmm lms = train_mapper(to_set(train.audio), to_set(train.visual), o);
-  CrossModalHmm hmmi = lms;
-  hmmi.method = MappingMethod::hmmi;
-  const SequenceSet audio = to_set(test.audio);
-  const auto e_rhmm = features::evaluate(rhmm.synthesize(audio), test.visual);
-  const auto e_lms = features::evaluate(lms.synthesize(audio), test.visual);
-  const auto e_hmmi = features::evaluate(hmmi.synthesize(audio), test.visual);
-  return {e_rhmm.pooled.correlation.mean(), e_lms.pooled.correlation.mean(), e_hmmi.pooled.correlation.mean(),
-          e_lms.pooled.nmse.mean(), e_hmmi.pooled.nmse.mean()};
-}
 }  // namespace
 
 TEST_CASE("the R-HMM trajectory equals a dense solve of the normal equations", "[hmm][cross_modal]") {
@@ -156,27 +125,6 @@ TEST_CASE("one HMMI M-step maximises the auxiliary function, and HMMI never lowe
   for (std::size_t i = 1; i < r.log_likelihoods.size(); ++i)
     CHECK(r.log_likelihoods[i] >= r.log_likelihoods[i - 1] - 1e-9 * std::abs(r.log_likelihoods[i - 1]));
   CHECK(r.iterations == int(r.log_likelihoods.size()) - 1);
-}
-
-TEST_CASE("synthetic data: all methods map 1:1 and 2:1; one-to-many 1:2 defeats them", "[hmm][cross_modal][synthetic]") {
-  const Experiment one = run_synthetic(features::SpeedRatio::one_to_one, 0.5);
-  const Experiment two = run_synthetic(features::SpeedRatio::two_to_one, 0.5);
-  const Experiment half = run_synthetic(features::SpeedRatio::one_to_two, 0.5);
-  const Experiment half_no_switch = run_synthetic(features::SpeedRatio::one_to_two, 0.0);
-  for (const Experiment* e : {&one, &two}) {
-    CHECK(e->cc_rhmm > 0.95);
-    CHECK(e->cc_lms > 0.9);
-    CHECK(e->cc_hmmi > 0.9);
-  }
-  // LMS-HMM and HMMI fail on 1:2. R-HMM's Viterbi recovers the video phase
-  // from circle switches (which happen only at the junction); without
-  // switches in the test audio the phase is unobservable and it fails too.
-  CHECK(half.cc_lms < 0.7);
-  CHECK(half.cc_hmmi < 0.7);
-  CHECK(half_no_switch.cc_rhmm < 0.7);
-  CHECK(half_no_switch.cc_lms < 0.7);
-  // HMMI starts from LMS-HMM and only raises log p(a, v̂): its error is at most LMS-HMM's on 1:1.
-  CHECK(one.nmse_hmmi <= one.nmse_lms * (1.0 + 1e-9));
 }
 
 TEST_CASE("R-HMM works with several mixtures per state", "[hmm][cross_modal]") {

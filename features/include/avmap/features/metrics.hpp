@@ -33,4 +33,9 @@ Evaluation evaluate(const std::vector<RowMatrix>& predicted, const std::vector<R
 // frames that exist at the edges.
 RowMatrix mean_filter3(ConstRowMatrixRef x);
 
+// Roughness of trajectories: the mean over frames of the squared second
+// difference ‖v_{t+1} − 2 v_t + v_{t−1}‖² (t = 1…T−2 of every trajectory);
+// 0 when no trajectory has three frames.
+double roughness(const std::vector<RowMatrix>& trajectories);
+
 }  // namespace avmap::features
