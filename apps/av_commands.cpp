@@ -1,68 +1,80 @@
 // avmap train | synth | eval: the audio-to-visual mappers on real corpora.
 #include "commands.hpp"
 #include "corpus_options.hpp"
+#include "output.hpp"
 
-#include "avmap/pipeline/av_model.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
+#include "avmap/pipeline/av_model.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
+#include <set>
 
 namespace avmap::apps {
 namespace {
 
+using nlohmann::json;
+
 struct TrainOptions {
   CorpusOptions corpus;
+  FrontEndOptions front_end;
   pipeline::AvModelOptions model;
-  std::string method = "hmmi", covariance = "full", out;
+  std::string method = "hmmi", covariance = "full", context = "on", out;
   int iterations = 100;
   double tolerance = 1e-4;
 };
 
 void run_train(const TrainOptions& o, const Output& output) {
+  const char* who = "train";
   if (o.model.mapper.states < 1) fail("train: --states must be at least 1, got {}", o.model.mapper.states);
   if (o.model.mapper.mixtures < 1) fail("train: --mixtures must be at least 1, got {}", o.model.mapper.mixtures);
   pipeline::AvModelOptions m = o.model;
-  m.mapper.method = hmm::parse_mapping_method(o.method, "train");
-  m.mapper.covariance = hmm::parse_covariance_type(o.covariance, "train");
+  pipeline::check_feature_set_name(m.features, who);
+  m.context = parse_switch(o.context, who);
+  m.mapper.method = hmm::parse_mapping_method(o.method, who);
+  m.mapper.covariance = hmm::parse_covariance_type(o.covariance, who);
   m.mapper.training.max_iterations = o.iterations;
   m.mapper.training.tolerance = o.tolerance;
   m.mapper.training.threads = o.corpus.threads;
-  if (m.features != "lda") features::parse_feature_set(m.features, "train");
+  const pipeline::FrontEnd front_end = o.front_end.resolve(who);
   const pipeline::Corpus corpus = o.corpus.corpus();
-  const auto utterances = o.corpus.utterances(corpus);
-  const pipeline::DatasetOptions data = o.corpus.dataset();
+  const auto utterances = o.corpus.select(corpus, who);
+  const pipeline::DatasetOptions data = o.corpus.dataset(front_end, output, who);
+  const std::string speakers = o.corpus.speakers.empty() ? "" : fmt::format(", speaker {}", fmt::join(o.corpus.speakers, "+"));
   if (!output.quiet && !output.json)
-    std::printf("train: %zu utterances of %s (split %s%s); features %s%s; %s, N=%d, M=%d, %s covariance\n", utterances.size(),
-                corpus.name.c_str(), o.corpus.split.c_str(), o.corpus.speaker.empty() ? "" : (", " + o.corpus.speaker).c_str(),
-                m.features.c_str(), m.context ? " with context" : "", o.method.c_str(), m.mapper.states, m.mapper.mixtures,
-                o.covariance.c_str());
-  const auto streams = pipeline::load_streams(corpus, utterances, data);
+    print_line(fmt::format("train: {} utterances of {} (split {}{}); features {}{}; {}, N={}, M={}, {} covariance", utterances.size(),
+                           corpus.name, o.corpus.split, speakers, m.features, m.context ? " with context" : "", o.method,
+                           m.mapper.states, m.mapper.mixtures, o.covariance));
+  const pipeline::Dataset train = pipeline::load_dataset(corpus, utterances, data, who);
+  report_dataset(train, who);
   hmm::TrainingReport report;
   double elapsed = 0.0;
-  const pipeline::AvModel model = pipeline::train_av_model(streams, corpus, data, m, [&](const hmm::IterationRecord& r) {
+  const pipeline::AvModel model = pipeline::train_av_model(train, corpus, data, m, [&](const hmm::IterationRecord& r) {
     if (output.json)
-      std::printf("%s\n", nlohmann::json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", r.relative_change}, {"seconds", r.seconds}}).dump().c_str());
+      print_json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", r.relative_change}, {"seconds", r.seconds}});
     else if (!output.quiet) {
       elapsed += r.seconds;
       const double eta = elapsed / r.iteration * (m.mapper.training.max_iterations - r.iteration);
-      std::printf("iter %4d/%d  loglik %.10e  change %9.2e  %8.3f s  (at most %.0f s more)\n", r.iteration,
-                  m.mapper.training.max_iterations, r.log_likelihood, r.relative_change, r.seconds, eta);
+      print_line(fmt::format("iter {:4}/{}  loglik {:.10e}  change {:9.2e}  {:8.3f} s  (at most {:.0f} s more)", r.iteration,
+                             m.mapper.training.max_iterations, r.log_likelihood, r.relative_change, r.seconds, eta));
     }
-    std::fflush(stdout);
   }, &report);
   pipeline::save_av_model(o.out, model);
   if (output.json)
-    std::printf("%s\n", nlohmann::json({{"model", o.out}, {"iterations", report.iterations.size()}, {"converged", report.converged},
-                                        {"seconds", report.seconds}}).dump().c_str());
+    print_json({{"model", o.out}, {"iterations", report.iterations.size()}, {"converged", report.converged}, {"seconds", report.seconds},
+                {"utterances", train.utterances.size()}, {"skipped", skipped_json(train.skipped)}});
   else
-    std::printf("train: %s after %zu iterations (%.2f s); wrote %s\n", report.converged ? "converged" : "stopped at the cap",
-                report.iterations.size(), report.seconds, o.out.c_str());
+    print_line(fmt::format("train: {} after {} iterations ({:.2f} s) on {} utterances ({} skipped); wrote {}",
+                           report.converged ? "converged" : "stopped at the cap", report.iterations.size(), report.seconds,
+                           train.utterances.size(), train.skipped.size(), o.out));
 }
+
+// ---- eval ----
 
 struct EvalOptions {
   CorpusOptions corpus;
@@ -70,77 +82,191 @@ struct EvalOptions {
   bool mean_filter = false;
 };
 
-void run_eval(const EvalOptions& o, const Output& output) {
-  const pipeline::AvModel model = pipeline::load_av_model(o.model);
-  const pipeline::Corpus corpus = o.corpus.corpus();
-  const auto utterances = o.corpus.utterances(corpus);
-  pipeline::DatasetOptions data = o.corpus.dataset();
-  data.sample_rate = model.sample_rate;
-  data.audio.framing.frame_rate = model.frame_rate;
-  const auto streams = pipeline::load_streams(corpus, utterances, data);
-  const pipeline::AvEvaluation e = pipeline::evaluate_av_model(model, streams, o.mean_filter, o.corpus.threads);
-  const auto& names = model.articulator_names;
-  std::string csv = "utterance";
-  for (const auto& n : names) csv += fmt::format(",cc_{0},nmse_{0}", n);
-  csv += "\n";
-  auto row = [&](const std::string& id, const features::Scores& s) {
-    std::string line = id;
-    for (std::size_t i = 0; i < names.size(); ++i) line += fmt::format(",{:.6f},{:.6f}", s.correlation(Eigen::Index(i)), s.nmse(Eigen::Index(i)));
-    return line + "\n";
-  };
-  for (std::size_t i = 0; i < e.ids.size(); ++i) csv += row(e.ids[i], e.articulators.per_sentence[i]);
-  csv += row("pooled", e.articulators.pooled);
-  csv += row("sentence_mean", e.articulators.sentence_mean);
-  if (!o.out.empty()) io::write_file_atomically(o.out, csv);
-  if (output.json) {
-    nlohmann::json j = {{"utterances", e.ids.size()}, {"split", o.corpus.split}};
-    for (std::size_t i = 0; i < names.size(); ++i)
-      j[names[i]] = {{"cc", e.articulators.pooled.correlation(Eigen::Index(i))}, {"nmse", e.articulators.pooled.nmse(Eigen::Index(i))},
-                     {"cc_sentence_mean", e.articulators.sentence_mean.correlation(Eigen::Index(i))}};
-    std::printf("%s\n", j.dump().c_str());
-    return;
-  }
-  std::printf("eval: %zu utterances (split %s)%s\n", e.ids.size(), o.corpus.split.c_str(), o.mean_filter ? ", 3-frame mean filter" : "");
-  std::printf("%-14s", "");
-  for (const auto& n : names) std::printf("  CC %-5s NMSE %-5s", n.c_str(), n.c_str());
-  std::printf("\n");
-  for (const auto& [label, s] : {std::pair{"pooled", &e.articulators.pooled}, std::pair{"sentence mean", &e.articulators.sentence_mean}}) {
-    std::printf("%-14s", label);
-    for (std::size_t i = 0; i < names.size(); ++i)
-      std::printf("  %8.4f %10.4f", s->correlation(Eigen::Index(i)), s->nmse(Eigen::Index(i)));
-    std::printf("\n");
-  }
-  if (!o.out.empty()) std::printf("eval: wrote %s\n", o.out.c_str());
-}
-
-struct SynthOptions {
-  std::string model, audio, out;
+// The three groups a model is scored on, with their dimension names.
+struct ScoreGroup {
+  const char* key;
+  const char* title;
+  std::vector<std::string> names;
+  const features::Evaluation* evaluation;
 };
 
-void run_synth(const SynthOptions& o, const Output& output) {
+std::vector<ScoreGroup> score_groups(const pipeline::AvModel& model, const pipeline::AvEvaluation& e) {
+  std::vector<std::string> components;
+  for (Eigen::Index c = 0; c < model.pca.components.cols(); ++c) components.push_back(fmt::format("pc_{}", c + 1));
+  return {{"articulators", "articulators (mm)", pipeline::articulator_names(model.layout), &e.articulators},
+          {"visual", "visual channels (back-projected positions, mm)", model.layout.channels, &e.positions},
+          {"components", "PCA components", components, &e.components}};
+}
+
+void run_eval(const EvalOptions& o, const Output& output) {
+  const char* who = "eval";
   const pipeline::AvModel model = pipeline::load_av_model(o.model);
-  const io::Audio audio = io::read_audio(o.audio, model.sample_rate);
-  features::AudioFeatureOptions a;
-  a.framing.frame_rate = model.frame_rate;
-  const Eigen::Index frames = features::frame_count(audio.samples.size(), audio.sample_rate, model.frame_rate);
-  if (frames <= 2 * model.context_offset && model.context)
-    fail("synth: {} is {} frames long, shorter than the ±{}-frame context", o.audio, frames, model.context_offset);
-  const auto f = features::compute_audio_features(audio.samples, audio.sample_rate, frames, a);
-  const pipeline::AvModel::Prediction p = model.predict(f);
+  const pipeline::Corpus corpus = o.corpus.corpus();
+  pipeline::check_compatible(model, corpus, who);
+  const auto utterances = o.corpus.select(corpus, who);
+  const pipeline::Dataset data = pipeline::load_dataset(corpus, utterances, o.corpus.dataset(model.front_end, output, who), who);
+  report_dataset(data, who);
+  const pipeline::AvEvaluation e = pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads);
+  const auto groups = score_groups(model, e);
+
+  // CSV: one row per utterance, then pooled and the sentence mean; CC and NMSE of every dimension of every group.
+  std::string csv = "utterance";
+  for (const auto& g : groups)
+    for (const auto& n : g.names) csv += fmt::format(",cc_{0},nmse_{0}", n);
+  csv += "\n";
+  auto row = [&](const std::string& label, auto scores_of) {
+    std::string line = label;
+    for (const auto& g : groups) {
+      const features::Scores& s = scores_of(*g.evaluation);
+      for (Eigen::Index i = 0; i < Eigen::Index(g.names.size()); ++i) line += fmt::format(",{:.6f},{:.6f}", s.correlation(i), s.nmse(i));
+    }
+    return line + "\n";
+  };
+  for (std::size_t i = 0; i < e.ids.size(); ++i) csv += row(e.ids[i], [&](const features::Evaluation& v) -> const features::Scores& { return v.per_sentence[i]; });
+  csv += row("pooled", [](const features::Evaluation& v) -> const features::Scores& { return v.pooled; });
+  csv += row("sentence_mean", [](const features::Evaluation& v) -> const features::Scores& { return v.sentence_mean; });
+  if (!o.out.empty()) io::write_file_atomically(o.out, csv);
+
+  if (output.json) {
+    json j = {{"model", o.model}, {"split", o.corpus.split}, {"utterances", e.ids.size()}, {"mean_filter", o.mean_filter},
+              {"skipped", skipped_json(e.skipped)}};
+    for (const auto& g : groups)
+      for (std::size_t i = 0; i < g.names.size(); ++i) {
+        const auto k = Eigen::Index(i);
+        j[g.key][g.names[i]] = {{"cc", g.evaluation->pooled.correlation(k)}, {"nmse", g.evaluation->pooled.nmse(k)},
+                                {"cc_sentence_mean", g.evaluation->sentence_mean.correlation(k)},
+                                {"nmse_sentence_mean", g.evaluation->sentence_mean.nmse(k)}};
+      }
+    if (!o.out.empty()) j["output"] = o.out;
+    print_json(j);
+    return;
+  }
+  print_line(fmt::format("eval: {} utterances (split {}{}){}", e.ids.size(), o.corpus.split,
+                         e.skipped.empty() ? "" : fmt::format(", {} skipped", e.skipped.size()),
+                         o.mean_filter ? ", 3-frame mean filter" : ""));
+  for (const auto& g : groups) {
+    print_line(fmt::format("\n{}\n{:<16} {:>10} {:>10} {:>12} {:>12}", g.title, "", "CC", "NMSE", "CC sent.", "NMSE sent."));
+    for (std::size_t i = 0; i < g.names.size(); ++i) {
+      const auto k = Eigen::Index(i);
+      print_line(fmt::format("{:<16} {:>10.4f} {:>10.4f} {:>12.4f} {:>12.4f}", g.names[i], g.evaluation->pooled.correlation(k),
+                             g.evaluation->pooled.nmse(k), g.evaluation->sentence_mean.correlation(k), g.evaluation->sentence_mean.nmse(k)));
+    }
+  }
+  print_line("\n(CC, NMSE: pooled over the split's frames; sent.: mean over its sentences)");
+  if (!o.out.empty()) print_line(fmt::format("eval: wrote {}", o.out));
+}
+
+// ---- synth ----
+
+struct SynthOptions {
+  CorpusOptions corpus;
+  std::string model, out, out_dir;
+  std::vector<std::string> audio;
+  bool mean_filter = false;
+};
+
+std::string trajectory_csv(const pipeline::AvModel& model, const pipeline::AvModel::Prediction& p) {
   std::string csv = "frame,time";
   for (Eigen::Index c = 0; c < p.components.cols(); ++c) csv += fmt::format(",pc_{}", c + 1);
-  for (const auto& n : model.visual_channels) csv += "," + n;
-  for (const auto& n : model.articulator_names) csv += "," + n;
+  for (const auto& n : model.layout.channels) csv += "," + n;
+  for (const auto& n : pipeline::articulator_names(model.layout)) csv += "," + n;
   csv += "\n";
+  const double rate = model.front_end.audio.framing.frame_rate;
   for (Eigen::Index t = 0; t < p.components.rows(); ++t) {
-    csv += fmt::format("{},{:.6f}", t, double(t) / model.frame_rate);
+    csv += fmt::format("{},{:.6f}", t, double(t) / rate);
     for (const RowMatrix* m : {&p.components, &p.positions, &p.articulators})
       for (Eigen::Index c = 0; c < m->cols(); ++c) csv += fmt::format(",{:.6g}", (*m)(t, c));
     csv += "\n";
   }
-  if (o.out.empty() || o.out == "-") std::fwrite(csv.data(), 1, csv.size(), stdout);
-  else io::write_file_atomically(o.out, csv);
-  if (!o.out.empty() && o.out != "-" && !output.quiet) std::printf("synth: %lld frames written to %s\n", (long long)frames, o.out.c_str());
+  return csv;
+}
+
+void run_synth(const SynthOptions& o, const Output& output) {
+  const char* who = "synth";
+  if (o.audio.empty() == !o.corpus.given())
+    fail("synth: give --audio FILE… or a corpus (--stem-e2va DIR or --manifest FILE, with --split/--utterance), not both");
+  const pipeline::AvModel model = pipeline::load_av_model(o.model);
+  // What to synthesise.
+  std::vector<pipeline::Recording> recordings;
+  std::vector<pipeline::SkippedUtterance> skipped;
+  const bool from_corpus = o.corpus.given();
+  std::optional<pipeline::Corpus> corpus;
+  if (from_corpus) {
+    corpus = o.corpus.corpus();
+    for (const auto& u : o.corpus.select(*corpus, who))
+      recordings.push_back({u.id, u.audio.empty() ? u.motion.string() : u.audio.string(),
+                            [&corpus, u] { return pipeline::read_utterance_audio(*corpus, u); }});
+  } else {
+    std::set<std::string> ids;
+    for (const auto& a : o.audio) {
+      const std::string id = std::filesystem::path(a).stem().string();
+      if (!ids.insert(id).second) fail("synth: two audio files named '{}' would write the same {}.csv", id, id);
+      recordings.push_back({id, a, [a] { return io::read_audio(a); }});
+    }
+  }
+  const bool one_file = recordings.size() == 1 && !from_corpus && o.out_dir.empty();
+  if (!one_file && o.out_dir.empty())
+    fail("synth: {} recordings: give --out-dir DIR (one CSV per utterance and summary.csv)", recordings.size());
+  if (!one_file && !o.out.empty()) fail("synth: -o names one output file; with several recordings give --out-dir DIR");
+  const bool to_stdout = one_file && (o.out.empty() || o.out == "-");
+
+  // Synthesis, in parallel; nothing is written unless every named file worked.
+  std::vector<pipeline::SynthesisResult> results = pipeline::synthesize_recordings(model, recordings, o.mean_filter, o.corpus.threads);
+  std::vector<const pipeline::SynthesisResult*> done;
+  for (const auto& r : results) {
+    if (r.prediction) {
+      done.push_back(&r);
+      continue;
+    }
+    if (!from_corpus || o.corpus.policy.strict) fail("{}", r.error);
+    skipped.push_back({r.id, r.error});
+    warn(who, fmt::format("skipping {}: {}", r.id, r.error));
+  }
+  if (done.empty()) fail("synth: none of the {} utterance(s) could be synthesised", results.size());
+
+  const double rate = model.front_end.audio.framing.frame_rate;
+  auto report_json = [&](const pipeline::SynthesisResult& r, const std::string& file) {
+    const auto frames = r.prediction->components.rows();
+    json j = {{"utterance", r.id}, {"source", r.source}, {"frames", frames}, {"seconds", double(frames) / rate},
+              {"method", hmm::to_string(model.mapper.method)}};
+    if (model.mapper.method == hmm::MappingMethod::hmmi)
+      j["hmmi"] = {{"iterations", r.report.hmmi_iterations}, {"converged", r.report.hmmi_converged},
+                   {"log_likelihoods", r.report.log_likelihoods}};
+    if (!file.empty()) j["output"] = file;
+    return j;
+  };
+  if (one_file) {
+    const auto& r = *done.front();
+    const std::string csv = trajectory_csv(model, *r.prediction);
+    if (to_stdout) {
+      std::fwrite(csv.data(), 1, csv.size(), stdout);
+      return;
+    }
+    io::write_file_atomically(o.out, csv);
+    if (output.json) print_json(report_json(r, o.out));
+    else if (!output.quiet) print_line(fmt::format("synth: {} frames written to {}", r.prediction->components.rows(), o.out));
+    return;
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(o.out_dir, ec);
+  if (ec) fail("{}: cannot create the output folder: {}", o.out_dir, ec.message());
+  std::string summary = "utterance,source,frames,seconds,hmmi_iterations,hmmi_converged,log_likelihood,output\n";
+  for (const auto* r : done) {
+    const std::string file = (std::filesystem::path(o.out_dir) / (r->id + ".csv")).string();
+    io::write_file_atomically(file, trajectory_csv(model, *r->prediction));
+    const auto frames = r->prediction->components.rows();
+    const auto& ll = r->report.log_likelihoods;
+    summary += fmt::format("{},{},{},{:.4f},{},{},{},{}\n", r->id, r->source, frames, double(frames) / rate, r->report.hmmi_iterations,
+                           r->report.hmmi_converged ? 1 : 0, ll.empty() ? std::string() : fmt::format("{:.10g}", ll.back()), file);
+    if (output.json) print_json(report_json(*r, file));
+  }
+  const std::string summary_file = (std::filesystem::path(o.out_dir) / "summary.csv").string();
+  io::write_file_atomically(summary_file, summary);
+  if (output.json)
+    print_json({{"synthesised", done.size()}, {"skipped", skipped_json(skipped)}, {"out_dir", o.out_dir}, {"summary", summary_file}});
+  else if (!output.quiet)
+    print_line(fmt::format("synth: {} utterances written to {} ({} skipped); summary in {}", done.size(), o.out_dir, skipped.size(),
+                           summary_file));
 }
 
 }  // namespace
@@ -148,32 +274,39 @@ void run_synth(const SynthOptions& o, const Output& output) {
 void add_av_commands(CLI::App& app, const Output& output) {
   auto t = std::make_shared<TrainOptions>();
   CLI::App* train = app.add_subcommand("train", "Train an audio-to-visual mapper on a corpus split");
-  add_corpus_options(train, t->corpus, "train");
+  add_corpus_options(train, t->corpus, {"train"});
   train->add_option("--method", t->method, "rhmm | lms | hmmi");
   train->add_option("--features", t->model.features, "pp | lpc | lsf | mfcc | pcbf | comb | lda");
-  train->add_option("--context", t->model.context, "±5-frame context (true/false)");
+  train->add_option("--context", t->context, "Tapped-delay context (on | off)");
   train->add_option("--states,-N", t->model.mapper.states, "HMM states");
   train->add_option("--mixtures,-M", t->model.mapper.mixtures, "Gaussians per state");
   train->add_option("--cov", t->covariance, "full | diag");
   train->add_option("--iterations", t->iterations, "Baum-Welch iteration cap");
   train->add_option("--tol", t->tolerance, "Relative log-likelihood change that counts as converged");
-  train->add_option("--seed", t->model.mapper.initialization.seed, "k-means++ seed");
+  train->add_option("--seed", t->model.mapper.initialization.seed, "k-means++ seed (also of LDA's codebook)");
+  train->add_option("--lda-dims", t->model.lda_dims, "LDA dimensions (features lda)");
+  train->add_option("--lda-codewords", t->model.lda_codewords, "k-means codewords that are LDA's classes");
+  train->add_option("--pca-components", t->model.pca_components, "Visual PCA components");
+  add_front_end_options(train, t->front_end);
   train->add_option("-o,--output", t->out, "Model file (.npz)")->required();
   train->callback([t, &output] { run_train(*t, output); });
 
   auto e = std::make_shared<EvalOptions>();
-  CLI::App* eval = app.add_subcommand("eval", "CC and NMSE of a model's articulators on a corpus split");
+  CLI::App* eval = app.add_subcommand("eval", "CC and NMSE of a model on a corpus split: articulators, visual channels, PCA components");
   eval->add_option("--model", e->model, "Model file")->required();
-  add_corpus_options(eval, e->corpus, "test");
+  add_corpus_options(eval, e->corpus, {"test"});
   eval->add_flag("--mean-filter", e->mean_filter, "3-frame mean filter on the predictions (paper Fig. 4)");
-  eval->add_option("-o,--output", e->out, "CSV of per-utterance and pooled scores");
+  eval->add_option("-o,--output", e->out, "CSV of per-utterance, pooled and sentence-mean scores");
   eval->callback([e, &output] { run_eval(*e, output); });
 
   auto s = std::make_shared<SynthOptions>();
-  CLI::App* synth = app.add_subcommand("synth", "Predict visual trajectories for an audio file");
+  CLI::App* synth = app.add_subcommand("synth", "Predict visual trajectories for audio files or a corpus split");
   synth->add_option("--model", s->model, "Model file")->required();
-  synth->add_option("--audio", s->audio, "Audio file")->required();
-  synth->add_option("-o,--output", s->out, "CSV file (default: standard output)");
+  synth->add_option("--audio", s->audio, "Audio file(s)");
+  add_corpus_options(synth, s->corpus, {"test", true, true, true, false});
+  synth->add_flag("--mean-filter", s->mean_filter, "3-frame mean filter on the predictions (paper Fig. 4)");
+  synth->add_option("-o,--output", s->out, "CSV file for one recording (default: standard output)");
+  synth->add_option("--out-dir", s->out_dir, "Folder for one CSV per utterance and summary.csv");
   synth->callback([s, &output] { run_synth(*s, output); });
 }
 

@@ -1,49 +1,154 @@
-// Corpus selection flags shared by the commands that read a corpus split.
+// Options shared by the commands that read a corpus (--stem-e2va/--manifest,
+// --speaker, --split, --utterance, the corpus policy, the cache, threads) and
+// by those that set the audio front end.
 #pragma once
 
-#include "avmap/pipeline/dataset.hpp"
+#include "output.hpp"
+
 #include "avmap/kernels/error.hpp"
+#include "avmap/pipeline/dataset.hpp"
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 
+#include <algorithm>
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace avmap::apps {
 
+// "on"/"off" (also true/false, yes/no, 1/0), for --context.
+inline bool parse_switch(const std::string& text, std::string_view who) {
+  if (text == "on" || text == "1" || text == "true" || text == "yes") return true;
+  if (text == "off" || text == "0" || text == "false" || text == "no") return false;
+  fail("{}: --context takes on or off, got '{}'", who, text);
+}
+
 struct CorpusOptions {
-  std::string stem, manifest, speaker, split;
+  std::string stem, manifest;
+  std::vector<std::string> speakers, utterances;
+  std::string split;
   std::string cache;
   int threads = 0;
+  pipeline::CorpusPolicy policy;
+
+  bool given() const { return !stem.empty() || !manifest.empty(); }
 
   pipeline::Corpus corpus() const {
+    if (!manifest.empty() && !stem.empty()) fail("give --stem-e2va DIR or --manifest FILE, not both");
     if (!manifest.empty()) return pipeline::load_manifest(manifest);
     if (!stem.empty()) return pipeline::stem_e2va(stem);
     fail("give --stem-e2va DIR or --manifest FILE");
   }
-  std::vector<pipeline::Utterance> utterances(const pipeline::Corpus& c) const {
-    auto u = c.select(split, speaker);
-    if (u.empty()) fail("{}: no utterances in split '{}'{}", c.name, split, speaker.empty() ? "" : " for speaker " + speaker);
+
+  // The selected utterances of `split` (the option's when empty); unknown
+  // names get an error listing the valid ones.
+  std::vector<pipeline::Utterance> select(const pipeline::Corpus& c, std::string_view who, std::string chosen_split = {}) const {
+    if (chosen_split.empty()) chosen_split = split;
+    const auto known_speakers = c.speakers();
+    for (const auto& s : speakers)
+      if (std::find(known_speakers.begin(), known_speakers.end(), s) == known_speakers.end())
+        fail("{}: no speaker '{}' in {} (speakers: {})", who, s, c.name, fmt::join(known_speakers, ", "));
+    const auto splits = c.splits();
+    if (!chosen_split.empty() && std::find(splits.begin(), splits.end(), chosen_split) == splits.end())
+      fail("{}: no split '{}' in {} (splits: {})", who, chosen_split, c.name, fmt::join(splits, ", "));
+    auto u = c.select(chosen_split, speakers);
+    if (!utterances.empty()) {
+      for (const auto& id : utterances)
+        if (std::none_of(c.utterances.begin(), c.utterances.end(), [&](const auto& x) { return x.id == id; }))
+          fail("{}: no utterance '{}' in {}", who, id, c.name);
+      std::erase_if(u, [&](const auto& x) { return std::find(utterances.begin(), utterances.end(), x.id) == utterances.end(); });
+    }
+    if (u.empty())
+      fail("{}: no utterances in split '{}'{}{} of {}", who, chosen_split,
+           speakers.empty() ? "" : fmt::format(" for speaker {}", fmt::join(speakers, "+")),
+           utterances.empty() ? "" : " among the given --utterance ids", c.name);
     return u;
   }
-  pipeline::DatasetOptions dataset() const {
+
+  // Loading options with a progress line ("<who> features: n/N …").
+  pipeline::DatasetOptions dataset(const pipeline::FrontEnd& front_end, const Output& output, std::string who) const {
     pipeline::DatasetOptions d;
+    d.front_end = front_end;
+    d.policy = policy;
     d.cache = cache;
     d.threads = threads;
+    auto line = std::make_shared<ProgressLine>(output, who + " features");
+    d.on_progress = [line](const pipeline::LoadProgress& p) { line->update(p.done, p.total, p.cached); };
     return d;
   }
 };
 
-inline void add_corpus_options(CLI::App* c, CorpusOptions& o, const std::string& default_split, bool with_split = true) {
-  o.split = default_split;
-  c->add_option("--stem-e2va", o.stem, "STEM-E2VA folder (wavfiles/, matfiles/)");
-  c->add_option("--manifest", o.manifest, "Corpus manifest (JSON)");
-  if (with_split) {
-    c->add_option("--speaker", o.speaker, "Only this speaker's utterances");
-    c->add_option("--split", o.split, "Split to use");
+// One warning line per damaged cache entry and per skipped utterance.
+inline void report_dataset(const pipeline::Dataset& d, std::string_view who) {
+  for (const auto& w : d.warnings) warn(who, w);
+  for (const auto& s : d.skipped) warn(who, fmt::format("skipping {}: {}", s.id, s.reason));
+}
+
+inline nlohmann::json skipped_json(const std::vector<pipeline::SkippedUtterance>& skipped) {
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& s : skipped) j.push_back({{"id", s.id}, {"reason", s.reason}});
+  return j;
+}
+
+struct CorpusFlags {
+  std::string default_split;  // empty: no --split option
+  bool speakers = true;
+  bool utterances = true;
+  bool policy = true;
+  bool cache = true;
+};
+
+inline void add_corpus_options(CLI::App* c, CorpusOptions& o, const CorpusFlags& flags) {
+  o.split = flags.default_split;
+  c->add_option("--stem-e2va", o.stem, "STEM-E2VA folder (wavfiles/, matfiles/; any speaker)");
+  c->add_option("--manifest", o.manifest, "Corpus manifest (JSON; see the README or `avmap corpus manifest`)");
+  if (flags.speakers) c->add_option("--speaker", o.speakers, "Only these speakers' utterances (comma-separated; pooled)")->delimiter(',');
+  if (!flags.default_split.empty()) c->add_option("--split", o.split, "Split to use");
+  if (flags.utterances) c->add_option("--utterance", o.utterances, "Only these utterance ids (comma-separated)")->delimiter(',');
+  if (flags.policy) {
+    c->add_option("--length-tolerance", o.policy.length_tolerance,
+                  "Audio/motion duration mismatch allowed (s); beyond it an utterance is skipped")
+        ->check(CLI::NonNegativeNumber);
+    c->add_flag("--strict", o.policy.strict, "Make any unusable utterance an error instead of skipping it");
   }
-  c->add_option("--cache", o.cache, "Feature cache folder");
+  if (flags.cache) c->add_option("--cache", o.cache, "Feature cache folder");
   c->add_option("--threads", o.threads, "Worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+}
+
+// The audio front end (features/): every setting that shapes the features.
+struct FrontEndOptions {
+  pipeline::FrontEnd front_end;
+  std::string window = "hamming";
+  Eigen::Index fft_length = 0;
+
+  pipeline::FrontEnd resolve(std::string_view who) const {
+    pipeline::FrontEnd f = front_end;
+    f.audio.framing.hamming = window == "hamming";
+    f.audio.mfcc.fft_length = f.audio.pcbf.fft_length = fft_length;
+    pipeline::validate(f, who);
+    return f;
+  }
+};
+
+inline void add_front_end_options(CLI::App* c, FrontEndOptions& o) {
+  auto& f = o.front_end;
+  auto& a = f.audio;
+  c->add_option("--sample-rate", f.sample_rate, "Analysis sample rate (Hz; audio is resampled to it)");
+  c->add_option("--frame-rate", a.framing.frame_rate, "Frames per second (the visual rate)");
+  c->add_option("--window-hops", a.framing.window_hops, "Analysis window length in frame hops");
+  c->add_option("--preemphasis", a.framing.preemphasis, "Pre-emphasis coefficient (0: off)");
+  c->add_option("--window", o.window, "Analysis window: hamming | rectangular")->check(CLI::IsMember({"hamming", "rectangular"}));
+  c->add_option("--lpc-order", a.order, "LPC and LSF order");
+  c->add_option("--mfcc-coefficients", a.mfcc.coefficients, "MFCCs c1…cN");
+  c->add_option("--mfcc-channels", a.mfcc.channels, "Mel filterbank channels");
+  c->add_option("--mfcc-lifter", a.mfcc.lifter, "Cepstral lifter Q (0: off)");
+  c->add_option("--pcbf-bands", a.pcbf.bands, "Bark critical bands (PCBF)");
+  c->add_option("--fft-length", o.fft_length, "FFT length of MFCC and PCBF (0: the power of two above the window)");
+  c->add_option("--f0-min", a.pitch.min_f0, "Lowest F0 (Hz)");
+  c->add_option("--f0-max", a.pitch.max_f0, "Highest F0 (Hz)");
+  c->add_option("--context-offset", a.context, "Tapped-delay context offset (frames): A(k) = [a(k−o), a(k), a(k+o)]");
 }
 
 }  // namespace avmap::apps

@@ -1,6 +1,7 @@
 // avmap sweep: a grid of audio-to-visual models, one CSV row per configuration.
 #include "commands.hpp"
 #include "corpus_options.hpp"
+#include "output.hpp"
 
 #include "avmap/io/files.hpp"
 #include "avmap/pipeline/sweep.hpp"
@@ -20,6 +21,7 @@ namespace {
 
 struct SweepCommandOptions {
   CorpusOptions corpus;
+  FrontEndOptions front_end;
   std::vector<std::string> speakers, methods = {"rhmm", "lms", "hmmi"}, features = {"lda"}, contexts = {"on"},
                                      covariances = {"full"}, eval_splits = {"validation", "test"};
   std::vector<int> states = {24}, mixtures = {1};
@@ -29,12 +31,6 @@ struct SweepCommandOptions {
   double tolerance = 1e-4;
   bool list = false;
 };
-
-bool parse_switch(const std::string& text) {
-  if (text == "on" || text == "1" || text == "true" || text == "yes") return true;
-  if (text == "off" || text == "0" || text == "false" || text == "no") return false;
-  fail("sweep: --context takes on | off, got '{}'", text);
-}
 
 // Orders rows by their configuration columns, numbers by value.
 bool natural_less(const std::string& a, const std::string& b) {
@@ -59,17 +55,26 @@ std::string duration(double seconds) {
 }
 
 void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
+  const char* who = "sweep";
+  const pipeline::FrontEnd front_end = o.front_end.resolve(who);
   const pipeline::Corpus corpus = o.corpus.corpus();
   pipeline::SweepGrid grid;
   grid.speakers = o.speakers;
-  if (grid.speakers.empty()) {  // every speaker of the corpus, separately
-    std::set<std::string> seen;
-    for (const auto& u : corpus.utterances)
-      if (seen.insert(u.speaker).second) grid.speakers.push_back(u.speaker);
-  }
-  for (const auto& m : o.methods) grid.methods.push_back(hmm::parse_mapping_method(m, "sweep"));
+  if (grid.speakers.empty()) grid.speakers = corpus.speakers();  // every speaker of the corpus, separately
+  const auto known = corpus.speakers();
+  for (const auto& field : grid.speakers)
+    for (const auto& s : pipeline::speakers_of(field))
+      if (std::find(known.begin(), known.end(), s) == known.end())
+        fail("sweep: no speaker '{}' in {} (speakers: {}; A+B pools speakers, all pools every one)", s, corpus.name, fmt::join(known, ", "));
+  const auto splits = corpus.splits();
+  std::vector<std::string> used_splits = o.eval_splits;
+  used_splits.push_back(o.train_split);
+  for (const std::string& split : used_splits)
+    if (std::find(splits.begin(), splits.end(), split) == splits.end())
+      fail("sweep: no split '{}' in {} (splits: {})", split, corpus.name, fmt::join(splits, ", "));
+  for (const auto& m : o.methods) grid.methods.push_back(hmm::parse_mapping_method(m, who));
   grid.features = o.features;
-  for (const auto& c : o.contexts) grid.contexts.push_back(parse_switch(c));
+  for (const auto& c : o.contexts) grid.contexts.push_back(parse_switch(c, who));
   grid.states = o.states;
   grid.mixtures = o.mixtures;
   for (const auto& c : o.covariances) grid.covariances.push_back(hmm::parse_covariance_type(c, "sweep"));
@@ -95,7 +100,7 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   pipeline::SweepOptions options;
   options.train_split = o.train_split;
   options.eval_splits = o.eval_splits;
-  options.data = o.corpus.dataset();
+  options.data = o.corpus.dataset(front_end, output, who);
   options.threads = o.corpus.threads;
   options.model.mapper.training.max_iterations = o.iterations;
   options.model.mapper.training.tolerance = o.tolerance;
@@ -109,31 +114,40 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
     io::write_file_atomically(o.out, text);
   };
   const auto start = std::chrono::steady_clock::now();
+  auto training_start = start;  // after the last split is loaded
+  auto since = [](auto t) { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count(); };
   std::size_t finished = 0, failed = 0;
-  pipeline::run_sweep(corpus, configs, done, options,
-    [&](const pipeline::SweepRow& r) {
-      const std::string line = pipeline::format_sweep_row(r);
-      rows[r.config.key()] = line;
-      write();  // after every row: a stopped sweep keeps what it finished
-      ++finished;
-      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (output.json) {
-        nlohmann::json j = {{"done", finished + failed}, {"total", to_run}, {"row", line}, {"elapsed", elapsed}};
-        std::printf("%s\n", j.dump().c_str());
-      } else if (!output.quiet) {
-        std::string scores;
-        for (std::size_t s = 0; s < r.splits.size(); ++s) scores += fmt::format(" {} {:.3f}", o.eval_splits[s], r.splits[s].mean_cc());
-        const std::size_t n = finished + failed;
-        std::printf("[%*zu/%zu] %s: CC%s (%d its, %.1f s)  elapsed %s, ETA %s\n", int(std::to_string(to_run).size()), n, to_run,
-                    r.config.key().c_str(), scores.c_str(), r.iterations, r.train_seconds, duration(elapsed).c_str(),
-                    duration(elapsed / double(n) * double(to_run - n)).c_str());
-      }
-      std::fflush(stdout);
-    },
-    [&](const pipeline::SweepConfig& c, const std::string& error) {
-      ++failed;
-      std::fprintf(stderr, "avmap: sweep: %s failed: %s\n", c.key().c_str(), error.c_str());
-    });
+  pipeline::SweepCallbacks callbacks;
+  callbacks.on_loaded = [&](const std::string& speaker, const std::string& split, const pipeline::Dataset& d) {
+    report_dataset(d, fmt::format("sweep: {} {}", speaker, split));
+    training_start = std::chrono::steady_clock::now();
+  };
+  // ETA from the cost model (training_cost) calibrated on what has finished:
+  // training time so far × cost left / cost done.
+  auto eta_seconds = [&](const pipeline::SweepProgress& p) {
+    return p.cost_done > 0.0 ? since(training_start) * (p.cost_total - p.cost_done) / p.cost_done : 0.0;
+  };
+  callbacks.on_row = [&](const pipeline::SweepRow& r, const pipeline::SweepProgress& p) {
+    const std::string line = pipeline::format_sweep_row(r);
+    rows[r.config.key()] = line;
+    write();  // after every row: a stopped sweep keeps what it finished
+    ++finished;
+    const double elapsed = since(start);
+    if (output.json) {
+      print_json({{"done", finished + failed}, {"total", to_run}, {"row", line}, {"elapsed", elapsed}, {"eta", eta_seconds(p)}});
+    } else if (!output.quiet) {
+      std::string scores;
+      for (std::size_t s = 0; s < r.splits.size(); ++s) scores += fmt::format(" {} {:.3f}", o.eval_splits[s], r.splits[s].mean_cc());
+      const std::size_t n = finished + failed;
+      print_line(fmt::format("[{:>{}}/{}] {}: CC{} ({} its, {:.1f} s)  elapsed {}, ETA {}", n, std::to_string(to_run).size(), to_run,
+                             r.config.key(), scores, r.iterations, r.train_seconds, duration(elapsed), duration(eta_seconds(p))));
+    }
+  };
+  callbacks.on_error = [&](const pipeline::SweepConfig& c, const std::string& error, const pipeline::SweepProgress&) {
+    ++failed;
+    warn(who, fmt::format("{} failed: {}", c.key(), error));
+  };
+  pipeline::run_sweep(corpus, configs, done, options, callbacks);
   if (!output.json && !output.quiet)
     std::printf("sweep: %zu configurations finished, %zu failed; wrote %s\n", finished, failed, o.out.c_str());
   if (failed > 0) fail("sweep: {} configuration(s) failed (not written; running the sweep again retries them)", failed);
@@ -144,19 +158,20 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
 void add_sweep_command(CLI::App& app, const Output& output) {
   auto o = std::make_shared<SweepCommandOptions>();
   CLI::App* c = app.add_subcommand("sweep", "Train and score a grid of models (parallel, resumable; one CSV row each)");
-  add_corpus_options(c, o->corpus, "train", false);
-  c->add_option("--speakers", o->speakers, "Speakers, each on its own (default: every speaker; 'all': pooled)")->delimiter(',');
-  c->add_option("--methods", o->methods, "rhmm,lms,hmmi")->delimiter(',')->capture_default_str();
+  add_corpus_options(c, o->corpus, {"", false, false, true, true});
+  c->add_option("--speaker", o->speakers, "Speakers, each a grid value (default: every speaker separately; A+B: pooled; all: every one pooled)")->delimiter(',');
+  c->add_option("--method", o->methods, "rhmm,lms,hmmi")->delimiter(',')->capture_default_str();
   c->add_option("--features", o->features, "pp,lpc,lsf,mfcc,pcbf,comb,lda")->delimiter(',')->capture_default_str();
   c->add_option("--context", o->contexts, "on,off")->delimiter(',')->capture_default_str();
   c->add_option("--states,-N", o->states, "State counts")->delimiter(',')->capture_default_str();
   c->add_option("--mixtures,-M", o->mixtures, "Gaussians per state")->delimiter(',')->capture_default_str();
   c->add_option("--cov", o->covariances, "full,diag")->delimiter(',')->capture_default_str();
-  c->add_option("--seeds", o->seeds, "k-means++ seeds")->delimiter(',')->capture_default_str();
+  c->add_option("--seed", o->seeds, "k-means++ seeds")->delimiter(',')->capture_default_str();
   c->add_option("--iterations", o->iterations, "Baum-Welch iteration cap")->capture_default_str();
   c->add_option("--tol", o->tolerance, "Relative log-likelihood change that counts as converged")->capture_default_str();
   c->add_option("--train-split", o->train_split, "Split the models are trained on")->capture_default_str();
-  c->add_option("--eval-splits", o->eval_splits, "Splits they are scored on")->delimiter(',')->capture_default_str();
+  c->add_option("--eval-split", o->eval_splits, "Splits they are scored on")->delimiter(',')->capture_default_str();
+  add_front_end_options(c, o->front_end);
   c->add_flag("--list", o->list, "Print the configurations still to run and stop");
   c->add_option("-o,--output", o->out, "Sweep CSV (read first: finished configurations are skipped)")->required();
   c->callback([o, &output] { run_sweep_command(*o, output); });

@@ -46,7 +46,7 @@ Streams paper_sized(const Streams& all, std::size_t count, Eigen::Index length) 
   for (const auto& u : all) total += u.visual.rows();
   if (total < Eigen::Index(count) * length)
     fail("table2: the corpus holds {} frames, {} sentences of {} need {}", total, count, length, Eigen::Index(count) * length);
-  pipeline::UtteranceStreams joined{"corpus", {}, {}, {}};
+  pipeline::UtteranceStreams joined{"corpus", "", {}, {}, {}};
   const auto into = matrices(joined);
   for (std::size_t k = 0; k < into.size(); ++k) {
     into[k]->resize(total, matrices(all.front())[k]->cols());
@@ -85,15 +85,16 @@ std::string cpu_model() {
 
 struct Case {
   std::string name;
-  Streams train, test;
+  pipeline::Dataset train;
+  Streams test;
 };
 
 nlohmann::json run_case(const Case& c, const pipeline::Corpus& corpus, const pipeline::DatasetOptions& data, int repetitions,
                         const std::vector<int>& thread_counts) {
   Eigen::Index train_frames = 0, test_frames = 0;
-  for (const auto& u : c.train) train_frames += u.visual.rows();
+  for (const auto& u : c.train.utterances) train_frames += u.visual.rows();
   for (const auto& u : c.test) test_frames += u.visual.rows();
-  nlohmann::json out = {{"name", c.name}, {"train_sentences", c.train.size()}, {"train_frames", train_frames},
+  nlohmann::json out = {{"name", c.name}, {"train_sentences", c.train.utterances.size()}, {"train_frames", train_frames},
                         {"test_sentences", c.test.size()}, {"test_frames", test_frames}, {"rows", nlohmann::json::array()}};
   const std::pair<int, int> sizes[] = {{5, 1}, {12, 2}, {24, 4}, {48, 8}};
   for (const std::string features : {"lda", "lpc"}) {
@@ -188,12 +189,12 @@ int main(int argc, char** argv) {
       if (name == "paper") {
         std::vector<pipeline::Utterance> all;
         for (const auto& u : corpus.utterances) all.push_back(u);
-        const Streams sentences = paper_sized(pipeline::load_streams(corpus, all, data), 255, 180);
-        c.train.assign(sentences.begin(), sentences.begin() + 240);
+        const Streams sentences = paper_sized(pipeline::load_dataset(corpus, all, data, "table2").utterances, 255, 180);
+        c.train.utterances.assign(sentences.begin(), sentences.begin() + 240);
         c.test.assign(sentences.begin() + 240, sentences.end());
       } else if (name == "stem") {
-        c.train = pipeline::load_streams(corpus, corpus.select("train", speaker), data);
-        Streams test = pipeline::load_streams(corpus, corpus.select("test", speaker), data);
+        c.train = pipeline::load_dataset(corpus, corpus.select("train", {speaker}), data, "table2");
+        Streams test = pipeline::load_dataset(corpus, corpus.select("test", {speaker}), data, "table2").utterances;
         c.test.assign(test.begin(), test.begin() + std::min<std::ptrdiff_t>(15, std::ptrdiff_t(test.size())));
         c.name = "stem-" + speaker;
       } else {

@@ -1,5 +1,7 @@
 add_library(avmap_pipeline
+  src/front_end.cpp
   src/corpus.cpp
+  src/corpus_check.cpp
   src/feature_cache.cpp
   src/dataset.cpp
   src/av_model.cpp
@@ -7,5 +9,5 @@ add_library(avmap_pipeline
   src/synthetic_experiment.cpp
 )
 target_include_directories(avmap_pipeline PUBLIC include)
-target_link_libraries(avmap_pipeline PUBLIC avmap::io avmap::hmm avmap::features PRIVATE nlohmann_json::nlohmann_json fmt::fmt TBB::tbb)
+target_link_libraries(avmap_pipeline PUBLIC avmap::io avmap::hmm avmap::features nlohmann_json::nlohmann_json PRIVATE fmt::fmt TBB::tbb)
 add_library(avmap::pipeline ALIAS avmap_pipeline)

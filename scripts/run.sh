@@ -13,7 +13,7 @@ if [[ $# -ge 1 && -n "$1" ]]; then
   [[ -d $data/stem-e2va ]] || { echo "run: no STEM-E2VA corpus under $data (expected $data/stem-e2va)" >&2; exit 1; }
   out=$root/build/study
   mkdir -p "$out"
-  "$avmap" sweep --stem-e2va "$data/stem-e2va" --cache "$root/build/feature-cache" --methods rhmm,lms,hmmi \
+  "$avmap" sweep --stem-e2va "$data/stem-e2va" --cache "$root/build/feature-cache" --method rhmm,lms,hmmi \
     --features lpc,mfcc,lda -N 8,24 -o "$out/sweep.csv"
   /usr/bin/python3 "$root/results/study/report.py" "$out/sweep.csv" "$out" summary
   echo "run: rows in $out/sweep.csv; the full study: results/study/*.sh"

@@ -29,6 +29,8 @@ Audio read_audio(const std::filesystem::path& path) {
     double sum = 0.0;
     for (int c = 0; c < info.channels; ++c) sum += interleaved[std::size_t(i) * std::size_t(info.channels) + std::size_t(c)];
     audio.samples[std::size_t(i)] = sum / info.channels;
+    if (!std::isfinite(audio.samples[std::size_t(i)]))
+      fail("{}: sample {} ({:.3f} s) is NaN or infinite", name, i, double(i) / info.samplerate);
   }
   return audio;
 }

@@ -281,6 +281,7 @@ void fill_missing(Motion& m, std::string_view where, double max_missing) {
     if (missing == 0) continue;
     if (double(missing) > max_missing * double(n))
       fail("{}: channel {} is missing in {} of {} samples", where, m.channels[std::size_t(c)], missing, n);
+    m.interpolated += missing;
     Eigen::Index previous = -1;
     for (Eigen::Index t = 0; t <= n; ++t) {
       if (t < n && !std::isfinite(x(t))) continue;

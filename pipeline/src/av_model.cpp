@@ -1,6 +1,7 @@
 #include "avmap/pipeline/av_model.hpp"
 
 #include "avmap/io/mapper_file.hpp"
+#include "avmap/io/npy.hpp"
 #include "avmap/io/transform_file.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -11,6 +12,8 @@
 namespace avmap::pipeline {
 namespace {
 
+using nlohmann::json;
+
 bool is_lda(const std::string& f) { return f == "lda"; }
 
 RowMatrix raw_audio(const features::AudioFeatures& a, const std::string& set, bool context, int offset) {
@@ -20,7 +23,7 @@ RowMatrix raw_audio(const features::AudioFeatures& a, const std::string& set, bo
 }  // namespace
 
 RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio) const {
-  RowMatrix x = raw_audio(audio, features, context, context_offset);
+  RowMatrix x = raw_audio(audio, features, context, front_end.audio.context);
   if (lda) x = lda->apply(x);
   return audio_normalizer.apply(x);
 }
@@ -29,38 +32,45 @@ AvModel::Prediction AvModel::predict(const features::AudioFeatures& audio, hmm::
   Prediction p;
   p.components = mapper.synthesize(audio_vectors(audio), report);
   p.positions = pca.back_project(p.components);
-  p.articulators.resize(p.positions.rows(), Eigen::Index(articulator_columns.size()));
-  for (std::size_t i = 0; i < articulator_columns.size(); ++i)
-    p.articulators.col(Eigen::Index(i)) = p.positions.col(articulator_columns[i].first) - p.positions.col(articulator_columns[i].second);
+  p.articulators = features::articulators(p.positions, articulator_definitions(layout));
   return p;
 }
 
-AvModel train_av_model(const std::vector<UtteranceStreams>& train, const Corpus& corpus, const DatasetOptions& data,
-                       const AvModelOptions& o, const hmm::IterationCallback& on_iteration, hmm::TrainingReport* report) {
-  if (train.empty()) fail("train: no training utterances");
-  if (!is_lda(o.features)) features::parse_feature_set(o.features, "train");
+AvModel::Prediction AvModel::predict(const io::Audio& audio, std::string_view where, hmm::SynthesisReport* report) const {
+  const features::AudioFeatures f = extract_audio_features(front_end, audio, where);
+  if (auto reason = too_short(front_end, f.pp.rows())) fail("{}: {}", where, *reason);
+  return predict(f, report);
+}
+
+AvModel train_av_model(const Dataset& train, const Corpus& corpus, const DatasetOptions& data, const AvModelOptions& o,
+                       const hmm::IterationCallback& on_iteration, hmm::TrainingReport* report) {
+  if (train.utterances.empty()) fail("train: no training utterances");
+  check_feature_set_name(o.features, "train");
+  validate(data.front_end, "train");
+  validate(corpus.layout, corpus.name);
+  if (o.pca_components < 1 || o.pca_components > int(corpus.layout.channels.size()))
+    fail("train: {} PCA components, but the visual vector has {} channels", o.pca_components, corpus.layout.channels.size());
   AvModel m;
   m.features = o.features;
   m.context = o.context;
-  m.context_offset = data.audio.context;
-  m.sample_rate = data.sample_rate;
-  m.frame_rate = data.audio.framing.frame_rate;
+  m.lda_dims = o.lda_dims;
+  m.lda_codewords = o.lda_codewords;
+  m.pca_components = o.pca_components;
+  m.front_end = data.front_end;
   m.motion_format = corpus.motion_format;
-  const VisualLayout layout = visual_layout(corpus.motion_format);
-  m.visual_channels = layout.channels;
-  for (const auto& a : articulator_columns(layout)) {
-    m.articulator_names.push_back(a.name);
-    m.articulator_columns.emplace_back(a.plus, a.minus);
-  }
+  m.layout = corpus.layout;
+  m.corpus = corpus.name;
+  m.trained_on = train.ids();
+  m.skipped = train.skipped;
   // Visual PCA, fitted on the training visual vectors.
   std::vector<RowMatrix> visual;
-  for (const auto& u : train) visual.push_back(u.visual);
+  for (const auto& u : train.utterances) visual.push_back(u.visual);
   m.pca = features::PrincipalComponents::fit(visual, o.pca_components);
   std::vector<RowMatrix> components;
   for (const auto& v : visual) components.push_back(m.pca.project(v));
   // Audio: feature set, LDA (classes from k-means of the training PCA vectors), normalisation.
   std::vector<RowMatrix> audio;
-  for (const auto& u : train) audio.push_back(raw_audio(u.audio, m.features, m.context, m.context_offset));
+  for (const auto& u : train.utterances) audio.push_back(raw_audio(u.audio, m.features, m.context, m.front_end.audio.context));
   if (is_lda(m.features)) {
     const hmm::SequenceSet a = hmm::SequenceSet::concatenate(audio, "train");
     const hmm::SequenceSet v = hmm::SequenceSet::concatenate(components, "train");
@@ -76,12 +86,23 @@ AvModel train_av_model(const std::vector<UtteranceStreams>& train, const Corpus&
 }
 
 void save_av_model(const std::filesystem::path& path, const AvModel& m) {
-  nlohmann::json meta = {{"format", "avmap-av-model"},       {"version", kAvModelFormatVersion},
-                         {"features", m.features},           {"context", m.context},
-                         {"context_offset", m.context_offset}, {"sample_rate", m.sample_rate},
-                         {"frame_rate", m.frame_rate},       {"motion_format", m.motion_format},
-                         {"visual_channels", m.visual_channels}, {"articulators", m.articulator_names},
-                         {"articulator_columns", m.articulator_columns}};
+  json articulators = json::array();
+  for (const auto& a : m.layout.articulators) articulators.push_back({{"name", a.name}, {"plus", a.plus}, {"minus", a.minus}});
+  json skipped = json::array();
+  for (const auto& s : m.skipped) skipped.push_back({{"id", s.id}, {"reason", s.reason}});
+  const json meta = {{"format", "avmap-av-model"},
+                     {"version", kAvModelFormatVersion},
+                     {"features", m.features},
+                     {"context", m.context},
+                     {"lda_dims", m.lda_dims},
+                     {"lda_codewords", m.lda_codewords},
+                     {"pca_components", m.pca_components},
+                     {"front_end", to_json(m.front_end)},
+                     {"motion_format", m.motion_format},
+                     {"layout", {{"channels", m.layout.channels}, {"articulators", articulators}}},
+                     {"corpus", m.corpus},
+                     {"trained_on", m.trained_on},
+                     {"skipped", skipped}};
   io::NpzMembers members;
   members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
   io::NpzMembers mapper;
@@ -100,51 +121,130 @@ AvModel load_av_model(const std::filesystem::path& path) {
   if (it == arrays.end()) fail("{}: not an avmap audio-visual model (no 'meta')", where);
   AvModel m;
   try {
-    const nlohmann::json meta = nlohmann::json::parse(it->second.to_bytes_string(where));
+    const json meta = json::parse(it->second.to_bytes_string(where));
     if (meta.at("format").get<std::string>() != "avmap-av-model")
       fail("{}: not an avmap audio-visual model (format '{}')", where, meta.at("format").get<std::string>());
     const int version = meta.at("version").get<int>();
-    if (version != kAvModelFormatVersion)
-      fail("{}: model file format version {}; this avmap reads version {}", where, version, kAvModelFormatVersion);
+    if (version != 1 && version != kAvModelFormatVersion)
+      fail("{}: model file format version {}; this avmap reads versions 1 and {}", where, version, kAvModelFormatVersion);
     m.features = meta.at("features").get<std::string>();
+    check_feature_set_name(m.features, where);
     m.context = meta.at("context").get<bool>();
-    m.context_offset = meta.at("context_offset").get<int>();
-    m.sample_rate = meta.at("sample_rate").get<double>();
-    m.frame_rate = meta.at("frame_rate").get<double>();
     m.motion_format = meta.at("motion_format").get<std::string>();
-    m.visual_channels = meta.at("visual_channels").get<std::vector<std::string>>();
-    m.articulator_names = meta.at("articulators").get<std::vector<std::string>>();
-    m.articulator_columns = meta.at("articulator_columns").get<std::vector<std::pair<Eigen::Index, Eigen::Index>>>();
-  } catch (const nlohmann::json::exception& e) {
+    if (version == 1) {
+      // Every other front-end setting had its default then.
+      m.front_end.sample_rate = meta.at("sample_rate").get<double>();
+      m.front_end.audio.framing.frame_rate = meta.at("frame_rate").get<double>();
+      m.front_end.audio.context = meta.at("context_offset").get<int>();
+      validate(m.front_end, where);
+      m.layout.channels = meta.at("visual_channels").get<std::vector<std::string>>();
+      const auto names = meta.at("articulators").get<std::vector<std::string>>();
+      const auto columns = meta.at("articulator_columns").get<std::vector<std::pair<std::size_t, std::size_t>>>();
+      if (names.size() != columns.size()) fail("{}: {} articulator names but {} column pairs", where, names.size(), columns.size());
+      for (std::size_t i = 0; i < names.size(); ++i) {
+        if (columns[i].first >= m.layout.channels.size() || columns[i].second >= m.layout.channels.size())
+          fail("{}: articulator {} refers to a channel outside the visual vector", where, names[i]);
+        m.layout.articulators.push_back({names[i], m.layout.channels[columns[i].first], m.layout.channels[columns[i].second]});
+      }
+    } else {
+      m.lda_dims = meta.at("lda_dims").get<int>();
+      m.lda_codewords = meta.at("lda_codewords").get<int>();
+      m.pca_components = meta.at("pca_components").get<int>();
+      m.front_end = front_end_from_json(meta.at("front_end"), where);
+      const json& layout = meta.at("layout");
+      m.layout.channels = layout.at("channels").get<std::vector<std::string>>();
+      for (const auto& a : layout.at("articulators"))
+        m.layout.articulators.push_back({a.at("name").get<std::string>(), a.at("plus").get<std::string>(), a.at("minus").get<std::string>()});
+      m.corpus = meta.at("corpus").get<std::string>();
+      m.trained_on = meta.at("trained_on").get<std::vector<std::string>>();
+      for (const auto& s : meta.at("skipped")) m.skipped.push_back({s.at("id").get<std::string>(), s.at("reason").get<std::string>()});
+    }
+  } catch (const json::exception& e) {
     fail("{}: model header is invalid: {}", where, e.what());
   }
+  validate(m.layout, where);
   std::map<std::string, io::NpyArray> mapper;
   for (const auto& [name, array] : arrays)
     if (name.rfind("mapper/", 0) == 0) mapper.emplace(name.substr(7), array);
   m.mapper = io::mapper_from_members(mapper, where);
   m.audio_normalizer = io::normalizer_from(arrays, "audio/", where);
   if (arrays.count("audio/lda_mean")) m.lda = io::lda_from(arrays, "audio/", where);
+  if (is_lda(m.features) != m.lda.has_value()) fail("{}: features '{}' {} an LDA", where, m.features, m.lda ? "but the file has" : "without");
   m.pca = io::pca_from(arrays, "visual/", where);
-  if (m.pca.components.cols() != m.mapper.visual_dim) fail("{}: PCA has {} components, the mapper {}", where, m.pca.components.cols(), m.mapper.visual_dim);
+  if (m.pca.components.cols() != m.mapper.visual_dim)
+    fail("{}: PCA has {} components, the mapper {}", where, m.pca.components.cols(), m.mapper.visual_dim);
+  if (m.pca.components.rows() != Eigen::Index(m.layout.channels.size()))
+    fail("{}: PCA is over {} channels, the visual layout has {}", where, m.pca.components.rows(), m.layout.channels.size());
+  const int audio_dims = m.lda ? int(m.lda->projection.cols()) : feature_dims(m.front_end, m.features, m.context, m.lda_dims);
+  if (m.lda && m.lda->projection.rows() != feature_dims(m.front_end, "comb", m.context, 0))
+    fail("{}: the LDA projects {} dimensions, COMB under this front end has {}", where, m.lda->projection.rows(),
+         feature_dims(m.front_end, "comb", m.context, 0));
+  if (m.audio_normalizer.mean.size() != audio_dims || m.mapper.audio_dim != audio_dims)
+    fail("{}: the audio features are {}-dimensional, but the normaliser has {} and the mapper {}", where, audio_dims,
+         m.audio_normalizer.mean.size(), m.mapper.audio_dim);
   return m;
 }
 
-AvEvaluation evaluate_av_model(const AvModel& model, const std::vector<UtteranceStreams>& utterances, bool mean_filter,
-                               int threads) {
+void check_compatible(const AvModel& model, const Corpus& corpus, std::string_view who) {
+  if (model.layout.channels != corpus.layout.channels)
+    fail("{}: the model's visual vector ({}) is not the corpus's ({})", who, fmt::join(model.layout.channels, ", "),
+         fmt::join(corpus.layout.channels, ", "));
+}
+
+std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const std::vector<Recording>& recordings, bool mean_filter,
+                                                   int threads) {
+  std::vector<SynthesisResult> out(recordings.size());
+  auto run = [&] {
+    tbb::parallel_for(std::size_t(0), recordings.size(), [&](std::size_t i) {
+      const Recording& r = recordings[i];
+      SynthesisResult& s = out[i];
+      s.id = r.id;
+      s.source = r.source;
+      try {
+        AvModel::Prediction p = model.predict(r.read(), r.source, &s.report);
+        if (mean_filter)
+          for (RowMatrix* m : {&p.components, &p.positions, &p.articulators}) *m = features::mean_filter3(*m);
+        s.prediction = std::move(p);
+      } catch (const Error& e) {
+        s.error = e.what();
+      }
+    });
+  };
+  if (threads > 0) tbb::task_arena(threads).execute(run);
+  else run();
+  return out;
+}
+
+AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads) {
+  const auto& utterances = data.utterances;
   if (utterances.empty()) fail("eval: no utterances");
+  const auto definitions = articulator_definitions(model.layout);
   AvEvaluation e;
-  std::vector<RowMatrix> predicted(utterances.size()), truth(utterances.size());
-  e.reports.resize(utterances.size());
+  const std::size_t n = utterances.size();
+  std::vector<RowMatrix> predicted[3], truth[3];  // articulators, positions, components
+  for (int g = 0; g < 3; ++g) predicted[g].resize(n), truth[g].resize(n);
+  e.reports.resize(n);
   auto predict_all = [&] {
-    tbb::parallel_for(std::size_t(0), utterances.size(), [&](std::size_t i) {
-      predicted[i] = model.predict(utterances[i].audio, &e.reports[i]).articulators;
-      truth[i] = utterances[i].articulators;
+    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
+      const auto& u = utterances[i];
+      if (u.visual.cols() != Eigen::Index(model.layout.channels.size()))
+        fail("eval: {} has {} visual channels, the model {}", u.id, u.visual.cols(), model.layout.channels.size());
+      AvModel::Prediction p = model.predict(u.audio, &e.reports[i]);
+      predicted[0][i] = std::move(p.articulators);
+      predicted[1][i] = std::move(p.positions);
+      predicted[2][i] = std::move(p.components);
+      truth[0][i] = features::articulators(u.visual, definitions);
+      truth[1][i] = u.visual;
+      truth[2][i] = model.pca.project(u.visual);
     });
   };
   if (threads > 0) tbb::task_arena(threads).execute(predict_all);
   else predict_all();
-  for (const auto& u : utterances) e.ids.push_back(u.id);
-  e.articulators = features::evaluate(predicted, truth, mean_filter);
+  e.ids = data.ids();
+  e.articulators = features::evaluate(predicted[0], truth[0], mean_filter);
+  e.positions = features::evaluate(predicted[1], truth[1], mean_filter);
+  e.components = features::evaluate(predicted[2], truth[2], mean_filter);
+  e.skipped = data.skipped;
   return e;
 }
 

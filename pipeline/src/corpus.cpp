@@ -7,17 +7,200 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <regex>
 #include <set>
 
 namespace avmap::pipeline {
 namespace {
-const std::set<std::string> kFormats = {"stem-e2va", "mview", "mocha", "xrmb", "csv"};
+
+using nlohmann::json;
+
+std::vector<std::string> sensor_axes(std::initializer_list<const char*> sensors, std::initializer_list<const char*> axes) {
+  std::vector<std::string> names;
+  for (const char* s : sensors)
+    for (const char* a : axes) names.push_back(std::string(s) + "_" + a);
+  return names;
 }
 
-std::vector<Utterance> Corpus::select(std::string_view split, std::string_view speaker) const {
+// Refuses keys outside `allowed`, naming the first and listing the valid ones.
+void check_keys(const json& object, const std::set<std::string>& allowed, std::string_view where, std::string_view what) {
+  if (!object.is_object()) fail("{}: {} must be a JSON object", where, what);
+  for (const auto& [key, value] : object.items())
+    if (!allowed.count(key)) fail("{}: {} has an unknown key '{}' (valid: {})", where, what, key, fmt::join(allowed, ", "));
+}
+
+std::string string_field(const json& object, const char* key, std::string_view where, std::string_view what,
+                         const std::string& fallback = {}, bool required = false) {
+  const auto it = object.find(key);
+  if (it == object.end()) {
+    if (required) fail("{}: {} has no \"{}\"", where, what, key);
+    return fallback;
+  }
+  if (!it->is_string()) fail("{}: {}: \"{}\" must be a string", where, what, key);
+  return it->get<std::string>();
+}
+
+VisualLayout layout_from_json(const json& j, std::string_view where) {
+  check_keys(j, {"channels", "articulators"}, where, "\"layout\"");
+  VisualLayout l;
+  try {
+    l.channels = j.at("channels").get<std::vector<std::string>>();
+    for (const auto& a : j.value("articulators", json::array())) {
+      check_keys(a, {"name", "plus", "minus"}, where, "a layout articulator");
+      l.articulators.push_back({a.at("name").get<std::string>(), a.at("plus").get<std::string>(), a.at("minus").get<std::string>()});
+    }
+  } catch (const json::exception& e) {
+    fail("{}: invalid \"layout\": {}", where, e.what());
+  }
+  return l;
+}
+
+json layout_to_json(const VisualLayout& l) {
+  json articulators = json::array();
+  for (const auto& a : l.articulators) articulators.push_back({{"name", a.name}, {"plus", a.plus}, {"minus", a.minus}});
+  return {{"channels", l.channels}, {"articulators", articulators}};
+}
+
+bool has_builtin_layout(std::string_view format) { return format != "csv"; }
+
+// MVIEW files carry their audio; an utterance without an audio path (or
+// naming the motion file itself) uses it.
+bool uses_embedded_audio(const Corpus& c, const Utterance& u) {
+  return c.motion_format == "mview" && (u.audio.empty() || u.audio == u.motion);
+}
+
+void check_format(const std::string& format, std::string_view where) {
+  const auto& formats = motion_formats();
+  if (std::find(formats.begin(), formats.end(), format) == formats.end())
+    fail("{}: unknown motion_format '{}' (expected one of {})", where, format, fmt::join(formats, ", "));
+}
+
+// Fills the corpus-level defaults and checks what a manifest or folder scan produced.
+void finish_corpus(Corpus& c, std::string_view where) {
+  check_format(c.motion_format, where);
+  if (c.motion_format == "csv" && !(c.motion_rate > 0.0 && std::isfinite(c.motion_rate)))
+    fail("{}: csv motion needs a positive \"motion_rate\" (Hz)", where);
+  if (c.layout.channels.empty()) {
+    if (!has_builtin_layout(c.motion_format))
+      fail("{}: csv motion needs a \"layout\" (the visual channels and articulators; see the README)", where);
+    c.layout = builtin_layout(c.motion_format);
+  }
+  validate(c.layout, where);
+  std::set<std::string> ids;
+  for (const auto& u : c.utterances) {
+    if (u.id.empty()) fail("{}: an utterance has an empty id", where);
+    if (!ids.insert(u.id).second) fail("{}: duplicate utterance id '{}'", where, u.id);
+    if (u.split.empty()) fail("{}: utterance '{}' has an empty split", where, u.id);
+  }
+  if (c.utterances.empty()) fail("{}: no utterances", where);
+}
+
+const std::set<std::string> kAudioExtensions = {".wav", ".flac", ".aif", ".aiff", ".au", ".snd", ".ogg", ".oga", ".caf", ".w64", ".rf64"};
+
+std::string extension_of(const std::filesystem::path& p) {
+  std::string e = p.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char ch) { return char(std::tolower(ch)); });
+  return e;
+}
+
+std::string path_list(const std::vector<std::filesystem::path>& paths) {
+  std::string out;
+  for (const auto& p : paths) out += (out.empty() ? "" : ", ") + p.string();
+  return out;
+}
+
+std::string motion_extension(std::string_view format) {
+  if (format == "stem-e2va" || format == "mview") return ".mat";
+  if (format == "mocha") return ".ema";
+  if (format == "xrmb") return ".txy";
+  return ".csv";
+}
+
+}  // namespace
+
+// ---- Layouts ----
+
+VisualLayout builtin_layout(std::string_view format) {
+  VisualLayout l;
+  if (format == "stem-e2va") {
+    l.channels = sensor_axes({"UL", "LL", "LC", "RC"}, {"x", "y", "z"});
+    l.articulators = {{"MH", "UL_z", "LL_z"}, {"MW", "LC_y", "RC_y"}};
+  } else if (format == "mocha") {
+    l.channels = sensor_axes({"UL", "LL", "LI", "UI"}, {"x", "y"});
+    l.articulators = {{"MH", "UL_y", "LL_y"}, {"CH", "UI_y", "LI_y"}};
+  } else if (format == "xrmb") {
+    l.channels = sensor_axes({"UL", "LL", "MNI"}, {"x", "y"});
+    l.articulators = {{"MH", "UL_y", "LL_y"}};
+  } else if (format == "mview") {
+    l.channels = sensor_axes({"UL", "LL", "ML", "JAW"}, {"x", "y", "z"});
+    l.articulators = {{"MH", "UL_z", "LL_z"}, {"CH", "UL_z", "JAW_z"}};
+  } else {
+    fail("no built-in visual layout for motion format '{}' (a manifest gives one in \"layout\")", format);
+  }
+  return l;
+}
+
+void validate(const VisualLayout& l, std::string_view where) {
+  if (l.channels.empty()) fail("{}: the visual layout has no channels", where);
+  std::set<std::string> channels, names;
+  for (const auto& c : l.channels) {
+    if (c.empty()) fail("{}: the visual layout has an empty channel name", where);
+    if (!channels.insert(c).second) fail("{}: the visual layout repeats channel '{}'", where, c);
+  }
+  for (const auto& a : l.articulators) {
+    if (a.name.empty()) fail("{}: a layout articulator has no name", where);
+    if (!names.insert(a.name).second) fail("{}: the visual layout repeats articulator '{}'", where, a.name);
+    for (const auto& c : {a.plus, a.minus})
+      if (!channels.count(c))
+        fail("{}: articulator {} uses channel '{}', which is not in the visual vector ({}): truth and prediction could not "
+             "measure it the same way",
+             where, a.name, c, fmt::join(l.channels, ", "));
+  }
+}
+
+std::vector<features::ArticulatorDefinition> articulator_definitions(const VisualLayout& l) {
+  auto column = [&](const std::string& name) {
+    return Eigen::Index(std::find(l.channels.begin(), l.channels.end(), name) - l.channels.begin());
+  };
+  std::vector<features::ArticulatorDefinition> out;
+  for (const auto& a : l.articulators) out.push_back({a.name, column(a.plus), column(a.minus)});
+  return out;
+}
+
+std::vector<std::string> articulator_names(const VisualLayout& l) {
+  std::vector<std::string> out;
+  for (const auto& a : l.articulators) out.push_back(a.name);
+  return out;
+}
+
+const std::vector<std::string>& motion_formats() {
+  static const std::vector<std::string> formats = {"stem-e2va", "mview", "mocha", "xrmb", "csv"};
+  return formats;
+}
+
+// ---- Corpora ----
+
+std::vector<Utterance> Corpus::select(std::string_view split, const std::vector<std::string>& speakers) const {
   std::vector<Utterance> out;
   for (const auto& u : utterances)
-    if (u.split == split && (speaker.empty() || u.speaker == speaker)) out.push_back(u);
+    if ((split.empty() || u.split == split) &&
+        (speakers.empty() || std::find(speakers.begin(), speakers.end(), u.speaker) != speakers.end()))
+      out.push_back(u);
+  return out;
+}
+
+std::vector<std::string> Corpus::splits() const {
+  std::vector<std::string> out;
+  for (const auto& u : utterances)
+    if (std::find(out.begin(), out.end(), u.split) == out.end()) out.push_back(u.split);
+  return out;
+}
+
+std::vector<std::string> Corpus::speakers() const {
+  std::vector<std::string> out;
+  for (const auto& u : utterances)
+    if (std::find(out.begin(), out.end(), u.speaker) == out.end()) out.push_back(u.speaker);
   return out;
 }
 
@@ -27,41 +210,70 @@ Corpus load_manifest(const std::filesystem::path& path) {
   if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", name);
   const std::filesystem::path base = path.parent_path();
   Corpus c;
+  json j;
   try {
-    const nlohmann::json j = nlohmann::json::parse(io::read_file(path));
-    c.name = j.value("name", path.stem().string());
-    c.motion_format = j.at("motion_format").get<std::string>();
-    if (!kFormats.count(c.motion_format)) fail("{}: unknown motion_format '{}'", name, c.motion_format);
-    c.motion_rate = j.value("motion_rate", 0.0);
-    if (c.motion_format == "csv" && !(c.motion_rate > 0.0)) fail("{}: csv motion needs a positive motion_rate", name);
-    std::set<std::string> ids;
-    for (const auto& e : j.at("utterances")) {
-      Utterance u;
-      u.id = e.at("id").get<std::string>();
-      if (!ids.insert(u.id).second) fail("{}: duplicate utterance id '{}'", name, u.id);
-      auto resolve = [&](const std::string& p) { return std::filesystem::path(p).is_absolute() ? std::filesystem::path(p) : base / p; };
-      u.audio = resolve(e.at("audio").get<std::string>());
-      u.motion = resolve(e.at("motion").get<std::string>());
-      u.speaker = e.value("speaker", "");
-      u.text = e.value("text", "");
-      u.take = e.value("take", "");
-      u.split = e.value("split", "");
-      c.utterances.push_back(std::move(u));
-    }
-  } catch (const nlohmann::json::exception& e) {
+    j = json::parse(io::read_file(path));
+  } catch (const json::exception& e) {
     fail("{}: invalid manifest: {}", name, e.what());
   }
-  if (c.utterances.empty()) fail("{}: no utterances", name);
+  check_keys(j, {"name", "motion_format", "motion_rate", "speaker", "layout", "utterances"}, name, "the manifest");
+  c.name = string_field(j, "name", name, "the manifest", path.stem().string());
+  if (!j.contains("motion_format"))
+    fail("{}: the manifest has no \"motion_format\" (one of {})", name, fmt::join(motion_formats(), ", "));
+  c.motion_format = string_field(j, "motion_format", name, "the manifest");
+  check_format(c.motion_format, name);
+  if (j.contains("motion_rate")) {
+    if (!j["motion_rate"].is_number()) fail("{}: \"motion_rate\" must be a number (Hz)", name);
+    c.motion_rate = j["motion_rate"].get<double>();
+  }
+  const std::string speaker = string_field(j, "speaker", name, "the manifest", c.name);
+  if (j.contains("layout")) c.layout = layout_from_json(j["layout"], name);
+  if (!j.contains("utterances") || !j["utterances"].is_array()) fail("{}: the manifest has no \"utterances\" list", name);
+  auto resolve = [&](const std::string& p) { return std::filesystem::path(p).is_absolute() ? std::filesystem::path(p) : base / p; };
+  std::size_t index = 0;
+  for (const auto& e : j["utterances"]) {
+    const std::string what = fmt::format("utterance {}", index++);
+    check_keys(e, {"id", "audio", "motion", "speaker", "text", "take", "split"}, name, what);
+    Utterance u;
+    u.id = string_field(e, "id", name, what, {}, true);
+    const std::string about = fmt::format("utterance '{}'", u.id);
+    u.motion = resolve(string_field(e, "motion", name, about, {}, true));
+    const std::string audio = string_field(e, "audio", name, about, {}, c.motion_format != "mview");
+    if (!audio.empty()) u.audio = resolve(audio);
+    u.speaker = string_field(e, "speaker", name, about, speaker);
+    u.text = string_field(e, "text", name, about);
+    u.take = string_field(e, "take", name, about);
+    u.split = string_field(e, "split", name, about, "train");
+    c.utterances.push_back(std::move(u));
+  }
+  finish_corpus(c, name);
   return c;
 }
 
 void save_manifest(const std::filesystem::path& path, const Corpus& c) {
-  nlohmann::json j = {{"name", c.name}, {"motion_format", c.motion_format}, {"utterances", nlohmann::json::array()}};
+  std::error_code ec;
+  const std::filesystem::path base = std::filesystem::absolute(path, ec).parent_path();
+  auto relative = [&](const std::filesystem::path& p) {
+    if (p.empty()) return std::string();
+    const std::filesystem::path a = std::filesystem::absolute(p, ec).lexically_normal();
+    const std::filesystem::path r = a.lexically_relative(base);
+    return (r.empty() || *r.begin() == "..") ? a.string() : r.string();
+  };
+  json j = {{"name", c.name}, {"motion_format", c.motion_format}};
   if (c.motion_rate > 0.0) j["motion_rate"] = c.motion_rate;
-  for (const auto& u : c.utterances)
-    j["utterances"].push_back({{"id", u.id}, {"audio", u.audio.string()}, {"motion", u.motion.string()}, {"speaker", u.speaker},
-                               {"text", u.text}, {"take", u.take}, {"split", u.split}});
-  io::write_file_atomically(path, j.dump(2));
+  if (!has_builtin_layout(c.motion_format) || c.layout != builtin_layout(c.motion_format)) j["layout"] = layout_to_json(c.layout);
+  j["utterances"] = json::array();
+  for (const auto& u : c.utterances) {
+    json e = {{"id", u.id}};
+    if (!u.audio.empty()) e["audio"] = relative(u.audio);
+    e["motion"] = relative(u.motion);
+    e["speaker"] = u.speaker;
+    if (!u.text.empty()) e["text"] = u.text;
+    if (!u.take.empty()) e["take"] = u.take;
+    e["split"] = u.split;
+    j["utterances"].push_back(std::move(e));
+  }
+  io::write_file_atomically(path, j.dump(2) + "\n");
 }
 
 Corpus stem_e2va(const std::filesystem::path& root) {
@@ -73,95 +285,167 @@ Corpus stem_e2va(const std::filesystem::path& root) {
   Corpus c;
   c.name = "STEM-E2VA";
   c.motion_format = "stem-e2va";
+  c.layout = builtin_layout(c.motion_format);
   std::vector<std::filesystem::path> files;
-  for (const auto& entry : std::filesystem::directory_iterator(wavs))
-    if (entry.path().extension() == ".wav") files.push_back(entry.path());
+  for (const auto& entry : std::filesystem::directory_iterator(wavs, ec))
+    if (extension_of(entry.path()) == ".wav") files.push_back(entry.path());
+  if (ec) fail("{}: cannot list the folder: {}", wavs.string(), ec.message());
   std::sort(files.begin(), files.end());
+  static const std::regex id_pattern("(.+)(NE|IJ|MJ|IA|MA|IS|MS)([0-9]{2})");
+  std::set<std::string> ids;
   for (const auto& wav : files) {
     const std::string id = wav.stem().string();
-    if (id.size() < 5) continue;
+    std::smatch m;
+    if (!std::regex_match(id, m, id_pattern)) {
+      c.notes.push_back(fmt::format("{}: not a STEM-E2VA utterance name (speaker, emotion NE|IJ|MJ|IA|MA|IS|MS, two-digit text)",
+                                    wav.string()));
+      continue;
+    }
     Utterance u;
     u.id = id;
     u.audio = wav;
     u.motion = mats / (id + ".mat");
-    if (!std::filesystem::is_regular_file(u.motion, ec)) fail("{}: no motion file for {}", u.motion.string(), id);
-    u.text = id.substr(id.size() - 2);
-    u.take = id.substr(id.size() - 4, 2);  // emotion code: NE, IJ, MJ, IA, MA, IS, MS
-    u.speaker = id.substr(0, id.size() - 4);
-    const int text = std::stoi(u.text);
-    u.split = text >= 13 ? "test" : (u.take == "NE" ? "validation" : "train");
+    u.speaker = m[1];
+    u.take = m[2];  // emotion code
+    u.text = m[3];
+    u.split = std::stoi(u.text) >= 13 ? "test" : (u.take == "NE" ? "validation" : "train");
+    ids.insert(id);
     c.utterances.push_back(std::move(u));
   }
+  for (const auto& entry : std::filesystem::directory_iterator(mats, ec))
+    if (extension_of(entry.path()) == ".mat" && !ids.count(entry.path().stem().string()))
+      c.notes.push_back(fmt::format("{}: no audio file {}.wav in {}", entry.path().string(), entry.path().stem().string(), wavs.string()));
+  std::sort(c.notes.begin(), c.notes.end());
   if (c.utterances.empty()) fail("{}: no utterances", root.string());
   return c;
 }
 
+Corpus folder_corpus(const FolderManifestOptions& o) {
+  const std::string where = o.folder.string();
+  check_format(o.motion_format, "corpus manifest");
+  std::error_code ec;
+  if (!std::filesystem::is_directory(o.folder, ec)) fail("{}: no such folder", where);
+  Corpus c;
+  c.name = o.name.empty() ? std::filesystem::absolute(o.folder, ec).lexically_normal().filename().string() : o.name;
+  if (c.name.empty()) c.name = "corpus";
+  c.motion_format = o.motion_format;
+  c.motion_rate = o.motion_rate;
+  if (o.layout) c.layout = *o.layout;
+  // Files by stem.
+  const std::string motion_ext = motion_extension(o.motion_format);
+  std::map<std::string, std::vector<std::filesystem::path>> audio, motion;
+  for (auto it = std::filesystem::recursive_directory_iterator(o.folder, ec); !ec && it != std::filesystem::recursive_directory_iterator();
+       it.increment(ec)) {
+    if (!it->is_regular_file(ec)) continue;
+    const auto& p = it->path();
+    const std::string ext = extension_of(p);
+    if (ext == motion_ext) motion[p.stem().string()].push_back(p);
+    else if (kAudioExtensions.count(ext)) audio[p.stem().string()].push_back(p);
+  }
+  if (ec) fail("{}: cannot list the folder: {}", where, ec.message());
+  std::vector<std::pair<std::string, std::regex>> rules;
+  for (const auto& [split, pattern] : o.split_rules) {
+    try {
+      rules.emplace_back(split, std::regex(pattern));
+    } catch (const std::regex_error& e) {
+      fail("corpus manifest: split rule {}={}: not a regular expression ({})", split, pattern, e.what());
+    }
+  }
+  std::optional<std::regex> speaker_pattern;
+  if (!o.speaker_pattern.empty()) {
+    try {
+      speaker_pattern.emplace(o.speaker_pattern);
+    } catch (const std::regex_error& e) {
+      fail("corpus manifest: speaker pattern '{}': not a regular expression ({})", o.speaker_pattern, e.what());
+    }
+    if (speaker_pattern->mark_count() < 1) fail("corpus manifest: speaker pattern '{}' has no capture group", o.speaker_pattern);
+  }
+  const bool needs_audio = o.motion_format != "mview";
+  for (const auto& [stem, motions] : motion) {
+    if (motions.size() > 1) fail("{}: several motion files with the stem '{}': {}", where, stem, path_list(motions));
+    const auto a = audio.find(stem);
+    if (needs_audio && a == audio.end()) {
+      c.notes.push_back(fmt::format("{}: no audio file with the stem '{}'", motions.front().string(), stem));
+      continue;
+    }
+    if (a != audio.end() && a->second.size() > 1) fail("{}: several audio files with the stem '{}': {}", where, stem, path_list(a->second));
+    Utterance u;
+    u.id = stem;
+    u.motion = motions.front();
+    if (needs_audio) u.audio = a->second.front();
+    u.speaker = o.speaker.empty() ? c.name : o.speaker;
+    if (speaker_pattern) {
+      std::smatch m;
+      if (!std::regex_search(stem, m, *speaker_pattern) || !m[1].matched || m[1].length() == 0)
+        fail("corpus manifest: speaker pattern '{}' finds no speaker in '{}'", o.speaker_pattern, stem);
+      u.speaker = m[1];
+    }
+    u.split = o.default_split;
+    for (const auto& [split, rule] : rules)
+      if (std::regex_match(stem, rule)) {
+        u.split = split;
+        break;
+      }
+    c.utterances.push_back(std::move(u));
+  }
+  for (const auto& [stem, files] : audio)
+    if (!motion.count(stem))
+      for (const auto& f : files)
+        if (needs_audio) c.notes.push_back(fmt::format("{}: no {} motion file with the stem '{}'", f.string(), motion_ext, stem));
+  if (c.utterances.empty())
+    fail("{}: no {} motion files{} found (searched recursively)", where, motion_ext, needs_audio ? " with audio beside them" : "");
+  finish_corpus(c, where);
+  return c;
+}
+
+// ---- One utterance ----
+
+io::Motion read_motion(const Corpus& corpus, const Utterance& u, io::Audio* embedded_audio) {
+  const std::string& f = corpus.motion_format;
+  if (f == "stem-e2va") return io::read_stem_e2va(u.motion);
+  if (f == "mview") return io::read_mview(u.motion, embedded_audio);
+  if (f == "mocha") return io::read_mocha_ema(u.motion);
+  if (f == "xrmb") return io::read_xrmb(u.motion);
+  if (f == "csv") return io::read_marker_csv(u.motion, corpus.motion_rate);
+  fail("{}: unknown motion format '{}'", u.id, f);
+}
+
+io::Audio read_utterance_audio(const Corpus& corpus, const Utterance& u) {
+  if (!uses_embedded_audio(corpus, u)) return io::read_audio(u.audio);
+  io::Audio embedded;
+  io::read_mview(u.motion, &embedded);
+  if (embedded.samples.empty()) fail("{}: the MVIEW file holds no AUDIO signal", u.motion.string());
+  return embedded;
+}
+
+std::optional<std::string> duration_mismatch(const Utterance& u, double a, double m, double tolerance) {
+  if (std::abs(a - m) <= tolerance) return std::nullopt;
+  return fmt::format("audio {} lasts {:.3f} s but motion {} lasts {:.3f} s (difference {:.3f} s, tolerance {:.3f} s)",
+                     u.audio.empty() ? u.motion.string() : u.audio.string(), a, u.motion.string(), m, std::abs(a - m), tolerance);
+}
+
 LoadedUtterance load_utterance(const Corpus& corpus, const Utterance& u, double audio_rate, double tolerance) {
   LoadedUtterance out;
-  if (corpus.motion_format == "mview") {
-    io::Audio embedded;
-    out.motion = io::read_mview(u.motion, &embedded);
-    out.audio = u.audio.empty() || u.audio == u.motion ? embedded : io::read_audio(u.audio);
-    if (out.audio.sample_rate != audio_rate) {
-      out.audio.samples = io::resample(out.audio.samples, out.audio.sample_rate, audio_rate);
-      out.audio.sample_rate = audio_rate;
-    }
+  io::Audio embedded;
+  out.motion = read_motion(corpus, u, corpus.motion_format == "mview" ? &embedded : nullptr);
+  if (uses_embedded_audio(corpus, u)) {
+    if (embedded.samples.empty()) fail("{}: no audio (the MVIEW file {} holds no AUDIO signal)", u.id, u.motion.string());
+    out.audio = std::move(embedded);
   } else {
-    out.audio = io::read_audio(u.audio, audio_rate);
-    if (corpus.motion_format == "stem-e2va") out.motion = io::read_stem_e2va(u.motion);
-    else if (corpus.motion_format == "mocha") out.motion = io::read_mocha_ema(u.motion);
-    else if (corpus.motion_format == "xrmb") out.motion = io::read_xrmb(u.motion);
-    else out.motion = io::read_marker_csv(u.motion, corpus.motion_rate);
+    out.audio = io::read_audio(u.audio);
   }
-  const double a = out.audio.seconds(), m = out.motion.seconds();
-  if (std::abs(a - m) > tolerance)
-    fail("{}: audio {} lasts {:.3f} s but motion {} lasts {:.3f} s (difference {:.3f} s, tolerance {:.3f} s)", u.id,
-         u.audio.string(), a, u.motion.string(), m, std::abs(a - m), tolerance);
+  if (audio_rate > 0.0 && out.audio.sample_rate != audio_rate) {
+    out.audio.samples = io::resample(out.audio.samples, out.audio.sample_rate, audio_rate);
+    out.audio.sample_rate = audio_rate;
+  }
+  out.audio_seconds = out.audio.seconds();
+  out.motion_seconds = out.motion.seconds();
+  if (auto mismatch = duration_mismatch(u, out.audio_seconds, out.motion_seconds, tolerance)) fail("{}: {}", u.id, *mismatch);
   // Align deterministically: both start at 0 and are cut to the shorter.
-  const double seconds = std::min(a, m);
+  const double seconds = std::min(out.audio_seconds, out.motion_seconds);
   out.audio.samples.resize(std::size_t(std::llround(seconds * out.audio.sample_rate)));
   const auto motion_frames = std::min<Eigen::Index>(out.motion.samples.rows(), Eigen::Index(std::llround(seconds * out.motion.rate)));
   out.motion.samples.conservativeResize(std::max<Eigen::Index>(motion_frames, 1), Eigen::NoChange);
-  return out;
-}
-
-VisualLayout visual_layout(std::string_view format) {
-  auto xyz = [](std::initializer_list<const char*> sensors, std::initializer_list<const char*> axes) {
-    std::vector<std::string> names;
-    for (const char* s : sensors)
-      for (const char* a : axes) names.push_back(std::string(s) + "_" + a);
-    return names;
-  };
-  VisualLayout l;
-  if (format == "stem-e2va") {
-    l.channels = xyz({"UL", "LL", "LC", "RC"}, {"x", "y", "z"});
-    l.articulators = {{"MH", "UL_z", "LL_z"}, {"MW", "LC_y", "RC_y"}};
-  } else if (format == "mocha") {
-    l.channels = xyz({"UL", "LL", "LI"}, {"x", "y"});
-    l.articulators = {{"MH", "UL_y", "LL_y"}, {"CH", "UI_y", "LI_y"}};
-  } else if (format == "xrmb") {
-    l.channels = xyz({"UL", "LL", "MNI"}, {"x", "y"});
-    l.articulators = {{"MH", "UL_y", "LL_y"}};
-  } else if (format == "mview") {
-    l.channels = xyz({"UL", "LL", "ML", "JAW"}, {"x", "y", "z"});
-    l.articulators = {{"MH", "UL_z", "LL_z"}, {"CH", "UL_z", "JAW_z"}};
-  } else {
-    fail("visual_layout: no built-in visual layout for motion format '{}'", format);
-  }
-  return l;
-}
-
-std::vector<ArticulatorColumns> articulator_columns(const VisualLayout& layout) {
-  auto find = [&](const std::string& name) {
-    for (std::size_t i = 0; i < layout.channels.size(); ++i)
-      if (layout.channels[i] == name) return Eigen::Index(i);
-    return Eigen::Index(-1);
-  };
-  std::vector<ArticulatorColumns> out;
-  for (const auto& a : layout.articulators) {
-    const Eigen::Index plus = find(a.plus), minus = find(a.minus);
-    if (plus >= 0 && minus >= 0) out.push_back({a.name, plus, minus});
-  }
   return out;
 }
 

@@ -1,84 +1,180 @@
 #include "avmap/pipeline/dataset.hpp"
 
-#include "avmap/features/visual.hpp"
 #include "avmap/pipeline/feature_cache.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <nlohmann/json.hpp>
+#include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
-#include <tbb/info.h>
+
+#include <atomic>
+#include <mutex>
+#include <optional>
 
 namespace avmap::pipeline {
 namespace {
 
 // Bump when the feature code changes what it computes, to invalidate caches.
-constexpr int kFeatureVersion = 1;
+constexpr int kFeatureVersion = 2;
 
-std::string settings_text(const Corpus& corpus, const DatasetOptions& o) {
-  const auto& a = o.audio;
+std::string settings_text(const Corpus& corpus, const FrontEnd& front_end) {
+  nlohmann::json layout = {{"channels", corpus.layout.channels}};
   return nlohmann::json({{"version", kFeatureVersion},
                          {"format", corpus.motion_format},
-                         {"sample_rate", o.sample_rate},
-                         {"frame_rate", a.framing.frame_rate},
-                         {"window_hops", a.framing.window_hops},
-                         {"preemphasis", a.framing.preemphasis},
-                         {"order", a.order},
-                         {"mfcc", {a.mfcc.coefficients, a.mfcc.channels, a.mfcc.lifter, a.mfcc.floor}},
-                         {"pcbf", {a.pcbf.bands, a.pcbf.floor}},
-                         {"pitch", {a.pitch.min_f0, a.pitch.max_f0, a.pitch.threshold}},
-                         {"tolerance", o.tolerance}})
+                         {"motion_rate", corpus.motion_rate},
+                         {"layout", layout},
+                         {"front_end", to_json(front_end)}})
       .dump();
 }
 
-UtteranceStreams compute(const Corpus& corpus, const Utterance& u, const DatasetOptions& o) {
-  const LoadedUtterance loaded = load_utterance(corpus, u, o.sample_rate, o.tolerance);
-  const double rate = o.audio.framing.frame_rate;
-  const Eigen::Index frames = features::frame_count(loaded.audio.samples.size(), loaded.audio.sample_rate, rate);
-  UtteranceStreams s;
-  s.id = u.id;
-  s.audio = features::compute_audio_features(loaded.audio.samples, loaded.audio.sample_rate, frames, o.audio);
-  const io::Motion motion = io::resample_motion(loaded.motion, rate, frames);
-  const VisualLayout layout = visual_layout(corpus.motion_format);
-  s.visual = select_channels(motion, layout.channels, u.id);
-  std::vector<features::ArticulatorDefinition> defs;
-  for (const auto& a : layout.articulators) defs.push_back({a.name, motion.channel(a.plus, u.id), motion.channel(a.minus, u.id)});
-  s.articulators = features::articulators(motion.samples, defs);
-  return s;
+struct Loaded {
+  UtteranceStreams streams;
+  double audio_seconds = 0.0, motion_seconds = 0.0;
+};
+
+Loaded compute(const Corpus& corpus, const Utterance& u, const FrontEnd& front_end, double tolerance) {
+  const LoadedUtterance loaded = load_utterance(corpus, u, front_end.sample_rate, tolerance);
+  Loaded out;
+  out.audio_seconds = loaded.audio_seconds;
+  out.motion_seconds = loaded.motion_seconds;
+  UtteranceStreams& s = out.streams;
+  s.audio = extract_audio_features(front_end, loaded.audio, u.id);
+  const Eigen::Index frames = s.audio.pp.rows();
+  const io::Motion motion = io::resample_motion(loaded.motion, front_end.audio.framing.frame_rate, frames);
+  s.visual = select_channels(motion, corpus.layout.channels, u.id);
+  return out;
+}
+
+// A cache entry's matrices as streams, or the reason they cannot be.
+std::optional<std::string> from_entry(std::map<std::string, RowMatrix>& m, const Corpus& corpus, const FrontEnd& f, Loaded& out) {
+  const auto& a = f.audio;
+  const std::pair<const char*, Eigen::Index> shapes[] = {{"pp", 2},
+                                                         {"lpc", a.order},
+                                                         {"lsf", a.order},
+                                                         {"mfcc", a.mfcc.coefficients},
+                                                         {"pcbf", a.pcbf.bands},
+                                                         {"visual", Eigen::Index(corpus.layout.channels.size())}};
+  Eigen::Index frames = -1;
+  for (const auto& [name, columns] : shapes) {
+    const auto it = m.find(name);
+    if (it == m.end()) return fmt::format("no member '{}'", name);
+    if (frames < 0) frames = it->second.rows();
+    if (it->second.rows() != frames || it->second.cols() != columns || frames < 1)
+      return fmt::format("member '{}' is {}×{}, expected {}×{}", name, it->second.rows(), it->second.cols(), frames, columns);
+    if (!it->second.allFinite()) return fmt::format("member '{}' holds NaN or infinite values", name);
+  }
+  const auto d = m.find("durations");
+  if (d == m.end() || d->second.size() != 2 || !d->second.allFinite()) return std::string("no valid member 'durations'");
+  out.streams.audio = {std::move(m["pp"]), std::move(m["lpc"]), std::move(m["lsf"]), std::move(m["mfcc"]), std::move(m["pcbf"])};
+  out.streams.visual = std::move(m["visual"]);
+  out.audio_seconds = d->second(0, 0);
+  out.motion_seconds = d->second(0, 1);
+  return std::nullopt;
 }
 
 }  // namespace
 
-std::vector<UtteranceStreams> load_streams(const Corpus& corpus, const std::vector<Utterance>& utterances,
-                                           const DatasetOptions& o) {
-  std::vector<UtteranceStreams> out(utterances.size());
+std::vector<std::string> Dataset::ids() const {
+  std::vector<std::string> out;
+  for (const auto& u : utterances) out.push_back(u.id);
+  return out;
+}
+
+Eigen::Index Dataset::frames() const {
+  Eigen::Index n = 0;
+  for (const auto& u : utterances) n += u.visual.rows();
+  return n;
+}
+
+std::optional<std::string> too_short(const FrontEnd& front_end, Eigen::Index frames) {
+  const int c = front_end.audio.context;
+  if (frames > 2 * c) return std::nullopt;
+  return fmt::format("too short: {} frames, the ±{}-frame context needs at least {}", frames, c, 2 * c + 1);
+}
+
+Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utterances, const DatasetOptions& o, std::string_view who) {
+  validate(o.front_end, who);
+  validate(corpus.layout, corpus.name);
+  if (utterances.empty()) fail("{}: no utterances to load", who);
+  if (!(o.policy.length_tolerance >= 0.0)) fail("{}: the length tolerance must be a non-negative number of seconds", who);
   std::unique_ptr<FeatureCache> cache;
   if (!o.cache.empty()) cache = std::make_unique<FeatureCache>(o.cache);
-  const std::string settings = settings_text(corpus, o);
+  const std::string settings = settings_text(corpus, o.front_end);
+  const auto definitions = articulator_definitions(corpus.layout);
+
+  std::vector<std::optional<UtteranceStreams>> streams(utterances.size());
+  std::vector<std::string> reasons(utterances.size()), warnings(utterances.size());
+  std::atomic<std::size_t> cached{0};
+  std::size_t done = 0;
+  std::mutex progress;
   tbb::task_arena arena(o.threads > 0 ? o.threads : tbb::info::default_concurrency());
   arena.execute([&] {
     tbb::parallel_for(std::size_t(0), utterances.size(), [&](std::size_t i) {
       const Utterance& u = utterances[i];
-      std::string key;
-      if (cache) {
-        key = FeatureCache::key({u.audio, u.motion}, settings);
-        if (auto hit = cache->load(key)) {
-          auto& m = *hit;
-          if (m.count("pp") && m.count("lpc") && m.count("lsf") && m.count("mfcc") && m.count("pcbf") && m.count("visual") &&
-              m.count("articulators")) {
-            out[i] = {u.id, {m["pp"], m["lpc"], m["lsf"], m["mfcc"], m["pcbf"]}, m["visual"], m["articulators"]};
-            return;
+      try {
+        Loaded loaded;
+        bool hit = false;
+        std::string key;
+        if (cache) {
+          key = FeatureCache::key({u.audio, u.motion}, settings);
+          std::string problem;
+          if (auto entry = cache->load(key, &problem)) {
+            if (auto bad = from_entry(*entry, corpus, o.front_end, loaded)) problem = fmt::format("{}: {}", cache->path_of(key).string(), *bad);
+            else hit = true;
+          }
+          if (!problem.empty()) warnings[i] = fmt::format("damaged feature-cache entry for {} ({}); recomputed", u.id, problem);
+        }
+        if (hit) {
+          ++cached;
+          if (auto mismatch = duration_mismatch(u, loaded.audio_seconds, loaded.motion_seconds, o.policy.length_tolerance))
+            fail("{}: {}", u.id, *mismatch);
+        } else {
+          loaded = compute(corpus, u, o.front_end, o.policy.length_tolerance);
+          if (cache) {
+            RowMatrix durations(1, 2);
+            durations << loaded.audio_seconds, loaded.motion_seconds;
+            const auto& a = loaded.streams.audio;
+            cache->store(key, {{"pp", a.pp}, {"lpc", a.lpc}, {"lsf", a.lsf}, {"mfcc", a.mfcc}, {"pcbf", a.pcbf},
+                               {"visual", loaded.streams.visual}, {"durations", durations}});
           }
         }
+        UtteranceStreams& s = loaded.streams;
+        if (auto reason = too_short(o.front_end, s.visual.rows())) fail("{}: {}", u.id, *reason);
+        s.id = u.id;
+        s.speaker = u.speaker;
+        s.articulators = features::articulators(s.visual, definitions);
+        streams[i] = std::move(s);
+      } catch (const Error& e) {
+        std::string_view reason = e.what();
+        const std::string prefix = u.id + ": ";
+        if (reason.substr(0, prefix.size()) == prefix) reason.remove_prefix(prefix.size());
+        reasons[i] = reason;
       }
-      out[i] = compute(corpus, u, o);
-      if (cache)
-        cache->store(key, {{"pp", out[i].audio.pp}, {"lpc", out[i].audio.lpc}, {"lsf", out[i].audio.lsf},
-                           {"mfcc", out[i].audio.mfcc}, {"pcbf", out[i].audio.pcbf}, {"visual", out[i].visual},
-                           {"articulators", out[i].articulators}});
+      if (o.on_progress) {
+        std::lock_guard lock(progress);
+        o.on_progress({++done, utterances.size(), cached.load()});
+      }
     });
   });
-  return out;
+
+  Dataset d;
+  d.from_cache = cached.load();
+  for (std::size_t i = 0; i < utterances.size(); ++i) {
+    if (!warnings[i].empty()) d.warnings.push_back(warnings[i]);
+    if (streams[i]) d.utterances.push_back(std::move(*streams[i]));
+    else d.skipped.push_back({utterances[i].id, reasons[i]});
+  }
+  auto listing = [&] {
+    std::string text;
+    for (const auto& s : d.skipped) text += fmt::format("{}{}: {}", text.empty() ? "" : "; ", s.id, s.reason);
+    return text;
+  };
+  if (d.utterances.empty())
+    fail("{}: none of the {} utterance(s) is usable: {}", who, utterances.size(), listing());
+  if (o.policy.strict && !d.skipped.empty())
+    fail("{}: {} of {} utterances unusable (strict corpus policy): {}", who, d.skipped.size(), utterances.size(), listing());
+  return d;
 }
 
 }  // namespace avmap::pipeline

@@ -24,25 +24,27 @@ FeatureCache::FeatureCache(std::filesystem::path folder) : folder_(std::move(fol
 std::string FeatureCache::key(const std::vector<std::filesystem::path>& inputs, std::string_view settings) {
   std::uint64_t h = fnv1a(settings);
   for (const auto& path : inputs) {
+    if (path.empty()) continue;
     const std::uint64_t content = fnv1a(io::read_file(path));
     h = fnv1a(std::string_view(reinterpret_cast<const char*>(&content), sizeof content), h);
   }
   return fmt::format("{:016x}", h);
 }
 
-std::optional<std::map<std::string, RowMatrix>> FeatureCache::load(const std::string& key) const {
-  const auto path = folder_ / (key + ".npz");
+std::optional<std::map<std::string, RowMatrix>> FeatureCache::load(const std::string& key, std::string* problem) const {
+  const auto path = path_of(key);
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return std::nullopt;
   try {
     std::map<std::string, RowMatrix> out;
     for (const auto& [name, array] : io::read_npz(path)) {
-      if (array.shape.size() != 2) return std::nullopt;
+      if (array.shape.size() != 2) fail("{}: member '{}' is not a matrix", path.string(), name);
       const std::vector<double> v = array.to_doubles(path.string());
       out.emplace(name, Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]));
     }
     return out;
-  } catch (const Error&) {
+  } catch (const std::exception& e) {  // whatever is wrong with it, the entry is recomputed
+    if (problem) *problem = e.what();
     return std::nullopt;  // damaged entry: recompute
   }
 }
@@ -50,7 +52,7 @@ std::optional<std::map<std::string, RowMatrix>> FeatureCache::load(const std::st
 void FeatureCache::store(const std::string& key, const std::map<std::string, RowMatrix>& matrices) const {
   std::vector<std::pair<std::string, std::string>> members;
   for (const auto& [name, m] : matrices) members.emplace_back(name, io::format_npy(m.data(), {m.rows(), m.cols()}));
-  io::write_npz(folder_ / (key + ".npz"), members);
+  io::write_npz(path_of(key), members);
 }
 
 }  // namespace avmap::pipeline

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <mutex>
 #include <sstream>
@@ -62,8 +63,7 @@ std::vector<SweepConfig> SweepGrid::expand() const {
   need(seeds.empty(), "seeds");
   for (const auto& s : speakers)
     if (s.empty() || s.find_first_of(",\"\n\r") != std::string::npos) fail("sweep: speaker name '{}' cannot be a CSV field", s);
-  for (const auto& f : features)
-    if (f != "lda") features::parse_feature_set(f, "sweep");
+  for (const auto& f : features) check_feature_set_name(f, "sweep");
   for (int n : states)
     if (n < 1) fail("sweep: N must be at least 1, got {}", n);
   for (int m : mixtures)
@@ -139,15 +139,28 @@ std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& 
   return rows;
 }
 
-std::vector<std::string> sweep_articulators(const Corpus& corpus) {
-  std::vector<std::string> names;
-  for (const auto& a : articulator_columns(visual_layout(corpus.motion_format))) names.push_back(a.name);
-  return names;
+std::vector<std::string> sweep_articulators(const Corpus& corpus) { return articulator_names(corpus.layout); }
+
+std::vector<std::string> speakers_of(const std::string& field) {
+  std::vector<std::string> out;
+  if (field == "all") return out;
+  std::size_t at = 0;
+  while (at <= field.size()) {
+    const std::size_t end = std::min(field.find('+', at), field.size());
+    if (end > at) out.push_back(field.substr(at, end - at));
+    at = end + 1;
+  }
+  return out;
+}
+
+double training_cost(const SweepConfig& c, Eigen::Index frames, const FrontEnd& front_end, const AvModelOptions& model) {
+  const double audio = feature_dims(front_end, c.features, c.context, model.lda_dims), visual = model.pca_components;
+  const double d2 = joint_method(c.method) ? (audio + visual) * (audio + visual) : 4.0 * visual * visual + audio * audio;
+  return double(frames) * c.states * c.mixtures * (c.covariance == hmm::CovarianceType::full ? d2 : std::sqrt(d2));
 }
 
 void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, const std::set<std::string>& done,
-               const SweepOptions& options, const std::function<void(const SweepRow&)>& on_row,
-               const std::function<void(const SweepConfig&, const std::string&)>& on_error) {
+               const SweepOptions& options, const SweepCallbacks& callbacks) {
   // Group what is left by the model it trains.
   std::map<std::string, std::vector<SweepConfig>> groups;
   for (const auto& c : configs)
@@ -155,36 +168,42 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
   if (groups.empty()) return;
 
   tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::info::default_concurrency());
-  // Every speaker's splits, loaded once.
+  // Every speaker selection's splits, loaded once.
   struct Streams {
-    std::vector<UtteranceStreams> train;
-    std::vector<std::vector<UtteranceStreams>> eval;
+    Dataset train;
+    std::vector<Dataset> eval;
   };
   std::map<std::string, Streams> data;
+  DatasetOptions d = options.data;
+  d.threads = options.threads;
   for (const auto& [key, group] : groups) {
     const std::string& speaker = group.front().speaker;
     if (data.count(speaker)) continue;
-    auto select = [&](const std::string& split) {
-      auto u = corpus.select(split, speaker == "all" ? "" : speaker);
+    const auto speakers = speakers_of(speaker);
+    auto load = [&](const std::string& split) {
+      const auto u = corpus.select(split, speakers);
       if (u.empty()) fail("sweep: {} has no utterances in split '{}' for speaker {}", corpus.name, split, speaker);
-      return u;
+      Dataset loaded = load_dataset(corpus, u, d, fmt::format("sweep: {} {}", speaker, split));
+      if (callbacks.on_loaded) callbacks.on_loaded(speaker, split, loaded);
+      return loaded;
     };
     Streams s;
-    DatasetOptions d = options.data;
-    d.threads = options.threads;
-    s.train = load_streams(corpus, select(options.train_split), d);
-    for (const auto& split : options.eval_splits) s.eval.push_back(load_streams(corpus, select(split), d));
+    s.train = load(options.train_split);
+    for (const auto& split : options.eval_splits) s.eval.push_back(split == options.train_split ? s.train : load(split));
     data.emplace(speaker, std::move(s));
   }
 
   // Largest models first, so that the last ones to finish are short.
   std::vector<const std::vector<SweepConfig>*> order;
-  for (const auto& [key, group] : groups) order.push_back(&group);
-  auto cost = [](const SweepConfig& c) {
-    const double d = c.features == "lda" ? 10.0 : c.features == "pp" ? 6.0 : c.features == "comb" ? 150.0 : 36.0;
-    return double(c.states) * c.mixtures * (d + 4) * (d + 4) / (c.context ? 1.0 : 9.0);
-  };
-  std::stable_sort(order.begin(), order.end(), [&](auto* a, auto* b) { return cost(a->front()) > cost(b->front()); });
+  std::map<const std::vector<SweepConfig>*, double> cost;
+  SweepProgress progress;
+  for (const auto& [key, group] : groups) {
+    order.push_back(&group);
+    const double c = training_cost(group.front(), data.at(group.front().speaker).train.frames(), options.data.front_end, options.model);
+    cost[&group] = c;
+    progress.cost_total += c;
+  }
+  std::stable_sort(order.begin(), order.end(), [&](auto* a, auto* b) { return cost[a] > cost[b]; });
 
   // One worker per thread takes the next group in that order (nested training
   // and synthesis parallelism fills the threads once the queue runs dry).
@@ -210,10 +229,9 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
           o.mapper.training.threads = 0;
           hmm::TrainingReport training;
           const auto start = std::chrono::steady_clock::now();
-          AvModel model = train_av_model(s.train, corpus, options.data, o, {}, &training);
+          AvModel model = train_av_model(s.train, corpus, d, o, {}, &training);
           const double train_seconds = seconds_since(start);
-          Eigen::Index frames = 0;
-          for (const auto& u : s.train) frames += u.visual.rows();
+          const Eigen::Index frames = s.train.frames();
           for (const auto& c : group) {
             model.mapper.method = c.method;
             SweepRow row;
@@ -242,11 +260,15 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
           }
         } catch (const std::exception& e) {
           std::lock_guard lock(report);
-          for (const auto& c : group) on_error(c, e.what());
+          progress.cost_done += cost.at(&group);
+          for (const auto& c : group)
+            if (callbacks.on_error) callbacks.on_error(c, e.what(), progress);
           continue;
         }
         std::lock_guard lock(report);
-        for (const auto& row : rows) on_row(row);
+        progress.cost_done += cost.at(&group);
+        for (const auto& row : rows)
+          if (callbacks.on_row) callbacks.on_row(row, progress);
       }
     });
     workers.wait();

@@ -9,5 +9,5 @@ threads=${THREADS:-0}
 sweep_csv=$here/sweep.csv
 corpus=(--stem-e2va "$data/stem-e2va" --cache "$cache" --threads "$threads")
 # avmap sweep over the shared sweep file: configurations already there are not rerun.
-sweep() { "$avmap" sweep "${corpus[@]}" --seeds "$seeds" -o "$sweep_csv" "$@"; }
+sweep() { "$avmap" sweep "${corpus[@]}" --seed "$seeds" -o "$sweep_csv" "$@"; }
 report() { /usr/bin/python3 "$here/report.py" "$sweep_csv" "$here" "$@"; }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# CLI round trip on a few real STEM-E2VA utterances: train → synth → eval,
-# and the bad inputs of train/synth/eval.
+# CLI round trip on real STEM-E2VA utterances: train → synth → eval → sweep,
+# a new speaker's folder with a flawed utterance (the corpus policy), corpus
+# scan and manifest, global flags after the subcommand, and the bad inputs.
 # Usage: test_av.sh AVMAP_BINARY WORK_DIR DATA_DIR
 set -u
 avmap=$1
@@ -9,55 +10,151 @@ data=$3
 source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
 rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
 stem=$data/stem-e2va
-# Six training utterances of one speaker, as a manifest.
-{
-  echo '{"name": "mini", "motion_format": "stem-e2va", "utterances": ['
-  sep=""
-  for id in CXYFIA01 CXYFIA02 CXYFIJ01 CXYFIJ02 CXYFMA01 CXYFMA02; do
-    printf '%s{"id": "%s", "audio": "%s/wavfiles/%s.wav", "motion": "%s/matfiles/%s.mat", "speaker": "CXYF", "split": "train"}\n' \
-      "$sep" "$id" "$stem" "$id" "$stem" "$id"
-    sep=","
-  done
-  echo ']}'
-} > mini.json
 
-if "$avmap" train --manifest mini.json --features lpc --states 5 --method hmmi -o model.npz > train.log 2>&1 && [ -s model.npz ]; then
-  pass "train writes a model"
+# A new speaker "NEWS" in the STEM-E2VA layout: CXYF's files under new names,
+# and one training take whose audio is 112 ms longer than its motion.
+mkdir -p news/wavfiles news/matfiles
+for take in IA01 IA02 IJ01 IJ02 MA01 NE01 IA13 IJ14; do
+  ln -s "$stem/wavfiles/CXYF$take.wav" "news/wavfiles/NEWS$take.wav"
+  ln -s "$stem/matfiles/CXYF$take.mat" "news/matfiles/NEWS$take.mat"
+done
+ln -s "$stem/matfiles/CXYFMA02.mat" news/matfiles/NEWSMA02.mat
+/usr/bin/python3 - "$stem/wavfiles/CXYFMA02.wav" news/wavfiles/NEWSMA02.wav <<'PY'
+import sys, wave
+with wave.open(sys.argv[1]) as w:
+    params, frames = w.getparams(), w.readframes(w.getnframes())
+extra = int(0.112 * params.framerate) * params.sampwidth * params.nchannels
+with wave.open(sys.argv[2], "wb") as out:
+    out.setparams(params)
+    out.writeframes(frames + frames[-extra:])
+PY
+
+# corpus scan: every problem at once, a non-zero exit when an utterance is unusable.
+if "$avmap" corpus scan --stem-e2va news > scan.log 2> scan.err; then
+  failed "corpus scan of a flawed folder: exit status 0"
+elif grep -q "^NEWSMA02  *train  *error  *audio" scan.log && grep -q "difference 0.112 s, tolerance 0.050 s" scan.log &&
+     grep -q "corpus scan: 8 usable (test 2, train 5, validation 1), 1 unusable" scan.log && [ "$(wc -l < scan.err)" -eq 1 ] &&
+     grep -q "1 of 9 utterances unusable" scan.err; then
+  pass "corpus scan names the flawed utterance and why, and exits non-zero"
 else
-  failed "train"; cat train.log
+  failed "corpus scan"; cat scan.log scan.err
 fi
-if "$avmap" synth --model model.npz --audio "$stem/wavfiles/CXYFIA01.wav" -o synth.csv > synth.log 2>&1 &&
-   head -1 synth.csv | grep -q "pc_1,pc_2,pc_3,pc_4,UL_x" && head -1 synth.csv | grep -q ",MH,MW$" &&
-   [ "$(wc -l < synth.csv)" -gt 100 ]; then
-  pass "synth writes trajectories with PCA components, marker coordinates and articulators"
+if "$avmap" corpus scan --stem-e2va news --length-tolerance 0.2 --json > scan.json 2> scan.err &&
+   /usr/bin/python3 -c "import json; j = json.load(open('scan.json')); assert j['unusable'] == 0 and j['usable'] == 9, j"; then
+  pass "corpus scan --json with a wider tolerance: all usable"
 else
-  failed "synth"; cat synth.log; head -2 synth.csv
-fi
-if "$avmap" --json eval --model model.npz --manifest mini.json --split train > eval.json 2> eval.log; then
-  cc=$(python3 -c "import json; print(json.load(open('eval.json'))['MH']['cc'])")
-  if python3 -c "import sys; sys.exit(0 if float('$cc') > 0.5 else 1)"; then
-    pass "eval on the training sentences: CC(MH) = $cc, well above chance"
-  else
-    failed "eval CC(MH) = $cc"
-  fi
-else
-  failed "eval"; cat eval.log
+  failed "corpus scan --json"; cat scan.json scan.err
 fi
 
-expect_error "N < 1" "--states must be at least 1" out.npz "$avmap" train --manifest mini.json --states 0 -o out.npz
-expect_error "unknown feature" "unknown feature set 'plp'" out.npz "$avmap" train --manifest mini.json --features plp -o out.npz
+# The README's commands alone: the flaw is reported, the utterance skipped, the rest used.
+if "$avmap" train --stem-e2va news --speaker NEWS --features lpc -N 4 --method hmmi -o news.npz > train.log 2> train.err &&
+   [ -s news.npz ] && [ "$(wc -l < train.err)" -eq 1 ] &&
+   grep -q "warning: train: skipping NEWSMA02: audio .*NEWSMA02.wav lasts .* (difference 0.112 s" train.err &&
+   grep -q "on 5 utterances (1 skipped)" train.log &&
+   /usr/bin/python3 - news.npz <<'PY'
+import json, sys, numpy as np
+meta = json.loads(np.load(sys.argv[1])["meta"].item())
+assert meta["trained_on"] == ["NEWSIA01", "NEWSIA02", "NEWSIJ01", "NEWSIJ02", "NEWSMA01"], meta["trained_on"]
+assert [s["id"] for s in meta["skipped"]] == ["NEWSMA02"] and "0.112 s" in meta["skipped"][0]["reason"], meta["skipped"]
+assert meta["front_end"]["hamming"] is True and meta["front_end"]["mfcc"]["fft_length"] == 0, meta["front_end"]
+PY
+then
+  pass "train on a new speaker: the flawed utterance is skipped with one warning and recorded in the bundle"
+else
+  failed "train on a new speaker"; cat train.log train.err
+fi
+expect_error "--strict makes the flaw an error" "1 of 6 utterances unusable (strict corpus policy): NEWSMA02: audio" strict.npz \
+  "$avmap" train --stem-e2va news --features lpc -N 4 --strict -o strict.npz
+if "$avmap" train --stem-e2va news --features lpc -N 4 --length-tolerance 0.2 -o wide.npz > wide.log 2>&1 && grep -q "on 6 utterances (0 skipped)" wide.log; then
+  pass "--length-tolerance 0.2 admits the flawed utterance"
+else
+  failed "--length-tolerance"; cat wide.log
+fi
+
+# synth over a split, one CSV per utterance plus a summary; --json reports HMMI's EM per sentence.
+if "$avmap" synth --model news.npz --stem-e2va news --split test --out-dir synth --json > synth.json 2> synth.err &&
+   [ -s synth/NEWSIA13.csv ] && [ -s synth/NEWSIJ14.csv ] && [ "$(wc -l < synth/summary.csv)" -eq 3 ] &&
+   head -1 synth/NEWSIA13.csv | grep -q "^frame,time,pc_1,pc_2,pc_3,pc_4,UL_x,.*,MH,MW$" &&
+   /usr/bin/python3 - <<'PY'
+import json
+lines = [json.loads(l) for l in open("synth.json")]
+per_sentence = [l for l in lines if "utterance" in l]
+assert [l["utterance"] for l in per_sentence] == ["NEWSIA13", "NEWSIJ14"], lines
+for l in per_sentence:
+    h = l["hmmi"]
+    assert h["iterations"] >= 1 and len(h["log_likelihoods"]) == h["iterations"] + 1, h
+    assert all(b >= a - 1e-9 * abs(a) for a, b in zip(h["log_likelihoods"], h["log_likelihoods"][1:])), h
+assert lines[-1]["synthesised"] == 2, lines[-1]
+PY
+then
+  pass "synth --split test --out-dir: one CSV per utterance, summary.csv, HMMI iterations and log-likelihoods in --json"
+else
+  failed "synth over a split"; cat synth.json synth.err
+fi
+if "$avmap" synth --model news.npz --audio "$stem/wavfiles/CXYFIA13.wav" "$stem/wavfiles/CXYFIJ14.wav" --out-dir files > files.log 2>&1 &&
+   cmp -s files/CXYFIA13.csv synth/NEWSIA13.csv && [ "$(wc -l < files/summary.csv)" -eq 3 ]; then
+  pass "synth over several audio files equals synth over the split"
+else
+  failed "synth over files"; cat files.log
+fi
+if "$avmap" synth --model news.npz --audio "$stem/wavfiles/CXYFIA13.wav" -o one.csv > one.log 2>&1 && cmp -s one.csv synth/NEWSIA13.csv; then
+  pass "synth of one file with -o"
+else
+  failed "synth of one file"; cat one.log
+fi
+
+# eval: per articulator, visual channel and PCA component; global flags after the subcommand.
+if "$avmap" eval --model news.npz --stem-e2va news --split train --json > eval.json 2> eval.log &&
+   /usr/bin/python3 - <<'PY'
+import json
+j = json.loads(open("eval.json").read().splitlines()[-1])
+assert set(j["articulators"]) == {"MH", "MW"} and len(j["visual"]) == 12 and set(j["components"]) == {"pc_1", "pc_2", "pc_3", "pc_4"}, j
+assert j["articulators"]["MH"]["cc"] > 0.5, j["articulators"]
+assert j["utterances"] == 5 and j["skipped"][0]["id"] == "NEWSMA02", j
+PY
+then
+  pass "eval ... --json (flag after the subcommand): articulators, visual channels and PCA components; CC(MH) on train > 0.5"
+else
+  failed "eval --json"; cat eval.json eval.log
+fi
+if "$avmap" eval --model news.npz --stem-e2va news -q -o scores.csv > eval.log 2>&1 &&
+   head -1 scores.csv | grep -q "^utterance,cc_MH,nmse_MH,cc_MW,nmse_MW,cc_UL_x,nmse_UL_x,.*,cc_pc_4,nmse_pc_4$" &&
+   [ "$(wc -l < scores.csv)" -eq 5 ] && grep -q "^sentence_mean," scores.csv; then
+  pass "eval -o: a CSV row per utterance, pooled and sentence mean"
+else
+  failed "eval CSV"; cat eval.log; head -2 scores.csv
+fi
+
+# corpus manifest: the folder as a manifest; every command takes it.
+if "$avmap" corpus manifest --stem-e2va news -o news.json > manifest.log 2>&1 &&
+   grep -q '"motion_format": "stem-e2va"' news.json && grep -q '"audio": "news/wavfiles/NEWSIA01.wav"' news.json &&
+   "$avmap" -q eval --model news.npz --manifest news.json -o scores2.csv > /dev/null 2>&1 && cmp -s scores.csv scores2.csv; then
+  pass "corpus manifest --stem-e2va writes a manifest (paths relative to it) that evaluates the same"
+else
+  failed "corpus manifest"; cat manifest.log; head -20 news.json
+fi
+
+expect_error "N < 1" "--states must be at least 1" out.npz "$avmap" train --stem-e2va news --states 0 -o out.npz
+expect_error "unknown feature" "unknown feature set 'plp' (expected one of pp, lpc, lsf, mfcc, pcbf, comb, lda)" out.npz \
+  "$avmap" train --stem-e2va news --features plp -o out.npz
+expect_error "unknown split lists the valid ones" "no split 'valid' in STEM-E2VA (splits: train, test, validation)" out.npz \
+  "$avmap" train --stem-e2va news --split valid -o out.npz
+expect_error "unknown speaker lists the valid ones" "no speaker 'CXYF' in STEM-E2VA (speakers: NEWS)" out.npz \
+  "$avmap" train --stem-e2va news --speaker CXYF -o out.npz
 expect_error "missing manifest" "absent.json: no such file" out.npz "$avmap" train --manifest absent.json -o out.npz
-expect_error "missing audio" "absent.wav: no such file" out.csv "$avmap" synth --model model.npz --audio absent.wav -o out.csv
-python3 - <<'PY'
+expect_error "missing audio" "absent.wav: no such file" out.csv "$avmap" synth --model news.npz --audio absent.wav -o out.csv
+expect_error "several files need --out-dir" "give --out-dir DIR" out.csv "$avmap" synth --model news.npz --audio a.wav b.wav -o out.csv
+/usr/bin/python3 - <<'PY'
 import struct, wave
 with wave.open("short.wav", "wb") as w:
     w.setnchannels(1); w.setsampwidth(2); w.setframerate(16000)
     w.writeframes(struct.pack("<160h", *([1000, -1000] * 80)))
 PY
-expect_error "too short for the context" "shorter than the ±5-frame context" out.csv "$avmap" synth --model model.npz --audio short.wav -o out.csv
-python3 - <<'PY'
+expect_error "too short for the context" "short.wav: too short: 1 frames, the ±5-frame context needs at least 11" out.csv \
+  "$avmap" synth --model news.npz --audio short.wav -o out.csv
+/usr/bin/python3 - <<'PY'
 import json, zipfile
-with zipfile.ZipFile("model.npz") as z, zipfile.ZipFile("future.npz", "w") as out:
+with zipfile.ZipFile("news.npz") as z, zipfile.ZipFile("future.npz", "w") as out:
     for item in z.infolist():
         data = z.read(item.filename)
         if item.filename == "meta.npy":
@@ -73,14 +170,15 @@ with zipfile.ZipFile("model.npz") as z, zipfile.ZipFile("future.npz", "w") as ou
 PY
 expect_error "model from another version" "format version 99" out.csv "$avmap" synth --model future.npz --audio "$stem/wavfiles/CXYFIA01.wav" -o out.csv
 
-# sweep: one row per configuration, resumable.
-sweep() { "$avmap" sweep --manifest mini.json --eval-splits train --features lpc --methods lms,hmmi "$@"; }
-if sweep -N 3,4 -o sweep.csv > sweep1.log 2>&1 && [ "$(wc -l < sweep.csv)" -eq 5 ] &&
+# sweep: one row per configuration, resumable; the flawed utterance skipped with a warning.
+sweep() { "$avmap" sweep --stem-e2va news --eval-split train --features lpc --method lms,hmmi "$@"; }
+if sweep -N 3,4 -o sweep.csv > sweep1.log 2> sweep1.err && [ "$(wc -l < sweep.csv)" -eq 5 ] &&
    head -1 sweep.csv | grep -q "^speaker,method,features,context,states,mixtures,covariance,seed,.*,cc_MH_train," &&
-   grep -q "^CXYF,hmmi,lpc,1,4,1,full,0," sweep.csv; then
-  pass "sweep writes one row per configuration"
+   grep -q "^NEWS,hmmi,lpc,1,4,1,full,0," sweep.csv && grep -q "warning: sweep: NEWS train: skipping NEWSMA02" sweep1.err &&
+   grep -q "ETA" sweep1.log; then
+  pass "sweep writes one row per configuration and reports the skipped utterance"
 else
-  failed "sweep"; cat sweep1.log sweep.csv
+  failed "sweep"; cat sweep1.log sweep1.err sweep.csv
 fi
 cp sweep.csv sweep_first.csv
 if sweep -N 3,4,5 -o sweep.csv > sweep2.log 2>&1 && grep -q "6 configurations, 4 already in sweep.csv, 2 to run" sweep2.log &&
@@ -96,17 +194,19 @@ if sweep -N 3,4,5 -o sweep.csv > sweep3.log 2>&1 && grep -q "0 to run" sweep3.lo
 else
   failed "finished sweep"; cat sweep3.log
 fi
-grep -v "^CXYF,lms,lpc,1,4," sweep_second.csv > sweep.csv
-if sweep -N 3,4,5 -o sweep.csv > sweep4.log 2>&1 && grep -q "1 to run" sweep4.log && grep -q "CXYF,lms,lpc,1,4,1,full,0: CC" sweep4.log &&
+grep -v "^NEWS,lms,lpc,1,4," sweep_second.csv > sweep.csv
+if sweep -N 3,4,5 -o sweep.csv > sweep4.log 2>&1 && grep -q "1 to run" sweep4.log && grep -q "NEWS,lms,lpc,1,4,1,full,0: CC" sweep4.log &&
    [ "$(wc -l < sweep.csv)" -eq 7 ]; then
   pass "sweep reruns only the configuration missing from its file"
 else
   failed "sweep partial resume"; cat sweep4.log
 fi
 expect_error "sweep N < 1" "N must be at least 1" new.csv sweep -N 0,3 -o new.csv
-expect_error "sweep unknown feature" "unknown feature set 'plp'" new.csv "$avmap" sweep --manifest mini.json --features lpc,plp -o new.csv
+expect_error "sweep unknown feature" "unknown feature set 'plp'" new.csv "$avmap" sweep --stem-e2va news --features lpc,plp -o new.csv
+expect_error "sweep unknown split" "no split 'valid' in STEM-E2VA (splits: train, test, validation)" new.csv \
+  "$avmap" sweep --stem-e2va news --eval-split valid -o new.csv
 cp sweep.csv other.csv
-if "$avmap" sweep --manifest mini.json --features lpc -N 3 -o other.csv > err.out 2> err.log; then
+if "$avmap" sweep --stem-e2va news --features lpc -N 3 -o other.csv > err.out 2> err.log; then
   failed "sweep onto another grid's file: exit status 0"
 elif [ "$(wc -l < err.log)" -eq 1 ] && grep -q "other.csv: this sweep file has other columns" err.log && cmp -s other.csv sweep.csv; then
   pass "sweep onto a file with other columns: one error, the file untouched"

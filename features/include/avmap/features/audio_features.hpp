@@ -25,6 +25,7 @@ struct AudioFeatureOptions {
   CriticalBandOptions pcbf;
   PitchOptions pitch;
   int context = 5;  // tapped-delay offset in frames
+  bool operator==(const AudioFeatureOptions&) const = default;
 };
 
 // Per-frame features of one utterance, without context.

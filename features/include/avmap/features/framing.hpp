@@ -15,6 +15,7 @@ struct FrameOptions {
   double window_hops = 2.5;   // window length in hops (SPEC: ~2–3)
   double preemphasis = 0.97;  // α; 0 disables
   bool hamming = true;        // false: rectangular window
+  bool operator==(const FrameOptions&) const = default;
 };
 
 // Samples per window for a given sample rate (even number ≥ 2).

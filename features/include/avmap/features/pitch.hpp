@@ -20,6 +20,7 @@ struct PitchOptions {
   double min_f0 = 60.0;    // Hz
   double max_f0 = 400.0;   // Hz
   double threshold = 0.25; // on d'(τ); chosen against SPTK on real speech (tests)
+  bool operator==(const PitchOptions&) const = default;
 };
 
 struct PitchTrack {

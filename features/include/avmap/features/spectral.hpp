@@ -28,6 +28,7 @@ struct MfccOptions {
   int lifter = 22;        // Q; 0 disables
   double floor = 1.0;     // of the filterbank energies before the log (SPTK -e)
   Eigen::Index fft_length = 0;  // 0: fft_length_for(window)
+  bool operator==(const MfccOptions&) const = default;
 };
 
 // frames: windowed (and pre-emphasised) frames; sample_rate in Hz.
@@ -36,7 +37,8 @@ RowMatrix mfcc(ConstRowMatrixRef frames, double sample_rate, const MfccOptions& 
 struct CriticalBandOptions {
   int bands = 12;
   double floor = 1e-10;  // of the band energies before the log
-  Eigen::Index fft_length = 0;
+  Eigen::Index fft_length = 0;  // 0: fft_length_for(window)
+  bool operator==(const CriticalBandOptions&) const = default;
 };
 
 RowMatrix critical_band_energies(ConstRowMatrixRef frames, double sample_rate, const CriticalBandOptions& options = {});

@@ -14,8 +14,8 @@ struct Audio {
   double seconds() const noexcept { return sample_rate > 0 ? double(samples.size()) / sample_rate : 0.0; }
 };
 
-// Throws avmap::Error naming the file if it is missing, unreadable, empty or
-// not audio. Channels are averaged.
+// Throws avmap::Error naming the file if it is missing, unreadable, empty,
+// not audio, or holds a NaN or infinite sample. Channels are averaged.
 Audio read_audio(const std::filesystem::path& path);
 
 // read_audio, then resample to `sample_rate` if it differs.

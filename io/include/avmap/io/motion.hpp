@@ -33,6 +33,7 @@ struct Motion {
   RowMatrix samples;                  // frames × channels
   double rate = 0.0;                  // Hz
   std::vector<std::string> channels;  // column names
+  Eigen::Index interpolated = 0;      // samples fill_missing interpolated (missing in the file)
   double seconds() const noexcept { return rate > 0 ? double(samples.rows()) / rate : 0.0; }
   // Index of a channel; throws avmap::Error naming `where` if absent.
   Eigen::Index channel(std::string_view name, std::string_view where) const;

@@ -1,7 +1,20 @@
-// A trained audio-to-visual model: the feature pipeline (feature set,
-// context, optional LDA, audio normalisation, visual PCA) fitted on the
-// training split, and the cross-modal mapper trained on its output; saved
-// as one versioned .npz.
+// A trained audio-to-visual model (the "bundle"): the front end that makes
+// the audio features, the feature set and context, the transforms fitted on
+// the training split (LDA, audio normalisation, visual PCA), the visual
+// layout, the cross-modal mapper trained on their output, and which
+// utterances it was trained on and which it skipped; saved as one versioned
+// .npz.
+//
+//   meta        |S scalar, JSON: {"format": "avmap-av-model", "version": 2,
+//               "features", "context", "lda_dims", "lda_codewords",
+//               "pca_components", "front_end": {…} (front_end.hpp),
+//               "motion_format", "layout": {"channels", "articulators"},
+//               "corpus", "trained_on": [ids], "skipped": [{"id", "reason"}]}
+//   mapper/*    the mapper (mapper_file.hpp)
+//   audio/*     normaliser and (LDA) the discriminant (transform_file.hpp)
+//   visual/*    the PCA
+// Version 1 files (sample rate, frame rate and context offset only, every
+// other front-end setting at its default then) are read too.
 #pragma once
 
 #include "avmap/features/metrics.hpp"
@@ -10,13 +23,15 @@
 #include "avmap/pipeline/dataset.hpp"
 
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace avmap::pipeline {
 
-inline constexpr int kAvModelFormatVersion = 1;
+inline constexpr int kAvModelFormatVersion = 2;
 
 struct AvModelOptions {
   std::string features = "lda";  // pp | lpc | lsf | mfcc | pcbf | comb | lda (LDA of COMB)
@@ -28,48 +43,78 @@ struct AvModelOptions {
 };
 
 struct AvModel {
-  std::string features;
+  std::string features = "lda";
   bool context = true;
-  int context_offset = 5;
-  double sample_rate = 16000.0;
-  double frame_rate = 60.0;
+  int lda_dims = 10, lda_codewords = 32, pca_components = 4;
+  FrontEnd front_end;
   std::string motion_format;
-  std::vector<std::string> visual_channels;
-  std::vector<std::string> articulator_names;
-  std::vector<std::pair<Eigen::Index, Eigen::Index>> articulator_columns;  // into visual_channels
+  VisualLayout layout;
   std::optional<features::LinearDiscriminant> lda;
   features::Normalizer audio_normalizer;
   features::PrincipalComponents pca;
   hmm::CrossModalHmm mapper;
+  std::string corpus;                      // name of the corpus it was trained on
+  std::vector<std::string> trained_on;     // utterance ids
+  std::vector<SkippedUtterance> skipped;   // by the corpus policy, with the reason
 
   // The mapper's audio input for one utterance's features.
   RowMatrix audio_vectors(const features::AudioFeatures& audio) const;
 
   struct Prediction {
     RowMatrix components;    // T × PCA components
-    RowMatrix positions;     // T × visual channels (back-projected, mm)
-    RowMatrix articulators;  // T × articulators (mm)
+    RowMatrix positions;     // T × layout channels (back-projected, mm)
+    RowMatrix articulators;  // T × layout articulators (mm), from `positions`
   };
   Prediction predict(const features::AudioFeatures& audio, hmm::SynthesisReport* report = nullptr) const;
+  // The front end on a recording (resampled to the model's rate), then
+  // predict; throws naming `where` when it is too short for the context.
+  Prediction predict(const io::Audio& audio, std::string_view where, hmm::SynthesisReport* report = nullptr) const;
 };
 
-// Fits the transforms on `train` and trains the mapper. Throws avmap::Error on
-// an unknown feature set or empty training data.
-AvModel train_av_model(const std::vector<UtteranceStreams>& train, const Corpus& corpus, const DatasetOptions& data,
-                       const AvModelOptions& options, const hmm::IterationCallback& on_iteration = {},
-                       hmm::TrainingReport* report = nullptr);
+// Fits the transforms on `train` and trains the mapper; the bundle records
+// the front end of `data`, the corpus's layout and which utterances were
+// used and skipped. Throws avmap::Error on an unknown feature set or
+// settings the data cannot carry.
+AvModel train_av_model(const Dataset& train, const Corpus& corpus, const DatasetOptions& data, const AvModelOptions& options,
+                       const hmm::IterationCallback& on_iteration = {}, hmm::TrainingReport* report = nullptr);
 
 void save_av_model(const std::filesystem::path& path, const AvModel& model);
 AvModel load_av_model(const std::filesystem::path& path);
 
+// Throws naming `who` unless the corpus's visual vector is the model's
+// (same channels in the same order).
+void check_compatible(const AvModel& model, const Corpus& corpus, std::string_view who);
+
+// Synthesis of many recordings in parallel: each is read (by `read`, e.g. an
+// audio file or a corpus utterance's audio) and predicted. A recording that
+// cannot be read or is too short gets its error instead of a prediction.
+struct Recording {
+  std::string id;
+  std::string source;  // what `read` reads, for messages
+  std::function<io::Audio()> read;
+};
+struct SynthesisResult {
+  std::string id, source;
+  std::optional<AvModel::Prediction> prediction;  // empty on error
+  hmm::SynthesisReport report;
+  std::string error;
+};
+// With mean_filter, every predicted trajectory is smoothed by the paper's
+// 3-frame mean filter (features::mean_filter3).
+std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const std::vector<Recording>& recordings, bool mean_filter,
+                                                   int threads = 0);
+
 struct AvEvaluation {
   std::vector<std::string> ids;
   features::Evaluation articulators;  // per articulator: CC, NMSE per sentence and pooled
+  features::Evaluation positions;     // per visual channel (back-projected positions)
+  features::Evaluation components;    // per PCA component (truth projected by the model's PCA)
   std::vector<hmm::SynthesisReport> reports;  // per utterance
+  std::vector<SkippedUtterance> skipped;      // of the dataset
 };
 // Predicts every utterance in parallel (on `threads` threads; 0: in the
-// calling task arena) and scores its articulators.
-AvEvaluation evaluate_av_model(const AvModel& model, const std::vector<UtteranceStreams>& utterances, bool mean_filter,
-                               int threads = 0);
+// calling task arena) and scores it; the truth's articulators are measured
+// from its visual vector exactly as the prediction's.
+AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads = 0);
 
 }  // namespace avmap::pipeline

@@ -1,35 +1,72 @@
-// A corpus split as frame-synchronous streams at the video rate: the audio
-// feature sets of every utterance, its visual vector (the layout's lip and
-// jaw coordinates) and its measured articulators, loaded in parallel and
-// cached on disk when a cache folder is given.
+// A corpus selection as frame-synchronous streams at the visual rate: the
+// audio feature sets of every utterance, its visual vector (the layout's
+// channels) and its articulators, loaded in parallel and cached on disk when
+// a cache folder is given, under a corpus policy for bad utterances.
 #pragma once
 
 #include "avmap/features/audio_features.hpp"
 #include "avmap/pipeline/corpus.hpp"
+#include "avmap/pipeline/front_end.hpp"
 
+#include <cstddef>
 #include <filesystem>
+#include <functional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace avmap::pipeline {
 
+// What to do with an utterance that cannot be used (unreadable audio or
+// motion, a duration mismatch beyond the tolerance, too short for the
+// context window, missing channels, NaN samples): skip it and say why, or,
+// when strict, make it an error.
+struct CorpusPolicy {
+  double length_tolerance = 0.05;  // audio/motion duration mismatch allowed (s)
+  bool strict = false;
+};
+
+struct LoadProgress {
+  std::size_t done = 0, total = 0, cached = 0;
+};
+
 struct DatasetOptions {
-  double sample_rate = 16000.0;  // analysis rate of the audio
-  features::AudioFeatureOptions audio;  // audio.framing.frame_rate is the video rate
-  double tolerance = 0.05;       // audio/motion duration mismatch allowed (s)
-  std::filesystem::path cache;   // empty: no cache
-  int threads = 0;
+  FrontEnd front_end;
+  CorpusPolicy policy;
+  std::filesystem::path cache;  // empty: no cache
+  int threads = 0;              // 0: all cores
+  std::function<void(const LoadProgress&)> on_progress;  // called serialised, after each utterance
 };
 
 struct UtteranceStreams {
   std::string id;
-  features::AudioFeatures audio;   // T frames
-  RowMatrix visual;                // T × visual channels (mm)
-  RowMatrix articulators;          // T × articulators (mm)
+  std::string speaker;
+  features::AudioFeatures audio;  // T frames
+  RowMatrix visual;               // T × layout channels (mm)
+  RowMatrix articulators;         // T × layout articulators (mm), from `visual`
 };
 
-// In the order given; throws avmap::Error naming the utterance on any problem.
-std::vector<UtteranceStreams> load_streams(const Corpus& corpus, const std::vector<Utterance>& utterances,
-                                           const DatasetOptions& options = {});
+struct SkippedUtterance {
+  std::string id;
+  std::string reason;
+};
+
+struct Dataset {
+  std::vector<UtteranceStreams> utterances;  // the usable ones, in the order asked
+  std::vector<SkippedUtterance> skipped;     // in the order asked
+  std::vector<std::string> warnings;         // e.g. damaged cache entries (recomputed)
+  std::size_t from_cache = 0;
+  std::vector<std::string> ids() const;
+  Eigen::Index frames() const;
+};
+
+// Throws avmap::Error naming `who`: when no utterance is usable, or (strict
+// policy) when any is not, listing each with its reason.
+Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utterances, const DatasetOptions& options,
+                     std::string_view who);
+
+// The check load_dataset applies to a loaded utterance's frame count: a
+// reason when it is shorter than the context window needs.
+std::optional<std::string> too_short(const FrontEnd& front_end, Eigen::Index frames);
 
 }  // namespace avmap::pipeline

@@ -21,7 +21,7 @@
 namespace avmap::pipeline {
 
 struct SweepConfig {
-  std::string speaker;  // one speaker's utterances; "all": every speaker's
+  std::string speaker;  // one speaker's utterances; "A+B": those speakers pooled; "all": every speaker's
   hmm::MappingMethod method = hmm::MappingMethod::hmmi;
   std::string features = "lda";
   bool context = true;
@@ -45,8 +45,8 @@ struct SweepGrid {
   std::vector<std::uint64_t> seeds;
 
   // Every combination, in grid order, duplicates removed. Throws avmap::Error
-  // on an empty axis, an unknown feature set, N or M < 1, or a speaker name
-  // that cannot be a CSV field.
+  // on an empty axis, an unknown feature set (listing the valid ones), N or
+  // M < 1, or a speaker name that cannot be a CSV field.
   std::vector<SweepConfig> expand() const;
 };
 
@@ -56,6 +56,21 @@ struct SweepOptions {
   DatasetOptions data;
   AvModelOptions model;  // everything but what the grid sets
   int threads = 0;       // 0: all cores
+};
+
+// The speakers whose utterances a configuration's `speaker` field selects
+// (empty: every speaker).
+std::vector<std::string> speakers_of(const std::string& speaker_field);
+
+// The cost model of the schedule and of the ETA: the Baum-Welch work of
+// training the configuration's model, frames × N × M × d² with d the
+// dimension of the HMM it trains ([a; v] for LMS-HMM and HMMI, [v, Δv] and
+// the remapped audio for R-HMM), in arbitrary units.
+double training_cost(const SweepConfig& config, Eigen::Index frames, const FrontEnd& front_end, const AvModelOptions& model);
+
+struct SweepProgress {
+  double cost_done = 0.0;   // of the configurations reported so far (rows and failures)
+  double cost_total = 0.0;  // of every configuration this run does
 };
 
 struct SweepRow {
@@ -85,11 +100,17 @@ std::string format_sweep_row(const SweepRow& row);
 std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header);
 
 // Runs the configurations of `configs` whose key is not in `done`, in
-// parallel. `on_row` is called (serialised) as each finishes, `on_error` for a
-// configuration whose training or evaluation threw (the sweep goes on).
+// parallel. Each speaker selection's splits are loaded once (`on_loaded` is
+// told each, with the utterances the corpus policy skipped); `on_row` is
+// called (serialised) as each configuration finishes, `on_error` for one
+// whose training or evaluation threw (the sweep goes on).
+struct SweepCallbacks {
+  std::function<void(const std::string& speaker, const std::string& split, const Dataset& data)> on_loaded;
+  std::function<void(const SweepRow& row, const SweepProgress& progress)> on_row;
+  std::function<void(const SweepConfig& config, const std::string& error, const SweepProgress& progress)> on_error;
+};
 void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, const std::set<std::string>& done,
-               const SweepOptions& options, const std::function<void(const SweepRow&)>& on_row,
-               const std::function<void(const SweepConfig&, const std::string&)>& on_error);
+               const SweepOptions& options, const SweepCallbacks& callbacks);
 
 // The articulators of a corpus format that a sweep scores.
 std::vector<std::string> sweep_articulators(const Corpus& corpus);

@@ -1,0 +1,52 @@
+// The audio front end of a model: the analysis sample rate and every setting
+// that shapes the audio features (framing, window, pre-emphasis, LPC order,
+// MFCC and critical-band filterbanks, pitch range, context offset). One
+// value of it is fitted into every bundle, keys every feature-cache entry and
+// rebuilds the features at synthesis, so training and synthesis cannot
+// disagree (SPEC §2.1).
+#pragma once
+
+#include "avmap/features/audio_features.hpp"
+#include "avmap/io/audio.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace avmap::pipeline {
+
+struct FrontEnd {
+  double sample_rate = 16000.0;          // analysis rate (Hz); audio is resampled to it
+  features::AudioFeatureOptions audio;  // audio.framing.frame_rate is the visual rate
+  bool operator==(const FrontEnd&) const = default;
+};
+
+// Throws avmap::Error naming `who` and the setting on a value the front end
+// cannot use (non-positive rates, an LPC order the window cannot carry, more
+// cepstra than filterbank channels, …).
+void validate(const FrontEnd& front_end, std::string_view who);
+
+// Every field, by name; the inverse requires every field (a missing or
+// mistyped one throws naming `where`).
+nlohmann::json to_json(const FrontEnd& front_end);
+FrontEnd front_end_from_json(const nlohmann::json& json, std::string_view where);
+
+// The per-frame features of a recording: resampled to the analysis rate, cut
+// into round(duration · frame rate) frames. Throws naming `where` when the
+// audio is empty.
+features::AudioFeatures extract_audio_features(const FrontEnd& front_end, const io::Audio& audio, std::string_view where);
+
+// Frames of a recording of `seconds` at the front end's frame rate.
+Eigen::Index frame_count(const FrontEnd& front_end, double seconds);
+
+// The feature-set names a model can be trained on: the five of features/
+// and COMB (audio_features.hpp), plus "lda", the LDA of COMB (SPEC §2.1).
+const std::vector<std::string>& feature_set_names();
+// Throws naming `who` and listing the valid names when `name` is not one.
+void check_feature_set_name(std::string_view name, std::string_view who);
+// Dimensions of a feature set's vectors under this front end.
+int feature_dims(const FrontEnd& front_end, std::string_view name, bool context, int lda_dims);
+
+}  // namespace avmap::pipeline

@@ -1,0 +1,125 @@
+#include "avmap/pipeline/front_end.hpp"
+
+#include "avmap/kernels/error.hpp"
+
+#include <cmath>
+
+namespace avmap::pipeline {
+
+void validate(const FrontEnd& f, std::string_view who) {
+  const auto& a = f.audio;
+  auto need = [&](bool ok, std::string_view setting, auto value, std::string_view rule) {
+    if (!ok) fail("{}: {} = {} ({})", who, setting, value, rule);
+  };
+  need(std::isfinite(f.sample_rate) && f.sample_rate >= 1000.0, "sample rate", f.sample_rate, "at least 1000 Hz");
+  need(std::isfinite(a.framing.frame_rate) && a.framing.frame_rate > 0.0 && a.framing.frame_rate <= f.sample_rate / 8,
+       "frame rate", a.framing.frame_rate, "positive and at most an eighth of the sample rate");
+  need(std::isfinite(a.framing.window_hops) && a.framing.window_hops >= 0.5 && a.framing.window_hops <= 16.0, "window length in hops",
+       a.framing.window_hops, "between 0.5 and 16");
+  need(std::isfinite(a.framing.preemphasis) && a.framing.preemphasis >= 0.0 && a.framing.preemphasis < 1.0, "pre-emphasis",
+       a.framing.preemphasis, "in [0, 1)");
+  const Eigen::Index window = features::window_length(f.sample_rate, a.framing);
+  need(a.order >= 1 && a.order < window, "LPC order", a.order, fmt::format("at least 1 and below the {}-sample window", window));
+  need(a.mfcc.channels >= 1 && a.mfcc.channels <= 256, "MFCC channels", a.mfcc.channels, "between 1 and 256");
+  need(a.mfcc.coefficients >= 1 && a.mfcc.coefficients <= a.mfcc.channels, "MFCC coefficients", a.mfcc.coefficients,
+       "at least 1 and at most the channels");
+  need(a.mfcc.lifter >= 0, "MFCC lifter", a.mfcc.lifter, "0 (off) or positive");
+  need(std::isfinite(a.mfcc.floor) && a.mfcc.floor > 0.0, "MFCC floor", a.mfcc.floor, "positive");
+  need(a.pcbf.bands >= 1 && a.pcbf.bands <= 64, "critical bands", a.pcbf.bands, "between 1 and 64");
+  need(std::isfinite(a.pcbf.floor) && a.pcbf.floor > 0.0, "critical-band floor", a.pcbf.floor, "positive");
+  for (auto [name, n] : {std::pair{"MFCC FFT length", a.mfcc.fft_length}, std::pair{"critical-band FFT length", a.pcbf.fft_length}})
+    need(n == 0 || (n >= window && n <= (1 << 20) && (n & (n - 1)) == 0), name, n,
+         fmt::format("0 (automatic) or a power of two of at least the {}-sample window", window));
+  need(std::isfinite(a.pitch.min_f0) && a.pitch.min_f0 > 0.0, "lowest F0", a.pitch.min_f0, "positive");
+  need(std::isfinite(a.pitch.max_f0) && a.pitch.max_f0 > a.pitch.min_f0 && a.pitch.max_f0 < f.sample_rate / 2, "highest F0",
+       a.pitch.max_f0, "above the lowest and below half the sample rate");
+  need(std::isfinite(a.pitch.threshold) && a.pitch.threshold > 0.0 && a.pitch.threshold < 1.0, "YIN threshold", a.pitch.threshold,
+       "in (0, 1)");
+  need(a.context >= 1 && a.context <= 100, "context offset", a.context, "between 1 and 100 frames");
+}
+
+nlohmann::json to_json(const FrontEnd& f) {
+  const auto& a = f.audio;
+  return {{"sample_rate", f.sample_rate},
+          {"frame_rate", a.framing.frame_rate},
+          {"window_hops", a.framing.window_hops},
+          {"preemphasis", a.framing.preemphasis},
+          {"hamming", a.framing.hamming},
+          {"lpc_order", a.order},
+          {"mfcc", {{"coefficients", a.mfcc.coefficients}, {"channels", a.mfcc.channels}, {"lifter", a.mfcc.lifter},
+                    {"floor", a.mfcc.floor}, {"fft_length", a.mfcc.fft_length}}},
+          {"pcbf", {{"bands", a.pcbf.bands}, {"floor", a.pcbf.floor}, {"fft_length", a.pcbf.fft_length}}},
+          {"pitch", {{"min_f0", a.pitch.min_f0}, {"max_f0", a.pitch.max_f0}, {"threshold", a.pitch.threshold}}},
+          {"context", a.context}};
+}
+
+FrontEnd front_end_from_json(const nlohmann::json& j, std::string_view where) {
+  FrontEnd f;
+  auto& a = f.audio;
+  try {
+    f.sample_rate = j.at("sample_rate").get<double>();
+    a.framing.frame_rate = j.at("frame_rate").get<double>();
+    a.framing.window_hops = j.at("window_hops").get<double>();
+    a.framing.preemphasis = j.at("preemphasis").get<double>();
+    a.framing.hamming = j.at("hamming").get<bool>();
+    a.order = j.at("lpc_order").get<int>();
+    const auto& m = j.at("mfcc");
+    a.mfcc.coefficients = m.at("coefficients").get<int>();
+    a.mfcc.channels = m.at("channels").get<int>();
+    a.mfcc.lifter = m.at("lifter").get<int>();
+    a.mfcc.floor = m.at("floor").get<double>();
+    a.mfcc.fft_length = m.at("fft_length").get<Eigen::Index>();
+    const auto& p = j.at("pcbf");
+    a.pcbf.bands = p.at("bands").get<int>();
+    a.pcbf.floor = p.at("floor").get<double>();
+    a.pcbf.fft_length = p.at("fft_length").get<Eigen::Index>();
+    const auto& pitch = j.at("pitch");
+    a.pitch.min_f0 = pitch.at("min_f0").get<double>();
+    a.pitch.max_f0 = pitch.at("max_f0").get<double>();
+    a.pitch.threshold = pitch.at("threshold").get<double>();
+    a.context = j.at("context").get<int>();
+  } catch (const nlohmann::json::exception& e) {
+    fail("{}: front-end settings are invalid: {}", where, e.what());
+  }
+  validate(f, where);
+  return f;
+}
+
+Eigen::Index frame_count(const FrontEnd& f, double seconds) {
+  return features::frame_count(std::size_t(std::llround(seconds * f.sample_rate)), f.sample_rate, f.audio.framing.frame_rate);
+}
+
+features::AudioFeatures extract_audio_features(const FrontEnd& f, const io::Audio& audio, std::string_view where) {
+  if (audio.samples.empty()) fail("{}: the audio is empty", where);
+  std::vector<double> resampled;
+  std::span<const double> samples = audio.samples;
+  if (audio.sample_rate != f.sample_rate) {
+    resampled = io::resample(audio.samples, audio.sample_rate, f.sample_rate);
+    samples = resampled;
+  }
+  if (samples.empty()) fail("{}: the audio is empty at {} Hz", where, f.sample_rate);
+  const Eigen::Index frames = features::frame_count(samples.size(), f.sample_rate, f.audio.framing.frame_rate);
+  return features::compute_audio_features(samples, f.sample_rate, frames, f.audio);
+}
+
+const std::vector<std::string>& feature_set_names() {
+  static const std::vector<std::string> names = {"pp", "lpc", "lsf", "mfcc", "pcbf", "comb", "lda"};
+  return names;
+}
+
+void check_feature_set_name(std::string_view name, std::string_view who) {
+  for (const auto& n : feature_set_names())
+    if (n == name) return;
+  fail("{}: unknown feature set '{}' (expected one of {})", who, name, fmt::join(feature_set_names(), ", "));
+}
+
+int feature_dims(const FrontEnd& f, std::string_view name, bool context, int lda_dims) {
+  check_feature_set_name(name, "feature_dims");
+  if (name == "lda") return lda_dims;
+  const auto& a = f.audio;
+  const int per_frame = name == "pp" ? 2 : name == "lpc" || name == "lsf" ? a.order : name == "mfcc" ? a.mfcc.coefficients
+                      : name == "pcbf" ? a.pcbf.bands : 2 + 2 * a.order + a.mfcc.coefficients + a.pcbf.bands;
+  return context ? 3 * per_frame : per_frame;
+}
+
+}  // namespace avmap::pipeline
