@@ -55,8 +55,8 @@ void run_scan(const ScanOptions& o, const Output& output) {
     bool header = false;
     for (const auto& c : checks)
       for (const auto& p : c.problems) {
-        if (!header) print_line(fmt::format("{:<{}}  {:<10}  {:<7}  problem", "utterance", width, "split", "severity")), header = true;
-        print_line(fmt::format("{:<{}}  {:<10}  {:<7}  {}", c.id, width, c.split, p.fatal ? "error" : "warning", p.message));
+        if (!header) print_line(fmt::format("{:<{}}  {:<10}  {:<8}  problem", "utterance", width, "split", "severity")), header = true;
+        print_line(fmt::format("{:<{}}  {:<10}  {:<8}  {}", c.id, width, c.split, p.fatal ? "error" : "warning", p.message));
       }
     for (const auto& note : corpus.notes) print_line(fmt::format("note: {}", note));
     std::string splits;

@@ -12,7 +12,6 @@ average of MH's and MW's, the paper's "average correlation coefficient".
 import argparse
 import collections
 import csv
-import math
 import os
 import statistics
 import sys
@@ -232,19 +231,20 @@ def fig4(study, out):
              "as in the paper. NE03 is a validation sentence, MJ14 a test sentence. Regenerate: `results/study/fig4.sh`.", "",
              "![Fig. 4](fig4.png)", "", "| utterance | CC MH | CC MW |", "|---|---|---|"]
     for row, uid in enumerate(ids):
+        # Trajectories from `avmap synth --mean-filter` and `avmap features --set articulators`; the CCs are
+        # what `avmap eval --mean-filter` computed for the utterance.
         pred = read_columns(os.path.join(folder, f"{uid}.predicted.csv"))
         meas = read_columns(os.path.join(folder, f"{uid}.measured.csv"))
+        scores = read_rows(os.path.join(folder, f"{uid}.eval.csv"))[uid]
         ccs = []
         for col, a in enumerate(("MH", "MW")):
-            p = mean_filter3(pred[a])
-            m = meas[a]
-            t = min(len(p), len(m))
-            p, m = p[:t], m[:t]
+            t = min(len(pred[a]), len(meas[a]))
+            p, m = pred[a][:t], meas[a][:t]
             ax = axes[row][col]
             time = [k / 60.0 for k in range(t)]
             ax.plot(time, m, lw=2.2, color="tab:blue", label="measured")
             ax.plot(time, p, lw=0.9, color="tab:red", label="predicted")
-            c = correlation(p, m)
+            c = float(scores[f"cc_{a}"])
             ccs.append(c)
             ax.set_title(f"{uid} {a} (CC {c:.2f})", fontsize=9)
             ax.set_xlabel("s")
@@ -262,16 +262,10 @@ def read_columns(path):
     return {k: [float(r[k]) for r in rows] for k in rows[0]}
 
 
-def mean_filter3(x):
-    return [statistics.fmean(x[max(0, t - 1):t + 2]) for t in range(len(x))]
-
-
-def correlation(a, b):
-    ma, mb = statistics.fmean(a), statistics.fmean(b)
-    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
-    saa = sum((x - ma) ** 2 for x in a)
-    sbb = sum((y - mb) ** 2 for y in b)
-    return sab / math.sqrt(saa * sbb)
+def read_rows(path):
+    """An `avmap eval` CSV: utterance (or pooled, sentence_mean) → its row."""
+    with open(path) as f:
+        return {r["utterance"]: r for r in csv.DictReader(f)}
 
 
 def summary(study, out):

@@ -22,7 +22,12 @@ for speaker in ("CXYF", "DPM"):
     its = [l for l in lines if "iteration" in l]
     done = lines[-1]
     frames = None
-    ev = {s: json.load(open(os.path.join(here, f"comb48_{speaker}.{s}.json"))) for s in ("validation", "test")}
+    # `avmap --json eval`: progress lines, then the scores (articulators under "articulators"; files
+    # written before avmap eval scored visual channels and PCA components too hold them at the top).
+    ev = {}
+    for s in ("validation", "test"):
+        last = json.loads(open(os.path.join(here, f"comb48_{speaker}.{s}.json")).read().splitlines()[-1])
+        ev[s] = last.get("articulators", last)
     per_it = sum(l["seconds"] for l in its) / max(1, len(its))
     print(f"| {speaker} | {done['iterations']} | {'yes' if done['converged'] else 'no (cap)'} | {done['seconds']:.1f} | {per_it:.3f} | "
           f"{its[-1]['log_likelihood']:.6e} | {ev['validation']['MH']['cc']:.3f} | {ev['validation']['MW']['cc']:.3f} | "
