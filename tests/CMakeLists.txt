@@ -17,7 +17,7 @@ avmap_test(test_kernels kernels/test_simd.cpp kernels/test_gaussian.cpp kernels/
 avmap_test(test_hmm hmm/test_forward_backward.cpp hmm/test_baum_welch.cpp hmm/test_cross_modal.cpp)
 avmap_test(test_features features/test_metrics.cpp features/test_audio_features.cpp features/test_transforms.cpp)
 avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file.cpp io/test_mapper_file.cpp io/test_audio.cpp)
-avmap_test(test_pipeline pipeline/test_sweep.cpp pipeline/test_synthetic_experiment.cpp)
+avmap_test(test_pipeline pipeline/test_sweep.cpp pipeline/test_synthetic_experiment.cpp pipeline/test_av_model.cpp)
 
 # Tests on the real corpora run when the data folder exists at configure time:
 # AVMAP_DATA (environment) or ../shared/data beside the source tree.

@@ -1,0 +1,167 @@
+// The audio-visual bundle: save → load gives bit-identical predictions, with
+// default and with non-default front-end settings, and synthesis uses the
+// bundle's front end; the front end's JSON round trip; version 1 bundles.
+#include "avmap/pipeline/av_model.hpp"
+
+#include "avmap/io/npy.hpp"
+#include "avmap/kernels/error.hpp"
+#include "test_support.hpp"
+#include "tiny_corpus.hpp"
+
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+using namespace avmap;
+using namespace avmap::pipeline;
+
+namespace {
+
+FrontEnd unusual_front_end() {
+  FrontEnd f;
+  auto& a = f.audio;
+  f.sample_rate = 8000.0;
+  a.framing.frame_rate = 50.0;
+  a.framing.window_hops = 3.0;
+  a.framing.preemphasis = 0.9;
+  a.framing.hamming = false;
+  a.order = 10;
+  a.mfcc.coefficients = 10;
+  a.mfcc.channels = 16;
+  a.mfcc.lifter = 0;
+  a.mfcc.floor = 0.5;
+  a.mfcc.fft_length = 1024;
+  a.pcbf.bands = 10;
+  a.pcbf.floor = 1e-8;
+  a.pcbf.fft_length = 1024;
+  a.pitch.min_f0 = 80.0;
+  a.pitch.max_f0 = 300.0;
+  a.pitch.threshold = 0.2;
+  a.context = 3;
+  return f;
+}
+
+struct Trained {
+  Corpus corpus;
+  Dataset train, test;
+  AvModel model;
+};
+
+Trained train(const FrontEnd& front_end, const std::string& features, hmm::MappingMethod method, const std::string& name) {
+  Trained t;
+  t.corpus = load_manifest(test::make_tiny_corpus(test::temp_dir(name)));
+  DatasetOptions d;
+  d.front_end = front_end;
+  t.train = load_dataset(t.corpus, t.corpus.select("train"), d, "test");
+  t.test = load_dataset(t.corpus, t.corpus.select("test"), d, "test");
+  AvModelOptions o;
+  o.features = features;
+  o.mapper.method = method;
+  o.mapper.states = 3;
+  o.lda_dims = 4;
+  o.lda_codewords = 8;
+  o.pca_components = 3;
+  t.model = train_av_model(t.train, t.corpus, d, o);
+  return t;
+}
+
+void check_round_trip(const Trained& t, const std::string& name) {
+  const auto path = test::temp_dir(name) / "model.npz";
+  save_av_model(path, t.model);
+  const AvModel back = load_av_model(path);
+  CHECK(back.front_end == t.model.front_end);
+  CHECK(back.layout == t.model.layout);
+  CHECK(back.features == t.model.features);
+  CHECK(back.trained_on == t.model.trained_on);
+  for (const auto& u : t.test.utterances) {
+    const AvModel::Prediction a = t.model.predict(u.audio), b = back.predict(u.audio);
+    CHECK(a.components == b.components);  // bit for bit
+    CHECK(a.positions == b.positions);
+    CHECK(a.articulators == b.articulators);
+  }
+  // Synthesis from a recording rebuilds the features with the bundle's own front end.
+  const Utterance u = t.corpus.select("test").front();
+  const io::Audio audio = io::read_audio(u.audio);
+  const AvModel::Prediction from_audio = back.predict(audio, u.id);
+  const AvModel::Prediction from_features = back.predict(extract_audio_features(back.front_end, audio, u.id));
+  CHECK(from_audio.components == from_features.components);
+  CHECK(from_audio.components.rows() == frame_count(back.front_end, audio.seconds()));
+}
+
+}  // namespace
+
+TEST_CASE("front-end settings round-trip through JSON and are validated", "[pipeline][front_end]") {
+  const FrontEnd f = unusual_front_end();
+  CHECK(front_end_from_json(to_json(f), "t") == f);
+  CHECK_FALSE(f == FrontEnd{});
+  CHECK(front_end_from_json(to_json(FrontEnd{}), "t") == FrontEnd{});
+  nlohmann::json j = to_json(f);
+  j.erase("hamming");
+  CHECK_THROWS_WITH(front_end_from_json(j, "m.npz"), Catch::Contains("m.npz: front-end settings are invalid"));
+  FrontEnd bad;
+  bad.audio.order = 0;
+  CHECK_THROWS_WITH(validate(bad, "train"), Catch::Contains("train: LPC order = 0"));
+  bad = {};
+  bad.audio.mfcc.coefficients = 30;
+  CHECK_THROWS_WITH(validate(bad, "train"), Catch::Contains("MFCC coefficients = 30"));
+  bad = {};
+  bad.audio.mfcc.fft_length = 1000;
+  CHECK_THROWS_WITH(validate(bad, "train"), Catch::Contains("a power of two"));
+  bad = {};
+  bad.sample_rate = std::nan("");
+  CHECK_THROWS_WITH(validate(bad, "train"), Catch::Contains("sample rate = nan"));
+  CHECK(feature_dims(f, "comb", true, 0) == 3 * (2 + 10 + 10 + 10 + 10));
+  CHECK(feature_dims(f, "lda", true, 7) == 7);
+  CHECK_THROWS_WITH(check_feature_set_name("plp", "train"), Catch::Contains("expected one of pp, lpc, lsf, mfcc, pcbf, comb, lda"));
+}
+
+TEST_CASE("a bundle predicts bit-identically after save and load, for every method", "[pipeline][av_model]") {
+  for (auto method : {hmm::MappingMethod::rhmm, hmm::MappingMethod::lms, hmm::MappingMethod::hmmi}) {
+    const std::string name = "bundle_" + std::string(hmm::to_string(method));
+    INFO(name);
+    const Trained t = train(FrontEnd{}, "lpc", method, name);
+    CHECK(t.model.trained_on.size() == 4);
+    check_round_trip(t, name);
+  }
+}
+
+TEST_CASE("a bundle with non-default front-end settings predicts the same after a round trip", "[pipeline][av_model]") {
+  const Trained t = train(unusual_front_end(), "lda", hmm::MappingMethod::hmmi, "bundle_unusual");
+  REQUIRE(t.model.lda.has_value());
+  CHECK(t.model.lda->projection.rows() == feature_dims(unusual_front_end(), "comb", true, 0));
+  CHECK(t.train.utterances.front().visual.rows() == frame_count(unusual_front_end(), 1.5));  // 50 frames/s
+  check_round_trip(t, "bundle_unusual");
+  // It has learnt something: the mouth height of unseen utterances follows the truth.
+  const AvEvaluation e = evaluate_av_model(t.model, t.test, false);
+  CHECK(e.articulators.pooled.correlation(0) > 0.5);
+  // The truth's articulators are measured from its visual vector as the prediction's are.
+  CHECK(e.articulators.per_sentence.size() == 2);
+}
+
+TEST_CASE("a version 1 bundle (sample rate, frame rate and context only) is read with the defaults of its time", "[pipeline][av_model]") {
+  const Trained t = train(FrontEnd{}, "lpc", hmm::MappingMethod::lms, "bundle_v1");
+  const auto dir = test::temp_dir("bundle_v1");
+  save_av_model(dir / "v2.npz", t.model);
+  // Rewrite the header as version 1 wrote it.
+  auto arrays = io::read_npz(dir / "v2.npz");
+  nlohmann::json meta = nlohmann::json::parse(arrays.at("meta").to_bytes_string("t"));
+  std::vector<std::pair<std::size_t, std::size_t>> columns;
+  for (const auto& d : articulator_definitions(t.model.layout)) columns.emplace_back(d.plus, d.minus);
+  nlohmann::json v1 = {{"format", "avmap-av-model"}, {"version", 1}, {"features", "lpc"}, {"context", true}, {"context_offset", 5},
+                       {"sample_rate", 16000.0}, {"frame_rate", 60.0}, {"motion_format", "csv"},
+                       {"visual_channels", t.model.layout.channels}, {"articulators", articulator_names(t.model.layout)},
+                       {"articulator_columns", columns}};
+  std::vector<std::pair<std::string, std::string>> members;
+  members.emplace_back("meta", io::format_npy_bytes(v1.dump()));
+  for (const auto& [name, array] : arrays) {
+    if (name == "meta") continue;
+    if (array.descr.rfind("|S", 0) == 0) members.emplace_back(name, io::format_npy_bytes(array.to_bytes_string("t")));
+    else if (array.descr == "<f8") members.emplace_back(name, io::format_npy(reinterpret_cast<const double*>(array.data.data()), array.shape));
+    else members.emplace_back(name, io::format_npy(reinterpret_cast<const std::int64_t*>(array.data.data()), array.shape));
+  }
+  io::write_npz(dir / "v1.npz", members);
+  const AvModel old = load_av_model(dir / "v1.npz");
+  CHECK(old.front_end == FrontEnd{});
+  CHECK(old.layout == t.model.layout);
+  const auto& u = t.test.utterances.front();
+  CHECK(old.predict(u.audio).components == t.model.predict(u.audio).components);
+}
