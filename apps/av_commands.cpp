@@ -56,21 +56,24 @@ void run_train(const TrainOptions& o, const Output& output) {
   double elapsed = 0.0;
   const pipeline::AvModel model = pipeline::train_av_model(train, corpus, data, m, [&](const hmm::IterationRecord& r) {
     if (output.json)
-      print_json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", r.relative_change}, {"seconds", r.seconds}});
+      print_json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", r.relative_change},
+                  {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}});
     else if (!output.quiet) {
       elapsed += r.seconds;
       const double eta = elapsed / r.iteration * (m.mapper.training.max_iterations - r.iteration);
       print_line(fmt::format("iter {:4}/{}  loglik {:.10e}  change {:9.2e}  {:8.3f} s  (at most {:.0f} s more)", r.iteration,
                              m.mapper.training.max_iterations, r.log_likelihood, r.relative_change, r.seconds, eta));
+      for (const auto& e : r.events) print_line(fmt::format("           note: {}", e));
     }
   }, &report);
   pipeline::save_av_model(o.out, model);
   if (output.json)
     print_json({{"model", o.out}, {"iterations", report.iterations.size()}, {"converged", report.converged}, {"seconds", report.seconds},
-                {"utterances", train.utterances.size()}, {"skipped", skipped_json(train.skipped)}});
+                {"decreases", report.decreases}, {"utterances", train.utterances.size()}, {"skipped", skipped_json(train.skipped)}});
   else
-    print_line(fmt::format("train: {} after {} iterations ({:.2f} s) on {} utterances ({} skipped); wrote {}",
+    print_line(fmt::format("train: {} after {} iterations ({:.2f} s{}) on {} utterances ({} skipped); wrote {}",
                            report.converged ? "converged" : "stopped at the cap", report.iterations.size(), report.seconds,
+                           report.decreases ? fmt::format(", {} log-likelihood decrease(s)", report.decreases) : "",
                            train.utterances.size(), train.skipped.size(), o.out));
 }
 

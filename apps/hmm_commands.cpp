@@ -117,13 +117,14 @@ void run_fit(const FitOptions& o, const Output& output) {
                                         {"iterations", report.iterations.size()},
                                         {"converged", report.converged},
                                         {"log_likelihood", last},
+                                        {"decreases", report.decreases},
                                         {"seconds", report.seconds}})
                             .dump()
                             .c_str());
   } else {
-    std::printf("fit: %s after %zu iterations (%.3f s); log-likelihood %.10e; wrote %s\n",
+    std::printf("fit: %s after %zu iterations (%.3f s%s); log-likelihood %.10e; wrote %s\n",
                 report.converged ? "converged" : "stopped at the iteration cap", report.iterations.size(), report.seconds,
-                last, o.out.c_str());
+                report.decreases ? fmt::format(", {} log-likelihood decrease(s)", report.decreases).c_str() : "", last, o.out.c_str());
   }
 }
 

@@ -82,7 +82,12 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   const std::vector<pipeline::SweepConfig> configs = grid.expand();
 
   const std::string header = pipeline::sweep_header(o.eval_splits, pipeline::sweep_articulators(corpus));
-  std::map<std::string, std::string> rows = pipeline::read_sweep_file(o.out, header);
+  bool upgraded = false;
+  std::map<std::string, std::string> rows = pipeline::read_sweep_file(o.out, header, &upgraded);
+  if (upgraded && !output.quiet)
+    warn(who, fmt::format("{} is an older sweep file: its {} rows get empty decreases, hmmi_cap_hits and hmmi_decreases "
+                          "(not recorded then); the file is rewritten with those columns when a row is added",
+                          o.out, rows.size()));
   std::set<std::string> done;
   std::size_t to_run = 0;
   for (const auto& c : configs)

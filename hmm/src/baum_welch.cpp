@@ -17,6 +17,8 @@
 #include <cmath>
 #include <limits>
 
+#include <unistd.h>
+
 namespace avmap::hmm {
 namespace {
 
@@ -291,11 +293,38 @@ struct BaumWelch::State {
         initial(std::size_t(d.size())) {}
 };
 
+void check_trainable(std::int64_t states, std::int64_t mixtures, const SequenceSet& data, std::string_view who) {
+  if (states < 1) fail("{}: the number of states must be at least 1, got {}", who, states);
+  if (mixtures < 1) fail("{}: the number of mixtures must be at least 1, got {}", who, mixtures);
+  const std::int64_t frames = data.total_frames();
+  if (states > frames || mixtures > frames || states * mixtures > frames)
+    fail("{}: N = {} states × M = {} mixtures is more components than the {} training frames (at most one component per frame: "
+         "N·M ≤ {})",
+         who, states, mixtures, frames, frames);
+  const double k = double(states * mixtures), d = double(data.dim()), n = double(states);
+  const double bytes = 8.0 * (double(data.size() + 2) * n * n + double(frames) * k + 3.0 * k * d * d + k * d);
+  const double memory = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGE_SIZE));
+  if (memory > 0 && bytes > memory)
+    fail("{}: training N = {}, M = {} on {} frames in {} sequences of {} dimensions needs about {:.1f} GB, more than this machine's {:.1f} GB",
+         who, states, mixtures, frames, data.size(), data.dim(), bytes / 1e9, memory / 1e9);
+}
+
+void validate(const kernels::CovarianceRegularization& r, std::string_view who) {
+  if (!(std::isfinite(r.relative_floor) && r.relative_floor >= 0.0))
+    fail("{}: the variance floor must be finite and ≥ 0 (a fraction of the global variance), got {}", who, r.relative_floor);
+  if (!(std::isfinite(r.diagonal_prior) && r.diagonal_prior >= 0.0))
+    fail("{}: the diagonal prior must be finite and ≥ 0, got {}", who, r.diagonal_prior);
+}
+
 BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options) {
   validate(model, "train");
   check_data(model, data, "train");
+  check_trainable(model.states, model.mixtures, data, "train");
+  validate(options.regularization, "train");
+  if (!(options.min_occupancy >= 0.0 && std::isfinite(options.min_occupancy)))
+    fail("train: the minimum occupancy must be finite and ≥ 0, got {}", options.min_occupancy);
   if (options.max_iterations < 0) fail("train: max_iterations must be ≥ 0, got {}", options.max_iterations);
-  if (!(options.tolerance >= 0.0)) fail("train: tolerance must be ≥ 0, got {}", options.tolerance);
+  if (!(options.tolerance >= 0.0 && std::isfinite(options.tolerance))) fail("train: tolerance must be finite and ≥ 0, got {}", options.tolerance);
   if (!(options.posterior_threshold >= 0.0 && options.posterior_threshold < 1.0))
     fail("train: posterior threshold must be in [0, 1), got {}", options.posterior_threshold);
   state_ = std::make_unique<State>(model, data, options);
@@ -353,6 +382,11 @@ IterationRecord BaumWelch::iterate() {
     record.phase_seconds.statistics = lap();
     record.log_likelihood = log_likelihood;
     record.relative_change = record.iteration == 1 ? 0.0 : (log_likelihood - st.previous) / std::abs(st.previous);
+    if (record.relative_change < -kLikelihoodSlack) {
+      record.decreased = true;
+      record.events.push_back(fmt::format("log-likelihood decreased by {:.6g} (relative {:.3g}) from the previous iteration",
+                                          st.previous - log_likelihood, -record.relative_change));
+    }
     record.statistics_fraction = double(stats.kept_pairs) / double(st.log_joint.size());
     st.previous = log_likelihood;
     // M-step, and the factors the next E-step needs.
@@ -373,7 +407,8 @@ TrainingReport train(GmmHmm& model, const SequenceSet& data, const TrainingOptio
     report.iterations.push_back(trainer.iterate());
     const IterationRecord& record = report.iterations.back();
     if (on_iteration) on_iteration(record);
-    if (iteration > 1 && std::abs(record.relative_change) < options.tolerance) {
+    report.decreases += record.decreased;
+    if (iteration > 1 && !record.decreased && record.relative_change < options.tolerance) {
       report.converged = true;
       break;
     }

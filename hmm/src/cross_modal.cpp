@@ -55,7 +55,7 @@ RowMatrix conditional_mean_from(const GmmHmm& joint, int audio_dim, ConstRowMatr
   Eigen::MatrixXd offsets(kv, k_count);
   for (int k = 0; k < k_count; ++k) {
     const Eigen::MatrixXd u = joint.covariance_of(k);
-    const Eigen::LLT<Eigen::MatrixXd> aa(u.topLeftCorner(d, d));
+    const Eigen::LLT<Eigen::MatrixXd> aa = kernels::cholesky(u.topLeftCorner(d, d), fmt::format("LMS-HMM: audio covariance of component {}", k));
     regression[std::size_t(k)] = aa.solve(u.topRightCorner(d, kv)).transpose();
     offsets.col(k) = joint.means.col(k).tail(kv) - regression[std::size_t(k)] * joint.means.col(k).head(d);
   }
@@ -90,7 +90,8 @@ struct HmmiCache {
     stacked_va.resize(d, Eigen::Index(components) * kv);
     for (int k = 0; k < components; ++k) {
       const Eigen::MatrixXd u = joint.covariance_of(k);
-      const Eigen::MatrixXd p = Eigen::LLT<Eigen::MatrixXd>(u).solve(Eigen::MatrixXd::Identity(joint.dim, joint.dim));
+      const Eigen::MatrixXd p =
+          kernels::cholesky(u, fmt::format("HMMI: covariance of component {}", k)).solve(Eigen::MatrixXd::Identity(joint.dim, joint.dim));
       const Eigen::MatrixXd pvv = 0.5 * (p.bottomRightCorner(kv, kv) + p.bottomRightCorner(kv, kv).transpose());
       const Eigen::MatrixXd pva = p.bottomLeftCorner(kv, d);
       const RowMatrix pvv_rows = pvv;
@@ -113,7 +114,9 @@ struct HmmiCache {
         b -= gamma(t, k) * projected.row(t).segment(Eigen::Index(k) * kv, kv).transpose();
       const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> m(
           matrices.row(t).data(), kv, kv);
-      out.row(t) = Eigen::LLT<Eigen::MatrixXd>(m).solve(b).transpose();
+      const auto llt = kernels::try_cholesky(m);
+      if (!llt) fail("HMMI M-step: the visual precision of frame {} is not positive definite", t);
+      out.row(t) = llt->solve(b).transpose();
     }
     return out;
   }
@@ -228,8 +231,8 @@ RowMatrix smooth_trajectory(const GmmHmm& model, std::span<const int> components
   auto blocks = [&](int k) {
     if (k < 0 || k >= model.components()) fail("smooth_trajectory: component {} out of range", k);
     if (precision[std::size_t(k)].size() == 0) {
-      const Eigen::LLT<Eigen::MatrixXd> llt(model.covariance_of(k));
-      precision[std::size_t(k)] = llt.solve(Eigen::MatrixXd::Identity(model.dim, model.dim));
+      precision[std::size_t(k)] = kernels::cholesky(model.covariance_of(k), fmt::format("smooth_trajectory: covariance of component {}", k))
+                                      .solve(Eigen::MatrixXd::Identity(model.dim, model.dim));
       weighted_mean[std::size_t(k)] = precision[std::size_t(k)] * model.means.col(k);
     }
   };
@@ -303,7 +306,10 @@ HmmiResult hmmi_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef aud
     gamma = std::move(next_gamma);
     result.log_likelihoods.push_back(current);
     result.iterations = it;
-    if (std::abs(current - previous) <= options.tolerance * std::abs(previous)) {
+    // A decrease is never convergence (EM must not lower log p(a, v̂ | λ)); it is counted.
+    const double change = (current - previous) / std::abs(previous);
+    if (change < -kLikelihoodSlack) ++result.decreases;
+    else if (change <= options.tolerance) {
       result.converged = true;
       break;
     }
@@ -346,6 +352,7 @@ RowMatrix CrossModalHmm::synthesize(ConstRowMatrixRef audio_frames, SynthesisRep
   if (report) {
     report->hmmi_iterations = refined.iterations;
     report->hmmi_converged = refined.converged;
+    report->hmmi_decreases = refined.decreases;
     report->log_likelihoods = refined.log_likelihoods;
   }
   return std::move(refined.visual);

@@ -1,6 +1,7 @@
 #include "avmap/hmm/emissions.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/regularize.hpp"
 
 #include <Eigen/Cholesky>
 
@@ -27,9 +28,7 @@ Emissions::Emissions(const GmmHmm& model, DensityForm form, std::string_view who
   if (model.covariance == CovarianceType::full) {
     lower.reserve(model.covariances.size());
     for (std::size_t k = 0; k < model.covariances.size(); ++k) {
-      Eigen::LLT<Eigen::MatrixXd> llt(model.covariances[k]);
-      if (llt.info() != Eigen::Success) fail("{}: covariance of component {} is not positive definite", who, k);
-      lower.emplace_back(llt.matrixL());
+      lower.emplace_back(kernels::cholesky(model.covariances[k], fmt::format("{}: covariance of component {}", who, k)).matrixL());
     }
   }
   build(model, lower, form);
@@ -64,6 +63,8 @@ void Emissions::build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lowe
 
 void Emissions::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
   if (frames.cols() != dim_) fail("Emissions: frames have {} dimensions, the model {}", frames.cols(), dim_);
+  if (out.rows() != frames.rows() || out.cols() != log_weights_.size())
+    fail("Emissions: the output is {}×{}, expected {}×{} (frames × components)", out.rows(), out.cols(), frames.rows(), log_weights_.size());
   std::visit(
       [&](const auto& cache) {
         if constexpr (!std::is_same_v<std::decay_t<decltype(cache)>, std::monostate>)

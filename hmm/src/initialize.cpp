@@ -1,5 +1,7 @@
 #include "avmap/hmm/initialize.hpp"
 
+#include "avmap/hmm/baum_welch.hpp"
+
 #include "avmap/kernels/error.hpp"
 
 #include <Eigen/Dense>
@@ -18,6 +20,9 @@ Eigen::VectorXd global_variance(const SequenceSet& data) {
 
 GmmHmm initialize_model(const SequenceSet& data, int states, int mixtures, CovarianceType covariance,
                         Topology topology, const InitializationOptions& options) {
+  check_trainable(states, mixtures, data, "initialize");
+  validate(options.regularization, "initialize");
+  if (options.kmeans_iterations < 0) fail("initialize: k-means iterations must be ≥ 0, got {}", options.kmeans_iterations);
   GmmHmm model = make_model(states, mixtures, static_cast<int>(data.dim()), covariance, topology);
   const Eigen::Index total = data.total_frames();
   const Eigen::Index d = data.dim();

@@ -1,6 +1,7 @@
 #include "avmap/hmm/model.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/regularize.hpp"
 #include "avmap/kernels/linalg.hpp"
 
 #include <Eigen/Cholesky>
@@ -116,7 +117,7 @@ void validate(const GmmHmm& m, std::string_view who) {
       if (u.rows() != m.dim || u.cols() != m.dim) fail("{}: covariance {} is {}×{}, expected {}×{}", who, c, u.rows(), u.cols(), m.dim, m.dim);
       if (!u.allFinite()) fail("{}: covariance {} has a non-finite entry", who, c);
       if (!u.isApprox(u.transpose(), 1e-12)) fail("{}: covariance {} is not symmetric", who, c);
-      if (Eigen::LLT<Eigen::MatrixXd>(u).info() != Eigen::Success) fail("{}: covariance {} is not positive definite", who, c);
+      if (!kernels::try_cholesky(u)) fail("{}: covariance {} is not positive definite", who, c);
     }
   } else {
     if (m.variances.rows() != m.dim || m.variances.cols() != k)

@@ -1,6 +1,7 @@
 #include "avmap/hmm/sample.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/regularize.hpp"
 
 #include <Eigen/Cholesky>
 
@@ -23,7 +24,8 @@ SampledSequence sample(const GmmHmm& model, Eigen::Index length, std::mt19937_64
   validate(model, "sample");
   if (length < 1) fail("sample: length must be at least 1, got {}", length);
   std::vector<Eigen::MatrixXd> factors;
-  for (int k = 0; k < model.components(); ++k) factors.push_back(Eigen::LLT<Eigen::MatrixXd>(model.covariance_of(k)).matrixL());
+  for (int k = 0; k < model.components(); ++k)
+    factors.push_back(kernels::cholesky(model.covariance_of(k), fmt::format("sample: covariance of component {}", k)).matrixL());
   SampledSequence out;
   out.frames.resize(length, model.dim);
   std::normal_distribution<double> normal;

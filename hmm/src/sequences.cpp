@@ -14,6 +14,10 @@ SequenceSet::SequenceSet(RowMatrix frames, std::vector<Eigen::Index> lengths, st
   Eigen::Index total = 0;
   for (std::size_t i = 0; i < lengths_.size(); ++i) {
     if (lengths_[i] < 1) fail("{}: sequence {} is empty (length {})", who, i, lengths_[i]);
+    // Checked against what is left, so that the sum cannot overflow.
+    if (lengths_[i] > frames_.rows() - total)
+      fail("{}: sequence {} has length {}, but only {} of the data's {} frames are left for it", who, i, lengths_[i],
+           frames_.rows() - total, frames_.rows());
     offsets_.push_back(total);
     total += lengths_[i];
   }

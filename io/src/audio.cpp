@@ -17,7 +17,10 @@ Audio read_audio(const std::filesystem::path& path) {
   SF_INFO info{};
   std::unique_ptr<SNDFILE, int (*)(SNDFILE*)> file(sf_open(name.c_str(), SFM_READ, &info), &sf_close);
   if (!file) fail("{}: not a readable audio file: {}", name, sf_strerror(nullptr));
-  if (info.channels < 1 || info.samplerate < 1) fail("{}: no audio channels", name);
+  if (info.channels < 1) fail("{}: no audio channels", name);
+  if (info.samplerate < kMinSampleRate || info.samplerate > kMaxSampleRate)
+    fail("{}: sample rate {} Hz is outside {} Hz … {} Hz", name, info.samplerate, kMinSampleRate, kMaxSampleRate);
+  if (info.channels > 1024) fail("{}: {} channels (at most 1024)", name, info.channels);
   if (info.frames < 1) fail("{}: the audio is empty", name);
   std::vector<double> interleaved(std::size_t(info.frames) * std::size_t(info.channels));
   const sf_count_t got = sf_readf_double(file.get(), interleaved.data(), info.frames);
@@ -45,9 +48,11 @@ Audio read_audio(const std::filesystem::path& path, double sample_rate) {
 }
 
 std::vector<double> resample(std::span<const double> samples, double from_rate, double to_rate) {
-  if (!(from_rate > 0.0 && to_rate > 0.0)) fail("resample: sample rates must be positive ({} → {})", from_rate, to_rate);
+  if (!(from_rate > 0.0 && to_rate > 0.0 && std::isfinite(from_rate) && std::isfinite(to_rate)))
+    fail("resample: sample rates must be positive and finite ({} → {})", from_rate, to_rate);
   if (from_rate == to_rate) return {samples.begin(), samples.end()};
   const std::size_t out_length = std::size_t(std::llround(double(samples.size()) * to_rate / from_rate));
+  if (out_length == 0 || samples.empty()) return {};  // soxr needs an output buffer
   std::vector<double> out(out_length);
   const soxr_io_spec_t io = soxr_io_spec(SOXR_FLOAT64_I, SOXR_FLOAT64_I);
   const soxr_quality_spec_t quality = soxr_quality_spec(SOXR_VHQ, 0);

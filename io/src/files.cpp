@@ -3,11 +3,13 @@
 #include "avmap/kernels/error.hpp"
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <random>
 #include <sstream>
 
+#include <signal.h>
 #include <unistd.h>
 
 namespace avmap::io {
@@ -23,8 +25,34 @@ std::string read_file(const std::filesystem::path& path) {
   return std::move(buffer).str();
 }
 
+namespace {
+
+// Temporary files of `path` left by writers that were killed mid-write
+// (".<name>.tmp-<pid>-<random>" whose process no longer exists) are removed.
+void remove_stale_temporaries(const std::filesystem::path& path) {
+  const std::string prefix = fmt::format(".{}.tmp-", path.filename().string());
+  const std::filesystem::path folder = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
+  std::error_code ec;
+  for (auto it = std::filesystem::directory_iterator(folder, ec); !ec && it != std::filesystem::directory_iterator(); it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.rfind(prefix, 0) != 0) continue;
+    long pid = 0;
+    const char* digits = name.c_str() + prefix.size();
+    char* end = nullptr;
+    pid = std::strtol(digits, &end, 10);
+    if (end == digits || *end != '-' || pid <= 0 || pid == ::getpid()) continue;
+    if (::kill(pid_t(pid), 0) == -1 && errno == ESRCH) {
+      std::error_code ignored;
+      std::filesystem::remove(it->path(), ignored);
+    }
+  }
+}
+
+}  // namespace
+
 void write_atomically_with(const std::filesystem::path& path,
                            const std::function<void(const std::filesystem::path&)>& write) {
+  remove_stale_temporaries(path);
   std::random_device entropy;
   const std::filesystem::path temporary =
       path.parent_path() / fmt::format(".{}.tmp-{}-{:08x}", path.filename().string(), ::getpid(), entropy());

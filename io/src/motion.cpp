@@ -4,6 +4,7 @@
 #include "avmap/kernels/error.hpp"
 
 #include <matio.h>
+#include <zlib.h>
 
 #include <charconv>
 #include <cstring>
@@ -17,32 +18,203 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // matio reads a truncated MAT v5 file without complaint (short data come
-// back as zeros), so check first that every top-level data element fits.
-void check_mat_v5(const std::filesystem::path& path) {
-  const std::string name = path.string();
-  const std::string bytes = read_file(path);
-  if (bytes.size() < 128) fail("{}: too short for a MATLAB v5 file ({} bytes)", name, bytes.size());
-  if (bytes.compare(126, 2, "IM") != 0) fail("{}: not a little-endian MATLAB v5 file", name);
-  auto u32 = [&](std::size_t at) {
-    std::uint32_t v;
-    std::memcpy(&v, bytes.data() + at, 4);
-    return v;
-  };
-  std::size_t pos = 128;
-  while (pos < bytes.size()) {
-    if (bytes.size() - pos < 8) fail("{}: truncated (a data element header is cut off at byte {})", name, pos);
-    const std::uint32_t type = u32(pos), length = u32(pos + 4);
-    if ((type >> 16) != 0) {  // small data element: tag and data in 8 bytes
-      pos += 8;
-      continue;
-    }
-    std::size_t next = pos + 8 + length;
-    if (type != 15) next = pos + 8 + ((length + 7) / 8) * 8;  // miCOMPRESSED is not padded
-    if (pos + 8 + length > bytes.size())
-      fail("{}: truncated (a data element of {} bytes at byte {}, but the file ends at {})", name, length, pos, bytes.size());
-    pos = next;
+// back as zeros), accepts a compressed variable whose zlib stream is corrupt
+// or cut short (garbage comes back), and believes the dimensions of an
+// array whose data are shorter (it reads past them). So every MAT file is
+// first walked here, element by element (MATLAB's "MAT-File Format", 2021,
+// ch. 1): each data element must fit in its parent, a compressed element
+// must inflate completely (to at most kMaxInflated bytes), and every numeric
+// or character array must hold exactly dims × element size bytes.
+constexpr std::size_t kMaxInflated = std::size_t(1) << 30;
+constexpr int kMaxDepth = 16;
+
+enum MatType : std::uint32_t {
+  kMiInt8 = 1, kMiUint8 = 2, kMiInt16 = 3, kMiUint16 = 4, kMiInt32 = 5, kMiUint32 = 6, kMiSingle = 7,
+  kMiDouble = 9, kMiInt64 = 12, kMiUint64 = 13, kMiMatrix = 14, kMiCompressed = 15, kMiUtf8 = 16, kMiUtf16 = 17, kMiUtf32 = 18,
+};
+
+std::size_t mat_type_size(std::uint32_t type) {
+  switch (type) {
+    case kMiInt8: case kMiUint8: case kMiUtf8: return 1;
+    case kMiInt16: case kMiUint16: case kMiUtf16: return 2;
+    case kMiInt32: case kMiUint32: case kMiSingle: case kMiUtf32: return 4;
+    case kMiDouble: case kMiInt64: case kMiUint64: return 8;
+    default: return 0;
   }
 }
+
+class MatChecker {
+ public:
+  explicit MatChecker(std::string name) : name_(std::move(name)) {}
+
+  // The top level: data elements one after the other from byte 128.
+  void check_file(std::string_view bytes) {
+    if (bytes.size() < 128) fail("{}: too short for a MATLAB v5 file ({} bytes)", name_, bytes.size());
+    if (bytes.substr(126, 2) != "IM") fail("{}: not a little-endian MATLAB v5 file", name_);
+    std::size_t pos = 128;
+    while (pos < bytes.size()) {
+      const Element e = element(bytes, pos, "the file");
+      if (e.type == kMiCompressed) {
+        const std::string inflated = inflate(e.data, pos);
+        std::size_t inner = 0;
+        while (inner < inflated.size()) {
+          const Element v = element(inflated, inner, "a compressed variable");
+          if (v.type != kMiMatrix) fail("{}: a compressed variable at byte {} holds a data element of type {}, not an array", name_, pos, v.type);
+          check_matrix(v.data, 0);
+          inner = v.next;
+        }
+      } else if (e.type == kMiMatrix) {
+        check_matrix(e.data, 0);
+      }
+      pos = e.next;
+    }
+  }
+
+ private:
+  struct Element {
+    std::uint32_t type = 0;
+    std::string_view data;
+    std::size_t next = 0;  // where the next element starts
+  };
+
+  static std::uint32_t u32(std::string_view b, std::size_t at) {
+    std::uint32_t v;
+    std::memcpy(&v, b.data() + at, 4);
+    return v;
+  }
+
+  Element element(std::string_view b, std::size_t pos, std::string_view where) const {
+    if (b.size() - pos < 8) fail("{}: truncated (a data element header in {} is cut off at byte {})", name_, where, pos);
+    const std::uint32_t tag = u32(b, pos);
+    Element e;
+    if ((tag >> 16) != 0) {  // small data element: tag and up to 4 bytes of data in 8 bytes
+      const std::size_t length = tag >> 16;
+      if (length > 4) fail("{}: a small data element in {} claims {} bytes (at most 4)", name_, where, length);
+      e.type = tag & 0xffff;
+      e.data = b.substr(pos + 4, length);
+      e.next = pos + 8;
+      return e;
+    }
+    const std::size_t length = u32(b, pos + 4);
+    if (length > b.size() - pos - 8)
+      fail("{}: truncated (a data element of {} bytes at byte {} of {}, but only {} bytes follow)", name_, length, pos, where,
+           b.size() - pos - 8);
+    e.type = tag;
+    e.data = b.substr(pos + 8, length);
+    // Elements are padded to 8 bytes, except compressed ones (whose padding may be absent at the end).
+    const std::size_t padded = tag == kMiCompressed ? length : (length + 7) / 8 * 8;
+    e.next = std::min(b.size(), pos + 8 + padded);
+    return e;
+  }
+
+  // Inflates a compressed element. A stream that ends without zlib's end
+  // marker (some writers omit the final block: STEM-E2VA's CXYFIJ07 does)
+  // gives what it inflated; whether that holds the whole variable is for the
+  // structural check to say. A corrupt stream is an error.
+  std::string inflate(std::string_view compressed, std::size_t at) const {
+    z_stream z{};
+    if (inflateInit(&z) != Z_OK) fail("{}: zlib cannot start", name_);
+    z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(compressed.data()));
+    z.avail_in = uInt(compressed.size());
+    std::string out;
+    int status = Z_OK;
+    while (status == Z_OK) {
+      if (out.size() >= kMaxInflated) {
+        inflateEnd(&z);
+        fail("{}: the compressed variable at byte {} inflates beyond {} bytes", name_, at, kMaxInflated);
+      }
+      const std::size_t have = out.size();
+      out.resize(std::min(kMaxInflated, std::max<std::size_t>(4096, 2 * have)));
+      z.next_out = reinterpret_cast<Bytef*>(out.data() + have);
+      z.avail_out = uInt(out.size() - have);
+      status = ::inflate(&z, Z_NO_FLUSH);
+      out.resize(out.size() - z.avail_out);
+      if (status == Z_BUF_ERROR && z.avail_in == 0) status = Z_STREAM_END;  // input exhausted: no end marker
+    }
+    const std::string message = z.msg ? z.msg : "error";
+    inflateEnd(&z);
+    if (status != Z_STREAM_END) fail("{}: the compressed variable at byte {} is corrupt (zlib: {})", name_, at, message);
+    return out;
+  }
+
+  // The subelements of an array (miMATRIX) element's data.
+  void check_matrix(std::string_view b, int depth) const {
+    if (depth > kMaxDepth) fail("{}: arrays nested more than {} deep", name_, kMaxDepth);
+    if (b.empty()) return;  // an empty array element (e.g. an empty struct field)
+    std::size_t pos = 0;
+    const Element flags = element(b, pos, "an array");
+    if (flags.type != kMiUint32 || flags.data.size() != 8) fail("{}: an array has malformed array flags", name_);
+    const std::uint32_t word = u32(flags.data, 0);
+    const int array_class = int(word & 0xff);
+    const bool complex = (word & 0x800) != 0;
+    pos = flags.next;
+    const Element dims = element(b, pos, "an array");
+    if (dims.type != kMiInt32 || dims.data.size() < 8 || dims.data.size() % 4 != 0) fail("{}: an array has malformed dimensions", name_);
+    std::uint64_t count = 1;
+    for (std::size_t i = 0; i < dims.data.size(); i += 4) {
+      std::int32_t n;
+      std::memcpy(&n, dims.data.data() + i, 4);
+      if (n < 0) fail("{}: an array has a negative dimension", name_);
+      if (n != 0 && count > (std::uint64_t(1) << 40) / std::uint64_t(n)) fail("{}: an array's dimensions multiply to more than 2^40 elements", name_);
+      count *= std::uint64_t(n);
+    }
+    pos = dims.next;
+    const Element array_name = element(b, pos, "an array");
+    if (array_name.type != kMiInt8) fail("{}: an array has a malformed name", name_);
+    pos = array_name.next;
+    auto numeric_part = [&](std::string_view what) {
+      const Element part = element(b, pos, "an array");
+      const std::size_t size = mat_type_size(part.type);
+      if (size == 0) fail("{}: the {} of an array has data type {}", name_, what, part.type);
+      if (part.data.size() != count * size)
+        fail("{}: an array's dimensions claim {} elements, but its {} holds {} ({} bytes of {}-byte elements)", name_, count, what,
+             part.data.size() / size, part.data.size(), size);
+      pos = part.next;
+    };
+    switch (array_class) {
+      case 1: {  // cell: count arrays
+        for (std::uint64_t i = 0; i < count; ++i) {
+          const Element cell = element(b, pos, "a cell array");
+          if (cell.type != kMiMatrix) fail("{}: a cell holds a data element of type {}, not an array", name_, cell.type);
+          check_matrix(cell.data, depth + 1);
+          pos = cell.next;
+        }
+        break;
+      }
+      case 2: {  // struct: field-name length, names, then count × fields arrays
+        const Element length = element(b, pos, "a struct");
+        if (length.type != kMiInt32 || length.data.size() != 4) fail("{}: a struct has a malformed field-name length", name_);
+        std::int32_t width;
+        std::memcpy(&width, length.data.data(), 4);
+        pos = length.next;
+        const Element names = element(b, pos, "a struct");
+        if (names.type != kMiInt8 || width <= 0 || names.data.size() % std::size_t(width) != 0)
+          fail("{}: a struct has malformed field names", name_);
+        const std::uint64_t fields = names.data.size() / std::size_t(width);
+        pos = names.next;
+        if (fields != 0 && count > (std::uint64_t(1) << 32) / fields) fail("{}: a struct has too many fields × elements", name_);
+        for (std::uint64_t i = 0; i < count * fields; ++i) {
+          const Element field = element(b, pos, "a struct");
+          if (field.type != kMiMatrix) fail("{}: a struct field holds a data element of type {}, not an array", name_, field.type);
+          check_matrix(field.data, depth + 1);
+          pos = field.next;
+        }
+        break;
+      }
+      case 4:  // char
+      case 6: case 7: case 8: case 9: case 10: case 11: case 12: case 13: case 14: case 15:  // double … uint64
+        numeric_part("real part");
+        if (complex) numeric_part("imaginary part");
+        break;
+      default:
+        fail("{}: MATLAB array class {} is not supported (numeric, char, cell and struct arrays are)", name_, array_class);
+    }
+  }
+
+  std::string name_;
+};
+
+void check_mat_v5(const std::filesystem::path& path) { MatChecker(path.string()).check_file(read_file(path)); }
 
 struct MatFile {
   mat_t* mat = nullptr;

@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <bit>
+#include <charconv>
+#include <optional>
 #include <cstring>
 #include <numeric>
 
@@ -42,6 +44,15 @@ std::int64_t count_of(const std::vector<std::int64_t>& shape) {
   return std::accumulate(shape.begin(), shape.end(), std::int64_t{1}, std::multiplies<>());
 }
 
+// The element count of a shape read from a file, or nothing when the product
+// of its dimensions overflows.
+std::optional<std::int64_t> checked_count(const std::vector<std::int64_t>& shape) {
+  std::int64_t n = 1;
+  for (std::int64_t d : shape)
+    if (__builtin_mul_overflow(n, d, &n)) return std::nullopt;
+  return n;
+}
+
 // Value of key `key` in the header dict, as raw text up to the next
 // top-level comma (tuples kept whole).
 std::string dict_value(std::string_view dict, std::string_view key, std::string_view where) {
@@ -70,9 +81,15 @@ struct ElementType {
 };
 
 ElementType element_type(const std::string& descr, std::string_view where) {
-  if (descr.size() < 3) fail("{}: unsupported dtype '{}'", where, descr);
+  if (descr.size() < 3 || std::string_view("<>|=").find(descr[0]) == std::string_view::npos)
+    fail("{}: unsupported dtype '{}'", where, descr);
   const char order = descr[0];
-  ElementType t{descr[1], std::size_t(std::stoul(descr.substr(2)))};
+  ElementType t{descr[1], 0};
+  const char* first = descr.data() + 2;
+  const char* last = descr.data() + descr.size();
+  const auto [end, error] = std::from_chars(first, last, t.size);
+  if (error != std::errc() || end != last || t.size == 0 || t.size > (1u << 20))
+    fail("{}: unsupported dtype '{}' (the element size is not a number of bytes)", where, descr);
   if (order == '>' && t.size > 1) fail("{}: big-endian dtype '{}' is not supported", where, descr);
   if (std::string_view("fiubS").find(t.kind) == std::string_view::npos) fail("{}: unsupported dtype '{}'", where, descr);
   return t;
@@ -187,20 +204,24 @@ NpyArray parse_npy(std::string_view bytes, std::string_view where) {
   while (p < shape.size()) {
     while (p < shape.size() && (shape[p] == ' ' || shape[p] == ',')) ++p;
     if (p >= shape.size()) break;
-    std::size_t used = 0;
-    long long v = 0;
-    try {
-      v = std::stoll(shape.substr(p), &used);
-    } catch (const std::exception&) {
-      fail("{}: malformed shape '({})'", where, shape);
-    }
+    std::int64_t v = 0;
+    const char* first = shape.data() + p;
+    const auto [end, error] = std::from_chars(first, shape.data() + shape.size(), v);
+    if (error == std::errc::result_out_of_range) fail("{}: a dimension of shape '({})' is too large", where, shape);
+    if (error != std::errc() || end == first) fail("{}: malformed shape '({})'", where, shape);
     if (v < 0) fail("{}: negative dimension in shape", where);
+    if (a.shape.size() == 32) fail("{}: more than 32 dimensions in shape", where);
     a.shape.push_back(v);
-    p += used;
+    p = std::size_t(end - shape.data());
   }
   const ElementType t = element_type(a.descr, where);
-  const std::size_t expected = std::size_t(a.element_count()) * t.size;
+  // Sizes from the header are checked against the bytes there are before anything is allocated.
   const std::string_view payload = bytes.substr(start + header_length);
+  const std::optional<std::int64_t> count = checked_count(a.shape);
+  std::int64_t expected_bytes = 0;
+  if (!count || __builtin_mul_overflow(*count, std::int64_t(t.size), &expected_bytes))
+    fail("{}: shape {} of '{}' claims more elements than can be addressed", where, shape_text(a.shape), a.descr);
+  const auto expected = std::size_t(expected_bytes);
   if (payload.size() < expected)
     fail("{}: truncated: {} bytes of data for shape {} of '{}', expected {}", where, payload.size(), shape_text(a.shape),
          a.descr, expected);
@@ -229,6 +250,8 @@ std::map<std::string, NpyArray> read_npz(const std::filesystem::path& path) {
   const std::string name = path.string();
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", name);
+  const auto file_size = std::uint64_t(std::filesystem::file_size(path, ec));
+  if (ec) fail("{}: cannot read its size: {}", name, ec.message());
   int code = 0;
   zip_t* archive = zip_open(name.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
   if (!archive) {
@@ -239,10 +262,26 @@ std::map<std::string, NpyArray> read_npz(const std::filesystem::path& path) {
   std::map<std::string, NpyArray> arrays;
   try {
     const zip_int64_t entries = zip_get_num_entries(archive, 0);
+    std::uint64_t total = 0;
     for (zip_int64_t i = 0; i < entries; ++i) {
       zip_stat_t stat;
       if (zip_stat_index(archive, zip_uint64_t(i), 0, &stat) != 0) zip_failure(name, "cannot read entry", zip_get_error(archive));
+      const auto needed = ZIP_STAT_NAME | ZIP_STAT_SIZE | ZIP_STAT_COMP_SIZE | ZIP_STAT_COMP_METHOD;
+      if ((stat.valid & needed) != needed) fail("{}: entry {} has no name, size or compression method", name, i);
       std::string member = stat.name;
+      // What a member claims is checked before anything is allocated: a stored
+      // member holds its bytes in the file; a compressed one may inflate to
+      // at most kMaxInflationRatio times its compressed size (and
+      // kMaxMemberBytes), which a zip bomb exceeds.
+      const std::uint64_t cap = stat.comp_method == ZIP_CM_STORE
+                                    ? std::min<std::uint64_t>(stat.comp_size, file_size)
+                                    : std::min<std::uint64_t>(kMaxMemberBytes, std::max<std::uint64_t>(16 << 20, kMaxInflationRatio * stat.comp_size));
+      if (stat.size > cap)
+        fail("{}: member '{}' claims {} bytes, more than {} can hold ({} bytes {} in a {}-byte file)", name, member, stat.size,
+             stat.comp_method == ZIP_CM_STORE ? "its stored data" : "a sound compressed member", stat.comp_size,
+             stat.comp_method == ZIP_CM_STORE ? "stored" : "compressed", file_size);
+      total += stat.size;
+      if (total > kMaxMemberBytes) fail("{}: the members claim more than {} bytes in all", name, kMaxMemberBytes);
       zip_file_t* file = zip_fopen_index(archive, zip_uint64_t(i), 0);
       if (!file) zip_failure(name, fmt::format("cannot open member '{}'", member), zip_get_error(archive));
       std::string bytes(std::size_t(stat.size), '\0');
@@ -250,8 +289,10 @@ std::map<std::string, NpyArray> read_npz(const std::filesystem::path& path) {
       // Read past the end once more so that libzip verifies the CRC.
       char probe;
       const zip_int64_t extra = got < 0 ? -1 : zip_fread(file, &probe, 1);
-      if (got < 0 || extra < 0 || zip_uint64_t(got) != stat.size) {
-        const std::string message = zip_file_strerror(file);
+      if (got < 0 || extra != 0 || zip_uint64_t(got) != stat.size) {
+        const std::string message = got < 0 || extra < 0 ? zip_file_strerror(file)
+                                    : extra > 0           ? "it holds more than its declared size"
+                                                          : fmt::format("{} of its {} bytes could be read", got, stat.size);
         zip_fclose(file);
         fail("{}: member '{}' is corrupt: {}", name, member, message);
       }

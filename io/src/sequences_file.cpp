@@ -5,6 +5,7 @@
 #include "avmap/kernels/error.hpp"
 
 #include <charconv>
+#include <cmath>
 
 namespace avmap::io {
 namespace {
@@ -97,6 +98,8 @@ std::vector<Eigen::Index> read_lengths(const std::filesystem::path& path) {
     const Text text = read_text(path);
     for (Eigen::Index i = 0; i < text.frames.size(); ++i) {
       const double v = text.frames.data()[i];
+      // 2^53: every integer up to it is exact in a double, and the conversion is defined.
+      if (!(v >= 1.0 && v <= 9007199254740992.0)) fail("{}: length {} is not a positive integer of at most 2^53", name, v);
       if (v != std::floor(v)) fail("{}: length {} is not an integer", name, v);
       lengths.push_back(Eigen::Index(v));
     }

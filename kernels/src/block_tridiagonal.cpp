@@ -1,6 +1,7 @@
 #include "avmap/kernels/block_tridiagonal.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/regularize.hpp"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>
@@ -12,8 +13,13 @@ namespace avmap::kernels {
 bool solve_block_tridiagonal(ConstRowMatrixRef diagonal, ConstRowMatrixRef sub, RowMatrixRef rhs) {
   const Eigen::Index k = rhs.cols();
   const Eigen::Index t_count = rhs.rows();
-  AVMAP_DCHECK(diagonal.rows() == t_count * k && diagonal.cols() == k);
-  AVMAP_DCHECK(sub.rows() == std::max<Eigen::Index>(t_count - 1, 0) * k);
+  // Checked in every build: wrong shapes would be read out of bounds.
+  if (diagonal.rows() != t_count * k || diagonal.cols() != k)
+    fail("solve_block_tridiagonal: the diagonal blocks are {}×{}, expected {}×{} ({} blocks of {}×{})", diagonal.rows(), diagonal.cols(),
+         t_count * k, k, t_count, k, k);
+  if (sub.rows() != std::max<Eigen::Index>(t_count - 1, 0) * k || (t_count > 1 && sub.cols() != k))
+    fail("solve_block_tridiagonal: the sub-diagonal blocks are {}×{}, expected {}×{}", sub.rows(), sub.cols(),
+         std::max<Eigen::Index>(t_count - 1, 0) * k, k);
   if (t_count == 0) return true;
   std::vector<Eigen::MatrixXd> lower(static_cast<std::size_t>(t_count)), coupling(static_cast<std::size_t>(t_count));
   for (Eigen::Index t = 0; t < t_count; ++t) {
@@ -25,9 +31,9 @@ bool solve_block_tridiagonal(ConstRowMatrixRef diagonal, ConstRowMatrixRef sub, 
       coupling[std::size_t(t)] = c;
       schur.noalias() -= c * c.transpose();
     }
-    Eigen::LLT<Eigen::MatrixXd> llt(schur);
-    if (llt.info() != Eigen::Success) return false;
-    lower[std::size_t(t)] = llt.matrixL();
+    const auto llt = try_cholesky(schur);
+    if (!llt) return false;
+    lower[std::size_t(t)] = llt->matrixL();
   }
   // Forward substitution: y_t = L_t⁻¹ (r_t − C_t y_{t−1}).
   for (Eigen::Index t = 0; t < t_count; ++t) {

@@ -1,6 +1,7 @@
 #include "avmap/kernels/gaussian.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/regularize.hpp"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>
@@ -10,6 +11,14 @@
 #include <numbers>
 
 namespace avmap::kernels {
+namespace {
+// Checked in every build: a wrongly sized output would be written out of bounds.
+void check_shapes(const char* who, ConstRowMatrixRef frames, RowMatrixRef out, Eigen::Index dim, Eigen::Index count) {
+  if (frames.cols() != dim) fail("{}: frames have {} dimensions, the Gaussians {}", who, frames.cols(), dim);
+  if (out.rows() != frames.rows() || out.cols() != count)
+    fail("{}: the output is {}×{}, expected {}×{} (frames × components)", who, out.rows(), out.cols(), frames.rows(), count);
+}
+}  // namespace
 namespace {
 
 constexpr double kLog2Pi = 1.8378770664093454835606594728112;  // log 2π
@@ -78,7 +87,7 @@ CholeskyGaussians::CholeskyGaussians(const Eigen::MatrixXd& means, std::span<con
 }
 
 void CholeskyGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
-  AVMAP_DCHECK(frames.cols() == dim_ && out.rows() == frames.rows() && out.cols() == count_);
+  check_shapes("CholeskyGaussians::log_densities", frames, out, dim_, count_);
   const Eigen::Index d = dim_;
   const Eigen::Index group = std::max<Eigen::Index>(1, kCholeskyColumns / d);
   const Eigen::Index t_total = frames.rows();
@@ -137,7 +146,7 @@ NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const
 }
 
 void NaturalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
-  AVMAP_DCHECK(frames.cols() == dim_ && out.rows() == frames.rows() && out.cols() == count_);
+  check_shapes("NaturalGaussians::log_densities", frames, out, dim_, count_);
   const Eigen::Index d = dim_;
   const Eigen::Index features = weights_.rows();
   const Eigen::Index t_total = frames.rows();
@@ -189,7 +198,7 @@ DiagonalGaussians::DiagonalGaussians(const Eigen::MatrixXd& means, const Eigen::
 }
 
 void DiagonalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
-  AVMAP_DCHECK(frames.cols() == dim_ && out.rows() == frames.rows() && out.cols() == count_);
+  check_shapes("DiagonalGaussians::log_densities", frames, out, dim_, count_);
   const Eigen::Index d = dim_;
   const Eigen::Index t_total = frames.rows();
   double* feature_memory = workspace.reserve(std::size_t(kFrameBlock * (2 * d + 1)), 1);
@@ -209,8 +218,7 @@ void DiagonalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out
 namespace reference {
 double gaussian_log_density(const Eigen::VectorXd& x, const Eigen::VectorXd& mean,
                             const Eigen::MatrixXd& covariance) {
-  const Eigen::LLT<Eigen::MatrixXd> llt(covariance);
-  if (llt.info() != Eigen::Success) fail("gaussian_log_density: covariance is not positive definite");
+  const Eigen::LLT<Eigen::MatrixXd> llt = cholesky(covariance, "gaussian_log_density: covariance");
   const Eigen::VectorXd z = llt.matrixL().solve(x - mean);
   const double log_det = 2.0 * llt.matrixL().toDenseMatrix().diagonal().array().log().sum();
   return -0.5 * (double(x.size()) * kLog2Pi + log_det + z.squaredNorm());

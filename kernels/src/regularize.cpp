@@ -37,17 +37,23 @@ int regularize_variances(Eigen::Ref<Eigen::VectorXd> variances, const Eigen::Vec
   return floored;
 }
 
-namespace {
-bool factor_is_sound(const Eigen::LLT<Eigen::MatrixXd>& llt, const Eigen::MatrixXd& covariance) {
-  if (llt.info() != Eigen::Success) return false;
+std::optional<Eigen::LLT<Eigen::MatrixXd>> try_cholesky(const Eigen::MatrixXd& spd) {
+  if (spd.rows() != spd.cols() || !spd.allFinite()) return std::nullopt;
+  Eigen::LLT<Eigen::MatrixXd> llt(spd);
+  if (llt.info() != Eigen::Success) return std::nullopt;
   const Eigen::MatrixXd& l = llt.matrixLLT();
   for (Eigen::Index i = 0; i < l.rows(); ++i) {
     const double pivot = l(i, i) * l(i, i);
-    if (!(pivot > kMinRelativePivot * covariance(i, i)) || !std::isfinite(pivot)) return false;
+    if (!(pivot > kMinRelativePivot * spd(i, i)) || !std::isfinite(pivot)) return std::nullopt;
   }
-  return true;
+  return llt;
 }
-}  // namespace
+
+Eigen::LLT<Eigen::MatrixXd> cholesky(const Eigen::MatrixXd& spd, std::string_view what) {
+  auto llt = try_cholesky(spd);
+  if (!llt) fail("{}: not positive definite", what);
+  return std::move(*llt);
+}
 
 CovarianceFactor factor_covariance(Eigen::MatrixXd& covariance) {
   if (!covariance.allFinite()) fail("factor_covariance: covariance has a non-finite entry");
@@ -58,10 +64,9 @@ CovarianceFactor factor_covariance(Eigen::MatrixXd& covariance) {
     const double jitter = attempt == 0 ? 0.0 : base * 1e-10 * std::pow(10.0, attempt - 1);
     Eigen::MatrixXd trial = covariance;
     trial.diagonal().array() += jitter;
-    Eigen::LLT<Eigen::MatrixXd> llt(trial);
-    if (factor_is_sound(llt, trial)) {
+    if (auto llt = try_cholesky(trial)) {
       covariance = trial;
-      result.lower = llt.matrixL();
+      result.lower = llt->matrixL();
       result.jitter = jitter;
       return result;
     }

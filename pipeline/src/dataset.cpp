@@ -65,7 +65,10 @@ std::optional<std::string> from_entry(std::map<std::string, RowMatrix>& m, const
     if (!it->second.allFinite()) return fmt::format("member '{}' holds NaN or infinite values", name);
   }
   const auto d = m.find("durations");
-  if (d == m.end() || d->second.size() != 2 || !d->second.allFinite()) return std::string("no valid member 'durations'");
+  if (d == m.end() || d->second.size() != 2 || !d->second.allFinite() || !(d->second.minCoeff() >= 0.0))
+    return std::string("no valid member 'durations'");
+  const Eigen::Index expected = frame_count(f, std::min(d->second(0, 0), d->second(0, 1)));
+  if (frames != expected) return fmt::format("{} frames, but its durations make {}", frames, expected);
   out.streams.audio = {std::move(m["pp"]), std::move(m["lpc"]), std::move(m["lsf"]), std::move(m["mfcc"]), std::move(m["pcbf"])};
   out.streams.visual = std::move(m["visual"]);
   out.audio_seconds = d->second(0, 0);

@@ -19,6 +19,19 @@ namespace avmap::pipeline {
 namespace {
 
 constexpr int kConfigColumns = 8;
+// Columns added after the first sweep files were written, right after hmmi_iterations (column 14).
+constexpr std::string_view kEventColumns = ",decreases,hmmi_cap_hits,hmmi_decreases";
+constexpr int kColumnsBeforeEvents = 14;
+
+// The i-th comma of a line (0-based), or npos.
+std::size_t nth_comma(const std::string& line, int i) {
+  std::size_t at = std::string::npos;
+  for (int k = 0; k <= i; ++k) {
+    at = line.find(',', at == std::string::npos ? 0 : at + 1);
+    if (at == std::string::npos) return at;
+  }
+  return at;
+}
 
 bool joint_method(hmm::MappingMethod m) { return m != hmm::MappingMethod::rhmm; }
 
@@ -86,7 +99,7 @@ std::vector<SweepConfig> SweepGrid::expand() const {
 
 std::string sweep_header(const std::vector<std::string>& eval_splits, const std::vector<std::string>& articulators) {
   std::string h = "speaker,method,features,context,states,mixtures,covariance,seed,iterations,converged,log_likelihood,"
-                  "train_seconds,synth_seconds,hmmi_iterations";
+                  "train_seconds,synth_seconds,hmmi_iterations" + std::string(kEventColumns);
   for (const auto& s : eval_splits) {
     h += fmt::format(",cc_mean_{}", s);
     for (const auto& a : articulators) h += fmt::format(",cc_{0}_{1},nmse_{0}_{1},cc_sentence_{0}_{1}", a, s);
@@ -101,8 +114,9 @@ double SweepRow::Scores::mean_cc() const {
 }
 
 std::string format_sweep_row(const SweepRow& r) {
-  std::string line = fmt::format("{},{},{},{:.10g},{:.4f},{:.4f},{:.3f}", r.config.key(), r.iterations, r.converged ? 1 : 0,
-                                 r.log_likelihood, r.train_seconds, r.synth_seconds, r.hmmi_iterations);
+  std::string line = fmt::format("{},{},{},{:.10g},{:.4f},{:.4f},{:.3f},{},{},{}", r.config.key(), r.iterations, r.converged ? 1 : 0,
+                                 r.log_likelihood, r.train_seconds, r.synth_seconds, r.hmmi_iterations, r.decreases,
+                                 r.hmmi_cap_hits, r.hmmi_decreases);
   for (const auto& s : r.splits) {
     line += fmt::format(",{:.6f}", s.mean_cc());
     for (std::size_t a = 0; a < s.cc.size(); ++a) line += fmt::format(",{:.6f},{:.6f},{:.6f}", s.cc[a], s.nmse[a], s.cc_sentence[a]);
@@ -110,13 +124,20 @@ std::string format_sweep_row(const SweepRow& r) {
   return line;
 }
 
-std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header) {
+std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header, bool* upgraded) {
   std::map<std::string, std::string> rows;
+  if (upgraded) *upgraded = false;
   if (!std::filesystem::exists(path)) return rows;
   std::istringstream in(io::read_file(path));
   std::string line;
   if (!std::getline(in, line)) return rows;
-  if (line != header) {
+  // An older file: the same columns without the event columns.
+  std::string older = header;
+  const std::size_t events = older.find(kEventColumns);
+  if (events != std::string::npos) older.erase(events, kEventColumns.size());
+  const bool old_format = line == older && older != header;
+  if (upgraded) *upgraded = old_format;
+  if (line != header && !old_format) {
     auto split = [](const std::string& text) {
       std::vector<std::string> fields;
       std::istringstream in(text);
@@ -132,8 +153,13 @@ std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& 
   const auto columns = std::count(header.begin(), header.end(), ',');
   for (int number = 2; std::getline(in, line); ++number) {
     if (line.empty()) continue;
-    if (std::count(line.begin(), line.end(), ',') != columns)
-      fail("{}:{}: row has {} columns, the header {}", path.string(), number, std::count(line.begin(), line.end(), ',') + 1, columns + 1);
+    const auto expected = old_format ? columns - 3 : columns;
+    if (std::count(line.begin(), line.end(), ',') != expected)
+      fail("{}:{}: row has {} columns, the header {}", path.string(), number, std::count(line.begin(), line.end(), ',') + 1, expected + 1);
+    if (old_format) {  // not recorded then: empty fields
+      const std::size_t at = nth_comma(line, kColumnsBeforeEvents - 1);
+      line.insert(at == std::string::npos ? line.size() : at, ",,,");
+    }
     rows[config_columns(line)] = line;
   }
   return rows;
@@ -251,9 +277,14 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
                 scores.cc_sentence.push_back(e.articulators.sentence_mean.correlation(a));
               }
               row.splits.push_back(std::move(scores));
-              for (const auto& r : e.reports) hmmi_iterations += r.hmmi_iterations;
+              for (const auto& r : e.reports) {
+                hmmi_iterations += r.hmmi_iterations;
+                row.hmmi_cap_hits += c.method == hmm::MappingMethod::hmmi && !r.hmmi_converged;
+                row.hmmi_decreases += r.hmmi_decreases;
+              }
               utterances += double(e.reports.size());
             }
+            row.decreases = training.decreases;
             row.synth_seconds = seconds_since(synth_start);
             row.hmmi_iterations = utterances > 0 ? hmmi_iterations / utterances : 0.0;
             rows.push_back(std::move(row));

@@ -17,16 +17,20 @@
 #include "avmap/hmm/sequences.hpp"
 #include "avmap/kernels/regularize.hpp"
 
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace avmap::hmm {
 
 struct TrainingOptions {
   int max_iterations = 100;
-  // Stop when |L_i − L_{i−1}| / |L_{i−1}| falls below this (0: never).
+  // Converged when 0 ≤ (L_i − L_{i−1}) / |L_{i−1}| < tolerance (0: never).
+  // A decrease beyond kLikelihoodSlack is never convergence: it is an event
+  // of its iteration (IterationRecord::decreased) and counted in the report.
   double tolerance = 1e-4;
   int threads = 0;  // 0: all cores
   DensityForm density = DensityForm::automatic;
@@ -59,16 +63,31 @@ struct IterationRecord {
   } phase_seconds;
   double statistics_fraction = 1.0;  // fraction of (frame, component) pairs kept by the threshold
   DensityForm density = DensityForm::cholesky;  // the kernel the E-step used
-  std::vector<std::string> events;  // what the M-step repaired, re-seeded or kept
+  std::vector<std::string> events;  // what the M-step repaired, re-seeded or kept; a decrease
+  bool decreased = false;           // L_i < L_{i−1} beyond kLikelihoodSlack (EM must not do that)
 };
+
+// EM never lowers the log-likelihood; a relative decrease up to this is rounding (SPEC §1.1).
+inline constexpr double kLikelihoodSlack = 1e-9;
 
 struct TrainingReport {
   std::vector<IterationRecord> iterations;
   bool converged = false;
+  int decreases = 0;  // iterations whose log-likelihood fell beyond kLikelihoodSlack
   double seconds = 0.0;
 };
 
 using IterationCallback = std::function<void(const IterationRecord&)>;
+
+// Throws avmap::Error naming `who` unless a model of N states and M mixtures
+// can be trained on `data`: at least one frame per component (N·M ≤ the
+// frames, with the limit in the message) and training buffers that fit in
+// this machine's memory (about 8·(S·N² + T·N·M + 3·N·M·d²) bytes for S
+// sequences of T frames in all).
+void check_trainable(std::int64_t states, std::int64_t mixtures, const SequenceSet& data, std::string_view who);
+
+// Throws naming `who` unless the floors are finite and non-negative.
+void validate(const kernels::CovarianceRegularization& regularization, std::string_view who);
 
 // Baum-Welch one iteration at a time, keeping its buffers and worker
 // threads between iterations (train() is a loop over iterate()).

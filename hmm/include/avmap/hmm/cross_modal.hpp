@@ -45,7 +45,8 @@ struct MapperOptions {
 // What one synthesis did (HMMI only: the EM over the visual sequence).
 struct SynthesisReport {
   int hmmi_iterations = 0;            // M-steps done
-  bool hmmi_converged = false;
+  bool hmmi_converged = false;           // false: stopped at the iteration cap
+  int hmmi_decreases = 0;               // M-steps that lowered log p(a, v̂ | λ) (EM must not)
   std::vector<double> log_likelihoods;  // log p(a, v̂ | λ) before and after each M-step
 };
 
@@ -113,10 +114,12 @@ struct HmmiResult {
   RowMatrix visual;
   int iterations = 0;
   bool converged = false;
+  int decreases = 0;
   std::vector<double> log_likelihoods;
 };
-// HMMI EM from `start` until the relative change of log p(a, v̂ | λ) is below
-// the tolerance or the iteration cap.
+// HMMI EM from `start` until the relative increase of log p(a, v̂ | λ) is
+// below the tolerance (a decrease beyond kLikelihoodSlack is counted, never
+// convergence) or the iteration cap.
 HmmiResult hmmi_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start,
                        const HmmiOptions& options);
 

@@ -15,13 +15,17 @@ struct Audio {
 };
 
 // Throws avmap::Error naming the file if it is missing, unreadable, empty,
-// not audio, or holds a NaN or infinite sample. Channels are averaged.
+// not audio, at a sample rate outside [kMinSampleRate, kMaxSampleRate], or
+// holds a NaN or infinite sample. Channels are averaged.
+inline constexpr int kMinSampleRate = 100;
+inline constexpr int kMaxSampleRate = 1000000;
 Audio read_audio(const std::filesystem::path& path);
 
 // read_audio, then resample to `sample_rate` if it differs.
 Audio read_audio(const std::filesystem::path& path, double sample_rate);
 
-// Band-limited resampling (soxr, SOXR_VHQ). Output length round(n·to/from).
+// Band-limited resampling (soxr, SOXR_VHQ). Output length round(n·to/from)
+// (empty when that is 0).
 std::vector<double> resample(std::span<const double> samples, double from_rate, double to_rate);
 
 }  // namespace avmap::io

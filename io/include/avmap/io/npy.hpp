@@ -40,8 +40,14 @@ std::string format_npy_bytes(std::string_view bytes);  // a |S<n> scalar
 NpyArray read_npy(const std::filesystem::path& path);
 void write_npy(const std::filesystem::path& path, const std::string& image);
 
-// .npz: a zip archive of <name>.npy members (stored, not compressed).
-// read_npz checks every member's CRC; names are returned without ".npy".
+// .npz: a zip archive of <name>.npy members (written stored, not
+// compressed; numpy's savez_compressed deflated members are read too).
+// read_npz checks every member's CRC and, before allocating, what each
+// member claims: a stored member's size against the file, a compressed one's
+// against kMaxInflationRatio × its compressed size and kMaxMemberBytes (a zip
+// bomb is refused, not inflated); names are returned without ".npy".
+inline constexpr std::uint64_t kMaxMemberBytes = std::uint64_t(16) << 30;
+inline constexpr std::uint64_t kMaxInflationRatio = 64;
 std::map<std::string, NpyArray> read_npz(const std::filesystem::path& path);
 void write_npz(const std::filesystem::path& path, const std::vector<std::pair<std::string, std::string>>& members);
 

@@ -2,7 +2,11 @@
 // from (numerically) singular covariances.
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
+
+#include <optional>
+#include <string_view>
 
 namespace avmap::kernels {
 
@@ -25,6 +29,14 @@ int regularize_variances(Eigen::Ref<Eigen::VectorXd> variances, const Eigen::Vec
 
 // A pivot L_ii² below this fraction of U_ii counts as a failed factorisation.
 inline constexpr double kMinRelativePivot = 1e-10;
+
+// The one Cholesky factorisation of covariances and other SPD matrices
+// (U = L Lᵀ) that every caller uses: sound when Eigen's LLT succeeds and
+// every pivot L_ii² is finite and above kMinRelativePivot · U_ii.
+// try_cholesky gives nothing when it is not; cholesky throws avmap::Error
+// naming `what` ("…: not positive definite").
+std::optional<Eigen::LLT<Eigen::MatrixXd>> try_cholesky(const Eigen::MatrixXd& spd);
+Eigen::LLT<Eigen::MatrixXd> cholesky(const Eigen::MatrixXd& spd, std::string_view what);
 
 struct CovarianceFactor {
   Eigen::MatrixXd lower;  // L with U = L Lᵀ

@@ -81,6 +81,9 @@ struct SweepRow {
   double train_seconds = 0.0;   // transforms + HMM training (shared by LMS-HMM and HMMI)
   double synth_seconds = 0.0;   // synthesis of every evaluation utterance, one thread's worth of work
   double hmmi_iterations = 0.0;  // mean EM iterations per utterance (HMMI only)
+  int decreases = 0;             // Baum-Welch iterations that lowered the log-likelihood
+  int hmmi_cap_hits = 0;         // evaluation utterances whose HMMI EM stopped at the iteration cap
+  int hmmi_decreases = 0;        // HMMI M-steps that lowered log p(a, v̂ | λ), over those utterances
   // Per evaluation split, per articulator: pooled CC and NMSE and the
   // sentence-mean CC.
   struct Scores {
@@ -95,9 +98,13 @@ std::string sweep_header(const std::vector<std::string>& eval_splits, const std:
 std::string format_sweep_row(const SweepRow& row);
 
 // The finished configurations of an existing sweep file: key → its CSV line.
-// A missing file is an empty sweep. Throws avmap::Error naming the file if
-// its header differs from `header` (another grid's splits or articulators).
-std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header);
+// A missing file is an empty sweep. A file written before the decreases,
+// hmmi_cap_hits and hmmi_decreases columns existed is read with those
+// fields empty (not recorded), and `upgraded` (when given) says so. Throws
+// avmap::Error naming the file if its header differs otherwise (another
+// grid's splits or articulators).
+std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header,
+                                                   bool* upgraded = nullptr);
 
 // Runs the configurations of `configs` whose key is not in `done`, in
 // parallel. Each speaker selection's splits are loaded once (`on_loaded` is
