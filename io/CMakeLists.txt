@@ -9,6 +9,5 @@ add_library(avmap_io
   src/motion.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
-find_package(ZLIB REQUIRED)
 target_link_libraries(avmap_io PUBLIC avmap::hmm avmap::features PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO ZLIB::ZLIB nlohmann_json::nlohmann_json fmt::fmt)
 add_library(avmap::io ALIAS avmap_io)

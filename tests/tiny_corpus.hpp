@@ -6,6 +6,7 @@
 
 #include "avmap/io/files.hpp"
 
+#include <fmt/format.h>
 #include <sndfile.h>
 
 #include <cmath>

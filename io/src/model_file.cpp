@@ -93,13 +93,17 @@ hmm::GmmHmm model_from_members(const std::map<std::string, NpyArray>& arrays, st
   }
   if (m.states < 1 || m.mixtures < 1 || m.dim < 1)
     fail("{}: model header gives {} states, {} mixtures, dimension {}", where, m.states, m.mixtures, m.dim);
-  const std::int64_t n = m.states, mix = m.mixtures, d = m.dim, k = m.components();
+  // Every size is taken from the header only once the member holding it has that shape, so
+  // nothing larger than the file is allocated.
+  const std::int64_t n = m.states, mix = m.mixtures, d = m.dim, k = n * mix;
   const auto initial = doubles(arrays, member(prefix, "log_initial"), {n}, where);
   m.log_initial = Eigen::Map<const Eigen::VectorXd>(initial.data(), n);
+  const auto transition = doubles(arrays, member(prefix, "log_transition"), {n, n}, where);
   m.log_transition.resize(n, n);
-  fill_row_major(m.log_transition, doubles(arrays, member(prefix, "log_transition"), {n, n}, where));
+  fill_row_major(m.log_transition, transition);
+  const auto weights = doubles(arrays, member(prefix, "log_weights"), {n, mix}, where);
   m.log_weights.resize(n, mix);
-  fill_row_major(m.log_weights, doubles(arrays, member(prefix, "log_weights"), {n, mix}, where));
+  fill_row_major(m.log_weights, weights);
   const auto means = doubles(arrays, member(prefix, "means"), {k, d}, where);
   m.means = Eigen::Map<const Eigen::MatrixXd>(means.data(), d, k);
   if (m.covariance == hmm::CovarianceType::full) {

@@ -210,3 +210,64 @@ TEST_CASE("score, decode and posteriors agree with each other", "[hmm][baum_welc
   }
   CHECK((post.components.rowwise().sum().array() - 1.0).abs().maxCoeff() < 1e-12);
 }
+
+TEST_CASE("a log-likelihood decrease is an event of its iteration, counted, and never convergence", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(31);
+  const GmmHmm truth = test::random_model(3, 1, 2, CovarianceType::full, rng, 3.0);
+  const SequenceSet data = test::sample_set(truth, 10, 60, rng);
+  GmmHmm model = initialize_model(data, 3, 1, CovarianceType::full, Topology::ergodic, {.seed = 2});
+  TrainingOptions o;
+  o.max_iterations = 20;
+  o.tolerance = 10.0;  // any increase would count as converged at once
+  // After the first iteration, the means are pushed away from the data behind Baum-Welch's back:
+  // the second iteration's log-likelihood falls.
+  const TrainingReport report = train(model, data, o, [&](const IterationRecord& r) {
+    if (r.iteration == 1) model.means.array() += 4.0;
+  });
+  REQUIRE(report.iterations.size() >= 3);
+  const IterationRecord& second = report.iterations[1];
+  CHECK(second.decreased);
+  CHECK(second.relative_change < 0.0);
+  CHECK(std::any_of(second.events.begin(), second.events.end(), [](const std::string& e) { return e.find("log-likelihood decreased") != std::string::npos; }));
+  CHECK(report.decreases == 1);
+  CHECK(report.converged);  // at the third iteration, which increased again
+  CHECK(report.iterations.size() == 3);
+  CHECK_FALSE(report.iterations[2].decreased);
+}
+
+TEST_CASE("training sizes are checked against the data and floors must be finite and non-negative (D6, D11)", "[hmm][baum_welch]") {
+  std::mt19937_64 rng(32);
+  const GmmHmm truth = test::random_model(2, 1, 2, CovarianceType::full, rng);
+  const SequenceSet data = test::sample_set(truth, 2, 100, rng);  // 200 frames
+  CHECK_THROWS_WITH(initialize_model(data, 201, 1, CovarianceType::full, Topology::ergodic),
+                    Catch::Contains("N = 201 states × M = 1 mixtures is more components than the 200 training frames") &&
+                        Catch::Contains("N·M ≤ 200"));
+  CHECK_THROWS_WITH(initialize_model(data, 1000000000, 1, CovarianceType::full, Topology::ergodic), Catch::Contains("N·M ≤ 200"));
+  CHECK_THROWS_WITH(initialize_model(data, 20, 1000000, CovarianceType::full, Topology::ergodic), Catch::Contains("N·M ≤ 200"));
+  CHECK_THROWS_WITH(initialize_model(data, 65536, 65536, CovarianceType::full, Topology::ergodic), Catch::Contains("N·M ≤ 200"));
+  const SequenceSet two(RowMatrix::Random(2, 2), {2});
+  CHECK_THROWS_WITH(initialize_model(two, 50, 1, CovarianceType::full, Topology::ergodic), Catch::Contains("the 2 training frames"));
+  CHECK_NOTHROW(initialize_model(data, 200, 1, CovarianceType::diagonal, Topology::ergodic));
+  for (auto [floor, prior] : {std::pair{-1.0, 0.0}, std::pair{std::nan(""), 0.0}, std::pair{1e-3, -1.0}, std::pair{1e-3, double(INFINITY)}}) {
+    InitializationOptions init;
+    init.regularization = {floor, prior};
+    CHECK_THROWS_WITH(initialize_model(data, 2, 1, CovarianceType::full, Topology::ergodic, init), Catch::Contains("must be finite and ≥ 0"));
+    GmmHmm model = truth;
+    TrainingOptions o;
+    o.regularization = {floor, prior};
+    CHECK_THROWS_WITH(train(model, data, o), Catch::Contains("train: the") && Catch::Contains("must be finite and ≥ 0"));
+  }
+}
+
+TEST_CASE("wrongly sized outputs are refused in release builds too", "[hmm][emissions]") {
+  std::mt19937_64 rng(33);
+  const GmmHmm model = test::random_model(2, 2, 3, CovarianceType::full, rng);
+  const Emissions e(model);
+  Workspace w;
+  const RowMatrix frames = RowMatrix::Random(7, 3);
+  RowMatrix out(7, 4);
+  CHECK_NOTHROW(e.log_joint(frames, out, w));
+  RowMatrix small(6, 4), narrow(7, 3);
+  CHECK_THROWS_WITH(e.log_joint(frames, small, w), Catch::Contains("the output is 6×4, expected 7×4"));
+  CHECK_THROWS_WITH(e.log_densities(frames, narrow, w), Catch::Contains("the output is 7×3, expected 7×4"));
+}

@@ -39,3 +39,14 @@ TEST_CASE("block-tridiagonal solve equals a dense solve", "[kernels][block_tridi
   RowMatrix diagonal = -RowMatrix::Identity(2, 2), sub(0, 2), rhs = RowMatrix::Ones(1, 2);
   CHECK_FALSE(kernels::solve_block_tridiagonal(diagonal, sub, rhs));
 }
+
+TEST_CASE("block-tridiagonal shapes are checked in release builds too", "[kernels][block_tridiagonal]") {
+  RowMatrix diagonal = RowMatrix::Identity(6, 2), sub = RowMatrix::Zero(4, 2), rhs = RowMatrix::Ones(3, 2);
+  diagonal.middleRows(2, 2).setIdentity();
+  diagonal.middleRows(4, 2).setIdentity();
+  CHECK(avmap::kernels::solve_block_tridiagonal(diagonal, sub, rhs));
+  RowMatrix short_rhs = RowMatrix::Ones(4, 2);
+  CHECK_THROWS_WITH(avmap::kernels::solve_block_tridiagonal(diagonal, sub, short_rhs), Catch::Contains("the diagonal blocks are 6×2, expected 8×2"));
+  RowMatrix short_sub = RowMatrix::Zero(2, 2);
+  CHECK_THROWS_WITH(avmap::kernels::solve_block_tridiagonal(diagonal, short_sub, rhs), Catch::Contains("sub-diagonal blocks are 2×2, expected 4×2"));
+}

@@ -87,3 +87,18 @@ TEST_CASE("Gaussian caches reject inconsistent input", "[kernels][gaussian]") {
   CHECK_THROWS_AS(NaturalGaussians(means, lower), avmap::Error);
   CHECK_THROWS_AS(DiagonalGaussians(means, Eigen::MatrixXd::Zero(3, 2)), avmap::Error);
 }
+
+TEST_CASE("Gaussian caches refuse wrongly sized outputs in release builds too", "[kernels][gaussian]") {
+  const Eigen::MatrixXd means = Eigen::MatrixXd::Zero(3, 2);
+  const std::vector<Eigen::MatrixXd> lower(2, Eigen::MatrixXd::Identity(3, 3));
+  const RowMatrix frames = RowMatrix::Random(5, 3);
+  RowMatrix out(5, 2), wrong(4, 2);
+  Workspace w;
+  const CholeskyGaussians cholesky(means, lower);
+  const NaturalGaussians natural(means, lower);
+  const DiagonalGaussians diagonal(means, Eigen::MatrixXd::Ones(3, 2));
+  CHECK_NOTHROW(cholesky.log_densities(frames, out, w));
+  CHECK_THROWS_WITH(cholesky.log_densities(frames, wrong, w), Catch::Contains("the output is 4×2, expected 5×2"));
+  CHECK_THROWS_WITH(natural.log_densities(frames, wrong, w), Catch::Contains("NaturalGaussians::log_densities"));
+  CHECK_THROWS_WITH(diagonal.log_densities(RowMatrix::Random(5, 2), out, w), Catch::Contains("frames have 2 dimensions, the Gaussians 3"));
+}

@@ -49,3 +49,17 @@ TEST_CASE("factor_covariance recovers from singular covariances", "[kernels][reg
   CHECK(repair_variances(var) == 2);
   CHECK((var.array() > 0.0).all());
 }
+
+TEST_CASE("one Cholesky routine: sound factors pass, singular and indefinite matrices are named", "[kernels][regularize]") {
+  Eigen::MatrixXd spd(2, 2), singular(2, 2), indefinite(2, 2);
+  spd << 2, 1, 1, 2;
+  singular << 1, 1, 1, 1;
+  indefinite << 1, 2, 2, 1;
+  CHECK(avmap::kernels::try_cholesky(spd).has_value());
+  CHECK_FALSE(avmap::kernels::try_cholesky(singular).has_value());
+  CHECK_FALSE(avmap::kernels::try_cholesky(indefinite).has_value());
+  CHECK_FALSE(avmap::kernels::try_cholesky(Eigen::MatrixXd::Constant(2, 2, std::nan(""))).has_value());
+  const auto llt = avmap::kernels::cholesky(spd, "t");
+  CHECK((llt.matrixL().toDenseMatrix() * llt.matrixL().toDenseMatrix().transpose() - spd).norm() < 1e-12);
+  CHECK_THROWS_WITH(avmap::kernels::cholesky(singular, "model: covariance 3"), Catch::Contains("model: covariance 3: not positive definite"));
+}

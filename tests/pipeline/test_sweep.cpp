@@ -74,3 +74,21 @@ TEST_CASE("sweep rows read back by configuration; other columns are refused", "[
   io::write_file_atomically(path, header + "\n" + line + "\nCXYF,lms,lda,1,5\n");
   CHECK_THROWS_WITH(read_sweep_file(path, header), Catch::Contains("sweep.csv:3: row has 5 columns"));
 }
+
+TEST_CASE("a sweep file from before the event columns is read with those fields empty", "[pipeline][sweep]") {
+  const auto path = test::temp_dir("sweep") / "old.csv";
+  const std::string header = sweep_header({"test"}, {"MH"});
+  std::string old_header = header;
+  old_header.erase(old_header.find(",decreases,hmmi_cap_hits,hmmi_decreases"), 39);
+  const std::string old_row = "CXYF,lms,lda,1,5,1,full,0,17,1,-12.5,1.0,0.5,0.000,0.4,0.4,0.9,0.35";
+  io::write_file_atomically(path, old_header + "\n" + old_row + "\n");
+  bool upgraded = false;
+  const auto rows = read_sweep_file(path, header, &upgraded);
+  CHECK(upgraded);
+  REQUIRE(rows.size() == 1);
+  CHECK(rows.begin()->second == "CXYF,lms,lda,1,5,1,full,0,17,1,-12.5,1.0,0.5,0.000,,,,0.4,0.4,0.9,0.35");
+  CHECK(std::count(rows.begin()->second.begin(), rows.begin()->second.end(), ',') == std::count(header.begin(), header.end(), ','));
+  io::write_file_atomically(path, header + "\n" + rows.begin()->second + "\n");
+  CHECK(read_sweep_file(path, header, &upgraded).size() == 1);
+  CHECK_FALSE(upgraded);
+}
