@@ -2,6 +2,7 @@ find_package(Catch2 2 REQUIRED)
 include(Catch)
 
 add_library(avmap_test_main STATIC main.cpp)
+target_include_directories(avmap_test_main PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(avmap_test_main PUBLIC Catch2::Catch2)
 
 function(avmap_test name)
@@ -9,7 +10,9 @@ function(avmap_test name)
   target_link_libraries(${name} PRIVATE avmap_test_main avmap::pipeline avmap::io avmap::features avmap::hmm avmap::kernels PkgConfig::SNDFILE)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE AVMAP_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp")
-  catch_discover_tests(${name})
+  # Exit status 77 is a skip (tests/main.cpp), reported as such by ctest.
+  # --warn NoTests: a name that matches no test case fails instead of passing empty.
+  catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES SKIP_RETURN_CODE 77)
 endfunction()
 
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
@@ -20,23 +23,29 @@ avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file
 target_link_libraries(test_io PRIVATE PkgConfig::LIBZIP ZLIB::ZLIB)
 avmap_test(test_pipeline pipeline/test_sweep.cpp pipeline/test_synthetic_experiment.cpp pipeline/test_av_model.cpp pipeline/test_dataset.cpp)
 
-# Tests on the real corpora run when the data folder exists at configure time:
-# AVMAP_DATA (environment) or ../shared/data beside the source tree.
-if(DEFINED ENV{AVMAP_DATA})
-  set(AVMAP_DATA_DIR $ENV{AVMAP_DATA})
-else()
-  get_filename_component(AVMAP_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+# Tests on the real corpora are always built and registered; without the data
+# folder they report Skipped (exit status 77), never Passed. The folder is
+# AVMAP_DATA_DIR (cache), else AVMAP_DATA (environment), else ../shared/data
+# beside the source tree.
+if(NOT AVMAP_DATA_DIR)
+  if(DEFINED ENV{AVMAP_DATA})
+    set(AVMAP_DATA_DIR $ENV{AVMAP_DATA})
+  else()
+    get_filename_component(AVMAP_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+  endif()
 endif()
 if(EXISTS "${AVMAP_DATA_DIR}/stem-e2va")
-  avmap_test(test_corpus corpus/test_readers.cpp corpus/test_corpus.cpp)
-  target_compile_definitions(test_corpus PRIVATE AVMAP_DATA_DIR="${AVMAP_DATA_DIR}")
-  add_test(NAME cli_av COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_av.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_av ${AVMAP_DATA_DIR})
-  add_test(NAME readme_manifests COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_readme_manifests.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/readme_manifests ${AVMAP_DATA_DIR} ${PROJECT_SOURCE_DIR}/README.md)
-  add_test(NAME cli_formats COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_formats.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_formats ${AVMAP_DATA_DIR})
   message(STATUS "avmap: corpus tests use ${AVMAP_DATA_DIR}")
 else()
-  message(STATUS "avmap: no corpus at ${AVMAP_DATA_DIR}; corpus tests are not built")
+  message(STATUS "avmap: no corpus at ${AVMAP_DATA_DIR}; the corpus tests will report Skipped")
 endif()
+avmap_test(test_corpus corpus/test_readers.cpp corpus/test_corpus.cpp)
+target_compile_definitions(test_corpus PRIVATE AVMAP_DATA_DIR="${AVMAP_DATA_DIR}")
+set(avmap_data_tests cli_av cli_formats readme_manifests)
+add_test(NAME cli_av COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_av.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_av ${AVMAP_DATA_DIR})
+add_test(NAME cli_formats COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_formats.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_formats ${AVMAP_DATA_DIR})
+add_test(NAME readme_manifests COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_readme_manifests.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/readme_manifests ${AVMAP_DATA_DIR} ${PROJECT_SOURCE_DIR}/README.md)
+set_tests_properties(${avmap_data_tests} PROPERTIES SKIP_RETURN_CODE 77)
 
 add_test(NAME cli_hostile COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_hostile.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_hostile)
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli)

@@ -1,14 +1,18 @@
 // Helpers shared by the tests: random models and data.
 #pragma once
 
+#include "skip.hpp"
+
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sample.hpp"
 #include "avmap/hmm/sequences.hpp"
 
 #include <Eigen/Dense>
 
+#include <atomic>
 #include <filesystem>
 #include <random>
+#include <string>
 
 namespace avmap::test {
 

@@ -17,3 +17,10 @@ finish() {
   echo "$passes passed, $failures failed"
   [ "$failures" -eq 0 ]
 }
+# A test that needs the corpora exits with 77 (ctest: Skipped) when they are absent.
+require_data() {
+  if [ ! -d "$1/stem-e2va" ] || [ ! -d "$1/fixtures" ]; then
+    echo "SKIPPED: no corpora at $1 (set AVMAP_DATA or give scripts/test.sh the data folder)"
+    exit 77
+  fi
+}

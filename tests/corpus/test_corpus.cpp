@@ -67,7 +67,7 @@ TEST_CASE("a length mismatch beyond the tolerance names both files and durations
   CHECK(u.audio_seconds == Approx(2.218).margin(1e-3));
 }
 
-TEST_CASE("the corpus policy skips unusable utterances and says why; strict makes them errors", "[pipeline][corpus][policy]") {
+TEST_CASE("the corpus policy skips unusable utterances and says why, and strict makes them errors", "[pipeline][corpus][policy]") {
   const auto dir = test::temp_dir("policy");
   const auto stem = kData / "stem-e2va";
   // Three STEM-E2VA utterances and the MOCHA-like mismatch made by hand: one's motion is missing.

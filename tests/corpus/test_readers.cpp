@@ -11,6 +11,8 @@ using namespace avmap;
 
 namespace {
 const std::filesystem::path kData = AVMAP_DATA_DIR;
+// Every test here reads the data folder: without it they all report Skipped.
+const bool kNeedsData = test::require_folder(kData / "stem-e2va");
 }
 
 TEST_CASE("STEM-E2VA: MAT motion at 250 Hz, 42 channels, matching its audio", "[io][corpus][stem]") {
@@ -42,7 +44,7 @@ TEST_CASE("Haskins MVIEW: struct of 8 sensors at 100 Hz with 44.1 kHz audio", "[
   CHECK(m.samples.allFinite());
 }
 
-TEST_CASE("MOCHA-TIMIT ASCII EMA: 18 channels at 500 Hz in mm; its audio is longer", "[io][corpus][mocha]") {
+TEST_CASE("MOCHA-TIMIT ASCII EMA: 18 channels at 500 Hz in mm — its audio is longer", "[io][corpus][mocha]") {
   const io::Motion m = io::read_mocha_ema(kData / "fixtures/mocha-timit/fsew0_001.ema");
   CHECK(m.rate == 500.0);
   CHECK(m.samples.rows() == 966);

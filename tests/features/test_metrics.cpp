@@ -31,7 +31,7 @@ TEST_CASE("NMSE and correlation of known predictions", "[features][metrics]") {
   CHECK_THROWS_AS(score(truth.topRows(3), truth), avmap::Error);
 }
 
-TEST_CASE("pooled scores weight every frame; the mean filter averages three frames", "[features][metrics]") {
+TEST_CASE("pooled scores weight every frame — the mean filter averages three frames", "[features][metrics]") {
   RowMatrix a(3, 1), b(5, 1);
   a << 0, 1, 2;
   b << 5, 6, 7, 8, 9;

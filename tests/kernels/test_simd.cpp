@@ -2,6 +2,8 @@
 // compiled target the CPU supports, over sizes that exercise loop tails.
 #include "avmap/kernels/simd.hpp"
 
+#include "test_support.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -24,12 +26,18 @@ std::vector<double> random_values(std::size_t n, std::mt19937_64& rng, bool with
   return x;
 }
 
-std::vector<SimdTarget> available_targets() {
-  std::vector<SimdTarget> out;
-  for (SimdTarget t : {SimdTarget::sse2, SimdTarget::avx2, SimdTarget::avx512})
-    if (target_available(t)) out.push_back(t);
-  return out;
-}
+// Each kernel test runs once per compiled target, as its own test case; a
+// target this CPU lacks reports Skipped (never a silent pass).
+#define AVMAP_FOR_EACH_TARGET(title, body)                                                         \
+  TEST_CASE(title " [SSE2]", "[kernels][simd][sse2]") { body(SimdTarget::sse2); }                \
+  TEST_CASE(title " [AVX2+FMA]", "[kernels][simd][avx2]") {                                      \
+    if (!target_available(SimdTarget::avx2)) AVMAP_SKIP("this CPU has no AVX2+FMA");             \
+    body(SimdTarget::avx2);                                                                      \
+  }                                                                                              \
+  TEST_CASE(title " [AVX-512]", "[kernels][simd][avx512]") {                                     \
+    if (!target_available(SimdTarget::avx512)) AVMAP_SKIP("this CPU has no AVX-512 (F, CD, DQ, BW)"); \
+    body(SimdTarget::avx512);                                                                    \
+  }
 }  // namespace
 
 TEST_CASE("the dispatched target is available and compiled", "[kernels][simd]") {
@@ -38,9 +46,10 @@ TEST_CASE("the dispatched target is available and compiled", "[kernels][simd]") 
   REQUIRE(target_available(SimdTarget::sse2));
 }
 
-TEST_CASE("SIMD log-sum-exp, max, sum and exp equal their references over awkward sizes", "[kernels][simd]") {
+namespace {
+void check_span_kernels(SimdTarget target) {
   std::mt19937_64 rng(42);
-  for (SimdTarget target : available_targets()) {
+  {
     const KernelTable& k = kernel_table(target);
     for (std::size_t n : kSizes) {
       for (bool neg_inf : {false, true}) {
@@ -74,8 +83,8 @@ TEST_CASE("SIMD log-sum-exp, max, sum and exp equal their references over awkwar
   }
 }
 
-TEST_CASE("log-sum-exp edge cases", "[kernels][simd]") {
-  for (SimdTarget target : available_targets()) {
+void check_log_sum_exp_edges(SimdTarget target) {
+  {
     const KernelTable& k = kernel_table(target);
     INFO("target " << target_name(target));
     std::vector<double> empty;
@@ -94,10 +103,10 @@ TEST_CASE("log-sum-exp edge cases", "[kernels][simd]") {
   }
 }
 
-TEST_CASE("SIMD max-plus Viterbi step equals its reference", "[kernels][simd]") {
+void check_max_plus(SimdTarget target) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-20.0, 0.0);
-  for (SimdTarget target : available_targets()) {
+  {
     const KernelTable& k = kernel_table(target);
     for (std::size_t n : kSizes) {
       if (n == 0) continue;
@@ -124,3 +133,8 @@ TEST_CASE("SIMD max-plus Viterbi step equals its reference", "[kernels][simd]") 
     }
   }
 }
+}  // namespace
+
+AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp, max, sum and exp equal their references over awkward sizes", check_span_kernels)
+AVMAP_FOR_EACH_TARGET("log-sum-exp edge cases", check_log_sum_exp_edges)
+AVMAP_FOR_EACH_TARGET("SIMD max-plus Viterbi step equals its reference", check_max_plus)

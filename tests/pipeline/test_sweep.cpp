@@ -47,7 +47,7 @@ TEST_CASE("a sweep grid expands to every combination once", "[io][sweep]") {
   CHECK_THROWS_WITH(g.expand(), Catch::Contains("no methods"));
 }
 
-TEST_CASE("sweep rows read back by configuration; other columns are refused", "[io][sweep]") {
+TEST_CASE("sweep rows read back by configuration — other columns are refused", "[io][sweep]") {
   const auto path = test::temp_dir("sweep") / "sweep.csv";
   std::filesystem::remove(path);
   const std::string header = sweep_header({"validation", "test"}, {"MH", "MW"});

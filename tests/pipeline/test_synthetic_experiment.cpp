@@ -24,7 +24,7 @@ Scores run(const SyntheticCase& c) {
 }
 }  // namespace
 
-TEST_CASE("synthetic data: all methods map 1:1 and 2:1; one-to-many 1:2 defeats them", "[pipeline][synthetic]") {
+TEST_CASE("synthetic data: all methods map 1:1 and 2:1 — one-to-many 1:2 defeats them", "[pipeline][synthetic]") {
   const auto cases = paper_synthetic_cases();
   REQUIRE(cases.size() == 4);
   const Scores one = run(cases[0]), two = run(cases[1]), half = run(cases[2]), half_no_switch = run(cases[3]);
