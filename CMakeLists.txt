@@ -37,7 +37,10 @@ if(AVMAP_NATIVE)
   add_compile_options(-march=native)
 endif()
 # -Wno-maybe-uninitialized: GCC 12 false positives inside its own AVX-512 intrinsic headers.
-add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized -Wno-missing-field-initializers)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)

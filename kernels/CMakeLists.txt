@@ -13,7 +13,11 @@ add_library(avmap_kernels
 )
 # Every build compiles all targets, so that each can be tested where the CPU has it.
 set_source_files_properties(src/simd_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-set_source_files_properties(src/simd_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512cd;-mavx512dq;-mavx512bw;-mfma;-Wno-uninitialized;-Wno-maybe-uninitialized")
+set(avmap_avx512_options -mavx512f -mavx512cd -mavx512dq -mavx512bw -mfma -Wno-uninitialized)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  list(APPEND avmap_avx512_options -Wno-maybe-uninitialized)
+endif()
+set_source_files_properties(src/simd_avx512.cpp PROPERTIES COMPILE_OPTIONS "${avmap_avx512_options}")
 target_include_directories(avmap_kernels PUBLIC include)
 # xsimd is header-only; take its include path only (Debian's target also asks for xtl).
 target_include_directories(avmap_kernels PRIVATE $<TARGET_PROPERTY:xsimd,INTERFACE_INCLUDE_DIRECTORIES>)

@@ -26,6 +26,19 @@ struct Simd {
     return Batch::load_aligned(buffer);
   }
 
+  // e^x for every lane. xsimd's exp converts its range-reduced argument to
+  // an integer, and for ±inf or NaN that conversion is undefined behaviour
+  // (UBSan catches it on targets without a vector double→int64
+  // instruction). So the argument is first clamped to [kExpLow, kExpHigh],
+  // where e^x is already 0 below (e^−745.2 is under the smallest subnormal)
+  // and +inf above (e^709.8 overflows), and NaN lanes are put back after.
+  static constexpr double kExpLow = -746.0, kExpHigh = 710.0;
+  static Batch exp(const Batch& x) noexcept {
+    const auto nan = xsimd::isnan(x);
+    const Batch clamped = xsimd::select(nan, Batch(0.0), xsimd::min(xsimd::max(x, Batch(kExpLow)), Batch(kExpHigh)));
+    return xsimd::select(nan, x, xsimd::exp(clamped));
+  }
+
   static double max(const double* x, std::size_t n) noexcept {
     Batch best(-kInf);
     std::size_t i = 0;
@@ -57,18 +70,18 @@ struct Simd {
     const Batch shift(m);
     Batch acc(0.0);
     std::size_t i = 0;
-    for (; i + kWidth <= n; i += kWidth) acc += xsimd::exp(Batch::load_unaligned(x + i) - shift);
-    if (i < n) acc += xsimd::exp(load_tail(x + i, n - i, -kInf) - shift);
+    for (; i + kWidth <= n; i += kWidth) acc += exp(Batch::load_unaligned(x + i) - shift);
+    if (i < n) acc += exp(load_tail(x + i, n - i, -kInf) - shift);
     return m + std::log(xsimd::hadd(acc));  // NaN in x propagates through exp.
   }
 
   static void exp_shifted(const double* x, std::size_t n, double shift, double* y) noexcept {
     const Batch s(shift);
     std::size_t i = 0;
-    for (; i + kWidth <= n; i += kWidth) xsimd::exp(Batch::load_unaligned(x + i) - s).store_unaligned(y + i);
+    for (; i + kWidth <= n; i += kWidth) exp(Batch::load_unaligned(x + i) - s).store_unaligned(y + i);
     if (i < n) {
       alignas(64) double lanes[kWidth];
-      xsimd::exp(load_tail(x + i, n - i, -kInf) - s).store_aligned(lanes);
+      exp(load_tail(x + i, n - i, -kInf) - s).store_aligned(lanes);
       for (std::size_t k = 0; i + k < n; ++k) y[i + k] = lanes[k];
     }
   }

@@ -163,7 +163,7 @@ TEST_CASE("mismatched, empty and wrongly shaped mapper input gets clear errors",
   const auto data = features::make_synthetic(g);
   const SequenceSet audio = to_set(data.audio);
   std::vector<RowMatrix> short_visual = data.visual;
-  short_visual[1] = short_visual[1].topRows(49);
+  short_visual[1] = short_visual[1].topRows(49).eval();  // eval: the source is the destination
   MapperOptions o;
   o.states = 3;
   CHECK_THROWS_WITH(train_mapper(audio, to_set(short_visual), o),
