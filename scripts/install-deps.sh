@@ -5,6 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config
+  clang libclang-rt-14-dev
   libeigen3-dev libtbb-dev libxsimd-dev
   catch2 libbenchmark-dev
   libfmt-dev libcli11-dev nlohmann-json3-dev

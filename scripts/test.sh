@@ -1,15 +1,45 @@
 #!/usr/bin/env bash
-# The whole test suite: installs what is missing, builds the native and the
-# portable configuration, and runs every test in both.
+# The whole test suite: installs what is missing, builds the native
+# configuration (GCC, -march=native) and the sanitize one (clang, portable,
+# ASan + UBSan, with the fuzz harnesses), and runs every test in both, the
+# fuzzers for a short time each. Fails when a test fails, when ctest finds no
+# tests, and, when DATA_DIR is given, when any test was skipped.
 # Usage: scripts/test.sh [DATA_DIR]   (DATA_DIR: the corpora, e.g. ../shared/data)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-if [[ $# -ge 1 && -n "$1" ]]; then export AVMAP_DATA=$(cd "$1" && pwd); fi
+data=$root/../shared/data   # the default place; the corpus tests skip when it is absent
+strict=0
+if [[ $# -ge 1 && -n "$1" ]]; then
+  [[ -d $1 ]] || { echo "test: no data folder $1" >&2; exit 1; }
+  data=$(cd "$1" && pwd)
+  strict=1
+fi
+[[ -d $data ]] && data=$(cd "$data" && pwd)
 bash "$root/scripts/install-deps.sh"
-for flavour in native portable; do
+# Sanitizer reports end the test that triggers them, with a stack.
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0
+summary=()
+for flavour in native sanitize; do
   echo "== $flavour build"
-  bash "$root/scripts/build.sh" "$flavour" -DAVMAP_BUILD_BENCH=ON
-  dir=$root/build; [[ $flavour == portable ]] && dir=$root/build-portable
+  extra=()
+  [[ $flavour == native ]] && extra=(-DAVMAP_BUILD_BENCH=ON)
+  # Tests are forced on (a `scripts/run.sh` configure turns them off) and the data folder is set every time.
+  bash "$root/scripts/build.sh" "$flavour" -DAVMAP_BUILD_TESTS=ON "-DAVMAP_DATA_DIR=$data" "${extra[@]}"
+  dir=$root/build; [[ $flavour == sanitize ]] && dir=$root/build-sanitize
   echo "== $flavour tests"
-  (cd "$dir" && ctest --output-on-failure -j "$(nproc)")
+  log=$dir/ctest.log
+  status=0
+  (cd "$dir" && ctest --output-on-failure --no-tests=error -j "$(nproc)") 2>&1 | tee "$log" || status=$?
+  [[ $status -eq 0 ]] || { echo "test: $flavour tests failed" >&2; exit 1; }
+  total=$(grep -o 'tests passed, [0-9]* tests failed out of [0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
+  skipped=$(grep -c '(Skipped)$' "$log" || true)
+  [[ ${total:-0} -gt 0 ]] || { echo "test: $flavour: no tests ran" >&2; exit 1; }
+  summary+=("$flavour: $total tests, $((total - skipped)) passed, $skipped skipped")
+  if [[ $strict -eq 1 && $skipped -gt 0 ]]; then
+    echo "test: $flavour: $skipped test(s) skipped although the data folder $data was given:" >&2
+    grep '(Skipped)$' "$log" >&2
+    exit 1
+  fi
 done
+printf 'test: %s\n' "${summary[@]}"

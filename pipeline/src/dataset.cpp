@@ -46,8 +46,10 @@ Loaded compute(const Corpus& corpus, const Utterance& u, const FrontEnd& front_e
   return out;
 }
 
-// A cache entry's matrices as streams, or the reason they cannot be.
-std::optional<std::string> from_entry(std::map<std::string, RowMatrix>& m, const Corpus& corpus, const FrontEnd& f, Loaded& out) {
+}  // namespace
+
+std::variant<CachedStreams, std::string> streams_from_cache_entry(std::map<std::string, RowMatrix> m, const Corpus& corpus,
+                                                                  const FrontEnd& f) {
   const auto& a = f.audio;
   const std::pair<const char*, Eigen::Index> shapes[] = {{"pp", 2},
                                                          {"lpc", a.order},
@@ -65,18 +67,18 @@ std::optional<std::string> from_entry(std::map<std::string, RowMatrix>& m, const
     if (!it->second.allFinite()) return fmt::format("member '{}' holds NaN or infinite values", name);
   }
   const auto d = m.find("durations");
-  if (d == m.end() || d->second.size() != 2 || !d->second.allFinite() || !(d->second.minCoeff() >= 0.0))
+  if (d == m.end() || d->second.size() != 2 || !d->second.allFinite() || !(d->second.minCoeff() >= 0.0) ||
+      !(d->second.maxCoeff() < 1e7))
     return std::string("no valid member 'durations'");
   const Eigen::Index expected = frame_count(f, std::min(d->second(0, 0), d->second(0, 1)));
   if (frames != expected) return fmt::format("{} frames, but its durations make {}", frames, expected);
-  out.streams.audio = {std::move(m["pp"]), std::move(m["lpc"]), std::move(m["lsf"]), std::move(m["mfcc"]), std::move(m["pcbf"])};
-  out.streams.visual = std::move(m["visual"]);
+  CachedStreams out;
+  out.audio = {std::move(m["pp"]), std::move(m["lpc"]), std::move(m["lsf"]), std::move(m["mfcc"]), std::move(m["pcbf"])};
+  out.visual = std::move(m["visual"]);
   out.audio_seconds = d->second(0, 0);
   out.motion_seconds = d->second(0, 1);
-  return std::nullopt;
+  return out;
 }
-
-}  // namespace
 
 std::vector<std::string> Dataset::ids() const {
   std::vector<std::string> out;
@@ -123,8 +125,17 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
           key = FeatureCache::key({u.audio, u.motion}, settings);
           std::string problem;
           if (auto entry = cache->load(key, &problem)) {
-            if (auto bad = from_entry(*entry, corpus, o.front_end, loaded)) problem = fmt::format("{}: {}", cache->path_of(key).string(), *bad);
-            else hit = true;
+            auto streams = streams_from_cache_entry(std::move(*entry), corpus, o.front_end);
+            if (auto* bad = std::get_if<std::string>(&streams)) {
+              problem = fmt::format("{}: {}", cache->path_of(key).string(), *bad);
+            } else {
+              auto& c = std::get<CachedStreams>(streams);
+              loaded.streams.audio = std::move(c.audio);
+              loaded.streams.visual = std::move(c.visual);
+              loaded.audio_seconds = c.audio_seconds;
+              loaded.motion_seconds = c.motion_seconds;
+              hit = true;
+            }
           }
           if (!problem.empty()) warnings[i] = fmt::format("damaged feature-cache entry for {} ({}); recomputed", u.id, problem);
         }

@@ -11,8 +11,11 @@
 #include <cstddef>
 #include <filesystem>
 #include <functional>
+#include <map>
+#include <optional>
 #include <string>
 #include <string_view>
+#include <variant>
 #include <vector>
 
 namespace avmap::pipeline {
@@ -68,5 +71,18 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
 // The check load_dataset applies to a loaded utterance's frame count: a
 // reason when it is shorter than the context window needs.
 std::optional<std::string> too_short(const FrontEnd& front_end, Eigen::Index frames);
+
+// A feature-cache entry's matrices as one utterance's streams (its audio
+// features, visual vector and the two durations before cutting), or the
+// reason they cannot be: a missing member, shapes that disagree with each
+// other, the front end, the layout or the durations, non-finite values.
+// load_dataset treats any reason as a miss.
+struct CachedStreams {
+  features::AudioFeatures audio;
+  RowMatrix visual;
+  double audio_seconds = 0.0, motion_seconds = 0.0;
+};
+std::variant<CachedStreams, std::string> streams_from_cache_entry(std::map<std::string, RowMatrix> entry, const Corpus& corpus,
+                                                                  const FrontEnd& front_end);
 
 }  // namespace avmap::pipeline
