@@ -234,7 +234,7 @@ void run_synth(const SynthOptions& o, const Output& output) {
               {"method", hmm::to_string(model.mapper.method)}};
     if (model.mapper.method == hmm::MappingMethod::hmmi)
       j["hmmi"] = {{"iterations", r.report.hmmi_iterations}, {"converged", r.report.hmmi_converged},
-                   {"log_likelihoods", r.report.log_likelihoods}};
+                   {"decreases", r.report.hmmi_decreases}, {"log_likelihoods", r.report.log_likelihoods}};
     if (!file.empty()) j["output"] = file;
     return j;
   };
@@ -253,14 +253,15 @@ void run_synth(const SynthOptions& o, const Output& output) {
   std::error_code ec;
   std::filesystem::create_directories(o.out_dir, ec);
   if (ec) fail("{}: cannot create the output folder: {}", o.out_dir, ec.message());
-  std::string summary = "utterance,source,frames,seconds,hmmi_iterations,hmmi_converged,log_likelihood,output\n";
+  std::string summary = "utterance,source,frames,seconds,hmmi_iterations,hmmi_converged,hmmi_decreases,log_likelihood,output\n";
   for (const auto* r : done) {
     const std::string file = (std::filesystem::path(o.out_dir) / (r->id + ".csv")).string();
     io::write_file_atomically(file, trajectory_csv(model, *r->prediction));
     const auto frames = r->prediction->components.rows();
     const auto& ll = r->report.log_likelihoods;
-    summary += fmt::format("{},{},{},{:.4f},{},{},{},{}\n", r->id, r->source, frames, double(frames) / rate, r->report.hmmi_iterations,
-                           r->report.hmmi_converged ? 1 : 0, ll.empty() ? std::string() : fmt::format("{:.10g}", ll.back()), file);
+    summary += fmt::format("{},{},{},{:.4f},{},{},{},{},{}\n", r->id, r->source, frames, double(frames) / rate, r->report.hmmi_iterations,
+                           r->report.hmmi_converged ? 1 : 0, r->report.hmmi_decreases,
+                           ll.empty() ? std::string() : fmt::format("{:.10g}", ll.back()), file);
     if (output.json) print_json(report_json(*r, file));
   }
   const std::string summary_file = (std::filesystem::path(o.out_dir) / "summary.csv").string();
