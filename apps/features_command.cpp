@@ -10,6 +10,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 
@@ -38,8 +39,10 @@ void run_features(const FeaturesOptions& o, const Output& output) {
   const pipeline::FrontEnd front_end = o.front_end.resolve(who);
   const bool context = parse_switch(o.context, who);
   const bool visual = o.set == "visual" || o.set == "articulators";
-  if (!visual && o.set != "lda") pipeline::check_feature_set_name(o.set, who);
   if (o.set == "lda") fail("features: 'lda' is fitted on a training split; dump 'comb' or train a model");
+  if (!visual && (o.set == "lda" || std::find(pipeline::feature_set_names().begin(), pipeline::feature_set_names().end(), o.set) ==
+                                        pipeline::feature_set_names().end()))
+    fail("features: unknown set '{}' (expected one of pp, lpc, lsf, mfcc, pcbf, comb, visual, articulators)", o.set);
   features::AudioFeatures audio;
   RowMatrix values;
   std::vector<std::string> names;
