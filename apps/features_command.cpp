@@ -40,8 +40,8 @@ void run_features(const FeaturesOptions& o, const Output& output) {
   const bool context = parse_switch(o.context, who);
   const bool visual = o.set == "visual" || o.set == "articulators";
   if (o.set == "lda") fail("features: 'lda' is fitted on a training split; dump 'comb' or train a model");
-  if (!visual && (o.set == "lda" || std::find(pipeline::feature_set_names().begin(), pipeline::feature_set_names().end(), o.set) ==
-                                        pipeline::feature_set_names().end()))
+  const auto& sets = pipeline::feature_set_names();
+  if (!visual && std::find(sets.begin(), sets.end(), o.set) == sets.end())
     fail("features: unknown set '{}' (expected one of pp, lpc, lsf, mfcc, pcbf, comb, visual, articulators)", o.set);
   features::AudioFeatures audio;
   RowMatrix values;
