@@ -22,7 +22,6 @@
 namespace avmap::hmm {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr Eigen::Index kFrameTask = 512;  // frames per log-density task
 enum Slot : std::size_t { kStatePosteriors = 8, kGathered = 9, kGatheredWeights = 10 };
 

@@ -19,7 +19,6 @@
 namespace avmap::hmm {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 void check_audio(const CrossModalHmm& m, ConstRowMatrixRef audio, std::string_view who) {
   if (audio.rows() < 1) fail("{}: the audio sequence is empty", who);
