@@ -37,17 +37,37 @@ void check_data(const GmmHmm& model, const SequenceSet& data, std::string_view w
   if (data.dim() != model.dim) fail("{}: data have {} dimensions, the model {}", who, data.dim(), model.dim);
 }
 
-// Phase 1: log_joint(t, k) = log c_k + log N(x_t; k) for all frames.
-void compute_log_joint(const Emissions& emissions, const SequenceSet& data, RowMatrix& log_joint, Workspaces& workspaces) {
-  const Eigen::Index total = data.total_frames();
+// The sequences [first, last) of `data` and their frames [frame_begin, frame_end).
+struct SequenceRange {
+  Eigen::Index first = 0, last = 0;
+  Eigen::Index frame_begin = 0, frame_end = 0;
+  Eigen::Index frames() const { return frame_end - frame_begin; }
+};
+
+SequenceRange whole(const SequenceSet& data) { return {0, data.size(), 0, data.total_frames()}; }
+
+SequenceRange sequences_of_blocks(const SequenceSet& data, const std::vector<Eigen::Index>& bounds, Eigen::Index first_block,
+                                  Eigen::Index last_block) {
+  SequenceRange r;
+  r.first = bounds[std::size_t(first_block)];
+  r.last = bounds[std::size_t(last_block)];
+  r.frame_begin = r.first < data.size() ? data.offset(r.first) : data.total_frames();
+  r.frame_end = r.last < data.size() ? data.offset(r.last) : data.total_frames();
+  return r;
+}
+
+// Phase 1: log_joint(t − frame_begin, k) = log c_k + log N(x_t; k) for the frames of `range`.
+void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range, RowMatrix& log_joint,
+                       Workspaces& workspaces) {
+  const Eigen::Index total = range.frames();
   log_joint.resize(total, emissions.components());
   const Eigen::Index tasks = (total + kFrameTask - 1) / kFrameTask;
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tasks, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tasks, 1), [&](const tbb::blocked_range<Eigen::Index>& tasks_range) {
     Workspace& w = workspaces.local();
-    for (Eigen::Index b = range.begin(); b < range.end(); ++b) {
+    for (Eigen::Index b = tasks_range.begin(); b < tasks_range.end(); ++b) {
       const Eigen::Index begin = b * kFrameTask;
       const Eigen::Index rows = std::min(kFrameTask, total - begin);
-      emissions.log_joint(data.frames().middleRows(begin, rows), log_joint.middleRows(begin, rows), w);
+      emissions.log_joint(data.frames().middleRows(range.frame_begin + begin, rows), log_joint.middleRows(begin, rows), w);
     }
   });
 }
@@ -57,26 +77,27 @@ struct SequenceOutcome {
   bool fell_back = false;
 };
 
-// Phase 2: forward-backward per sequence; log_joint rows become component
-// posteriors. transitions/initial, when given, receive each sequence's
-// expected transition counts and first-frame state posterior.
+// Phase 2: forward-backward per sequence of `range`; log_joint rows become
+// component posteriors. transitions/initial, when given, receive each
+// sequence's expected transition counts and first-frame state posterior
+// (indexed by sequence number in `data`).
 std::vector<SequenceOutcome> run_forward_backward(const Chain& chain, int mixtures, const Emissions& emissions,
-                                                  const SequenceSet& data, RowMatrix& log_joint,
+                                                  const SequenceSet& data, const SequenceRange& range, RowMatrix& log_joint,
                                                   std::vector<Eigen::MatrixXd>* transitions,
                                                   std::vector<Eigen::VectorXd>* initial, Workspaces& workspaces) {
   const int n = chain.states;
-  std::vector<SequenceOutcome> outcomes(std::size_t(data.size()));
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+  std::vector<SequenceOutcome> outcomes(std::size_t(range.last - range.first));
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(range.first, range.last, 1), [&](const tbb::blocked_range<Eigen::Index>& sequences) {
     Workspace& w = workspaces.local();
     Eigen::MatrixXd scratch_counts(n, n);
-    for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
+    for (Eigen::Index s = sequences.begin(); s < sequences.end(); ++s) {
       const Eigen::Index length = data.length(s);
-      auto block = log_joint.middleRows(data.offset(s), length);
+      auto block = log_joint.middleRows(data.offset(s) - range.frame_begin, length);
       RowMap state_posteriors(w.reserve(std::size_t(length * n), kStatePosteriors), length, n);
       Eigen::MatrixXd& counts = transitions ? (*transitions)[std::size_t(s)] : scratch_counts;
       counts.setZero(n, n);
       ForwardBackwardResult r = forward_backward(chain, mixtures, block, state_posteriors, counts, w);
-      SequenceOutcome& outcome = outcomes[std::size_t(s)];
+      SequenceOutcome& outcome = outcomes[std::size_t(s - range.first)];
       if (r.underflow) {
         emissions.log_joint(data.sequence(s), block, w);
         counts.setZero();
@@ -90,32 +111,57 @@ std::vector<SequenceOutcome> run_forward_backward(const Chain& chain, int mixtur
   return outcomes;
 }
 
-// Phase 3. posteriors is T×K (frame-major). Components are taken in chunks
-// of up to 8 (one cache line of a posterior row); one task scans all frames
-// for its chunk, listing each component's kept frames, then reduces each
-// component's statistics in frame order: the result does not depend on
-// how chunks are spread over threads.
-ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteriors, CovarianceType type,
-                               double threshold, const Eigen::MatrixXd* centers, Workspaces& workspaces) {
+// One statistics block's sums, as a flat vector (so that processes can share
+// them): [log-likelihood, S fell-back flags, transitions N×N (row-major),
+// first-frame posteriors N, occupancy K, kept mass K, kept pairs K,
+// Σγx K×d, second moments K×m], m = d(d+1)/2 (the lower triangle, by
+// columns) for full covariances and d for diagonal ones. The second moments
+// are about the block's own mean, or about `centers` when given.
+struct BlockLayout {
+  Eigen::Index n = 0, k = 0, d = 0, moments = 0, sequences = 0;
+  BlockLayout(const GmmHmm& model, Eigen::Index sequences_in_block)
+      : n(model.states), k(model.components()), d(model.dim),
+        moments(model.covariance == CovarianceType::full ? model.dim * (model.dim + 1) / 2 : model.dim),
+        sequences(sequences_in_block) {}
+  BlockLayout(Eigen::Index components, Eigen::Index dim, CovarianceType type, Eigen::Index sequences_in_block)
+      : n(0), k(components), d(dim), moments(type == CovarianceType::full ? dim * (dim + 1) / 2 : dim), sequences(sequences_in_block) {}
+  Eigen::Index fell_back() const { return 1; }
+  Eigen::Index transitions() const { return 1 + sequences; }
+  Eigen::Index initial() const { return transitions() + n * n; }
+  Eigen::Index occupancy() const { return initial() + n; }
+  Eigen::Index mass() const { return occupancy() + k; }
+  Eigen::Index kept() const { return mass() + k; }
+  Eigen::Index sums() const { return kept() + k; }
+  Eigen::Index second() const { return sums() + k * d; }
+  Eigen::Index size() const { return second() + k * moments; }
+};
+
+// Phase 3 for the blocks of `range`: each block's component statistics into
+// its slice of `out` (block b at offsets[b] − offsets[first_block]).
+// posteriors holds the frames of `range` (frame-major). Components are taken
+// in chunks of up to 8 (one cache line of a posterior row); one task does one
+// chunk of one block, listing each component's kept frames in frame order:
+// the result does not depend on how tasks are spread over threads.
+void accumulate_blocks(const SequenceSet& data, const SequenceRange& range, const RowMatrix& posteriors, CovarianceType type,
+                       double threshold, const Eigen::MatrixXd* centers, const std::vector<Eigen::Index>& bounds,
+                       Eigen::Index first_block, Eigen::Index last_block, const std::vector<BlockLayout>& layouts,
+                       const std::vector<std::size_t>& offsets, double* out, Workspaces& workspaces) {
   const Eigen::Index k_count = posteriors.cols();
-  const Eigen::Index total = posteriors.rows();
   const Eigen::Index d = data.dim();
   const bool full = type == CovarianceType::full;
-  ComponentStatistics stats;
-  stats.occupancy.resize(k_count);
-  stats.means.resize(d, k_count);
-  if (full)
-    stats.covariances.assign(std::size_t(k_count), Eigen::MatrixXd());
-  else
-    stats.variances.resize(d, k_count);
-  std::vector<Eigen::Index> kept(std::size_t(k_count), 0);
   constexpr Eigen::Index kMaxChunk = 8;
   const Eigen::Index chunk = std::clamp<Eigen::Index>(k_count / 8, 1, kMaxChunk);
   const Eigen::Index chunks = (k_count + chunk - 1) / chunk;
+  const Eigen::Index blocks = last_block - first_block;
   const double* frames = data.frames().data();
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, chunks, 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, chunks * blocks, 1), [&](const tbb::blocked_range<Eigen::Index>& tasks) {
     Workspace& w = workspaces.local();
-    for (Eigen::Index c = range.begin(); c < range.end(); ++c) {
+    for (Eigen::Index task = tasks.begin(); task < tasks.end(); ++task) {
+      const Eigen::Index b = first_block + task / chunks, c = task % chunks;
+      const SequenceRange block = sequences_of_blocks(data, bounds, b, b + 1);
+      const Eigen::Index t0 = block.frame_begin - range.frame_begin, total = block.frames();
+      const BlockLayout& layout = layouts[std::size_t(b)];
+      double* stats = out + (offsets[std::size_t(b)] - offsets[std::size_t(first_block)]);
       const Eigen::Index k0 = c * chunk;
       const Eigen::Index ks = std::min(chunk, k_count - k0);
       // Kept frames and weights of component k0 + j at [j·T, j·T + count_j).
@@ -124,11 +170,11 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
       Eigen::Index count[kMaxChunk] = {};
       double occupancy[kMaxChunk] = {};
       for (Eigen::Index t = 0; t < total; ++t) {
-        const double* g = posteriors.row(t).data() + k0;
+        const double* g = posteriors.row(t0 + t).data() + k0;
         for (Eigen::Index j = 0; j < ks; ++j) {
           occupancy[j] += g[j];
           if (g[j] > threshold) {
-            index[j * total + count[j]] = t;
+            index[j * total + count[j]] = block.frame_begin + t;
             weight[j * total + count[j]++] = g[j];
           }
         }
@@ -136,41 +182,110 @@ ComponentStatistics accumulate(const SequenceSet& data, const RowMatrix& posteri
       for (Eigen::Index j = 0; j < ks; ++j) {
         const Eigen::Index k = k0 + j;
         const Eigen::Index n = count[j];
-        stats.occupancy(k) = occupancy[j];
-        kept[std::size_t(k)] = n;
+        stats[layout.occupancy() + k] = occupancy[j];
+        stats[layout.kept() + k] = double(n);
+        Eigen::Map<Eigen::VectorXd> sum(stats + layout.sums() + k * d, d);
+        Eigen::Map<Eigen::VectorXd> second(stats + layout.second() + k * layout.moments, layout.moments);
         const Eigen::Map<const Eigen::VectorXd> weights(weight + j * total, n);
         const double mass = weights.sum();
+        stats[layout.mass() + k] = mass;
         if (!(mass > 0.0)) {
-          stats.means.col(k).setZero();
-          if (full) stats.covariances[std::size_t(k)] = Eigen::MatrixXd::Zero(d, d);
-          else stats.variances.col(k).setZero();
+          sum.setZero();
+          second.setZero();
           continue;
         }
-        // Gather the kept frames; the mean in frame order.
+        // Gather the kept frames; Σγx in frame order.
         RowMap x(w.reserve(std::size_t(std::max<Eigen::Index>(n, 1) * d), kGathered), n, d);
         const Eigen::Index* rows = index + j * total;
         for (Eigen::Index r = 0; r < n; ++r)
           std::memcpy(x.row(r).data(), frames + rows[r] * d, sizeof(double) * std::size_t(d));
-        stats.means.col(k) = x.transpose() * weights / mass;
-        const Eigen::RowVectorXd center = centers ? Eigen::RowVectorXd(centers->col(k).transpose())
-                                                  : Eigen::RowVectorXd(stats.means.col(k).transpose());
-        // Rows √γ_t (x_t − μ): the second moment about the centre (two-pass).
+        sum = x.transpose() * weights;
+        const Eigen::RowVectorXd center = centers ? Eigen::RowVectorXd(centers->col(k).transpose()) : Eigen::RowVectorXd(sum.transpose() / mass);
+        // Rows √γ_t (x_t − c): the second moment about the centre (two-pass within the block).
         x.rowwise() -= center;
         x.array().colwise() *= weights.array().sqrt();
         if (full) {
-          // ZᵀZ as a rank update of the column-major view of Z (d × n).
+          // ZᵀZ as a rank update of the column-major view of Z (d × n); its lower triangle, by columns.
           Eigen::MatrixXd u = Eigen::MatrixXd::Zero(d, d);
           u.selfadjointView<Eigen::Lower>().rankUpdate(Eigen::Map<const Eigen::MatrixXd>(x.data(), d, n));
-          u = u.selfadjointView<Eigen::Lower>();
-          stats.covariances[std::size_t(k)] = u / mass;
+          Eigen::Index at = 0;
+          for (Eigen::Index col = 0; col < d; ++col, at += d - col + 1) second.segment(at, d - col) = u.col(col).tail(d - col);
         } else {
-          stats.variances.col(k) = x.colwise().squaredNorm().transpose() / mass;
+          second = x.colwise().squaredNorm().transpose();
         }
       }
     }
   });
+}
+
+// Every block's statistics combined in block order (Chan, Golub & LeVeque
+// 1979 for the second moments: M = Σ_b [M_b + w_b (μ_b − μ)(μ_b − μ)ᵀ] about
+// the pooled mean μ, or Σ_b M_b about given centres).
+ComponentStatistics combine_blocks(const std::vector<BlockLayout>& layouts, const std::vector<std::size_t>& offsets,
+                                   const double* all, Eigen::Index k_count, Eigen::Index d, CovarianceType type, bool centred) {
+  const bool full = type == CovarianceType::full;
+  ComponentStatistics stats;
+  stats.occupancy = Eigen::VectorXd::Zero(k_count);
+  stats.means.resize(d, k_count);
+  if (full) stats.covariances.assign(std::size_t(k_count), Eigen::MatrixXd());
+  else stats.variances.resize(d, k_count);
+  std::vector<Eigen::Index> kept(std::size_t(k_count), 0);
+  tbb::parallel_for(Eigen::Index(0), k_count, [&](Eigen::Index k) {
+    double occupancy = 0.0, mass = 0.0;
+    Eigen::Index pairs = 0;
+    Eigen::VectorXd sum = Eigen::VectorXd::Zero(d);
+    for (std::size_t b = 0; b < layouts.size(); ++b) {
+      const double* s = all + offsets[b];
+      occupancy += s[layouts[b].occupancy() + k];
+      mass += s[layouts[b].mass() + k];
+      pairs += Eigen::Index(s[layouts[b].kept() + k]);
+      sum += Eigen::Map<const Eigen::VectorXd>(s + layouts[b].sums() + k * d, d);
+    }
+    stats.occupancy(k) = occupancy;
+    kept[std::size_t(k)] = pairs;
+    if (!(mass > 0.0)) {
+      stats.means.col(k).setZero();
+      if (full) stats.covariances[std::size_t(k)] = Eigen::MatrixXd::Zero(d, d);
+      else stats.variances.col(k).setZero();
+      return;
+    }
+    const Eigen::VectorXd mean = sum / mass;
+    stats.means.col(k) = mean;
+    Eigen::MatrixXd u = Eigen::MatrixXd::Zero(full ? d : 0, full ? d : 0);
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(full ? 0 : d);
+    for (std::size_t b = 0; b < layouts.size(); ++b) {
+      const BlockLayout& layout = layouts[b];
+      const double* s = all + offsets[b];
+      const double w = s[layout.mass() + k];
+      if (!(w > 0.0)) continue;
+      const double* m = s + layout.second() + k * layout.moments;
+      const Eigen::VectorXd delta = Eigen::Map<const Eigen::VectorXd>(s + layout.sums() + k * d, d) / w - mean;
+      if (full) {
+        Eigen::Index at = 0;
+        for (Eigen::Index col = 0; col < d; ++col, at += d - col + 1)
+          u.col(col).tail(d - col) += Eigen::Map<const Eigen::VectorXd>(m + at, d - col);
+        if (!centred) u.selfadjointView<Eigen::Lower>().rankUpdate(delta, w);
+      } else {
+        v += Eigen::Map<const Eigen::VectorXd>(m, d);
+        if (!centred) v += w * delta.cwiseAbs2();
+      }
+    }
+    if (full) {
+      u = u.selfadjointView<Eigen::Lower>();
+      stats.covariances[std::size_t(k)] = u / mass;
+    } else {
+      stats.variances.col(k) = v / mass;
+    }
+  });
   for (Eigen::Index c : kept) stats.kept_pairs += c;
   return stats;
+}
+
+// Offsets of every block's slice in the concatenation of all blocks.
+std::vector<std::size_t> block_offsets(const std::vector<BlockLayout>& layouts) {
+  std::vector<std::size_t> offsets(layouts.size() + 1, 0);
+  for (std::size_t b = 0; b < layouts.size(); ++b) offsets[b + 1] = offsets[b] + std::size_t(layouts[b].size());
+  return offsets;
 }
 
 // Cholesky factors of every covariance (repairing singular ones), in
@@ -274,13 +389,22 @@ struct BaumWelch::State {
   Eigen::VectorXd variance;
   tbb::task_arena arena;
   Workspaces workspaces;
-  RowMatrix log_joint;
+  RowMatrix log_joint;  // this process's frames
   std::vector<Eigen::MatrixXd> transitions;
   std::vector<Eigen::VectorXd> initial;
   std::vector<std::string> events;
   std::vector<Eigen::MatrixXd> lower;
   int iteration = 0;
   double previous = 0.0;
+  // Statistics blocks, their layouts and offsets, and this process's share.
+  std::vector<Eigen::Index> bounds;
+  std::vector<BlockLayout> layouts;
+  std::vector<std::size_t> offsets;
+  std::vector<Eigen::Index> first_block_of;  // per rank
+  std::vector<std::size_t> owned;            // doubles per rank
+  Eigen::Index first_block = 0, last_block = 0;
+  SequenceRange range;
+  std::vector<double> mine;  // this process's block statistics (kept: it is large, e.g. 4.6 MB a block for d = 154, K = 48)
 
   State(GmmHmm& m, const SequenceSet& d, const TrainingOptions& o)
       : model(m),
@@ -289,8 +413,54 @@ struct BaumWelch::State {
         variance(global_variance(d)),
         arena(o.threads > 0 ? o.threads : tbb::info::default_concurrency()),
         transitions(std::size_t(d.size())),
-        initial(std::size_t(d.size())) {}
+        initial(std::size_t(d.size())),
+        bounds(statistics_blocks(d)) {
+    for (std::size_t b = 0; b + 1 < bounds.size(); ++b) layouts.emplace_back(m, bounds[b + 1] - bounds[b]);
+    offsets = block_offsets(layouts);
+    const int ranks = o.exchange ? o.exchange->ranks() : 1, rank = o.exchange ? o.exchange->rank() : 0;
+    first_block_of = assign_blocks(d, bounds, ranks);
+    for (int r = 0; r < ranks; ++r)
+      owned.push_back(offsets[std::size_t(first_block_of[std::size_t(r + 1)])] - offsets[std::size_t(first_block_of[std::size_t(r)])]);
+    first_block = first_block_of[std::size_t(rank)];
+    last_block = first_block_of[std::size_t(rank + 1)];
+    range = sequences_of_blocks(d, bounds, first_block, last_block);
+    mine.resize(offsets[std::size_t(last_block)] - offsets[std::size_t(first_block)]);
+  }
 };
+
+std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data) {
+  std::vector<Eigen::Index> bounds = {0};
+  Eigen::Index frames = 0;
+  for (Eigen::Index s = 0; s < data.size(); ++s) {
+    frames += data.length(s);
+    if (frames >= kStatisticsBlockFrames) {
+      bounds.push_back(s + 1);
+      frames = 0;
+    }
+  }
+  if (bounds.back() != data.size()) bounds.push_back(data.size());
+  return bounds;
+}
+
+std::vector<Eigen::Index> assign_blocks(const SequenceSet& data, const std::vector<Eigen::Index>& bounds, int ranks) {
+  if (ranks < 1) fail("assign_blocks: {} ranks", ranks);
+  const Eigen::Index blocks = Eigen::Index(bounds.size()) - 1;
+  // before[b]: frames in blocks [0, b).
+  std::vector<double> before(bounds.size(), 0.0);
+  for (Eigen::Index b = 0; b < blocks; ++b)
+    before[std::size_t(b + 1)] = double(sequences_of_blocks(data, bounds, 0, b + 1).frame_end);
+  std::vector<Eigen::Index> first = {0};
+  for (int r = 1; r < ranks; ++r) {
+    // The block boundary nearest to r/ranks of the frames, never before the previous rank's.
+    const double target = before.back() * double(r) / double(ranks);
+    Eigen::Index best = first.back();
+    for (Eigen::Index b = first.back(); b <= blocks; ++b)
+      if (std::abs(before[std::size_t(b)] - target) < std::abs(before[std::size_t(best)] - target)) best = b;
+    first.push_back(best);
+  }
+  first.push_back(blocks);
+  return first;
+}
 
 void check_trainable(std::int64_t states, std::int64_t mixtures, const SequenceSet& data, std::string_view who) {
   if (states < 1) fail("{}: the number of states must be at least 1, got {}", who, states);
@@ -354,31 +524,61 @@ IterationRecord BaumWelch::iterate() {
     record.iteration = ++st.iteration;
     record.events = std::move(st.events);
     st.events.clear();
-    // E-step, phase 1: log-joints of all frames.
+    // E-step, phase 1: log-joints of this process's frames.
     const Emissions emissions(model, st.lower, st.options.density);
     const Chain chain = make_chain(model);
     record.density = emissions.form();
-    compute_log_joint(emissions, st.data, st.log_joint, st.workspaces);
+    compute_log_joint(emissions, st.data, st.range, st.log_joint, st.workspaces);
     record.phase_seconds.densities = lap();
-    // Phase 2: forward-backward per sequence, reduced in sequence order.
+    // Phase 2: forward-backward per sequence; per block, the sums in sequence order.
     const std::vector<SequenceOutcome> outcomes = run_forward_backward(
-        chain, model.mixtures, emissions, st.data, st.log_joint, &st.transitions, &st.initial, st.workspaces);
-    double log_likelihood = 0.0;
-    Eigen::MatrixXd transition_total = Eigen::MatrixXd::Zero(model.states, model.states);
-    Eigen::VectorXd initial_total = Eigen::VectorXd::Zero(model.states);
-    for (std::size_t s = 0; s < outcomes.size(); ++s) {
-      if (!std::isfinite(outcomes[s].log_likelihood)) fail("train: sequence {} has zero likelihood under the model", s);
-      if (outcomes[s].fell_back)
-        record.events.push_back(fmt::format("sequence {}: scaled recursion underflowed; used the log-domain one", s));
-      log_likelihood += outcomes[s].log_likelihood;
-      transition_total += st.transitions[s];
-      initial_total += st.initial[s];
+        chain, model.mixtures, emissions, st.data, st.range, st.log_joint, &st.transitions, &st.initial, st.workspaces);
+    std::vector<double>& mine = st.mine;
+    const int n = model.states;
+    for (Eigen::Index b = st.first_block; b < st.last_block; ++b) {
+      const BlockLayout& layout = st.layouts[std::size_t(b)];
+      double* block = mine.data() + (st.offsets[std::size_t(b)] - st.offsets[std::size_t(st.first_block)]);
+      std::fill(block, block + layout.occupancy(), 0.0);  // the sums below; phase 3 writes all the rest
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> transitions(block + layout.transitions(), n, n);
+      Eigen::Map<Eigen::VectorXd> initial(block + layout.initial(), n);
+      for (Eigen::Index s = st.bounds[std::size_t(b)]; s < st.bounds[std::size_t(b + 1)]; ++s) {
+        const SequenceOutcome& o = outcomes[std::size_t(s - st.range.first)];
+        if (!std::isfinite(o.log_likelihood)) fail("train: sequence {} has zero likelihood under the model", s);
+        block[0] += o.log_likelihood;
+        block[layout.fell_back() + (s - st.bounds[std::size_t(b)])] = o.fell_back ? 1.0 : 0.0;
+        transitions += st.transitions[std::size_t(s)];
+        initial += st.initial[std::size_t(s)];
+      }
     }
     record.phase_seconds.forward_backward = lap();
-    // Phase 3: per-component statistics.
-    const ComponentStatistics stats = accumulate(st.data, st.log_joint, model.covariance, st.options.posterior_threshold,
-                                                 st.options.update_means ? nullptr : &model.means, st.workspaces);
+    // Phase 3: per-block component statistics.
+    accumulate_blocks(st.data, st.range, st.log_joint, model.covariance, st.options.posterior_threshold,
+                      st.options.update_means ? nullptr : &model.means, st.bounds, st.first_block, st.last_block, st.layouts,
+                      st.offsets, mine.data(), st.workspaces);
     record.phase_seconds.statistics = lap();
+    // Every block's statistics, from every process, combined in block order.
+    std::vector<double> gathered;
+    if (st.options.exchange) {
+      gathered = st.options.exchange->allgather(mine, st.owned);
+      record.exchanged_bytes = double(gathered.size()) * sizeof(double);
+    }
+    const std::vector<double>& shared = st.options.exchange ? gathered : mine;
+    record.phase_seconds.exchange = lap();
+    double log_likelihood = 0.0;
+    Eigen::MatrixXd transition_total = Eigen::MatrixXd::Zero(n, n);
+    Eigen::VectorXd initial_total = Eigen::VectorXd::Zero(n);
+    for (std::size_t b = 0; b < st.layouts.size(); ++b) {
+      const BlockLayout& layout = st.layouts[b];
+      const double* block = shared.data() + st.offsets[b];
+      log_likelihood += block[0];
+      for (Eigen::Index i = 0; i < layout.sequences; ++i)
+        if (block[layout.fell_back() + i] != 0.0)
+          record.events.push_back(fmt::format("sequence {}: scaled recursion underflowed; used the log-domain one", st.bounds[b] + i));
+      transition_total += Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(block + layout.transitions(), n, n);
+      initial_total += Eigen::Map<const Eigen::VectorXd>(block + layout.initial(), n);
+    }
+    const ComponentStatistics stats = combine_blocks(st.layouts, st.offsets, shared.data(), model.components(), model.dim,
+                                                     model.covariance, !st.options.update_means);
     record.log_likelihood = log_likelihood;
     record.relative_change = record.iteration == 1 ? 0.0 : (log_likelihood - st.previous) / std::abs(st.previous);
     if (record.relative_change < -kLikelihoodSlack) {
@@ -386,7 +586,7 @@ IterationRecord BaumWelch::iterate() {
       record.events.push_back(fmt::format("log-likelihood decreased by {:.6g} (relative {:.3g}) from the previous iteration",
                                           st.previous - log_likelihood, -record.relative_change));
     }
-    record.statistics_fraction = double(stats.kept_pairs) / double(st.log_joint.size());
+    record.statistics_fraction = double(stats.kept_pairs) / (double(st.data.total_frames()) * double(model.components()));
     st.previous = log_likelihood;
     // M-step, and the factors the next E-step needs.
     maximize(model, stats, transition_total, initial_total, st.variance, st.options, st.events);
@@ -472,7 +672,15 @@ ComponentStatistics component_statistics(const SequenceSet& data, const RowMatri
   ComponentStatistics stats;
   in_arena(threads, [&] {
     Workspaces workspaces;
-    stats = accumulate(data, posteriors, type, posterior_threshold, nullptr, workspaces);
+    const std::vector<Eigen::Index> bounds = statistics_blocks(data);
+    std::vector<BlockLayout> layouts;
+    for (std::size_t b = 0; b + 1 < bounds.size(); ++b) layouts.emplace_back(posteriors.cols(), data.dim(), type, bounds[b + 1] - bounds[b]);
+    const std::vector<std::size_t> offsets = block_offsets(layouts);
+    std::vector<double> all(offsets.back(), 0.0);
+    const Eigen::Index blocks = Eigen::Index(layouts.size());
+    accumulate_blocks(data, whole(data), posteriors, type, posterior_threshold, nullptr, bounds, 0, blocks, layouts, offsets, all.data(),
+                      workspaces);
+    stats = combine_blocks(layouts, offsets, all.data(), posteriors.cols(), data.dim(), type, false);
   });
   return stats;
 }
@@ -485,9 +693,9 @@ Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads,
   Posteriors result;
   in_arena(threads, [&] {
     Workspaces workspaces;
-    compute_log_joint(emissions, data, result.components, workspaces);
+    compute_log_joint(emissions, data, whole(data), result.components, workspaces);
     const auto outcomes =
-        run_forward_backward(chain, model.mixtures, emissions, data, result.components, nullptr, nullptr, workspaces);
+        run_forward_backward(chain, model.mixtures, emissions, data, whole(data), result.components, nullptr, nullptr, workspaces);
     for (const auto& o : outcomes) result.log_likelihoods.push_back(o.log_likelihood);
   });
   return result;

@@ -9,7 +9,9 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <barrier>
 #include <numeric>
+#include <thread>
 
 using namespace avmap;
 using namespace avmap::hmm;
@@ -270,4 +272,81 @@ TEST_CASE("wrongly sized outputs are refused in release builds too", "[hmm][emis
   RowMatrix small(6, 4), narrow(7, 3);
   CHECK_THROWS_WITH(e.log_joint(frames, small, w), Catch::Contains("the output is 6×4, expected 7×4"));
   CHECK_THROWS_WITH(e.log_densities(frames, narrow, w), Catch::Contains("the output is 7×3, expected 7×4"));
+}
+
+namespace {
+// P ranks in one process: each rank's thread contributes its blocks, a barrier later every rank reads all of them.
+class ThreadExchange {
+ public:
+  explicit ThreadExchange(int ranks) : ranks_(ranks), parts_(std::size_t(ranks)), barrier_(ranks) {}
+  class Rank final : public BlockExchange {
+   public:
+    Rank(ThreadExchange& shared, int rank) : shared_(shared), rank_(rank) {}
+    int rank() const override { return rank_; }
+    int ranks() const override { return shared_.ranks_; }
+    std::vector<double> allgather(std::span<const double> mine, const std::vector<std::size_t>& owned) override {
+      if (owned.size() != std::size_t(shared_.ranks_)) throw std::logic_error("owned: one entry per rank");  // no Catch macros off the main thread
+      shared_.parts_[std::size_t(rank_)].assign(mine.begin(), mine.end());
+      shared_.barrier_.arrive_and_wait();
+      std::vector<double> all;
+      for (const auto& p : shared_.parts_) all.insert(all.end(), p.begin(), p.end());
+      shared_.barrier_.arrive_and_wait();  // nobody overwrites a part before everyone has read it
+      return all;
+    }
+   private:
+    ThreadExchange& shared_;
+    int rank_;
+  };
+ private:
+  int ranks_;
+  std::vector<std::vector<double>> parts_;
+  std::barrier<> barrier_;
+};
+}  // namespace
+
+TEST_CASE("statistics blocks: fixed by the lengths, balanced over ranks by frames", "[hmm][baum_welch][blocks]") {
+  const SequenceSet data(RowMatrix::Zero(30000, 1), std::vector<Eigen::Index>(30, 1000));
+  const auto bounds = statistics_blocks(data);
+  CHECK(bounds == std::vector<Eigen::Index>{0, 9, 18, 27, 30});  // ≥ 8192 frames each, the last 3000
+  CHECK(assign_blocks(data, bounds, 1) == std::vector<Eigen::Index>{0, 4});
+  CHECK(assign_blocks(data, bounds, 2) == std::vector<Eigen::Index>{0, 2, 4});
+  const auto three = assign_blocks(data, bounds, 3);
+  CHECK(three.front() == 0);
+  CHECK(three.back() == 4);
+  CHECK(std::is_sorted(three.begin(), three.end()));
+  CHECK(assign_blocks(data, bounds, 6).back() == 4);  // more ranks than blocks: some own none
+}
+
+TEST_CASE("a model trained by 1, 2 or 3 ranks sharing block statistics is bit-identical to one process's", "[hmm][baum_welch][blocks]") {
+  std::mt19937_64 rng(41);
+  const GmmHmm truth = test::random_model(3, 2, 3, CovarianceType::full, rng, 2.0);
+  const SequenceSet data = test::sample_set(truth, 40, 700, rng);  // 28,000 frames: blocks of 12, 12, 12 and 4 sequences
+  REQUIRE(statistics_blocks(data).size() == 5);
+  const GmmHmm start = initialize_model(data, 3, 2, CovarianceType::full, Topology::ergodic, {.seed = 3});
+  TrainingOptions o;
+  o.max_iterations = 6;
+  o.tolerance = 0.0;
+  o.threads = 1;
+  GmmHmm alone = start;
+  const TrainingReport reference = train(alone, data, o);
+  for (int ranks : {1, 2, 3}) {
+    INFO(ranks << " ranks");
+    ThreadExchange exchange(ranks);
+    std::vector<GmmHmm> models{std::size_t(ranks), start};
+    std::vector<TrainingReport> reports{std::size_t(ranks)};
+    std::vector<std::thread> threads;
+    for (int r = 0; r < ranks; ++r)
+      threads.emplace_back([&, r] {
+        ThreadExchange::Rank rank(exchange, r);
+        TrainingOptions mine = o;
+        mine.exchange = &rank;
+        reports[std::size_t(r)] = train(models[std::size_t(r)], data, mine);
+      });
+    for (auto& t : threads) t.join();
+    for (int r = 0; r < ranks; ++r) {
+      CHECK(identical(models[std::size_t(r)], alone));
+      for (std::size_t i = 0; i < reference.iterations.size(); ++i)
+        CHECK(reports[std::size_t(r)].iterations[i].log_likelihood == reference.iterations[i].log_likelihood);
+    }
+  }
 }

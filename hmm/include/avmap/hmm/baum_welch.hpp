@@ -19,12 +19,15 @@
 
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
 
 namespace avmap::hmm {
+
+class BlockExchange;
 
 struct TrainingOptions {
   int max_iterations = 100;
@@ -48,6 +51,36 @@ struct TrainingOptions {
   bool update_weights = true;
   bool update_means = true;
   bool update_covariances = true;
+  // Several processes (MPI): each computes the E-step of its own statistics
+  // blocks and this shares them; null: one process does every block.
+  BlockExchange* exchange = nullptr;
+};
+
+// Statistics blocks (SPEC §1.1, a fixed reduction order): consecutive
+// sequences of at least kStatisticsBlockFrames frames in all (the last may
+// have fewer), a function of the sequence lengths only. Every sum of an
+// iteration (log-likelihood, transition and first-frame counts, occupancies,
+// component sums and second moments) is formed per block, and the blocks are
+// combined in block order, so a trained model is bit-identical however the
+// blocks are spread over threads or processes. Block b holds sequences
+// [bounds[b], bounds[b + 1]).
+inline constexpr Eigen::Index kStatisticsBlockFrames = 8192;
+std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data);
+
+// Contiguous ranges of blocks for `ranks` processes, balanced by frames:
+// rank r owns blocks [first[r], first[r + 1]).
+std::vector<Eigen::Index> assign_blocks(const SequenceSet& data, const std::vector<Eigen::Index>& bounds, int ranks);
+
+// How processes share the statistics of their blocks. Every rank calls
+// allgather with the statistics of its own blocks (concatenated, in block
+// order) and receives every block's, in block order, the same on every rank.
+class BlockExchange {
+ public:
+  virtual ~BlockExchange() = default;
+  virtual int rank() const = 0;
+  virtual int ranks() const = 0;
+  // owned[r]: how many doubles rank r contributes.
+  virtual std::vector<double> allgather(std::span<const double> mine, const std::vector<std::size_t>& owned) = 0;
 };
 
 struct IterationRecord {
@@ -59,8 +92,10 @@ struct IterationRecord {
     double densities = 0.0;         // E-step phase 1: component log-joints
     double forward_backward = 0.0;  // phase 2
     double statistics = 0.0;        // phase 3: occupancies, means, covariances
-    double maximization = 0.0;      // M-step and re-factorisation
+    double exchange = 0.0;          // sharing the block statistics between processes (0 alone)
+    double maximization = 0.0;      // combining the blocks, M-step and re-factorisation
   } phase_seconds;
+  double exchanged_bytes = 0.0;     // block statistics received from all processes (0 alone)
   double statistics_fraction = 1.0;  // fraction of (frame, component) pairs kept by the threshold
   DensityForm density = DensityForm::cholesky;  // the kernel the E-step used
   std::vector<std::string> events;  // what the M-step repaired, re-seeded or kept; a decrease
