@@ -35,6 +35,9 @@ option(AVMAP_BUILD_BENCH "Build the Google Benchmark programs" ON)
 # AVMAP_FUZZ=ON: the libFuzzer harnesses of tests/fuzz (clang; the libraries
 # should carry -fsanitize=fuzzer-no-link, as scripts/build.sh sanitize does).
 option(AVMAP_FUZZ "Build the libFuzzer harnesses (clang)" OFF)
+# AVMAP_MPI=ON: distributed Baum-Welch, train and sweep under mpirun (OpenMPI,
+# libopenmpi-dev). OFF: one process; launched by mpirun, avmap says so and stops.
+option(AVMAP_MPI "Distributed training and sweeps with MPI" ON)
 
 if(AVMAP_NATIVE)
   add_compile_options(-march=native)
@@ -56,6 +59,12 @@ pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(SOXR REQUIRED IMPORTED_TARGET soxr)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+if(AVMAP_MPI)
+  find_package(MPI COMPONENTS CXX)
+  if(NOT MPI_CXX_FOUND)
+    message(FATAL_ERROR "avmap: AVMAP_MPI is ON but no MPI was found (install libopenmpi-dev, or configure with -DAVMAP_MPI=OFF)")
+  endif()
+endif()
 
 add_subdirectory(kernels)
 add_subdirectory(hmm)

@@ -41,10 +41,14 @@ void run_train(const TrainOptions& o, const Output& output) {
   m.mapper.training.max_iterations = o.iterations;
   m.mapper.training.tolerance = o.tolerance;
   m.mapper.training.threads = o.corpus.threads;
+  // Under mpirun: the features of each rank's share of the utterances, then Baum-Welch over shared blocks.
+  pipeline::Processes& processes = pipeline::Processes::world();
+  m.mapper.training.exchange = processes.exchange();
   const pipeline::FrontEnd front_end = o.front_end.resolve(who);
   const pipeline::Corpus corpus = o.corpus.corpus();
   const auto utterances = o.corpus.select(corpus, who);
-  const pipeline::DatasetOptions data = o.corpus.dataset(front_end, output, who);
+  pipeline::DatasetOptions data = o.corpus.dataset(front_end, output, who);
+  data.processes = &processes;
   const std::string speakers = o.corpus.speakers.empty() ? "" : fmt::format(", speaker {}", fmt::join(o.corpus.speakers, "+"));
   if (!output.quiet && !output.json)
     print_line(fmt::format("train: {} utterances of {} (split {}{}); features {}{}; {}, N={}, M={}, {} covariance", utterances.size(),
@@ -66,9 +70,10 @@ void run_train(const TrainOptions& o, const Output& output) {
       for (const auto& e : r.events) print_line(fmt::format("           note: {}", e));
     }
   }, &report);
-  pipeline::save_av_model(o.out, model);
+  if (processes.root()) pipeline::save_av_model(o.out, model);
   if (output.json)
     print_json({{"model", o.out}, {"iterations", report.iterations.size()}, {"converged", report.converged}, {"seconds", report.seconds},
+                {"ranks", processes.size()},
                 {"decreases", report.decreases}, {"utterances", train.utterances.size()}, {"skipped", skipped_json(train.skipped)}});
   else
     print_line(fmt::format("train: {} after {} iterations ({:.2f} s{}) on {} utterances ({} skipped); wrote {}",
@@ -301,7 +306,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
   add_corpus_options(eval, e->corpus, {"test"});
   eval->add_flag("--mean-filter", e->mean_filter, "3-frame mean filter on the predictions (paper Fig. 4)");
   eval->add_option("-o,--output", e->out, "CSV of per-utterance, pooled and sentence-mean scores");
-  eval->callback([e, &output] { run_eval(*e, output); });
+  eval->callback(on_root([e, &output] { run_eval(*e, output); }));
 
   auto s = std::make_shared<SynthOptions>();
   CLI::App* synth = app.add_subcommand("synth", "Predict visual trajectories for audio files or a corpus split");
@@ -311,7 +316,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
   synth->add_flag("--mean-filter", s->mean_filter, "3-frame mean filter on the predictions (paper Fig. 4)");
   synth->add_option("-o,--output", s->out, "CSV file for one recording (default: standard output)");
   synth->add_option("--out-dir", s->out_dir, "Folder for one CSV per utterance and summary.csv");
-  synth->callback([s, &output] { run_synth(*s, output); });
+  synth->callback(on_root([s, &output] { run_synth(*s, output); }));
 }
 
 }  // namespace avmap::apps

@@ -1,7 +1,10 @@
 // avmap: the command line. Library logic lives in kernels/, hmm/, features/, io/ and pipeline/.
 #include "commands.hpp"
 
+#include "output.hpp"
+
 #include "avmap/kernels/error.hpp"
+#include "avmap/pipeline/distributed.hpp"
 
 #include <cstdio>
 #include <exception>
@@ -23,16 +26,35 @@ int main(int argc, char** argv) {
   avmap::apps::add_av_commands(app, output);
   avmap::apps::add_sweep_command(app, output);
   avmap::apps::add_corpus_command(app, output);
+  using avmap::pipeline::Processes;
+  // Under mpirun: every rank parses and runs the command; rank 0 alone prints
+  // (the others' standard output goes nowhere) and writes; an error on any
+  // rank ends them all, with that rank's message.
+  auto failed = [&](const std::string& message, int status) {
+    Processes& p = Processes::world();
+    if (p.distributed()) std::fprintf(stderr, "avmap: rank %d of %d: %s\n", p.rank(), p.size(), message.c_str());
+    else std::fprintf(stderr, "avmap: %s\n", message.c_str());
+    std::fflush(stderr);
+    if (p.distributed()) p.abort(status);
+    return status;
+  };
   try {
+    Processes::start(argc, argv);
+    if (!Processes::world().root()) {
+      if (!std::freopen("/dev/null", "w", stdout)) return failed("cannot silence standard output", 2);
+      avmap::apps::warnings_printed() = false;
+    }
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    const int status = app.exit(e);
+    if (Processes::world().distributed() && status != 0) Processes::world().abort(status);
+    Processes::stop();
+    return status;
   } catch (const avmap::Error& e) {
-    std::fprintf(stderr, "avmap: %s\n", e.what());
-    return 1;
+    return failed(e.what(), 1);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "avmap: internal error: %s\n", e.what());
-    return 2;
+    return failed(std::string("internal error: ") + e.what(), 2);
   }
+  Processes::stop();
   return 0;
 }

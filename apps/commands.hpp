@@ -1,6 +1,8 @@
 // Subcommand registration for the avmap command line.
 #pragma once
 
+#include "avmap/pipeline/distributed.hpp"
+
 #include <CLI/CLI.hpp>
 
 namespace avmap::apps {
@@ -10,6 +12,15 @@ struct Output {
   bool quiet = false;
   bool json = false;
 };
+
+// A command that does not run distributed (all but hmm fit, train and sweep):
+// under mpirun, rank 0 does it and the others do nothing.
+template <class F>
+auto on_root(F body) {
+  return [body] {
+    if (pipeline::Processes::world().root()) body();
+  };
+}
 
 void add_hmm_commands(CLI::App& app, const Output& output);
 void add_demo_command(CLI::App& app, const Output& output);

@@ -141,7 +141,7 @@ void add_corpus_command(CLI::App& app, const Output& output) {
   add_corpus_options(scan, s->corpus, {"", true, true, true, false});
   scan->add_option("--split", s->corpus.split, "Only this split (default: all)");
   add_front_end_options(scan, s->front_end);
-  scan->callback([s, &output] { run_scan(*s, output); });
+  scan->callback(on_root([s, &output] { run_scan(*s, output); }));
 
   auto m = std::make_shared<ManifestOptions>();
   CLI::App* manifest = corpus->add_subcommand("manifest", "Write a manifest from a STEM-E2VA folder or a folder of audio + motion pairs");
@@ -158,7 +158,7 @@ void add_corpus_command(CLI::App& app, const Output& output) {
   manifest->add_option("--split-rule", m->split_rules, "SPLIT=REGEX on the id (full match; first rule wins); repeatable");
   manifest->add_option("--default-split", m->folder.default_split, "Split of ids no rule matches");
   manifest->add_option("-o,--output", m->out, "Manifest to write (JSON)")->required();
-  manifest->callback([m, &output] { run_manifest(*m, output); });
+  manifest->callback(on_root([m, &output] { run_manifest(*m, output); }));
 }
 
 }  // namespace avmap::apps

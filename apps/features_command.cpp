@@ -108,7 +108,7 @@ void add_features_command(CLI::App& app, const Output& output) {
   c->add_option("--context", o->context, "Tapped-delay context (on | off)");
   add_front_end_options(c, o->front_end);
   c->add_option("-o,--output", o->out, "CSV file (default: standard output)");
-  c->callback([o, &output] { run_features(*o, output); });
+  c->callback(on_root([o, &output] { run_features(*o, output); }));
 }
 
 }  // namespace avmap::apps

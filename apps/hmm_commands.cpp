@@ -52,7 +52,9 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
                         {"phase_seconds", {{"densities", r.phase_seconds.densities},
                                            {"forward_backward", r.phase_seconds.forward_backward},
                                            {"statistics", r.phase_seconds.statistics},
+                                           {"exchange", r.phase_seconds.exchange},
                                            {"maximization", r.phase_seconds.maximization}}},
+                        {"exchanged_bytes", r.exchanged_bytes},
                         {"events", r.events}};
     std::printf("%s\n", j.dump().c_str());
   } else if (!output.quiet) {
@@ -108,9 +110,12 @@ void run_fit(const FitOptions& o, const Output& output) {
   options.density = hmm::parse_density_form(o.data.density, "fit");
   options.regularization = regularization;
   options.posterior_threshold = o.posterior_threshold;
+  // Under mpirun every rank holds the data and trains on its share of the statistics blocks.
+  pipeline::Processes& processes = pipeline::Processes::world();
+  options.exchange = processes.exchange();
   const hmm::TrainingReport report =
       hmm::train(model, data, options, [&](const hmm::IterationRecord& r) { print_iteration(r, output); });
-  io::save_model(o.out, model);
+  if (processes.root()) io::save_model(o.out, model);
   const double last = report.iterations.empty() ? 0.0 : report.iterations.back().log_likelihood;
   if (output.json) {
     std::printf("%s\n", nlohmann::json({{"model", o.out},
@@ -118,6 +123,7 @@ void run_fit(const FitOptions& o, const Output& output) {
                                         {"converged", report.converged},
                                         {"log_likelihood", last},
                                         {"decreases", report.decreases},
+                                        {"ranks", processes.size()},
                                         {"seconds", report.seconds}})
                             .dump()
                             .c_str());
@@ -267,7 +273,7 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   CLI::App* score = hmm->add_subcommand("score", "Log-likelihood of each sequence");
   score->add_option("--model", *score_model, "Model file")->required();
   add_data_options(score, *score_data);
-  score->callback([=, &output] { run_score(*score_model, *score_data, output); });
+  score->callback(on_root([=, &output] { run_score(*score_model, *score_data, output); }));
 
   auto decode_data = std::make_shared<DataOptions>();
   auto decode_model = std::make_shared<std::string>();
@@ -276,7 +282,7 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   decode->add_option("--model", *decode_model, "Model file")->required();
   add_data_options(decode, *decode_data);
   decode->add_option("-o,--output", *decode_out, "CSV file to write (default: standard output)");
-  decode->callback([=, &output] { run_decode(*decode_model, *decode_data, *decode_out, output); });
+  decode->callback(on_root([=, &output] { run_decode(*decode_model, *decode_data, *decode_out, output); }));
 }
 
 void add_demo_command(CLI::App& app, const Output& output) {
@@ -288,7 +294,7 @@ void add_demo_command(CLI::App& app, const Output& output) {
   demo->add_option("--length", o->length, "Frames per sequence");
   demo->add_option("--threads", o->threads, "Worker threads (0: all cores)");
   demo->add_option("--seed", o->seed, "Random seed");
-  demo->callback([o, &output] { run_demo(*o, output); });
+  demo->callback(on_root([o, &output] { run_demo(*o, output); }));
 }
 
 }  // namespace avmap::apps

@@ -22,8 +22,15 @@ inline void print_line(const std::string& line) {
 }
 inline void print_json(const nlohmann::json& j) { print_line(j.dump()); }
 
+// Whether warnings are printed (under mpirun, rank 0's only).
+inline bool& warnings_printed() {
+  static bool printed = true;
+  return printed;
+}
+
 // One warning line on standard error.
 inline void warn(std::string_view who, std::string_view what) {
+  if (!warnings_printed()) return;
   std::fprintf(stderr, "avmap: warning: %.*s: %.*s\n", int(who.size()), who.data(), int(what.size()), what.data());
   std::fflush(stderr);
 }

@@ -7,7 +7,12 @@ add_library(avmap_pipeline
   src/av_model.cpp
   src/sweep.cpp
   src/synthetic_experiment.cpp
+  src/distributed.cpp
 )
 target_include_directories(avmap_pipeline PUBLIC include)
 target_link_libraries(avmap_pipeline PUBLIC avmap::io avmap::hmm avmap::features nlohmann_json::nlohmann_json PRIVATE fmt::fmt TBB::tbb)
 add_library(avmap::pipeline ALIAS avmap_pipeline)
+if(AVMAP_MPI)
+  target_link_libraries(avmap_pipeline PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(avmap_pipeline PRIVATE AVMAP_HAVE_MPI)
+endif()

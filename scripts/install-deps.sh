@@ -6,6 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   clang libclang-rt-14-dev
+  libopenmpi-dev openmpi-bin
   libeigen3-dev libtbb-dev libxsimd-dev
   catch2 libbenchmark-dev
   libfmt-dev libcli11-dev nlohmann-json3-dev

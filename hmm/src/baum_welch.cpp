@@ -56,17 +56,24 @@ SequenceRange sequences_of_blocks(const SequenceSet& data, const std::vector<Eig
   return r;
 }
 
-// Phase 1: log_joint(t − frame_begin, k) = log c_k + log N(x_t; k) for the frames of `range`.
-void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range, RowMatrix& log_joint,
-                       Workspaces& workspaces) {
+// Phase 1: log_joint(t − frame_begin, k) = log c_k + log N(x_t; k) for the
+// frames of `range`, in tasks of kFrameTask frames counted from each start in
+// `starts` (the statistics blocks' first frames, so that a frame is computed
+// in the same company whichever process does its block: GEMM rounding can
+// depend on a row's place in its panel).
+void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range,
+                       const std::vector<Eigen::Index>& starts, RowMatrix& log_joint, Workspaces& workspaces) {
   const Eigen::Index total = range.frames();
   log_joint.resize(total, emissions.components());
-  const Eigen::Index tasks = (total + kFrameTask - 1) / kFrameTask;
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tasks, 1), [&](const tbb::blocked_range<Eigen::Index>& tasks_range) {
+  std::vector<std::pair<Eigen::Index, Eigen::Index>> tasks;  // (first frame, rows), relative to the range
+  for (std::size_t i = 0; i < starts.size(); ++i) {
+    const Eigen::Index end = i + 1 < starts.size() ? starts[i + 1] : range.frame_end;
+    for (Eigen::Index t = starts[i]; t < end; t += kFrameTask) tasks.emplace_back(t - range.frame_begin, std::min(kFrameTask, end - t));
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<std::size_t>& tasks_range) {
     Workspace& w = workspaces.local();
-    for (Eigen::Index b = tasks_range.begin(); b < tasks_range.end(); ++b) {
-      const Eigen::Index begin = b * kFrameTask;
-      const Eigen::Index rows = std::min(kFrameTask, total - begin);
+    for (std::size_t b = tasks_range.begin(); b < tasks_range.end(); ++b) {
+      const auto [begin, rows] = tasks[b];
       emissions.log_joint(data.frames().middleRows(range.frame_begin + begin, rows), log_joint.middleRows(begin, rows), w);
     }
   });
@@ -404,6 +411,7 @@ struct BaumWelch::State {
   std::vector<std::size_t> owned;            // doubles per rank
   Eigen::Index first_block = 0, last_block = 0;
   SequenceRange range;
+  std::vector<Eigen::Index> block_starts;  // first frames of this process's blocks
   std::vector<double> mine;  // this process's block statistics (kept: it is large, e.g. 4.6 MB a block for d = 154, K = 48)
 
   State(GmmHmm& m, const SequenceSet& d, const TrainingOptions& o)
@@ -424,6 +432,7 @@ struct BaumWelch::State {
     first_block = first_block_of[std::size_t(rank)];
     last_block = first_block_of[std::size_t(rank + 1)];
     range = sequences_of_blocks(d, bounds, first_block, last_block);
+    for (Eigen::Index b = first_block; b < last_block; ++b) block_starts.push_back(sequences_of_blocks(d, bounds, b, b + 1).frame_begin);
     mine.resize(offsets[std::size_t(last_block)] - offsets[std::size_t(first_block)]);
   }
 };
@@ -528,7 +537,7 @@ IterationRecord BaumWelch::iterate() {
     const Emissions emissions(model, st.lower, st.options.density);
     const Chain chain = make_chain(model);
     record.density = emissions.form();
-    compute_log_joint(emissions, st.data, st.range, st.log_joint, st.workspaces);
+    compute_log_joint(emissions, st.data, st.range, st.block_starts, st.log_joint, st.workspaces);
     record.phase_seconds.densities = lap();
     // Phase 2: forward-backward per sequence; per block, the sums in sequence order.
     const std::vector<SequenceOutcome> outcomes = run_forward_backward(
@@ -693,7 +702,7 @@ Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads,
   Posteriors result;
   in_arena(threads, [&] {
     Workspaces workspaces;
-    compute_log_joint(emissions, data, whole(data), result.components, workspaces);
+    compute_log_joint(emissions, data, whole(data), {0}, result.components, workspaces);
     const auto outcomes =
         run_forward_backward(chain, model.mixtures, emissions, data, whole(data), result.components, nullptr, nullptr, workspaces);
     for (const auto& o : outcomes) result.log_likelihoods.push_back(o.log_likelihood);

@@ -1,5 +1,6 @@
 #include "avmap/pipeline/dataset.hpp"
 
+#include "avmap/pipeline/distributed.hpp"
 #include "avmap/pipeline/feature_cache.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -8,7 +9,9 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cstring>
 #include <mutex>
 #include <optional>
 
@@ -44,6 +47,106 @@ Loaded compute(const Corpus& corpus, const Utterance& u, const FrontEnd& front_e
   const io::Motion motion = io::resample_motion(loaded.motion, front_end.audio.framing.frame_rate, frames);
   s.visual = select_channels(motion, corpus.layout.channels, u.id);
   return out;
+}
+
+// Contiguous shares of the utterances for `ranks` processes, balanced by the
+// sizes of their audio and motion files (a stand-in for their frames).
+std::vector<std::size_t> share_by_size(const std::vector<Utterance>& utterances, int ranks) {
+  std::vector<double> before(utterances.size() + 1, 0.0);
+  for (std::size_t i = 0; i < utterances.size(); ++i) {
+    std::error_code ec;
+    double bytes = 1.0;
+    for (const auto& p : {utterances[i].audio, utterances[i].motion})
+      if (!p.empty()) {
+        const auto n = std::filesystem::file_size(p, ec);
+        if (!ec) bytes += double(n);
+      }
+    before[i + 1] = before[i] + bytes;
+  }
+  std::vector<std::size_t> share = {0};
+  for (int r = 1; r < ranks; ++r) {
+    const double target = before.back() * double(r) / double(ranks);
+    std::size_t best = share.back();
+    for (std::size_t i = share.back(); i <= utterances.size(); ++i)
+      if (std::abs(before[i] - target) < std::abs(before[best] - target)) best = i;
+    share.push_back(best);
+  }
+  share.push_back(utterances.size());
+  return share;
+}
+
+// The results of utterances [first, last) as bytes, and back.
+void put(std::string& out, const void* data, std::size_t n) { out.append(static_cast<const char*>(data), n); }
+void put_size(std::string& out, std::uint64_t v) { put(out, &v, sizeof v); }
+void put_string(std::string& out, const std::string& s) { put_size(out, s.size()), out += s; }
+void put_matrix(std::string& out, const RowMatrix& m) {
+  put_size(out, std::uint64_t(m.rows())), put_size(out, std::uint64_t(m.cols()));
+  put(out, m.data(), sizeof(double) * std::size_t(m.size()));
+}
+
+struct Reader {
+  const std::string& in;
+  std::size_t at = 0;
+  void get(void* data, std::size_t n) {
+    if (n > in.size() - at) fail("dataset exchange: a message is shorter than it says");
+    std::memcpy(data, in.data() + at, n);
+    at += n;
+  }
+  std::uint64_t size() {
+    std::uint64_t v;
+    get(&v, sizeof v);
+    return v;
+  }
+  std::string string() {
+    const std::uint64_t n = size();
+    if (n > in.size() - at) fail("dataset exchange: a message is shorter than it says");
+    std::string s = in.substr(at, n);
+    at += n;
+    return s;
+  }
+  RowMatrix matrix() {
+    const std::uint64_t rows = size(), cols = size();
+    if (cols != 0 && rows > (in.size() - at) / 8 / cols) fail("dataset exchange: a message is shorter than it says");
+    RowMatrix m(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
+    get(m.data(), sizeof(double) * std::size_t(m.size()));
+    return m;
+  }
+};
+
+std::string pack(const std::vector<std::optional<UtteranceStreams>>& streams, const std::vector<std::string>& reasons,
+                 const std::vector<std::string>& warnings, const std::vector<char>& hits, std::size_t first, std::size_t last) {
+  std::string out;
+  for (std::size_t i = first; i < last; ++i) {
+    put_string(out, reasons[i]);
+    put_string(out, warnings[i]);
+    put(out, &hits[i], 1);
+    const char ok = streams[i].has_value();
+    put(out, &ok, 1);
+    if (!ok) continue;
+    const UtteranceStreams& s = *streams[i];
+    put_string(out, s.id), put_string(out, s.speaker);
+    for (const RowMatrix* m : {&s.audio.pp, &s.audio.lpc, &s.audio.lsf, &s.audio.mfcc, &s.audio.pcbf, &s.visual, &s.articulators})
+      put_matrix(out, *m);
+  }
+  return out;
+}
+
+void unpack(const std::string& in, std::vector<std::optional<UtteranceStreams>>& streams, std::vector<std::string>& reasons,
+            std::vector<std::string>& warnings, std::vector<char>& hits, std::size_t first, std::size_t last) {
+  Reader r{in};
+  for (std::size_t i = first; i < last; ++i) {
+    reasons[i] = r.string();
+    warnings[i] = r.string();
+    r.get(&hits[i], 1);
+    char ok = 0;
+    r.get(&ok, 1);
+    if (!ok) continue;
+    UtteranceStreams s;
+    s.id = r.string(), s.speaker = r.string();
+    for (RowMatrix* m : {&s.audio.pp, &s.audio.lpc, &s.audio.lsf, &s.audio.mfcc, &s.audio.pcbf, &s.visual, &s.articulators})
+      *m = r.matrix();
+    streams[i] = std::move(s);
+  }
 }
 
 }  // namespace
@@ -110,12 +213,19 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
 
   std::vector<std::optional<UtteranceStreams>> streams(utterances.size());
   std::vector<std::string> reasons(utterances.size()), warnings(utterances.size());
+  std::vector<char> hits(utterances.size(), 0);
+  // The utterances this process computes: all, or its share of an MPI job.
+  const bool distributed = o.processes && o.processes->distributed();
+  const std::vector<std::size_t> share = distributed ? share_by_size(utterances, o.processes->size())
+                                                     : std::vector<std::size_t>{0, utterances.size()};
+  const int rank = distributed ? o.processes->rank() : 0;
+  const std::size_t first = share[std::size_t(rank)], last = share[std::size_t(rank + 1)];
   std::atomic<std::size_t> cached{0};
   std::size_t done = 0;
   std::mutex progress;
   tbb::task_arena arena(o.threads > 0 ? o.threads : tbb::info::default_concurrency());
   arena.execute([&] {
-    tbb::parallel_for(std::size_t(0), utterances.size(), [&](std::size_t i) {
+    tbb::parallel_for(first, last, [&](std::size_t i) {
       const Utterance& u = utterances[i];
       try {
         Loaded loaded;
@@ -125,11 +235,11 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
           key = FeatureCache::key({u.audio, u.motion}, settings);
           std::string problem;
           if (auto entry = cache->load(key, &problem)) {
-            auto streams = streams_from_cache_entry(std::move(*entry), corpus, o.front_end);
-            if (auto* bad = std::get_if<std::string>(&streams)) {
+            auto cached_streams = streams_from_cache_entry(std::move(*entry), corpus, o.front_end);
+            if (auto* bad = std::get_if<std::string>(&cached_streams)) {
               problem = fmt::format("{}: {}", cache->path_of(key).string(), *bad);
             } else {
-              auto& c = std::get<CachedStreams>(streams);
+              auto& c = std::get<CachedStreams>(cached_streams);
               loaded.streams.audio = std::move(c.audio);
               loaded.streams.visual = std::move(c.visual);
               loaded.audio_seconds = c.audio_seconds;
@@ -141,6 +251,7 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
         }
         if (hit) {
           ++cached;
+          hits[i] = 1;
           if (auto mismatch = duration_mismatch(u, loaded.audio_seconds, loaded.motion_seconds, o.policy.length_tolerance))
             fail("{}: {}", u.id, *mismatch);
         } else {
@@ -167,13 +278,19 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
       }
       if (o.on_progress) {
         std::lock_guard lock(progress);
-        o.on_progress({++done, utterances.size(), cached.load()});
+        o.on_progress({++done, last - first, cached.load()});
       }
     });
   });
+  if (distributed) {
+    // Every rank's results, in rank order (= utterance order).
+    const std::vector<std::string> parts = o.processes->allgather(pack(streams, reasons, warnings, hits, first, last));
+    for (int r = 0; r < o.processes->size(); ++r)
+      if (r != rank) unpack(parts[std::size_t(r)], streams, reasons, warnings, hits, share[std::size_t(r)], share[std::size_t(r + 1)]);
+  }
 
   Dataset d;
-  d.from_cache = cached.load();
+  d.from_cache = std::size_t(std::count(hits.begin(), hits.end(), 1));
   for (std::size_t i = 0; i < utterances.size(); ++i) {
     if (!warnings[i].empty()) d.warnings.push_back(warnings[i]);
     if (streams[i]) d.utterances.push_back(std::move(*streams[i]));

@@ -33,12 +33,17 @@ struct LoadProgress {
   std::size_t done = 0, total = 0, cached = 0;
 };
 
+class Processes;
+
 struct DatasetOptions {
   FrontEnd front_end;
   CorpusPolicy policy;
   std::filesystem::path cache;  // empty: no cache
   int threads = 0;              // 0: all cores
   std::function<void(const LoadProgress&)> on_progress;  // called serialised, after each utterance
+  // Several MPI processes: each computes the features of its share of the
+  // utterances (contiguous, balanced by file sizes) and all receive all.
+  Processes* processes = nullptr;
 };
 
 struct UtteranceStreams {

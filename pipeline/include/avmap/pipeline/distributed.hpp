@@ -1,0 +1,63 @@
+// The processes of an MPI job (OpenMPI, Debian's libopenmpi-dev): every rank
+// runs the same avmap command on the same files; Baum-Welch shards its
+// statistics blocks over the ranks (hmm::BlockExchange), feature extraction
+// shards the utterances, a sweep hands configurations out; rank 0 alone
+// prints and writes. Without mpirun (or in a build without MPI,
+// AVMAP_MPI=OFF) there is one process and nothing here communicates.
+#pragma once
+
+#include "avmap/hmm/baum_welch.hpp"
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace avmap::pipeline {
+
+class Processes {
+ public:
+  // Starts MPI when this process was launched by mpirun or srun (the
+  // launcher's environment says so). Throws avmap::Error when it was
+  // launched as one of several processes but avmap was built without MPI.
+  static void start(int& argc, char**& argv);
+  // MPI_Finalize, after a normal end.
+  static void stop();
+  static Processes& world();
+  // Built with MPI.
+  static bool available() noexcept;
+
+  int rank() const noexcept { return rank_; }
+  int size() const noexcept { return size_; }
+  bool root() const noexcept { return rank_ == 0; }
+  bool distributed() const noexcept { return size_ > 1; }
+
+  // The Baum-Welch block exchange over all ranks (null alone).
+  hmm::BlockExchange* exchange() noexcept { return distributed() ? exchange_.get() : nullptr; }
+
+  // Ends every rank (MPI_Abort) with `status`; alone, std::exit.
+  [[noreturn]] void abort(int status);
+
+  // Collectives (every rank must call them, in the same order).
+  std::vector<std::string> allgather(const std::string& mine);  // every rank's bytes, in rank order
+  void barrier();
+
+  // Point to point, for the sweep's dynamic schedule: send bytes with a tag;
+  // receive the next message with `tag` from any rank (nothing within
+  // `wait_ms` milliseconds: nullopt).
+  void send(int to, int tag, const std::string& bytes);
+  struct Message {
+    int from = 0;
+    std::string bytes;
+  };
+  std::optional<Message> receive(int tag, int wait_ms);
+  // Blocking receive from one rank.
+  std::string receive_from(int from, int tag);
+
+ private:
+  Processes();
+  int rank_ = 0, size_ = 1;
+  std::unique_ptr<hmm::BlockExchange> exchange_;
+};
+
+}  // namespace avmap::pipeline

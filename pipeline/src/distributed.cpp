@@ -1,0 +1,215 @@
+#include "avmap/pipeline/distributed.hpp"
+
+#include "avmap/kernels/error.hpp"
+
+#include <chrono>
+#include <cstdlib>
+#include <thread>
+
+#ifdef AVMAP_HAVE_MPI
+#include <mpi.h>
+#endif
+
+namespace avmap::pipeline {
+namespace {
+
+// How many processes the launcher started, from its environment (OpenMPI,
+// PMIx, Slurm's PMI); 1 when this process was started on its own.
+int launched_size() {
+  for (const char* name : {"OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "PMI_SIZE"})
+    if (const char* v = std::getenv(name)) {
+      const int n = std::atoi(v);
+      if (n >= 1) return n;
+    }
+  return 1;
+}
+
+bool started = false;
+
+#ifdef AVMAP_HAVE_MPI
+void check(int status, const char* what) {
+  if (status != MPI_SUCCESS) {
+    char text[MPI_MAX_ERROR_STRING];
+    int length = 0;
+    MPI_Error_string(status, text, &length);
+    fail("MPI {}: {}", what, std::string(text, std::size_t(length)));
+  }
+}
+
+// Every rank's block statistics, in block order: the ranks own contiguous
+// block ranges in rank order, so rank order is block order.
+class MpiExchange final : public hmm::BlockExchange {
+ public:
+  MpiExchange(int rank, int size) : rank_(rank), size_(size) {}
+  int rank() const override { return rank_; }
+  int ranks() const override { return size_; }
+  std::vector<double> allgather(std::span<const double> mine, const std::vector<std::size_t>& owned) override {
+    if (owned.size() != std::size_t(size_) || owned[std::size_t(rank_)] != mine.size())
+      fail("block exchange: rank {} holds {} doubles, its share says {}", rank_, mine.size(), owned[std::size_t(rank_)]);
+    const auto ranks = static_cast<std::size_t>(size_);
+    std::vector<std::size_t> displacements(ranks, 0);
+    std::size_t total = 0;
+    for (std::size_t r = 0; r < ranks; ++r) displacements[r] = total, total += owned[r];
+    std::vector<double> all(total);
+    if (total < (std::size_t(1) << 31)) {
+      std::vector<int> counts(ranks), starts(ranks);
+      for (std::size_t r = 0; r < ranks; ++r) counts[r] = int(owned[r]), starts[r] = int(displacements[r]);
+      check(MPI_Allgatherv(mine.data(), int(mine.size()), MPI_DOUBLE, all.data(), counts.data(), starts.data(), MPI_DOUBLE,
+                           MPI_COMM_WORLD),
+            "allgather of block statistics");
+    } else {
+      // Beyond int counts: each rank's part broadcast in rounds of 2^30 doubles.
+      for (std::size_t root = 0; root < ranks; ++root) {
+        double* at = all.data() + displacements[root];
+        if (int(root) == rank_) std::copy(mine.begin(), mine.end(), at);
+        for (std::size_t done = 0; done < owned[root];) {
+          const int n = int(std::min<std::size_t>(owned[root] - done, std::size_t(1) << 30));
+          check(MPI_Bcast(at + done, n, MPI_DOUBLE, int(root), MPI_COMM_WORLD), "broadcast of block statistics");
+          done += std::size_t(n);
+        }
+      }
+    }
+    return all;
+  }
+
+ private:
+  int rank_, size_;
+};
+#endif
+
+}  // namespace
+
+bool Processes::available() noexcept {
+#ifdef AVMAP_HAVE_MPI
+  return true;
+#else
+  return false;
+#endif
+}
+
+Processes::Processes() = default;
+
+Processes& Processes::world() {
+  static Processes p;
+  return p;
+}
+
+void Processes::start(int& argc, char**& argv) {
+  Processes& p = world();
+  const int launched = launched_size();
+#ifdef AVMAP_HAVE_MPI
+  if (launched > 1 || std::getenv("OMPI_COMM_WORLD_RANK") || std::getenv("PMIX_RANK")) {
+    int provided = 0;
+    check(MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided), "init");
+    started = true;
+    MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_RETURN);
+    MPI_Comm_rank(MPI_COMM_WORLD, &p.rank_);
+    MPI_Comm_size(MPI_COMM_WORLD, &p.size_);
+    p.exchange_ = std::make_unique<MpiExchange>(p.rank_, p.size_);
+  }
+#else
+  (void)argc, (void)argv;
+  if (launched > 1)
+    fail("launched as one of {} processes (mpirun or srun), but this avmap was built without MPI: each would run the whole "
+         "job; build with -DAVMAP_MPI=ON (libopenmpi-dev), or run one process",
+         launched);
+#endif
+}
+
+void Processes::stop() {
+#ifdef AVMAP_HAVE_MPI
+  if (started) MPI_Finalize();
+  started = false;
+#endif
+}
+
+void Processes::abort(int status) {
+#ifdef AVMAP_HAVE_MPI
+  if (started && size_ > 1) MPI_Abort(MPI_COMM_WORLD, status);
+#endif
+  std::exit(status);
+}
+
+std::vector<std::string> Processes::allgather(const std::string& mine) {
+  if (!distributed()) return {mine};
+#ifdef AVMAP_HAVE_MPI
+  const long long length = (long long)mine.size();
+  std::vector<long long> lengths(static_cast<std::size_t>(size_));
+  check(MPI_Allgather(&length, 1, MPI_LONG_LONG, lengths.data(), 1, MPI_LONG_LONG, MPI_COMM_WORLD), "allgather of lengths");
+  std::vector<int> counts(static_cast<std::size_t>(size_)), displacements(static_cast<std::size_t>(size_));
+  long long total = 0;
+  for (int r = 0; r < size_; ++r) {
+    if (total + lengths[std::size_t(r)] >= (1ll << 31)) fail("allgather: more than 2 GiB in all");
+    counts[std::size_t(r)] = int(lengths[std::size_t(r)]);
+    displacements[std::size_t(r)] = int(total);
+    total += lengths[std::size_t(r)];
+  }
+  std::string all(std::size_t(total), '\0');
+  check(MPI_Allgatherv(mine.data(), int(mine.size()), MPI_CHAR, all.data(), counts.data(), displacements.data(), MPI_CHAR,
+                       MPI_COMM_WORLD),
+        "allgather");
+  std::vector<std::string> out;
+  for (int r = 0; r < size_; ++r) out.push_back(all.substr(std::size_t(displacements[std::size_t(r)]), std::size_t(counts[std::size_t(r)])));
+  return out;
+#else
+  return {mine};
+#endif
+}
+
+void Processes::barrier() {
+#ifdef AVMAP_HAVE_MPI
+  if (distributed()) check(MPI_Barrier(MPI_COMM_WORLD), "barrier");
+#endif
+}
+
+void Processes::send(int to, int tag, const std::string& bytes) {
+#ifdef AVMAP_HAVE_MPI
+  if (bytes.size() >= (std::size_t(1) << 31)) fail("send: message of {} bytes", bytes.size());
+  check(MPI_Send(bytes.data(), int(bytes.size()), MPI_CHAR, to, tag, MPI_COMM_WORLD), "send");
+#else
+  (void)to, (void)tag, (void)bytes;
+  fail("send: avmap was built without MPI");
+#endif
+}
+
+std::optional<Processes::Message> Processes::receive(int tag, int wait_ms) {
+#ifdef AVMAP_HAVE_MPI
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
+  for (;;) {
+    int flag = 0;
+    MPI_Status status;
+    check(MPI_Iprobe(MPI_ANY_SOURCE, tag, MPI_COMM_WORLD, &flag, &status), "probe");
+    if (flag) {
+      int count = 0;
+      MPI_Get_count(&status, MPI_CHAR, &count);
+      Message m;
+      m.from = status.MPI_SOURCE;
+      m.bytes.resize(std::size_t(count));
+      check(MPI_Recv(m.bytes.data(), count, MPI_CHAR, status.MPI_SOURCE, tag, MPI_COMM_WORLD, MPI_STATUS_IGNORE), "receive");
+      return m;
+    }
+    if (std::chrono::steady_clock::now() >= until) return std::nullopt;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+#else
+  (void)tag, (void)wait_ms;
+  return std::nullopt;
+#endif
+}
+
+std::string Processes::receive_from(int from, int tag) {
+#ifdef AVMAP_HAVE_MPI
+  MPI_Status status;
+  check(MPI_Probe(from, tag, MPI_COMM_WORLD, &status), "probe");
+  int count = 0;
+  MPI_Get_count(&status, MPI_CHAR, &count);
+  std::string bytes(std::size_t(count), '\0');
+  check(MPI_Recv(bytes.data(), count, MPI_CHAR, from, tag, MPI_COMM_WORLD, MPI_STATUS_IGNORE), "receive");
+  return bytes;
+#else
+  (void)from, (void)tag;
+  fail("receive: avmap was built without MPI");
+#endif
+}
+
+}  // namespace avmap::pipeline
