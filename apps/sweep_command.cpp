@@ -106,6 +106,8 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   options.train_split = o.train_split;
   options.eval_splits = o.eval_splits;
   options.data = o.corpus.dataset(front_end, output, who);
+  // Under mpirun: features loaded in shares, configurations handed out to every rank, rank 0 writes the rows.
+  options.data.processes = &pipeline::Processes::world();
   options.threads = o.corpus.threads;
   options.model.mapper.training.max_iterations = o.iterations;
   options.model.mapper.training.tolerance = o.tolerance;

@@ -3,7 +3,8 @@
 #   native (default): GCC, -march=native, in build/ (for benchmarks);
 #   portable: GCC, baseline x86-64 (SIMD kernels dispatched at run time), in build-portable/;
 #   sanitize: clang, portable, AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover),
-#     assertions on (Eigen's and avmap's), coverage for libFuzzer, the fuzz harnesses; in build-sanitize/.
+#     assertions on (Eigen's and avmap's), coverage for libFuzzer, the fuzz harnesses, and no MPI (OpenMPI is not
+#     built for the sanitizers; this is also the test of a build without MPI); in build-sanitize/.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 flavour=${1:-native}
@@ -16,7 +17,8 @@ case "$flavour" in
     dir=$root/build-sanitize
     flags="-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all -fsanitize=fuzzer-no-link"
     args=(-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE= "-DCMAKE_CXX_FLAGS=$flags"
-          "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=address,undefined" -DAVMAP_NATIVE=OFF -DAVMAP_BUILD_BENCH=OFF -DAVMAP_FUZZ=ON) ;;
+          "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=address,undefined" -DAVMAP_NATIVE=OFF -DAVMAP_BUILD_BENCH=OFF -DAVMAP_FUZZ=ON
+          -DAVMAP_MPI=OFF) ;;
   *) echo "build.sh: unknown flavour '$flavour' (native, portable or sanitize)" >&2; exit 2 ;;
 esac
 mkdir -p "$dir"

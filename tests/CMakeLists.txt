@@ -45,7 +45,19 @@ set(avmap_data_tests cli_av cli_formats readme_manifests)
 add_test(NAME cli_av COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_av.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_av ${AVMAP_DATA_DIR})
 add_test(NAME cli_formats COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_formats.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_formats ${AVMAP_DATA_DIR})
 add_test(NAME readme_manifests COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_readme_manifests.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/readme_manifests ${AVMAP_DATA_DIR} ${PROJECT_SOURCE_DIR}/README.md)
+if(AVMAP_MPI)
+  add_test(NAME mpi_corpus COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_mpi_corpus.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/mpi_corpus ${AVMAP_DATA_DIR})
+  list(APPEND avmap_data_tests mpi_corpus)
+endif()
 set_tests_properties(${avmap_data_tests} PROPERTIES SKIP_RETURN_CODE 77)
+
+# Distributed training (mpirun on localhost) in an MPI build; the refusal to run as several processes in a build without.
+if(AVMAP_MPI)
+  add_test(NAME mpi COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_mpi.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/mpi)
+  set_tests_properties(mpi mpi_corpus PROPERTIES RUN_SERIAL TRUE)  # they start several processes each
+else()
+  add_test(NAME no_mpi COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_no_mpi.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/no_mpi)
+endif()
 
 add_test(NAME cli_hostile COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_hostile.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_hostile)
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli)

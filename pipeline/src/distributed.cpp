@@ -40,10 +40,15 @@ void check(int status, const char* what) {
 // block ranges in rank order, so rank order is block order.
 class MpiExchange final : public hmm::BlockExchange {
  public:
-  MpiExchange(int rank, int size) : rank_(rank), size_(size) {}
+  MpiExchange(int rank, int size) : rank_(rank), size_(size) {
+    // A test hook: AVMAP_FAIL_RANK=r makes rank r fail at its second exchange,
+    // in the middle of training, as a real failure there would.
+    if (const char* v = std::getenv("AVMAP_FAIL_RANK")) fail_ = std::atoi(v) == rank;
+  }
   int rank() const override { return rank_; }
   int ranks() const override { return size_; }
   std::vector<double> allgather(std::span<const double> mine, const std::vector<std::size_t>& owned) override {
+    if (fail_ && ++calls_ == 2) fail("injected failure at the block exchange (AVMAP_FAIL_RANK={}, a test hook)", rank_);
     if (owned.size() != std::size_t(size_) || owned[std::size_t(rank_)] != mine.size())
       fail("block exchange: rank {} holds {} doubles, its share says {}", rank_, mine.size(), owned[std::size_t(rank_)]);
     const auto ranks = static_cast<std::size_t>(size_);
@@ -74,6 +79,8 @@ class MpiExchange final : public hmm::BlockExchange {
 
  private:
   int rank_, size_;
+  bool fail_ = false;
+  int calls_ = 0;
 };
 #endif
 
@@ -178,14 +185,15 @@ std::optional<Processes::Message> Processes::receive(int tag, int wait_ms) {
   for (;;) {
     int flag = 0;
     MPI_Status status;
-    check(MPI_Iprobe(MPI_ANY_SOURCE, tag, MPI_COMM_WORLD, &flag, &status), "probe");
+    check(MPI_Iprobe(MPI_ANY_SOURCE, tag == kAnyTag ? MPI_ANY_TAG : tag, MPI_COMM_WORLD, &flag, &status), "probe");
     if (flag) {
       int count = 0;
       MPI_Get_count(&status, MPI_CHAR, &count);
       Message m;
       m.from = status.MPI_SOURCE;
+      m.tag = status.MPI_TAG;
       m.bytes.resize(std::size_t(count));
-      check(MPI_Recv(m.bytes.data(), count, MPI_CHAR, status.MPI_SOURCE, tag, MPI_COMM_WORLD, MPI_STATUS_IGNORE), "receive");
+      check(MPI_Recv(m.bytes.data(), count, MPI_CHAR, status.MPI_SOURCE, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE), "receive");
       return m;
     }
     if (std::chrono::steady_clock::now() >= until) return std::nullopt;

@@ -1,14 +1,19 @@
 #include "avmap/pipeline/sweep.hpp"
 
+#include "avmap/pipeline/distributed.hpp"
+
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <tbb/info.h>
 #include <tbb/task_group.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <deque>
+#include <thread>
 #include <atomic>
 #include <cmath>
 #include <chrono>
@@ -185,6 +190,120 @@ double training_cost(const SweepConfig& c, Eigen::Index frames, const FrontEnd& 
   return double(frames) * c.states * c.mixtures * (c.covariance == hmm::CovarianceType::full ? d2 : std::sqrt(d2));
 }
 
+namespace {
+
+struct Streams {
+  Dataset train;
+  std::vector<Dataset> eval;
+};
+
+// Trains one group's model and scores it with each of the group's methods.
+std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Streams& s, const Corpus& corpus, const DatasetOptions& d,
+                                const SweepOptions& options) {
+  const SweepConfig& first = group.front();
+  AvModelOptions o = options.model;
+  o.features = first.features;
+  o.context = first.context;
+  o.mapper.method = first.method;
+  o.mapper.states = first.states;
+  o.mapper.mixtures = first.mixtures;
+  o.mapper.covariance = first.covariance;
+  o.mapper.initialization.seed = first.seed;
+  o.mapper.training.threads = 0;
+  o.mapper.training.exchange = nullptr;  // every configuration is trained by one process
+  hmm::TrainingReport training;
+  const auto start = std::chrono::steady_clock::now();
+  AvModel model = train_av_model(s.train, corpus, d, o, {}, &training);
+  const double train_seconds = seconds_since(start);
+  const Eigen::Index frames = s.train.frames();
+  std::vector<SweepRow> rows;
+  for (const auto& c : group) {
+    model.mapper.method = c.method;
+    SweepRow row;
+    row.config = c;
+    row.iterations = int(training.iterations.size());
+    row.converged = training.converged;
+    row.log_likelihood = training.iterations.empty() ? 0.0 : training.iterations.back().log_likelihood / double(frames);
+    row.train_seconds = train_seconds;
+    const auto synth_start = std::chrono::steady_clock::now();
+    double hmmi_iterations = 0.0, utterances = 0.0;
+    for (const auto& split : s.eval) {
+      const AvEvaluation e = evaluate_av_model(model, split, false);
+      SweepRow::Scores scores;
+      for (Eigen::Index a = 0; a < e.articulators.pooled.correlation.size(); ++a) {
+        scores.cc.push_back(e.articulators.pooled.correlation(a));
+        scores.nmse.push_back(e.articulators.pooled.nmse(a));
+        scores.cc_sentence.push_back(e.articulators.sentence_mean.correlation(a));
+      }
+      row.splits.push_back(std::move(scores));
+      for (const auto& r : e.reports) {
+        hmmi_iterations += r.hmmi_iterations;
+        row.hmmi_cap_hits += c.method == hmm::MappingMethod::hmmi && !r.hmmi_converged;
+        row.hmmi_decreases += r.hmmi_decreases;
+      }
+      utterances += double(e.reports.size());
+    }
+    row.decreases = training.decreases;
+    row.synth_seconds = seconds_since(synth_start);
+    row.hmmi_iterations = utterances > 0 ? hmmi_iterations / utterances : 0.0;
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+// A group's outcome as one message between processes, and back.
+std::string outcome_message(std::size_t group, const std::vector<SweepRow>& rows, const std::string& error) {
+  nlohmann::json j = {{"group", group}, {"error", error}, {"rows", nlohmann::json::array()}};
+  for (const auto& r : rows) {
+    nlohmann::json splits = nlohmann::json::array();
+    for (const auto& sc : r.splits) splits.push_back({{"cc", sc.cc}, {"nmse", sc.nmse}, {"cc_sentence", sc.cc_sentence}});
+    j["rows"].push_back({{"method", hmm::to_string(r.config.method)}, {"iterations", r.iterations}, {"converged", r.converged},
+                         {"log_likelihood", r.log_likelihood}, {"train_seconds", r.train_seconds}, {"synth_seconds", r.synth_seconds},
+                         {"hmmi_iterations", r.hmmi_iterations}, {"decreases", r.decreases}, {"hmmi_cap_hits", r.hmmi_cap_hits},
+                         {"hmmi_decreases", r.hmmi_decreases}, {"splits", splits}});
+  }
+  return j.dump();
+}
+
+struct Outcome {
+  std::size_t group = 0;
+  std::vector<SweepRow> rows;
+  std::string error;
+};
+
+Outcome parse_outcome(const std::string& text, const std::vector<const std::vector<SweepConfig>*>& order) {
+  const nlohmann::json j = nlohmann::json::parse(text);
+  Outcome o;
+  o.group = j.at("group").get<std::size_t>();
+  if (o.group >= order.size()) fail("sweep: a result for group {} of {}", o.group, order.size());
+  o.error = j.at("error").get<std::string>();
+  const auto& group = *order[o.group];
+  std::size_t i = 0;
+  for (const auto& r : j.at("rows")) {
+    if (i >= group.size()) fail("sweep: more rows than configurations in a result");
+    SweepRow row;
+    row.config = group[i++];
+    row.iterations = r.at("iterations").get<int>();
+    row.converged = r.at("converged").get<bool>();
+    row.log_likelihood = r.at("log_likelihood").get<double>();
+    row.train_seconds = r.at("train_seconds").get<double>();
+    row.synth_seconds = r.at("synth_seconds").get<double>();
+    row.hmmi_iterations = r.at("hmmi_iterations").get<double>();
+    row.decreases = r.at("decreases").get<int>();
+    row.hmmi_cap_hits = r.at("hmmi_cap_hits").get<int>();
+    row.hmmi_decreases = r.at("hmmi_decreases").get<int>();
+    for (const auto& sc : r.at("splits"))
+      row.splits.push_back({sc.at("cc").get<std::vector<double>>(), sc.at("nmse").get<std::vector<double>>(),
+                            sc.at("cc_sentence").get<std::vector<double>>()});
+    o.rows.push_back(std::move(row));
+  }
+  return o;
+}
+
+constexpr int kRequest = 101, kAssign = 102, kResult = 103;
+
+}  // namespace
+
 void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, const std::set<std::string>& done,
                const SweepOptions& options, const SweepCallbacks& callbacks) {
   // Group what is left by the model it trains.
@@ -194,11 +313,7 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
   if (groups.empty()) return;
 
   tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::info::default_concurrency());
-  // Every speaker selection's splits, loaded once.
-  struct Streams {
-    Dataset train;
-    std::vector<Dataset> eval;
-  };
+  // Every speaker selection's splits, loaded once (under MPI each process computes a share of the features).
   std::map<std::string, Streams> data;
   DatasetOptions d = options.data;
   d.threads = options.threads;
@@ -230,76 +345,99 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
     progress.cost_total += c;
   }
   std::stable_sort(order.begin(), order.end(), [&](auto* a, auto* b) { return cost[a] > cost[b]; });
+  auto compute = [&](std::size_t g) {
+    Outcome out;
+    out.group = g;
+    try {
+      out.rows = run_group(*order[g], data.at(order[g]->front().speaker), corpus, d, options);
+    } catch (const std::exception& e) {
+      out.error = e.what();
+    }
+    return out;
+  };
+  auto report = [&](const Outcome& out) {  // serialised by the callers
+    progress.cost_done += cost.at(order[out.group]);
+    if (!out.error.empty()) {
+      for (const auto& c : *order[out.group])
+        if (callbacks.on_error) callbacks.on_error(c, out.error, progress);
+      return;
+    }
+    for (const auto& row : out.rows)
+      if (callbacks.on_row) callbacks.on_row(row, progress);
+  };
 
-  // One worker per thread takes the next group in that order (nested training
-  // and synthesis parallelism fills the threads once the queue runs dry).
-  std::mutex report;
+  Processes* processes = options.data.processes;
+  if (processes && processes->distributed()) {
+    // MPI: rank 0 hands the groups out in that order as ranks ask, and reports
+    // (writes) every outcome; it also works through the queue itself on a
+    // thread of its own (only its main thread calls MPI).
+    std::mutex queue;
+    std::size_t next = 0;
+    auto take = [&]() -> long {
+      std::lock_guard lock(queue);
+      return next < order.size() ? long(next++) : -1;
+    };
+    if (!processes->root()) {
+      for (;;) {
+        processes->send(0, kRequest, "");
+        const long g = std::stol(processes->receive_from(0, kAssign));
+        if (g < 0) break;
+        const Outcome out = arena.execute([&] { return compute(std::size_t(g)); });
+        processes->send(0, kResult, outcome_message(out.group, out.rows, out.error));
+      }
+      return;
+    }
+    std::deque<Outcome> local;
+    std::mutex local_lock;
+    std::atomic<bool> local_done{false};
+    std::thread worker([&] {
+      for (long g; (g = take()) >= 0;) {
+        Outcome out = arena.execute([&] { return compute(std::size_t(g)); });
+        std::lock_guard lock(local_lock);
+        local.push_back(std::move(out));
+      }
+      local_done = true;
+    });
+    int active = processes->size() - 1;
+    auto drain = [&] {
+      for (;;) {
+        std::unique_lock lock(local_lock);
+        if (local.empty()) return;
+        Outcome out = std::move(local.front());
+        local.pop_front();
+        lock.unlock();
+        report(out);
+      }
+    };
+    while (active > 0 || !local_done) {
+      drain();
+      if (auto m = processes->receive(kAnyTag, 20)) {
+        if (m->tag == kRequest) {
+          const long g = take();
+          processes->send(m->from, kAssign, std::to_string(g));
+          if (g < 0) --active;
+        } else if (m->tag == kResult) {
+          report(parse_outcome(m->bytes, order));
+        }
+      }
+    }
+    worker.join();
+    drain();
+    return;
+  }
+
+  // One process: one worker per thread takes the next group in that order
+  // (nested training and synthesis parallelism fills the threads once the
+  // queue runs dry).
+  std::mutex reporting;
   std::atomic<std::size_t> next{0};
   arena.execute([&] {
     tbb::task_group workers;
     for (int w = 0; w < arena.max_concurrency(); ++w) workers.run([&] {
       for (std::size_t g; (g = next++) < order.size();) {
-        const auto& group = *order[g];
-        const SweepConfig& first = group.front();
-        std::vector<SweepRow> rows;
-        try {
-          const Streams& s = data.at(first.speaker);
-          AvModelOptions o = options.model;
-          o.features = first.features;
-          o.context = first.context;
-          o.mapper.method = first.method;
-          o.mapper.states = first.states;
-          o.mapper.mixtures = first.mixtures;
-          o.mapper.covariance = first.covariance;
-          o.mapper.initialization.seed = first.seed;
-          o.mapper.training.threads = 0;
-          hmm::TrainingReport training;
-          const auto start = std::chrono::steady_clock::now();
-          AvModel model = train_av_model(s.train, corpus, d, o, {}, &training);
-          const double train_seconds = seconds_since(start);
-          const Eigen::Index frames = s.train.frames();
-          for (const auto& c : group) {
-            model.mapper.method = c.method;
-            SweepRow row;
-            row.config = c;
-            row.iterations = int(training.iterations.size());
-            row.converged = training.converged;
-            row.log_likelihood = training.iterations.empty() ? 0.0 : training.iterations.back().log_likelihood / double(frames);
-            row.train_seconds = train_seconds;
-            const auto synth_start = std::chrono::steady_clock::now();
-            double hmmi_iterations = 0.0, utterances = 0.0;
-            for (const auto& split : s.eval) {
-              const AvEvaluation e = evaluate_av_model(model, split, false);
-              SweepRow::Scores scores;
-              for (Eigen::Index a = 0; a < e.articulators.pooled.correlation.size(); ++a) {
-                scores.cc.push_back(e.articulators.pooled.correlation(a));
-                scores.nmse.push_back(e.articulators.pooled.nmse(a));
-                scores.cc_sentence.push_back(e.articulators.sentence_mean.correlation(a));
-              }
-              row.splits.push_back(std::move(scores));
-              for (const auto& r : e.reports) {
-                hmmi_iterations += r.hmmi_iterations;
-                row.hmmi_cap_hits += c.method == hmm::MappingMethod::hmmi && !r.hmmi_converged;
-                row.hmmi_decreases += r.hmmi_decreases;
-              }
-              utterances += double(e.reports.size());
-            }
-            row.decreases = training.decreases;
-            row.synth_seconds = seconds_since(synth_start);
-            row.hmmi_iterations = utterances > 0 ? hmmi_iterations / utterances : 0.0;
-            rows.push_back(std::move(row));
-          }
-        } catch (const std::exception& e) {
-          std::lock_guard lock(report);
-          progress.cost_done += cost.at(&group);
-          for (const auto& c : group)
-            if (callbacks.on_error) callbacks.on_error(c, e.what(), progress);
-          continue;
-        }
-        std::lock_guard lock(report);
-        progress.cost_done += cost.at(&group);
-        for (const auto& row : rows)
-          if (callbacks.on_row) callbacks.on_row(row, progress);
+        const Outcome out = compute(g);
+        std::lock_guard lock(reporting);
+        report(out);
       }
     });
     workers.wait();

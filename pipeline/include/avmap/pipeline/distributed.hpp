@@ -15,6 +15,8 @@
 
 namespace avmap::pipeline {
 
+inline constexpr int kAnyTag = -1;
+
 class Processes {
  public:
   // Starts MPI when this process was launched by mpirun or srun (the
@@ -43,11 +45,11 @@ class Processes {
   void barrier();
 
   // Point to point, for the sweep's dynamic schedule: send bytes with a tag;
-  // receive the next message with `tag` from any rank (nothing within
-  // `wait_ms` milliseconds: nullopt).
+  // receive the next message with `tag` (kAnyTag: any) from any rank
+  // (nothing within `wait_ms` milliseconds: nullopt).
   void send(int to, int tag, const std::string& bytes);
   struct Message {
-    int from = 0;
+    int from = 0, tag = 0;
     std::string bytes;
   };
   std::optional<Message> receive(int tag, int wait_ms);

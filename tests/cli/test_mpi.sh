@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Distributed Baum-Welch (issue 12) on localhost: `mpirun --oversubscribe -np
+# 1|2|3 avmap hmm fit` gives models bit-identical to one process, for the
+# Table II sizes (240 sequences × 180 frames, d = 14 and d = 40; N, M =
+# 5,1 · 12,2 · 24,4 · 48,8; two iterations), whatever the thread count;
+# --json says how many ranks; an error on a non-zero rank ends every rank
+# with its message and leaves no output.
+# Usage: test_mpi.sh AVMAP_BINARY WORK_DIR
+set -u
+avmap=$1
+work=$2
+source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
+rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1   # CI runs as root; the user's command needs none of this
+mpi() { local p=$1; shift; timeout 300 mpirun --oversubscribe -np "$p" "$@"; }
+
+/usr/bin/python3 - <<'PY'
+import numpy as np
+rng = np.random.default_rng(12)
+for d in (14, 40):
+    centres = rng.normal(scale=3.0, size=(16, d))
+    states = rng.integers(0, 16, size=240 * 180 // 30).repeat(30)
+    x = centres[states] + rng.normal(size=(240 * 180, d))
+    np.savez(f"d{d}.npz", X=x, lengths=np.full(240, 180))
+PY
+
+same_model() {  # every array of two model files equal, bit for bit
+  /usr/bin/python3 -c "
+import sys, numpy as np
+a, b = np.load(sys.argv[1]), np.load(sys.argv[2])
+sys.exit(0 if a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files) else 1)" "$1" "$2"
+}
+
+for d in 14 40; do
+  for nm in 5,1 12,2 24,4 48,8; do
+    n=${nm%,*} m=${nm#*,}
+    fit=(hmm fit --data "d$d.npz" -N "$n" -M "$m" --iterations 2 --tol 0 --seed 1)
+    "$avmap" -q "${fit[@]}" -o alone.npz > /dev/null || { failed "d=$d N=$n M=$m: one process"; continue; }
+    ok=1
+    for p in 1 2 3; do
+      threads=$(( p == 2 ? 2 : 1 ))
+      if ! mpi "$p" "$avmap" -q "${fit[@]}" --threads "$threads" -o "ranks$p.npz" > "ranks$p.log" 2>&1 || ! same_model alone.npz "ranks$p.npz"; then
+        ok=0; failed "d=$d N=$n M=$m: $p rank(s) differ from one process"; cat "ranks$p.log"
+      fi
+    done
+    [ $ok -eq 1 ] && pass "d=$d N=$n M=$m: 1, 2 and 3 ranks give the one-process model bit for bit"
+  done
+done
+
+if mpi 3 "$avmap" --json hmm fit --data d14.npz -N 5 --iterations 2 --tol 0 -o json.npz > json.log 2>&1 &&
+   [ "$(grep -c '"exchanged_bytes"' json.log)" -eq 2 ] && tail -1 json.log | grep -q '"ranks":3'; then
+  pass "--json: one line per iteration (from rank 0 only) with the bytes exchanged, a summary with \"ranks\": 3"
+else
+  failed "--json under mpirun"; cat json.log
+fi
+
+rm -f failed.npz
+if mpi 3 -x AVMAP_FAIL_RANK=1 "$avmap" -q hmm fit --data d14.npz -N 5 --iterations 4 --tol 0 -o failed.npz > fail.out 2> fail.err; then
+  failed "an error on rank 1: exit status 0"
+elif grep -q "avmap: rank 1 of 3: injected failure at the block exchange" fail.err && [ ! -e failed.npz ]; then
+  pass "an error on rank 1 ends every rank with rank 1's message, a non-zero exit and no output"
+else
+  failed "error propagation"; cat fail.err; ls
+fi
+finish

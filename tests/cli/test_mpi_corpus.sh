@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Distributed train and sweep on STEM-E2VA (issue 12): `mpirun -np 2|3 avmap
+# train` (features of each rank's share of the utterances, Baum-Welch over
+# shared blocks) writes the one-process bundle bit for bit; `mpirun -np 2
+# avmap sweep` writes the one-process rows (timing columns apart).
+# Usage: test_mpi_corpus.sh AVMAP_BINARY WORK_DIR DATA_DIR
+set -u
+avmap=$1
+work=$2
+data=$3
+source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
+require_data "$data"
+rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+mpi() { local p=$1; shift; timeout 300 mpirun --oversubscribe -np "$p" "$@"; }
+corpus=(--stem-e2va "$data/stem-e2va" --speaker CXYF)
+
+same_model() {
+  /usr/bin/python3 -c "
+import sys, numpy as np
+a, b = np.load(sys.argv[1]), np.load(sys.argv[2])
+sys.exit(0 if a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files) else 1)" "$1" "$2"
+}
+
+train=(train "${corpus[@]}" --features lda -N 8 --method hmmi)
+"$avmap" -q "${train[@]}" -o alone.npz > alone.log 2>&1 || { failed "train, one process"; cat alone.log; }
+for p in 2 3; do
+  if mpi "$p" "$avmap" -q "${train[@]}" --threads 1 -o "ranks$p.npz" > "ranks$p.log" 2>&1 && same_model alone.npz "ranks$p.npz"; then
+    pass "train on $p ranks writes the one-process bundle bit for bit"
+  else
+    failed "train on $p ranks"; cat "ranks$p.log"
+  fi
+done
+
+sweep=(sweep "${corpus[@]}" --method rhmm,lms,hmmi --features lpc,lda -N 5,8)
+"$avmap" -q "${sweep[@]}" -o alone.csv > sweep_alone.log 2>&1 || { failed "sweep, one process"; cat sweep_alone.log; }
+if mpi 2 "$avmap" "${sweep[@]}" --threads 1 -o ranks.csv > sweep_ranks.log 2>&1 &&
+   /usr/bin/python3 - <<'PY'
+import csv, sys
+def rows(name):  # every column but train_seconds and synth_seconds
+    with open(name) as f:
+        return [[v for i, v in enumerate(r) if i not in (11, 12)] for r in csv.reader(f)]
+a, b = rows("alone.csv"), rows("ranks.csv")
+sys.exit(0 if len(a) == 13 and a == b else 1)
+PY
+then
+  pass "sweep on 2 ranks: the same 12 rows as one process, in the same order"
+else
+  failed "sweep on 2 ranks"; cat sweep_ranks.log; diff alone.csv ranks.csv | head
+fi
+finish
