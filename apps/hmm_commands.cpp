@@ -52,9 +52,11 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
                         {"phase_seconds", {{"densities", r.phase_seconds.densities},
                                            {"forward_backward", r.phase_seconds.forward_backward},
                                            {"statistics", r.phase_seconds.statistics},
+                                           {"waiting", r.phase_seconds.waiting},
                                            {"exchange", r.phase_seconds.exchange},
                                            {"maximization", r.phase_seconds.maximization}}},
                         {"exchanged_bytes", r.exchanged_bytes},
+                        {"reduced_bytes", r.reduced_bytes},
                         {"events", r.events}};
     std::printf("%s\n", j.dump().c_str());
   } else if (!output.quiet) {

@@ -7,6 +7,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/task_arena.h>
 
 #include <Eigen/Dense>
@@ -225,67 +226,141 @@ void accumulate_blocks(const SequenceSet& data, const SequenceRange& range, cons
   });
 }
 
-// Every block's statistics combined in block order (Chan, Golub & LeVeque
-// 1979 for the second moments: M = Σ_b [M_b + w_b (μ_b − μ)(μ_b − μ)ᵀ] about
-// the pooled mean μ, or Σ_b M_b about given centres).
-ComponentStatistics combine_blocks(const std::vector<BlockLayout>& layouts, const std::vector<std::size_t>& offsets,
-                                   const double* all, Eigen::Index k_count, Eigen::Index d, CovarianceType type, bool centred) {
-  const bool full = type == CovarianceType::full;
-  ComponentStatistics stats;
-  stats.occupancy = Eigen::VectorXd::Zero(k_count);
-  stats.means.resize(d, k_count);
-  if (full) stats.covariances.assign(std::size_t(k_count), Eigen::MatrixXd());
-  else stats.variances.resize(d, k_count);
-  std::vector<Eigen::Index> kept(std::size_t(k_count), 0);
-  tbb::parallel_for(Eigen::Index(0), k_count, [&](Eigen::Index k) {
-    double occupancy = 0.0, mass = 0.0;
-    Eigen::Index pairs = 0;
-    Eigen::VectorXd sum = Eigen::VectorXd::Zero(d);
-    for (std::size_t b = 0; b < layouts.size(); ++b) {
-      const double* s = all + offsets[b];
-      occupancy += s[layouts[b].occupancy() + k];
-      mass += s[layouts[b].mass() + k];
-      pairs += Eigen::Index(s[layouts[b].kept() + k]);
-      sum += Eigen::Map<const Eigen::VectorXd>(s + layouts[b].sums() + k * d, d);
-    }
-    stats.occupancy(k) = occupancy;
-    kept[std::size_t(k)] = pairs;
-    if (!(mass > 0.0)) {
-      stats.means.col(k).setZero();
-      if (full) stats.covariances[std::size_t(k)] = Eigen::MatrixXd::Zero(d, d);
-      else stats.variances.col(k).setZero();
-      return;
-    }
-    const Eigen::VectorXd mean = sum / mass;
-    stats.means.col(k) = mean;
-    Eigen::MatrixXd u = Eigen::MatrixXd::Zero(full ? d : 0, full ? d : 0);
-    Eigen::VectorXd v = Eigen::VectorXd::Zero(full ? 0 : d);
-    for (std::size_t b = 0; b < layouts.size(); ++b) {
-      const BlockLayout& layout = layouts[b];
-      const double* s = all + offsets[b];
-      const double w = s[layout.mass() + k];
-      if (!(w > 0.0)) continue;
-      const double* m = s + layout.second() + k * layout.moments;
-      const Eigen::VectorXd delta = Eigen::Map<const Eigen::VectorXd>(s + layout.sums() + k * d, d) / w - mean;
-      if (full) {
-        Eigen::Index at = 0;
-        for (Eigen::Index col = 0; col < d; ++col, at += d - col + 1)
-          u.col(col).tail(d - col) += Eigen::Map<const Eigen::VectorXd>(m + at, d - col);
-        if (!centred) u.selfadjointView<Eigen::Lower>().rankUpdate(delta, w);
-      } else {
-        v += Eigen::Map<const Eigen::VectorXd>(m, d);
-        if (!centred) v += w * delta.cwiseAbs2();
-      }
-    }
-    if (full) {
-      u = u.selfadjointView<Eigen::Lower>();
-      stats.covariances[std::size_t(k)] = u / mass;
+// A node of the reduction tree: the statistics of a run of blocks, the same
+// size for every run: `head` plain sums (in training: the log-likelihood, the
+// number of sequences that fell back to the log-domain recursion, the
+// transition counts N×N and the initial counts N), then the component part
+// as in a block (occupancy K, kept mass K, kept pairs K, Σγx K×d, second
+// moments K×m).
+struct Moments {
+  Eigen::Index head = 0, k = 0, d = 0, m = 0;
+  bool full = true;
+  Eigen::Index occupancy() const { return head; }
+  Eigen::Index mass() const { return head + k; }
+  Eigen::Index kept() const { return head + 2 * k; }
+  Eigen::Index sums() const { return head + 3 * k; }
+  Eigen::Index second() const { return head + 3 * k + k * d; }
+  Eigen::Index size() const { return head + 3 * k + k * d + k * m; }
+};
+
+// The leaf of block b: its node.
+std::vector<double> block_node(const double* block, const BlockLayout& layout, const Moments& s) {
+  std::vector<double> node(std::size_t(s.size()));
+  if (s.head > 0) {
+    node[0] = block[0];
+    for (Eigen::Index i = 0; i < layout.sequences; ++i) node[1] += block[layout.fell_back() + i];
+    std::copy(block + layout.transitions(), block + layout.occupancy(), node.begin() + 2);
+  }
+  std::copy(block + layout.occupancy(), block + layout.size(), node.begin() + s.head);
+  return node;
+}
+
+// a ⊕ b for two nodes (Chan, Golub & LeVeque 1979): masses, sums and counts
+// add; second moments about each part's own mean combine as M_a + M_b +
+// (w_a w_b / w)(μ_a − μ_b)(μ_a − μ_b)ᵀ; about given centres they add.
+std::vector<double> merge_nodes(const std::vector<double>& a, const std::vector<double>& b, const Moments& s, bool centred) {
+  std::vector<double> out(a.size());
+  for (Eigen::Index i = 0; i < s.second(); ++i) out[std::size_t(i)] = a[std::size_t(i)] + b[std::size_t(i)];
+  tbb::parallel_for(Eigen::Index(0), s.k, [&](Eigen::Index k) {
+    const double wa = a[std::size_t(s.mass() + k)], wb = b[std::size_t(s.mass() + k)];
+    const double* ma = a.data() + s.second() + k * s.m;
+    const double* mb = b.data() + s.second() + k * s.m;
+    double* mo = out.data() + s.second() + k * s.m;
+    for (Eigen::Index i = 0; i < s.m; ++i) mo[i] = ma[i] + mb[i];
+    if (centred || !(wa > 0.0) || !(wb > 0.0)) return;
+    const Eigen::Map<const Eigen::VectorXd> sa(a.data() + s.sums() + k * s.d, s.d), sb(b.data() + s.sums() + k * s.d, s.d);
+    const Eigen::VectorXd delta = sa / wa - sb / wb;
+    const double weight = wa * wb / (wa + wb);
+    if (s.full) {
+      Eigen::Index at = 0;
+      for (Eigen::Index col = 0; col < s.d; ++col)
+        for (Eigen::Index row = col; row < s.d; ++row) mo[at++] += weight * delta(row) * delta(col);
     } else {
-      stats.variances.col(k) = v / mass;
+      for (Eigen::Index i = 0; i < s.d; ++i) mo[i] += weight * delta(i) * delta(i);
     }
   });
-  for (Eigen::Index c : kept) stats.kept_pairs += c;
+  return out;
+}
+
+// The statistics of the M-step from the root of the tree.
+ComponentStatistics finish_node(const std::vector<double>& node, const Moments& s) {
+  ComponentStatistics stats;
+  stats.occupancy = Eigen::Map<const Eigen::VectorXd>(node.data() + s.occupancy(), s.k);
+  stats.means.resize(s.d, s.k);
+  if (s.full) stats.covariances.assign(std::size_t(s.k), Eigen::MatrixXd());
+  else stats.variances.resize(s.d, s.k);
+  for (Eigen::Index k = 0; k < s.k; ++k) {
+    stats.kept_pairs += Eigen::Index(node[std::size_t(s.kept() + k)]);
+    const double mass = node[std::size_t(s.mass() + k)];
+    const double* m = node.data() + s.second() + k * s.m;
+    if (!(mass > 0.0)) {
+      stats.means.col(k).setZero();
+      if (s.full) stats.covariances[std::size_t(k)] = Eigen::MatrixXd::Zero(s.d, s.d);
+      else stats.variances.col(k).setZero();
+      continue;
+    }
+    stats.means.col(k) = Eigen::Map<const Eigen::VectorXd>(node.data() + s.sums() + k * s.d, s.d) / mass;
+    if (s.full) {
+      Eigen::MatrixXd u(s.d, s.d);
+      Eigen::Index at = 0;
+      for (Eigen::Index col = 0; col < s.d; ++col)
+        for (Eigen::Index row = col; row < s.d; ++row) u(row, col) = u(col, row) = m[at++];
+      stats.covariances[std::size_t(k)] = u / mass;
+    } else {
+      stats.variances.col(k) = Eigen::Map<const Eigen::VectorXd>(m, s.d) / mass;
+    }
+  }
   return stats;
+}
+
+// The fixed reduction tree over blocks [0, B): node [l, r) is the merge of
+// [l, mid) and [mid, r), mid = ⌊(l + r)/2⌋, whichever rank computes it. A
+// node inside one rank's blocks is computed there without communication;
+// any other node by the rank of its first block, which receives its right
+// half from the rank of block mid: one message per node whose halves lie on
+// two ranks, at most P − 1 of them, at most ⌈log₂ P⌉ on any path.
+struct ReductionTree {
+  Eigen::Index blocks = 0;
+  std::vector<Eigen::Index> first_block_of;  // per rank, and the end
+  int rank_of(Eigen::Index block) const {
+    for (std::size_t p = 0; p + 1 < first_block_of.size(); ++p)
+      if (first_block_of[p] <= block && block < first_block_of[p + 1]) return int(p);
+    return -1;
+  }
+  bool local(Eigen::Index l, Eigen::Index r) const { return rank_of(l) == rank_of(r - 1); }
+};
+
+// Node [l, r) from this process's block statistics (every block in it is local).
+using Leaf = std::function<std::vector<double>(Eigen::Index)>;
+
+std::vector<double> local_node(Eigen::Index l, Eigen::Index r, const Leaf& leaf, const Moments& s, bool centred) {
+  if (r - l == 1) return leaf(l);
+  const Eigen::Index mid = (l + r) / 2;
+  std::vector<double> left, right;
+  tbb::parallel_invoke([&] { left = local_node(l, mid, leaf, s, centred); }, [&] { right = local_node(mid, r, leaf, s, centred); });
+  return merge_nodes(left, right, s, centred);
+}
+
+// Node [l, r) on the rank that computes it (empty elsewhere). Every rank walks
+// the tree in the same post-order, so each send meets its receive and no
+// rank waits on one that is waiting on it.
+std::vector<double> reduce_node(Eigen::Index l, Eigen::Index r, const ReductionTree& tree, BlockExchange* exchange,
+                                const Leaf& leaf, const Moments& s, bool centred, double& bytes) {
+  const int me = exchange ? exchange->rank() : 0;
+  if (!exchange || tree.local(l, r)) return tree.rank_of(l) == me ? local_node(l, r, leaf, s, centred) : std::vector<double>{};
+  const Eigen::Index mid = (l + r) / 2;
+  std::vector<double> left = reduce_node(l, mid, tree, exchange, leaf, s, centred, bytes);
+  std::vector<double> right = reduce_node(mid, r, tree, exchange, leaf, s, centred, bytes);
+  const int at = tree.rank_of(l), from = tree.rank_of(mid);
+  if (from != at) {
+    if (me == from) exchange->send(at, right);
+    if (me == at) {
+      right.resize(std::size_t(s.size()));
+      exchange->receive(from, right);
+    }
+    if (me == from || me == at) bytes += double(s.size()) * sizeof(double);
+  }
+  return me == at ? merge_nodes(left, right, s, centred) : std::vector<double>{};
 }
 
 // Offsets of every block's slice in the concatenation of all blocks.
@@ -408,7 +483,8 @@ struct BaumWelch::State {
   std::vector<BlockLayout> layouts;
   std::vector<std::size_t> offsets;
   std::vector<Eigen::Index> first_block_of;  // per rank
-  std::vector<std::size_t> owned;            // doubles per rank
+  Moments moments;
+  ReductionTree tree;
   Eigen::Index first_block = 0, last_block = 0;
   SequenceRange range;
   std::vector<Eigen::Index> block_starts;  // first frames of this process's blocks
@@ -427,8 +503,9 @@ struct BaumWelch::State {
     offsets = block_offsets(layouts);
     const int ranks = o.exchange ? o.exchange->ranks() : 1, rank = o.exchange ? o.exchange->rank() : 0;
     first_block_of = assign_blocks(d, bounds, ranks);
-    for (int r = 0; r < ranks; ++r)
-      owned.push_back(offsets[std::size_t(first_block_of[std::size_t(r + 1)])] - offsets[std::size_t(first_block_of[std::size_t(r)])]);
+    moments = {2 + m.states * m.states + m.states, m.components(), m.dim,
+               m.covariance == CovarianceType::full ? m.dim * (m.dim + 1) / 2 : m.dim, m.covariance == CovarianceType::full};
+    tree = {Eigen::Index(layouts.size()), first_block_of};
     first_block = first_block_of[std::size_t(rank)];
     last_block = first_block_of[std::size_t(rank + 1)];
     range = sequences_of_blocks(d, bounds, first_block, last_block);
@@ -565,29 +642,50 @@ IterationRecord BaumWelch::iterate() {
                       st.options.update_means ? nullptr : &model.means, st.bounds, st.first_block, st.last_block, st.layouts,
                       st.offsets, mine.data(), st.workspaces);
     record.phase_seconds.statistics = lap();
-    // Every block's statistics, from every process, combined in block order.
-    std::vector<double> gathered;
-    if (st.options.exchange) {
-      gathered = st.options.exchange->allgather(mine, st.owned);
-      record.exchanged_bytes = double(gathered.size()) * sizeof(double);
+    // Every block's statistics merged up the fixed tree (across processes: the root broadcast).
+    BlockExchange* exchange = st.options.exchange;
+    const Leaf leaf = [&](Eigen::Index b) {
+      const double* block = mine.data() + (st.offsets[std::size_t(b)] - st.offsets[std::size_t(st.first_block)]);
+      return block_node(block, st.layouts[std::size_t(b)], st.moments);
+    };
+    const bool centred = !st.options.update_means;
+    // The sequences whose scaled recursion underflowed (rare: gathered only when the root counts some).
+    std::vector<double> fell_back;
+    for (Eigen::Index b = st.first_block; b < st.last_block; ++b) {
+      const double* block = mine.data() + (st.offsets[std::size_t(b)] - st.offsets[std::size_t(st.first_block)]);
+      for (Eigen::Index i = 0; i < st.layouts[std::size_t(b)].sequences; ++i)
+        if (block[st.layouts[std::size_t(b)].fell_back() + i] != 0.0) fell_back.push_back(double(st.bounds[std::size_t(b)] + i));
     }
-    const std::vector<double>& shared = st.options.exchange ? gathered : mine;
-    record.phase_seconds.exchange = lap();
-    double log_likelihood = 0.0;
-    Eigen::MatrixXd transition_total = Eigen::MatrixXd::Zero(n, n);
-    Eigen::VectorXd initial_total = Eigen::VectorXd::Zero(n);
-    for (std::size_t b = 0; b < st.layouts.size(); ++b) {
-      const BlockLayout& layout = st.layouts[b];
-      const double* block = shared.data() + st.offsets[b];
-      log_likelihood += block[0];
-      for (Eigen::Index i = 0; i < layout.sequences; ++i)
-        if (block[layout.fell_back() + i] != 0.0)
-          record.events.push_back(fmt::format("sequence {}: scaled recursion underflowed; used the log-domain one", st.bounds[b] + i));
-      transition_total += Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(block + layout.transitions(), n, n);
-      initial_total += Eigen::Map<const Eigen::VectorXd>(block + layout.initial(), n);
+    std::vector<double> root;
+    if (exchange) {
+      const std::size_t ranks = std::size_t(exchange->ranks());
+      exchange->allgather({}, std::vector<std::size_t>(ranks, 0));  // a barrier: the wait for the slowest process
+      record.phase_seconds.waiting = lap();
+      double bytes = 0.0;
+      root = reduce_node(0, st.tree.blocks, st.tree, exchange, leaf, st.moments, centred, bytes);
+      root.resize(std::size_t(st.moments.size()));
+      exchange->broadcast(root, st.tree.rank_of(0));
+      bytes += double(root.size()) * sizeof(double);
+      if (root[1] > 0.0) {
+        const std::vector<double> counts = exchange->allgather(std::vector<double>{double(fell_back.size())}, std::vector<std::size_t>(ranks, 1));
+        std::vector<std::size_t> owned(ranks);
+        for (std::size_t r = 0; r < ranks; ++r) owned[r] = std::size_t(counts[r]);
+        fell_back = exchange->allgather(fell_back, owned);
+      }
+      record.exchanged_bytes = bytes;
+      record.reduced_bytes = double(root.size()) * sizeof(double);
+      record.phase_seconds.exchange = lap();
+    } else {
+      root = local_node(0, st.tree.blocks, leaf, st.moments, centred);
+      record.phase_seconds.statistics += lap();
     }
-    const ComponentStatistics stats = combine_blocks(st.layouts, st.offsets, shared.data(), model.components(), model.dim,
-                                                     model.covariance, !st.options.update_means);
+    for (double sequence : fell_back)
+      record.events.push_back(fmt::format("sequence {}: scaled recursion underflowed; used the log-domain one", std::int64_t(sequence)));
+    const double log_likelihood = root[0];
+    const Eigen::MatrixXd transition_total =
+        Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(root.data() + 2, n, n);
+    const Eigen::VectorXd initial_total = Eigen::Map<const Eigen::VectorXd>(root.data() + 2 + n * n, n);
+    const ComponentStatistics stats = finish_node(root, st.moments);
     record.log_likelihood = log_likelihood;
     record.relative_change = record.iteration == 1 ? 0.0 : (log_likelihood - st.previous) / std::abs(st.previous);
     if (record.relative_change < -kLikelihoodSlack) {
@@ -689,7 +787,10 @@ ComponentStatistics component_statistics(const SequenceSet& data, const RowMatri
     const Eigen::Index blocks = Eigen::Index(layouts.size());
     accumulate_blocks(data, whole(data), posteriors, type, posterior_threshold, nullptr, bounds, 0, blocks, layouts, offsets, all.data(),
                       workspaces);
-    stats = combine_blocks(layouts, offsets, all.data(), posteriors.cols(), data.dim(), type, false);
+    const Moments m{0, posteriors.cols(), data.dim(), type == CovarianceType::full ? data.dim() * (data.dim() + 1) / 2 : data.dim(),
+                    type == CovarianceType::full};
+    const Leaf leaf = [&](Eigen::Index b) { return block_node(all.data() + offsets[std::size_t(b)], layouts[std::size_t(b)], m); };
+    stats = finish_node(local_node(0, blocks, leaf, m, false), m);
   });
   return stats;
 }

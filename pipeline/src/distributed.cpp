@@ -76,8 +76,35 @@ class MpiExchange final : public hmm::BlockExchange {
     }
     return all;
   }
+  // In rounds of kChunk doubles (MPI counts are int); an empty span is one empty message.
+  void send(int to, std::span<const double> values) override {
+    std::size_t done = 0;
+    do {
+      const int n = int(std::min(values.size() - done, kChunk));
+      check(MPI_Send(values.data() + done, n, MPI_DOUBLE, to, kStatisticsTag, MPI_COMM_WORLD), "send of block statistics");
+      done += std::size_t(n);
+    } while (done < values.size());
+  }
+  void receive(int from, std::span<double> into) override {
+    std::size_t done = 0;
+    do {
+      const int n = int(std::min(into.size() - done, kChunk));
+      check(MPI_Recv(into.data() + done, n, MPI_DOUBLE, from, kStatisticsTag, MPI_COMM_WORLD, MPI_STATUS_IGNORE),
+            "receive of block statistics");
+      done += std::size_t(n);
+    } while (done < into.size());
+  }
+  void broadcast(std::span<double> values, int root) override {
+    for (std::size_t done = 0; done < values.size();) {
+      const int n = int(std::min<std::size_t>(values.size() - done, kChunk));
+      check(MPI_Bcast(values.data() + done, n, MPI_DOUBLE, root, MPI_COMM_WORLD), "broadcast of block statistics");
+      done += std::size_t(n);
+    }
+  }
 
  private:
+  static constexpr std::size_t kChunk = std::size_t(1) << 30;  // doubles per MPI call (int counts)
+  static constexpr int kStatisticsTag = 0x5742;                 // distinct from the sweep's tags
   int rank_, size_;
   bool fail_ = false;
   int calls_ = 0;

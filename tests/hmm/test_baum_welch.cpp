@@ -10,6 +10,9 @@
 
 #include <algorithm>
 #include <barrier>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
 #include <numeric>
 #include <thread>
 
@@ -278,7 +281,8 @@ namespace {
 // P ranks in one process: each rank's thread contributes its blocks, a barrier later every rank reads all of them.
 class ThreadExchange {
  public:
-  explicit ThreadExchange(int ranks) : ranks_(ranks), parts_(std::size_t(ranks)), barrier_(ranks) {}
+  explicit ThreadExchange(int ranks)
+      : ranks_(ranks), parts_(std::size_t(ranks)), barrier_(ranks), mailboxes_(std::size_t(ranks) * std::size_t(ranks)) {}
   class Rank final : public BlockExchange {
    public:
     Rank(ThreadExchange& shared, int rank) : shared_(shared), rank_(rank) {}
@@ -293,14 +297,41 @@ class ThreadExchange {
       shared_.barrier_.arrive_and_wait();  // nobody overwrites a part before everyone has read it
       return all;
     }
+    void send(int to, std::span<const double> values) override {
+      Mailbox& box = shared_.mailbox(rank_, to);
+      std::lock_guard lock(box.mutex);
+      box.messages.emplace_back(values.begin(), values.end());
+      box.ready.notify_one();
+    }
+    void receive(int from, std::span<double> into) override {
+      Mailbox& box = shared_.mailbox(from, rank_);
+      std::unique_lock lock(box.mutex);
+      box.ready.wait(lock, [&] { return !box.messages.empty(); });
+      if (box.messages.front().size() != into.size()) throw std::logic_error("receive: a message of another size");
+      std::copy(box.messages.front().begin(), box.messages.front().end(), into.begin());
+      box.messages.pop_front();
+    }
+    void broadcast(std::span<double> values, int root) override {
+      if (rank_ == root) shared_.parts_[std::size_t(root)].assign(values.begin(), values.end());
+      shared_.barrier_.arrive_and_wait();
+      if (rank_ != root) std::copy(shared_.parts_[std::size_t(root)].begin(), shared_.parts_[std::size_t(root)].end(), values.begin());
+      shared_.barrier_.arrive_and_wait();
+    }
    private:
     ThreadExchange& shared_;
     int rank_;
   };
  private:
+  struct Mailbox {
+    std::mutex mutex;
+    std::condition_variable ready;
+    std::deque<std::vector<double>> messages;
+  };
+  Mailbox& mailbox(int from, int to) { return mailboxes_[std::size_t(from) * std::size_t(ranks_) + std::size_t(to)]; }
   int ranks_;
   std::vector<std::vector<double>> parts_;
   std::barrier<> barrier_;
+  std::vector<Mailbox> mailboxes_;
 };
 }  // namespace
 
@@ -317,7 +348,7 @@ TEST_CASE("statistics blocks: fixed by the lengths, balanced over ranks by frame
   CHECK(assign_blocks(data, bounds, 6).back() == 4);  // more ranks than blocks: some own none
 }
 
-TEST_CASE("a model trained by 1, 2 or 3 ranks sharing block statistics is bit-identical to one process's", "[hmm][baum_welch][blocks]") {
+TEST_CASE("a model trained by 1, 2, 3, 4 or 6 ranks (more than its 4 blocks) merging block statistics up the tree is bit-identical to one process's", "[hmm][baum_welch][blocks]") {
   std::mt19937_64 rng(41);
   const GmmHmm truth = test::random_model(3, 2, 3, CovarianceType::full, rng, 2.0);
   const SequenceSet data = test::sample_set(truth, 40, 700, rng);  // 28,000 frames: blocks of 12, 12, 12 and 4 sequences
@@ -329,7 +360,7 @@ TEST_CASE("a model trained by 1, 2 or 3 ranks sharing block statistics is bit-id
   o.threads = 1;
   GmmHmm alone = start;
   const TrainingReport reference = train(alone, data, o);
-  for (int ranks : {1, 2, 3}) {
+  for (int ranks : {1, 2, 3, 4, 6}) {
     INFO(ranks << " ranks");
     ThreadExchange exchange(ranks);
     std::vector<GmmHmm> models{std::size_t(ranks), start};

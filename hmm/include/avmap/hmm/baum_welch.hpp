@@ -74,13 +74,23 @@ std::vector<Eigen::Index> assign_blocks(const SequenceSet& data, const std::vect
 // How processes share the statistics of their blocks. Every rank calls
 // allgather with the statistics of its own blocks (concatenated, in block
 // order) and receives every block's, in block order, the same on every rank.
+// How the processes of one training share statistics. Each rank computes
+// its own blocks; the small per-block sums (log-likelihoods, transitions) are
+// gathered, and the component moments are merged up a binary tree over the
+// blocks that is fixed by the data alone: a node whose halves lie on two
+// ranks is computed by the rank of its first block, which receives the other
+// half from the rank that holds it; the root is broadcast. Every operation
+// is called in the same order on every rank.
 class BlockExchange {
  public:
   virtual ~BlockExchange() = default;
   virtual int rank() const = 0;
   virtual int ranks() const = 0;
-  // owned[r]: how many doubles rank r contributes.
+  // owned[r]: how many doubles rank r contributes; every rank's, in rank order.
   virtual std::vector<double> allgather(std::span<const double> mine, const std::vector<std::size_t>& owned) = 0;
+  virtual void send(int to, std::span<const double> values) = 0;
+  virtual void receive(int from, std::span<double> into) = 0;  // exactly into.size() doubles
+  virtual void broadcast(std::span<double> values, int root) = 0;
 };
 
 struct IterationRecord {
@@ -92,10 +102,12 @@ struct IterationRecord {
     double densities = 0.0;         // E-step phase 1: component log-joints
     double forward_backward = 0.0;  // phase 2
     double statistics = 0.0;        // phase 3: occupancies, means, covariances
-    double exchange = 0.0;          // sharing the block statistics between processes (0 alone)
+    double waiting = 0.0;           // for the slowest process: the gather of the small per-block sums (0 alone)
+    double exchange = 0.0;          // then merging the moments up the tree across processes and the broadcast (0 alone)
     double maximization = 0.0;      // combining the blocks, M-step and re-factorisation
   } phase_seconds;
-  double exchanged_bytes = 0.0;     // block statistics received from all processes (0 alone)
+  double exchanged_bytes = 0.0;     // statistics this process sent and received (collectives counted by their buffers; 0 alone)
+  double reduced_bytes = 0.0;       // the size of one iteration's reduced statistics (0 alone)
   double statistics_fraction = 1.0;  // fraction of (frame, component) pairs kept by the threshold
   DensityForm density = DensityForm::cholesky;  // the kernel the E-step used
   std::vector<std::string> events;  // what the M-step repaired, re-seeded or kept; a decrease

@@ -1,0 +1,187 @@
+"""The scale-out model of distributed Baum-Welch, from results/distributed/runs.jsonl.
+
+Usage: model.py RUNS.jsonl OUT_DIR   (writes OUT_DIR/README.md and OUT_DIR/speedup.png)
+
+Per iteration, P nodes (each node as the measured machine: one process, 2 threads):
+  T_1(F) = c F + m
+  T_P(F) = c F_b ceil(B/P) + m                      compute: whole blocks per rank, the M-step on every rank
+         + alpha log2 P                             the barrier that ends the E-step
+         + L (alpha + beta S + t_merge)             the statistics up the tree: L = ceil(log2 min(P, B)) levels
+         + alpha log2 P + 2 beta S                  the root broadcast (scatter + allgather)
+with F frames, F_b frames per statistics block, B = F / F_b blocks, S the bytes of one tree node
+(2 + N^2 + N + K (3 + d + d(d+1)/2) doubles: log-likelihood, transition and initial counts, the component
+moments), c and m measured on localhost, t_merge = 3 S / (5 GB/s) (a merge reads two nodes, writes one).
+S does not grow with the corpus: what crosses the network per iteration is independent of F.
+"""
+import json
+import math
+import statistics
+import sys
+from pathlib import Path
+
+BLOCK_FRAMES = 46 * 180  # the first set of whole 180-frame sequences with >= 8192 frames
+NETWORKS = {"10 Gb/s Ethernet (TCP)": (30e-6, 8 / 10e9), "100 Gb/s InfiniBand": (2e-6, 8 / 100e9)}
+NODES = (8, 64, 256)
+MERGE_RATE = 5e9
+
+
+def median_phase(run, key):
+    return statistics.median(i["phase_seconds"][key] for i in run["iterations"][1:])
+
+
+def compute_seconds(run):
+    return statistics.median(sum(v for k, v in i["phase_seconds"].items() if k not in ("waiting", "exchange"))
+                             for i in run["iterations"][1:])
+
+
+def node_bytes(d, n, m, covariance="full"):
+    k = n * m
+    return 8 * (2 + n * n + n + k * (3 + d + (d * (d + 1) // 2 if covariance == "full" else d)))
+
+
+class Config:
+    def __init__(self, runs):
+        by = {(r["ranks"], r["threads"]): r for r in runs}
+        one, node, two = by[(1, 1)], by[(1, 2)], by[(2, 1)]
+        self.d, self.n, self.m, self.frames = one["d"], one["N"], one["M"], one["frames"]
+        self.label = "COMB-48" if self.d == 154 else f"d={self.d} N={self.n} M={self.m}"
+        self.seconds = {key: statistics.median(i["seconds"] for i in r["iterations"][1:]) for key, r in by.items()}
+        self.m_step = median_phase(node, "maximization")
+        self.c = (compute_seconds(node) - self.m_step) / self.frames
+        self.s = node_bytes(self.d, self.n, self.m)
+        self.measured_reduced = two["iterations"][1]["reduced_bytes"]
+        assert self.measured_reduced == self.s, (self.label, self.measured_reduced, self.s)
+        self.measured_exchanged = two["iterations"][1]["exchanged_bytes"]
+        self.exchange = median_phase(two, "exchange")
+        self.waiting = median_phase(two, "waiting")
+        self.compute_two = compute_seconds(two)
+
+    def t1(self, frames):
+        return self.c * frames + self.m_step
+
+    def tp(self, frames, p, alpha, beta):
+        blocks = max(1, frames // BLOCK_FRAMES)
+        per_block = frames / blocks
+        levels = math.ceil(math.log2(min(p, blocks))) if min(p, blocks) > 1 else 0
+        t = self.c * per_block * math.ceil(blocks / p) + self.m_step
+        t += alpha * math.log2(p)
+        t += levels * (alpha + beta * self.s + 3 * self.s / MERGE_RATE)
+        t += alpha * math.log2(p) + 2 * beta * self.s
+        return t
+
+    def speedup(self, frames, p, alpha, beta):
+        return self.t1(frames) / self.tp(frames, p, alpha, beta)
+
+
+def pays(cfg, p, alpha, beta, efficiency):
+    """The smallest corpus (frames, in whole blocks) at which P nodes reach the parallel efficiency."""
+    for blocks in range(1, 10**6):
+        f = blocks * BLOCK_FRAMES
+        if cfg.speedup(f, p, alpha, beta) >= efficiency * p:
+            return f
+    return None
+
+
+def fit_localhost(configs):
+    """alpha, beta of localhost from the measured reduction times at P = 2 (least squares on one node's bytes)."""
+    xs = [c.s for c in configs]
+    ys = [c.exchange for c in configs]
+    n = len(xs)
+    mx, my = sum(xs) / n, sum(ys) / n
+    b = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
+    return my - b * mx, b
+
+
+def main():
+    runs = [json.loads(line) for line in open(sys.argv[1])]
+    out = Path(sys.argv[2])
+    groups = {}
+    for r in runs:
+        groups.setdefault((r["d"], r["N"], r["M"]), []).append(r)
+    configs = [Config(g) for _, g in sorted(groups.items(), key=lambda kv: (kv[0][0] == 154, kv[0]))]
+    a_loc, b_loc = fit_localhost(configs)
+    lines = ["# Distributed Baum-Welch: what one iteration exchanges, and when distributing pays", "",
+             "Regenerate: `results/distributed/run.sh` (after `scripts/build.sh native`; about a minute). Measured on",
+             "localhost (this 2-core machine, OpenMPI shared memory), synthetic data of the Table II shape: 240",
+             "sequences × 180 frames = 43,200 frames, full covariances, 6 iterations, medians of iterations 2–6.",
+             "`ranks × threads`: one process with 1 or 2 threads, or `mpirun -np 2` with one thread each.", "",
+             "## Measured per iteration", "",
+             "| model | 1×1 s | 1×2 s | 2×1 s | reduced S | rank 0 sent+received | waiting | reduction | compute 2×1 |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for c in configs:
+        lines.append(f"| {c.label} | {c.seconds[(1, 1)]:.4f} | {c.seconds[(1, 2)]:.4f} | {c.seconds[(2, 1)]:.4f} | "
+                     f"{c.s / 1e6:.3f} MB | {c.measured_exchanged / 1e6:.3f} MB | "
+                     f"{1e3 * c.waiting:.2f} ms | {1e3 * c.exchange:.2f} ms | {c.compute_two:.4f} s |")
+    lines += ["",
+              "*reduced S*: one node of the reduction tree, the statistics of one iteration: 2 + N² + N + K·(3 + d +",
+              "d(d+1)/2) doubles (COMB-48: 4.64 MB), whatever the corpus size and the number of ranks; *rank 0",
+              "sent+received*: the node it received from rank 1 and the broadcast root; *waiting*: at the barrier",
+              "that ends the E-step, for the slower rank; *reduction*: the merges across ranks, the node sent and",
+              "the root broadcast; *compute 2×1*: the rest of rank 0's iteration.", "",
+              f"Fitted on localhost: reduction ≈ {1e6 * a_loc:.0f} µs + S / {1e-9 / b_loc:.2f} GB/s (it carries the node",
+              "twice, once up the tree and once in the broadcast, plus one merge).", ""]
+    lines += ["## The model", "", "```", __doc__.split("\n\n", 1)[1].strip(), "```", "",
+              "Networks assumed: 10 Gb/s Ethernet with TCP (α = 30 µs, β = 0.8 ns/B) and 100 Gb/s InfiniBand",
+              "(α = 2 µs, β = 0.08 ns/B). A node computes as the measured machine (c, m from its 1×2 runs); a",
+              "faster node shrinks c and moves every crossover below to larger corpora in proportion.", "",
+              "Statistics blocks hold at least 8192 frames, so P nodes need at least P blocks (P · 8,280 frames)",
+              "to all have work: on the paper's 43,200 frames (5 blocks) no more than 5 ranks help.", "",
+              "### Speed-up on the Table II corpus (43,200 frames) and on 10⁶ and 10⁷ frames", "",
+              "| model | network | " + " | ".join(f"P={p} @ {f}" for f in ("43.2k", "1M", "10M") for p in NODES) + " |",
+              "|---|---|" + "---:|" * 9]
+    for c in configs:
+        for name, (alpha, beta) in NETWORKS.items():
+            cells = [f"{c.speedup(f, p, alpha, beta):.1f}" for f in (43200, 10**6, 10**7) for p in NODES]
+            lines.append(f"| {c.label} | {name.split(' (')[0]} | " + " | ".join(cells) + " |")
+    lines += ["", "### The corpus size at which distributing pays", "",
+              "Frames at which P nodes reach 50 % and 90 % parallel efficiency (speed-up ≥ P/2, ≥ 0.9 P).", "",
+              "| model | network | " + " | ".join(f"P={p} 50 % / 90 %" for p in NODES) + " |",
+              "|---|---|" + "---:|" * len(NODES)]
+    for c in configs:
+        for name, (alpha, beta) in NETWORKS.items():
+            cells = []
+            for p in NODES:
+                half, most = pays(c, p, alpha, beta, 0.5), pays(c, p, alpha, beta, 0.9)
+                cells.append(" / ".join(f"{v / 1e6:.2f}M" if v else "never" for v in (half, most)))
+            lines.append(f"| {c.label} | {name.split(' (')[0]} | " + " | ".join(cells) + " |")
+    comb = configs[-1]
+    lines += ["", "At 100 frames/s, 10⁶ frames are 2.8 hours of speech.", ""]
+    # The model against localhost: P = 2 with the fitted localhost alpha, beta.
+    lines += ["### The model against the measurement (P = 2 on localhost, fitted α, β)", "",
+              "| model | measured 2×1 s | model s |", "|---|---:|---:|"]
+    for c in configs:
+        lines.append(f"| {c.label} | {c.seconds[(2, 1)]:.4f} | {c.tp(c.frames, 2, a_loc, b_loc) * c.seconds[(1, 1)] / c.seconds[(1, 2)]:.4f} |")
+    lines += ["", "(A 2×1 rank has one core, so the modelled time is scaled by the measured 1×1 / 1×2 ratio.)", ""]
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+        frames = [int(BLOCK_FRAMES * 10 ** (k / 20)) for k in range(0, 101)]
+        small = next(c for c in configs if (c.d, c.n, c.m) == (14, 48, 8))
+        for ax, (name, (alpha, beta)) in zip(axes, NETWORKS.items()):
+            for p, colour in zip(NODES, ("tab:blue", "tab:orange", "tab:green")):
+                ax.plot(frames, [comb.speedup(f, p, alpha, beta) for f in frames], color=colour, label=f"COMB-48, {p} nodes")
+                ax.plot(frames, [small.speedup(f, p, alpha, beta) for f in frames], color=colour, ls="--",
+                        label=f"d=14 N=48 M=8, {p} nodes")
+                ax.axhline(p, color=colour, ls=":", lw=0.8)
+            ax.axvline(43200, color="grey", lw=0.8)
+            ax.text(43200, 1.2, " Table II corpus", color="grey", fontsize=8)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("corpus frames")
+            ax.set_title(name)
+            ax.grid(True, which="major", lw=0.3)
+        axes[0].set_ylabel("speed-up per iteration over one node")
+        axes[1].legend(fontsize=7, loc="upper left")
+        fig.suptitle("Distributed Baum-Welch, modelled from localhost measurements")
+        fig.tight_layout()
+        fig.savefig(out / "speedup.png", dpi=110)
+        lines += ["![speed-up](speedup.png)", ""]
+    except ImportError:
+        lines += ["(matplotlib is missing: no plot)", ""]
+    (out / "README.md").write_text("\n".join(lines))
+    print(f"wrote {out / 'README.md'}")
+
+
+main()
