@@ -85,16 +85,21 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   bool upgraded = false;
   std::map<std::string, std::string> rows = pipeline::read_sweep_file(o.out, header, &upgraded);
   if (upgraded && !output.quiet)
-    warn(who, fmt::format("{} is an older sweep file: its {} rows get empty decreases, hmmi_cap_hits and hmmi_decreases "
-                          "(not recorded then); the file is rewritten with those columns when a row is added",
+    warn(who, fmt::format("{} is an older sweep file: its {} rows get an empty error column (and empty decreases, "
+                          "hmmi_cap_hits and hmmi_decreases where it has none; not recorded then); the file is rewritten "
+                          "with those columns when a row is added",
                           o.out, rows.size()));
   std::set<std::string> done;
   std::size_t to_run = 0;
-  for (const auto& c : configs)
-    if (rows.count(c.key())) done.insert(c.key());
-    else ++to_run;
+  std::size_t retried = 0;
+  for (const auto& c : configs) {
+    const auto row = rows.find(c.key());
+    if (row != rows.end() && !pipeline::sweep_row_failed(row->second)) done.insert(c.key());
+    else ++to_run, retried += row != rows.end();
+  }
   if (!output.json && !output.quiet)
-    std::printf("sweep: %zu configurations, %zu already in %s, %zu to run\n", configs.size(), done.size(), o.out.c_str(), to_run);
+    std::printf("sweep: %zu configurations, %zu already in %s, %zu to run%s\n", configs.size(), done.size(), o.out.c_str(), to_run,
+                retried ? fmt::format(" ({} failed before, retried)", retried).c_str() : "");
   if (o.list) {
     for (const auto& c : configs)
       if (!done.count(c.key())) std::printf("%s\n", c.key().c_str());
@@ -152,12 +157,14 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   };
   callbacks.on_error = [&](const pipeline::SweepConfig& c, const std::string& error, const pipeline::SweepProgress&) {
     ++failed;
+    rows[c.key()] = pipeline::format_failed_sweep_row(c, error, header);
+    write();
     warn(who, fmt::format("{} failed: {}", c.key(), error));
   };
   pipeline::run_sweep(corpus, configs, done, options, callbacks);
   if (!output.json && !output.quiet)
     std::printf("sweep: %zu configurations finished, %zu failed; wrote %s\n", finished, failed, o.out.c_str());
-  if (failed > 0) fail("sweep: {} configuration(s) failed (not written; running the sweep again retries them)", failed);
+  if (failed > 0) fail("sweep: {} configuration(s) failed (their rows in {} say why; running the sweep again retries them)", failed, o.out);
 }
 
 }  // namespace

@@ -27,6 +27,8 @@ constexpr int kConfigColumns = 8;
 // Columns added after the first sweep files were written, right after hmmi_iterations (column 14).
 constexpr std::string_view kEventColumns = ",decreases,hmmi_cap_hits,hmmi_decreases";
 constexpr int kColumnsBeforeEvents = 14;
+// The last column, added later still: why the configuration failed (empty when it did not).
+constexpr std::string_view kErrorColumn = ",error";
 
 // The i-th comma of a line (0-based), or npos.
 std::size_t nth_comma(const std::string& line, int i) {
@@ -109,7 +111,7 @@ std::string sweep_header(const std::vector<std::string>& eval_splits, const std:
     h += fmt::format(",cc_mean_{}", s);
     for (const auto& a : articulators) h += fmt::format(",cc_{0}_{1},nmse_{0}_{1},cc_sentence_{0}_{1}", a, s);
   }
-  return h;
+  return h + std::string(kErrorColumn);
 }
 
 double SweepRow::Scores::mean_cc() const {
@@ -126,8 +128,19 @@ std::string format_sweep_row(const SweepRow& r) {
     line += fmt::format(",{:.6f}", s.mean_cc());
     for (std::size_t a = 0; a < s.cc.size(); ++a) line += fmt::format(",{:.6f},{:.6f},{:.6f}", s.cc[a], s.nmse[a], s.cc_sentence[a]);
   }
-  return line;
+  return line + ",";
 }
+
+std::string format_failed_sweep_row(const SweepConfig& config, const std::string& error, const std::string& header) {
+  // The configuration, empty results, the message on one line without commas.
+  std::string message = error.empty() ? "failed without a message" : error;
+  for (char& c : message)
+    if (c == ',' || c == '\n' || c == '\r') c = c == ',' ? ';' : ' ';
+  const auto columns = std::count(header.begin(), header.end(), ',') + 1;
+  return config.key() + std::string(std::size_t(columns - kConfigColumns - 1), ',') + "," + message;
+}
+
+bool sweep_row_failed(const std::string& line) { return !line.empty() && line.back() != ','; }
 
 std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header, bool* upgraded) {
   std::map<std::string, std::string> rows;
@@ -136,13 +149,14 @@ std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& 
   std::istringstream in(io::read_file(path));
   std::string line;
   if (!std::getline(in, line)) return rows;
-  // An older file: the same columns without the event columns.
-  std::string older = header;
-  const std::size_t events = older.find(kEventColumns);
-  if (events != std::string::npos) older.erase(events, kEventColumns.size());
-  const bool old_format = line == older && older != header;
-  if (upgraded) *upgraded = old_format;
-  if (line != header && !old_format) {
+  // Older files: without the error column, or without it and the event columns.
+  const std::string without_error = header.substr(0, header.size() - kErrorColumn.size());
+  std::string oldest = without_error;
+  const std::size_t events = oldest.find(kEventColumns);
+  if (events != std::string::npos) oldest.erase(events, kEventColumns.size());
+  const bool old_format = line == oldest, no_error = old_format || line == without_error;
+  if (upgraded) *upgraded = no_error;
+  if (line != header && !no_error) {
     auto split = [](const std::string& text) {
       std::vector<std::string> fields;
       std::istringstream in(text);
@@ -158,13 +172,14 @@ std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& 
   const auto columns = std::count(header.begin(), header.end(), ',');
   for (int number = 2; std::getline(in, line); ++number) {
     if (line.empty()) continue;
-    const auto expected = old_format ? columns - 3 : columns;
+    const auto expected = columns - (old_format ? 3 : 0) - (no_error ? 1 : 0);
     if (std::count(line.begin(), line.end(), ',') != expected)
       fail("{}:{}: row has {} columns, the header {}", path.string(), number, std::count(line.begin(), line.end(), ',') + 1, expected + 1);
     if (old_format) {  // not recorded then: empty fields
       const std::size_t at = nth_comma(line, kColumnsBeforeEvents - 1);
       line.insert(at == std::string::npos ? line.size() : at, ",,,");
     }
+    if (no_error) line += ",";  // rows were written only for configurations that worked
     rows[config_columns(line)] = line;
   }
   return rows;

@@ -4,11 +4,13 @@ Usage: model.py RUNS.jsonl OUT_DIR   (writes OUT_DIR/README.md and OUT_DIR/speed
 
 Per iteration, P nodes (each node as the measured machine: one process, 2 threads):
   T_1(F) = c F + m
-  T_P(F) = c F_b ceil(B/P) + m                      compute: whole blocks per rank, the M-step on every rank
+  T_P(F) = c F_max(P) + m                           compute: the largest rank's frames, the M-step on every rank
          + alpha log2 P                             the barrier that ends the E-step
          + L (alpha + beta S + t_merge)             the statistics up the tree: L = ceil(log2 min(P, B)) levels
          + alpha log2 P + 2 beta S                  the root broadcast (scatter + allgather)
-with F frames, F_b frames per statistics block, B = F / F_b blocks, S the bytes of one tree node
+with F frames in B = ceil(F / F_b) statistics blocks of F_b frames (the last one shorter), F_max(P) the
+frames of the largest rank when contiguous blocks are dealt out as avmap does (each rank's first block
+the boundary nearest to r/P of the frames), S the bytes of one tree node
 (2 + N^2 + N + K (3 + d + d(d+1)/2) doubles: log-likelihood, transition and initial counts, the component
 moments), c and m measured on localhost, t_merge = 3 S / (5 GB/s) (a merge reads two nodes, writes one).
 S does not grow with the corpus: what crosses the network per iteration is independent of F.
@@ -39,6 +41,27 @@ def node_bytes(d, n, m, covariance="full"):
     return 8 * (2 + n * n + n + k * (3 + d + (d * (d + 1) // 2 if covariance == "full" else d)))
 
 
+def largest_share(frames, p):
+    """The frames of the busiest rank: assign_blocks in hmm/src/baum_welch.cpp for equal blocks and a short last one."""
+    blocks = -(-frames // BLOCK_FRAMES)
+    before = lambda b: min(b * BLOCK_FRAMES, frames)
+    first, largest = 0, 0
+    for r in range(1, p + 1):
+        if r == p:
+            nxt = blocks
+        else:
+            target = frames * r / p
+            nxt = max(first, min(blocks, round(target / BLOCK_FRAMES)))
+            # round() picks the nearer of two boundaries except at the short last block: check both
+            for b in (math.floor(target / BLOCK_FRAMES), math.ceil(target / BLOCK_FRAMES)):
+                b = max(first, min(blocks, b))
+                if abs(before(b) - target) < abs(before(nxt) - target):
+                    nxt = b
+        largest = max(largest, before(nxt) - before(first))
+        first = nxt
+    return largest, blocks
+
+
 class Config:
     def __init__(self, runs):
         by = {(r["ranks"], r["threads"]): r for r in runs}
@@ -46,8 +69,11 @@ class Config:
         self.d, self.n, self.m, self.frames = one["d"], one["N"], one["M"], one["frames"]
         self.label = "COMB-48" if self.d == 154 else f"d={self.d} N={self.n} M={self.m}"
         self.seconds = {key: statistics.median(i["seconds"] for i in r["iterations"][1:]) for key, r in by.items()}
+        # Per-frame compute c and M-step m of a node (1 × 2) and of one core (1 × 1).
         self.m_step = median_phase(node, "maximization")
         self.c = (compute_seconds(node) - self.m_step) / self.frames
+        self.m_step_core = median_phase(one, "maximization")
+        self.c_core = (compute_seconds(one) - self.m_step_core) / self.frames
         self.s = node_bytes(self.d, self.n, self.m)
         self.measured_reduced = two["iterations"][1]["reduced_bytes"]
         assert self.measured_reduced == self.s, (self.label, self.measured_reduced, self.s)
@@ -59,11 +85,11 @@ class Config:
     def t1(self, frames):
         return self.c * frames + self.m_step
 
-    def tp(self, frames, p, alpha, beta):
-        blocks = max(1, frames // BLOCK_FRAMES)
-        per_block = frames / blocks
+    def tp(self, frames, p, alpha, beta, core=False):
+        c, m_step = (self.c_core, self.m_step_core) if core else (self.c, self.m_step)
+        largest, blocks = largest_share(frames, p)
         levels = math.ceil(math.log2(min(p, blocks))) if min(p, blocks) > 1 else 0
-        t = self.c * per_block * math.ceil(blocks / p) + self.m_step
+        t = c * largest + m_step
         t += alpha * math.log2(p)
         t += levels * (alpha + beta * self.s + 3 * self.s / MERGE_RATE)
         t += alpha * math.log2(p) + 2 * beta * self.s
@@ -75,10 +101,11 @@ class Config:
 
 def pays(cfg, p, alpha, beta, efficiency):
     """The smallest corpus (frames, in whole blocks) at which P nodes reach the parallel efficiency."""
-    for blocks in range(1, 10**6):
-        f = blocks * BLOCK_FRAMES
+    f = BLOCK_FRAMES
+    while f < 10**9:
         if cfg.speedup(f, p, alpha, beta) >= efficiency * p:
             return f
+        f = max(f + BLOCK_FRAMES, int(f * 1.01))
     return None
 
 
@@ -89,6 +116,8 @@ def fit_localhost(configs):
     n = len(xs)
     mx, my = sum(xs) / n, sum(ys) / n
     b = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
+    if my - b * mx < 0:  # no negative latency: through the origin
+        return 0.0, sum(x * y for x, y in zip(xs, ys)) / sum(x * x for x in xs)
     return my - b * mx, b
 
 
@@ -124,8 +153,9 @@ def main():
               "Networks assumed: 10 Gb/s Ethernet with TCP (α = 30 µs, β = 0.8 ns/B) and 100 Gb/s InfiniBand",
               "(α = 2 µs, β = 0.08 ns/B). A node computes as the measured machine (c, m from its 1×2 runs); a",
               "faster node shrinks c and moves every crossover below to larger corpora in proportion.", "",
-              "Statistics blocks hold at least 8192 frames, so P nodes need at least P blocks (P · 8,280 frames)",
-              "to all have work: on the paper's 43,200 frames (5 blocks) no more than 5 ranks help.", "",
+              "Statistics blocks hold at least 8192 frames (here 46 sequences, 8,280 frames), so P nodes need P",
+              "blocks to all have work, and a rank's share is whole blocks: on the Table II corpus (43,200 frames:",
+              "five blocks and one of 1,800 frames) two ranks split 24,840 / 18,360 frames and no more than 6 help.", "",
               "### Speed-up on the Table II corpus (43,200 frames) and on 10⁶ and 10⁷ frames", "",
               "| model | network | " + " | ".join(f"P={p} @ {f}" for f in ("43.2k", "1M", "10M") for p in NODES) + " |",
               "|---|---|" + "---:|" * 9]
@@ -150,8 +180,9 @@ def main():
     lines += ["### The model against the measurement (P = 2 on localhost, fitted α, β)", "",
               "| model | measured 2×1 s | model s |", "|---|---:|---:|"]
     for c in configs:
-        lines.append(f"| {c.label} | {c.seconds[(2, 1)]:.4f} | {c.tp(c.frames, 2, a_loc, b_loc) * c.seconds[(1, 1)] / c.seconds[(1, 2)]:.4f} |")
-    lines += ["", "(A 2×1 rank has one core, so the modelled time is scaled by the measured 1×1 / 1×2 ratio.)", ""]
+        lines.append(f"| {c.label} | {c.seconds[(2, 1)]:.4f} | {c.tp(c.frames, 2, a_loc, b_loc, core=True):.4f} |")
+    lines += ["", "(A 2×1 rank has one core: c and m from the 1×1 run. Two processes on two cores also share the",
+              "memory bandwidth and the MPI progress polling, which the model does not have.)", ""]
     try:
         import matplotlib
         matplotlib.use("Agg")

@@ -25,7 +25,7 @@ STATES = [5, 8, 12, 16, 24, 36, 48, 64]
 
 def load(path):
     with open(path) as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if not r.get("error")]  # a failed configuration's row has no scores
     groups = collections.defaultdict(list)  # configuration without seed → rows
     for r in rows:
         key = (r["speaker"], r["method"], r["features"], r["context"] == "1", int(r["states"]), int(r["mixtures"]), r["covariance"])

@@ -215,4 +215,21 @@ else
   failed "sweep onto another grid's file"; cat err.log
 fi
 
+# A configuration that fails (more states than training frames) gets a row saying why; the sweep goes on.
+if sweep -N 3,1000000 -o failing.csv > fail1.log 2> fail1.err; then
+  failed "sweep with a failing configuration: exit status 0"
+elif grep -q "^NEWS,hmmi,lpc,1,1000000,1,full,0,,.*more components than the .* training frames" failing.csv &&
+     grep -q "^NEWS,hmmi,lpc,1,3,1,full,0,[0-9]" failing.csv && [ "$(wc -l < failing.csv)" -eq 5 ] &&
+     head -1 failing.csv | grep -q ",error$" && grep -q "sweep: 2 configuration(s) failed (their rows in failing.csv say why" fail1.err; then
+  pass "a failing configuration: its row gives the error, the others are scored, a non-zero exit"
+else
+  failed "sweep with a failing configuration"; cat fail1.log fail1.err failing.csv
+fi
+if sweep -N 3,1000000 -o failing.csv > fail2.log 2> fail2.err; [ $? -ne 0 ] && grep -q "4 configurations, 2 already in failing.csv, 2 to run (2 failed before, retried)" fail2.log &&
+   sweep -N 3 -o failing.csv > fail3.log 2>&1 && grep -q "0 to run" fail3.log; then
+  pass "a rerun retries the failed configurations only"
+else
+  failed "sweep retry of failed configurations"; cat fail2.log fail2.err fail3.log
+fi
+
 finish

@@ -32,19 +32,21 @@ for p in 2 3; do
   fi
 done
 
-sweep=(sweep "${corpus[@]}" --method rhmm,lms,hmmi --features lpc,lda -N 5,8)
-"$avmap" -q "${sweep[@]}" -o alone.csv > sweep_alone.log 2>&1 || { failed "sweep, one process"; cat sweep_alone.log; }
-if mpi 2 "$avmap" "${sweep[@]}" --threads 1 -o ranks.csv > sweep_ranks.log 2>&1 &&
-   /usr/bin/python3 - <<'PY'
+# N = 10⁶ is more states than the training frames: those configurations fail, on whichever rank, and say so in their rows.
+sweep=(sweep "${corpus[@]}" --method rhmm,lms,hmmi --features lpc,lda -N 5,8,1000000)
+"$avmap" -q "${sweep[@]}" -o alone.csv > sweep_alone.log 2>&1 && { failed "sweep, one process: exit status 0"; cat sweep_alone.log; }
+if ! mpi 2 "$avmap" "${sweep[@]}" --threads 1 -o ranks.csv > sweep_ranks.log 2>&1 &&
+   grep -q "sweep: 6 configuration(s) failed" sweep_ranks.log && /usr/bin/python3 - <<'PY'
 import csv, sys
 def rows(name):  # every column but train_seconds and synth_seconds
     with open(name) as f:
         return [[v for i, v in enumerate(r) if i not in (11, 12)] for r in csv.reader(f)]
 a, b = rows("alone.csv"), rows("ranks.csv")
-sys.exit(0 if len(a) == 13 and a == b else 1)
+failed = [r for r in a[1:] if r[-1]]
+sys.exit(0 if len(a) == 19 and a == b and len(failed) == 6 and all(r[4] == "1000000" for r in failed) else 1)
 PY
 then
-  pass "sweep on 2 ranks: the same 12 rows as one process, in the same order"
+  pass "sweep on 2 ranks: the same 18 rows as one process (6 failed configurations with their errors), in the same order"
 else
   failed "sweep on 2 ranks"; cat sweep_ranks.log; diff alone.csv ranks.csv | head
 fi

@@ -78,7 +78,7 @@ TEST_CASE("sweep rows read back by configuration — other columns are refused",
 TEST_CASE("a sweep file from before the event columns is read with those fields empty", "[pipeline][sweep]") {
   const auto path = test::temp_dir("sweep") / "old.csv";
   const std::string header = sweep_header({"test"}, {"MH"});
-  std::string old_header = header;
+  std::string old_header = header.substr(0, header.size() - std::string(",error").size());
   old_header.erase(old_header.find(",decreases,hmmi_cap_hits,hmmi_decreases"), 39);
   const std::string old_row = "CXYF,lms,lda,1,5,1,full,0,17,1,-12.5,1.0,0.5,0.000,0.4,0.4,0.9,0.35";
   io::write_file_atomically(path, old_header + "\n" + old_row + "\n");
@@ -86,9 +86,39 @@ TEST_CASE("a sweep file from before the event columns is read with those fields 
   const auto rows = read_sweep_file(path, header, &upgraded);
   CHECK(upgraded);
   REQUIRE(rows.size() == 1);
-  CHECK(rows.begin()->second == "CXYF,lms,lda,1,5,1,full,0,17,1,-12.5,1.0,0.5,0.000,,,,0.4,0.4,0.9,0.35");
+  CHECK(rows.begin()->second == "CXYF,lms,lda,1,5,1,full,0,17,1,-12.5,1.0,0.5,0.000,,,,0.4,0.4,0.9,0.35,");
+  CHECK_FALSE(sweep_row_failed(rows.begin()->second));
   CHECK(std::count(rows.begin()->second.begin(), rows.begin()->second.end(), ',') == std::count(header.begin(), header.end(), ','));
   io::write_file_atomically(path, header + "\n" + rows.begin()->second + "\n");
   CHECK(read_sweep_file(path, header, &upgraded).size() == 1);
   CHECK_FALSE(upgraded);
+}
+
+TEST_CASE("a failed configuration's row: empty results and the error, retried by a rerun", "[pipeline][sweep]") {
+  const auto path = test::temp_dir("sweep") / "failed.csv";
+  const std::string header = sweep_header({"test"}, {"MH"});
+  REQUIRE(header.substr(header.size() - 6) == ",error");
+  const SweepConfig config = small_grid().expand()[0];
+  const std::string line = format_failed_sweep_row(config, "train: N = 9 states, too many\nfor 8 frames", header);
+  CHECK(line == config.key() + std::string(std::size_t(std::count(header.begin(), header.end(), ',') - 7), ',') +
+                    "train: N = 9 states; too many for 8 frames");
+  CHECK(sweep_row_failed(line));
+  // A file written before the error column (with the event columns) gains an empty one.
+  const std::string before = header.substr(0, header.size() - 6);
+  SweepRow row;
+  row.config = config;
+  row.splits = {{{0.5}, {0.8}, {0.45}}};
+  std::string ok = format_sweep_row(row);
+  CHECK_FALSE(sweep_row_failed(ok));
+  io::write_file_atomically(path, before + "\n" + ok.substr(0, ok.size() - 1) + "\n");
+  bool upgraded = false;
+  const auto rows = read_sweep_file(path, header, &upgraded);
+  CHECK(upgraded);
+  REQUIRE(rows.size() == 1);
+  CHECK(rows.begin()->second == ok);
+  io::write_file_atomically(path, header + "\n" + line + "\n");
+  const auto again = read_sweep_file(path, header, &upgraded);
+  CHECK_FALSE(upgraded);
+  REQUIRE(again.size() == 1);
+  CHECK(sweep_row_failed(again.begin()->second));
 }

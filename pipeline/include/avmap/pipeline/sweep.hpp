@@ -96,11 +96,17 @@ struct SweepRow {
 // The CSV header for these splits and articulators.
 std::string sweep_header(const std::vector<std::string>& eval_splits, const std::vector<std::string>& articulators);
 std::string format_sweep_row(const SweepRow& row);
+// The row of a configuration that failed: its columns, empty results, and in
+// the last column ("error") the message (commas as ';', on one line).
+std::string format_failed_sweep_row(const SweepConfig& config, const std::string& error, const std::string& header);
+// Whether a line of a sweep file is a failed configuration's (a rerun retries it).
+bool sweep_row_failed(const std::string& line);
 
-// The finished configurations of an existing sweep file: key → its CSV line.
-// A missing file is an empty sweep. A file written before the decreases,
-// hmmi_cap_hits and hmmi_decreases columns existed is read with those
-// fields empty (not recorded), and `upgraded` (when given) says so. Throws
+// The configurations of an existing sweep file: key → its CSV line.
+// A missing file is an empty sweep. A file written before the error column
+// existed (and before the decreases, hmmi_cap_hits and hmmi_decreases
+// columns) is read with those fields empty (not recorded), and `upgraded`
+// (when given) says so. Throws
 // avmap::Error naming the file if its header differs otherwise (another
 // grid's splits or articulators).
 std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& path, const std::string& header,
