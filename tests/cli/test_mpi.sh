@@ -62,4 +62,27 @@ elif grep -q "avmap: rank 1 of 3: injected failure at the block exchange" fail.e
 else
   failed "error propagation"; cat fail.err; ls
 fi
+# A rank killed mid-run (SIGKILL from outside, as the OOM killer would): every rank ends, no output, no temporary left.
+rm -f killed.npz
+mpi 2 "$avmap" -q hmm fit --data d40.npz -N 48 -M 8 --iterations 200 --tol 0 --threads 1 -o killed.npz > kill.out 2> kill.err &
+launcher=$!
+victim=""
+for _ in $(seq 100); do
+  for p in $(pgrep -f "hmm fit --data d40.npz -N 48 -M 8 --iterations 200"); do
+    tr '\0' '\n' < "/proc/$p/environ" 2> /dev/null | grep -qx "OMPI_COMM_WORLD_RANK=1" && victim=$p
+  done
+  [ -n "$victim" ] && break
+  sleep 0.1
+done
+sleep 2   # in training
+[ -n "$victim" ] && kill -9 "$victim"
+wait "$launcher"
+status=$?
+if [ -z "$victim" ]; then
+  failed "kill a rank: rank 1 not found"
+elif [ $status -ne 0 ] && ! ls -A | grep -q "killed" && ! pgrep -f "iterations 200" > /dev/null; then
+  pass "rank 1 killed mid-run: mpirun exits $status, no rank is left running and no output or temporary file is written"
+else
+  failed "kill a rank: exit $status"; cat kill.err; ls -la
+fi
 finish
