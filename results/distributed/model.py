@@ -15,6 +15,7 @@ the boundary nearest to r/P of the frames), S the bytes of one tree node
 moments), c and m measured on localhost, t_merge = 3 S / (5 GB/s) (a merge reads two nodes, writes one).
 S does not grow with the corpus: what crosses the network per iteration is independent of F.
 """
+import copy
 import json
 import math
 import statistics
@@ -121,6 +122,17 @@ def fit_localhost(configs):
     return my - b * mx, b
 
 
+def summary(configs):
+    comb = next(c for c in configs if c.d == 154)
+    net10, net100 = NETWORKS["10 Gb/s Ethernet (TCP)"], NETWORKS["100 Gb/s InfiniBand"]
+    return (f"COMB-48 reduces {comb.s / 1e6:.2f} MB per iteration whatever the corpus; on localhost with 2 ranks the "
+            f"reduction took {1e3 * comb.exchange:.1f} ms of a {comb.seconds[(2, 1)]:.3f} s iteration "
+            f"({100 * comb.exchange / comb.seconds[(2, 1)]:.1f} %). On the Table II corpus (6 statistics blocks) the "
+            f"limit is the blocks, not the network: at most 6 ranks have work. On 10⁷ frames the model gives COMB-48 "
+            f"{comb.speedup(10**7, 64, *net10):.0f}× / {comb.speedup(10**7, 256, *net10):.0f}× on 64 / 256 nodes at "
+            f"10 Gb/s and {comb.speedup(10**7, 64, *net100):.0f}× / {comb.speedup(10**7, 256, *net100):.0f}× at 100 Gb/s.")
+
+
 def main():
     runs = [json.loads(line) for line in open(sys.argv[1])]
     out = Path(sys.argv[2])
@@ -132,8 +144,10 @@ def main():
     lines = ["# Distributed Baum-Welch: what one iteration exchanges, and when distributing pays", "",
              "Regenerate: `results/distributed/run.sh` (after `scripts/build.sh native`; about a minute). Measured on",
              "localhost (this 2-core machine, OpenMPI shared memory), synthetic data of the Table II shape: 240",
-             "sequences × 180 frames = 43,200 frames, full covariances, 6 iterations, medians of iterations 2–6.",
+             f"sequences × 180 frames = 43,200 frames, full covariances, {len(runs[0]['iterations'])} iterations, medians of "
+             f"iterations 2–{len(runs[0]['iterations'])}. The machine is shared: timings vary by ±20 % between runs.",
              "`ranks × threads`: one process with 1 or 2 threads, or `mpirun -np 2` with one thread each.", "",
+             "In short: " + summary(configs), "",
              "## Measured per iteration", "",
              "| model | 1×1 s | 1×2 s | 2×1 s | reduced S | rank 0 sent+received | waiting | reduction | compute 2×1 |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -144,8 +158,9 @@ def main():
     lines += ["",
               "*reduced S*: one node of the reduction tree, the statistics of one iteration: 2 + N² + N + K·(3 + d +",
               "d(d+1)/2) doubles (COMB-48: 4.64 MB), whatever the corpus size and the number of ranks; *rank 0",
-              "sent+received*: the node it received from rank 1 and the broadcast root; *waiting*: at the barrier",
-              "that ends the E-step, for the slower rank; *reduction*: the merges across ranks, the node sent and",
+              "sent+received*: the node it received from rank 1 and the broadcast root; *waiting*: rank 0's, at the",
+              "barrier that ends the E-step (rank 0 holds the larger share here, 24,840 of 43,200 frames, so it waits",
+              "for nobody; rank 1 waits); *reduction*: the merges across ranks, the node received and",
               "the root broadcast; *compute 2×1*: the rest of rank 0's iteration.", "",
               f"Fitted on localhost: reduction ≈ {1e6 * a_loc:.0f} µs + S / {1e-9 / b_loc:.2f} GB/s (it carries the node",
               "twice, once up the tree and once in the broadcast, plus one merge).", ""]
@@ -175,7 +190,23 @@ def main():
                 cells.append(" / ".join(f"{v / 1e6:.2f}M" if v else "never" for v in (half, most)))
             lines.append(f"| {c.label} | {name.split(' (')[0]} | " + " | ".join(cells) + " |")
     comb = configs[-1]
-    lines += ["", "At 100 frames/s, 10⁶ frames are 2.8 hours of speech.", ""]
+    lines += ["", "At 100 frames/s, 10⁶ frames are 2.8 hours of speech.", "",
+              "A node 16× faster than the measured 2-core machine (32 cores) computes its share in 1/16 of the",
+              "time while the network costs stay: the same table with c and m divided by 16.", "",
+              "| model | network | " + " | ".join(f"P={p} 50 % / 90 %" for p in NODES) + " |",
+              "|---|---|" + "---:|" * len(NODES)]
+    for c in configs:
+        if (c.d, c.n, c.m) not in ((14, 48, 8), (154, 48, 1)):
+            continue
+        fast = copy.copy(c)
+        fast.c, fast.m_step = c.c / 16, c.m_step / 16
+        for name, (alpha, beta) in NETWORKS.items():
+            cells = []
+            for p in NODES:
+                half, most = pays(fast, p, alpha, beta, 0.5), pays(fast, p, alpha, beta, 0.9)
+                cells.append(" / ".join(f"{v / 1e6:.2f}M" if v else "never" for v in (half, most)))
+            lines.append(f"| {c.label} | {name.split(' (')[0]} | " + " | ".join(cells) + " |")
+    lines += [""]
     # The model against localhost: P = 2 with the fitted localhost alpha, beta.
     lines += ["### The model against the measurement (P = 2 on localhost, fitted α, β)", "",
               "| model | measured 2×1 s | model s |", "|---|---:|---:|"]

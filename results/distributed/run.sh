@@ -6,12 +6,12 @@
 # N, M = 5,1 · 12,2 · 24,4 · 48,8) and COMB-48 (d = 154, N = 48, M = 1), one
 # process with 1 and 2 threads and `mpirun -np 2` with one thread each; then
 # the scale-out model (model.py) and its plot.
-# Usage: results/distributed/run.sh   (after scripts/build.sh native; ITERATIONS=6)
+# Usage: results/distributed/run.sh   (after scripts/build.sh native; ITERATIONS=11)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 build=${AVMAP_BUILD:-$here/../../build}
 avmap=$build/apps/avmap
-iterations=${ITERATIONS:-6}
+iterations=${ITERATIONS:-11}
 [[ -x $avmap ]] || { echo "results: $avmap not built; run scripts/build.sh native" >&2; exit 1; }
 command -v mpirun > /dev/null || { echo "results: mpirun not found (scripts/install-deps.sh installs openmpi-bin)" >&2; exit 1; }
 [[ $(id -u) == 0 ]] && export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1

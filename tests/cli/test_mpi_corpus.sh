@@ -32,6 +32,16 @@ for p in 2 3; do
   fi
 done
 
+# A feature cache shared by the ranks: filled by 2 ranks, read by 3; the bundles stay the one-process one.
+rm -rf cache
+if mpi 2 "$avmap" -q "${train[@]}" --cache cache --threads 1 -o cached2.npz > cached2.log 2>&1 && [ -n "$(find cache -type f)" ] &&
+   mpi 3 "$avmap" "${train[@]}" --cache cache --threads 1 -o cached3.npz > cached3.log 2>&1 &&
+   grep -Eq "\(([1-9][0-9]*) from the cache\)" cached3.log && same_model alone.npz cached2.npz && same_model alone.npz cached3.npz; then
+  pass "a shared feature cache: filled by 2 ranks, read by 3, the same bundle"
+else
+  failed "shared feature cache under mpirun"; cat cached2.log cached3.log
+fi
+
 # N = 10⁶ is more states than the training frames: those configurations fail, on whichever rank, and say so in their rows.
 sweep=(sweep "${corpus[@]}" --method rhmm,lms,hmmi --features lpc,lda -N 5,8,1000000)
 "$avmap" -q "${sweep[@]}" -o alone.csv > sweep_alone.log 2>&1 && { failed "sweep, one process: exit status 0"; cat sweep_alone.log; }
