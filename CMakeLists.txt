@@ -38,6 +38,12 @@ option(AVMAP_FUZZ "Build the libFuzzer harnesses (clang)" OFF)
 # AVMAP_MPI=ON: distributed Baum-Welch, train and sweep under mpirun (OpenMPI,
 # libopenmpi-dev). OFF: one process; launched by mpirun, avmap says so and stops.
 option(AVMAP_MPI "Distributed training and sweeps with MPI" ON)
+# AVMAP_PYTHON=ON: the Python package (pybind11-dev, python3-dev, python3-numpy) in build/python.
+option(AVMAP_PYTHON "Build the Python package avmap (pybind11)" ON)
+if(AVMAP_PYTHON)
+  # The libraries go into the extension module too.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 if(AVMAP_NATIVE)
   add_compile_options(-march=native)
@@ -72,6 +78,19 @@ add_subdirectory(features)
 add_subdirectory(io)
 add_subdirectory(pipeline)
 add_subdirectory(apps)
+if(AVMAP_PYTHON)
+  # Debian's interpreter (the one python3-numpy is for), whatever else is first on PATH.
+  if(NOT Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "avmap: AVMAP_PYTHON is ON but pybind11 was not found (install pybind11-dev, or configure with -DAVMAP_PYTHON=OFF)")
+  endif()
+  add_subdirectory(python)
+endif()
 
 if(AVMAP_BUILD_TESTS)
   enable_testing()

@@ -1,0 +1,254 @@
+"""avmap.hmm.GaussianHMM: hmmlearn's API and semantics on textbook cases, and agreement with the CLI.
+
+Run by ctest (`ctest -R python`) with PYTHONPATH=build/python and AVMAP_BINARY=build/apps/avmap.
+"""
+import itertools
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+from avmap import hmm
+
+TYPES = ["spherical", "diag", "full", "tied"]
+
+
+def gaussian_logpdf(x, mean, cov):
+    d = len(mean)
+    diff = x - mean
+    _, logdet = np.linalg.slogdet(cov)
+    return -0.5 * (d * np.log(2 * np.pi) + logdet + diff @ np.linalg.solve(cov, diff))
+
+
+def tiny_model(covariance_type, seed=0):
+    """Two states in two dimensions with every parameter set (no initialisation)."""
+    rng = np.random.RandomState(seed)
+    m = hmm.GaussianHMM(n_components=2, covariance_type=covariance_type, init_params="")
+    m.startprob_ = np.array([0.6, 0.4])
+    m.transmat_ = np.array([[0.7, 0.3], [0.2, 0.8]])
+    m.means_ = np.array([[0.0, 1.0], [2.0, -1.0]])
+    a = rng.normal(size=(2, 2, 2)) * 0.3
+    full = np.array([x @ x.T + np.eye(2) for x in a])
+    m.covars_ = {"spherical": np.array([0.8, 1.5]), "diag": np.array([[0.8, 1.2], [1.5, 0.6]]),
+                 "full": full, "tied": full[0]}[covariance_type]
+    return m
+
+
+def brute_force(m, X):
+    """Sum and maximum over every state path: log p(X), posteriors, best path."""
+    n, T = m.n_components, len(X)
+    covars = m.covars_
+    logb = np.array([[gaussian_logpdf(x, m.means_[j], covars[j]) for j in range(n)] for x in X])
+    paths, logps = [], []
+    for path in itertools.product(range(n), repeat=T):
+        lp = np.log(m.startprob_[path[0]]) + logb[0, path[0]]
+        for t in range(1, T):
+            lp += np.log(m.transmat_[path[t - 1], path[t]]) + logb[t, path[t]]
+        paths.append(path)
+        logps.append(lp)
+    logps = np.array(logps)
+    total = np.logaddexp.reduce(logps)
+    weights = np.exp(logps - total)
+    gamma = np.zeros((T, n))
+    for path, w in zip(paths, weights):
+        for t, q in enumerate(path):
+            gamma[t, q] += w
+    best = int(np.argmax(logps))
+    return total, gamma, np.array(paths[best]), logps[best]
+
+
+@pytest.mark.parametrize("covariance_type", TYPES)
+def test_score_and_decode_equal_a_brute_force_sum_over_paths(covariance_type):
+    m = tiny_model(covariance_type)
+    X = np.random.RandomState(1).normal(size=(5, 2)) + 0.5
+    total, gamma, best, best_lp = brute_force(m, X)
+    assert m.score(X) == pytest.approx(total, rel=1e-12)
+    logprob, posteriors = m.score_samples(X)
+    assert logprob == pytest.approx(total, rel=1e-12)
+    np.testing.assert_allclose(posteriors, gamma, atol=1e-12)
+    np.testing.assert_allclose(m.predict_proba(X), gamma, atol=1e-12)
+    lp, states = m.decode(X)
+    assert lp == pytest.approx(best_lp, rel=1e-12)
+    np.testing.assert_array_equal(states, best)
+    np.testing.assert_array_equal(m.predict(X), best)
+    lp_map, states_map = m.decode(X, algorithm="map")
+    np.testing.assert_array_equal(states_map, gamma.argmax(1))
+    assert lp_map == pytest.approx(gamma.max(1).sum(), rel=1e-12)
+
+
+def test_several_sequences_are_scored_separately():
+    m = tiny_model("full")
+    X = np.random.RandomState(2).normal(size=(7, 2))
+    parts = [brute_force(m, X[:3])[0], brute_force(m, X[3:])[0]]
+    assert m.score(X, lengths=[3, 4]) == pytest.approx(sum(parts), rel=1e-12)
+    with pytest.raises(ValueError, match="lengths sum to 6, but X has 7 samples"):
+        m.score(X, lengths=[3, 3])
+
+
+@pytest.mark.parametrize("covariance_type", TYPES)
+def test_covariance_shapes_and_semantics(covariance_type):
+    m = tiny_model(covariance_type)
+    stored = {"spherical": (2,), "diag": (2, 2), "full": (2, 2, 2), "tied": (2, 2)}[covariance_type]
+    assert m._covars_.shape == stored
+    full = m.covars_
+    assert full.shape == (2, 2, 2)
+    if covariance_type == "spherical":
+        np.testing.assert_array_equal(full[1], 1.5 * np.eye(2))
+    if covariance_type == "diag":
+        np.testing.assert_array_equal(full[0], np.diag([0.8, 1.2]))
+    if covariance_type == "tied":
+        np.testing.assert_array_equal(full[0], full[1])
+    X, _ = m.sample(300, random_state=3)
+    fitted = hmm.GaussianHMM(n_components=2, covariance_type=covariance_type, n_iter=5, random_state=0).fit(X)
+    assert fitted._covars_.shape == stored
+    assert fitted.covars_.shape == (2, 2, 2)
+    assert fitted.means_.shape == (2, 2) and fitted.transmat_.shape == (2, 2) and fitted.startprob_.shape == (2,)
+    assert fitted.n_features == 2
+
+
+def test_fit_recovers_a_known_model():
+    truth = hmm.GaussianHMM(n_components=3, covariance_type="full", init_params="")
+    truth.startprob_ = np.array([0.5, 0.3, 0.2])
+    truth.transmat_ = np.array([[0.9, 0.05, 0.05], [0.1, 0.8, 0.1], [0.05, 0.15, 0.8]])
+    truth.means_ = np.array([[0.0, 0.0], [5.0, 5.0], [-5.0, 5.0]])
+    truth.covars_ = np.array([np.eye(2), [[1.0, 0.5], [0.5, 1.0]], [[2.0, -0.3], [-0.3, 0.5]]])
+    X, states = truth.sample(6000, random_state=4)
+    model = hmm.GaussianHMM(n_components=3, covariance_type="full", n_iter=50, tol=1e-6, random_state=1).fit(X)
+    order = [int(np.argmin(((model.means_ - mu) ** 2).sum(1))) for mu in truth.means_]
+    assert sorted(order) == [0, 1, 2]
+    np.testing.assert_allclose(model.means_[order], truth.means_, atol=0.1)
+    np.testing.assert_allclose(model.transmat_[np.ix_(order, order)], truth.transmat_, atol=0.03)
+    np.testing.assert_allclose(model.covars_[order], truth.covars_, atol=0.15)
+    assert model.monitor_.converged
+    history = list(model.monitor_.history)
+    assert all(b >= a - 1e-6 * abs(a) for a, b in zip(history, history[1:]))  # EM does not lower the likelihood
+    assert (model.predict(X) == np.array(order)[states]).mean() > 0.99
+
+
+def test_map_update_with_priors_equals_the_hand_computed_one():
+    # One state: every posterior is 1, so the MAP update has a closed form.
+    X = np.random.RandomState(5).normal(size=(40, 3)) * [1.0, 2.0, 0.5] + [1.0, -1.0, 3.0]
+    mu0, w, a, b = np.array([0.5, 0.0, 2.0]), 4.0, 0.3, 3.0
+    m = hmm.GaussianHMM(n_components=1, covariance_type="diag", means_prior=mu0, means_weight=w,
+                        covars_prior=a, covars_weight=b, n_iter=1, init_params="stc")
+    m.means_ = np.zeros((1, 3))
+    m.fit(X)
+    T = len(X)
+    mean = (w * mu0 + X.sum(0)) / (w + T)
+    var = (a + w * (mean - mu0) ** 2 + ((X - mean) ** 2).sum(0)) / (max(b - 1, 0) + T)
+    np.testing.assert_allclose(m.means_[0], mean, rtol=1e-12)
+    np.testing.assert_allclose(m._covars_[0], var, rtol=1e-10)
+    # full: the inverse-Wishart form, weight max(b − d, 0)
+    f = hmm.GaussianHMM(n_components=1, covariance_type="full", means_prior=mu0, means_weight=w,
+                        covars_prior=a * np.eye(3), covars_weight=5.0, n_iter=1, init_params="stc")
+    f.means_ = np.zeros((1, 3))
+    f.fit(X)
+    diff = X - mean
+    cov = (a * np.eye(3) + w * np.outer(mean - mu0, mean - mu0) + diff.T @ diff) / (max(5.0 - 3, 0) + T)
+    np.testing.assert_allclose(f.covars_[0], cov, rtol=1e-10)
+
+
+def test_dirichlet_priors_on_start_and_transitions():
+    m = tiny_model("diag")
+    X = np.random.RandomState(6).normal(size=(4, 2))
+    _, gamma, _, _ = brute_force(m, X)
+    prior = np.array([3.0, 1.5])
+    m.startprob_prior = prior
+    m.params = "s"
+    m.n_iter = 1
+    m.fit(X)
+    expected = np.maximum(prior - 1 + gamma[0], 0)
+    np.testing.assert_allclose(m.startprob_, expected / expected.sum(), rtol=1e-12)
+
+
+def test_params_and_init_params():
+    m = tiny_model("diag")
+    X, _ = m.sample(200, random_state=7)
+    start = {k: getattr(m, k).copy() for k in ("startprob_", "transmat_", "means_", "_covars_")}
+    m.params = "m"
+    m.n_iter = 3
+    m.fit(X)
+    for k in ("startprob_", "transmat_", "_covars_"):
+        np.testing.assert_array_equal(getattr(m, k), start[k])  # not in params: untouched
+    assert not np.allclose(m.means_, start["means_"])
+    # init_params without 'm': the means set by the user are the starting point
+    u = hmm.GaussianHMM(n_components=2, covariance_type="diag", init_params="stc", params="", n_iter=1)
+    u.means_ = np.array([[9.0, 9.0], [-9.0, -9.0]])
+    u.fit(X)
+    np.testing.assert_array_equal(u.means_, [[9.0, 9.0], [-9.0, -9.0]])
+    assert u.startprob_ == pytest.approx([0.5, 0.5])
+
+
+def test_sampling_follows_the_model():
+    m = tiny_model("full")
+    X, states = m.sample(20000, random_state=8)
+    assert X.shape == (20000, 2) and states.shape == (20000,)
+    frequencies = np.bincount(states, minlength=2) / len(states)
+    np.testing.assert_allclose(frequencies, m.get_stationary_distribution(), atol=0.02)
+    for j in range(2):
+        np.testing.assert_allclose(X[states == j].mean(0), m.means_[j], atol=0.05)
+        np.testing.assert_allclose(np.cov(X[states == j].T), m.covars_[j], atol=0.08)
+    again, _ = m.sample(5, random_state=8)
+    np.testing.assert_array_equal(again, X[:5])  # the same seed, the same stream
+    pi = m.get_stationary_distribution()
+    np.testing.assert_allclose(pi @ m.transmat_, pi, atol=1e-12)
+
+
+def test_aic_and_bic():
+    m = tiny_model("diag")
+    X = np.random.RandomState(9).normal(size=(30, 2))
+    n = 1 + 2 + 4 + 4  # start, transitions, means, diagonal variances
+    assert m.aic(X) == pytest.approx(-2 * m.score(X) + 2 * n)
+    assert m.bic(X) == pytest.approx(-2 * m.score(X) + n * np.log(30))
+
+
+def test_errors_are_value_errors_with_avmap_messages():
+    m = tiny_model("diag")
+    with pytest.raises(ValueError, match="X has 3 features, the model 2"):
+        m.score(np.zeros((4, 3)))
+    bad = np.zeros((4, 2))
+    bad[2, 1] = np.nan
+    with pytest.raises(ValueError, match="X: sequence 0, frame 2, dimension 1 is nan"):
+        m.score(bad)
+    with pytest.raises(ValueError, match="not fitted"):
+        hmm.GaussianHMM().score(np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="covariance_type must be one of"):
+        hmm.GaussianHMM(covariance_type="banded").fit(np.zeros((5, 1)))
+
+
+def test_save_and_load(tmp_path):
+    m = tiny_model("full")
+    X = np.random.RandomState(10).normal(size=(6, 2))
+    path = tmp_path / "model.npz"
+    m.save(path)
+    back = hmm.load(path)
+    assert back.covariance_type == "full"
+    assert back.score(X) == pytest.approx(m.score(X), rel=1e-13)
+    with pytest.raises(ValueError, match="missing.npz"):
+        hmm.load(tmp_path / "missing.npz")
+
+
+def test_the_cli_gives_the_same_log_likelihood_trace(tmp_path):
+    binary = os.environ.get("AVMAP_BINARY")
+    if not binary:
+        pytest.skip("AVMAP_BINARY not set")
+    truth = tiny_model("full")
+    X, _ = truth.sample(400, random_state=11)
+    lengths = [100, 150, 150]
+    init = hmm.GaussianHMM(n_components=2, covariance_type="full", n_iter=0, random_state=2).fit(X, lengths)
+    init.save(tmp_path / "init.npz")
+    np.savez(tmp_path / "data.npz", X=X, lengths=np.array(lengths))
+    out = subprocess.run([binary, "--json", "hmm", "fit", "--data", str(tmp_path / "data.npz"), "--init", str(tmp_path / "init.npz"),
+                          "--iterations", "6", "--tol", "0", "--variance-floor", "0", "--posterior-threshold", "0",
+                          "-o", str(tmp_path / "cli.npz")], capture_output=True, text=True, check=True)
+    cli = [json.loads(line)["log_likelihood"] for line in out.stdout.splitlines() if '"iteration"' in line]
+    # Maximum likelihood on both sides: no priors, no floors.
+    py = hmm.load(tmp_path / "init.npz", n_iter=6, tol=-np.inf, covars_prior=0.0, covars_weight=1.0)
+    py.fit(X, lengths)
+    np.testing.assert_allclose(list(py.monitor_.history), cli, rtol=1e-10)
+    cli_model = hmm.load(tmp_path / "cli.npz")
+    np.testing.assert_allclose(py.means_, cli_model.means_, rtol=1e-8)
+    np.testing.assert_allclose(py.covars_, cli_model.covars_, rtol=1e-8)
+    np.testing.assert_allclose(py.transmat_, cli_model.transmat_, rtol=1e-8)
