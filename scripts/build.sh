@@ -16,7 +16,7 @@ case "$flavour" in
   portable) dir=$root/build-portable; args=(-DCMAKE_BUILD_TYPE=Release -DAVMAP_NATIVE=OFF) ;;
   sanitize)
     dir=$root/build-sanitize
-    flags="-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all -fsanitize=fuzzer-no-link"
+    flags="-O1 -gline-tables-only -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all -fsanitize=fuzzer-no-link"
     args=(-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE= "-DCMAKE_CXX_FLAGS=$flags"
           "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=address,undefined" -DAVMAP_NATIVE=OFF -DAVMAP_BUILD_BENCH=OFF -DAVMAP_FUZZ=ON
           -DAVMAP_MPI=OFF -DAVMAP_PYTHON=OFF) ;;

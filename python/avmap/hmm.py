@@ -27,7 +27,7 @@ import numpy as np
 
 from . import _avmap
 
-__all__ = ["GaussianHMM", "ConvergenceMonitor", "load"]
+__all__ = ["GaussianHMM", "GMMHMM", "ConvergenceMonitor", "load"]
 
 COVARIANCE_TYPES = frozenset(("spherical", "diag", "full", "tied"))
 DECODER_ALGORITHMS = frozenset(("viterbi", "map"))
@@ -243,7 +243,10 @@ class GaussianHMM:
 
     def _model_args(self):
         kind, covars = self._engine_covars()
-        return dict(startprob=self.startprob_, transmat=self.transmat_, means=self.means_, covars=covars, covariance=kind)
+        return dict(startprob=self.startprob_, transmat=self.transmat_, weights=np.ones((self.n_components, 1)),
+                    means=self.means_[:, None, :], covars=covars[:, None], covariance=kind)
+
+    n_mix = 1  # the engine's mixtures per state
 
     def _get_n_fit_scalars_per_param(self):
         n, d = self.n_components, self._dim()
@@ -314,12 +317,13 @@ class GaussianHMM:
         # obs = n x̄ and obs·obsᵀ = n (S + x̄ x̄ᵀ); the M-step below uses them in the centred form.
         logprobs, start, trans, post, mean, second = _avmap.e_step(
             X, lengths, posterior_threshold=self.posterior_threshold, threads=self.n_threads, **self._model_args())
+        post, mean, second = post[:, 0], mean[:, 0], second[:, 0]
         stats = {"nobs": len(lengths), "start": start, "trans": trans, "post": post, "obs": post[:, None] * mean,
                  "mean": mean, "centred": second}
         return stats, float(np.sum(logprobs))
 
-    def _do_mstep(self, stats):
-        # hmmlearn's MAP update (BaseHMM._do_mstep, GaussianHMM._do_mstep).
+    def _do_mstep_chain(self, stats):
+        # hmmlearn's BaseHMM._do_mstep: Dirichlet MAP of the start and transition probabilities.
         if "s" in self.params:
             startprob = np.maximum(self.startprob_prior - 1 + stats["start"], 0)
             self.startprob_ = np.where(self.startprob_ == 0, 0, startprob)
@@ -328,6 +332,10 @@ class GaussianHMM:
             transmat = np.maximum(self.transmat_prior - 1 + stats["trans"], 0)
             self.transmat_ = np.where(self.transmat_ == 0, 0, transmat)
             _normalize(self.transmat_, axis=1)
+
+    def _do_mstep(self, stats):
+        # hmmlearn's MAP update (BaseHMM._do_mstep, GaussianHMM._do_mstep).
+        self._do_mstep_chain(stats)
         means_prior, means_weight = self.means_prior, self.means_weight
         if "m" in self.params or "c" in self.params:
             denom = stats["post"][:, None]
@@ -402,7 +410,7 @@ class GaussianHMM:
         if not posteriors:
             return float(np.sum(_avmap.score(X, lengths, threads=self.n_threads, **self._model_args()))), None
         logprobs, gamma, _, _ = _avmap.posteriors(X, lengths, threads=self.n_threads, **self._model_args())
-        return float(np.sum(logprobs)), gamma
+        return float(np.sum(logprobs)), gamma.reshape(len(X), self.n_components, -1).sum(2)
 
     def decode(self, X, lengths=None, algorithm=None):
         """(log-probability, state sequence) by Viterbi ("viterbi") or per-frame posterior maxima ("map")."""
@@ -475,11 +483,284 @@ class GaussianHMM:
         _avmap.save_model(str(path), **self._model_args())
 
 
+class GMMHMM(GaussianHMM):
+    """Hidden Markov model with Gaussian-mixture emissions (hmmlearn's ``GMMHMM``).
+
+    Parameters are hmmlearn 0.3's, with its defaults (``covars_prior`` and
+    ``covars_weight`` ``None``: the per-type values hmmlearn chooses), plus
+    ``n_threads``, ``posterior_threshold`` and ``variance_floor``.
+    Attributes: ``weights_`` (N, M), ``means_`` (N, M, d), ``covars_``
+    ((N, M) spherical, (N, M, d) diag, (N, M, d, d) full, (N, d, d) tied).
+
+    Where avmap differs from hmmlearn 0.3.3: hmmlearn accumulates the
+    covariance statistics about the means *before* the M-step, so that its
+    update is Σ = Σ_ML + Δμ Δμᵀ (Δμ the change of the mean in that
+    iteration); avmap centres them on the updated means, as its GaussianHMM,
+    its C++ engine and HTK do. With the default priors (and full, diag or
+    tied covariances) avmap's GMMHMM is the maximum-likelihood update, the
+    same as ``avmap hmm fit``. The free-parameter count of ``aic``/``bic``
+    counts N·(M − 1) mixture weights (hmmlearn: M − 1).
+    """
+
+    def __init__(self, n_components=1, n_mix=1, min_covar=1e-3, startprob_prior=1.0, transmat_prior=1.0,
+                 weights_prior=1.0, means_prior=0.0, means_weight=0.0, covars_prior=None, covars_weight=None,
+                 algorithm="viterbi", covariance_type="diag", random_state=None, n_iter=10, tol=1e-2, verbose=False,
+                 params="stmcw", init_params="stmcw", implementation="log", *, n_threads=0, posterior_threshold=0.0,
+                 variance_floor=0.0):
+        super().__init__(n_components=n_components, covariance_type=covariance_type, min_covar=min_covar,
+                         startprob_prior=startprob_prior, transmat_prior=transmat_prior, means_prior=means_prior,
+                         means_weight=means_weight, covars_prior=covars_prior, covars_weight=covars_weight,
+                         algorithm=algorithm, random_state=random_state, n_iter=n_iter, tol=tol, verbose=verbose,
+                         params=params, init_params=init_params, implementation=implementation, n_threads=n_threads,
+                         posterior_threshold=posterior_threshold, variance_floor=variance_floor)
+        self.n_mix = n_mix
+        self.weights_prior = weights_prior
+
+    def __repr__(self):
+        return f"{type(self).__name__}(n_components={self.n_components}, n_mix={self.n_mix}, covariance_type={self.covariance_type!r})"
+
+    @property
+    def covars_(self):
+        """The covariances as stored (hmmlearn's GMMHMM has no expanded form)."""
+        return self._covars_
+
+    @covars_.setter
+    def covars_(self, covars):
+        self._covars_ = np.array(covars, dtype=np.float64, copy=True)
+
+    def _dim(self):
+        if hasattr(self, "n_features"):
+            return self.n_features
+        if hasattr(self, "means_"):
+            return np.asarray(self.means_).shape[2]
+        raise ValueError("n_features is not known yet: set means_ or call fit")
+
+    def _priors(self):
+        """hmmlearn's defaults and shapes for the priors (without changing the parameters the user set)."""
+        n, m, d, t = self.n_components, self.n_mix, self._dim(), self.covariance_type
+        default_prior = {"full": 0.0, "tied": 0.0, "diag": -1.5, "spherical": -(m + 2.0) / 2.0}[t]
+        default_weight = {"full": -(1.0 + d + 1.0), "tied": -(m + d + 1.0), "diag": 0.0, "spherical": 0.0}[t]
+        covars_prior = default_prior if self.covars_prior is None else self.covars_prior
+        covars_weight = default_weight if self.covars_weight is None else self.covars_weight
+        shapes = {"full": ((n, m, d, d), (n, m)), "tied": ((n, d, d), (n,)), "diag": ((n, m, d), (n, m, d)),
+                  "spherical": ((n, m), (n, m))}[t]
+        return (np.broadcast_to(self.weights_prior, (n, m)).astype(float), np.broadcast_to(self.means_prior, (n, m, d)).astype(float),
+                np.broadcast_to(self.means_weight, (n, m)).astype(float), np.broadcast_to(covars_prior, shapes[0]).astype(float),
+                np.broadcast_to(covars_weight, shapes[1]).astype(float))
+
+    def _validate_covars(self, c):
+        n, m, d, t = self.n_components, self.n_mix, self._dim(), self.covariance_type
+        if t not in COVARIANCE_TYPES:
+            raise ValueError(f"covariance_type must be one of {sorted(COVARIANCE_TYPES)}, got {t!r}")
+        shape = {"spherical": (n, m), "tied": (n, d, d), "diag": (n, m, d), "full": (n, m, d, d)}[t]
+        if c.shape != shape:
+            raise ValueError(f"{t!r} mixture covars must have shape {shape}, actual shape: {c.shape}")
+        if t in ("spherical", "diag"):
+            if np.any(c <= 0):
+                raise ValueError(f"{t!r} mixture covars must be positive")
+        else:
+            for i, cv in enumerate(c.reshape(-1, d, d)):
+                if not np.allclose(cv, cv.T) or np.any(np.linalg.eigvalsh(cv) <= 0):
+                    raise ValueError(f"covariance {i} is not symmetric positive definite")
+
+    def _engine_covars(self):
+        c, n, m, d = self._covars_, self.n_components, self.n_mix, self._dim()
+        if self.covariance_type == "full":
+            return "full", c
+        if self.covariance_type == "tied":
+            return "full", np.broadcast_to(c[:, None], (n, m, d, d))
+        if self.covariance_type == "diag":
+            return "diag", c
+        return "diag", np.repeat(c[:, :, None], d, axis=2)
+
+    def _model_args(self):
+        kind, covars = self._engine_covars()
+        return dict(startprob=self.startprob_, transmat=self.transmat_, weights=self.weights_, means=self.means_, covars=covars,
+                    covariance=kind)
+
+    def _get_n_fit_scalars_per_param(self):
+        n, m, d = self.n_components, self.n_mix, self._dim()
+        return {
+            "s": n - 1,
+            "t": n * (n - 1),
+            "m": n * m * d,
+            "c": {"spherical": n * m, "diag": n * m * d, "full": n * m * d * (d + 1) // 2, "tied": n * d * (d + 1) // 2}[self.covariance_type],
+            "w": n * (m - 1),
+        }
+
+    def _check(self):
+        if self.covariance_type not in COVARIANCE_TYPES:
+            raise ValueError(f"covariance_type must be one of {sorted(COVARIANCE_TYPES)}, got {self.covariance_type!r}")
+        n, m = self.n_components, self.n_mix
+        self.startprob_ = np.asarray(self.startprob_, dtype=np.float64)
+        self.transmat_ = np.asarray(self.transmat_, dtype=np.float64)
+        if len(self.startprob_) != n:
+            raise ValueError("startprob_ must have length n_components")
+        if not np.allclose(self.startprob_.sum(), 1.0):
+            raise ValueError(f"startprob_ must sum to 1.0 (got {self.startprob_.sum():.4f})")
+        if self.transmat_.shape != (n, n):
+            raise ValueError("transmat_ must have shape (n_components, n_components)")
+        if not np.allclose(self.transmat_.sum(axis=1), 1.0):
+            raise ValueError(f"rows of transmat_ must sum to 1.0 (got {self.transmat_.sum(axis=1)})")
+        self.means_ = np.asarray(self.means_, dtype=np.float64)
+        if self.means_.ndim != 3 or self.means_.shape[:2] != (n, m):
+            raise ValueError(f"means_ must have shape (n_components, n_mix, n_features), actual shape: {self.means_.shape}")
+        self.n_features = self.means_.shape[2]
+        self.weights_ = np.asarray(self.weights_, dtype=np.float64)
+        if self.weights_.shape != (n, m):
+            raise ValueError(f"weights_ must have shape (n_components, n_mix), actual shape: {self.weights_.shape}")
+        if not np.allclose(self.weights_.sum(axis=1), 1.0):
+            raise ValueError(f"rows of weights_ must sum to 1.0 (got {self.weights_.sum(axis=1)})")
+        if not hasattr(self, "_covars_"):
+            raise ValueError("covars_ must be set (or 'c' in init_params)")
+        self._validate_covars(self._covars_)
+
+    def _init(self, X):
+        n, m = self.n_components, self.n_mix
+        if self.covariance_type not in COVARIANCE_TYPES:
+            raise ValueError(f"covariance_type must be one of {sorted(COVARIANCE_TYPES)}, got {self.covariance_type!r}")
+        if hasattr(self, "n_features") and self.n_features != X.shape[1]:
+            raise ValueError(f"Unexpected number of dimensions, got {X.shape[1]} but expected {self.n_features}")
+        d = self.n_features = X.shape[1]
+        if self._needs_init("s", "startprob_"):
+            self.startprob_ = np.full(n, 1.0 / n)
+        if self._needs_init("t", "transmat_"):
+            self.transmat_ = np.full((n, n), 1.0 / n)
+        if self._needs_init("w", "weights_"):
+            self.weights_ = np.full((n, m), 1.0 / m)
+        cv = np.atleast_2d(np.cov(X.T)) + self.min_covar * np.eye(d)
+        if self._needs_init("m", "means_"):
+            # As hmmlearn: k-means over the states, then k-means within each state's cluster.
+            rng = _check_random_state(self.random_state)
+            if len(X) < n:
+                raise ValueError(f"n_components={n} states need at least {n} samples, got {len(X)}")
+            centres = _kmeans(X, n, rng)
+            labels = ((X[:, None, :] - centres[None]) ** 2).sum(2).argmin(1)
+            means = []
+            for j in range(n):
+                members = X[labels == j]
+                means.append(_kmeans(members, m, rng) if len(members) >= m else
+                             rng.multivariate_normal(centres.mean(0), cv, size=m))
+            self.means_ = np.stack(means)
+        if self._needs_init("c", "covars_"):
+            self._covars_ = {
+                "spherical": lambda: np.full((n, m), cv.mean()),
+                "diag": lambda: np.tile(np.diag(cv), (n, m, 1)),
+                "full": lambda: np.tile(cv, (n, m, 1, 1)),
+                "tied": lambda: np.tile(cv, (n, 1, 1)),
+            }[self.covariance_type]()
+
+    def _do_estep(self, X, lengths):
+        logprobs, start, trans, post, mean, second = _avmap.e_step(
+            X, lengths, posterior_threshold=self.posterior_threshold, threads=self.n_threads, **self._model_args())
+        return {"nobs": len(lengths), "start": start, "trans": trans, "post_mix_sum": post, "post_sum": post.sum(1),
+                "mean": mean, "centred": second}, float(np.sum(logprobs))
+
+    def _do_mstep(self, stats):
+        # hmmlearn's GMMHMM._do_mstep, with the covariance statistics about the updated means.
+        self._do_mstep_chain(stats)
+        d = self.n_features
+        weights_prior, means_prior, means_weight, covars_prior, covars_weight = self._priors()
+        n_k = stats["post_mix_sum"]
+        if "w" in self.params:
+            alphas_minus_one = weights_prior - 1
+            self.weights_ = (n_k + alphas_minus_one) / (stats["post_sum"] + alphas_minus_one.sum(axis=1))[:, None]
+        if "m" in self.params:
+            m_n = means_weight[:, :, None] * means_prior + n_k[:, :, None] * stats["mean"]
+            m_d = n_k + means_weight
+            m_d[(self.weights_ == 0) & (m_n == 0).all(axis=-1)] = 1
+            self.means_ = m_n / m_d[:, :, None]
+        if "c" in self.params:
+            # Σ_t γ (x − μ)(x − μ)ᵀ about the updated μ = n S + n (x̄ − μ)(x̄ − μ)ᵀ.
+            shift = stats["mean"] - self.means_
+            centred_means = self.means_ - means_prior
+            t = self.covariance_type
+            if t in ("full", "tied"):
+                scatter = n_k[:, :, None, None] * (stats["centred"] + shift[:, :, :, None] * shift[:, :, None, :])
+                prior_scatter = means_weight[:, :, None, None] * centred_means[:, :, :, None] * centred_means[:, :, None, :]
+                if t == "full":
+                    c_n = np.transpose(covars_prior, (0, 1, 3, 2)) + prior_scatter + scatter
+                    c_d = (n_k + 1 + covars_weight + d + 1)[:, :, None, None]
+                else:
+                    c_n = np.transpose(covars_prior, (0, 2, 1)) + prior_scatter.sum(1) + scatter.sum(1)
+                    c_d = (stats["post_sum"] + self.n_mix + covars_weight + d + 1)[:, None, None]
+            elif t == "diag":
+                scatter = n_k[:, :, None] * (stats["centred"] + shift ** 2)
+                c_n = means_weight[:, :, None] * centred_means ** 2 + 2 * covars_weight + scatter
+                c_d = n_k[:, :, None] + 1 + 2 * (covars_prior + 1)
+            else:
+                scatter = n_k * (stats["centred"].sum(2) + (shift ** 2).sum(2))
+                c_n = means_weight * (centred_means ** 2).sum(2) + 2 * covars_weight + scatter
+                c_d = d * (n_k + 1) + 2 * (covars_prior + 1)
+            self._covars_ = c_n / c_d
+            if self.variance_floor > 0:
+                self._floor_variances()
+
+    def _floor_variances(self):
+        floor = self.variance_floor * self._data_variance
+        c = self._covars_
+        if self.covariance_type == "diag":
+            np.maximum(c, floor[None, None, :], out=c)
+        elif self.covariance_type == "spherical":
+            np.maximum(c, floor.mean(), out=c)
+        else:
+            for mat in c.reshape(-1, c.shape[-1], c.shape[-1]):
+                idx = np.diag_indices_from(mat)
+                mat[idx] = np.maximum(mat[idx], floor)
+
+    def _component_covariance(self, state, mix):
+        c, t, d = self._covars_, self.covariance_type, self.n_features
+        if t == "full":
+            return c[state, mix]
+        if t == "tied":
+            return c[state]
+        if t == "diag":
+            return np.diag(c[state, mix])
+        return c[state, mix] * np.eye(d)
+
+    def sample(self, n_samples=1, random_state=None, currstate=None):
+        """(X, state sequence) drawn from the model, in hmmlearn's order of random draws."""
+        self._check_is_fitted()
+        self._check()
+        rng = _check_random_state(self.random_state if random_state is None else random_state)
+        transmat_cdf = np.cumsum(self.transmat_, axis=1)
+        if currstate is None:
+            currstate = (np.cumsum(self.startprob_) > rng.rand()).argmax()
+
+        def draw(state):
+            mix = rng.choice(self.n_mix, p=self.weights_[state])
+            return rng.multivariate_normal(self.means_[state, mix], self._component_covariance(state, mix))
+
+        states, X = [currstate], [draw(currstate)]
+        for _ in range(n_samples - 1):
+            currstate = (transmat_cdf[currstate] > rng.rand()).argmax()
+            states.append(currstate)
+            X.append(draw(currstate))
+        return np.atleast_2d(X), np.array(states, dtype=int)
+
+    def save(self, path):
+        """Writes the model in avmap's format ("tied" as one full matrix per component, "spherical" as diagonals)."""
+        self._check_is_fitted()
+        self._check()
+        _avmap.save_model(str(path), **self._model_args())
+
+
 def load(path, **kwargs):
-    """A GaussianHMM from an avmap model file (one mixture per state); ``kwargs`` go to the constructor."""
-    startprob, transmat, means, covars, kind = _avmap.load_model(str(path))
-    model = GaussianHMM(n_components=len(startprob), covariance_type=kind, init_params="", **kwargs)
-    model.startprob_, model.transmat_, model.means_ = startprob, transmat, means
-    model.n_features = means.shape[1]
-    model.covars_ = covars
+    """The model of an avmap model file: a GaussianHMM (one mixture per state) or a GMMHMM.
+
+    ``kwargs`` go to the constructor; the model continues from the file's
+    parameters (``init_params=""``).
+    """
+    startprob, transmat, weights, means, covars, kind = _avmap.load_model(str(path))
+    n, m = weights.shape
+    if m == 1:
+        model = GaussianHMM(n_components=n, covariance_type=kind, init_params="", **kwargs)
+        model.startprob_, model.transmat_, model.means_ = startprob, transmat, means[:, 0]
+        model.n_features = means.shape[2]
+        model.covars_ = covars[:, 0]
+    else:
+        model = GMMHMM(n_components=n, n_mix=m, covariance_type=kind, init_params="", **kwargs)
+        model.startprob_, model.transmat_, model.weights_, model.means_ = startprob, transmat, weights, means
+        model.n_features = means.shape[2]
+        model.covars_ = covars
     return model

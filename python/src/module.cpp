@@ -36,38 +36,45 @@ void require_shape(const Array& a, std::vector<py::ssize_t> shape, const char* n
 
 double log_or_minus_infinity(double p) { return p > 0.0 ? std::log(p) : -std::numeric_limits<double>::infinity(); }
 
-// A one-mixture model from hmmlearn-style parameters: covars is N×d×d
-// ("full") or N×d ("diag"); the package expands "tied" and "spherical".
-hmm::GmmHmm make_model(const Array& startprob, const Array& transmat, const Array& means, const Array& covars,
+// A model from hmmlearn-style parameters with M mixtures per state: weights
+// N×M, means N×M×d, covars N×M×d×d ("full") or N×M×d ("diag"); the package
+// expands "tied" and "spherical" (and passes M = 1 for GaussianHMM).
+hmm::GmmHmm make_model(const Array& startprob, const Array& transmat, const Array& weights, const Array& means, const Array& covars,
                        const std::string& covariance) {
-  if (means.ndim() != 2) throw py::value_error("means must be 2-dimensional (n_components × n_features)");
-  const auto n = means.shape(0), d = means.shape(1);
+  if (means.ndim() != 3) throw py::value_error("means must be 3-dimensional (n_components × n_mix × n_features)");
+  const auto n = means.shape(0), mix = means.shape(1), d = means.shape(2);
   require_shape(startprob, {n}, "startprob");
   require_shape(transmat, {n, n}, "transmat");
+  require_shape(weights, {n, mix}, "weights");
   const bool full = covariance == "full";
   if (!full && covariance != "diag") throw py::value_error("covariance must be 'full' or 'diag', got '" + covariance + "'");
-  if (full) require_shape(covars, {n, d, d}, "covars");
-  else require_shape(covars, {n, d}, "covars");
-  hmm::GmmHmm m = hmm::make_model(int(n), 1, int(d), full ? hmm::CovarianceType::full : hmm::CovarianceType::diagonal,
+  if (full) require_shape(covars, {n, mix, d, d}, "covars");
+  else require_shape(covars, {n, mix, d}, "covars");
+  hmm::GmmHmm m = hmm::make_model(int(n), int(mix), int(d), full ? hmm::CovarianceType::full : hmm::CovarianceType::diagonal,
                                   hmm::Topology::ergodic);
   auto s = startprob.unchecked<1>();
   auto a = transmat.unchecked<2>();
-  auto mu = means.unchecked<2>();
+  auto w = weights.unchecked<2>();
+  auto mu = means.unchecked<3>();
   for (py::ssize_t i = 0; i < n; ++i) {
     m.log_initial(i) = log_or_minus_infinity(s(i));
     for (py::ssize_t j = 0; j < n; ++j) m.log_transition(i, j) = log_or_minus_infinity(a(i, j));
-    for (py::ssize_t k = 0; k < d; ++k) m.means(k, i) = mu(i, k);
+    for (py::ssize_t c = 0; c < mix; ++c) {
+      m.log_weights(i, c) = log_or_minus_infinity(w(i, c));
+      for (py::ssize_t k = 0; k < d; ++k) m.means(k, i * mix + c) = mu(i, c, k);
+    }
   }
-  m.log_weights.setZero();
   if (full) {
-    auto c = covars.unchecked<3>();
+    auto v = covars.unchecked<4>();
     for (py::ssize_t i = 0; i < n; ++i)
-      for (py::ssize_t r = 0; r < d; ++r)
-        for (py::ssize_t q = 0; q < d; ++q) m.covariances[std::size_t(i)](r, q) = c(i, r, q);
+      for (py::ssize_t c = 0; c < mix; ++c)
+        for (py::ssize_t r = 0; r < d; ++r)
+          for (py::ssize_t q = 0; q < d; ++q) m.covariances[std::size_t(i * mix + c)](r, q) = v(i, c, r, q);
   } else {
-    auto c = covars.unchecked<2>();
+    auto v = covars.unchecked<3>();
     for (py::ssize_t i = 0; i < n; ++i)
-      for (py::ssize_t k = 0; k < d; ++k) m.variances(k, i) = c(i, k);
+      for (py::ssize_t c = 0; c < mix; ++c)
+        for (py::ssize_t k = 0; k < d; ++k) m.variances(k, i * mix + c) = v(i, c, k);
   }
   return m;
 }
@@ -105,9 +112,9 @@ PYBIND11_MODULE(_avmap, module) {
 
   module.def(
       "posteriors",
-      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& means,
-         const Array& covars, const std::string& covariance, int threads) {
-        const hmm::GmmHmm model = make_model(startprob, transmat, means, covars, covariance);
+      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
+         const Array& means, const Array& covars, const std::string& covariance, int threads) {
+        const hmm::GmmHmm model = make_model(startprob, transmat, weights, means, covars, covariance);
         const hmm::SequenceSet data = make_data(x, lengths, model.dim);
         hmm::Posteriors p;
         {
@@ -120,67 +127,71 @@ PYBIND11_MODULE(_avmap, module) {
           for (int j = 0; j < model.states; ++j) trans.mutable_at(i, j) = p.transition_counts(i, j);
         return py::make_tuple(p.log_likelihoods, to_array(p.components), start, trans);
       },
-      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("means"), py::arg("covars"),
-      py::arg("covariance"), py::arg("threads") = 0,
-      "Per-sequence log-likelihoods, state posteriors (T×N), expected initial (N) and transition (N×N) counts.");
+      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
+      py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0,
+      "Per-sequence log-likelihoods, component posteriors (T×N·M), expected initial (N) and transition (N×N) counts.");
 
   module.def(
       "e_step",
-      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& means,
-         const Array& covars, const std::string& covariance, double posterior_threshold, int threads) {
-        const hmm::GmmHmm model = make_model(startprob, transmat, means, covars, covariance);
+      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
+         const Array& means, const Array& covars, const std::string& covariance, double posterior_threshold, int threads) {
+        const hmm::GmmHmm model = make_model(startprob, transmat, weights, means, covars, covariance);
         const hmm::SequenceSet data = make_data(x, lengths, model.dim);
         hmm::Posteriors p;
-        hmm::ComponentStatistics c;
+        hmm::ComponentStatistics c_stats;
         {
           py::gil_scoped_release release;
           p = hmm::posteriors(model, data, threads, hmm::DensityForm::automatic, true);
-          c = hmm::component_statistics(data, p.components, model.covariance, posterior_threshold, threads);
+          c_stats = hmm::component_statistics(data, p.components, model.covariance, posterior_threshold, threads);
         }
-        const py::ssize_t n = model.states, d = model.dim;
-        py::array_t<double> start(n), trans({n, n}), occupancy(n), mean({n, d});
+        const py::ssize_t n = model.states, mix = model.mixtures, d = model.dim;
+        py::array_t<double> start(n), trans({n, n}), occupancy({n, mix}), mean({n, mix, d});
         for (py::ssize_t i = 0; i < n; ++i) {
           start.mutable_at(i) = p.initial_counts(i);
-          occupancy.mutable_at(i) = c.occupancy(i);
           for (py::ssize_t j = 0; j < n; ++j) trans.mutable_at(i, j) = p.transition_counts(i, j);
-          for (py::ssize_t k = 0; k < d; ++k) mean.mutable_at(i, k) = c.means(k, i);
+          for (py::ssize_t c = 0; c < mix; ++c) {
+            occupancy.mutable_at(i, c) = c_stats.occupancy(i * mix + c);
+            for (py::ssize_t k = 0; k < d; ++k) mean.mutable_at(i, c, k) = c_stats.means(k, i * mix + c);
+          }
         }
         py::array_t<double> second;
         if (model.covariance == hmm::CovarianceType::full) {
-          second = py::array_t<double>({n, d, d});
+          second = py::array_t<double>({n, mix, d, d});
           for (py::ssize_t i = 0; i < n; ++i)
-            for (py::ssize_t r = 0; r < d; ++r)
-              for (py::ssize_t q = 0; q < d; ++q) second.mutable_at(i, r, q) = c.covariances[std::size_t(i)](r, q);
+            for (py::ssize_t c = 0; c < mix; ++c)
+              for (py::ssize_t r = 0; r < d; ++r)
+                for (py::ssize_t q = 0; q < d; ++q) second.mutable_at(i, c, r, q) = c_stats.covariances[std::size_t(i * mix + c)](r, q);
         } else {
-          second = py::array_t<double>({n, d});
+          second = py::array_t<double>({n, mix, d});
           for (py::ssize_t i = 0; i < n; ++i)
-            for (py::ssize_t k = 0; k < d; ++k) second.mutable_at(i, k) = c.variances(k, i);
+            for (py::ssize_t c = 0; c < mix; ++c)
+              for (py::ssize_t k = 0; k < d; ++k) second.mutable_at(i, c, k) = c_stats.variances(k, i * mix + c);
         }
         return py::make_tuple(p.log_likelihoods, start, trans, occupancy, mean, second);
       },
-      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("means"), py::arg("covars"),
-      py::arg("covariance"), py::arg("posterior_threshold") = 0.0, py::arg("threads") = 0,
-      "One E-step: per-sequence log-likelihoods, expected initial (N) and transition (N×N) counts, and per state the "
-      "occupancy n (N), the posterior mean (N×d) and the covariance about it (N×d×d full, N×d diag), over the frames "
-      "whose posterior exceeds posterior_threshold.");
+      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
+      py::arg("covars"), py::arg("covariance"), py::arg("posterior_threshold") = 0.0, py::arg("threads") = 0,
+      "One E-step: per-sequence log-likelihoods, expected initial (N) and transition (N×N) counts, and per component the "
+      "occupancy n (N×M), the posterior mean (N×M×d) and the covariance about it (N×M×d×d full, N×M×d diag), over the "
+      "frames whose posterior exceeds posterior_threshold.");
 
   module.def(
       "score",
-      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& means,
-         const Array& covars, const std::string& covariance, int threads) {
-        const hmm::GmmHmm model = make_model(startprob, transmat, means, covars, covariance);
+      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
+         const Array& means, const Array& covars, const std::string& covariance, int threads) {
+        const hmm::GmmHmm model = make_model(startprob, transmat, weights, means, covars, covariance);
         const hmm::SequenceSet data = make_data(x, lengths, model.dim);
         py::gil_scoped_release release;
         return hmm::score(model, data, threads);
       },
-      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("means"), py::arg("covars"),
-      py::arg("covariance"), py::arg("threads") = 0, "Per-sequence log-likelihoods.");
+      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
+      py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0, "Per-sequence log-likelihoods.");
 
   module.def(
       "viterbi",
-      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& means,
-         const Array& covars, const std::string& covariance, int threads) {
-        const hmm::GmmHmm model = make_model(startprob, transmat, means, covars, covariance);
+      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
+         const Array& means, const Array& covars, const std::string& covariance, int threads) {
+        const hmm::GmmHmm model = make_model(startprob, transmat, weights, means, covars, covariance);
         const hmm::SequenceSet data = make_data(x, lengths, model.dim);
         std::vector<hmm::ViterbiPath> paths;
         {
@@ -196,41 +207,46 @@ PYBIND11_MODULE(_avmap, module) {
         }
         return py::make_tuple(log_probability, states);
       },
-      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("means"), py::arg("covars"),
-      py::arg("covariance"), py::arg("threads") = 0, "Best-path log-probability (sum over sequences) and the state of every frame.");
+      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
+      py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0, "Best-path log-probability (sum over sequences) and the state of every frame.");
 
   module.def(
       "save_model",
-      [](const std::string& path, const Array& startprob, const Array& transmat, const Array& means, const Array& covars,
-         const std::string& covariance) { io::save_model(path, make_model(startprob, transmat, means, covars, covariance)); },
-      py::arg("path"), py::arg("startprob"), py::arg("transmat"), py::arg("means"), py::arg("covars"), py::arg("covariance"),
-      "Writes a one-mixture model in avmap's model format (the CLI's --init and -o files).");
+      [](const std::string& path, const Array& startprob, const Array& transmat, const Array& weights, const Array& means,
+         const Array& covars, const std::string& covariance) {
+        io::save_model(path, make_model(startprob, transmat, weights, means, covars, covariance));
+      },
+      py::arg("path"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"), py::arg("covars"),
+      py::arg("covariance"), "Writes a model in avmap's model format (the CLI's --init and -o files).");
 
   module.def(
       "load_model",
       [](const std::string& path) {
         const hmm::GmmHmm m = io::load_model(path);
-        if (m.mixtures != 1)
-          throw py::value_error(path + ": a model of " + std::to_string(m.mixtures) + " mixtures per state; GaussianHMM has one");
-        const py::ssize_t n = m.states, d = m.dim;
-        py::array_t<double> start(n), trans({n, n}), means({n, d});
+        const py::ssize_t n = m.states, mix = m.mixtures, d = m.dim;
+        py::array_t<double> start(n), trans({n, n}), weights({n, mix}), means({n, mix, d});
         for (py::ssize_t i = 0; i < n; ++i) {
           start.mutable_at(i) = std::exp(m.log_initial(i));
           for (py::ssize_t j = 0; j < n; ++j) trans.mutable_at(i, j) = std::exp(m.log_transition(i, j));
-          for (py::ssize_t k = 0; k < d; ++k) means.mutable_at(i, k) = m.means(k, i);
+          for (py::ssize_t c = 0; c < mix; ++c) {
+            weights.mutable_at(i, c) = std::exp(m.log_weights(i, c));
+            for (py::ssize_t k = 0; k < d; ++k) means.mutable_at(i, c, k) = m.means(k, i * mix + c);
+          }
         }
         py::array_t<double> covars;
         if (m.covariance == hmm::CovarianceType::full) {
-          covars = py::array_t<double>({n, d, d});
+          covars = py::array_t<double>({n, mix, d, d});
           for (py::ssize_t i = 0; i < n; ++i)
-            for (py::ssize_t r = 0; r < d; ++r)
-              for (py::ssize_t q = 0; q < d; ++q) covars.mutable_at(i, r, q) = m.covariances[std::size_t(i)](r, q);
+            for (py::ssize_t c = 0; c < mix; ++c)
+              for (py::ssize_t r = 0; r < d; ++r)
+                for (py::ssize_t q = 0; q < d; ++q) covars.mutable_at(i, c, r, q) = m.covariances[std::size_t(i * mix + c)](r, q);
         } else {
-          covars = py::array_t<double>({n, d});
+          covars = py::array_t<double>({n, mix, d});
           for (py::ssize_t i = 0; i < n; ++i)
-            for (py::ssize_t k = 0; k < d; ++k) covars.mutable_at(i, k) = m.variances(k, i);
+            for (py::ssize_t c = 0; c < mix; ++c)
+              for (py::ssize_t k = 0; k < d; ++k) covars.mutable_at(i, c, k) = m.variances(k, i * mix + c);
         }
-        return py::make_tuple(start, trans, means, covars, m.covariance == hmm::CovarianceType::full ? "full" : "diag");
+        return py::make_tuple(start, trans, weights, means, covars, m.covariance == hmm::CovarianceType::full ? "full" : "diag");
       },
-      py::arg("path"), "Reads a one-mixture model file: (startprob, transmat, means, covars, 'full' | 'diag').");
+      py::arg("path"), "Reads a model file: (startprob, transmat, weights, means, covars, 'full' | 'diag').");
 }

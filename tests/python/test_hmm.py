@@ -252,3 +252,100 @@ def test_the_cli_gives_the_same_log_likelihood_trace(tmp_path):
     np.testing.assert_allclose(py.means_, cli_model.means_, rtol=1e-8)
     np.testing.assert_allclose(py.covars_, cli_model.covars_, rtol=1e-8)
     np.testing.assert_allclose(py.transmat_, cli_model.transmat_, rtol=1e-8)
+
+
+# GMMHMM ---------------------------------------------------------------------
+
+def tiny_mixture(covariance_type, seed=0):
+    """Two states, two mixtures, two dimensions, every parameter set."""
+    rng = np.random.RandomState(seed)
+    m = hmm.GMMHMM(n_components=2, n_mix=2, covariance_type=covariance_type, init_params="")
+    m.startprob_ = np.array([0.6, 0.4])
+    m.transmat_ = np.array([[0.7, 0.3], [0.2, 0.8]])
+    m.weights_ = np.array([[0.3, 0.7], [0.5, 0.5]])
+    m.means_ = np.array([[[0.0, 1.0], [1.0, 0.0]], [[2.0, -1.0], [-1.0, -2.0]]])
+    a = rng.normal(size=(2, 2, 2, 2)) * 0.3
+    full = np.array([[x @ x.T + np.eye(2) for x in s] for s in a])
+    m.covars_ = {"spherical": np.array([[0.8, 1.5], [1.1, 0.7]]), "diag": np.array([[[0.8, 1.2], [1.5, 0.6]], [[1.0, 0.9], [0.7, 1.3]]]),
+                 "full": full, "tied": full[:, 0]}[covariance_type]
+    return m
+
+
+def mixture_logpdf(m, x, state):
+    return np.logaddexp.reduce([np.log(m.weights_[state, k]) + gaussian_logpdf(x, m.means_[state, k], m._component_covariance(state, k))
+                                for k in range(m.n_mix)])
+
+
+@pytest.mark.parametrize("covariance_type", TYPES)
+def test_gmmhmm_score_equals_a_brute_force_sum_over_paths(covariance_type):
+    m = tiny_mixture(covariance_type)
+    m._check()
+    X = np.random.RandomState(12).normal(size=(4, 2))
+    logb = np.array([[mixture_logpdf(m, x, j) for j in range(2)] for x in X])
+    total = np.logaddexp.reduce([np.log(m.startprob_[p[0]]) + logb[0, p[0]] +
+                                 sum(np.log(m.transmat_[p[t - 1], p[t]]) + logb[t, p[t]] for t in range(1, 4))
+                                 for p in itertools.product(range(2), repeat=4)])
+    assert m.score(X) == pytest.approx(total, rel=1e-12)
+    assert m.predict_proba(X).shape == (4, 2)
+    np.testing.assert_allclose(m.predict_proba(X).sum(1), 1.0, atol=1e-12)
+    X2, states = m.sample(50, random_state=1)
+    assert X2.shape == (50, 2) and states.shape == (50,)
+    fitted = hmm.GMMHMM(n_components=2, n_mix=2, covariance_type=covariance_type, n_iter=4, random_state=0).fit(X2)
+    assert fitted.covars_.shape == m.covars_.shape and fitted.means_.shape == (2, 2, 2) and fitted.weights_.shape == (2, 2)
+
+
+def test_gmmhmm_centres_its_covariances_on_the_updated_means():
+    # One state, one mixture, a start mean far from the data: after one iteration the covariance is the
+    # sample covariance (hmmlearn 0.3.3 would give it plus Δμ Δμᵀ, Δμ the change of the mean).
+    X = np.random.RandomState(13).normal(size=(500, 2)) @ np.array([[1.0, 0.3], [0.0, 0.5]]) + [4.0, -3.0]
+    for covariance_type in ("full", "diag", "tied"):
+        m = hmm.GMMHMM(n_components=1, n_mix=1, covariance_type=covariance_type, n_iter=1, init_params="stwc")
+        m.means_ = np.zeros((1, 1, 2))
+        m.fit(X)
+        sample = np.cov(X.T, bias=True)
+        np.testing.assert_allclose(m.means_[0, 0], X.mean(0), rtol=1e-12)
+        got = {"full": lambda: m.covars_[0, 0], "tied": lambda: m.covars_[0], "diag": lambda: np.diag(m.covars_[0, 0])}[covariance_type]()
+        want = sample if covariance_type != "diag" else np.diag(np.diag(sample))
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+    # spherical: hmmlearn's default prior gives Σ|x − μ|² / (d·(n + 1) − M)
+    s = hmm.GMMHMM(n_components=1, n_mix=1, covariance_type="spherical", n_iter=1, init_params="stwc")
+    s.means_ = np.zeros((1, 1, 2))
+    s.fit(X)
+    assert s.covars_[0, 0] == pytest.approx(((X - X.mean(0)) ** 2).sum() / (2 * (500 + 1) - 1), rel=1e-10)
+
+
+def test_gmmhmm_weights_prior():
+    X = np.random.RandomState(14).normal(size=(30, 1))
+    m = hmm.GMMHMM(n_components=1, n_mix=2, covariance_type="diag", n_iter=1, init_params="", params="w", weights_prior=3.0)
+    m.startprob_, m.transmat_, m.weights_ = np.array([1.0]), np.array([[1.0]]), np.array([[0.5, 0.5]])
+    m.means_ = np.array([[[-1.0], [1.0]]])
+    m.covars_ = np.ones((1, 2, 1))
+    logw = np.array([[np.log(0.5) + gaussian_logpdf(x, np.array([mu]), np.eye(1)) for mu in (-1.0, 1.0)] for x in X])
+    gamma = np.exp(logw - np.logaddexp.reduce(logw, axis=1)[:, None])
+    m.fit(X)
+    expected = (gamma.sum(0) + 2.0) / (30 + 4.0)
+    np.testing.assert_allclose(m.weights_[0], expected, rtol=1e-12)
+
+
+def test_gmmhmm_equals_the_cli(tmp_path):
+    binary = os.environ.get("AVMAP_BINARY")
+    if not binary:
+        pytest.skip("AVMAP_BINARY not set")
+    truth = tiny_mixture("full")
+    X, _ = truth.sample(600, random_state=15)
+    lengths = [200, 200, 200]
+    init = hmm.GMMHMM(n_components=2, n_mix=2, covariance_type="full", n_iter=0, random_state=3).fit(X, lengths)
+    init.save(tmp_path / "init.npz")
+    np.savez(tmp_path / "data.npz", X=X, lengths=np.array(lengths))
+    out = subprocess.run([binary, "--json", "hmm", "fit", "--data", str(tmp_path / "data.npz"), "--init", str(tmp_path / "init.npz"),
+                          "--iterations", "6", "--tol", "0", "--variance-floor", "0", "--posterior-threshold", "0",
+                          "-o", str(tmp_path / "cli.npz")], capture_output=True, text=True, check=True)
+    cli = [json.loads(line)["log_likelihood"] for line in out.stdout.splitlines() if '"iteration"' in line]
+    py = hmm.load(tmp_path / "init.npz", n_iter=6, tol=-np.inf)  # hmmlearn's default priors: maximum likelihood for full
+    assert isinstance(py, hmm.GMMHMM)
+    py.fit(X, lengths)
+    np.testing.assert_allclose(list(py.monitor_.history), cli, rtol=1e-10)
+    back = hmm.load(tmp_path / "cli.npz")
+    np.testing.assert_allclose(py.weights_, back.weights_, rtol=1e-8)
+    np.testing.assert_allclose(py.means_, back.means_, rtol=1e-8)
+    np.testing.assert_allclose(py.covars_, back.covars_, rtol=1e-8)
