@@ -2,9 +2,12 @@
 // Arrays come in as float64 (C or F order; anything else is converted once by
 // pybind11), the GIL is released while the engine runs, and avmap::Error is
 // raised as ValueError with its message.
+#include "avmap/features/metrics.hpp"
 #include "avmap/hmm/baum_welch.hpp"
+#include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sequences.hpp"
+#include "avmap/io/mapper_file.hpp"
 #include "avmap/io/model_file.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -90,6 +93,28 @@ hmm::SequenceSet make_data(const Array& x, const std::vector<std::int64_t>& leng
   std::vector<Eigen::Index> l(lengths.begin(), lengths.end());
   if (l.empty()) l.push_back(x.shape(0));
   return hmm::SequenceSet(std::move(frames), std::move(l), "X");
+}
+
+RowMatrix to_matrix(const Array& x, const char* name) {
+  if (x.ndim() != 2) throw py::value_error(std::string(name) + " must be 2-dimensional (frames × dimensions)");
+  RowMatrix m(x.shape(0), x.shape(1));
+  auto v = x.unchecked<2>();
+  for (py::ssize_t t = 0; t < x.shape(0); ++t)
+    for (py::ssize_t k = 0; k < x.shape(1); ++k) m(t, k) = v(t, k);
+  return m;
+}
+
+std::vector<RowMatrix> to_matrices(const std::vector<Array>& list, const char* name) {
+  std::vector<RowMatrix> out;
+  for (const auto& x : list) out.push_back(to_matrix(x, name));
+  return out;
+}
+
+py::dict to_dict(const features::Scores& s) {
+  py::dict d;
+  d["nmse"] = py::array_t<double>(s.nmse.size(), s.nmse.data());
+  d["cc"] = py::array_t<double>(s.correlation.size(), s.correlation.data());
+  return d;
 }
 
 py::array_t<double> to_array(const RowMatrix& m) {
@@ -218,6 +243,83 @@ PYBIND11_MODULE(_avmap, module) {
       },
       py::arg("path"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"), py::arg("covars"),
       py::arg("covariance"), "Writes a model in avmap's model format (the CLI's --init and -o files).");
+
+  // The mappers (R-HMM, LMS-HMM, HMMI) on frame-synchronous audio and visual sequences.
+  py::class_<hmm::CrossModalHmm>(module, "CrossModalHmm")
+      .def_property_readonly("method", [](const hmm::CrossModalHmm& m) { return std::string(hmm::to_string(m.method)); })
+      .def_readonly("audio_dim", &hmm::CrossModalHmm::audio_dim)
+      .def_readonly("visual_dim", &hmm::CrossModalHmm::visual_dim)
+      .def(
+          "synthesize",
+          [](const hmm::CrossModalHmm& m, const std::vector<Array>& audio, int threads) {
+            std::vector<RowMatrix> frames = to_matrices(audio, "audio");
+            std::vector<RowMatrix> out;
+            std::vector<hmm::SynthesisReport> reports;
+            {
+              py::gil_scoped_release release;
+              out = m.synthesize(hmm::SequenceSet::concatenate(frames, "audio"), threads, &reports);
+            }
+            py::list result;
+            for (const auto& o : out) result.append(to_array(o));
+            py::list iterations;
+            for (const auto& r : reports) iterations.append(r.hmmi_iterations);
+            return py::make_tuple(result, iterations);
+          },
+          py::arg("audio"), py::arg("threads") = 0, "The visual trajectory of every audio sequence, and HMMI's iterations for each.");
+
+  module.def(
+      "train_mapper",
+      [](const std::vector<Array>& audio, const std::vector<Array>& visual, const std::string& method, int states, int mixtures,
+         const std::string& covariance, int iterations, double tolerance, std::uint64_t seed, int threads) {
+        const hmm::SequenceSet a = hmm::SequenceSet::concatenate(to_matrices(audio, "audio"), "audio");
+        const hmm::SequenceSet v = hmm::SequenceSet::concatenate(to_matrices(visual, "visual"), "visual");
+        hmm::MapperOptions o;
+        o.method = hmm::parse_mapping_method(method, "Mapper");
+        o.states = states;
+        o.mixtures = mixtures;
+        o.covariance = hmm::parse_covariance_type(covariance, "Mapper");
+        o.training.max_iterations = iterations;
+        o.training.tolerance = tolerance;
+        o.training.threads = threads;
+        o.initialization.seed = seed;
+        hmm::TrainingReport report;
+        hmm::CrossModalHmm mapper;
+        {
+          py::gil_scoped_release release;
+          mapper = hmm::train_mapper(a, v, o, {}, &report);
+        }
+        std::vector<double> history;
+        for (const auto& r : report.iterations) history.push_back(r.log_likelihood);
+        return py::make_tuple(mapper, history, report.converged);
+      },
+      py::arg("audio"), py::arg("visual"), py::arg("method"), py::arg("states"), py::arg("mixtures"), py::arg("covariance"),
+      py::arg("iterations"), py::arg("tolerance"), py::arg("seed"), py::arg("threads") = 0,
+      "Trains a mapper: (mapper, log-likelihood per iteration, converged).");
+  module.def("save_mapper", [](const std::string& path, const hmm::CrossModalHmm& m) { io::save_mapper(path, m); }, py::arg("path"),
+             py::arg("mapper"));
+  module.def("load_mapper", [](const std::string& path) { return io::load_mapper(path); }, py::arg("path"));
+
+  // Fu et al. eq. 8 scores.
+  module.def(
+      "metrics_score",
+      [](const Array& predicted, const Array& truth) {
+        return to_dict(features::score(to_matrix(predicted, "predicted"), to_matrix(truth, "truth")));
+      },
+      py::arg("predicted"), py::arg("truth"));
+  module.def(
+      "metrics_evaluate",
+      [](const std::vector<Array>& predicted, const std::vector<Array>& truth, bool mean_filter) {
+        const features::Evaluation e = features::evaluate(to_matrices(predicted, "predicted"), to_matrices(truth, "truth"), mean_filter);
+        py::list per_sentence;
+        for (const auto& s : e.per_sentence) per_sentence.append(to_dict(s));
+        py::dict d;
+        d["per_sentence"] = per_sentence;
+        d["pooled"] = to_dict(e.pooled);
+        d["sentence_mean"] = to_dict(e.sentence_mean);
+        return d;
+      },
+      py::arg("predicted"), py::arg("truth"), py::arg("mean_filter") = false);
+  module.def("mean_filter3", [](const Array& x) { return to_array(features::mean_filter3(to_matrix(x, "x"))); }, py::arg("x"));
 
   module.def(
       "load_model",

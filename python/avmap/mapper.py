@@ -1,0 +1,82 @@
+"""The cross-modal mappers of Fu et al. 2005: R-HMM, LMS-HMM and HMMI.
+
+``Mapper(method="hmmi", n_states=8)`` trains on lists of frame-synchronous
+audio and visual sequences (arrays of frames × dimensions) and predicts the
+visual trajectory of new audio, with avmap's engine (the CLI's
+`train`/`synth` without the front end: the features are the caller's).
+"""
+import numpy as np
+
+from . import _avmap
+
+__all__ = ["Mapper", "load_mapper"]
+
+
+def _sequences(x, name):
+    if isinstance(x, np.ndarray) and x.ndim == 2:
+        return [np.asarray(x, dtype=np.float64)]
+    seqs = [np.asarray(s, dtype=np.float64) for s in x]
+    if not seqs:
+        raise ValueError(f"{name}: no sequences")
+    return seqs
+
+
+class Mapper:
+    """An audio-to-visual mapper.
+
+    method: "rhmm" (remapping HMM), "lms" (LMS-HMM) or "hmmi" (HMM inversion);
+    n_states, n_mix, covariance_type ("full" or "diag"), n_iter and tol of its
+    Baum-Welch, random_state (the k-means seed), n_threads (0: all cores).
+    """
+
+    def __init__(self, method="hmmi", n_states=8, n_mix=1, covariance_type="full", n_iter=100, tol=1e-4, random_state=0,
+                 n_threads=0):
+        self.method = method
+        self.n_states = n_states
+        self.n_mix = n_mix
+        self.covariance_type = covariance_type
+        self.n_iter = n_iter
+        self.tol = tol
+        self.random_state = random_state
+        self.n_threads = n_threads
+
+    def fit(self, audio, visual):
+        """Trains on paired sequences (one array each, or lists of equal-length pairs). Returns self."""
+        self._mapper, self.history_, self.converged_ = _avmap.train_mapper(
+            _sequences(audio, "audio"), _sequences(visual, "visual"), self.method, self.n_states, self.n_mix,
+            self.covariance_type, self.n_iter, self.tol, int(self.random_state or 0), self.n_threads)
+        return self
+
+    def _check_fitted(self):
+        if not hasattr(self, "_mapper"):
+            raise ValueError("This Mapper is not fitted yet; call 'fit' or load_mapper")
+
+    def predict(self, audio):
+        """The visual trajectory of one audio sequence (an array), or a list of them for a list."""
+        self._check_fitted()
+        single = isinstance(audio, np.ndarray) and audio.ndim == 2
+        out, self.hmmi_iterations_ = self._mapper.synthesize(_sequences(audio, "audio"), self.n_threads)
+        return out[0] if single else out
+
+    @property
+    def audio_dim(self):
+        self._check_fitted()
+        return self._mapper.audio_dim
+
+    @property
+    def visual_dim(self):
+        self._check_fitted()
+        return self._mapper.visual_dim
+
+    def save(self, path):
+        """Writes the mapper in avmap's mapper format."""
+        self._check_fitted()
+        _avmap.save_mapper(str(path), self._mapper)
+
+
+def load_mapper(path, **kwargs):
+    """A Mapper from an avmap mapper file; ``kwargs`` (e.g. n_threads) go to the constructor."""
+    mapper = _avmap.load_mapper(str(path))
+    m = Mapper(method=mapper.method, **kwargs)
+    m._mapper = mapper
+    return m
