@@ -5,7 +5,7 @@
 # local packages, /usr/local/lib/python3.X/dist-packages).
 pybind11_add_module(avmap_python MODULE src/module.cpp)
 set_target_properties(avmap_python PROPERTIES OUTPUT_NAME _avmap LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/avmap)
-target_link_libraries(avmap_python PRIVATE avmap::hmm avmap::io avmap::features)
+target_link_libraries(avmap_python PRIVATE avmap::pipeline avmap::hmm avmap::io avmap::features)
 
 file(GLOB AVMAP_PYTHON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/avmap/*.py)
 set(copied)

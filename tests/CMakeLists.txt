@@ -64,10 +64,16 @@ add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TAR
 
 # The Python package (issue 11): pytest on build/python, against the CLI built beside it.
 if(AVMAP_PYTHON)
-  add_test(NAME python COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  add_test(NAME python COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python
+                           --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/corpus)
   set_tests_properties(python PROPERTIES ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;AVMAP_BINARY=$<TARGET_FILE:avmap>")
 endif()
 if(AVMAP_PYTHON)
   add_test(NAME python_install COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/test_install.sh ${CMAKE_BINARY_DIR} ${Python_EXECUTABLE}
                                        ${CMAKE_CURRENT_BINARY_DIR}/tmp/python_install)
+endif()
+if(AVMAP_PYTHON)
+  add_test(NAME python_corpus COMMAND bash -c "[ -d '${AVMAP_DATA_DIR}/stem-e2va' ] || { echo 'SKIPPED: no corpora at ${AVMAP_DATA_DIR}'; exit 77; }; exec '${Python_EXECUTABLE}' -m pytest -q -p no:cacheprovider '${CMAKE_CURRENT_SOURCE_DIR}/python/corpus'")
+  set_tests_properties(python_corpus PROPERTIES SKIP_RETURN_CODE 77
+                       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;AVMAP_BINARY=$<TARGET_FILE:avmap>;AVMAP_DATA_DIR=${AVMAP_DATA_DIR}")
 endif()

@@ -7,7 +7,12 @@
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sequences.hpp"
+#include "avmap/features/audio_features.hpp"
+#include "avmap/io/audio.hpp"
 #include "avmap/io/mapper_file.hpp"
+#include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/corpus.hpp"
+#include "avmap/pipeline/front_end.hpp"
 #include "avmap/io/model_file.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -320,6 +325,102 @@ PYBIND11_MODULE(_avmap, module) {
       },
       py::arg("predicted"), py::arg("truth"), py::arg("mean_filter") = false);
   module.def("mean_filter3", [](const Array& x) { return to_array(features::mean_filter3(to_matrix(x, "x"))); }, py::arg("x"));
+
+  // The audio-visual bundle of `avmap train`.
+  auto prediction = [](const pipeline::AvModel& m, const pipeline::AvModel::Prediction& p) {
+    py::dict d;
+    d["components"] = to_array(p.components);
+    d["positions"] = to_array(p.positions);
+    d["articulators"] = to_array(p.articulators);
+    d["channels"] = m.layout.channels;
+    d["articulator_names"] = pipeline::articulator_names(m.layout);
+    d["frame_rate"] = m.front_end.audio.framing.frame_rate;
+    return d;
+  };
+  py::class_<pipeline::AvModel>(module, "AvModel")
+      .def_readonly("features", &pipeline::AvModel::features)
+      .def_readonly("context", &pipeline::AvModel::context)
+      .def_readonly("motion_format", &pipeline::AvModel::motion_format)
+      .def_readonly("corpus", &pipeline::AvModel::corpus)
+      .def_readonly("trained_on", &pipeline::AvModel::trained_on)
+      .def_property_readonly("method", [](const pipeline::AvModel& m) { return std::string(hmm::to_string(m.mapper.method)); })
+      .def_property_readonly("front_end", [](const pipeline::AvModel& m) { return pipeline::to_json(m.front_end).dump(); })
+      .def(
+          "predict_wav",
+          [prediction](const pipeline::AvModel& m, const std::string& path) {
+            pipeline::AvModel::Prediction p;
+            {
+              py::gil_scoped_release release;
+              p = m.predict(io::read_audio(path), path);
+            }
+            return prediction(m, p);
+          },
+          py::arg("path"))
+      .def(
+          "predict_audio",
+          [prediction](const pipeline::AvModel& m, const py::array_t<double, py::array::forcecast>& samples, double rate) {
+            if (samples.ndim() != 1) throw py::value_error("samples must be 1-dimensional (mono, full scale ±1)");
+            io::Audio audio{std::vector<double>(samples.data(), samples.data() + samples.size()), rate};
+            pipeline::AvModel::Prediction p;
+            {
+              py::gil_scoped_release release;
+              p = m.predict(audio, "audio");
+            }
+            return prediction(m, p);
+          },
+          py::arg("samples"), py::arg("sample_rate"));
+  module.def("load_av_model", [](const std::string& path) { return pipeline::load_av_model(path); }, py::arg("path"));
+
+  // The front end: one feature set of a recording.
+  module.def(
+      "audio_features",
+      [](const py::array_t<double, py::array::forcecast>& samples, double rate, const std::string& set, bool context,
+         const std::string& front_end_json) {
+        if (samples.ndim() != 1) throw py::value_error("samples must be 1-dimensional (mono, full scale ±1)");
+        const pipeline::FrontEnd fe = front_end_json.empty() ? pipeline::FrontEnd{}
+                                                             : pipeline::front_end_from_json(nlohmann::json::parse(front_end_json), "front_end");
+        pipeline::validate(fe, "front_end");
+        const features::FeatureSet which = features::parse_feature_set(set, "features");
+        io::Audio audio{std::vector<double>(samples.data(), samples.data() + samples.size()), rate};
+        RowMatrix x;
+        {
+          py::gil_scoped_release release;
+          x = features::feature_matrix(pipeline::extract_audio_features(fe, audio, "audio"), which, context, fe.audio.context);
+        }
+        return to_array(x);
+      },
+      py::arg("samples"), py::arg("sample_rate"), py::arg("set"), py::arg("context"), py::arg("front_end") = "");
+  module.def("default_front_end", [] { return pipeline::to_json(pipeline::FrontEnd{}).dump(); });
+  module.def("read_wav", [](const std::string& path) {
+    const io::Audio a = io::read_audio(path);
+    return py::make_tuple(py::array_t<double>(py::ssize_t(a.samples.size()), a.samples.data()), a.sample_rate);
+  });
+
+  // Corpora: a manifest or a STEM-E2VA folder, read into arrays.
+  module.def(
+      "read_corpus",
+      [](const std::string& manifest, const std::string& stem_e2va, const std::string& split, const std::vector<std::string>& speakers,
+         double tolerance) {
+        const pipeline::Corpus corpus = manifest.empty() ? pipeline::stem_e2va(stem_e2va) : pipeline::load_manifest(manifest);
+        py::list out;
+        for (const auto& u : corpus.select(split, speakers)) {
+          const pipeline::LoadedUtterance l = pipeline::load_utterance(corpus, u, 0.0, tolerance);
+          py::dict d;
+          d["id"] = u.id;
+          d["speaker"] = u.speaker;
+          d["split"] = u.split;
+          d["text"] = u.text;
+          d["take"] = u.take;
+          d["audio"] = py::array_t<double>(py::ssize_t(l.audio.samples.size()), l.audio.samples.data());
+          d["sample_rate"] = l.audio.sample_rate;
+          d["visual"] = to_array(pipeline::select_channels(l.motion, corpus.layout.channels, u.id));
+          d["channels"] = corpus.layout.channels;
+          d["motion_rate"] = l.motion.rate;
+          out.append(d);
+        }
+        return out;
+      },
+      py::arg("manifest"), py::arg("stem_e2va"), py::arg("split"), py::arg("speakers"), py::arg("tolerance") = 0.05);
 
   module.def(
       "load_model",

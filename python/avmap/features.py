@@ -1,0 +1,35 @@
+"""The paper's audio front end from Python: PP, LPC, LSF, MFCC, PCBF and COMB.
+
+``compute(samples, sample_rate, "mfcc")`` gives the frames × dimensions
+matrix the CLI's front end computes (resampled to the front end's analysis
+rate, framed at its visual frame rate, with the ±5-frame tapped-delay
+context unless ``context=False``). ``front_end`` is a dict of the front-end
+settings (as a bundle records them; ``default_front_end()`` lists them).
+LDA is fitted by ``avmap train`` and applied by a bundle (``avmap.load_model``).
+"""
+import json
+
+import numpy as np
+
+from . import _avmap
+
+__all__ = ["compute", "from_wav", "default_front_end", "SETS"]
+
+SETS = ("pp", "lpc", "lsf", "mfcc", "pcbf", "comb")
+
+
+def default_front_end():
+    """The front-end settings avmap uses unless told otherwise (a dict)."""
+    return json.loads(_avmap.default_front_end())
+
+
+def compute(samples, sample_rate, feature_set="mfcc", context=True, front_end=None):
+    """One feature set of a mono recording (float samples, full scale ±1)."""
+    return _avmap.audio_features(np.asarray(samples, dtype=np.float64), float(sample_rate), feature_set, bool(context),
+                                 "" if front_end is None else json.dumps(front_end))
+
+
+def from_wav(path, feature_set="mfcc", context=True, front_end=None):
+    """``compute`` on an audio file (WAV, FLAC, … through libsndfile)."""
+    samples, rate = _avmap.read_wav(str(path))
+    return compute(samples, rate, feature_set, context, front_end)

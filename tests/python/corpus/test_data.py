@@ -1,0 +1,68 @@
+"""avmap.features, avmap.corpus and avmap.load_model on the shared STEM-E2VA corpus, against the CLI.
+
+Run by ctest as `python_corpus` (skipped, exit 77, without the data folder) with AVMAP_DATA_DIR and AVMAP_BINARY.
+"""
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+import avmap
+from avmap import corpus, features, metrics
+
+DATA = os.path.join(os.environ["AVMAP_DATA_DIR"], "stem-e2va")
+BINARY = os.environ["AVMAP_BINARY"]
+WAV = os.path.join(DATA, "wavfiles", "CXYFNE03.wav")
+
+
+def read_csv(path):
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+@pytest.mark.parametrize("feature_set", ["lpc", "mfcc", "comb"])
+def test_features_equal_the_cli(feature_set, tmp_path):
+    subprocess.run([BINARY, "-q", "features", "--audio", WAV, "--set", feature_set, "-o", str(tmp_path / "f.csv")], check=True,
+                   capture_output=True)
+    _, cli = read_csv(tmp_path / "f.csv")
+    mine = features.from_wav(WAV, feature_set)
+    assert mine.shape == (cli.shape[0], cli.shape[1] - 2)
+    np.testing.assert_allclose(mine, cli[:, 2:], rtol=1e-5, atol=1e-6 * np.abs(cli[:, 2:]).max())
+    flat = features.from_wav(WAV, feature_set, context=False)
+    assert flat.shape[1] * 3 == mine.shape[1]
+
+
+def test_corpus_reads_a_split_into_arrays():
+    test = corpus.read(stem_e2va=DATA, split="test", speakers=["CXYF"])
+    assert len(test) == 28
+    u = test[0]
+    assert u["speaker"] == "CXYF" and u["split"] == "test"
+    assert u["visual"].shape[1] == len(u["channels"]) == 12
+    assert abs(len(u["audio"]) / u["sample_rate"] - len(u["visual"]) / u["motion_rate"]) < 0.05
+    with pytest.raises(ValueError, match="one of manifest= or stem_e2va="):
+        corpus.read()
+
+
+def test_a_bundle_predicts_as_avmap_synth(tmp_path):
+    bundle = tmp_path / "bundle.npz"
+    subprocess.run([BINARY, "-q", "train", "--stem-e2va", DATA, "--speaker", "CXYF", "--features", "lpc", "-N", "3",
+                    "--iterations", "3", "--method", "lms", "-o", str(bundle)], check=True, capture_output=True)
+    subprocess.run([BINARY, "-q", "synth", "--model", str(bundle), "--audio", WAV, "-o", str(tmp_path / "s.csv")], check=True,
+                   capture_output=True)
+    header, cli = read_csv(tmp_path / "s.csv")
+    model = avmap.load_model(bundle)
+    assert model.method == "lms" and model.features == "lpc"
+    p = model.predict_wav(WAV)
+    assert p["articulator_names"] == ["MH", "MW"]
+    np.testing.assert_allclose(p["articulators"], cli[:, [header.index("MH"), header.index("MW")]], rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(p["positions"], cli[:, [header.index(c) for c in p["channels"]]], rtol=1e-5, atol=1e-3)
+    samples, rate = avmap._avmap.read_wav(WAV)
+    np.testing.assert_array_equal(model.predict_audio(samples, rate)["articulators"], p["articulators"])
+    # The whole loop in Python: corpus → bundle → metrics, against the truth's articulators.
+    u = next(x for x in corpus.read(stem_e2va=DATA, split="test", speakers=["CXYF"]))
+    q = model.predict_audio(u["audio"], u["sample_rate"])
+    assert q["components"].shape[1] == 4
+    with pytest.raises(ValueError, match="missing.wav"):
+        model.predict_wav(os.path.join(DATA, "missing.wav"))
