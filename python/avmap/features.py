@@ -5,7 +5,9 @@ matrix the CLI's front end computes (resampled to the front end's analysis
 rate, framed at its visual frame rate, with the ±5-frame tapped-delay
 context unless ``context=False``). ``front_end`` is a dict of the front-end
 settings (as a bundle records them; ``default_front_end()`` lists them).
-LDA is fitted by ``avmap train`` and applied by a bundle (``avmap.load_model``).
+``lda(audio, visual)`` fits the paper's LDA of (COMB) audio features with the k-means codewords of the
+visual vectors as classes; ``pca(visual, dims)`` the visual PCA. Both return objects with ``apply`` /
+``project`` and ``back_project``, as the bundles of ``avmap train`` use them.
 """
 import json
 
@@ -13,7 +15,7 @@ import numpy as np
 
 from . import _avmap
 
-__all__ = ["compute", "from_wav", "default_front_end", "SETS"]
+__all__ = ["compute", "from_wav", "default_front_end", "SETS", "lda", "pca"]
 
 SETS = ("pp", "lpc", "lsf", "mfcc", "pcbf", "comb")
 
@@ -33,3 +35,18 @@ def from_wav(path, feature_set="mfcc", context=True, front_end=None):
     """``compute`` on an audio file (WAV, FLAC, … through libsndfile)."""
     samples, rate = _avmap.read_wav(str(path))
     return compute(samples, rate, feature_set, context, front_end)
+
+
+def lda(audio, visual, dims=10, codewords=32, seed=0):
+    """The LDA of audio frames whose classes are the k-means codewords of the paired visual frames.
+
+    audio, visual: lists of frame-synchronous (frames × dims) arrays. Returns an object with
+    ``apply(x)`` ((x − mean) W, ``dims`` columns) and ``eigenvalues``.
+    """
+    return _avmap.LinearDiscriminant.fit_to_visual([np.asarray(a, dtype=np.float64) for a in audio],
+                                                   [np.asarray(v, dtype=np.float64) for v in visual], dims, codewords, seed)
+
+
+def pca(training, dims):
+    """PCA of a list of (frames × channels) arrays: ``project``, ``back_project``, ``variances``, ``explained``."""
+    return _avmap.PrincipalComponents.fit([np.asarray(t, dtype=np.float64) for t in training], dims)

@@ -3,6 +3,7 @@
 // pybind11), the GIL is released while the engine runs, and avmap::Error is
 // raised as ValueError with its message.
 #include "avmap/features/metrics.hpp"
+#include "avmap/features/transforms.hpp"
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/model.hpp"
@@ -390,6 +391,36 @@ PYBIND11_MODULE(_avmap, module) {
         return to_array(x);
       },
       py::arg("samples"), py::arg("sample_rate"), py::arg("set"), py::arg("context"), py::arg("front_end") = "");
+  // The paper's LDA of COMB (classes: k-means codewords of the visual vectors) and the visual PCA.
+  py::class_<features::LinearDiscriminant>(module, "LinearDiscriminant")
+      .def_static(
+          "fit_to_visual",
+          [](const std::vector<Array>& audio, const std::vector<Array>& visual, int dims, int codewords, std::uint64_t seed) {
+            const hmm::SequenceSet a = hmm::SequenceSet::concatenate(to_matrices(audio, "audio"), "audio");
+            const hmm::SequenceSet v = hmm::SequenceSet::concatenate(to_matrices(visual, "visual"), "visual");
+            hmm::check_pairs(a, v, "LDA");
+            py::gil_scoped_release release;
+            return features::LinearDiscriminant::fit_to_visual(a.frames(), v.frames(), dims, codewords, seed);
+          },
+          py::arg("audio"), py::arg("visual"), py::arg("dims") = 10, py::arg("codewords") = 32, py::arg("seed") = 0)
+      .def("apply", [](const features::LinearDiscriminant& l, const Array& x) { return to_array(l.apply(to_matrix(x, "x"))); }, py::arg("x"))
+      .def_property_readonly("eigenvalues", [](const features::LinearDiscriminant& l) {
+        return py::array_t<double>(l.eigenvalues.size(), l.eigenvalues.data());
+      });
+  py::class_<features::PrincipalComponents>(module, "PrincipalComponents")
+      .def_static(
+          "fit",
+          [](const std::vector<Array>& training, int dims) { return features::PrincipalComponents::fit(to_matrices(training, "training"), dims); },
+          py::arg("training"), py::arg("dims"))
+      .def("project", [](const features::PrincipalComponents& p, const Array& x) { return to_array(p.project(to_matrix(x, "x"))); },
+           py::arg("x"))
+      .def("back_project",
+           [](const features::PrincipalComponents& p, const Array& z) { return to_array(p.back_project(to_matrix(z, "z"))); }, py::arg("z"))
+      .def_readonly("explained", &features::PrincipalComponents::explained)
+      .def_property_readonly("variances", [](const features::PrincipalComponents& p) {
+        return py::array_t<double>(p.variances.size(), p.variances.data());
+      });
+
   module.def("default_front_end", [] { return pipeline::to_json(pipeline::FrontEnd{}).dump(); });
   module.def("read_wav", [](const std::string& path) {
     const io::Audio a = io::read_audio(path);

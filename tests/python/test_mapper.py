@@ -71,3 +71,17 @@ def test_mapper_errors():
         avmap.Mapper(n_states=2).fit(audio, [v[:-1] for v in visual])  # lengths differ
     with pytest.raises(ValueError, match="not fitted"):
         avmap.Mapper().predict(audio[0])
+
+
+def test_lda_and_pca():
+    audio, visual = paired(10, 4)
+    lda = avmap.features.lda(audio, visual, dims=2, codewords=3)
+    z = lda.apply(audio[0])
+    assert z.shape == (120, 2)
+    assert np.all(np.diff(lda.eigenvalues) <= 0)  # descending
+    pca = avmap.features.pca(visual, 2)
+    coded = pca.project(visual[0])
+    np.testing.assert_allclose(pca.back_project(coded), visual[0], atol=1e-8)  # two channels, two components: exact
+    assert pca.explained == pytest.approx(1.0)
+    one = avmap.features.pca(visual, 1)
+    assert one.explained < 1.0 and one.variances.shape == (1,)
