@@ -488,6 +488,7 @@ struct BaumWelch::State {
   Eigen::Index first_block = 0, last_block = 0;
   SequenceRange range;
   std::vector<Eigen::Index> block_starts;  // first frames of this process's blocks
+  ExpectedStatistics* expectation = nullptr;  // set by expectation(): iterate() stops before the M-step
   std::vector<double> mine;  // this process's block statistics (kept: it is large, e.g. 4.6 MB a block for d = 154, K = 48)
 
   State(GmmHmm& m, const SequenceSet& d, const TrainingOptions& o)
@@ -587,6 +588,19 @@ BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptio
 }
 
 BaumWelch::~BaumWelch() = default;
+
+ExpectedStatistics BaumWelch::expectation() {
+  ExpectedStatistics out;
+  state_->expectation = &out;
+  try {
+    iterate();
+  } catch (...) {
+    state_->expectation = nullptr;
+    throw;
+  }
+  state_->expectation = nullptr;
+  return out;
+}
 
 void BaumWelch::model_changed() {
   validate(state_->model, "train");
@@ -695,6 +709,11 @@ IterationRecord BaumWelch::iterate() {
     }
     record.statistics_fraction = double(stats.kept_pairs) / (double(st.data.total_frames()) * double(model.components()));
     st.previous = log_likelihood;
+    if (st.expectation) {  // expectation(): the caller does the M-step
+      *st.expectation = {log_likelihood, initial_total, transition_total, stats};
+      record.seconds = seconds_since(iteration_start);
+      return;
+    }
     // M-step, and the factors the next E-step needs.
     maximize(model, stats, transition_total, initial_total, st.variance, st.options, st.events);
     st.lower = factor_all(model, st.events);

@@ -315,8 +315,7 @@ class GaussianHMM:
         # The engine's E-step: counts, and per state the occupancy n, the posterior mean x̄ and the
         # covariance S about it (two-pass, on the engine's threads). hmmlearn's raw sums are
         # obs = n x̄ and obs·obsᵀ = n (S + x̄ x̄ᵀ); the M-step below uses them in the centred form.
-        logprobs, start, trans, post, mean, second = _avmap.e_step(
-            X, lengths, posterior_threshold=self.posterior_threshold, threads=self.n_threads, **self._model_args())
+        logprobs, start, trans, post, mean, second = self._trainer.e_step(**self._model_args())
         post, mean, second = post[:, 0], mean[:, 0], second[:, 0]
         stats = {"nobs": len(lengths), "start": start, "trans": trans, "post": post, "obs": post[:, None] * mean,
                  "mean": mean, "centred": second}
@@ -384,12 +383,19 @@ class GaussianHMM:
         self._check()
         self._data_variance = X.var(0)
         self.monitor_._reset()
-        for _ in range(self.n_iter):
-            stats, logprob = self._do_estep(X, lengths)
-            self._do_mstep(stats)
-            self.monitor_.report(logprob)
-            if self.monitor_.converged:
-                break
+        if self.n_iter > 0:
+            # The engine's E-step with its buffers kept between iterations.
+            self._trainer = _avmap.Trainer(X, lengths, posterior_threshold=self.posterior_threshold, threads=self.n_threads,
+                                           **self._model_args())
+        try:
+            for _ in range(self.n_iter):
+                stats, logprob = self._do_estep(X, lengths)
+                self._do_mstep(stats)
+                self.monitor_.report(logprob)
+                if self.monitor_.converged:
+                    break
+        finally:
+            self._trainer = None
         return self
 
     # Inference -----------------------------------------------------------
@@ -651,8 +657,7 @@ class GMMHMM(GaussianHMM):
             }[self.covariance_type]()
 
     def _do_estep(self, X, lengths):
-        logprobs, start, trans, post, mean, second = _avmap.e_step(
-            X, lengths, posterior_threshold=self.posterior_threshold, threads=self.n_threads, **self._model_args())
+        logprobs, start, trans, post, mean, second = self._trainer.e_step(**self._model_args())
         return {"nobs": len(lengths), "start": start, "trans": trans, "post_mix_sum": post, "post_sum": post.sum(1),
                 "mean": mean, "centred": second}, float(np.sum(logprobs))
 

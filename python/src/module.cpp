@@ -123,6 +123,14 @@ py::dict to_dict(const features::Scores& s) {
   return d;
 }
 
+// Baum-Welch's E-step kept between iterations (buffers, workspaces, threads): the
+// package sets the parameters of its own M-step, then asks for the next statistics.
+struct Trainer {
+  hmm::GmmHmm model;
+  hmm::SequenceSet data;
+  std::unique_ptr<hmm::BaumWelch> engine;
+};
+
 py::array_t<double> to_array(const RowMatrix& m) {
   py::array_t<double> out({m.rows(), m.cols()});
   std::copy(m.data(), m.data() + m.size(), out.mutable_data());
@@ -161,6 +169,71 @@ PYBIND11_MODULE(_avmap, module) {
       py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
       py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0,
       "Per-sequence log-likelihoods, component posteriors (T×N·M), expected initial (N) and transition (N×N) counts.");
+
+  // Per-component statistics as arrays: occupancy N×M, means N×M×d, covariances N×M×d×d (full) or N×M×d.
+  auto statistics_tuple = [](const hmm::GmmHmm& model, const std::vector<double>& log_likelihoods, const Eigen::VectorXd& initial,
+                             const Eigen::MatrixXd& transitions, const hmm::ComponentStatistics& c_stats) {
+    const py::ssize_t n = model.states, mix = model.mixtures, d = model.dim;
+    py::array_t<double> start(n), trans({n, n}), occupancy({n, mix}), mean({n, mix, d});
+    for (py::ssize_t i = 0; i < n; ++i) {
+      start.mutable_at(i) = initial(i);
+      for (py::ssize_t j = 0; j < n; ++j) trans.mutable_at(i, j) = transitions(i, j);
+      for (py::ssize_t c = 0; c < mix; ++c) {
+        occupancy.mutable_at(i, c) = c_stats.occupancy(i * mix + c);
+        for (py::ssize_t k = 0; k < d; ++k) mean.mutable_at(i, c, k) = c_stats.means(k, i * mix + c);
+      }
+    }
+    py::array_t<double> second;
+    if (model.covariance == hmm::CovarianceType::full) {
+      second = py::array_t<double>({n, mix, d, d});
+      for (py::ssize_t i = 0; i < n; ++i)
+        for (py::ssize_t c = 0; c < mix; ++c)
+          for (py::ssize_t r = 0; r < d; ++r)
+            for (py::ssize_t q = 0; q < d; ++q) second.mutable_at(i, c, r, q) = c_stats.covariances[std::size_t(i * mix + c)](r, q);
+    } else {
+      second = py::array_t<double>({n, mix, d});
+      for (py::ssize_t i = 0; i < n; ++i)
+        for (py::ssize_t c = 0; c < mix; ++c)
+          for (py::ssize_t k = 0; k < d; ++k) second.mutable_at(i, c, k) = c_stats.variances(k, i * mix + c);
+    }
+    return py::make_tuple(log_likelihoods, start, trans, occupancy, mean, second);
+  };
+
+  py::class_<Trainer>(module, "Trainer")
+      .def(py::init([](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat,
+                       const Array& weights, const Array& means, const Array& covars, const std::string& covariance,
+                       double posterior_threshold, int threads) {
+             auto t = std::make_unique<Trainer>();
+             t->model = make_model(startprob, transmat, weights, means, covars, covariance);
+             t->data = make_data(x, lengths, t->model.dim);
+             hmm::TrainingOptions o;
+             o.threads = threads;
+             o.posterior_threshold = posterior_threshold;
+             o.regularization = {0.0, 0.0};  // the package's M-step does its own flooring
+             o.tolerance = 0.0;
+             t->engine = std::make_unique<hmm::BaumWelch>(t->model, t->data, o);
+             return t;
+           }),
+           py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
+           py::arg("covars"), py::arg("covariance"), py::arg("posterior_threshold") = 0.0, py::arg("threads") = 0)
+      .def(
+          "e_step",
+          [statistics_tuple](Trainer& t, const Array& startprob, const Array& transmat, const Array& weights, const Array& means,
+                             const Array& covars, const std::string& covariance) {
+            hmm::GmmHmm m = make_model(startprob, transmat, weights, means, covars, covariance);
+            if (m.states != t.model.states || m.mixtures != t.model.mixtures || m.dim != t.model.dim || m.covariance != t.model.covariance)
+              throw py::value_error("e_step: the model's sizes changed since the trainer was made");
+            t.model = std::move(m);  // the engine holds a reference to t.model
+            hmm::ExpectedStatistics e;
+            {
+              py::gil_scoped_release release;
+              t.engine->model_changed();
+              e = t.engine->expectation();
+            }
+            return statistics_tuple(t.model, {e.log_likelihood}, e.initial, e.transitions, e.components);
+          },
+          py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"), py::arg("covars"), py::arg("covariance"),
+          "One E-step of these parameters on the trainer's data, as e_step().");
 
   module.def(
       "e_step",

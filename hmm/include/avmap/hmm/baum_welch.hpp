@@ -136,6 +136,11 @@ void check_trainable(std::int64_t states, std::int64_t mixtures, const SequenceS
 // Throws naming `who` unless the floors are finite and non-negative.
 void validate(const kernels::CovarianceRegularization& regularization, std::string_view who);
 
+struct ComponentStatistics;
+
+// What one E-step found (BaumWelch::expectation).
+struct ExpectedStatistics;
+
 // Baum-Welch one iteration at a time, keeping its buffers and worker
 // threads between iterations (train() is a loop over iterate()).
 class BaumWelch {
@@ -152,6 +157,9 @@ class BaumWelch {
   // Call after changing the model from outside (e.g. tying or resetting
   // parameters) between iterations: re-validates and re-factors it.
   void model_changed();
+  // One E-step of the current model and no M-step, for a caller that does
+  // its own (e.g. the Python package's MAP updates); the model is unchanged.
+  ExpectedStatistics expectation();
 
  private:
   struct State;
@@ -187,6 +195,13 @@ struct ComponentStatistics {
 };
 ComponentStatistics component_statistics(const SequenceSet& data, const RowMatrix& posteriors, CovarianceType type,
                                          double posterior_threshold = 1e-10, int threads = 0);
+
+struct ExpectedStatistics {
+  double log_likelihood = 0.0;     // Σ log p(X_s | λ)
+  Eigen::VectorXd initial;         // N: Σ_s γ_0(j)
+  Eigen::MatrixXd transitions;     // N×N: Σ_s Σ_t ξ_t(i, j)
+  ComponentStatistics components;  // per component, over the frames above the posterior threshold
+};
 
 struct Posteriors {
   RowMatrix components;                 // T_total×K: γ_t(j, m), frames in data order
