@@ -236,50 +236,6 @@ PYBIND11_MODULE(_avmap, module) {
           "One E-step of these parameters on the trainer's data, as e_step().");
 
   module.def(
-      "e_step",
-      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
-         const Array& means, const Array& covars, const std::string& covariance, double posterior_threshold, int threads) {
-        const hmm::GmmHmm model = make_model(startprob, transmat, weights, means, covars, covariance);
-        const hmm::SequenceSet data = make_data(x, lengths, model.dim);
-        hmm::Posteriors p;
-        hmm::ComponentStatistics c_stats;
-        {
-          py::gil_scoped_release release;
-          p = hmm::posteriors(model, data, threads, hmm::DensityForm::automatic, true);
-          c_stats = hmm::component_statistics(data, p.components, model.covariance, posterior_threshold, threads);
-        }
-        const py::ssize_t n = model.states, mix = model.mixtures, d = model.dim;
-        py::array_t<double> start(n), trans({n, n}), occupancy({n, mix}), mean({n, mix, d});
-        for (py::ssize_t i = 0; i < n; ++i) {
-          start.mutable_at(i) = p.initial_counts(i);
-          for (py::ssize_t j = 0; j < n; ++j) trans.mutable_at(i, j) = p.transition_counts(i, j);
-          for (py::ssize_t c = 0; c < mix; ++c) {
-            occupancy.mutable_at(i, c) = c_stats.occupancy(i * mix + c);
-            for (py::ssize_t k = 0; k < d; ++k) mean.mutable_at(i, c, k) = c_stats.means(k, i * mix + c);
-          }
-        }
-        py::array_t<double> second;
-        if (model.covariance == hmm::CovarianceType::full) {
-          second = py::array_t<double>({n, mix, d, d});
-          for (py::ssize_t i = 0; i < n; ++i)
-            for (py::ssize_t c = 0; c < mix; ++c)
-              for (py::ssize_t r = 0; r < d; ++r)
-                for (py::ssize_t q = 0; q < d; ++q) second.mutable_at(i, c, r, q) = c_stats.covariances[std::size_t(i * mix + c)](r, q);
-        } else {
-          second = py::array_t<double>({n, mix, d});
-          for (py::ssize_t i = 0; i < n; ++i)
-            for (py::ssize_t c = 0; c < mix; ++c)
-              for (py::ssize_t k = 0; k < d; ++k) second.mutable_at(i, c, k) = c_stats.variances(k, i * mix + c);
-        }
-        return py::make_tuple(p.log_likelihoods, start, trans, occupancy, mean, second);
-      },
-      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
-      py::arg("covars"), py::arg("covariance"), py::arg("posterior_threshold") = 0.0, py::arg("threads") = 0,
-      "One E-step: per-sequence log-likelihoods, expected initial (N) and transition (N×N) counts, and per component the "
-      "occupancy n (N×M), the posterior mean (N×M×d) and the covariance about it (N×M×d×d full, N×M×d diag), over the "
-      "frames whose posterior exceeds posterior_threshold.");
-
-  module.def(
       "score",
       [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
          const Array& means, const Array& covars, const std::string& covariance, int threads) {
