@@ -142,7 +142,7 @@ def main():
     configs = [Config(g) for _, g in sorted(groups.items(), key=lambda kv: (kv[0][0] == 154, kv[0]))]
     a_loc, b_loc = fit_localhost(configs)
     lines = ["# Distributed Baum-Welch: what one iteration exchanges, and when distributing pays", "",
-             "Regenerate: `results/distributed/run.sh` (after `scripts/build.sh native`; about a minute). Measured on",
+             "Regenerate: `results/distributed/run.sh` (after `scripts/build.sh native`; about 2.5 minutes). Measured on",
              "localhost (this 2-core machine, OpenMPI shared memory), synthetic data of the Table II shape: 240",
              f"sequences × 180 frames = 43,200 frames, full covariances, {len(runs[0]['iterations'])} iterations, medians of "
              f"iterations 2–{len(runs[0]['iterations'])}. The machine is shared: timings vary by ±20 % between runs.",
