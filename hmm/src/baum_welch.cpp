@@ -814,29 +814,19 @@ ComponentStatistics component_statistics(const SequenceSet& data, const RowMatri
   return stats;
 }
 
-Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density, bool counts) {
+Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
   validate(model, "posteriors");
   check_data(model, data, "posteriors");
   const Emissions emissions(model, density, "posteriors");
   const Chain chain = make_chain(model);
   Posteriors result;
-  std::vector<Eigen::MatrixXd> transitions(counts ? std::size_t(data.size()) : 0);
-  std::vector<Eigen::VectorXd> initial(counts ? std::size_t(data.size()) : 0);
   in_arena(threads, [&] {
     Workspaces workspaces;
     compute_log_joint(emissions, data, whole(data), {0}, result.components, workspaces);
-    const auto outcomes = run_forward_backward(chain, model.mixtures, emissions, data, whole(data), result.components,
-                                               counts ? &transitions : nullptr, counts ? &initial : nullptr, workspaces);
+    const auto outcomes =
+        run_forward_backward(chain, model.mixtures, emissions, data, whole(data), result.components, nullptr, nullptr, workspaces);
     for (const auto& o : outcomes) result.log_likelihoods.push_back(o.log_likelihood);
   });
-  if (counts) {
-    result.initial_counts = Eigen::VectorXd::Zero(model.states);
-    result.transition_counts = Eigen::MatrixXd::Zero(model.states, model.states);
-    for (std::size_t s = 0; s < transitions.size(); ++s) {
-      result.initial_counts += initial[s];
-      result.transition_counts += transitions[s];
-    }
-  }
   return result;
 }
 

@@ -88,19 +88,6 @@ hmm::GmmHmm make_model(const Array& startprob, const Array& transmat, const Arra
   return m;
 }
 
-hmm::SequenceSet make_data(const Array& x, const std::vector<std::int64_t>& lengths, Eigen::Index dim) {
-  if (x.ndim() != 2) throw py::value_error("X must be 2-dimensional (n_samples × n_features)");
-  if (x.shape(1) != dim)
-    throw py::value_error("X has " + std::to_string(x.shape(1)) + " features, the model " + std::to_string(dim));
-  RowMatrix frames(x.shape(0), x.shape(1));
-  auto v = x.unchecked<2>();
-  for (py::ssize_t t = 0; t < x.shape(0); ++t)
-    for (py::ssize_t k = 0; k < x.shape(1); ++k) frames(t, k) = v(t, k);
-  std::vector<Eigen::Index> l(lengths.begin(), lengths.end());
-  if (l.empty()) l.push_back(x.shape(0));
-  return hmm::SequenceSet(std::move(frames), std::move(l), "X");
-}
-
 RowMatrix to_matrix(const Array& x, const char* name) {
   if (x.ndim() != 2) throw py::value_error(std::string(name) + " must be 2-dimensional (frames × dimensions)");
   RowMatrix m(x.shape(0), x.shape(1));
@@ -108,6 +95,38 @@ RowMatrix to_matrix(const Array& x, const char* name) {
   for (py::ssize_t t = 0; t < x.shape(0); ++t)
     for (py::ssize_t k = 0; k < x.shape(1); ++k) m(t, k) = v(t, k);
   return m;
+}
+
+// Per-component arrays, in the package's layout, from the engine's column-per-component
+// form (component k = state i · M + mixture c): means d×K → N×M×d; covariances
+// K of d×d → N×M×d×d, or variances d×K → N×M×d.
+py::array_t<double> component_means(const Eigen::MatrixXd& means, py::ssize_t n, py::ssize_t mix) {
+  const py::ssize_t d = means.rows();
+  py::array_t<double> out({n, mix, d});
+  for (py::ssize_t i = 0; i < n; ++i)
+    for (py::ssize_t c = 0; c < mix; ++c)
+      for (py::ssize_t k = 0; k < d; ++k) out.mutable_at(i, c, k) = means(k, i * mix + c);
+  return out;
+}
+
+py::array_t<double> component_covariances(bool full, const std::vector<Eigen::MatrixXd>& covariances, const Eigen::MatrixXd& variances,
+                                          py::ssize_t n, py::ssize_t mix, py::ssize_t d) {
+  if (!full) return component_means(variances, n, mix);
+  py::array_t<double> out({n, mix, d, d});
+  for (py::ssize_t i = 0; i < n; ++i)
+    for (py::ssize_t c = 0; c < mix; ++c)
+      for (py::ssize_t r = 0; r < d; ++r)
+        for (py::ssize_t q = 0; q < d; ++q) out.mutable_at(i, c, r, q) = covariances[std::size_t(i * mix + c)](r, q);
+  return out;
+}
+
+hmm::SequenceSet make_data(const Array& x, const std::vector<std::int64_t>& lengths, Eigen::Index dim) {
+  if (x.ndim() != 2) throw py::value_error("X must be 2-dimensional (n_samples × n_features)");
+  if (x.shape(1) != dim)
+    throw py::value_error("X has " + std::to_string(x.shape(1)) + " features, the model " + std::to_string(dim));
+  std::vector<Eigen::Index> l(lengths.begin(), lengths.end());
+  if (l.empty()) l.push_back(x.shape(0));
+  return hmm::SequenceSet(to_matrix(x, "X"), std::move(l), "X");
 }
 
 std::vector<RowMatrix> to_matrices(const std::vector<Array>& list, const char* name) {
@@ -158,44 +177,27 @@ PYBIND11_MODULE(_avmap, module) {
         hmm::Posteriors p;
         {
           py::gil_scoped_release release;
-          p = hmm::posteriors(model, data, threads, hmm::DensityForm::automatic, true);
+          p = hmm::posteriors(model, data, threads);
         }
-        py::array_t<double> start(model.states), trans({model.states, model.states});
-        std::copy(p.initial_counts.data(), p.initial_counts.data() + model.states, start.mutable_data());
-        for (int i = 0; i < model.states; ++i)
-          for (int j = 0; j < model.states; ++j) trans.mutable_at(i, j) = p.transition_counts(i, j);
-        return py::make_tuple(p.log_likelihoods, to_array(p.components), start, trans);
+        return py::make_tuple(p.log_likelihoods, to_array(p.components));
       },
       py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
       py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0,
-      "Per-sequence log-likelihoods, component posteriors (T×N·M), expected initial (N) and transition (N×N) counts.");
+      "Per-sequence log-likelihoods and component posteriors (T×N·M).");
 
   // Per-component statistics as arrays: occupancy N×M, means N×M×d, covariances N×M×d×d (full) or N×M×d.
   auto statistics_tuple = [](const hmm::GmmHmm& model, const std::vector<double>& log_likelihoods, const Eigen::VectorXd& initial,
                              const Eigen::MatrixXd& transitions, const hmm::ComponentStatistics& c_stats) {
     const py::ssize_t n = model.states, mix = model.mixtures, d = model.dim;
-    py::array_t<double> start(n), trans({n, n}), occupancy({n, mix}), mean({n, mix, d});
+    py::array_t<double> start(n), trans({n, n}), occupancy({n, mix});
     for (py::ssize_t i = 0; i < n; ++i) {
       start.mutable_at(i) = initial(i);
       for (py::ssize_t j = 0; j < n; ++j) trans.mutable_at(i, j) = transitions(i, j);
-      for (py::ssize_t c = 0; c < mix; ++c) {
-        occupancy.mutable_at(i, c) = c_stats.occupancy(i * mix + c);
-        for (py::ssize_t k = 0; k < d; ++k) mean.mutable_at(i, c, k) = c_stats.means(k, i * mix + c);
-      }
+      for (py::ssize_t c = 0; c < mix; ++c) occupancy.mutable_at(i, c) = c_stats.occupancy(i * mix + c);
     }
-    py::array_t<double> second;
-    if (model.covariance == hmm::CovarianceType::full) {
-      second = py::array_t<double>({n, mix, d, d});
-      for (py::ssize_t i = 0; i < n; ++i)
-        for (py::ssize_t c = 0; c < mix; ++c)
-          for (py::ssize_t r = 0; r < d; ++r)
-            for (py::ssize_t q = 0; q < d; ++q) second.mutable_at(i, c, r, q) = c_stats.covariances[std::size_t(i * mix + c)](r, q);
-    } else {
-      second = py::array_t<double>({n, mix, d});
-      for (py::ssize_t i = 0; i < n; ++i)
-        for (py::ssize_t c = 0; c < mix; ++c)
-          for (py::ssize_t k = 0; k < d; ++k) second.mutable_at(i, c, k) = c_stats.variances(k, i * mix + c);
-    }
+    const py::array_t<double> mean = component_means(c_stats.means, n, mix);
+    const py::array_t<double> second = component_covariances(model.covariance == hmm::CovarianceType::full, c_stats.covariances,
+                                                             c_stats.variances, n, mix, d);
     return py::make_tuple(log_likelihoods, start, trans, occupancy, mean, second);
   };
 
@@ -487,28 +489,15 @@ PYBIND11_MODULE(_avmap, module) {
       [](const std::string& path) {
         const hmm::GmmHmm m = io::load_model(path);
         const py::ssize_t n = m.states, mix = m.mixtures, d = m.dim;
-        py::array_t<double> start(n), trans({n, n}), weights({n, mix}), means({n, mix, d});
+        py::array_t<double> start(n), trans({n, n}), weights({n, mix});
         for (py::ssize_t i = 0; i < n; ++i) {
           start.mutable_at(i) = std::exp(m.log_initial(i));
           for (py::ssize_t j = 0; j < n; ++j) trans.mutable_at(i, j) = std::exp(m.log_transition(i, j));
-          for (py::ssize_t c = 0; c < mix; ++c) {
-            weights.mutable_at(i, c) = std::exp(m.log_weights(i, c));
-            for (py::ssize_t k = 0; k < d; ++k) means.mutable_at(i, c, k) = m.means(k, i * mix + c);
-          }
+          for (py::ssize_t c = 0; c < mix; ++c) weights.mutable_at(i, c) = std::exp(m.log_weights(i, c));
         }
-        py::array_t<double> covars;
-        if (m.covariance == hmm::CovarianceType::full) {
-          covars = py::array_t<double>({n, mix, d, d});
-          for (py::ssize_t i = 0; i < n; ++i)
-            for (py::ssize_t c = 0; c < mix; ++c)
-              for (py::ssize_t r = 0; r < d; ++r)
-                for (py::ssize_t q = 0; q < d; ++q) covars.mutable_at(i, c, r, q) = m.covariances[std::size_t(i * mix + c)](r, q);
-        } else {
-          covars = py::array_t<double>({n, mix, d});
-          for (py::ssize_t i = 0; i < n; ++i)
-            for (py::ssize_t c = 0; c < mix; ++c)
-              for (py::ssize_t k = 0; k < d; ++k) covars.mutable_at(i, c, k) = m.variances(k, i * mix + c);
-        }
+        const py::array_t<double> means = component_means(m.means, n, mix);
+        const py::array_t<double> covars =
+            component_covariances(m.covariance == hmm::CovarianceType::full, m.covariances, m.variances, n, mix, d);
         return py::make_tuple(start, trans, weights, means, covars, m.covariance == hmm::CovarianceType::full ? "full" : "diag");
       },
       py::arg("path"), "Reads a model file: (startprob, transmat, weights, means, covars, 'full' | 'diag').");

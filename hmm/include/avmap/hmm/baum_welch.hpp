@@ -206,14 +206,10 @@ struct ExpectedStatistics {
 struct Posteriors {
   RowMatrix components;                 // T_total×K: γ_t(j, m), frames in data order
   std::vector<double> log_likelihoods;  // per sequence
-  // With `counts`: Σ_s γ_0(j) (N) and Σ_s Σ_t ξ_t(i, j) (N×N), summed in sequence order.
-  Eigen::VectorXd initial_counts;
-  Eigen::MatrixXd transition_counts;
 };
 
-// Component posteriors of every frame (phases 1–2 of the E-step), and with
-// `counts` the expected initial and transition counts.
+// Component posteriors of every frame (phases 1–2 of the E-step).
 Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads = 0,
-                      DensityForm density = DensityForm::automatic, bool counts = false);
+                      DensityForm density = DensityForm::automatic);
 
 }  // namespace avmap::hmm
