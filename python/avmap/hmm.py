@@ -261,7 +261,8 @@ class GaussianHMM:
         if not hasattr(self, "startprob_"):
             raise ValueError(f"This {type(self).__name__} instance is not fitted yet; call 'fit' first")
 
-    def _check(self):
+    def _check_chain(self):
+        """The covariance type, startprob_ and transmat_ (both models)."""
         if self.covariance_type not in COVARIANCE_TYPES:
             raise ValueError(f"covariance_type must be one of {sorted(COVARIANCE_TYPES)}, got {self.covariance_type!r}")
         self.startprob_ = np.asarray(self.startprob_, dtype=np.float64)
@@ -274,6 +275,9 @@ class GaussianHMM:
             raise ValueError("transmat_ must have shape (n_components, n_components)")
         if not np.allclose(self.transmat_.sum(axis=1), 1.0):
             raise ValueError(f"rows of transmat_ must sum to 1.0 (got {self.transmat_.sum(axis=1)})")
+
+    def _check(self):
+        self._check_chain()
         self.means_ = np.asarray(self.means_, dtype=np.float64)
         if self.means_.ndim != 2 or self.means_.shape[0] != self.n_components:
             raise ValueError("means_ must have shape (n_components, n_features)")
@@ -287,7 +291,8 @@ class GaussianHMM:
     def _needs_init(self, code, name):
         return code in self.init_params or not hasattr(self, name)
 
-    def _init(self, X):
+    def _init_chain(self, X):
+        """Checks X against the model and initialises startprob_ and transmat_ (both models), as hmmlearn."""
         n = self.n_components
         if self.covariance_type not in COVARIANCE_TYPES:
             raise ValueError(f"covariance_type must be one of {sorted(COVARIANCE_TYPES)}, got {self.covariance_type!r}")
@@ -298,6 +303,10 @@ class GaussianHMM:
             self.startprob_ = np.full(n, 1.0 / n)
         if self._needs_init("t", "transmat_"):
             self.transmat_ = np.full((n, n), 1.0 / n)
+
+    def _init(self, X):
+        n = self.n_components
+        self._init_chain(X)
         if self._needs_init("m", "means_"):
             if len(X) < n:
                 raise ValueError(f"n_components={n} states need at least {n} samples, got {len(X)}")
@@ -364,16 +373,16 @@ class GaussianHMM:
                 self._floor_variances()
 
     def _floor_variances(self):
+        # Every stored form (GaussianHMM's and GMMHMM's): diagonals last, matrices in the last two axes.
         floor = self.variance_floor * self._data_variance
         c = self._covars_
         if self.covariance_type == "diag":
-            np.maximum(c, floor[None, :], out=c)
+            np.maximum(c, floor, out=c)
         elif self.covariance_type == "spherical":
             np.maximum(c, floor.mean(), out=c)
         else:
-            for m in c if self.covariance_type == "full" else [c]:
-                idx = np.diag_indices_from(m)
-                m[idx] = np.maximum(m[idx], floor)
+            i = np.arange(c.shape[-1])
+            c[..., i, i] = np.maximum(c[..., i, i], floor)
 
     def fit(self, X, lengths=None):
         """Estimate the parameters by EM (after initialising those in ``init_params``). Returns self."""
@@ -415,7 +424,7 @@ class GaussianHMM:
         lengths = _as_lengths(X, lengths)
         if not posteriors:
             return float(np.sum(_avmap.score(X, lengths, threads=self.n_threads, **self._model_args()))), None
-        logprobs, gamma, _, _ = _avmap.posteriors(X, lengths, threads=self.n_threads, **self._model_args())
+        logprobs, gamma = _avmap.posteriors(X, lengths, threads=self.n_threads, **self._model_args())
         return float(np.sum(logprobs)), gamma.reshape(len(X), self.n_components, -1).sum(2)
 
     def decode(self, X, lengths=None, algorithm=None):
@@ -446,17 +455,21 @@ class GaussianHMM:
         self._check_is_fitted()
         self._check()
         rng = _check_random_state(self.random_state if random_state is None else random_state)
+        draw = self._sampler(rng)
         transmat_cdf = np.cumsum(self.transmat_, axis=1)
         if currstate is None:
             currstate = (np.cumsum(self.startprob_) > rng.rand()).argmax()
-        covars = self.covars_
-        states = [currstate]
-        X = [rng.multivariate_normal(self.means_[currstate], covars[currstate])]
+        states, X = [currstate], [draw(currstate)]
         for _ in range(n_samples - 1):
             currstate = (transmat_cdf[currstate] > rng.rand()).argmax()
             states.append(currstate)
-            X.append(rng.multivariate_normal(self.means_[currstate], covars[currstate]))
+            X.append(draw(currstate))
         return np.atleast_2d(X), np.array(states, dtype=int)
+
+    def _sampler(self, rng):
+        """draw(state): one sample of that state's emission."""
+        covars = self.covars_
+        return lambda state: rng.multivariate_normal(self.means_[state], covars[state])
 
     def get_stationary_distribution(self):
         """The left eigenvector of ``transmat_`` for its largest eigenvalue, normalised."""
@@ -595,19 +608,8 @@ class GMMHMM(GaussianHMM):
         }
 
     def _check(self):
-        if self.covariance_type not in COVARIANCE_TYPES:
-            raise ValueError(f"covariance_type must be one of {sorted(COVARIANCE_TYPES)}, got {self.covariance_type!r}")
+        self._check_chain()
         n, m = self.n_components, self.n_mix
-        self.startprob_ = np.asarray(self.startprob_, dtype=np.float64)
-        self.transmat_ = np.asarray(self.transmat_, dtype=np.float64)
-        if len(self.startprob_) != n:
-            raise ValueError("startprob_ must have length n_components")
-        if not np.allclose(self.startprob_.sum(), 1.0):
-            raise ValueError(f"startprob_ must sum to 1.0 (got {self.startprob_.sum():.4f})")
-        if self.transmat_.shape != (n, n):
-            raise ValueError("transmat_ must have shape (n_components, n_components)")
-        if not np.allclose(self.transmat_.sum(axis=1), 1.0):
-            raise ValueError(f"rows of transmat_ must sum to 1.0 (got {self.transmat_.sum(axis=1)})")
         self.means_ = np.asarray(self.means_, dtype=np.float64)
         if self.means_.ndim != 3 or self.means_.shape[:2] != (n, m):
             raise ValueError(f"means_ must have shape (n_components, n_mix, n_features), actual shape: {self.means_.shape}")
@@ -623,15 +625,8 @@ class GMMHMM(GaussianHMM):
 
     def _init(self, X):
         n, m = self.n_components, self.n_mix
-        if self.covariance_type not in COVARIANCE_TYPES:
-            raise ValueError(f"covariance_type must be one of {sorted(COVARIANCE_TYPES)}, got {self.covariance_type!r}")
-        if hasattr(self, "n_features") and self.n_features != X.shape[1]:
-            raise ValueError(f"Unexpected number of dimensions, got {X.shape[1]} but expected {self.n_features}")
-        d = self.n_features = X.shape[1]
-        if self._needs_init("s", "startprob_"):
-            self.startprob_ = np.full(n, 1.0 / n)
-        if self._needs_init("t", "transmat_"):
-            self.transmat_ = np.full((n, n), 1.0 / n)
+        self._init_chain(X)
+        d = self.n_features
         if self._needs_init("w", "weights_"):
             self.weights_ = np.full((n, m), 1.0 / m)
         cv = np.atleast_2d(np.cov(X.T)) + self.min_covar * np.eye(d)
@@ -701,18 +696,6 @@ class GMMHMM(GaussianHMM):
             if self.variance_floor > 0:
                 self._floor_variances()
 
-    def _floor_variances(self):
-        floor = self.variance_floor * self._data_variance
-        c = self._covars_
-        if self.covariance_type == "diag":
-            np.maximum(c, floor[None, None, :], out=c)
-        elif self.covariance_type == "spherical":
-            np.maximum(c, floor.mean(), out=c)
-        else:
-            for mat in c.reshape(-1, c.shape[-1], c.shape[-1]):
-                idx = np.diag_indices_from(mat)
-                mat[idx] = np.maximum(mat[idx], floor)
-
     def _component_covariance(self, state, mix):
         c, t, d = self._covars_, self.covariance_type, self.n_features
         if t == "full":
@@ -723,31 +706,11 @@ class GMMHMM(GaussianHMM):
             return np.diag(c[state, mix])
         return c[state, mix] * np.eye(d)
 
-    def sample(self, n_samples=1, random_state=None, currstate=None):
-        """(X, state sequence) drawn from the model, in hmmlearn's order of random draws."""
-        self._check_is_fitted()
-        self._check()
-        rng = _check_random_state(self.random_state if random_state is None else random_state)
-        transmat_cdf = np.cumsum(self.transmat_, axis=1)
-        if currstate is None:
-            currstate = (np.cumsum(self.startprob_) > rng.rand()).argmax()
-
+    def _sampler(self, rng):
         def draw(state):
             mix = rng.choice(self.n_mix, p=self.weights_[state])
             return rng.multivariate_normal(self.means_[state, mix], self._component_covariance(state, mix))
-
-        states, X = [currstate], [draw(currstate)]
-        for _ in range(n_samples - 1):
-            currstate = (transmat_cdf[currstate] > rng.rand()).argmax()
-            states.append(currstate)
-            X.append(draw(currstate))
-        return np.atleast_2d(X), np.array(states, dtype=int)
-
-    def save(self, path):
-        """Writes the model in avmap's format ("tied" as one full matrix per component, "spherical" as diagonals)."""
-        self._check_is_fitted()
-        self._check()
-        _avmap.save_model(str(path), **self._model_args())
+        return draw
 
 
 def load(path, **kwargs):
