@@ -59,6 +59,16 @@ def brute_force(m, X):
     return total, gamma, np.array(paths[best]), logps[best]
 
 
+def cli_trace(binary, tmp_path, X, lengths, iterations=6):
+    """`avmap hmm fit --init tmp_path/init.npz` by maximum likelihood (no floors): its log-likelihood per
+    iteration; the model it wrote is tmp_path/cli.npz."""
+    np.savez(tmp_path / "data.npz", X=X, lengths=np.array(lengths))
+    out = subprocess.run([binary, "--json", "hmm", "fit", "--data", str(tmp_path / "data.npz"), "--init", str(tmp_path / "init.npz"),
+                          "--iterations", str(iterations), "--tol", "0", "--variance-floor", "0", "--posterior-threshold", "0",
+                          "-o", str(tmp_path / "cli.npz")], capture_output=True, text=True, check=True)
+    return [json.loads(line)["log_likelihood"] for line in out.stdout.splitlines() if '"iteration"' in line]
+
+
 @pytest.mark.parametrize("covariance_type", TYPES)
 def test_score_and_decode_equal_a_brute_force_sum_over_paths(covariance_type):
     m = tiny_model(covariance_type)
@@ -239,11 +249,7 @@ def test_the_cli_gives_the_same_log_likelihood_trace(tmp_path):
     lengths = [100, 150, 150]
     init = hmm.GaussianHMM(n_components=2, covariance_type="full", n_iter=0, random_state=2).fit(X, lengths)
     init.save(tmp_path / "init.npz")
-    np.savez(tmp_path / "data.npz", X=X, lengths=np.array(lengths))
-    out = subprocess.run([binary, "--json", "hmm", "fit", "--data", str(tmp_path / "data.npz"), "--init", str(tmp_path / "init.npz"),
-                          "--iterations", "6", "--tol", "0", "--variance-floor", "0", "--posterior-threshold", "0",
-                          "-o", str(tmp_path / "cli.npz")], capture_output=True, text=True, check=True)
-    cli = [json.loads(line)["log_likelihood"] for line in out.stdout.splitlines() if '"iteration"' in line]
+    cli = cli_trace(binary, tmp_path, X, lengths)
     # Maximum likelihood on both sides: no priors, no floors.
     py = hmm.load(tmp_path / "init.npz", n_iter=6, tol=-np.inf, covars_prior=0.0, covars_weight=1.0)
     py.fit(X, lengths)
@@ -336,11 +342,7 @@ def test_gmmhmm_equals_the_cli(tmp_path):
     lengths = [200, 200, 200]
     init = hmm.GMMHMM(n_components=2, n_mix=2, covariance_type="full", n_iter=0, random_state=3).fit(X, lengths)
     init.save(tmp_path / "init.npz")
-    np.savez(tmp_path / "data.npz", X=X, lengths=np.array(lengths))
-    out = subprocess.run([binary, "--json", "hmm", "fit", "--data", str(tmp_path / "data.npz"), "--init", str(tmp_path / "init.npz"),
-                          "--iterations", "6", "--tol", "0", "--variance-floor", "0", "--posterior-threshold", "0",
-                          "-o", str(tmp_path / "cli.npz")], capture_output=True, text=True, check=True)
-    cli = [json.loads(line)["log_likelihood"] for line in out.stdout.splitlines() if '"iteration"' in line]
+    cli = cli_trace(binary, tmp_path, X, lengths)
     py = hmm.load(tmp_path / "init.npz", n_iter=6, tol=-np.inf)  # hmmlearn's default priors: maximum likelihood for full
     assert isinstance(py, hmm.GMMHMM)
     py.fit(X, lengths)
@@ -349,3 +351,19 @@ def test_gmmhmm_equals_the_cli(tmp_path):
     np.testing.assert_allclose(py.weights_, back.weights_, rtol=1e-8)
     np.testing.assert_allclose(py.means_, back.means_, rtol=1e-8)
     np.testing.assert_allclose(py.covars_, back.covars_, rtol=1e-8)
+
+
+@pytest.mark.parametrize("covariance_type", TYPES)
+def test_variance_floor_holds_for_every_stored_form(covariance_type):
+    X = np.random.RandomState(16).normal(size=(200, 2)) * [1.0, 3.0]
+    floor = 0.5 * X.var(0)
+    for model in (hmm.GaussianHMM(n_components=2, covariance_type=covariance_type, n_iter=2, random_state=0, variance_floor=0.5),
+                  hmm.GMMHMM(n_components=2, n_mix=2, covariance_type=covariance_type, n_iter=2, random_state=0, variance_floor=0.5)):
+        model.fit(X)
+        c = model._covars_
+        if covariance_type == "diag":
+            assert np.all(c >= floor - 1e-12)
+        elif covariance_type == "spherical":
+            assert np.all(c >= floor.mean() - 1e-12)
+        else:
+            assert np.all(np.diagonal(c, axis1=-2, axis2=-1) >= floor - 1e-12)
