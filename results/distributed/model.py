@@ -110,6 +110,18 @@ def pays(cfg, p, alpha, beta, efficiency):
     return None
 
 
+def pays_rows(cfg, label):
+    """Table rows, one per network: the frames for 50 % / 90 % efficiency on each number of nodes."""
+    rows = []
+    for name, (alpha, beta) in NETWORKS.items():
+        cells = []
+        for p in NODES:
+            half, most = pays(cfg, p, alpha, beta, 0.5), pays(cfg, p, alpha, beta, 0.9)
+            cells.append(" / ".join(f"{v / 1e6:.2f}M" if v else "never" for v in (half, most)))
+        rows.append(f"| {label} | {name.split(' (')[0]} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def fit_localhost(configs):
     """alpha, beta of localhost from the measured reduction times at P = 2 (least squares on one node's bytes)."""
     xs = [c.s for c in configs]
@@ -183,12 +195,7 @@ def main():
               "| model | network | " + " | ".join(f"P={p} 50 % / 90 %" for p in NODES) + " |",
               "|---|---|" + "---:|" * len(NODES)]
     for c in configs:
-        for name, (alpha, beta) in NETWORKS.items():
-            cells = []
-            for p in NODES:
-                half, most = pays(c, p, alpha, beta, 0.5), pays(c, p, alpha, beta, 0.9)
-                cells.append(" / ".join(f"{v / 1e6:.2f}M" if v else "never" for v in (half, most)))
-            lines.append(f"| {c.label} | {name.split(' (')[0]} | " + " | ".join(cells) + " |")
+        lines += pays_rows(c, c.label)
     comb = configs[-1]
     lines += ["", "At 100 frames/s, 10⁶ frames are 2.8 hours of speech.", "",
               "A node 16× faster than the measured 2-core machine (32 cores) computes its share in 1/16 of the",
@@ -200,12 +207,7 @@ def main():
             continue
         fast = copy.copy(c)
         fast.c, fast.m_step = c.c / 16, c.m_step / 16
-        for name, (alpha, beta) in NETWORKS.items():
-            cells = []
-            for p in NODES:
-                half, most = pays(fast, p, alpha, beta, 0.5), pays(fast, p, alpha, beta, 0.9)
-                cells.append(" / ".join(f"{v / 1e6:.2f}M" if v else "never" for v in (half, most)))
-            lines.append(f"| {c.label} | {name.split(' (')[0]} | " + " | ".join(cells) + " |")
+        lines += pays_rows(fast, c.label)
     lines += [""]
     # The model against localhost: P = 2 with the fitted localhost alpha, beta.
     lines += ["### The model against the measurement (P = 2 on localhost, fitted α, β)", "",
