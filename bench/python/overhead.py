@@ -6,7 +6,9 @@ seconds of `avmap hmm fit` (the engine's E- and M-step) against
 `avmap.hmm.GaussianHMM.fit` (the engine's E-step and statistics through the
 binding, hmmlearn's M-step in NumPy), on the same threads. C++: the median
 of iterations 2..n; Python: (fit of n iterations − fit of 1) / (n − 1);
-medians over the repetitions, the two interleaved.
+medians over the repetitions, the two interleaved, and the ratio of the
+fastest repetitions beside it (this machine is shared: the minimum is the
+least disturbed).
 
 Usage: PYTHONPATH=build/python python3 bench/python/overhead.py build/apps/avmap [--threads T] [--repetitions R]
 """
@@ -46,7 +48,7 @@ def main():
                               "--iterations", str(a.iterations), "--tol", "0", "--variance-floor", "0", "--posterior-threshold", "0",
                               "--threads", str(a.threads), "-o", str(work / "cli.npz")], capture_output=True, text=True, check=True)
         seconds = [json.loads(l)["seconds"] for l in out.stdout.splitlines() if '"iteration"' in l]
-        cli.append(statistics.median(seconds[1:]))
+        cli.append(statistics.median(seconds[1:]))  # the engine's own timing of each iteration
         # Per iteration inside one fit: (fit of n iterations − fit of 1) / (n − 1), from the same start.
         def fit_seconds(n):
             model = hmm.load(work / "init.npz", n_iter=n, tol=-np.inf, covars_prior=0.0, covars_weight=1.0, n_threads=a.threads)
@@ -59,7 +61,7 @@ def main():
     print(f"d={a.dim} N={a.states} full, {len(x)} frames, {a.threads} thread(s), {a.repetitions} repetitions:")
     print(f"  C++ `avmap hmm fit`      {1e3 * c:8.2f} ms per iteration (median)")
     print(f"  Python GaussianHMM.fit   {1e3 * p:8.2f} ms per iteration (median)")
-    print(f"  Python / C++             {p / c:8.3f}")
+    print(f"  Python / C++             {p / c:8.3f} (medians), {min(py) / min(cli):.3f} (fastest repetitions)")
 
 
 main()

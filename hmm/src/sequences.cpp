@@ -6,29 +6,45 @@
 
 namespace avmap::hmm {
 
-SequenceSet::SequenceSet(RowMatrix frames, std::vector<Eigen::Index> lengths, std::string_view who)
-    : frames_(std::move(frames)), lengths_(std::move(lengths)) {
+SequenceSet::SequenceSet(RowMatrix frames, std::vector<Eigen::Index> lengths, std::string_view who) : lengths_(std::move(lengths)) {
+  auto owned = std::make_shared<const RowMatrix>(std::move(frames));
+  data_ = owned->data();
+  rows_ = owned->rows();
+  cols_ = owned->cols();
+  owner_ = std::move(owned);
+  check(who);
+}
+
+SequenceSet::SequenceSet(std::shared_ptr<const void> owner, const double* frames, Eigen::Index rows, Eigen::Index cols,
+                         std::vector<Eigen::Index> lengths, std::string_view who)
+    : owner_(std::move(owner)), data_(frames), rows_(rows), cols_(cols), lengths_(std::move(lengths)) {
+  if (rows_ < 0 || cols_ < 0 || (rows_ * cols_ > 0 && data_ == nullptr)) fail("{}: {}×{} frames without data", who, rows_, cols_);
+  check(who);
+}
+
+void SequenceSet::check(std::string_view who) {
+  const ConstRowMap x = frames();
   if (lengths_.empty()) fail("{}: no sequences", who);
-  if (frames_.cols() < 1) fail("{}: frames have no dimensions", who);
+  if (x.cols() < 1) fail("{}: frames have no dimensions", who);
   offsets_.reserve(lengths_.size());
   Eigen::Index total = 0;
   for (std::size_t i = 0; i < lengths_.size(); ++i) {
     if (lengths_[i] < 1) fail("{}: sequence {} is empty (length {})", who, i, lengths_[i]);
     // Checked against what is left, so that the sum cannot overflow.
-    if (lengths_[i] > frames_.rows() - total)
+    if (lengths_[i] > x.rows() - total)
       fail("{}: sequence {} has length {}, but only {} of the data's {} frames are left for it", who, i, lengths_[i],
-           frames_.rows() - total, frames_.rows());
+           x.rows() - total, x.rows());
     offsets_.push_back(total);
     total += lengths_[i];
   }
-  if (total != frames_.rows())
-    fail("{}: sequence lengths sum to {} frames but the data has {}", who, total, frames_.rows());
-  if (!frames_.allFinite()) {
+  if (total != x.rows())
+    fail("{}: sequence lengths sum to {} frames but the data has {}", who, total, x.rows());
+  if (!x.allFinite()) {
     for (std::size_t i = 0; i < lengths_.size(); ++i)
       for (Eigen::Index t = 0; t < lengths_[i]; ++t)
-        for (Eigen::Index c = 0; c < frames_.cols(); ++c)
-          if (!std::isfinite(frames_(offsets_[i] + t, c)))
-            fail("{}: sequence {}, frame {}, dimension {} is {}", who, i, t, c, frames_(offsets_[i] + t, c));
+        for (Eigen::Index c = 0; c < x.cols(); ++c)
+          if (!std::isfinite(x(offsets_[i] + t, c)))
+            fail("{}: sequence {}, frame {}, dimension {} is {}", who, i, t, c, x(offsets_[i] + t, c));
   }
 }
 

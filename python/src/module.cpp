@@ -120,13 +120,22 @@ py::array_t<double> component_covariances(bool full, const std::vector<Eigen::Ma
   return out;
 }
 
+// X as the engine's T×d row-major frames: a C-contiguous float64 array is used
+// where it lies (the set holds a reference to it, released under the GIL); any
+// other layout is copied once.
 hmm::SequenceSet make_data(const Array& x, const std::vector<std::int64_t>& lengths, Eigen::Index dim) {
   if (x.ndim() != 2) throw py::value_error("X must be 2-dimensional (n_samples × n_features)");
   if (x.shape(1) != dim)
     throw py::value_error("X has " + std::to_string(x.shape(1)) + " features, the model " + std::to_string(dim));
   std::vector<Eigen::Index> l(lengths.begin(), lengths.end());
   if (l.empty()) l.push_back(x.shape(0));
-  return hmm::SequenceSet(to_matrix(x, "X"), std::move(l), "X");
+  const bool row_major = x.flags() & py::array::c_style;
+  if (!row_major) return hmm::SequenceSet(to_matrix(x, "X"), std::move(l), "X");
+  std::shared_ptr<const void> owner(new py::object(x), [](const py::object* o) {
+    py::gil_scoped_acquire gil;
+    delete o;
+  });
+  return hmm::SequenceSet(std::move(owner), x.data(), x.shape(0), x.shape(1), std::move(l), "X");
 }
 
 std::vector<RowMatrix> to_matrices(const std::vector<Array>& list, const char* name) {
@@ -150,11 +159,13 @@ struct Trainer {
   std::unique_ptr<hmm::BaumWelch> engine;
 };
 
-py::array_t<double> to_array(const RowMatrix& m) {
-  py::array_t<double> out({m.rows(), m.cols()});
-  std::copy(m.data(), m.data() + m.size(), out.mutable_data());
-  return out;
+// The matrix handed to NumPy without a copy: the array owns it.
+py::array_t<double> to_array(RowMatrix&& m) {
+  auto* owned = new RowMatrix(std::move(m));
+  py::capsule free(owned, [](void* p) { delete static_cast<RowMatrix*>(p); });
+  return py::array_t<double>({owned->rows(), owned->cols()}, owned->data(), free);
 }
+py::array_t<double> to_array(const RowMatrix& m) { return to_array(RowMatrix(m)); }
 
 }  // namespace
 
@@ -179,7 +190,7 @@ PYBIND11_MODULE(_avmap, module) {
           py::gil_scoped_release release;
           p = hmm::posteriors(model, data, threads);
         }
-        return py::make_tuple(p.log_likelihoods, to_array(p.components));
+        return py::make_tuple(p.log_likelihoods, to_array(std::move(p.components)));
       },
       py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
       py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0,
@@ -297,7 +308,7 @@ PYBIND11_MODULE(_avmap, module) {
               out = m.synthesize(hmm::SequenceSet::concatenate(frames, "audio"), threads, &reports);
             }
             py::list result;
-            for (const auto& o : out) result.append(to_array(o));
+            for (auto& o : out) result.append(to_array(std::move(o)));
             py::list iterations;
             for (const auto& r : reports) iterations.append(r.hmmi_iterations);
             return py::make_tuple(result, iterations);
@@ -419,7 +430,7 @@ PYBIND11_MODULE(_avmap, module) {
           py::gil_scoped_release release;
           x = features::feature_matrix(pipeline::extract_audio_features(fe, audio, "audio"), which, context, fe.audio.context);
         }
-        return to_array(x);
+        return to_array(std::move(x));
       },
       py::arg("samples"), py::arg("sample_rate"), py::arg("set"), py::arg("context"), py::arg("front_end") = "");
   // The paper's LDA of COMB (classes: k-means codewords of the visual vectors) and the visual PCA.

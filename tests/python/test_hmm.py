@@ -367,3 +367,38 @@ def test_variance_floor_holds_for_every_stored_form(covariance_type):
             assert np.all(c >= floor.mean() - 1e-12)
         else:
             assert np.all(np.diagonal(c, axis1=-2, axis2=-1) >= floor - 1e-12)
+
+
+def test_arrays_in_every_layout_give_the_same_fit_and_c_order_is_not_copied():
+    """A C-ordered float64 X is used where it lies (the engine's data holds a reference to it); F-ordered,
+    strided and non-float64 X are converted once, to the same numbers."""
+    import sys
+
+    from avmap import _avmap
+
+    X, _ = tiny_model("diag").sample(300, random_state=2)
+    X = np.ascontiguousarray(X)
+    fits = []
+    for variant in (X, np.asfortranarray(X), np.repeat(X, 2, axis=1)[:, ::2], X.astype(np.float32).astype(np.float64),
+                    X.tolist()):
+        m = tiny_model("diag")
+        m.n_iter, m.tol = 5, 0.0
+        m.fit(variant)
+        fits.append((m.means_.copy(), m.covars_.copy(), list(m.monitor_.history)))
+    for means, covars, history in fits[1:3]:  # the same values in another layout
+        np.testing.assert_array_equal(means, fits[0][0])
+        np.testing.assert_array_equal(covars, fits[0][1])
+        assert history == fits[0][2]
+    np.testing.assert_allclose(fits[4][0], fits[0][0], rtol=0, atol=0)  # a list of lists: converted
+    m = tiny_model("diag")
+    args = m._model_args()
+    before = sys.getrefcount(X)
+    trainer = _avmap.Trainer(X, [len(X)], **args)
+    assert sys.getrefcount(X) == before + 1  # held, not copied
+    del trainer
+    assert sys.getrefcount(X) == before
+    F = np.asfortranarray(X)
+    before = sys.getrefcount(F)
+    trainer = _avmap.Trainer(F, [len(F)], **args)
+    assert sys.getrefcount(F) == before  # copied into the engine's layout
+    del trainer

@@ -1,10 +1,13 @@
 // A set of variable-length observation sequences, stored as one T×d
 // row-major frame matrix (all sequences one after the other) and lengths,
-// the layout of hmmlearn's fit(X, lengths).
+// the layout of hmmlearn's fit(X, lengths). The frames are read-only and may
+// belong to someone else (a NumPy array, a mapped file): the set keeps their
+// owner alive, and copies of the set share them.
 #pragma once
 
 #include "avmap/kernels/linalg.hpp"
 
+#include <memory>
 #include <string_view>
 #include <vector>
 
@@ -17,20 +20,28 @@ class SequenceSet {
   // to frames.rows(), and every value is finite (a NaN is reported with its
   // sequence, frame and dimension).
   SequenceSet(RowMatrix frames, std::vector<Eigen::Index> lengths, std::string_view who = "SequenceSet");
+  // The same checks on rows×cols row-major frames at `frames` that `owner`
+  // keeps alive (and unchanged) for as long as any copy of the set exists.
+  SequenceSet(std::shared_ptr<const void> owner, const double* frames, Eigen::Index rows, Eigen::Index cols,
+              std::vector<Eigen::Index> lengths, std::string_view who = "SequenceSet");
   // The sequences one after the other (all of the same width).
   static SequenceSet concatenate(const std::vector<RowMatrix>& sequences, std::string_view who = "SequenceSet");
 
   Eigen::Index size() const noexcept { return static_cast<Eigen::Index>(lengths_.size()); }
-  Eigen::Index dim() const noexcept { return frames_.cols(); }
-  Eigen::Index total_frames() const noexcept { return frames_.rows(); }
+  Eigen::Index dim() const noexcept { return cols_; }
+  Eigen::Index total_frames() const noexcept { return rows_; }
   Eigen::Index length(Eigen::Index i) const noexcept { return lengths_[static_cast<std::size_t>(i)]; }
   Eigen::Index offset(Eigen::Index i) const noexcept { return offsets_[static_cast<std::size_t>(i)]; }
   const std::vector<Eigen::Index>& lengths() const noexcept { return lengths_; }
-  const RowMatrix& frames() const noexcept { return frames_; }
-  Eigen::Block<const RowMatrix, Eigen::Dynamic, Eigen::Dynamic, true> sequence(Eigen::Index i) const { return frames_.middleRows(offset(i), length(i)); }
+  ConstRowMap frames() const noexcept { return ConstRowMap(data_, rows_, cols_); }
+  ConstRowMap sequence(Eigen::Index i) const noexcept { return ConstRowMap(data_ + offset(i) * cols_, length(i), cols_); }
 
  private:
-  RowMatrix frames_;
+  void check(std::string_view who);
+
+  std::shared_ptr<const void> owner_;
+  const double* data_ = nullptr;
+  Eigen::Index rows_ = 0, cols_ = 0;
   std::vector<Eigen::Index> lengths_;
   std::vector<Eigen::Index> offsets_;
 };

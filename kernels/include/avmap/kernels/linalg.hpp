@@ -16,6 +16,7 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 using RowMatrixRef = Eigen::Ref<RowMatrix>;
 using ConstRowMatrixRef = Eigen::Ref<const RowMatrix>;
 using RowMap = Eigen::Map<RowMatrix>;
+using ConstRowMap = Eigen::Map<const RowMatrix>;
 
 // Element-wise exp through std::exp. Eigen's vectorised exp clamps its
 // argument, so that exp(−inf) comes out as ~5.6e−309 instead of 0: never use
