@@ -29,5 +29,6 @@ void add_features_command(CLI::App& app, const Output& output);
 void add_av_commands(CLI::App& app, const Output& output);
 void add_sweep_command(CLI::App& app, const Output& output);
 void add_corpus_command(CLI::App& app, const Output& output);
+void add_render_command(CLI::App& app, const Output& output);
 
 }  // namespace avmap::apps

@@ -7,6 +7,7 @@ add_library(avmap_io
   src/transform_file.cpp
   src/audio.cpp
   src/motion.cpp
+  src/video.cpp
 )
 target_include_directories(avmap_io PUBLIC include)
 target_link_libraries(avmap_io PUBLIC avmap::hmm avmap::features PRIVATE PkgConfig::LIBZIP PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::MATIO ZLIB::ZLIB nlohmann_json::nlohmann_json fmt::fmt)

@@ -15,6 +15,7 @@ packages=(
   sptk pocketsphinx-testdata
   python3 python3-numpy python3-matplotlib
   python3-dev pybind11-dev python3-pytest
+  ffmpeg fonts-dejavu-core
 )
 
 missing=()

@@ -21,7 +21,7 @@ avmap_test(test_hmm hmm/test_forward_backward.cpp hmm/test_baum_welch.cpp hmm/te
 avmap_test(test_features features/test_metrics.cpp features/test_audio_features.cpp features/test_transforms.cpp)
 avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file.cpp io/test_mapper_file.cpp io/test_audio.cpp io/test_hostile_files.cpp)
 target_link_libraries(test_io PRIVATE PkgConfig::LIBZIP ZLIB::ZLIB)
-avmap_test(test_pipeline pipeline/test_sweep.cpp pipeline/test_synthetic_experiment.cpp pipeline/test_av_model.cpp pipeline/test_dataset.cpp)
+avmap_test(test_pipeline pipeline/test_sweep.cpp pipeline/test_synthetic_experiment.cpp pipeline/test_av_model.cpp pipeline/test_dataset.cpp pipeline/test_render.cpp)
 
 # Tests on the real corpora are always built and registered; without the data
 # folder they report Skipped (exit status 77), never Passed. The folder is
@@ -41,8 +41,9 @@ else()
 endif()
 avmap_test(test_corpus corpus/test_readers.cpp corpus/test_corpus.cpp)
 target_compile_definitions(test_corpus PRIVATE AVMAP_DATA_DIR="${AVMAP_DATA_DIR}")
-set(avmap_data_tests cli_av cli_formats readme_manifests)
+set(avmap_data_tests cli_av cli_render cli_formats readme_manifests)
 add_test(NAME cli_av COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_av.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_av ${AVMAP_DATA_DIR})
+add_test(NAME cli_render COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_render.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_render ${AVMAP_DATA_DIR})
 add_test(NAME cli_formats COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_formats.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_formats ${AVMAP_DATA_DIR})
 add_test(NAME readme_manifests COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_readme_manifests.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/readme_manifests ${AVMAP_DATA_DIR} ${PROJECT_SOURCE_DIR}/README.md)
 if(AVMAP_MPI)

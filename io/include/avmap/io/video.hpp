@@ -1,0 +1,62 @@
+// Video and image files through Debian's ffmpeg program: raw RGB frames are
+// piped into it, which encodes them (H.264 in MP4 with the audio muxed in as
+// AAC, GIF, or one PNG image).
+#pragma once
+
+#include "avmap/io/audio.hpp"
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace avmap::io {
+
+// `name` on $PATH (the first executable match), or nothing.
+std::optional<std::filesystem::path> find_program(std::string_view name);
+
+// 16-bit PCM WAV (libsndfile); throws avmap::Error naming the file.
+void write_wav(const std::filesystem::path& path, const Audio& audio);
+
+enum class VideoFormat { mp4, gif, png };
+// From the file name's extension (.mp4, .gif, .png); throws naming `path`.
+VideoFormat video_format(const std::filesystem::path& path);
+
+struct VideoOptions {
+  int width = 0, height = 0;  // even sizes for mp4 (4:2:0)
+  double frame_rate = 0.0;
+  VideoFormat format = VideoFormat::mp4;
+  std::filesystem::path audio;  // WAV muxed into an mp4 (ignored otherwise); empty: no sound
+  std::string filters;          // an ffmpeg filter chain applied to the frames (-vf), e.g. drawtext captions
+};
+
+// Starts ffmpeg writing `path` (the caller's temporary file: the format comes
+// from the options, not the name). Throws avmap::Error naming `path` when
+// ffmpeg is missing or cannot be started. The destructor of an unfinished
+// writer stops ffmpeg and leaves `path` to the caller to remove.
+class VideoWriter {
+ public:
+  VideoWriter(const std::filesystem::path& path, const VideoOptions& options);
+  VideoWriter(const VideoWriter&) = delete;
+  VideoWriter& operator=(const VideoWriter&) = delete;
+  ~VideoWriter();
+
+  // One frame, width × height × 3 bytes, rows top to bottom.
+  void write(std::span<const std::uint8_t> rgb);
+  // Closes the input and waits; throws with the end of ffmpeg's messages
+  // when it failed.
+  void finish();
+
+ private:
+  [[noreturn]] void failed(std::string_view what);
+
+  std::filesystem::path path_, log_;
+  VideoOptions options_;
+  int input_ = -1;  // ffmpeg's standard input
+  int pid_ = -1;
+};
+
+}  // namespace avmap::io

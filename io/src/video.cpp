@@ -1,0 +1,210 @@
+#include "avmap/io/video.hpp"
+
+#include "avmap/kernels/error.hpp"
+
+#include <fmt/format.h>
+#include <sndfile.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <csignal>
+#include <cstdlib>
+#include <cstring>
+#include <fcntl.h>
+#include <fstream>
+#include <spawn.h>
+#include <sstream>
+#include <sys/wait.h>
+#include <unistd.h>
+
+extern char** environ;
+
+namespace avmap::io {
+
+std::optional<std::filesystem::path> find_program(std::string_view name) {
+  const char* path = std::getenv("PATH");
+  std::stringstream dirs(path ? path : "/usr/bin:/bin");
+  std::string dir;
+  while (std::getline(dirs, dir, ':')) {
+    if (dir.empty()) continue;
+    const std::filesystem::path candidate = std::filesystem::path(dir) / std::string(name);
+    if (::access(candidate.c_str(), X_OK) == 0 && std::filesystem::is_regular_file(candidate)) return candidate;
+  }
+  return std::nullopt;
+}
+
+void write_wav(const std::filesystem::path& path, const Audio& audio) {
+  if (!(audio.sample_rate > 0.0) || audio.sample_rate > 1e7) fail("{}: cannot write audio at {} Hz", path.string(), audio.sample_rate);
+  SF_INFO info{};
+  info.samplerate = int(std::lround(audio.sample_rate));
+  info.channels = 1;
+  info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+  SNDFILE* f = sf_open(path.c_str(), SFM_WRITE, &info);
+  if (!f) fail("{}: cannot write: {}", path.string(), sf_strerror(nullptr));
+  // Full scale ±1, clipped (sndfile scales doubles by 32767 with this option).
+  sf_command(f, SFC_SET_CLIPPING, nullptr, SF_TRUE);
+  const auto n = sf_count_t(audio.samples.size());
+  const bool ok = sf_write_double(f, audio.samples.data(), n) == n;
+  const int closed = sf_close(f);
+  if (!ok || closed != 0) fail("{}: writing the audio failed", path.string());
+}
+
+VideoFormat video_format(const std::filesystem::path& path) {
+  std::string e = path.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  if (e == ".mp4") return VideoFormat::mp4;
+  if (e == ".gif") return VideoFormat::gif;
+  if (e == ".png") return VideoFormat::png;
+  fail("{}: unknown video file type '{}' (.mp4, .gif or .png)", path.string(), e);
+}
+
+namespace {
+
+std::vector<std::string> ffmpeg_arguments(const std::filesystem::path& ffmpeg, const std::filesystem::path& path, const VideoOptions& o) {
+  std::vector<std::string> a = {ffmpeg.string(), "-nostdin", "-hide_banner", "-loglevel", "error", "-y",
+                                "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", fmt::format("{}x{}", o.width, o.height),
+                                "-framerate", fmt::format("{:.10g}", o.frame_rate), "-i", "pipe:0"};
+  const bool sound = o.format == VideoFormat::mp4 && !o.audio.empty();
+  if (sound) a.insert(a.end(), {"-i", o.audio.string()});
+  std::string filters = o.filters;
+  switch (o.format) {
+    case VideoFormat::mp4:
+      if (!filters.empty()) a.insert(a.end(), {"-vf", filters});
+      a.insert(a.end(), {"-map", "0:v:0"});
+      if (sound) a.insert(a.end(), {"-map", "1:a:0", "-c:a", "aac", "-b:a", "128k"});
+      a.insert(a.end(), {"-c:v", "libx264", "-preset", "veryfast", "-crf", "18", "-pix_fmt", "yuv420p", "-movflags", "+faststart",
+                         "-f", "mp4"});
+      break;
+    case VideoFormat::gif:
+      filters += std::string(filters.empty() ? "" : ",") + "split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse";
+      a.insert(a.end(), {"-filter_complex", filters, "-loop", "0", "-f", "gif"});
+      break;
+    case VideoFormat::png:
+      if (!filters.empty()) a.insert(a.end(), {"-vf", filters});
+      a.insert(a.end(), {"-frames:v", "1", "-c:v", "png", "-f", "image2", "-update", "1"});
+      break;
+  }
+  a.push_back(path.string());
+  return a;
+}
+
+std::string tail_of(const std::filesystem::path& log) {
+  std::ifstream in(log);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
+  if (text.size() > 600) text = "…" + text.substr(text.size() - 600);
+  return text;
+}
+
+}  // namespace
+
+VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& options) : path_(path), options_(options) {
+  if (options.width < 1 || options.height < 1 || options.width > 8192 || options.height > 8192)
+    fail("{}: video size {}×{} out of range", path.string(), options.width, options.height);
+  if (options.format == VideoFormat::mp4 && (options.width % 2 || options.height % 2))
+    fail("{}: an mp4 needs even sizes, got {}×{}", path.string(), options.width, options.height);
+  if (!(options.frame_rate > 0.0 && options.frame_rate <= 1000.0)) fail("{}: frame rate {} out of range", path.string(), options.frame_rate);
+  const auto ffmpeg = find_program("ffmpeg");
+  if (!ffmpeg) fail("{}: ffmpeg was not found on PATH (Debian: apt-get install ffmpeg; scripts/install-deps.sh installs it)", path.string());
+  log_ = path.parent_path() / (path.filename().string() + ".ffmpeg-log");
+  const std::vector<std::string> args = ffmpeg_arguments(*ffmpeg, path, options);
+  std::vector<char*> argv;
+  for (const auto& s : args) argv.push_back(const_cast<char*>(s.c_str()));
+  argv.push_back(nullptr);
+
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0) fail("{}: cannot make a pipe for ffmpeg: {}", path.string(), std::strerror(errno));
+  const int log = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+  if (log < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    fail("{}: cannot write {}: {}", path.string(), log_.string(), std::strerror(errno));
+  }
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, fds[0], 0);
+  posix_spawn_file_actions_adddup2(&actions, log, 1);
+  posix_spawn_file_actions_adddup2(&actions, log, 2);
+  pid_t pid = -1;
+  const int rc = ::posix_spawn(&pid, ffmpeg->c_str(), &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  ::close(fds[0]);
+  ::close(log);
+  if (rc != 0) {
+    ::close(fds[1]);
+    std::filesystem::remove(log_);
+    fail("{}: cannot start {}: {}", path.string(), ffmpeg->string(), std::strerror(rc));
+  }
+  pid_ = pid;
+  input_ = fds[1];
+  // A write to an ffmpeg that has stopped must be an error, not SIGPIPE.
+  std::signal(SIGPIPE, SIG_IGN);
+}
+
+VideoWriter::~VideoWriter() {
+  if (input_ >= 0) ::close(input_);
+  if (pid_ > 0) {
+    ::kill(pid_, SIGTERM);
+    int status = 0;
+    while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+    }
+  }
+  std::error_code ec;
+  if (!log_.empty()) std::filesystem::remove(log_, ec);
+}
+
+void VideoWriter::failed(std::string_view what) {
+  if (input_ >= 0) ::close(input_);
+  input_ = -1;
+  int status = 0;
+  if (pid_ > 0)
+    while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+    }
+  pid_ = -1;
+  std::string log = tail_of(log_);
+  std::error_code ec;
+  std::filesystem::remove(log_, ec);
+  log_.clear();
+  if (WIFEXITED(status) && WEXITSTATUS(status) != 0) what = fmt::format("{} (exit status {})", what, WEXITSTATUS(status));
+  fail("{}: ffmpeg {}{}{}", path_.string(), what, log.empty() ? "" : ": ", log);
+}
+
+void VideoWriter::write(std::span<const std::uint8_t> rgb) {
+  if (rgb.size() != std::size_t(options_.width) * std::size_t(options_.height) * 3)
+    fail("{}: a frame of {} bytes, expected {}×{}×3", path_.string(), rgb.size(), options_.width, options_.height);
+  if (input_ < 0) fail("{}: the video is already finished", path_.string());
+  const std::uint8_t* p = rgb.data();
+  std::size_t left = rgb.size();
+  while (left > 0) {
+    const ssize_t n = ::write(input_, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) failed("stopped reading frames");
+    p += n;
+    left -= std::size_t(n);
+  }
+}
+
+void VideoWriter::finish() {
+  if (input_ < 0) fail("{}: the video is already finished", path_.string());
+  ::close(input_);
+  input_ = -1;
+  int status = 0;
+  while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+  }
+  pid_ = -1;
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    std::string log = tail_of(log_);
+    std::error_code ec;
+    std::filesystem::remove(log_, ec);
+    log_.clear();
+    const std::string how = WIFEXITED(status) ? fmt::format("exit status {}", WEXITSTATUS(status))
+                                              : fmt::format("signal {}", WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+    fail("{}: ffmpeg failed ({}){}{}", path_.string(), how, log.empty() ? "" : ": ", log);
+  }
+  std::error_code ec;
+  std::filesystem::remove(log_, ec);
+  log_.clear();
+}
+
+}  // namespace avmap::io
