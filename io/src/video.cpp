@@ -154,7 +154,9 @@ VideoWriter::~VideoWriter() {
   if (!log_.empty()) std::filesystem::remove(log_, ec);
 }
 
-void VideoWriter::failed(std::string_view what) {
+// Closes ffmpeg's input and waits for it: "" when it succeeded, else how it
+// ended and the end of its messages.
+std::string VideoWriter::stop() {
   if (input_ >= 0) ::close(input_);
   input_ = -1;
   int status = 0;
@@ -162,12 +164,14 @@ void VideoWriter::failed(std::string_view what) {
     while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
     }
   pid_ = -1;
-  std::string log = tail_of(log_);
+  const std::string log = tail_of(log_);
   std::error_code ec;
   std::filesystem::remove(log_, ec);
   log_.clear();
-  if (WIFEXITED(status) && WEXITSTATUS(status) != 0) what = fmt::format("{} (exit status {})", what, WEXITSTATUS(status));
-  fail("{}: ffmpeg {}{}{}", path_.string(), what, log.empty() ? "" : ": ", log);
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return {};
+  const std::string how = WIFEXITED(status) ? fmt::format("exit status {}", WEXITSTATUS(status))
+                                            : fmt::format("signal {}", WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  return log.empty() ? how : fmt::format("{}: {}", how, log);
 }
 
 void VideoWriter::write(std::span<const std::uint8_t> rgb) {
@@ -179,7 +183,7 @@ void VideoWriter::write(std::span<const std::uint8_t> rgb) {
   while (left > 0) {
     const ssize_t n = ::write(input_, p, left);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) failed("stopped reading frames");
+    if (n <= 0) fail("{}: ffmpeg stopped reading frames ({})", path_.string(), stop());
     p += n;
     left -= std::size_t(n);
   }
@@ -187,24 +191,7 @@ void VideoWriter::write(std::span<const std::uint8_t> rgb) {
 
 void VideoWriter::finish() {
   if (input_ < 0) fail("{}: the video is already finished", path_.string());
-  ::close(input_);
-  input_ = -1;
-  int status = 0;
-  while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
-  }
-  pid_ = -1;
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    std::string log = tail_of(log_);
-    std::error_code ec;
-    std::filesystem::remove(log_, ec);
-    log_.clear();
-    const std::string how = WIFEXITED(status) ? fmt::format("exit status {}", WEXITSTATUS(status))
-                                              : fmt::format("signal {}", WIFSIGNALED(status) ? WTERMSIG(status) : 0);
-    fail("{}: ffmpeg failed ({}){}{}", path_.string(), how, log.empty() ? "" : ": ", log);
-  }
-  std::error_code ec;
-  std::filesystem::remove(log_, ec);
-  log_.clear();
+  if (const std::string problem = stop(); !problem.empty()) fail("{}: ffmpeg failed ({})", path_.string(), problem);
 }
 
 }  // namespace avmap::io

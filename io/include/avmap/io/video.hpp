@@ -51,7 +51,7 @@ class VideoWriter {
   void finish();
 
  private:
-  [[noreturn]] void failed(std::string_view what);
+  std::string stop();
 
   std::filesystem::path path_, log_;
   VideoOptions options_;
