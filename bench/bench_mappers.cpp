@@ -2,7 +2,9 @@
 // sentences × 180 frames) for the model sizes of Fu et al. 2005 Table II,
 // with LDA-sized (10) and LPC-with-context-sized (36) audio and 4 visual
 // dimensions. Mappers are trained (10 Baum-Welch iterations) on 240 × 180
-// frames sampled from a random joint HMM of the same size.
+// frames sampled from a random joint HMM of the same size. Mappers are
+// prepared (train_mapper does it: factorisations, regressions and HMMI's
+// joint precisions are computed once, not per sentence).
 //   bench_mappers --benchmark_format=json
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/sample.hpp"
@@ -63,7 +65,7 @@ const Setup& setup(int audio_dim, int n, int m) {
   return *slot;
 }
 
-void synthesis(benchmark::State& state, MappingMethod method) {
+void synthesis(benchmark::State& state, MappingMethod method, bool fine_tuning_only = false) {
   const int audio_dim = int(state.range(0)), n = int(state.range(1)), m = int(state.range(2));
   const int threads = int(state.range(3));
   const Setup& s = setup(audio_dim, n, m);
@@ -73,17 +75,19 @@ void synthesis(benchmark::State& state, MappingMethod method) {
       benchmark::DoNotOptimize(s.rhmm.synthesize(s.test_audio, threads));
     } else if (method == MappingMethod::lms) {
       benchmark::DoNotOptimize(s.lms.synthesize(s.test_audio, threads));
+    } else if (!fine_tuning_only) {  // HMMI whole: Viterbi, LMS-HMM start, EM (sharing the audio densities)
+      benchmark::DoNotOptimize(s.hmmi.synthesize(s.test_audio, threads));
     } else {
       // HMMI fine-tuning alone, from the LMS-HMM outputs (Table II's HMMI*).
       iterations = 0.0;
       for (Eigen::Index q = 0; q < s.test_audio.size(); ++q) {
-        const HmmiResult r = hmmi_refine(s.hmmi.joint, audio_dim, s.test_audio.sequence(q), s.lms_outputs[std::size_t(q)], s.hmmi.hmmi);
+        const HmmiResult r = s.hmmi.fine_tune(s.test_audio.sequence(q), s.lms_outputs[std::size_t(q)]);
         iterations += r.iterations;
       }
     }
   }
   state.counters["sentences_per_second"] = benchmark::Counter(15.0, benchmark::Counter::kIsIterationInvariantRate);
-  if (method == MappingMethod::hmmi) state.counters["hmmi_iterations_per_sentence"] = iterations / 15.0;
+  if (fine_tuning_only) state.counters["hmmi_iterations_per_sentence"] = iterations / 15.0;
 }
 
 void sizes(benchmark::internal::Benchmark* b) {
@@ -95,5 +99,6 @@ void sizes(benchmark::internal::Benchmark* b) {
 
 BENCHMARK_CAPTURE(synthesis, rhmm, MappingMethod::rhmm)->Apply(sizes);
 BENCHMARK_CAPTURE(synthesis, lms, MappingMethod::lms)->Apply(sizes);
-BENCHMARK_CAPTURE(synthesis, hmmi_fine_tuning, MappingMethod::hmmi)->Apply(sizes);
+BENCHMARK_CAPTURE(synthesis, hmmi, MappingMethod::hmmi)->Apply(sizes);
+BENCHMARK_CAPTURE(synthesis, hmmi_fine_tuning, MappingMethod::hmmi, true)->Apply(sizes);
 BENCHMARK_MAIN();

@@ -53,6 +53,11 @@ hmm::CrossModalHmm mapper_from_members(const std::map<std::string, NpyArray>& ar
     m.audio = hmm::marginal(m.joint, 0, m.audio_dim);
   }
   hmm::validate(m, where);
+  try {
+    m.prepare();
+  } catch (const Error& e) {
+    fail("{}: {}", where, e.what());
+  }
   return m;
 }
 

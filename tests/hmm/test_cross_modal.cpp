@@ -174,3 +174,47 @@ TEST_CASE("mismatched, empty and wrongly shaped mapper input gets clear errors",
   CHECK_THROWS_WITH(m.synthesize(RowMatrix::Zero(10, 3)), Catch::Contains("audio has 3 dimensions, the model expects 2"));
   CHECK_THROWS_WITH(m.synthesize(RowMatrix::Zero(0, 2)), Catch::Contains("empty"));
 }
+
+TEST_CASE("HMMI's once-per-sentence audio part gives the joint model's likelihood", "[hmm][cross_modal]") {
+  // log p(a, v0 | λ) of HMMI's first E-step, whose audio part is computed once (S_k, P^va_k), against
+  // the forward-backward score of [a; v0] under the joint model's own densities, full and diagonal.
+  for (auto covariance : {CovarianceType::full, CovarianceType::diagonal}) {
+    CAPTURE(to_string(covariance));
+    std::mt19937_64 rng(11);
+    const int d = 5, kv = 3;
+    const GmmHmm joint = test::random_model(4, 2, d + kv, covariance, rng, 1.5);
+    const auto seq = hmm::sample(joint, 60, rng);
+    const RowMatrix audio = seq.frames.leftCols(d), start = seq.frames.rightCols(kv);
+    const HmmiResult r = hmmi_refine(joint, d, audio, start, {0, 0.0});
+    const double direct = score(joint, SequenceSet(RowMatrix(seq.frames), {60}), 1).front();
+    CHECK(r.log_likelihoods.front() == Approx(direct).epsilon(1e-11));
+  }
+}
+
+TEST_CASE("a prepared mapper synthesises what an unprepared one does, and copies share the preparation", "[hmm][cross_modal]") {
+  features::SyntheticOptions g;
+  g.sequences = 6;
+  const auto data = features::make_synthetic(g);
+  const SequenceSet audio = to_set(data.audio);
+  for (auto method : {MappingMethod::rhmm, MappingMethod::lms, MappingMethod::hmmi}) {
+    CAPTURE(to_string(method));
+    MapperOptions o;
+    o.method = method;
+    o.states = 4;
+    o.mixtures = 2;
+    const CrossModalHmm prepared = train_mapper(audio, to_set(data.visual), o);
+    REQUIRE(prepared.synthesis_cache);
+    CrossModalHmm bare = prepared;
+    CHECK(bare.synthesis_cache == prepared.synthesis_cache);
+    bare.synthesis_cache.reset();
+    for (Eigen::Index s = 0; s < audio.size(); ++s) CHECK(prepared.synthesize(audio.sequence(s)) == bare.synthesize(audio.sequence(s)));
+    if (method == MappingMethod::lms) {  // an LMS-HMM mapper's preparation serves HMMI, which shares its model
+      CrossModalHmm as_hmmi = prepared;
+      as_hmmi.method = MappingMethod::hmmi;
+      const RowMatrix start = prepared.synthesize(audio.sequence(0));
+      CHECK(as_hmmi.synthesize(audio.sequence(0)) == as_hmmi.fine_tune(audio.sequence(0), start).visual);
+      CHECK(as_hmmi.fine_tune(audio.sequence(0), start).visual ==
+            hmmi_refine(prepared.joint, prepared.audio_dim, audio.sequence(0), start, prepared.hmmi).visual);
+    }
+  }
+}

@@ -15,6 +15,7 @@
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sequences.hpp"
 
+#include <memory>
 #include <span>
 #include <string_view>
 #include <vector>
@@ -50,6 +51,16 @@ struct SynthesisReport {
   std::vector<double> log_likelihoods;  // log p(a, v̂ | λ) before and after each M-step
 };
 
+struct SynthesisCache;  // cross_modal.cpp
+
+struct HmmiResult {
+  RowMatrix visual;
+  int iterations = 0;
+  bool converged = false;
+  int decreases = 0;
+  std::vector<double> log_likelihoods;
+};
+
 // A trained mapper. R-HMM keeps `visual` (on [v, Δv], 2K dims) and `audio`
 // (remapped); LMS-HMM and HMMI keep `joint` (on [a; v]) and `audio` (its
 // marginal).
@@ -62,11 +73,26 @@ struct CrossModalHmm {
   GmmHmm joint;
   HmmiOptions hmmi;
 
+  // What synthesis computes from the HMMs once (factorised audio densities
+  // and chain, LMS-HMM's regressions, HMMI's joint precisions), shared by
+  // copies. train_mapper and io::load_mapper prepare it; a mapper whose HMMs
+  // are changed afterwards must call prepare() again; without it, every
+  // synthesize call computes its own (the results are the same).
+  std::shared_ptr<const SynthesisCache> synthesis_cache;
+  void prepare();
+
   // The visual trajectory (T×K) for one audio sequence (T×D).
   RowMatrix synthesize(ConstRowMatrixRef audio_frames, SynthesisReport* report = nullptr) const;
   // Every sequence of `audio`, in parallel (TBB).
   std::vector<RowMatrix> synthesize(const SequenceSet& audio_set, int threads = 0,
                                     std::vector<SynthesisReport>* reports = nullptr) const;
+  // HMMI's EM over the visual sequence alone, from `start` (Table II's HMMI*:
+  // fine-tuning of the LMS-HMM estimate), with this mapper's HMMI options.
+  HmmiResult fine_tune(ConstRowMatrixRef audio_frames, RowMatrix start) const;
+
+ private:
+  std::shared_ptr<const SynthesisCache> cache_for_synthesis() const;
+  RowMatrix synthesize(const SynthesisCache& cache, ConstRowMatrixRef audio_frames, SynthesisReport* report) const;
 };
 
 // Throws avmap::Error naming `who` unless audio and visual hold the same
@@ -110,13 +136,6 @@ RowMatrix conditional_mean(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef
 //   v̂_t = (Σ_k γ_t(k) P^vv_k)⁻¹ Σ_k γ_t(k) (P^vv_k μ^v_k − P^va_k (a_t − μ^a_k)).
 RowMatrix hmmi_m_step(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, const RowMatrix& posteriors);
 
-struct HmmiResult {
-  RowMatrix visual;
-  int iterations = 0;
-  bool converged = false;
-  int decreases = 0;
-  std::vector<double> log_likelihoods;
-};
 // HMMI EM from `start` until the relative increase of log p(a, v̂ | λ) is
 // below the tolerance (a decrease beyond kLikelihoodSlack is counted, never
 // convergence) or the iteration cap.
