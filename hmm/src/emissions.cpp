@@ -12,6 +12,7 @@ std::string_view to_string(DensityForm form) noexcept {
     case DensityForm::automatic: return "auto";
     case DensityForm::cholesky: return "cholesky";
     case DensityForm::natural: return "natural";
+    case DensityForm::mixed: return "mixed";
   }
   return "auto";
 }
@@ -54,11 +55,54 @@ void Emissions::build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lowe
     if (form == DensityForm::natural || natural.max_precision_trace() <= kNaturalFormMaxPrecisionTrace) {
       cache_.emplace<kernels::NaturalGaussians>(std::move(natural));
       form_ = DensityForm::natural;
+      natural_components_ = model.components();
       return;
+    }
+    // Per component: the natural form where its precision is well scaled, if enough are.
+    std::vector<Eigen::Index> good, bad;
+    for (int k = 0; k < model.components(); ++k)
+      (natural.precision_traces()[std::size_t(k)] <= kNaturalFormMaxPrecisionTrace ? good : bad).push_back(k);
+    if (int(good.size()) >= kNaturalFormMinComponents && form == DensityForm::automatic) {
+      const auto subset = [&](const std::vector<Eigen::Index>& columns) {
+        Eigen::MatrixXd means(model.dim, Eigen::Index(columns.size()));
+        std::vector<Eigen::MatrixXd> factors;
+        for (std::size_t i = 0; i < columns.size(); ++i) {
+          means.col(Eigen::Index(i)) = model.means.col(columns[i]);
+          factors.push_back(lower[std::size_t(columns[i])]);
+        }
+        return std::pair{means, factors};
+      };
+      const auto [good_means, good_factors] = subset(good);
+      kernels::NaturalGaussians well_scaled(good_means, good_factors);
+      // The subset's own change of variables: checked again.
+      if (well_scaled.max_precision_trace() <= kNaturalFormMaxPrecisionTrace) {
+        const auto [bad_means, bad_factors] = subset(bad);
+        cache_.emplace<Mixed>(Mixed{std::move(well_scaled), kernels::CholeskyGaussians(bad_means, bad_factors), good, bad});
+        form_ = DensityForm::mixed;
+        natural_components_ = int(good.size());
+        return;
+      }
     }
   }
   cache_.emplace<kernels::CholeskyGaussians>(model.means, lower);
   form_ = DensityForm::cholesky;
+}
+
+// Each kernel writes its components into slot 11, from where they go to their columns.
+void Emissions::Mixed::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+  constexpr std::size_t kMixedSlot = 11;
+  const Eigen::Index t = frames.rows();
+  const auto scatter = [&](const auto& kernel, const std::vector<Eigen::Index>& columns) {
+    RowMap part(workspace.reserve(std::size_t(t) * columns.size(), kMixedSlot), t, Eigen::Index(columns.size()));
+    kernel.log_densities(frames, part, workspace);
+    for (Eigen::Index r = 0; r < t; ++r) {
+      const double* from = part.row(r).data();
+      double* to = out.row(r).data();
+      for (std::size_t i = 0; i < columns.size(); ++i) to[columns[i]] = from[i];
+    }
+  };
+  scatter(natural, natural_columns);
+  scatter(cholesky, cholesky_columns);
 }
 
 void Emissions::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {

@@ -133,6 +133,7 @@ NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const
     const Eigen::VectorXd mean = (means.col(k) - center_).cwiseProduct(inverse_scale_);
     const Eigen::VectorXd whitened = r * mean;
     max_precision_trace_ = std::max(max_precision_trace_, precision.trace());
+    precision_traces_.push_back(precision.trace());
     auto w = weights_.col(k);
     w(0) = -0.5 * (double(d) * kLog2Pi + 2.0 * l.diagonal().array().log().sum() + whitened.squaredNorm()) -
            log_jacobian;

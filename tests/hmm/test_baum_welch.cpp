@@ -277,6 +277,28 @@ TEST_CASE("wrongly sized outputs are refused in release builds too", "[hmm][emis
   CHECK_THROWS_WITH(e.log_densities(frames, narrow, w), Catch::Contains("the output is 7×3, expected 7×4"));
 }
 
+TEST_CASE("the density form is chosen per component: badly scaled components take the Cholesky form", "[hmm][emissions]") {
+  std::mt19937_64 rng(5);
+  GmmHmm model = test::random_model(8, 4, 6, CovarianceType::full, rng);  // K = 32 ≥ kNaturalFormMinComponents
+  REQUIRE(Emissions(model).form() == DensityForm::natural);
+  // Three components nearly collapsed (variances ~1e-9 of the others'): their precisions are far from unit scale.
+  for (int k : {3, 17, 30}) model.covariances[std::size_t(k)] *= 1e-9;
+  const Emissions automatic(model), cholesky(model, DensityForm::cholesky), natural(model, DensityForm::natural);
+  CHECK(automatic.form() == DensityForm::mixed);
+  CHECK(automatic.natural_components() == 29);
+  RowMatrix frames(50, 6);
+  for (Eigen::Index t = 0; t < frames.rows(); ++t) frames.row(t) = model.means.col(t % 32).transpose() + 0.3 * RowMatrix::Random(1, 6);
+  RowMatrix a(50, 32), c(50, 32), n(50, 32);
+  Workspace w;
+  automatic.log_joint(frames, a, w);
+  cholesky.log_joint(frames, c, w);
+  natural.log_joint(frames, n, w);
+  // The mixed form agrees with the Cholesky form in every column (so each component's column is in its
+  // place); the natural columns are the natural form's.
+  CHECK(((a - c).cwiseAbs().array() <= 1e-9 * (1.0 + c.cwiseAbs().array())).all());
+  CHECK(a.col(0).isApprox(n.col(0), 1e-12));
+}
+
 namespace {
 // P ranks in one process: each rank's thread contributes its blocks, a barrier later every rank reads all of them.
 class ThreadExchange {

@@ -13,9 +13,11 @@ namespace avmap::hmm {
 
 // Which full-covariance kernel evaluates the densities. automatic takes the
 // natural-parameter form (half the flops) when there are enough components
-// for its narrow GEMM to run well, and the precisions are close enough to
-// unit scale for it to be accurate; the Cholesky form otherwise.
-enum class DensityForm { automatic, cholesky, natural };
+// for its narrow GEMM to run well, for the components whose precisions are
+// close enough to unit scale for it to be accurate, and the Cholesky form for
+// the rest (mixed: both kernels, each on its components); the Cholesky form
+// for all when too few components qualify.
+enum class DensityForm { automatic, cholesky, natural, mixed };
 std::string_view to_string(DensityForm form) noexcept;
 DensityForm parse_density_form(std::string_view text, std::string_view who);
 
@@ -47,14 +49,25 @@ class Emissions {
   int components() const noexcept { return static_cast<int>(log_weights_.size()); }
   // The form actually used (never automatic; cholesky for diagonal models).
   DensityForm form() const noexcept { return form_; }
+  // Components in the natural form (all for natural, none for cholesky).
+  int natural_components() const noexcept { return natural_components_; }
 
  private:
   void build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form);
 
+  // The natural form for the well-conditioned components, the Cholesky form for the others.
+  struct Mixed {
+    kernels::NaturalGaussians natural;
+    kernels::CholeskyGaussians cholesky;
+    std::vector<Eigen::Index> natural_columns, cholesky_columns;
+    void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+  };
+
   int dim_ = 0;
   DensityForm form_ = DensityForm::cholesky;
+  int natural_components_ = 0;
   Eigen::RowVectorXd log_weights_;  // K, component-major
-  std::variant<std::monostate, kernels::CholeskyGaussians, kernels::NaturalGaussians, kernels::DiagonalGaussians> cache_;
+  std::variant<std::monostate, kernels::CholeskyGaussians, kernels::NaturalGaussians, kernels::DiagonalGaussians, Mixed> cache_;
 };
 
 }  // namespace avmap::hmm

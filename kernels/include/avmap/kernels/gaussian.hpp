@@ -69,6 +69,8 @@ class NaturalGaussians {
   // max_k trace(P'_k): how far from unit scale the precisions are after the
   // change of variables; large values cost accuracy (cancellation).
   double max_precision_trace() const noexcept { return max_precision_trace_; }
+  // trace(P'_k) of each component.
+  const std::vector<double>& precision_traces() const noexcept { return precision_traces_; }
   static int feature_count(int dim) noexcept { return 1 + dim + dim * (dim + 1) / 2; }
 
  private:
@@ -78,6 +80,7 @@ class NaturalGaussians {
   Eigen::VectorXd inverse_scale_;
   Eigen::MatrixXd weights_;  // (1 + d + d(d+1)/2) × K
   double max_precision_trace_ = 0.0;
+  std::vector<double> precision_traces_;
 };
 
 // Diagonal covariances: log N(x) = −½ Σ_i (log 2π σ²_i + (x_i − μ_i)²/σ²_i),

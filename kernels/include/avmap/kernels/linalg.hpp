@@ -29,7 +29,7 @@ auto exp_exact(const Eigen::DenseBase<Derived>& x) {
 // Caller-owned scratch memory (one per thread): a fixed set of slots, each
 // growing only, so that a kernel called in a loop allocates on its first call
 // at most. Slots 0–1 belong to the Gaussian kernels, 2–7 to forward-backward,
-// 8 and up to their callers.
+// 8–10 to their callers, 11 to hmm::Emissions (mixed density forms).
 class Workspace {
  public:
   static constexpr std::size_t kSlots = 12;
