@@ -10,7 +10,7 @@ PAPER = {
     (24, 4): {"rhmm": (2.7, 2.9), "lms": (2.0, 13), "hmmi_fine_tuning": (3.1, 9.2)},
     (48, 8): {"rhmm": (2.9, 2.9), "lms": (2.2, 14), "hmmi_fine_tuning": (5.8, 17.6)},
 }
-NAMES = {"rhmm": "R-HMM", "lms": "LMS-HMM", "hmmi_fine_tuning": "HMMI (fine-tuning only)"}
+NAMES = {"rhmm": "R-HMM", "lms": "LMS-HMM", "hmmi_fine_tuning": "HMMI (fine-tuning only)", "hmmi": "HMMI (whole: Viterbi, LMS start, EM)"}
 
 
 def main(path):
@@ -34,7 +34,7 @@ def main(path):
     print(f"Machine: {c.get('num_cpus')} CPUs at {c.get('mhz_per_cpu')} MHz, {c.get('date', '')}.\n")
     print("| method | N | M | avmap LDA-size (s) | paper LDA (s) | ratio | avmap LPC-size (s) | paper LPC (s) | ratio | HMMI iterations/sentence (LDA, LPC) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for method in ("rhmm", "lms", "hmmi_fine_tuning"):
+    for method in ("rhmm", "lms", "hmmi_fine_tuning", "hmmi"):
         for (n, m), paper in PAPER.items():
             lda, lpc = rows.get((method, n, m, 10)), rows.get((method, n, m, 36))
             if not lda or not lpc:
@@ -43,9 +43,19 @@ def main(path):
             its = ""
             if method == "hmmi_fine_tuning":
                 its = f"{lda['hmmi_iterations_per_sentence']:.1f}, {lpc['hmmi_iterations_per_sentence']:.1f}"
+            if method not in paper:  # the paper reports HMMI's fine-tuning alone
+                print(f"| {NAMES[method]} | {n} | {m} | {t_lda:.4f} | — | | {t_lpc:.4f} | — | | |")
+                continue
             p_lda, p_lpc = paper[method]
             print(f"| {NAMES[method]} | {n} | {m} | {t_lda:.4f} | {p_lda} | {p_lda / t_lda:.0f}× | {t_lpc:.4f} | {p_lpc} | "
                   f"{p_lpc / t_lpc:.0f}× | {its} |")
+    print()
+    print("Mappers are prepared once (`CrossModalHmm::prepare`, done by training and loading): the audio densities'")
+    print("factors, LMS-HMM's regressions and HMMI's joint form are not recomputed per sentence, HMMI's E-step")
+    print("takes the audio part of its densities from the audio marginal LMS-HMM's Viterbi pass evaluated (an EM")
+    print("iteration costs T·K·kv², not T·K·(D + kv)²), and the density form is chosen per component. Before")
+    print("these (results of 2026-12-13, same machine, N = 48, M = 8, LPC-sized): R-HMM 0.0910 s, LMS-HMM")
+    print("0.1762 s, HMMI fine-tuning 1.0221 s.")
 
 
 if __name__ == "__main__":
