@@ -288,6 +288,9 @@ struct HmmiCache {
   }
 };
 
+// R-HMM's observations: [v_t, Δv_t] of every sequence.
+SequenceSet delta_observations(const SequenceSet& visual);
+
 }  // namespace
 
 std::string_view to_string(MappingMethod method) noexcept {
@@ -322,6 +325,15 @@ RowMatrix with_deltas(ConstRowMatrixRef visual) {
   for (Eigen::Index t = 1; t < visual.rows(); ++t) out.row(t).tail(k) = visual.row(t) - visual.row(t - 1);
   return out;
 }
+
+namespace {
+SequenceSet delta_observations(const SequenceSet& visual) {
+  RowMatrix observations(visual.total_frames(), 2 * visual.dim());
+  for (Eigen::Index s = 0; s < visual.size(); ++s)
+    observations.middleRows(visual.offset(s), visual.length(s)) = with_deltas(visual.sequence(s));
+  return SequenceSet(std::move(observations), visual.lengths(), "train_mapper");
+}
+}  // namespace
 
 GmmHmm marginal(const GmmHmm& model, int first, int count) {
   if (first < 0 || count < 1 || first + count > model.dim)
@@ -536,6 +548,33 @@ std::vector<RowMatrix> CrossModalHmm::synthesize(const SequenceSet& audio_set, i
   return out;
 }
 
+GmmHmm train_visual_model(const SequenceSet& visual, const MapperOptions& options, const IterationCallback& on_iteration,
+                          TrainingReport* report) {
+  const SequenceSet visual_observations = delta_observations(visual);
+  GmmHmm model = initialize_model(visual_observations, options.states, options.mixtures, options.covariance, options.topology,
+                                  options.initialization);
+  TrainingReport run = train(model, visual_observations, options.training, on_iteration);
+  if (report) *report = std::move(run);
+  return model;
+}
+
+CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options, GmmHmm visual_model) {
+  check_pairs(audio, visual, "train_mapper");
+  if (options.method != MappingMethod::rhmm) fail("train_mapper: a trained visual HMM is for R-HMM, not {}", to_string(options.method));
+  if (visual_model.dim != 2 * visual.dim() || visual_model.states != options.states || visual_model.mixtures != options.mixtures)
+    fail("train_mapper: the visual HMM ({} states × {} mixtures, dimension {}) does not fit these options and data ({} × {}, {})",
+         visual_model.states, visual_model.mixtures, visual_model.dim, options.states, options.mixtures, 2 * visual.dim());
+  CrossModalHmm m;
+  m.method = options.method;
+  m.audio_dim = int(audio.dim());
+  m.visual_dim = int(visual.dim());
+  m.hmmi = options.hmmi;
+  m.visual = std::move(visual_model);
+  m.audio = remap(m.visual, delta_observations(visual), audio, options.training);
+  m.prepare();
+  return m;
+}
+
 CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
                            const IterationCallback& on_iteration, TrainingReport* report) {
   check_pairs(audio, visual, "train_mapper");
@@ -547,10 +586,7 @@ CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, 
   TrainingReport local;
   TrainingReport& run = report ? *report : local;
   if (options.method == MappingMethod::rhmm) {
-    RowMatrix observations(visual.total_frames(), 2 * visual.dim());
-    for (Eigen::Index s = 0; s < visual.size(); ++s)
-      observations.middleRows(visual.offset(s), visual.length(s)) = with_deltas(visual.sequence(s));
-    const SequenceSet visual_observations(std::move(observations), visual.lengths(), "train_mapper");
+    const SequenceSet visual_observations = delta_observations(visual);
     m.visual = initialize_model(visual_observations, options.states, options.mixtures, options.covariance,
                                 options.topology, options.initialization);
     run = train(m.visual, visual_observations, options.training, on_iteration);

@@ -80,8 +80,14 @@ AvModel train_av_model(const Dataset& train, const Corpus& corpus, const Dataset
   }
   m.audio_normalizer = features::Normalizer::fit(audio);
   for (auto& x : audio) x = m.audio_normalizer.apply(x);
-  m.mapper = hmm::train_mapper(hmm::SequenceSet::concatenate(audio, "train"), hmm::SequenceSet::concatenate(components, "train"),
-                               o.mapper, on_iteration, report);
+  const hmm::SequenceSet audio_set = hmm::SequenceSet::concatenate(audio, "train");
+  const hmm::SequenceSet visual_set = hmm::SequenceSet::concatenate(components, "train");
+  if (o.mapper.method == hmm::MappingMethod::rhmm && o.visual_model) {
+    hmm::TrainingReport local;
+    m.mapper = hmm::train_mapper(audio_set, visual_set, o.mapper, o.visual_model(visual_set, o.mapper, report ? report : &local));
+  } else {
+    m.mapper = hmm::train_mapper(audio_set, visual_set, o.mapper, on_iteration, report);
+  }
   return m;
 }
 

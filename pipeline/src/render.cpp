@@ -33,8 +33,11 @@ class Canvas {
   void segment(double ax, double ay, double bx, double by, double width, Rgb c, int cx0, int cy0, int cx1, int cy1) {
     if (!(std::isfinite(ax) && std::isfinite(ay) && std::isfinite(bx) && std::isfinite(by))) return;
     const double r = 0.5 * width;
-    const int x0 = std::max(cx0, int(std::floor(std::min(ax, bx) - r - 1))), x1 = std::min(cx1, int(std::ceil(std::max(ax, bx) + r + 1)));
-    const int y0 = std::max(cy0, int(std::floor(std::min(ay, by) - r - 1))), y1 = std::min(cy1, int(std::ceil(std::max(ay, by) + r + 1)));
+    // The bounding box clipped in floating point first: a point far off the canvas (a wild prediction)
+    // must not overflow the conversion to int.
+    const auto clip = [](double v, int lo, int hi) { return int(std::clamp(v, double(lo), double(hi))); };
+    const int x0 = clip(std::floor(std::min(ax, bx) - r - 1), cx0, cx1), x1 = clip(std::ceil(std::max(ax, bx) + r + 1), cx0, cx1);
+    const int y0 = clip(std::floor(std::min(ay, by) - r - 1), cy0, cy1), y1 = clip(std::ceil(std::max(ay, by) + r + 1), cy0, cy1);
     const double dx = bx - ax, dy = by - ay, length2 = dx * dx + dy * dy;
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
@@ -205,7 +208,8 @@ LipRenderer::LipRenderer(RenderScene scene, int width, int height, std::string_v
     : scene_(std::move(scene)), lips_(lip_geometry(scene_.layout, where)), width_(width), height_(height) {
   if (width < 160 || height < 160 || width > 8192 || height > 8192) fail("{}: frame size {}×{} out of range", where, width, height);
   if (scene_.tracks.empty()) fail("{}: nothing to draw", where);
-  if (!(scene_.frame_rate > 0.0)) fail("{}: frame rate {} is not positive", where, scene_.frame_rate);
+  if (!(scene_.frame_rate > 0.0 && scene_.frame_rate <= 1000.0)) fail("{}: frame rate {} out of range", where, scene_.frame_rate);
+  if (!(scene_.trace_seconds > 0.0 && scene_.trace_seconds <= 3600.0)) fail("{}: trace window {} s out of range", where, scene_.trace_seconds);
   frames_ = scene_.tracks.front().positions.rows();
   const auto channels = Eigen::Index(scene_.layout.channels.size()), articulators = Eigen::Index(scene_.layout.articulators.size());
   for (const auto& t : scene_.tracks) {

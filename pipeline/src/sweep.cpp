@@ -13,6 +13,8 @@
 
 #include <algorithm>
 #include <deque>
+#include <future>
+#include <map>
 #include <thread>
 #include <atomic>
 #include <cmath>
@@ -212,9 +214,56 @@ struct Streams {
   std::vector<Dataset> eval;
 };
 
+// R-HMM's visual HMMs, each trained once per (speaker selection, N, M, covariance, seed) and shared by the
+// groups that differ only in their audio features or context: the visual PCA sequences it is trained on
+// come from the speaker's training split alone (loaded once), so the model is the same. A group that
+// needs one another group is training waits for it.
+class VisualModels {
+ public:
+  hmm::GmmHmm get(const std::string& key, const hmm::SequenceSet& visual, const hmm::MapperOptions& options, hmm::TrainingReport* report) {
+    std::promise<Entry> promise;
+    std::shared_future<Entry> future;
+    bool mine = false;
+    {
+      const std::lock_guard lock(mutex_);
+      auto it = entries_.find(key);
+      if (it == entries_.end()) {
+        future = promise.get_future().share();
+        entries_.emplace(key, future);
+        mine = true;
+      } else {
+        future = it->second;
+      }
+    }
+    if (mine) {
+      try {
+        Entry e;
+        e.model = hmm::train_visual_model(visual, options, {}, &e.report);
+        ++trained_;
+        promise.set_value(std::move(e));
+      } catch (...) {
+        promise.set_exception(std::current_exception());
+      }
+    }
+    const Entry& e = future.get();  // rethrows the training's error for every group that shares it
+    if (report) *report = e.report;
+    return e.model;
+  }
+  int trained() const noexcept { return trained_.load(); }
+
+ private:
+  struct Entry {
+    hmm::GmmHmm model;
+    hmm::TrainingReport report;
+  };
+  std::mutex mutex_;
+  std::map<std::string, std::shared_future<Entry>> entries_;
+  std::atomic<int> trained_{0};
+};
+
 // Trains one group's model and scores it with each of the group's methods.
 std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Streams& s, const Corpus& corpus, const DatasetOptions& d,
-                                const SweepOptions& options) {
+                                const SweepOptions& options, VisualModels& visual_models) {
   const SweepConfig& first = group.front();
   AvModelOptions o = options.model;
   o.features = first.features;
@@ -226,6 +275,13 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Str
   o.mapper.initialization.seed = first.seed;
   o.mapper.training.threads = 0;
   o.mapper.training.exchange = nullptr;  // every configuration is trained by one process
+  if (first.method == hmm::MappingMethod::rhmm) {
+    const std::string key = fmt::format("{}|N={}|M={}|cov={}|seed={}", first.speaker, first.states, first.mixtures,
+                                        hmm::to_string(first.covariance), first.seed);
+    o.visual_model = [&visual_models, key](const hmm::SequenceSet& visual, const hmm::MapperOptions& mapper, hmm::TrainingReport* report) {
+      return visual_models.get(key, visual, mapper, report);
+    };
+  }
   hmm::TrainingReport training;
   const auto start = std::chrono::steady_clock::now();
   AvModel model = train_av_model(s.train, corpus, d, o, {}, &training);
@@ -360,11 +416,12 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
     progress.cost_total += c;
   }
   std::stable_sort(order.begin(), order.end(), [&](auto* a, auto* b) { return cost[a] > cost[b]; });
+  VisualModels visual_models;
   auto compute = [&](std::size_t g) {
     Outcome out;
     out.group = g;
     try {
-      out.rows = run_group(*order[g], data.at(order[g]->front().speaker), corpus, d, options);
+      out.rows = run_group(*order[g], data.at(order[g]->front().speaker), corpus, d, options, visual_models);
     } catch (const std::exception& e) {
       out.error = e.what();
     }
@@ -372,6 +429,7 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
   };
   auto report = [&](const Outcome& out) {  // serialised by the callers
     progress.cost_done += cost.at(order[out.group]);
+    progress.visual_models_trained = visual_models.trained();
     if (!out.error.empty()) {
       for (const auto& c : *order[out.group])
         if (callbacks.on_error) callbacks.on_error(c, out.error, progress);

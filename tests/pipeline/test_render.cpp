@@ -122,4 +122,12 @@ TEST_CASE("the renderer refuses tracks that do not fit the layout or each other"
   CHECK_THROWS_WITH(LipRenderer(scene, 640, 480, "m.npz"), Catch::Contains("11 channels"));
   scene.tracks.front().positions = RowMatrix::Constant(10, 12, std::nan(""));
   CHECK_THROWS_WITH(LipRenderer(scene, 640, 480, "m.npz"), Catch::Contains("not finite"));
+  // Wild but finite values (a diverged prediction) draw without overflowing anything.
+  scene.tracks.front().positions = RowMatrix::Zero(10, 12);
+  scene.tracks.front().positions(4, 2) = 1e300;
+  scene.tracks.front().positions(5, 5) = -1e12;
+  scene.tracks.front().articulators = RowMatrix::Constant(10, 2, 1e200);
+  const LipRenderer wild(scene, 640, 480, "m.npz");
+  std::vector<std::uint8_t> rgb;
+  for (Eigen::Index t = 0; t < 10; ++t) CHECK_NOTHROW(wild.draw(t, rgb));
 }

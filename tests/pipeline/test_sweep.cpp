@@ -2,10 +2,12 @@
 
 #include "avmap/io/files.hpp"
 #include "test_support.hpp"
+#include "tiny_corpus.hpp"
 
 #include <catch2/catch.hpp>
 
 #include <filesystem>
+#include <map>
 
 using namespace avmap;
 using namespace avmap::pipeline;
@@ -121,4 +123,50 @@ TEST_CASE("a failed configuration's row: empty results and the error, retried by
   CHECK_FALSE(upgraded);
   REQUIRE(again.size() == 1);
   CHECK(sweep_row_failed(again.begin()->second));
+}
+
+TEST_CASE("R-HMM's visual HMM is trained once for the feature sets and contexts it serves, with the rows it would have alone", "[pipeline][sweep]") {
+  const Corpus corpus = load_manifest(test::make_tiny_corpus(test::temp_dir("sweep_visual") / "corpus", 8));
+  SweepGrid g;
+  g.speakers = {"A+B"};
+  g.methods = {hmm::MappingMethod::rhmm};
+  g.features = {"lpc", "mfcc"};
+  g.contexts = {true, false};
+  g.states = {3};
+  g.mixtures = {1};
+  g.covariances = {hmm::CovarianceType::full};
+  g.seeds = {0, 1};
+  SweepOptions o;
+  o.eval_splits = {"test"};
+  o.model.pca_components = 2;
+  o.model.mapper.training.max_iterations = 8;
+  o.threads = 2;
+  const auto run = [&](const std::vector<SweepConfig>& configs, int* trained) {
+    std::map<std::string, SweepRow> rows;
+    SweepCallbacks c;
+    c.on_row = [&](const SweepRow& row, const SweepProgress& p) {
+      rows[row.config.key()] = row;
+      *trained = p.visual_models_trained;
+    };
+    c.on_error = [](const SweepConfig& config, const std::string& error, const SweepProgress&) { FAIL(config.key() << ": " << error); };
+    run_sweep(corpus, configs, {}, o, c);
+    return rows;
+  };
+  int trained = 0;
+  const auto all = run(g.expand(), &trained);
+  REQUIRE(all.size() == 8);
+  CHECK(trained == 2);  // one per seed, not one per (features, context, seed)
+  // Each configuration alone trains its own and gets the same row.
+  for (const auto& config : g.expand()) {
+    int alone_trained = 0;
+    const auto alone = run({config}, &alone_trained);
+    CHECK(alone_trained == 1);
+    const SweepRow& shared = all.at(config.key());
+    const SweepRow& own = alone.at(config.key());
+    CHECK(shared.iterations == own.iterations);
+    CHECK(shared.log_likelihood == own.log_likelihood);
+    REQUIRE(shared.splits.size() == own.splits.size());
+    CHECK(shared.splits[0].cc == own.splits[0].cc);
+    CHECK(shared.splits[0].nmse == own.splits[0].nmse);
+  }
 }

@@ -104,6 +104,15 @@ void check_pairs(const SequenceSet& audio, const SequenceSet& visual, std::strin
 CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
                            const IterationCallback& on_iteration = {}, TrainingReport* report = nullptr);
 
+// R-HMM's visual HMM on [v, Δv] (what train_mapper trains first for R-HMM):
+// the same model train_mapper would train from these sequences and options.
+GmmHmm train_visual_model(const SequenceSet& visual, const MapperOptions& options, const IterationCallback& on_iteration = {},
+                          TrainingReport* report = nullptr);
+// An R-HMM mapper from a visual HMM already trained by train_visual_model on
+// the same visual sequences and options (a sweep over audio feature sets
+// trains it once): only the remapping (eq. 2) is done here.
+CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options, GmmHmm visual_model);
+
 // Validates a mapper (shapes of its HMMs against its dimensions).
 void validate(const CrossModalHmm& mapper, std::string_view who);
 

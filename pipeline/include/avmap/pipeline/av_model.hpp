@@ -40,6 +40,12 @@ struct AvModelOptions {
   int lda_codewords = 32;
   int pca_components = 4;
   hmm::MapperOptions mapper;
+  // R-HMM: where the visual HMM comes from when the caller has it or shares it (a sweep over feature
+  // sets trains it once per training set, N, M, covariance and seed); given the training set's visual
+  // PCA sequences and the mapper options, it returns the HMM train_visual_model would train and fills the
+  // report. Empty: trained here.
+  std::function<hmm::GmmHmm(const hmm::SequenceSet& visual, const hmm::MapperOptions& options, hmm::TrainingReport* report)>
+      visual_model;
 };
 
 struct AvModel {

@@ -71,6 +71,7 @@ double training_cost(const SweepConfig& config, Eigen::Index frames, const Front
 struct SweepProgress {
   double cost_done = 0.0;   // of the configurations reported so far (rows and failures)
   double cost_total = 0.0;  // of every configuration this run does
+  int visual_models_trained = 0;  // R-HMM visual HMMs this process has trained so far (one per speaker, N, M, cov, seed)
 };
 
 struct SweepRow {
