@@ -91,16 +91,14 @@ struct LmsRegression {
 // last two terms is computed once per sentence, so an EM iteration costs T·K·kv², not T·K·(D + kv)².
 struct HmmiCache {
   int audio_dim = 0, visual_dim = 0, components = 0, mixtures = 1;
-  RowMatrix precision_vv;        // K × kv², row k = vec(P^vv_k) (row-major)
   // The products of an iteration, over the kv(kv+1)/2 distinct entries of the symmetric P^vv_k (packed: i ≤ j):
   Eigen::MatrixXd e_weights;     // (packed + kv) × K: −½ P^vv_ii, −P^vv_ij (i < j); P^vv_k μ^v_k
   RowMatrix m_weights;           // K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k + P^va_k μ^a_k
-  Eigen::MatrixXd constant;      // kv × K: P^vv_k μ^v_k + P^va_k μ^a_k
   Eigen::MatrixXd stacked_va;    // D × (K·kv): block k = (P^va_k)ᵀ
   Eigen::RowVectorXd va_means;   // K·kv: block k = (P^va_k μ^a_k)ᵀ
   Eigen::MatrixXd visual_means;  // kv × K
-  Eigen::MatrixXd weighted_visual_means;  // kv × K: P^vv_k μ^v_k
-  Eigen::RowVectorXd marginal_correction;  // K: ½ log(|U^aa_k| |U^vv_k| / |U_k|) − ½ kv log 2π − ½ log|U^vv_k|
+  // K: ½ log(|U^aa_k| |U^vv_k| / |U_k|) − ½ kv log 2π − ½ log|U^vv_k| − ½ μ^v_kᵀ P^vv_k μ^v_k (sentence's base)
+  Eigen::RowVectorXd base_constant;
   RowMatrix inverse_vv;          // K × kv²: (P^vv_k)⁻¹ (row-major)
   Emissions audio_marginal;      // log c_k + log N(a; μ^a_k, U^aa_k)
   Chain chain;
@@ -109,14 +107,11 @@ struct HmmiCache {
       : audio_dim(d), visual_dim(joint.dim - d), components(joint.components()), mixtures(joint.mixtures),
         audio_marginal(marginal(joint, 0, d), DensityForm::automatic, "HMMI: audio model"), chain(make_chain(joint)) {
     const int kv = visual_dim;
-    precision_vv.resize(components, kv * kv);
     inverse_vv.resize(components, kv * kv);
-    constant.resize(kv, components);
     stacked_va.resize(d, Eigen::Index(components) * kv);
     va_means.resize(Eigen::Index(components) * kv);
     visual_means = joint.means.bottomRows(kv);
-    marginal_correction.resize(components);
-    weighted_visual_means.resize(kv, components);
+    base_constant.resize(components);
     e_weights.resize(packed() + kv, components);
     m_weights.resize(components, packed() + kv);
     const auto log_det = [](const Eigen::LLT<Eigen::MatrixXd>& llt) { return 2.0 * llt.matrixLLT().diagonal().array().log().sum(); };
@@ -126,14 +121,11 @@ struct HmmiCache {
       const Eigen::MatrixXd p = whole.solve(Eigen::MatrixXd::Identity(joint.dim, joint.dim));
       const Eigen::MatrixXd pvv = 0.5 * (p.bottomRightCorner(kv, kv) + p.bottomRightCorner(kv, kv).transpose());
       const Eigen::MatrixXd pva = p.bottomLeftCorner(kv, d);
-      const RowMatrix pvv_rows = pvv;
-      precision_vv.row(k) = Eigen::Map<const Eigen::RowVectorXd>(pvv_rows.data(), kv * kv);
       const Eigen::MatrixXd inverse = kernels::cholesky(pvv, fmt::format("HMMI: visual precision of component {}", k))
                                           .solve(Eigen::MatrixXd::Identity(kv, kv));
       const RowMatrix inverse_rows = 0.5 * (inverse + inverse.transpose());
       inverse_vv.row(k) = Eigen::Map<const Eigen::RowVectorXd>(inverse_rows.data(), kv * kv);
-      constant.col(k) = pvv * joint.means.col(k).tail(kv) + pva * joint.means.col(k).head(d);
-      weighted_visual_means.col(k) = pvv * joint.means.col(k).tail(kv);
+      const Eigen::VectorXd weighted_visual_mean = pvv * joint.means.col(k).tail(kv);  // P^vv_k μ^v_k
       stacked_va.middleCols(Eigen::Index(k) * kv, kv) = pva.transpose();
       va_means.segment(Eigen::Index(k) * kv, kv) = (pva * joint.means.col(k).head(d)).transpose();
       for (int i = 0, at = 0; i < kv; ++i)
@@ -141,17 +133,18 @@ struct HmmiCache {
           e_weights(at, k) = (i == j ? -0.5 : -1.0) * pvv(i, j);
           m_weights(k, at) = pvv(i, j);
         }
-      e_weights.col(k).tail(kv) = weighted_visual_means.col(k);
-      m_weights.row(k).tail(kv) = constant.col(k).transpose();
+      e_weights.col(k).tail(kv) = weighted_visual_mean;
+      m_weights.row(k).tail(kv) = (weighted_visual_mean + pva * joint.means.col(k).head(d)).transpose();
       const double aa = log_det(kernels::cholesky(u.topLeftCorner(d, d), fmt::format("HMMI: audio covariance of component {}", k)));
       const double vv = log_det(kernels::cholesky(u.bottomRightCorner(kv, kv), fmt::format("HMMI: visual covariance of component {}", k)));
-      marginal_correction(k) = 0.5 * (aa + vv - log_det(whole)) - 0.5 * kv * std::log(2.0 * std::numbers::pi) - 0.5 * vv;
+      base_constant(k) = 0.5 * (aa + vv - log_det(whole)) - 0.5 * kv * std::log(2.0 * std::numbers::pi) - 0.5 * vv -
+                         0.5 * joint.means.col(k).tail(kv).dot(weighted_visual_mean);
     }
   }
 
   // The parts of one sentence's log-joints that do not change with v̂ (T×K): expanding
   // yᵀ P^vv y = vᵀP^vv v − 2 vᵀP^vv μ^v + μ^vᵀP^vv μ^v and cᵀ y = cᵀ v − cᵀ μ^v,
-  //   base = [audio marginal's log-joint] + marginal_correction_k − ½ cᵀ (P^vv_k)⁻¹ c + cᵀ μ^v_k − ½ μ^v_kᵀ P^vv_k μ^v_k;
+  //   base = [audio marginal's log-joint] + base_constant_k − ½ cᵀ (P^vv_k)⁻¹ c + cᵀ μ^v_k;
   // `cross` = c = P^va_k (a_t − μ^a_k) (T × K·kv) and `projected` = P^va_k a_t (the M-step's).
   // `projected` and `cross` are column-major, so that the per-component sums of an iteration run along
   // the frames.
@@ -169,19 +162,16 @@ struct HmmiCache {
     }
     s.projected.noalias() = audio * stacked_va;
     s.cross = s.projected.rowwise() - va_means;
-    Eigen::MatrixXd extra(audio.rows(), components);  // −½ cᵀ (P^vv)⁻¹ c + cᵀ μ^v − ½ μ^vᵀ P^vv μ^v + correction
+    Eigen::MatrixXd extra(audio.rows(), components);  // −½ cᵀ (P^vv)⁻¹ c + cᵀ μ^v + base_constant
     for (int k = 0; k < components; ++k) {
       const auto c = s.cross.middleCols(Eigen::Index(k) * kv, kv);
       const Eigen::Map<const RowMatrix> inverse(inverse_vv.row(k).data(), kv, kv);
-      const double constant_part = marginal_correction(k) - 0.5 * visual_means.col(k).dot(precision_vv_of(k) * visual_means.col(k));
-      extra.col(k) = (-0.5 * (c * inverse).cwiseProduct(c).rowwise().sum() + c * visual_means.col(k)).array() + constant_part;
+      extra.col(k) = (-0.5 * (c * inverse).cwiseProduct(c).rowwise().sum() + c * visual_means.col(k)).array() + base_constant(k);
     }
     s.base = std::move(marginal_log_joint);
     s.base += extra;
     return s;
   }
-
-  Eigen::Map<const RowMatrix> precision_vv_of(int k) const { return {precision_vv.row(k).data(), visual_dim, visual_dim}; }
 
   int packed() const noexcept { return visual_dim * (visual_dim + 1) / 2; }
 
@@ -210,7 +200,6 @@ struct HmmiCache {
     out -= cross_term;
   }
 
-  // E-step: component posteriors γ (T×K) of [a; v̂] and log p(a, v̂ | λ).
   // Buffers of one refine, kept across its iterations.
   struct Scratch {
     Workspace workspace;
@@ -219,6 +208,7 @@ struct HmmiCache {
     Eigen::LLT<Eigen::MatrixXd> llt;
   };
 
+  // E-step: component posteriors γ (T×K) of [a; v̂] and log p(a, v̂ | λ).
   double e_step(const Sentence& s, const RowMatrix& visual, RowMatrix& gamma, Scratch& w) const {
     log_joint(s, visual, gamma);
     w.states.resize(visual.rows(), chain.states);
@@ -548,14 +538,43 @@ std::vector<RowMatrix> CrossModalHmm::synthesize(const SequenceSet& audio_set, i
   return out;
 }
 
-GmmHmm train_visual_model(const SequenceSet& visual, const MapperOptions& options, const IterationCallback& on_iteration,
-                          TrainingReport* report) {
-  const SequenceSet visual_observations = delta_observations(visual);
+namespace {
+
+// What every train_mapper fills before training: method, dimensions, HMMI options.
+CrossModalHmm untrained_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options) {
+  CrossModalHmm m;
+  m.method = options.method;
+  m.audio_dim = int(audio.dim());
+  m.visual_dim = int(visual.dim());
+  m.hmmi = options.hmmi;
+  return m;
+}
+
+// R-HMM's visual HMM on its [v, Δv] observations.
+GmmHmm train_on_deltas(const SequenceSet& visual_observations, const MapperOptions& options, const IterationCallback& on_iteration,
+                       TrainingReport* report) {
   GmmHmm model = initialize_model(visual_observations, options.states, options.mixtures, options.covariance, options.topology,
                                   options.initialization);
   TrainingReport run = train(model, visual_observations, options.training, on_iteration);
   if (report) *report = std::move(run);
   return model;
+}
+
+// An R-HMM mapper from its visual HMM: the remapping (eq. 2) and the synthesis cache.
+CrossModalHmm remapped_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options, GmmHmm visual_model,
+                              const SequenceSet& visual_observations) {
+  CrossModalHmm m = untrained_mapper(audio, visual, options);
+  m.visual = std::move(visual_model);
+  m.audio = remap(m.visual, visual_observations, audio, options.training);
+  m.prepare();
+  return m;
+}
+
+}  // namespace
+
+GmmHmm train_visual_model(const SequenceSet& visual, const MapperOptions& options, const IterationCallback& on_iteration,
+                          TrainingReport* report) {
+  return train_on_deltas(delta_observations(visual), options, on_iteration, report);
 }
 
 CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options, GmmHmm visual_model) {
@@ -564,42 +583,25 @@ CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, 
   if (visual_model.dim != 2 * visual.dim() || visual_model.states != options.states || visual_model.mixtures != options.mixtures)
     fail("train_mapper: the visual HMM ({} states × {} mixtures, dimension {}) does not fit these options and data ({} × {}, {})",
          visual_model.states, visual_model.mixtures, visual_model.dim, options.states, options.mixtures, 2 * visual.dim());
-  CrossModalHmm m;
-  m.method = options.method;
-  m.audio_dim = int(audio.dim());
-  m.visual_dim = int(visual.dim());
-  m.hmmi = options.hmmi;
-  m.visual = std::move(visual_model);
-  m.audio = remap(m.visual, delta_observations(visual), audio, options.training);
-  m.prepare();
-  return m;
+  return remapped_mapper(audio, visual, options, std::move(visual_model), delta_observations(visual));
 }
 
 CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
                            const IterationCallback& on_iteration, TrainingReport* report) {
   check_pairs(audio, visual, "train_mapper");
-  CrossModalHmm m;
-  m.method = options.method;
-  m.audio_dim = int(audio.dim());
-  m.visual_dim = int(visual.dim());
-  m.hmmi = options.hmmi;
-  TrainingReport local;
-  TrainingReport& run = report ? *report : local;
   if (options.method == MappingMethod::rhmm) {
     const SequenceSet visual_observations = delta_observations(visual);
-    m.visual = initialize_model(visual_observations, options.states, options.mixtures, options.covariance,
-                                options.topology, options.initialization);
-    run = train(m.visual, visual_observations, options.training, on_iteration);
-    m.audio = remap(m.visual, visual_observations, audio, options.training);
-  } else {
-    RowMatrix frames(audio.total_frames(), audio.dim() + visual.dim());
-    frames << audio.frames(), visual.frames();
-    const SequenceSet joint_set(std::move(frames), audio.lengths(), "train_mapper");
-    m.joint = initialize_model(joint_set, options.states, options.mixtures, options.covariance, options.topology,
-                               options.initialization);
-    run = train(m.joint, joint_set, options.training, on_iteration);
-    m.audio = marginal(m.joint, 0, m.audio_dim);
+    return remapped_mapper(audio, visual, options, train_on_deltas(visual_observations, options, on_iteration, report),
+                           visual_observations);
   }
+  CrossModalHmm m = untrained_mapper(audio, visual, options);
+  RowMatrix frames(audio.total_frames(), audio.dim() + visual.dim());
+  frames << audio.frames(), visual.frames();
+  const SequenceSet joint_set(std::move(frames), audio.lengths(), "train_mapper");
+  m.joint = initialize_model(joint_set, options.states, options.mixtures, options.covariance, options.topology, options.initialization);
+  TrainingReport run = train(m.joint, joint_set, options.training, on_iteration);
+  if (report) *report = std::move(run);
+  m.audio = marginal(m.joint, 0, m.audio_dim);
   m.prepare();
   return m;
 }
