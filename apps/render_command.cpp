@@ -60,7 +60,7 @@ void run_render(const RenderOptions& o, const Output& output) {
   if (format == io::VideoFormat::png && (o.frames < 1 || o.frames > 100)) fail("render: --frames takes 1 to 100, got {}", o.frames);
   if (!(o.trace_seconds > 0.0 && o.trace_seconds <= 60.0)) fail("render: --trace-seconds takes (0, 60], got {}", o.trace_seconds);
   if (o.width % 2 || o.height % 2) fail("render: --size must be even (H.264), got {}x{}", o.width, o.height);
-  if (!io::find_program("ffmpeg")) fail("render: ffmpeg was not found on PATH (Debian: apt-get install ffmpeg; scripts/install-deps.sh installs it)");
+  io::ffmpeg_program(who);  // before any model is loaded or any audio synthesised
 
   const pipeline::AvModel model = pipeline::load_av_model(o.model);
   const double rate = model.front_end.audio.framing.frame_rate;
@@ -173,7 +173,7 @@ void run_render(const RenderOptions& o, const Output& output) {
   const double seconds = double(frames) / rate;
   if (output.json)
     print_json({{"output", o.out}, {"utterance", id}, {"frames", which.size()}, {"seconds", seconds}, {"frame_rate", rate},
-                {"tracks", renderer.frames() > 0 ? 1 + int(motion.has_value()) + int(overlays.size()) : 0}, {"audio", bool(wav)}});
+                {"tracks", 1 + int(motion.has_value()) + int(overlays.size())}, {"audio", bool(wav)}});
   else if (!output.quiet)
     print_line(format == io::VideoFormat::png
                    ? fmt::format("render: {} frames of {} ({:.2f} s) on a contact sheet in {}", which.size(), id, seconds, o.out)

@@ -34,6 +34,11 @@ std::optional<std::filesystem::path> find_program(std::string_view name) {
   return std::nullopt;
 }
 
+std::filesystem::path ffmpeg_program(std::string_view who) {
+  if (auto found = find_program("ffmpeg")) return *found;
+  fail("{}: ffmpeg was not found on PATH (Debian: apt-get install ffmpeg; scripts/install-deps.sh installs it)", who);
+}
+
 void write_wav(const std::filesystem::path& path, const Audio& audio) {
   if (!(audio.sample_rate > 0.0) || audio.sample_rate > 1e7) fail("{}: cannot write audio at {} Hz", path.string(), audio.sample_rate);
   SF_INFO info{};
@@ -105,10 +110,9 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& 
   if (options.format == VideoFormat::mp4 && (options.width % 2 || options.height % 2))
     fail("{}: an mp4 needs even sizes, got {}×{}", path.string(), options.width, options.height);
   if (!(options.frame_rate > 0.0 && options.frame_rate <= 1000.0)) fail("{}: frame rate {} out of range", path.string(), options.frame_rate);
-  const auto ffmpeg = find_program("ffmpeg");
-  if (!ffmpeg) fail("{}: ffmpeg was not found on PATH (Debian: apt-get install ffmpeg; scripts/install-deps.sh installs it)", path.string());
+  const std::filesystem::path ffmpeg = ffmpeg_program(path.string());
   log_ = path.parent_path() / (path.filename().string() + ".ffmpeg-log");
-  const std::vector<std::string> args = ffmpeg_arguments(*ffmpeg, path, options);
+  const std::vector<std::string> args = ffmpeg_arguments(ffmpeg, path, options);
   std::vector<char*> argv;
   for (const auto& s : args) argv.push_back(const_cast<char*>(s.c_str()));
   argv.push_back(nullptr);
@@ -127,14 +131,14 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& 
   posix_spawn_file_actions_adddup2(&actions, log, 1);
   posix_spawn_file_actions_adddup2(&actions, log, 2);
   pid_t pid = -1;
-  const int rc = ::posix_spawn(&pid, ffmpeg->c_str(), &actions, nullptr, argv.data(), environ);
+  const int rc = ::posix_spawn(&pid, ffmpeg.c_str(), &actions, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
   ::close(fds[0]);
   ::close(log);
   if (rc != 0) {
     ::close(fds[1]);
     std::filesystem::remove(log_);
-    fail("{}: cannot start {}: {}", path.string(), ffmpeg->string(), std::strerror(rc));
+    fail("{}: cannot start {}: {}", path.string(), ffmpeg.string(), std::strerror(rc));
   }
   pid_ = pid;
   input_ = fds[1];

@@ -294,19 +294,17 @@ void LipRenderer::draw(Eigen::Index t, std::vector<std::uint8_t>& rgb) const {
   // Traces: a window of trace_seconds centred on the cursor, one strip per articulator.
   const auto articulators = Eigen::Index(scene_.layout.articulators.size());
   if (articulators == 0) return;
-  const int y0 = views_bottom_ + 4, strip = (height_ - 4 - y0) / int(articulators);
-  const double seconds_per_px = scene_.trace_seconds / width_, now = double(t) / scene_.frame_rate;
+  const double seconds_per_px = scene_.trace_seconds / width_, first = double(t) / scene_.frame_rate - 0.5 * scene_.trace_seconds;
+  const Eigen::Index f0 = std::max<Eigen::Index>(0, Eigen::Index(std::floor(first * scene_.frame_rate))),
+                     f1 = std::min<Eigen::Index>(frames_ - 1, Eigen::Index(std::ceil((first + scene_.trace_seconds) * scene_.frame_rate)));
   for (Eigen::Index k = 0; k < articulators; ++k) {
-    const int s0 = y0 + int(k) * strip + 2, s1 = y0 + int(k + 1) * strip - 2;
+    const auto [s0, s1] = strip_bounds(k);
     canvas.fill(4, s0, width_ - 4, s1, kPanel);
     const auto [lo, hi] = trace_ranges_[std::size_t(k)];
     const auto y_of = [&, lo = lo, hi = hi](double value) { return s1 - 4 - (value - lo) / (hi - lo) * (s1 - s0 - 8); };
     canvas.segment(4, y_of(0.5 * (lo + hi)), width_ - 4, y_of(0.5 * (lo + hi)), 1.0, kGrid, 4, s0, width_ - 4, s1);
     for (std::size_t i = scene_.tracks.size(); i-- > 0;) {
       const RenderTrack& track = scene_.tracks[i];
-      const double first = now - 0.5 * scene_.trace_seconds;
-      const Eigen::Index f0 = std::max<Eigen::Index>(0, Eigen::Index(std::floor(first * scene_.frame_rate))),
-                         f1 = std::min<Eigen::Index>(frames_ - 1, Eigen::Index(std::ceil((first + scene_.trace_seconds) * scene_.frame_rate)));
       for (Eigen::Index f = f0 + 1; f <= f1; ++f) {
         const double xa = (double(f - 1) / scene_.frame_rate - first) / seconds_per_px, xb = (double(f) / scene_.frame_rate - first) / seconds_per_px;
         canvas.segment(xa, y_of(track.articulators(f - 1, k)), xb, y_of(track.articulators(f, k)), 2.0, track.colour, 4, s0, width_ - 4, s1);
@@ -314,6 +312,11 @@ void LipRenderer::draw(Eigen::Index t, std::vector<std::uint8_t>& rgb) const {
     }
     canvas.segment(0.5 * width_, s0, 0.5 * width_, s1, 1.5, kCursor, 4, s0, width_ - 4, s1);
   }
+}
+
+std::pair<int, int> LipRenderer::strip_bounds(Eigen::Index k) const {
+  const int y0 = views_bottom_ + 4, strip = (height_ - 4 - y0) / int(scene_.layout.articulators.size());
+  return {y0 + int(k) * strip + 2, y0 + int(k + 1) * strip - 2};
 }
 
 std::string LipRenderer::text_filters(const std::string& font) const {
@@ -327,14 +330,10 @@ std::string LipRenderer::text_filters(const std::string& font) const {
   for (std::size_t i = 0; i < scene_.tracks.size(); ++i)
     parts.push_back(drawtext(font, scene_.tracks[i].label, split() + 12, views_bottom_ - 12 - int(scene_.tracks.size() - i) * (small + 6),
                              small, scene_.tracks[i].colour));
-  const auto articulators = int(scene_.layout.articulators.size());
-  if (articulators > 0) {
-    const int y0 = views_bottom_ + 4, strip = (height_ - 4 - y0) / articulators;
-    for (int k = 0; k < articulators; ++k) {
-      const auto [lo, hi] = trace_ranges_[std::size_t(k)];
-      parts.push_back(drawtext(font, fmt::format("{} (mm, {:.0f} to {:.0f})", scene_.layout.articulators[std::size_t(k)].name, lo, hi), 12,
-                               y0 + k * strip + 6, small, {200, 200, 205}));
-    }
+  for (std::size_t k = 0; k < scene_.layout.articulators.size(); ++k) {
+    const auto [lo, hi] = trace_ranges_[k];
+    parts.push_back(drawtext(font, fmt::format("{} (mm, {:.0f} to {:.0f})", scene_.layout.articulators[k].name, lo, hi), 12,
+                             strip_bounds(Eigen::Index(k)).first + 4, small, {200, 200, 205}));
   }
   return fmt::format("{}", fmt::join(parts, ","));
 }

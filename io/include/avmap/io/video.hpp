@@ -17,6 +17,8 @@ namespace avmap::io {
 
 // `name` on $PATH (the first executable match), or nothing.
 std::optional<std::filesystem::path> find_program(std::string_view name);
+// ffmpeg on $PATH; throws avmap::Error naming `who` (and how to install it) when there is none.
+std::filesystem::path ffmpeg_program(std::string_view who);
 
 // 16-bit PCM WAV (libsndfile); throws avmap::Error naming the file.
 void write_wav(const std::filesystem::path& path, const Audio& audio);

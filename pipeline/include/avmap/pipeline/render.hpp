@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace avmap::pipeline {
@@ -82,6 +83,8 @@ class LipRenderer {
     double centre_h, centre_v, scale;  // mm → px
   };
   void fit_view(View& v) const;
+  // Rows [first, second) of articulator k's trace strip.
+  std::pair<int, int> strip_bounds(Eigen::Index k) const;
 
   RenderScene scene_;
   LipGeometry lips_;
