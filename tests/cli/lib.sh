@@ -24,3 +24,9 @@ require_data() {
     exit 77
   fi
 }
+# The start of a corpus test: skipped as above without the corpora, then a fresh, empty work folder
+# as the current one.
+enter_corpus_work() {  # DATA_DIR WORK_DIR
+  require_data "$1"
+  rm -rf "$2" && mkdir -p "$2" && cd "$2" || exit 1
+}

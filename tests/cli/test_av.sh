@@ -8,8 +8,7 @@ avmap=$1
 work=$2
 data=$3
 source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
-require_data "$data"
-rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
+enter_corpus_work "$data" "$work"
 stem=$data/stem-e2va
 
 # A new speaker "NEWS" in the STEM-E2VA layout: CXYF's files under new names,

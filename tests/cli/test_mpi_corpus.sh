@@ -9,8 +9,7 @@ avmap=$1
 work=$2
 data=$3
 source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
-require_data "$data"
-rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
+enter_corpus_work "$data" "$work"
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 mpi() { local p=$1; shift; timeout 300 mpirun --oversubscribe -np "$p" "$@"; }
 corpus=(--stem-e2va "$data/stem-e2va" --speaker CXYF)

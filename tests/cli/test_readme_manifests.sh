@@ -9,8 +9,7 @@ work=$2
 data=$3
 readme=$4
 source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
-require_data "$data"
-rm -rf "$work" && mkdir -p "$work" && cd "$work" || exit 1
+enter_corpus_work "$data" "$work"
 ln -s "$data/stem-e2va" stem-e2va
 for f in mocha-timit xrmb haskins-mview; do ln -s "$data/fixtures/$f" "$f"; done
 mkdir -p markers

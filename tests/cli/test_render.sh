@@ -11,8 +11,8 @@ avmap=$1
 work=$2
 data=$3
 source "$(cd "$(dirname "$0")" && pwd)/lib.sh" || exit 1
-require_data "$data"
-rm -rf "$work" && mkdir -p "$work/out" && cd "$work" || exit 1
+enter_corpus_work "$data" "$work"
+mkdir -p out
 stem=$data/stem-e2va
 train=CXYFIA01,CXYFIJ02,CXYFMA03,CXYFMJ04,CXYFIS05,CXYFMS06,CXYFIA07,CXYFIJ08
 "$avmap" -q train --stem-e2va "$stem" --utterance "$train" --features mfcc -N 6 --iterations 15 --method hmmi -o hmmi.npz &&
