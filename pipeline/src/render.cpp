@@ -298,7 +298,8 @@ void LipRenderer::draw(Eigen::Index t, std::vector<std::uint8_t>& rgb) const {
   const Eigen::Index f0 = std::max<Eigen::Index>(0, Eigen::Index(std::floor(first * scene_.frame_rate))),
                      f1 = std::min<Eigen::Index>(frames_ - 1, Eigen::Index(std::ceil((first + scene_.trace_seconds) * scene_.frame_rate)));
   for (Eigen::Index k = 0; k < articulators; ++k) {
-    const auto [s0, s1] = strip_bounds(k);
+    const auto [strip_top, strip_bottom] = strip_bounds(k);
+    const int s0 = strip_top, s1 = strip_bottom;  // plain variables: lambdas capture them (structured bindings not in C++20 clang 14)
     canvas.fill(4, s0, width_ - 4, s1, kPanel);
     const auto [lo, hi] = trace_ranges_[std::size_t(k)];
     const auto y_of = [&, lo = lo, hi = hi](double value) { return s1 - 4 - (value - lo) / (hi - lo) * (s1 - s0 - 8); };
