@@ -7,6 +7,7 @@ add_library(avmap_hmm
   src/baum_welch.cpp
   src/sample.cpp
   src/cross_modal.cpp
+  src/streaming.cpp
 )
 target_include_directories(avmap_hmm PUBLIC include)
 target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)

@@ -26,28 +26,81 @@ FeatureSet parse_feature_set(std::string_view text, std::string_view who) {
   fail("{}: unknown feature set '{}' (expected pp, lpc, lsf, mfcc, pcbf or comb)", who, text);
 }
 
+FrameAnalyzer::FrameAnalyzer(double sample_rate, const AudioFeatureOptions& o)
+    : sample_rate_(sample_rate), options_(o), yin_(sample_rate, o.pitch),
+      mfcc_(FilterbankAnalyzer::mfcc(window_length(sample_rate, o.framing), sample_rate, o.mfcc)),
+      pcbf_(FilterbankAnalyzer::critical_bands(window_length(sample_rate, o.framing), sample_rate, o.pcbf)) {
+  if (o.order < 1) fail("compute_audio_features: LPC order must be at least 1, got {}", o.order);
+  const Eigen::Index length = window_length(sample_rate, o.framing);
+  window_ = o.framing.hamming ? hamming_window(length) : Eigen::VectorXd::Ones(length);
+  windowed_.resize(length);
+  scaled_.resize(length);
+  autocorrelation_.resize(std::size_t(o.order) + 1);
+  frame_.lpc.resize(o.order);
+  frame_.lsf.resize(o.order);
+  frame_.mfcc.resize(mfcc_.outputs());
+  frame_.pcbf.resize(pcbf_.outputs());
+}
+
+Eigen::Index FrameAnalyzer::begin(Eigen::Index k) const {
+  const Eigen::Index centre = Eigen::Index(std::llround(double(k) * sample_rate_ / options_.framing.frame_rate));
+  return std::min(frame_start(k, sample_rate_, options_.framing) - 1, yin_.begin(centre));
+}
+
+Eigen::Index FrameAnalyzer::end(Eigen::Index k) const {
+  const Eigen::Index centre = Eigen::Index(std::llround(double(k) * sample_rate_ / options_.framing.frame_rate));
+  return std::max(frame_start(k, sample_rate_, options_.framing) + window_.size(), yin_.end(centre));
+}
+
+const FrameAnalyzer::Frame& FrameAnalyzer::analyze(std::span<const double> view, Eigen::Index offset, Eigen::Index k,
+                                                   const double* previous_lsf) {
+  const int p = options_.order;
+  const Eigen::Index length = window_.size();
+  frame_at(view, offset, k, sample_rate_, options_.framing, window_, windowed_.data());
+  frame_.log_energy = log_energy(windowed_.data(), length);
+  const Eigen::Index centre = Eigen::Index(std::llround(double(k) * sample_rate_ / options_.framing.frame_rate));
+  double aperiodicity = 1.0;
+  frame_.f0 = 0.0;
+  frame_.voiced = yin_.analyze(view, offset, centre, frame_.f0, aperiodicity);
+  autocorrelation({windowed_.data(), std::size_t(length)}, autocorrelation_);
+  levinson_durbin(autocorrelation_, {frame_.lpc.data(), std::size_t(p)});
+  if (!line_spectral_frequencies({frame_.lpc.data(), std::size_t(p)}, {frame_.lsf.data(), std::size_t(p)})) {
+    // Not minimum phase in floating point: keep the previous frame's LSFs
+    // (or those of A(z) = 1).
+    for (int i = 0; i < p; ++i) frame_.lsf(i) = previous_lsf ? previous_lsf[i] : (i + 1) * std::numbers::pi / (p + 1);
+  }
+  // The filterbank floors of MFCC (SPTK's 1.0) assume 16-bit sample values.
+  for (Eigen::Index j = 0; j < length; ++j) scaled_(j) = 32768.0 * windowed_(j);
+  mfcc_.analyze(scaled_.data(), frame_.mfcc.data());
+  pcbf_.analyze(scaled_.data(), frame_.pcbf.data());
+  return frame_;
+}
+
 AudioFeatures compute_audio_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
                                      const AudioFeatureOptions& o) {
   if (samples.empty()) fail("compute_audio_features: no samples");
+  if (frames < 1) fail("compute_audio_features: at least one frame is needed, got {}", frames);
+  FrameAnalyzer analyzer(sample_rate, o);
   AudioFeatures f;
-  const RowMatrix windowed = frame_signal(samples, sample_rate, frames, o.framing);
-  f.pp = prosodic_features(windowed, samples, sample_rate, o.framing.frame_rate, o.pitch);
+  f.pp.resize(frames, 2);
   f.lpc.resize(frames, o.order);
-  Eigen::VectorXd gain(frames);
-  linear_prediction(windowed, o.order, f.lpc, gain);
   f.lsf.resize(frames, o.order);
+  f.mfcc.resize(frames, o.mfcc.coefficients);
+  f.pcbf.resize(frames, o.pcbf.bands);
+  PitchTrack track;
+  track.f0.resize(frames);
+  track.voiced.resize(std::size_t(frames));
   for (Eigen::Index t = 0; t < frames; ++t) {
-    if (!line_spectral_frequencies({f.lpc.row(t).data(), std::size_t(o.order)}, {f.lsf.row(t).data(), std::size_t(o.order)})) {
-      // Not minimum phase in floating point: keep the previous frame's LSFs
-      // (or those of A(z) = 1).
-      for (int i = 0; i < o.order; ++i)
-        f.lsf(t, i) = t > 0 ? f.lsf(t - 1, i) : (i + 1) * std::numbers::pi / (o.order + 1);
-    }
+    const auto& r = analyzer.analyze(samples, 0, t, t > 0 ? f.lsf.row(t - 1).data() : nullptr);
+    f.pp(t, 0) = r.log_energy;
+    track.f0(t) = r.f0;
+    track.voiced[std::size_t(t)] = r.voiced;
+    f.lpc.row(t) = r.lpc.transpose();
+    f.lsf.row(t) = r.lsf.transpose();
+    f.mfcc.row(t) = r.mfcc.transpose();
+    f.pcbf.row(t) = r.pcbf.transpose();
   }
-  // The filterbank floors of MFCC (SPTK's 1.0) assume 16-bit sample values.
-  const RowMatrix scaled = 32768.0 * windowed;
-  f.mfcc = mfcc(scaled, sample_rate, o.mfcc);
-  f.pcbf = critical_band_energies(scaled, sample_rate, o.pcbf);
+  f.pp.col(1) = interpolate_unvoiced(track);
   return f;
 }
 

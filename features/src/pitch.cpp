@@ -13,59 +13,74 @@ std::vector<Eigen::Index> frame_centres(Eigen::Index frames, double sample_rate,
   return c;
 }
 
-PitchTrack yin_pitch(std::span<const double> samples, double sample_rate, std::span<const Eigen::Index> centres,
-                     const PitchOptions& o) {
+YinAnalyzer::YinAnalyzer(double sample_rate, const PitchOptions& o) : sample_rate_(sample_rate), options_(o) {
   if (!(o.min_f0 > 0.0 && o.max_f0 > o.min_f0 && o.max_f0 < sample_rate / 2.0))
     fail("yin_pitch: need 0 < min_f0 < max_f0 < fs/2, got {} and {}", o.min_f0, o.max_f0);
-  const auto tau_min = Eigen::Index(std::floor(sample_rate / o.max_f0));
-  const auto tau_max = Eigen::Index(std::ceil(sample_rate / o.min_f0));
-  const Eigen::Index window = tau_max;  // integration window W
-  const auto n = Eigen::Index(samples.size());
+  tau_min_ = Eigen::Index(std::floor(sample_rate / o.max_f0));
+  tau_max_ = Eigen::Index(std::ceil(sample_rate / o.min_f0));
+  window_ = tau_max_;  // integration window W
+  segment_.resize(std::size_t(window_ + tau_max_ + 2));
+  d_.resize(std::size_t(tau_max_ + 2));
+  dn_.resize(std::size_t(tau_max_ + 2));
+}
+
+bool YinAnalyzer::analyze(std::span<const double> view, Eigen::Index offset, Eigen::Index centre, double& f0, double& aperiodicity) {
+  const auto n = Eigen::Index(view.size());
+  const Eigen::Index start = begin(centre) - offset;
+  for (std::size_t j = 0; j < segment_.size(); ++j) {
+    const Eigen::Index i = start + Eigen::Index(j);
+    segment_[j] = i >= 0 && i < n ? view[std::size_t(i)] : 0.0;
+  }
+  // Difference function and its cumulative-mean normalisation.
+  d_[0] = 0.0;
+  dn_[0] = 1.0;
+  double running = 0.0;
+  for (Eigen::Index tau = 1; tau <= tau_max_ + 1; ++tau) {
+    double s = 0.0;
+    for (Eigen::Index j = 0; j < window_; ++j) {
+      const double diff = segment_[std::size_t(j)] - segment_[std::size_t(j + tau)];
+      s += diff * diff;
+    }
+    d_[std::size_t(tau)] = s;
+    running += s;
+    dn_[std::size_t(tau)] = running > 0.0 ? s * double(tau) / running : 1.0;
+  }
+  // First dip below the threshold, followed down to its local minimum.
+  Eigen::Index best = -1;
+  for (Eigen::Index tau = std::max<Eigen::Index>(tau_min_, 2); tau <= tau_max_; ++tau) {
+    if (dn_[std::size_t(tau)] < options_.threshold) {
+      while (tau + 1 <= tau_max_ && dn_[std::size_t(tau + 1)] < dn_[std::size_t(tau)]) ++tau;
+      best = tau;
+      break;
+    }
+  }
+  if (best < 0) return false;
+  // Parabolic interpolation of d' around the minimum.
+  const double a = dn_[std::size_t(best - 1)], b = dn_[std::size_t(best)], c = dn_[std::size_t(best + 1)];
+  const double denominator = a - 2.0 * b + c;
+  const double shift = denominator > 0.0 ? 0.5 * (a - c) / denominator : 0.0;
+  const double period = double(best) + std::clamp(shift, -1.0, 1.0);
+  f0 = sample_rate_ / period;
+  aperiodicity = b;
+  return true;
+}
+
+PitchTrack yin_pitch(std::span<const double> samples, double sample_rate, std::span<const Eigen::Index> centres,
+                     const PitchOptions& o) {
+  YinAnalyzer yin(sample_rate, o);
   PitchTrack track;
   track.f0 = Eigen::VectorXd::Zero(Eigen::Index(centres.size()));
   track.aperiodicity = Eigen::VectorXd::Ones(Eigen::Index(centres.size()));
   track.voiced.assign(centres.size(), false);
-  std::vector<double> segment(std::size_t(window + tau_max + 2)), d(std::size_t(tau_max + 2)), dn(std::size_t(tau_max + 2));
-  for (std::size_t f = 0; f < centres.size(); ++f) {
-    const Eigen::Index start = centres[f] - (window + tau_max) / 2;
-    for (std::size_t j = 0; j < segment.size(); ++j) {
-      const Eigen::Index i = start + Eigen::Index(j);
-      segment[j] = i >= 0 && i < n ? samples[std::size_t(i)] : 0.0;
-    }
-    // Difference function and its cumulative-mean normalisation.
-    d[0] = 0.0;
-    dn[0] = 1.0;
-    double running = 0.0;
-    for (Eigen::Index tau = 1; tau <= tau_max + 1; ++tau) {
-      double s = 0.0;
-      for (Eigen::Index j = 0; j < window; ++j) {
-        const double diff = segment[std::size_t(j)] - segment[std::size_t(j + tau)];
-        s += diff * diff;
-      }
-      d[std::size_t(tau)] = s;
-      running += s;
-      dn[std::size_t(tau)] = running > 0.0 ? s * double(tau) / running : 1.0;
-    }
-    // First dip below the threshold, followed down to its local minimum.
-    Eigen::Index best = -1;
-    for (Eigen::Index tau = std::max<Eigen::Index>(tau_min, 2); tau <= tau_max; ++tau) {
-      if (dn[std::size_t(tau)] < o.threshold) {
-        while (tau + 1 <= tau_max && dn[std::size_t(tau + 1)] < dn[std::size_t(tau)]) ++tau;
-        best = tau;
-        break;
-      }
-    }
-    if (best < 0) continue;
-    // Parabolic interpolation of d' around the minimum.
-    const double a = dn[std::size_t(best - 1)], b = dn[std::size_t(best)], c = dn[std::size_t(best + 1)];
-    const double denominator = a - 2.0 * b + c;
-    const double shift = denominator > 0.0 ? 0.5 * (a - c) / denominator : 0.0;
-    const double period = double(best) + std::clamp(shift, -1.0, 1.0);
-    track.f0(Eigen::Index(f)) = sample_rate / period;
-    track.voiced[f] = true;
-    track.aperiodicity(Eigen::Index(f)) = b;
-  }
+  for (std::size_t f = 0; f < centres.size(); ++f)
+    track.voiced[f] = yin.analyze(samples, 0, centres[f], track.f0(Eigen::Index(f)), track.aperiodicity(Eigen::Index(f)));
   return track;
+}
+
+double log_energy(const double* frame, Eigen::Index length) noexcept {
+  double s = 0.0;
+  for (Eigen::Index j = 0; j < length; ++j) s += frame[j] * frame[j];
+  return std::log(s + 1e-10);
 }
 
 Eigen::VectorXd interpolate_unvoiced(const PitchTrack& track) {
@@ -92,7 +107,7 @@ RowMatrix prosodic_features(ConstRowMatrixRef windowed, std::span<const double> 
   const std::vector<Eigen::Index> centres = frame_centres(frames, sample_rate, frame_rate);
   const PitchTrack track = yin_pitch(samples, sample_rate, centres, pitch);
   RowMatrix out(frames, 2);
-  out.col(0) = (windowed.rowwise().squaredNorm().array() + 1e-10).log().matrix();
+  for (Eigen::Index t = 0; t < frames; ++t) out(t, 0) = log_energy(windowed.row(t).data(), windowed.cols());
   out.col(1) = interpolate_unvoiced(track);
   return out;
 }

@@ -2,8 +2,7 @@
 
 #include "avmap/kernels/error.hpp"
 
-#include <unsupported/Eigen/FFT>
-
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <numbers>
@@ -57,30 +56,83 @@ RowMatrix magnitude_spectrum(ConstRowMatrixRef frames, Eigen::Index fft_length) 
   return out;
 }
 
-RowMatrix mfcc(ConstRowMatrixRef frames, double sample_rate, const MfccOptions& o) {
+FilterbankAnalyzer::FilterbankAnalyzer(Eigen::Index window, Eigen::Index fft_length, double sample_rate, int channels, bool mel_scale,
+                                       double floor)
+    : window_(window), fft_length_(fft_length), outputs_(channels), power_(!mel_scale), floor_(floor) {
+  if (fft_length_ < window_) fail("FilterbankAnalyzer: FFT length {} below the frame length {}", fft_length_, window_);
+  const Eigen::MatrixXd w = mel_scale ? triangular_filters(fft_length_, sample_rate, channels, 1, mel)
+                                      : triangular_filters(fft_length_, sample_rate, channels, 1, bark);
+  filters_.resize(std::size_t(channels));
+  for (int c = 0; c < channels; ++c) {
+    Eigen::Index first = 0, last = w.rows();
+    while (first < last && w(first, c) == 0.0) ++first;
+    while (last > first && w(last - 1, c) == 0.0) --last;
+    filters_[std::size_t(c)].first_bin = first;
+    filters_[std::size_t(c)].weights.assign(w.col(c).data() + first, w.col(c).data() + last);
+  }
+  input_.assign(std::size_t(fft_length_), 0.0);
+  spectrum_.resize(std::size_t(fft_length_ / 2 + 1));
+  energies_.resize(std::size_t(channels));
+}
+
+FilterbankAnalyzer FilterbankAnalyzer::mfcc(Eigen::Index window, double sample_rate, const MfccOptions& o) {
   if (o.coefficients < 1 || o.channels < 1 || o.coefficients >= o.channels)
     fail("mfcc: need 1 ≤ coefficients < channels, got {} and {}", o.coefficients, o.channels);
-  const Eigen::Index length = o.fft_length > 0 ? o.fft_length : fft_length_for(frames.cols());
-  const RowMatrix spectrum = magnitude_spectrum(frames, length);
-  const Eigen::MatrixXd filters = triangular_filters(length, sample_rate, o.channels, 1, mel);
-  RowMatrix energies = spectrum * filters;
-  energies = energies.cwiseMax(o.floor).array().log().matrix();
+  FilterbankAnalyzer a(window, o.fft_length > 0 ? o.fft_length : fft_length_for(window), sample_rate, o.channels, true, o.floor);
   // DCT-II (HTK): c_i = √(2/n) Σ_j e_j cos(π i (j − ½)/n), j = 1…n.
-  Eigen::MatrixXd dct(o.channels, o.coefficients);
+  a.dct_.resize(o.channels, o.coefficients);
   for (int j = 0; j < o.channels; ++j)
     for (int i = 1; i <= o.coefficients; ++i) {
       const double lift = o.lifter > 0 ? 1.0 + 0.5 * o.lifter * std::sin(std::numbers::pi * i / o.lifter) : 1.0;
-      dct(j, i - 1) = lift * std::sqrt(2.0 / o.channels) * std::cos(std::numbers::pi * i * (j + 0.5) / o.channels);
+      a.dct_(j, i - 1) = lift * std::sqrt(2.0 / o.channels) * std::cos(std::numbers::pi * i * (j + 0.5) / o.channels);
     }
-  return energies * dct;
+  a.outputs_ = o.coefficients;
+  return a;
+}
+
+FilterbankAnalyzer FilterbankAnalyzer::critical_bands(Eigen::Index window, double sample_rate, const CriticalBandOptions& o) {
+  if (o.bands < 1) fail("critical_band_energies: need at least one band, got {}", o.bands);
+  return FilterbankAnalyzer(window, o.fft_length > 0 ? o.fft_length : fft_length_for(window), sample_rate, o.bands, false, o.floor);
+}
+
+void FilterbankAnalyzer::analyze(const double* frame, double* out) {
+  std::copy(frame, frame + window_, input_.begin());
+  fft_.fwd(output_, input_);
+  for (std::size_t k = 0; k < spectrum_.size(); ++k) {
+    const double magnitude = std::abs(output_[k]);
+    spectrum_[k] = power_ ? magnitude * magnitude : magnitude;
+  }
+  for (std::size_t c = 0; c < filters_.size(); ++c) {
+    const Filter& f = filters_[c];
+    double e = 0.0;
+    for (std::size_t i = 0; i < f.weights.size(); ++i) e += f.weights[i] * spectrum_[std::size_t(f.first_bin) + i];
+    energies_[c] = std::log(std::max(e, floor_));
+  }
+  if (dct_.size() == 0) {
+    std::copy(energies_.begin(), energies_.end(), out);
+    return;
+  }
+  for (Eigen::Index i = 0; i < dct_.cols(); ++i) {
+    double c = 0.0;
+    for (Eigen::Index j = 0; j < dct_.rows(); ++j) c += energies_[std::size_t(j)] * dct_(j, i);
+    out[i] = c;
+  }
+}
+
+namespace {
+RowMatrix analyze_rows(FilterbankAnalyzer analyzer, ConstRowMatrixRef frames) {
+  RowMatrix out(frames.rows(), analyzer.outputs());
+  for (Eigen::Index t = 0; t < frames.rows(); ++t) analyzer.analyze(frames.row(t).data(), out.row(t).data());
+  return out;
+}
+}  // namespace
+
+RowMatrix mfcc(ConstRowMatrixRef frames, double sample_rate, const MfccOptions& o) {
+  return analyze_rows(FilterbankAnalyzer::mfcc(frames.cols(), sample_rate, o), frames);
 }
 
 RowMatrix critical_band_energies(ConstRowMatrixRef frames, double sample_rate, const CriticalBandOptions& o) {
-  if (o.bands < 1) fail("critical_band_energies: need at least one band, got {}", o.bands);
-  const Eigen::Index length = o.fft_length > 0 ? o.fft_length : fft_length_for(frames.cols());
-  const RowMatrix power = magnitude_spectrum(frames, length).array().square().matrix();
-  const Eigen::MatrixXd filters = triangular_filters(length, sample_rate, o.bands, 1, bark);
-  return (power * filters).cwiseMax(o.floor).array().log().matrix();
+  return analyze_rows(FilterbankAnalyzer::critical_bands(frames.cols(), sample_rate, o), frames);
 }
 
 }  // namespace avmap::features

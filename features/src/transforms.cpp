@@ -94,7 +94,7 @@ LinearDiscriminant LinearDiscriminant::fit_to_visual(ConstRowMatrixRef audio, Co
 
 RowMatrix LinearDiscriminant::apply(ConstRowMatrixRef x) const {
   if (x.cols() != mean.size()) fail("LinearDiscriminant: {} dimensions, fitted on {}", x.cols(), mean.size());
-  return (x.rowwise() - mean) * projection;
+  return multiply_rows(x.rowwise() - mean, projection);
 }
 
 PrincipalComponents PrincipalComponents::fit(const std::vector<RowMatrix>& training, int dims) {
@@ -120,12 +120,12 @@ PrincipalComponents PrincipalComponents::fit(const std::vector<RowMatrix>& train
 
 RowMatrix PrincipalComponents::project(ConstRowMatrixRef x) const {
   if (x.cols() != mean.size()) fail("PrincipalComponents: {} dimensions, fitted on {}", x.cols(), mean.size());
-  return (x.rowwise() - mean) * components;
+  return multiply_rows(x.rowwise() - mean, components);
 }
 
 RowMatrix PrincipalComponents::back_project(ConstRowMatrixRef z) const {
   if (z.cols() != components.cols()) fail("PrincipalComponents: {} components, fitted with {}", z.cols(), components.cols());
-  return (z * components.transpose()).rowwise() + mean;
+  return multiply_rows(z, components.transpose()).rowwise() + mean;
 }
 
 }  // namespace avmap::features

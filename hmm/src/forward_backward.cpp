@@ -1,5 +1,7 @@
 #include "avmap/hmm/forward_backward.hpp"
 
+#include "avmap/kernels/error.hpp"
+
 #include "avmap/kernels/simd.hpp"
 
 #include <algorithm>
@@ -143,36 +145,63 @@ ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatr
   return result;
 }
 
-ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace& workspace) {
-  const Eigen::Index t_count = log_joint.rows();
-  const int n = chain.states;
-  const int m = mixtures;
-  RowMap state_log(workspace.reserve(std::size_t(t_count * n), kEmission), t_count, n);
-  for (Eigen::Index t = 0; t < t_count; ++t)
-    for (int j = 0; j < n; ++j)
-      state_log(t, j) = m == 1 ? log_joint(t, j) : kernels::log_sum_exp({log_joint.row(t).data() + j * m, std::size_t(m)});
-  std::vector<std::int32_t> back(std::size_t(t_count * n), 0);
-  Eigen::VectorXd delta = chain.log_initial + state_log.row(0).transpose();
-  Eigen::VectorXd next(n);
-  for (Eigen::Index t = 1; t < t_count; ++t) {
-    kernels::max_plus({delta.data(), std::size_t(n)}, chain.log_transition_rows.data(), {next.data(), std::size_t(n)},
-                      {back.data() + t * n, std::size_t(n)});
-    delta = next + state_log.row(t).transpose();
+OnlineViterbi::OnlineViterbi(const Chain& chain, int mixtures, Eigen::Index history)
+    : chain_(&chain), mixtures_(mixtures), history_(std::max<Eigen::Index>(history, 1)), delta_(chain.states), next_(chain.states),
+      state_log_(chain.states), back_(std::size_t(history_) * std::size_t(chain.states), 0) {}
+
+void OnlineViterbi::push(std::span<const double> log_joint) {
+  const int n = chain_->states, m = mixtures_;
+  if (Eigen::Index(log_joint.size()) != Eigen::Index(n) * m)
+    fail("OnlineViterbi: {} log-joints for {} states of {} mixtures", log_joint.size(), n, m);
+  for (int j = 0; j < n; ++j) state_log_(j) = m == 1 ? log_joint[std::size_t(j)] : kernels::log_sum_exp(log_joint.subspan(std::size_t(j * m), std::size_t(m)));
+  if (frames_ == 0) {
+    delta_ = chain_->log_initial + state_log_;
+  } else {
+    std::int32_t* back = back_.data() + (frames_ % history_) * n;
+    kernels::max_plus({delta_.data(), std::size_t(n)}, chain_->log_transition_rows.data(), {next_.data(), std::size_t(n)},
+                      {back, std::size_t(n)});
+    delta_ = next_ + state_log_;
   }
+  ++frames_;
+}
+
+int OnlineViterbi::best_state() const {
+  int best = 0;
+  for (int j = 1; j < chain_->states; ++j)
+    if (delta_(j) > delta_(best)) best = j;
+  return best;
+}
+
+double OnlineViterbi::best_log_probability() const { return delta_(best_state()); }
+
+void OnlineViterbi::trace(Eigen::Index first, std::span<std::int32_t> states) const {
+  if (first < 0 || first < frames_ - history_ || Eigen::Index(states.size()) != frames_ - first)
+    fail("OnlineViterbi: cannot trace frames {}…{} with {} frames of history after {} frames", first, first + Eigen::Index(states.size()),
+         history_, frames_);
+  const int n = chain_->states;
+  int best = best_state();
+  for (Eigen::Index t = frames_ - 1; t >= first; --t) {
+    states[std::size_t(t - first)] = best;
+    if (t > first) best = back_[std::size_t((t % history_) * n + best)];
+  }
+}
+
+ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace&) {
+  const Eigen::Index t_count = log_joint.rows();
+  const int m = mixtures;
+  OnlineViterbi online(chain, mixtures, t_count);
+  for (Eigen::Index t = 0; t < t_count; ++t) online.push({log_joint.row(t).data(), std::size_t(log_joint.cols())});
   ViterbiPath path;
   path.states.resize(std::size_t(t_count));
   path.components.resize(std::size_t(t_count));
-  Eigen::Index best = 0;
-  for (int j = 1; j < n; ++j)
-    if (delta(j) > delta(best)) best = j;
-  path.log_probability = delta(best);
-  for (Eigen::Index t = t_count - 1; t >= 0; --t) {
-    path.states[std::size_t(t)] = static_cast<std::int32_t>(best);
+  path.log_probability = online.best_log_probability();
+  online.trace(0, path.states);
+  for (Eigen::Index t = 0; t < t_count; ++t) {
+    const int best = path.states[std::size_t(t)];
     int best_component = 0;
     for (int c = 1; c < m; ++c)
       if (log_joint(t, best * m + c) > log_joint(t, best * m + best_component)) best_component = c;
     path.components[std::size_t(t)] = best_component;
-    if (t > 0) best = back[std::size_t(t * n + best)];
   }
   return path;
 }

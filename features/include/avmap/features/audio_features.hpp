@@ -33,6 +33,41 @@ struct AudioFeatures {
   RowMatrix pp, lpc, lsf, mfcc, pcbf;
 };
 
+// The front end one frame at a time, prepared once (window, filterbanks, DCT,
+// FFT, YIN buffers): compute_audio_features runs it on every frame, and a
+// stream (pipeline/stream.hpp) on each frame as its samples arrive, with the
+// same arithmetic, so both give the same bits.
+class FrameAnalyzer {
+ public:
+  FrameAnalyzer(double sample_rate, const AudioFeatureOptions& options);
+
+  // The samples [begin, end) frame k reads: its window, the sample before
+  // it (pre-emphasis) and its YIN segment.
+  Eigen::Index begin(Eigen::Index k) const;
+  Eigen::Index end(Eigen::Index k) const;
+
+  struct Frame {
+    double log_energy = 0.0;
+    double f0 = 0.0;  // Hz, 0 where unvoiced (before interpolate_unvoiced)
+    bool voiced = false;
+    Eigen::VectorXd lpc, lsf, mfcc, pcbf;
+  };
+  // Frame k of a signal of which `view` holds samples [offset, offset +
+  // view.size()), zero elsewhere. previous_lsf: frame k − 1's LSFs (the
+  // fallback where A(z) is not minimum phase in floating point), nullptr for
+  // frame 0.
+  const Frame& analyze(std::span<const double> view, Eigen::Index offset, Eigen::Index k, const double* previous_lsf);
+
+ private:
+  double sample_rate_;
+  AudioFeatureOptions options_;
+  Eigen::VectorXd window_, windowed_, scaled_;
+  YinAnalyzer yin_;
+  FilterbankAnalyzer mfcc_, pcbf_;
+  std::vector<double> autocorrelation_;
+  Frame frame_;
+};
+
 // samples at sample_rate (Hz), full scale ±1; `frames` analysis frames at
 // framing.frame_rate.
 AudioFeatures compute_audio_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,

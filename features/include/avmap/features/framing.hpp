@@ -28,6 +28,15 @@ Eigen::Index frame_count(std::size_t samples, double sample_rate, double frame_r
 RowMatrix frame_signal(std::span<const double> samples, double sample_rate, Eigen::Index frames,
                        const FrameOptions& options);
 
+// The first sample frame k's window covers (pre-emphasis reads one before it).
+Eigen::Index frame_start(Eigen::Index k, double sample_rate, const FrameOptions& options);
+
+// Frame k, windowed, into out (window_length samples) from `view`, samples
+// [offset, offset + view.size()) of a signal that is zero elsewhere; `window`
+// is the options' window (hamming_window or ones). frame_signal's rows.
+void frame_at(std::span<const double> view, Eigen::Index offset, Eigen::Index k, double sample_rate, const FrameOptions& options,
+              const Eigen::VectorXd& window, double* out);
+
 // w[n] = 0.54 − 0.46 cos(2πn/(N−1)), n = 0…N−1 (SPTK's and numpy's Hamming).
 Eigen::VectorXd hamming_window(Eigen::Index length);
 

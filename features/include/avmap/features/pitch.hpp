@@ -34,6 +34,28 @@ struct PitchTrack {
 PitchTrack yin_pitch(std::span<const double> samples, double sample_rate, std::span<const Eigen::Index> centres,
                      const PitchOptions& options = {});
 
+// YIN of one frame, prepared once (lag range, buffers): yin_pitch's frames.
+class YinAnalyzer {
+ public:
+  YinAnalyzer(double sample_rate, const PitchOptions& options);
+  // The samples [begin, end) a frame centred on `centre` reads.
+  Eigen::Index begin(Eigen::Index centre) const noexcept { return centre - (window_ + tau_max_) / 2; }
+  Eigen::Index end(Eigen::Index centre) const noexcept { return begin(centre) + Eigen::Index(segment_.size()); }
+  // The frame centred on sample `centre` of a signal of which `view` holds
+  // samples [offset, offset + view.size()), zero elsewhere: true and its F0
+  // (Hz) and d' at the period when voiced.
+  bool analyze(std::span<const double> view, Eigen::Index offset, Eigen::Index centre, double& f0, double& aperiodicity);
+
+ private:
+  double sample_rate_;
+  PitchOptions options_;
+  Eigen::Index tau_min_, tau_max_, window_;
+  std::vector<double> segment_, d_, dn_;
+};
+
+// log(Σ x_n² + 1e-10) of one windowed frame, summed in order (PP's energy).
+double log_energy(const double* frame, Eigen::Index length) noexcept;
+
 // The sample index frame k is centred on (as frame_signal).
 std::vector<Eigen::Index> frame_centres(Eigen::Index frames, double sample_rate, double frame_rate);
 

@@ -14,6 +14,11 @@
 
 #include "avmap/kernels/linalg.hpp"
 
+#include <unsupported/Eigen/FFT>
+
+#include <complex>
+#include <vector>
+
 namespace avmap::features {
 
 // Smallest power of two strictly above `length` (SPTK's default FFT length).
@@ -42,5 +47,39 @@ struct CriticalBandOptions {
 };
 
 RowMatrix critical_band_energies(ConstRowMatrixRef frames, double sample_rate, const CriticalBandOptions& options = {});
+
+// The analysis of one windowed frame, prepared once for a window length: the
+// zero-padded FFT, the triangular filters as their runs of non-zero weights,
+// the floor and log and, for MFCC, the liftered DCT. Every sum runs in a
+// fixed order over one frame, so a frame gets the same bits alone (a stream)
+// as among the rows of a recording: mfcc() and critical_band_energies() run
+// it row by row.
+class FilterbankAnalyzer {
+ public:
+  static FilterbankAnalyzer mfcc(Eigen::Index window, double sample_rate, const MfccOptions& options);
+  static FilterbankAnalyzer critical_bands(Eigen::Index window, double sample_rate, const CriticalBandOptions& options);
+
+  Eigen::Index window() const noexcept { return window_; }
+  int outputs() const noexcept { return outputs_; }
+  // frame: window() samples; out: outputs() values.
+  void analyze(const double* frame, double* out);
+
+ private:
+  struct Filter {
+    Eigen::Index first_bin = 0;
+    std::vector<double> weights;
+  };
+  FilterbankAnalyzer(Eigen::Index window, Eigen::Index fft_length, double sample_rate, int channels, bool mel, double floor);
+
+  Eigen::Index window_ = 0, fft_length_ = 0;
+  int outputs_ = 0;
+  bool power_ = false;  // filters on |X|² (PCBF), else on |X| (MFCC)
+  double floor_ = 1.0;
+  std::vector<Filter> filters_;
+  RowMatrix dct_;  // channels × coefficients (MFCC), empty for PCBF
+  Eigen::FFT<double> fft_;
+  std::vector<double> input_, spectrum_, energies_;
+  std::vector<std::complex<double>> output_;
+};
 
 }  // namespace avmap::features

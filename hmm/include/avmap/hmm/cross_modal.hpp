@@ -135,6 +135,9 @@ GmmHmm remap(const GmmHmm& visual_model, const SequenceSet& visual_observations,
 // v_{t−1}]; μ_k(t), U_k(t)) for component k(t) of a model on [v, Δv], solved
 // as the block-tridiagonal SPD system (Wᵀ P W) v = Wᵀ P μ in O(T·K³).
 RowMatrix smooth_trajectory(const GmmHmm& visual_model, std::span<const int> components);
+// The same over a window whose previous frame is fixed at `previous` (the Δv
+// of its first frame is taken from it): a stream's sliding-window smoother.
+RowMatrix smooth_trajectory(const GmmHmm& visual_model, std::span<const int> components, const Eigen::RowVectorXd& previous);
 
 // LMS-HMM: v̂_t = Σ_m w_m (μ^v_m + U^va_m (U^aa_m)⁻¹ (a_t − μ^a_m)) over the
 // mixtures m of state q_t, w_m ∝ c_m N(a_t; μ^a_m, U^aa_m).

@@ -3,6 +3,10 @@
 #pragma once
 
 #include "avmap/hmm/model.hpp"
+
+#include <cstdint>
+#include <span>
+#include <vector>
 #include "avmap/kernels/linalg.hpp"
 
 #include <cstdint>
@@ -53,6 +57,32 @@ struct ViterbiPath {
 // Log-domain Viterbi (Rabiner 1989 eqs. 105a–105b) with the vectorized
 // max-plus step; ties go to the lowest state index.
 ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace& workspace);
+
+// The same recursion one frame at a time, keeping the back-pointers of the
+// last `history` frames: viterbi() feeds it every frame and traces back from
+// the end; a fixed-lag decoder traces back a lag's worth of frames after each
+// (the best path to the best state now; its earlier frames can still change
+// until they leave the lag).
+class OnlineViterbi {
+ public:
+  OnlineViterbi(const Chain& chain, int mixtures, Eigen::Index history);
+  // One frame's component log-joints (states × mixtures values).
+  void push(std::span<const double> log_joint);
+  Eigen::Index frames() const noexcept { return frames_; }
+  // max_q log p(X, q | λ) over the frames so far, and the state it ends in.
+  double best_log_probability() const;
+  int best_state() const;
+  // The states of the best path now at frames [first, frames()), into
+  // `states` (frames() − first values); first ≥ frames() − history.
+  void trace(Eigen::Index first, std::span<std::int32_t> states) const;
+
+ private:
+  const Chain* chain_;
+  int mixtures_;
+  Eigen::Index history_, frames_ = 0;
+  Eigen::VectorXd delta_, next_, state_log_;
+  std::vector<std::int32_t> back_;  // history × states, ring (frame t at t mod history)
+};
 
 namespace reference {
 // The same contract as hmm::forward_backward, computed entirely in the log

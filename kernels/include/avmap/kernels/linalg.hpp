@@ -26,6 +26,26 @@ auto exp_exact(const Eigen::DenseBase<Derived>& x) {
   return x.derived().unaryExpr([](double v) { return std::exp(v); });
 }
 
+// a·b with every output entry summed in order over a's columns, one row at a
+// time: a row's product is the same bits whatever the other rows (a GEMM's
+// blocking, and its vectorised tail for the last rows, are not). For the
+// small projections applied to a recording and to a stream frame by frame
+// (LDA, PCA), so that both agree exactly.
+inline RowMatrix multiply_rows(const Eigen::Ref<const RowMatrix>& a, const Eigen::MatrixXd& b) {
+  const RowMatrix bt = b.transpose();  // row j = column j of b, contiguous
+  RowMatrix out(a.rows(), b.cols());
+  for (Eigen::Index t = 0; t < a.rows(); ++t) {
+    const double* x = a.row(t).data();
+    for (Eigen::Index j = 0; j < b.cols(); ++j) {
+      const double* column = bt.row(j).data();
+      double s = 0.0;
+      for (Eigen::Index i = 0; i < a.cols(); ++i) s += x[i] * column[i];
+      out(t, j) = s;
+    }
+  }
+  return out;
+}
+
 // Caller-owned scratch memory (one per thread): a fixed set of slots, each
 // growing only, so that a kernel called in a loop allocates on its first call
 // at most. Slots 0–1 belong to the Gaussian kernels, 2–7 to forward-backward,
