@@ -19,7 +19,7 @@ namespace avmap::pipeline {
 namespace {
 
 // Bump when the feature code changes what it computes, to invalidate caches.
-constexpr int kFeatureVersion = 2;
+constexpr int kFeatureVersion = 3;  // 3: per-frame front end (last-bit changes in MFCC, PCBF, log energy)
 
 std::string settings_text(const Corpus& corpus, const FrontEnd& front_end) {
   nlohmann::json layout = {{"channels", corpus.layout.channels}};
