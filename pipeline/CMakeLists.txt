@@ -9,6 +9,7 @@ add_library(avmap_pipeline
   src/synthetic_experiment.cpp
   src/distributed.cpp
   src/render.cpp
+  src/stream.cpp
 )
 target_include_directories(avmap_pipeline PUBLIC include)
 target_link_libraries(avmap_pipeline PUBLIC avmap::io avmap::hmm avmap::features nlohmann_json::nlohmann_json PRIVATE fmt::fmt TBB::tbb)

@@ -109,6 +109,8 @@ void Resampler::finish(std::vector<double>& out) {
   }
 }
 
+double Resampler::delay() const { return soxr_delay(impl_->soxr); }
+
 std::vector<double> resample(std::span<const double> samples, double from_rate, double to_rate) {
   if (!(from_rate > 0.0 && to_rate > 0.0 && std::isfinite(from_rate) && std::isfinite(to_rate)))
     fail("resample: sample rates must be positive and finite ({} → {})", from_rate, to_rate);

@@ -22,8 +22,10 @@ RowMatrix raw_audio(const features::AudioFeatures& a, const std::string& set, bo
 
 }  // namespace
 
-RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio) const {
-  RowMatrix x = raw_audio(audio, features, context, front_end.audio.context);
+RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio) const { return audio_vectors(audio, front_end.audio.context); }
+
+RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio, int context_offset) const {
+  RowMatrix x = raw_audio(audio, features, context, context_offset);
   if (lda) x = lda->apply(x);
   return audio_normalizer.apply(x);
 }

@@ -43,6 +43,9 @@ class Resampler {
   void push(std::span<const double> samples, std::vector<double>& out);
   // The end of the input: the rest into `out`.
   void finish(std::vector<double>& out);
+  // How many output samples are held back inside soxr now (its filters'
+  // delay once it is running).
+  double delay() const;
 
  private:
   struct Impl;

@@ -65,6 +65,8 @@ struct AvModel {
 
   // The mapper's audio input for one utterance's features.
   RowMatrix audio_vectors(const features::AudioFeatures& audio) const;
+  // The same with another context offset (a stream's three-row window uses 1).
+  RowMatrix audio_vectors(const features::AudioFeatures& audio, int context_offset) const;
 
   struct Prediction {
     RowMatrix components;    // T × PCA components
