@@ -2,6 +2,7 @@
 #include "commands.hpp"
 #include "corpus_options.hpp"
 #include "output.hpp"
+#include "trajectory_csv.hpp"
 
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
@@ -172,22 +173,6 @@ struct SynthOptions {
   std::vector<std::string> audio;
   bool mean_filter = false;
 };
-
-std::string trajectory_csv(const pipeline::AvModel& model, const pipeline::AvModel::Prediction& p) {
-  std::string csv = "frame,time";
-  for (Eigen::Index c = 0; c < p.components.cols(); ++c) csv += fmt::format(",pc_{}", c + 1);
-  for (const auto& n : model.layout.channels) csv += "," + n;
-  for (const auto& n : pipeline::articulator_names(model.layout)) csv += "," + n;
-  csv += "\n";
-  const double rate = model.front_end.audio.framing.frame_rate;
-  for (Eigen::Index t = 0; t < p.components.rows(); ++t) {
-    csv += fmt::format("{},{:.6f}", t, double(t) / rate);
-    for (const RowMatrix* m : {&p.components, &p.positions, &p.articulators})
-      for (Eigen::Index c = 0; c < m->cols(); ++c) csv += fmt::format(",{:.6g}", (*m)(t, c));
-    csv += "\n";
-  }
-  return csv;
-}
 
 void run_synth(const SynthOptions& o, const Output& output) {
   const char* who = "synth";

@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   avmap::apps::add_sweep_command(app, output);
   avmap::apps::add_corpus_command(app, output);
   avmap::apps::add_render_command(app, output);
+  avmap::apps::add_stream_command(app, output);
   using avmap::pipeline::Processes;
   // Under mpirun: every rank parses and runs the command; rank 0 alone prints
   // (the others' standard output goes nowhere) and writes; an error on any

@@ -1,0 +1,154 @@
+// avmap stream: lips from audio as it arrives (a file read in chunks, or
+// 16-bit PCM on standard input), each frame written as soon as it is decided.
+#include "commands.hpp"
+#include "output.hpp"
+#include "trajectory_csv.hpp"
+
+#include "avmap/io/audio.hpp"
+#include "avmap/io/files.hpp"
+#include "avmap/kernels/error.hpp"
+#include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/stream.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <cstdio>
+#include <memory>
+
+namespace avmap::apps {
+namespace {
+
+struct StreamCommandOptions {
+  std::string model, input, out, format = "csv";
+  double rate = 0.0;  // raw PCM on standard input
+  int channels = 1;
+  int lag = 6;
+  int pitch_lookahead = -1;
+  int chunk = 1024;
+};
+
+// Where the frames go: standard output, flushed after every batch, or a file that appears whole at the end.
+class Sink {
+ public:
+  explicit Sink(std::FILE* file) : file_(file) {}
+  void write(const std::string& text) {
+    if (text.empty()) return;
+    if (std::fwrite(text.data(), 1, text.size(), file_) != text.size() || std::fflush(file_) != 0)
+      fail("stream: cannot write the output: {}", std::strerror(errno));
+  }
+
+ private:
+  std::FILE* file_;
+};
+
+std::string json_rows(const pipeline::AvModel& model, const pipeline::AvModel::Prediction& p, Eigen::Index first) {
+  std::string out;
+  const double rate = model.front_end.audio.framing.frame_rate;
+  const auto row = [](const RowMatrix& m, Eigen::Index t) { return std::vector<double>(m.row(t).data(), m.row(t).data() + m.cols()); };
+  for (Eigen::Index t = 0; t < p.components.rows(); ++t)
+    out += nlohmann::json({{"frame", first + t}, {"time", double(first + t) / rate}, {"components", row(p.components, t)},
+                           {"positions", row(p.positions, t)}, {"articulators", row(p.articulators, t)}})
+               .dump() +
+           "\n";
+  return out;
+}
+
+void run_stream(const StreamCommandOptions& o, const Output& output) {
+  if (o.format != "csv" && o.format != "jsonl") fail("stream: --format takes csv or jsonl, got '{}'", o.format);
+  if (o.chunk < 1 || o.chunk > (1 << 24)) fail("stream: --chunk takes 1 to {} samples, got {}", 1 << 24, o.chunk);
+  const bool from_stdin = o.input.empty() || o.input == "-";
+  if (!from_stdin && o.rate > 0.0) fail("stream: --rate is for raw PCM on standard input; {} has its own header", o.input);
+  const pipeline::AvModel model = pipeline::load_av_model(o.model);
+  io::AudioSource source = from_stdin ? (o.rate > 0.0 ? io::AudioSource::open_raw(0, "standard input", o.rate, o.channels)
+                                                      : io::AudioSource::open_descriptor(0, "standard input"))
+                                      : io::AudioSource::open_file(o.input);
+  pipeline::StreamOptions so;
+  so.lag = o.lag;
+  so.pitch_lookahead = o.pitch_lookahead;
+  pipeline::AudioStream stream(model, source.sample_rate(), so);
+
+  const auto started = std::chrono::steady_clock::now();
+  std::size_t samples = 0;
+  const auto run = [&](Sink& sink) {
+    if (o.format == "csv") sink.write(trajectory_csv_header(model));
+    const auto drain = [&] {
+      const Eigen::Index first = stream.frames_taken();
+      const auto p = stream.take();
+      sink.write(o.format == "csv" ? trajectory_csv_rows(model, p, first) : json_rows(model, p, first));
+    };
+    std::vector<double> buffer(std::size_t(o.chunk));
+    // The stream's own errors (a short recording, a bad sample) name the input.
+    const auto step = [&](auto&& f) {
+      try {
+        f();
+      } catch (const Error& e) {
+        fail("{}: {}", source.name(), e.what());
+      }
+    };
+    for (std::size_t n; (n = source.read(buffer)) > 0;) {
+      samples += n;
+      step([&] { stream.push(std::span(buffer).first(n)); });
+      drain();
+    }
+    step([&] { stream.finish(); });
+    drain();
+  };
+  if (o.out.empty()) {
+    Sink sink(stdout);
+    run(sink);
+  } else {
+    io::write_atomically_with(o.out, [&](const std::filesystem::path& temporary) {
+      std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(temporary.c_str(), "wb"), &std::fclose);
+      if (!file) fail("{}: cannot write: {}", o.out, std::strerror(errno));
+      Sink sink(file.get());
+      run(sink);
+      if (std::fclose(file.release()) != 0) fail("{}: cannot write: {}", o.out, std::strerror(errno));
+    });
+  }
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  const double seconds = double(samples) / source.sample_rate();
+  const pipeline::StreamLatency l = stream.latency();
+  const auto& synth = stream.synthesizer();
+  if (output.quiet) return;
+  if (output.json) {
+    nlohmann::json j = {{"stream", source.name()}, {"frames", stream.frames_taken()}, {"audio_seconds", seconds}, {"wall_seconds", wall},
+                        {"real_time_factor", wall > 0 ? seconds / wall : 0.0}, {"latency_ms", 1000.0 * l.seconds()},
+                        {"lag_frames", l.lag_frames}, {"pitch_lookahead_frames", l.pitch_frames}, {"context_frames", l.context_frames},
+                        {"window_ms", 1000.0 * l.window_seconds}, {"method", hmm::to_string(model.mapper.method)}};
+    if (model.mapper.method == hmm::MappingMethod::hmmi)
+      j["hmmi"] = {{"windows", synth.hmmi_windows()}, {"iterations", synth.hmmi_iterations()}};
+    if (!o.out.empty()) j["output"] = o.out;
+    std::fprintf(stderr, "%s\n", j.dump().c_str());
+  } else {
+    std::fprintf(stderr,
+                 "stream: %lld frames (%.2f s of audio) in %.3f s: %.0fx real time; latency %.0f ms (lag %d + pitch look-ahead %d + "
+                 "context %d frames at %g frames/s, and %.1f ms of analysis window)%s%s\n",
+                 static_cast<long long>(stream.frames_taken()), seconds, wall, wall > 0 ? seconds / wall : 0.0, 1000.0 * l.seconds(),
+                 l.lag_frames, l.pitch_frames, l.context_frames, l.frame_rate, 1000.0 * l.window_seconds, o.out.empty() ? "" : "; written to ",
+                 o.out.c_str());
+  }
+}
+
+}  // namespace
+
+void add_stream_command(CLI::App& app, const Output& output) {
+  auto s = std::make_shared<StreamCommandOptions>();
+  CLI::App* c = app.add_subcommand("stream", "Lips from audio as it arrives: each frame written as soon as it is decided");
+  c->add_option("--model", s->model, "Model file (avmap train)")->required();
+  c->add_option("--input", s->input, "Audio file, or - for standard input (a WAV, or raw 16-bit PCM with --rate)");
+  c->add_option("--rate", s->rate, "Sample rate of raw 16-bit little-endian PCM on standard input (Hz)");
+  c->add_option("--channels", s->channels, "Channels of that raw PCM (averaged)")->check(CLI::Range(1, 1024));
+  c->add_option("--lag", s->lag, "Frames the mapper looks ahead before deciding one (6 = 100 ms at 60 frames/s)")->check(CLI::Range(0, 100000000));
+  c->add_option("--pitch-lookahead", s->pitch_lookahead, "Frames an unvoiced stretch waits for the next voiced frame (default: the lag)")
+      ->check(CLI::Range(0, 100000000));
+  c->add_option("--chunk", s->chunk, "Samples read at a time");
+  c->add_option("--format", s->format, "csv (as synth writes) or jsonl (full precision)");
+  c->add_option("-o,--output", s->out, "File for the frames, complete at the end (default: standard output, as they come)");
+  c->callback(on_root([s, &output] { run_stream(*s, output); }));
+}
+
+}  // namespace avmap::apps
