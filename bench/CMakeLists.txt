@@ -1,5 +1,5 @@
 find_package(benchmark REQUIRED)
-add_library(avmap_bench_common STATIC gemm_reference.cpp random_model.cpp)
+add_library(avmap_bench_common STATIC gemm_reference.cpp random_model.cpp mapper_setup.cpp)
 target_link_libraries(avmap_bench_common PUBLIC avmap::hmm benchmark::benchmark TBB::tbb)
 target_include_directories(avmap_bench_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
@@ -14,3 +14,5 @@ target_link_libraries(bench_features PRIVATE avmap::pipeline avmap::io avmap::fe
 find_package(CLI11 REQUIRED)
 add_executable(table2 table2.cpp)
 target_link_libraries(table2 PRIVATE avmap::pipeline CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+add_executable(bench_stream bench_stream.cpp)
+target_link_libraries(bench_stream PRIVATE avmap_bench_common avmap::hmm avmap::features benchmark::benchmark)

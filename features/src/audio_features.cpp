@@ -72,7 +72,8 @@ const FrameAnalyzer::Frame& FrameAnalyzer::analyze(std::span<const double> view,
   // The filterbank floors of MFCC (SPTK's 1.0) assume 16-bit sample values.
   for (Eigen::Index j = 0; j < length; ++j) scaled_(j) = 32768.0 * windowed_(j);
   mfcc_.analyze(scaled_.data(), frame_.mfcc.data());
-  pcbf_.analyze(scaled_.data(), frame_.pcbf.data());
+  if (pcbf_.fft_length() == mfcc_.fft_length()) pcbf_.from_magnitudes(mfcc_.magnitudes(scaled_.data()), frame_.pcbf.data());
+  else pcbf_.analyze(scaled_.data(), frame_.pcbf.data());
   return frame_;
 }
 

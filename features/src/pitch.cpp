@@ -35,10 +35,21 @@ bool YinAnalyzer::analyze(std::span<const double> view, Eigen::Index offset, Eig
   d_[0] = 0.0;
   dn_[0] = 1.0;
   double running = 0.0;
+  // Eight interleaved partial sums, added in a fixed order: the compiler vectorises them, and every
+  // frame gets the same arithmetic.
+  const double* x = segment_.data();
+  const Eigen::Index blocked = window_ - window_ % 8;
   for (Eigen::Index tau = 1; tau <= tau_max_ + 1; ++tau) {
-    double s = 0.0;
-    for (Eigen::Index j = 0; j < window_; ++j) {
-      const double diff = segment_[std::size_t(j)] - segment_[std::size_t(j + tau)];
+    double partial[8] = {};
+    const double* y = x + tau;
+    for (Eigen::Index j = 0; j < blocked; j += 8)
+      for (int i = 0; i < 8; ++i) {
+        const double diff = x[j + i] - y[j + i];
+        partial[i] += diff * diff;
+      }
+    double s = ((partial[0] + partial[4]) + (partial[1] + partial[5])) + ((partial[2] + partial[6]) + (partial[3] + partial[7]));
+    for (Eigen::Index j = blocked; j < window_; ++j) {
+      const double diff = x[j] - y[j];
       s += diff * diff;
     }
     d_[std::size_t(tau)] = s;

@@ -42,20 +42,6 @@ Eigen::Index fft_length_for(Eigen::Index length) {
   return n;
 }
 
-RowMatrix magnitude_spectrum(ConstRowMatrixRef frames, Eigen::Index fft_length) {
-  if (fft_length < frames.cols()) fail("magnitude_spectrum: FFT length {} below the frame length {}", fft_length, frames.cols());
-  Eigen::FFT<double> fft;
-  std::vector<double> input(std::size_t(fft_length), 0.0);
-  std::vector<std::complex<double>> output;
-  RowMatrix out(frames.rows(), fft_length / 2 + 1);
-  for (Eigen::Index t = 0; t < frames.rows(); ++t) {
-    std::copy(frames.row(t).data(), frames.row(t).data() + frames.cols(), input.begin());
-    fft.fwd(output, input);
-    for (Eigen::Index k = 0; k <= fft_length / 2; ++k) out(t, k) = std::abs(output[std::size_t(k)]);
-  }
-  return out;
-}
-
 FilterbankAnalyzer::FilterbankAnalyzer(Eigen::Index window, Eigen::Index fft_length, double sample_rate, int channels, bool mel_scale,
                                        double floor)
     : window_(window), fft_length_(fft_length), outputs_(channels), power_(!mel_scale), floor_(floor) {
@@ -72,6 +58,7 @@ FilterbankAnalyzer::FilterbankAnalyzer(Eigen::Index window, Eigen::Index fft_len
   }
   input_.assign(std::size_t(fft_length_), 0.0);
   spectrum_.resize(std::size_t(fft_length_ / 2 + 1));
+  magnitudes_.resize(spectrum_.size());
   energies_.resize(std::size_t(channels));
 }
 
@@ -95,13 +82,18 @@ FilterbankAnalyzer FilterbankAnalyzer::critical_bands(Eigen::Index window, doubl
   return FilterbankAnalyzer(window, o.fft_length > 0 ? o.fft_length : fft_length_for(window), sample_rate, o.bands, false, o.floor);
 }
 
-void FilterbankAnalyzer::analyze(const double* frame, double* out) {
+void FilterbankAnalyzer::analyze(const double* frame, double* out) { from_magnitudes(magnitudes(frame), out); }
+
+const std::vector<double>& FilterbankAnalyzer::magnitudes(const double* frame) {
   std::copy(frame, frame + window_, input_.begin());
   fft_.fwd(output_, input_);
-  for (std::size_t k = 0; k < spectrum_.size(); ++k) {
-    const double magnitude = std::abs(output_[k]);
-    spectrum_[k] = power_ ? magnitude * magnitude : magnitude;
-  }
+  for (std::size_t k = 0; k < magnitudes_.size(); ++k) magnitudes_[k] = std::sqrt(std::norm(output_[k]));
+  return magnitudes_;
+}
+
+void FilterbankAnalyzer::from_magnitudes(const std::vector<double>& magnitudes, double* out) {
+  if (magnitudes.size() != spectrum_.size()) fail("FilterbankAnalyzer: {} magnitudes, expected {}", magnitudes.size(), spectrum_.size());
+  for (std::size_t k = 0; k < spectrum_.size(); ++k) spectrum_[k] = power_ ? magnitudes[k] * magnitudes[k] : magnitudes[k];
   for (std::size_t c = 0; c < filters_.size(); ++c) {
     const Filter& f = filters_[c];
     double e = 0.0;

@@ -24,9 +24,6 @@ namespace avmap::features {
 // Smallest power of two strictly above `length` (SPTK's default FFT length).
 Eigen::Index fft_length_for(Eigen::Index length);
 
-// |X(k)| for k = 0…L/2 of each (already windowed) frame, zero-padded to L.
-RowMatrix magnitude_spectrum(ConstRowMatrixRef frames, Eigen::Index fft_length);
-
 struct MfccOptions {
   int coefficients = 12;  // c1…c12
   int channels = 20;
@@ -61,8 +58,14 @@ class FilterbankAnalyzer {
 
   Eigen::Index window() const noexcept { return window_; }
   int outputs() const noexcept { return outputs_; }
+  Eigen::Index fft_length() const noexcept { return fft_length_; }
   // frame: window() samples; out: outputs() values.
   void analyze(const double* frame, double* out);
+  // The two halves of analyze: |X(k)|, k = 0…L/2, of a frame, and the
+  // outputs from such a spectrum (of another analyzer with the same FFT
+  // length: MFCC and PCBF share one FFT).
+  const std::vector<double>& magnitudes(const double* frame);
+  void from_magnitudes(const std::vector<double>& magnitudes, double* out);
 
  private:
   struct Filter {
@@ -78,7 +81,7 @@ class FilterbankAnalyzer {
   std::vector<Filter> filters_;
   RowMatrix dct_;  // channels × coefficients (MFCC), empty for PCBF
   Eigen::FFT<double> fft_;
-  std::vector<double> input_, spectrum_, energies_;
+  std::vector<double> input_, magnitudes_, spectrum_, energies_;
   std::vector<std::complex<double>> output_;
 };
 
