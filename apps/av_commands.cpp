@@ -7,6 +7,7 @@
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/stream.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -89,6 +90,8 @@ struct EvalOptions {
   CorpusOptions corpus;
   std::string model, out;
   bool mean_filter = false;
+  int stream_lag = -1;  // ≥ 0: score what avmap stream writes with this lag
+  int pitch_lookahead = -1;
 };
 
 // The three groups a model is scored on, with their dimension names.
@@ -115,7 +118,12 @@ void run_eval(const EvalOptions& o, const Output& output) {
   const auto utterances = o.corpus.select(corpus, who);
   const pipeline::Dataset data = pipeline::load_dataset(corpus, utterances, o.corpus.dataset(model.front_end, output, who), who);
   report_dataset(data, who);
-  const pipeline::AvEvaluation e = pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads);
+  pipeline::StreamOptions stream;
+  stream.lag = o.stream_lag;
+  stream.pitch_lookahead = o.pitch_lookahead;
+  if (o.stream_lag < 0 && o.pitch_lookahead >= 0) fail("eval: --pitch-lookahead is for --stream-lag");
+  const pipeline::AvEvaluation e = o.stream_lag >= 0 ? pipeline::evaluate_streamed(model, corpus, data, stream, o.mean_filter, o.corpus.threads)
+                                                     : pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads);
   const auto groups = score_groups(model, e);
 
   // CSV: one row per utterance, then pooled and the sentence mean; CC and NMSE of every dimension of every group.
@@ -139,6 +147,7 @@ void run_eval(const EvalOptions& o, const Output& output) {
   if (output.json) {
     json j = {{"model", o.model}, {"split", o.corpus.split}, {"utterances", e.ids.size()}, {"mean_filter", o.mean_filter},
               {"skipped", skipped_json(e.skipped)}};
+    if (o.stream_lag >= 0) j["stream"] = {{"lag_frames", o.stream_lag}, {"pitch_lookahead_frames", o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead}};
     for (const auto& g : groups)
       for (std::size_t i = 0; i < g.names.size(); ++i) {
         const auto k = Eigen::Index(i);
@@ -152,7 +161,10 @@ void run_eval(const EvalOptions& o, const Output& output) {
   }
   print_line(fmt::format("eval: {} utterances (split {}{}){}", e.ids.size(), o.corpus.split,
                          e.skipped.empty() ? "" : fmt::format(", {} skipped", e.skipped.size()),
-                         o.mean_filter ? ", 3-frame mean filter" : ""));
+                         o.mean_filter ? ", 3-frame mean filter" : "")
+                         + (o.stream_lag >= 0 ? fmt::format(", streamed with a lag of {} frames and a pitch look-ahead of {}", o.stream_lag,
+                                                            o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead)
+                                              : ""));
   for (const auto& g : groups) {
     print_line(fmt::format("\n{}\n{:<16} {:>10} {:>10} {:>12} {:>12}", g.title, "", "CC", "NMSE", "CC sent.", "NMSE sent."));
     for (std::size_t i = 0; i < g.names.size(); ++i) {
@@ -290,6 +302,10 @@ void add_av_commands(CLI::App& app, const Output& output) {
   eval->add_option("--model", e->model, "Model file")->required();
   add_corpus_options(eval, e->corpus, {"test"});
   eval->add_flag("--mean-filter", e->mean_filter, "3-frame mean filter on the predictions (paper Fig. 4)");
+  eval->add_option("--stream-lag", e->stream_lag, "Score what avmap stream writes with this lag (frames), from the recordings")
+      ->check(CLI::Range(0, 100000000));
+  eval->add_option("--pitch-lookahead", e->pitch_lookahead, "With --stream-lag: the stream's pitch look-ahead (default: the lag)")
+      ->check(CLI::Range(0, 100000000));
   eval->add_option("-o,--output", e->out, "CSV of per-utterance, pooled and sentence-mean scores");
   eval->callback(on_root([e, &output] { run_eval(*e, output); }));
 

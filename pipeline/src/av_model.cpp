@@ -223,7 +223,7 @@ std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const s
   return out;
 }
 
-AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads) {
+AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads, const UtterancePredictor& predict) {
   const auto& utterances = data.utterances;
   if (utterances.empty()) fail("eval: no utterances");
   const auto definitions = articulator_definitions(model.layout);
@@ -237,7 +237,9 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
       const auto& u = utterances[i];
       if (u.visual.cols() != Eigen::Index(model.layout.channels.size()))
         fail("eval: {} has {} visual channels, the model {}", u.id, u.visual.cols(), model.layout.channels.size());
-      AvModel::Prediction p = model.predict(u.audio, &e.reports[i]);
+      AvModel::Prediction p = predict ? predict(i, &e.reports[i]) : model.predict(u.audio, &e.reports[i]);
+      if (p.components.rows() != u.visual.rows())
+        fail("eval: {}: {} frames predicted, {} measured", u.id, p.components.rows(), u.visual.rows());
       predicted[0][i] = std::move(p.articulators);
       predicted[1][i] = std::move(p.positions);
       predicted[2][i] = std::move(p.components);

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <deque>
+#include <map>
 #include <optional>
 #include <vector>
 
@@ -229,6 +230,44 @@ StreamLatency AudioStream::latency() const noexcept {
   const auto centre = Eigen::Index(std::llround(double(k) * s.rate / s.frame_rate));
   l.window_seconds = double(s.analyzer.end(k) - centre) / s.rate + (s.resampler ? s.resampler->delay() / s.rate : 0.0);
   return l;
+}
+
+AvModel::Prediction stream_recording(const AvModel& model, const io::Audio& audio, const StreamOptions& options, std::size_t chunk) {
+  if (chunk < 1) fail("stream: chunks of at least one sample, got {}", chunk);
+  AudioStream s(model, audio.sample_rate, options);
+  AvModel::Prediction all;
+  const auto append = [](RowMatrix& to, const RowMatrix& rows) {
+    if (rows.rows() == 0) return;
+    const Eigen::Index r = to.rows();
+    to.conservativeResize(r + rows.rows(), rows.cols());
+    to.bottomRows(rows.rows()) = rows;
+  };
+  const auto collect = [&] {
+    const AvModel::Prediction p = s.take();
+    append(all.components, p.components);
+    append(all.positions, p.positions);
+    append(all.articulators, p.articulators);
+  };
+  for (std::size_t at = 0; at < audio.samples.size(); at += chunk) {
+    s.push(std::span(audio.samples).subspan(at, std::min(chunk, audio.samples.size() - at)));
+    collect();
+  }
+  s.finish();
+  collect();
+  return all;
+}
+
+AvEvaluation evaluate_streamed(const AvModel& model, const Corpus& corpus, const Dataset& data, const StreamOptions& options,
+                               bool mean_filter, int threads) {
+  std::map<std::string, const Utterance*> by_id;
+  for (const auto& u : corpus.utterances) by_id[u.id] = &u;
+  return evaluate_av_model(model, data, mean_filter, threads, [&](std::size_t i, hmm::SynthesisReport*) {
+    const auto& id = data.utterances[i].id;
+    const auto found = by_id.find(id);
+    if (found == by_id.end()) fail("eval: {} is not in {}", id, corpus.name);
+    const io::Audio audio = load_utterance(corpus, *found->second, 0.0).audio;
+    return stream_recording(model, audio, options);
+  });
 }
 
 }  // namespace avmap::pipeline

@@ -34,30 +34,8 @@ io::Audio test_audio(const std::string& name) {
   return io::read_audio(corpus.select("test").front().audio);
 }
 
-// The whole recording through a stream in chunks of `chunk` samples.
 AvModel::Prediction stream(const AvModel& model, const io::Audio& audio, const StreamOptions& options, std::size_t chunk) {
-  AudioStream s(model, audio.sample_rate, options);
-  AvModel::Prediction all;
-  const auto append = [](RowMatrix& to, const RowMatrix& rows) {
-    const Eigen::Index r = to.rows();
-    to.conservativeResize(r + rows.rows(), rows.cols());
-    to.bottomRows(rows.rows()) = rows;
-  };
-  const auto collect = [&] {
-    const AvModel::Prediction p = s.take();
-    if (p.components.rows() == 0) return;
-    append(all.components, p.components);
-    append(all.positions, p.positions);
-    append(all.articulators, p.articulators);
-  };
-  for (std::size_t at = 0; at < audio.samples.size(); at += chunk) {
-    s.push(std::span(audio.samples).subspan(at, std::min(chunk, audio.samples.size() - at)));
-    collect();
-  }
-  s.finish();
-  collect();
-  CHECK(s.frames_taken() == all.components.rows());
-  return all;
+  return stream_recording(model, audio, options, chunk);
 }
 
 void check_same(const AvModel::Prediction& a, const AvModel::Prediction& b) {

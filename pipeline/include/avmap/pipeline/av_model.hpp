@@ -123,6 +123,10 @@ struct AvEvaluation {
 // Predicts every utterance in parallel (on `threads` threads; 0: in the
 // calling task arena) and scores it; the truth's articulators are measured
 // from its visual vector exactly as the prediction's.
-AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads = 0);
+// `predict`, when given, makes utterance i's prediction instead of
+// AvModel::predict on its features (a stream's, evaluate_streamed).
+using UtterancePredictor = std::function<AvModel::Prediction(std::size_t utterance, hmm::SynthesisReport* report)>;
+AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads = 0,
+                               const UtterancePredictor& predict = {});
 
 }  // namespace avmap::pipeline

@@ -66,4 +66,15 @@ class AudioStream {
   std::unique_ptr<State> state_;
 };
 
+// A whole recording through a stream, `chunk` samples at a time: what the
+// stream writes, collected (AvModel::predict's when lag and look-ahead cover
+// the recording).
+AvModel::Prediction stream_recording(const AvModel& model, const io::Audio& audio, const StreamOptions& options = {},
+                                     std::size_t chunk = 1024);
+
+// evaluate_av_model with every utterance streamed from its recording (read
+// again from the corpus: the dataset holds features, a stream takes samples).
+AvEvaluation evaluate_streamed(const AvModel& model, const Corpus& corpus, const Dataset& data, const StreamOptions& options,
+                               bool mean_filter, int threads = 0);
+
 }  // namespace avmap::pipeline
