@@ -12,3 +12,4 @@ add_library(avmap_features
 target_include_directories(avmap_features PUBLIC include)
 target_link_libraries(avmap_features PUBLIC avmap::kernels)
 add_library(avmap::features ALIAS avmap_features)
+set_target_properties(avmap_features PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)  # one translation unit: Eigen parsed once

@@ -12,3 +12,4 @@ add_library(avmap_hmm
 target_include_directories(avmap_hmm PUBLIC include)
 target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)
 add_library(avmap::hmm ALIAS avmap_hmm)
+set_target_properties(avmap_hmm PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)  # one translation unit: Eigen parsed once

@@ -18,3 +18,4 @@ if(AVMAP_MPI)
   target_link_libraries(avmap_pipeline PRIVATE MPI::MPI_CXX)
   target_compile_definitions(avmap_pipeline PRIVATE AVMAP_HAVE_MPI)
 endif()
+set_target_properties(avmap_pipeline PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)  # one translation unit: Eigen parsed once

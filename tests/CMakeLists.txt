@@ -10,6 +10,7 @@ function(avmap_test name)
   target_link_libraries(${name} PRIVATE avmap_test_main avmap::pipeline avmap::io avmap::features avmap::hmm avmap::kernels PkgConfig::SNDFILE)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE AVMAP_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp")
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
   # Exit status 77 is a skip (tests/main.cpp), reported as such by ctest.
   # --warn NoTests: a name that matches no test case fails instead of passing empty.
   catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES SKIP_RETURN_CODE 77)

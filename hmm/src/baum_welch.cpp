@@ -24,7 +24,7 @@ namespace avmap::hmm {
 namespace {
 
 constexpr Eigen::Index kFrameTask = 512;  // frames per log-density task
-enum Slot : std::size_t { kStatePosteriors = 8, kGathered = 9, kGatheredWeights = 10 };
+enum TrainingSlot : std::size_t { kStatePosteriors = 8, kGathered = 9, kGatheredWeights = 10 };
 
 using Workspaces = tbb::enumerable_thread_specific<Workspace>;
 

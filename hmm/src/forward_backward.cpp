@@ -14,7 +14,7 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Workspace slots used here (the Gaussian kernels use 0 and 1).
-enum Slot : std::size_t { kEmission = 2, kAlpha, kBeta, kNextMass, kScaledAlpha, kPredicted };
+enum RecursionSlot : std::size_t { kEmission = 2, kAlpha, kBeta, kNextMass, kScaledAlpha, kPredicted };
 
 struct Recursion {
   const Chain& chain;

@@ -11,12 +11,14 @@
 #include "avmap/pipeline/feature_cache.hpp"
 #include "test_support.hpp"
 
+#include "corpus_data.hpp"
+
 #include <catch2/catch.hpp>
 
 using namespace avmap;
 
 namespace {
-const std::filesystem::path kData = AVMAP_DATA_DIR;
+using avmap::test::kData;
 
 pipeline::Corpus mocha_corpus(const std::filesystem::path& dir) {
   const auto fixture = kData / "fixtures/mocha-timit";

@@ -5,12 +5,14 @@
 #include "avmap/kernels/error.hpp"
 #include "test_support.hpp"
 
+#include "corpus_data.hpp"
+
 #include <catch2/catch.hpp>
 
 using namespace avmap;
 
 namespace {
-const std::filesystem::path kData = AVMAP_DATA_DIR;
+using avmap::test::kData;
 // Every test here reads the data folder: without it they all report Skipped.
 const bool kNeedsData = test::require_folder(kData / "stem-e2va");
 }
