@@ -30,7 +30,12 @@ for flavour in native sanitize; do
   echo "== $flavour tests"
   log=$dir/ctest.log
   status=0
-  (cd "$dir" && ctest --output-on-failure --no-tests=error -j "$(nproc)") 2>&1 | tee "$log" || status=$?
+  # The sanitize flavour leaves out the three slowest command-line runs on the corpus (train, synth, eval,
+  # render and stream end to end, two minutes of sanitized CPU): the native flavour runs them, and their C++
+  # paths run sanitized in the unit tests (tests/pipeline) and the fuzzers.
+  exclude=()
+  [[ $flavour == sanitize ]] && exclude=(-E '^(cli_av|cli_render|cli_stream)$')
+  (cd "$dir" && ctest --output-on-failure --no-tests=error -j "$(nproc)" "${exclude[@]}") 2>&1 | tee "$log" || status=$?
   [[ $status -eq 0 ]] || { echo "test: $flavour tests failed" >&2; exit 1; }
   total=$(grep -o 'tests passed, [0-9]* tests failed out of [0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
   skipped=$(grep -c '(Skipped)$' "$log" || true)

@@ -57,7 +57,7 @@ set_tests_properties(${avmap_data_tests} PROPERTIES SKIP_RETURN_CODE 77)
 # Distributed training (mpirun on localhost) in an MPI build; the refusal to run as several processes in a build without.
 if(AVMAP_MPI)
   add_test(NAME mpi COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_mpi.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/mpi)
-  set_tests_properties(mpi mpi_corpus PROPERTIES RUN_SERIAL TRUE)  # they start several processes each
+  # They start several processes each; they run beside the others (oversubscribed), which they tolerate.
 else()
   add_test(NAME no_mpi COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_no_mpi.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/no_mpi)
 endif()
