@@ -2,6 +2,7 @@
 #include "commands.hpp"
 #include "corpus_options.hpp"
 #include "output.hpp"
+#include "regularization_options.hpp"
 #include "trajectory_csv.hpp"
 
 #include "avmap/io/files.hpp"
@@ -29,6 +30,7 @@ struct TrainOptions {
   std::string method = "hmmi", covariance = "full", context = "on", out;
   int iterations = 100;
   double tolerance = 1e-4;
+  RegularizationOptions regularization;
 };
 
 void run_train(const TrainOptions& o, const Output& output) {
@@ -43,6 +45,7 @@ void run_train(const TrainOptions& o, const Output& output) {
   m.mapper.training.max_iterations = o.iterations;
   m.mapper.training.tolerance = o.tolerance;
   m.mapper.training.threads = o.corpus.threads;
+  m.mapper.training.regularization = m.mapper.initialization.regularization = o.regularization.resolve(who);
   // Under mpirun: the features of each rank's share of the utterances, then Baum-Welch over shared blocks.
   pipeline::Processes& processes = pipeline::Processes::world();
   m.mapper.training.exchange = processes.exchange();
@@ -289,6 +292,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
   train->add_option("--cov", t->covariance, "full | diag");
   train->add_option("--iterations", t->iterations, "Baum-Welch iteration cap");
   train->add_option("--tol", t->tolerance, "Relative log-likelihood change that counts as converged");
+  add_regularization_options(train, t->regularization);
   train->add_option("--seed", t->model.mapper.initialization.seed, "k-means++ seed (also of LDA's codebook)");
   train->add_option("--lda-dims", t->model.lda_dims, "LDA dimensions (features lda)");
   train->add_option("--lda-codewords", t->model.lda_codewords, "k-means codewords that are LDA's classes");

@@ -1,5 +1,6 @@
 // avmap hmm fit | score | decode, and avmap demo.
 #include "commands.hpp"
+#include "regularization_options.hpp"
 
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/hmm/initialize.hpp"
@@ -78,7 +79,7 @@ struct FitOptions {
   double tolerance = 1e-4;
   std::uint64_t seed = 0;
   std::string init;
-  double variance_floor = 1e-3;
+  RegularizationOptions regularization;  // --variance-floor is its floor
   double diagonal_prior = 0.0;
   double posterior_threshold = 1e-10;
   std::string out;
@@ -86,7 +87,8 @@ struct FitOptions {
 
 void run_fit(const FitOptions& o, const Output& output) {
   const hmm::SequenceSet data = o.data.load();
-  kernels::CovarianceRegularization regularization{o.variance_floor, o.diagonal_prior};
+  kernels::CovarianceRegularization regularization = o.regularization.resolve("fit");
+  regularization.diagonal_prior = o.diagonal_prior;
   hmm::GmmHmm model;
   if (!o.init.empty()) {
     model = io::load_model(o.init);
@@ -264,7 +266,7 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   fit->add_option("--tol", fit_options->tolerance, "Relative log-likelihood change that counts as converged");
   fit->add_option("--seed", fit_options->seed, "Seed of the k-means++ initialisation");
   fit->add_option("--init", fit_options->init, "Start from this model file instead of k-means");
-  fit->add_option("--variance-floor", fit_options->variance_floor, "Diagonal floor, fraction of the global variance (HTK vFloor)");
+  add_regularization_options(fit, fit_options->regularization, "--variance-floor");
   fit->add_option("--diagonal-prior", fit_options->diagonal_prior, "Added to every covariance diagonal (hmmlearn min_covar)");
   fit->add_option("--posterior-threshold", fit_options->posterior_threshold, "Skip statistics where γ ≤ this (0: dense)");
   fit->add_option("-o,--output", fit_options->out, "Model file to write (.npz)")->required();

@@ -77,7 +77,7 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   for (const auto& c : o.contexts) grid.contexts.push_back(parse_switch(c, who));
   grid.states = o.states;
   grid.mixtures = o.mixtures;
-  for (const auto& c : o.covariances) grid.covariances.push_back(hmm::parse_covariance_type(c, "sweep"));
+  for (const auto& c : o.covariances) grid.covariances.push_back(pipeline::parse_covariance_spec(c, "sweep"));
   grid.seeds = o.seeds;
   const std::vector<pipeline::SweepConfig> configs = grid.expand();
 
@@ -179,7 +179,9 @@ void add_sweep_command(CLI::App& app, const Output& output) {
   c->add_option("--context", o->contexts, "on,off")->delimiter(',')->capture_default_str();
   c->add_option("--states,-N", o->states, "State counts")->delimiter(',')->capture_default_str();
   c->add_option("--mixtures,-M", o->mixtures, "Gaussians per state")->delimiter(',')->capture_default_str();
-  c->add_option("--cov", o->covariances, "full,diag")->delimiter(',')->capture_default_str();
+  c->add_option("--cov", o->covariances, "full,diag, each with its regularisation: full+eigen:0.01, full+shrink:0.001:100, …")
+      ->delimiter(',')
+      ->capture_default_str();
   c->add_option("--seed", o->seeds, "k-means++ seeds")->delimiter(',')->capture_default_str();
   c->add_option("--iterations", o->iterations, "Baum-Welch iteration cap")->capture_default_str();
   c->add_option("--tol", o->tolerance, "Relative log-likelihood change that counts as converged")->capture_default_str();

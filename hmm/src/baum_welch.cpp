@@ -428,7 +428,7 @@ void maximize(GmmHmm& model, const ComponentStatistics& stats, const Eigen::Matr
       if (!options.update_covariances) continue;
       if (full) {
         model.covariances[std::size_t(k)] = stats.covariances[std::size_t(k)];
-        floored += kernels::regularize_covariance(model.covariances[std::size_t(k)], variance, options.regularization);
+        floored += kernels::regularize_covariance(model.covariances[std::size_t(k)], variance, options.regularization, stats.occupancy(k));
       } else {
         model.variances.col(k) = stats.variances.col(k);
         floored += kernels::regularize_variances(model.variances.col(k), variance, options.regularization);
@@ -570,6 +570,8 @@ void validate(const kernels::CovarianceRegularization& r, std::string_view who) 
     fail("{}: the variance floor must be finite and ≥ 0 (a fraction of the global variance), got {}", who, r.relative_floor);
   if (!(std::isfinite(r.diagonal_prior) && r.diagonal_prior >= 0.0))
     fail("{}: the diagonal prior must be finite and ≥ 0, got {}", who, r.diagonal_prior);
+  if (!(std::isfinite(r.shrinkage_frames) && r.shrinkage_frames >= 0.0))
+    fail("{}: the shrinkage must be finite and ≥ 0 pseudo-frames, got {}", who, r.shrinkage_frames);
 }
 
 BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options) {

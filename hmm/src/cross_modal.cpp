@@ -108,7 +108,7 @@ GmmHmm remap(const GmmHmm& visual_model, const SequenceSet& visual_observations,
     out.means.col(k) = empty ? mean : Eigen::VectorXd(stats.means.col(k));
     if (out.covariance == CovarianceType::full) {
       Eigen::MatrixXd u = empty ? Eigen::MatrixXd(variance.asDiagonal()) : stats.covariances[std::size_t(k)];
-      kernels::regularize_covariance(u, variance, options.regularization);
+      kernels::regularize_covariance(u, variance, options.regularization, stats.occupancy(k));
       kernels::factor_covariance(u);
       out.covariances[std::size_t(k)] = u;
     } else {
@@ -290,6 +290,7 @@ CrossModalHmm untrained_mapper(const SequenceSet& audio, const SequenceSet& visu
   m.audio_dim = int(audio.dim());
   m.visual_dim = int(visual.dim());
   m.hmmi = options.hmmi;
+  m.regularization = options.training.regularization;
   return m;
 }
 

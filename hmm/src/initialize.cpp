@@ -85,7 +85,7 @@ GmmHmm initialize_model(const SequenceSet& data, int states, int mixtures, Covar
         u = members.transpose() * members / double(count);
       }
       if (covariance == CovarianceType::full) {
-        kernels::regularize_covariance(u, variance, options.regularization);
+        kernels::regularize_covariance(u, variance, options.regularization, double(count));
         kernels::factor_covariance(u);
         model.covariances[std::size_t(k)] = u;
       } else {

@@ -1,6 +1,7 @@
 #include "avmap/io/mapper_file.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/regularize.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -14,7 +15,11 @@ void add_mapper_members(NpzMembers& members, const hmm::CrossModalHmm& m) {
                                {"audio_dim", m.audio_dim},
                                {"visual_dim", m.visual_dim},
                                {"hmmi_max_iterations", m.hmmi.max_iterations},
-                               {"hmmi_tolerance", m.hmmi.tolerance}};
+                               {"hmmi_tolerance", m.hmmi.tolerance},
+                               {"regularization", {{"method", kernels::to_string(m.regularization.method)},
+                                                   {"relative_floor", m.regularization.relative_floor},
+                                                   {"diagonal_prior", m.regularization.diagonal_prior},
+                                                   {"shrinkage_frames", m.regularization.shrinkage_frames}}}};
   members.emplace_back("meta", format_npy_bytes(meta.dump()));
   if (m.method == hmm::MappingMethod::rhmm) {
     add_model_members(members, m.visual, "visual/");
@@ -40,6 +45,13 @@ hmm::CrossModalHmm mapper_from_members(const std::map<std::string, NpyArray>& ar
     m.visual_dim = meta.at("visual_dim").get<int>();
     m.hmmi.max_iterations = meta.at("hmmi_max_iterations").get<int>();
     m.hmmi.tolerance = meta.at("hmmi_tolerance").get<double>();
+    if (meta.contains("regularization")) {  // files written before it was recorded: the defaults of their time
+      const auto& r = meta.at("regularization");
+      m.regularization.method = kernels::parse_regularization_method(r.at("method").get<std::string>(), where);
+      m.regularization.relative_floor = r.at("relative_floor").get<double>();
+      m.regularization.diagonal_prior = r.at("diagonal_prior").get<double>();
+      m.regularization.shrinkage_frames = r.at("shrinkage_frames").get<double>();
+    }
   } catch (const nlohmann::json::exception& e) {
     fail("{}: mapper header is invalid: {}", where, e.what());
   }
@@ -53,6 +65,7 @@ hmm::CrossModalHmm mapper_from_members(const std::map<std::string, NpyArray>& ar
     m.audio = hmm::marginal(m.joint, 0, m.audio_dim);
   }
   hmm::validate(m, where);
+  hmm::validate(m.regularization, where);
   try {
     m.prepare();
   } catch (const Error& e) {

@@ -3,36 +3,118 @@
 #include "avmap/kernels/error.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
+#include <vector>
 
 namespace avmap::kernels {
 
-int regularize_covariance(Eigen::MatrixXd& covariance, const Eigen::VectorXd& global_variance,
-                          const CovarianceRegularization& regularization) {
+std::string_view to_string(RegularizationMethod method) noexcept {
+  switch (method) {
+    case RegularizationMethod::vfloor: return "vfloor";
+    case RegularizationMethod::additive: return "additive";
+    case RegularizationMethod::eigen: return "eigen";
+    case RegularizationMethod::shrink: return "shrink";
+  }
+  return "vfloor";
+}
+
+RegularizationMethod parse_regularization_method(std::string_view text, std::string_view who) {
+  for (auto m : {RegularizationMethod::vfloor, RegularizationMethod::additive, RegularizationMethod::eigen, RegularizationMethod::shrink})
+    if (text == to_string(m)) return m;
+  fail("{}: unknown covariance regularisation '{}' (expected vfloor, additive, eigen or shrink)", who, text);
+}
+
+std::string to_string(const CovarianceRegularization& r) {
+  std::string text = fmt::format("{}:{}", to_string(r.method), r.relative_floor);
+  if (r.method == RegularizationMethod::shrink) text += fmt::format(":{}", r.shrinkage_frames);
+  return text;
+}
+
+CovarianceRegularization parse_regularization(std::string_view text, std::string_view who) {
+  std::vector<std::string_view> parts;
+  for (std::size_t at = 0;;) {
+    const std::size_t colon = text.find(':', at);
+    parts.push_back(text.substr(at, colon == std::string_view::npos ? std::string_view::npos : colon - at));
+    if (colon == std::string_view::npos) break;
+    at = colon + 1;
+  }
+  CovarianceRegularization r;
+  r.method = parse_regularization_method(parts[0], who);
+  const auto number = [&](std::string_view part, const char* what) {
+    double v = 0.0;
+    const auto [end, error] = std::from_chars(part.data(), part.data() + part.size(), v);
+    if (error != std::errc() || end != part.data() + part.size() || !std::isfinite(v) || v < 0.0)
+      fail("{}: '{}': the {} must be a non-negative number, got '{}'", who, text, what, part);
+    return v;
+  };
+  const std::size_t expected = r.method == RegularizationMethod::shrink ? 3 : 2;
+  if (parts.size() > expected || (r.method == RegularizationMethod::shrink && parts.size() != 3))
+    fail("{}: '{}': expected {}", who, text, r.method == RegularizationMethod::shrink ? "shrink:FLOOR:TAU" : "METHOD[:FLOOR]");
+  if (parts.size() >= 2) r.relative_floor = number(parts[1], "floor");
+  if (parts.size() == 3) r.shrinkage_frames = number(parts[2], "shrinkage");
+  return r;
+}
+
+namespace {
+int vfloor(Eigen::MatrixXd& u, const Eigen::VectorXd& g, double f) {
   int floored = 0;
-  for (Eigen::Index i = 0; i < covariance.rows(); ++i) {
-    const double floor = regularization.relative_floor * global_variance(i);
-    if (covariance(i, i) < floor) {
-      covariance(i, i) = floor;
+  for (Eigen::Index i = 0; i < u.rows(); ++i)
+    if (u(i, i) < f * g(i)) {
+      u(i, i) = f * g(i);
       ++floored;
     }
-    covariance(i, i) += regularization.diagonal_prior;
+  return floored;
+}
+}  // namespace
+
+int regularize_covariance(Eigen::MatrixXd& covariance, const Eigen::VectorXd& global_variance,
+                          const CovarianceRegularization& r, double occupancy) {
+  const double f = r.relative_floor;
+  int floored = 0;
+  switch (r.method) {
+    case RegularizationMethod::vfloor:
+      floored = vfloor(covariance, global_variance, f);
+      break;
+    case RegularizationMethod::additive:
+      covariance.diagonal() += f * global_variance;
+      break;
+    case RegularizationMethod::eigen: {
+      const double floor = f * global_variance.minCoeff();
+      const Eigen::MatrixXd symmetric = 0.5 * (covariance + covariance.transpose());
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(symmetric);
+      if (solver.info() != Eigen::Success) fail("regularize_covariance: the eigen-decomposition failed");
+      Eigen::VectorXd values = solver.eigenvalues();
+      for (Eigen::Index i = 0; i < values.size(); ++i)
+        if (values(i) < floor) values(i) = floor, ++floored;
+      if (floored > 0) covariance = solver.eigenvectors() * values.asDiagonal() * solver.eigenvectors().transpose();
+      break;
+    }
+    case RegularizationMethod::shrink: {
+      const double tau = r.shrinkage_frames, rho = tau > 0.0 ? tau / (std::max(occupancy, 0.0) + tau) : 0.0;
+      const Eigen::VectorXd diagonal = covariance.diagonal();
+      covariance *= 1.0 - rho;
+      covariance.diagonal() = diagonal;
+      floored = vfloor(covariance, global_variance, f);
+      break;
+    }
   }
+  covariance.diagonal().array() += r.diagonal_prior;
   return floored;
 }
 
 int regularize_variances(Eigen::Ref<Eigen::VectorXd> variances, const Eigen::VectorXd& global_variance,
-                         const CovarianceRegularization& regularization) {
+                         const CovarianceRegularization& r) {
+  const double f = r.relative_floor;
   int floored = 0;
   for (Eigen::Index i = 0; i < variances.size(); ++i) {
-    const double floor = regularization.relative_floor * global_variance(i);
-    if (variances(i) < floor) {
-      variances(i) = floor;
-      ++floored;
-    }
-    variances(i) += regularization.diagonal_prior;
+    const double floor = r.method == RegularizationMethod::eigen ? f * global_variance.minCoeff() : f * global_variance(i);
+    if (r.method == RegularizationMethod::additive) variances(i) += floor;
+    else if (variances(i) < floor) variances(i) = floor, ++floored;
+    variances(i) += r.diagonal_prior;
   }
   return floored;
 }

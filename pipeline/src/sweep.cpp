@@ -66,9 +66,23 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 
 }  // namespace
 
+std::string CovarianceSpec::to_string() const {
+  const std::string type_name(hmm::to_string(type));
+  return regularization == kernels::CovarianceRegularization{} ? type_name : type_name + "+" + kernels::to_string(regularization);
+}
+
+CovarianceSpec parse_covariance_spec(std::string_view text, std::string_view who) {
+  CovarianceSpec c;
+  const std::size_t plus = text.find('+');
+  c.type = hmm::parse_covariance_type(text.substr(0, plus), who);
+  if (plus != std::string_view::npos) c.regularization = kernels::parse_regularization(text.substr(plus + 1), who);
+  hmm::validate(c.regularization, who);
+  return c;
+}
+
 std::string SweepConfig::key() const {
   return fmt::format("{},{},{},{},{},{},{},{}", speaker, hmm::to_string(method), features, context ? 1 : 0, states, mixtures,
-                     hmm::to_string(covariance), seed);
+                     covariance.to_string(), seed);
 }
 
 std::vector<SweepConfig> SweepGrid::expand() const {
@@ -204,7 +218,7 @@ std::vector<std::string> speakers_of(const std::string& field) {
 double training_cost(const SweepConfig& c, Eigen::Index frames, const FrontEnd& front_end, const AvModelOptions& model) {
   const double audio = feature_dims(front_end, c.features, c.context, model.lda_dims), visual = model.pca_components;
   const double d2 = joint_method(c.method) ? (audio + visual) * (audio + visual) : 4.0 * visual * visual + audio * audio;
-  return double(frames) * c.states * c.mixtures * (c.covariance == hmm::CovarianceType::full ? d2 : std::sqrt(d2));
+  return double(frames) * c.states * c.mixtures * (c.covariance.type == hmm::CovarianceType::full ? d2 : std::sqrt(d2));
 }
 
 namespace {
@@ -271,13 +285,14 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Str
   o.mapper.method = first.method;
   o.mapper.states = first.states;
   o.mapper.mixtures = first.mixtures;
-  o.mapper.covariance = first.covariance;
+  o.mapper.covariance = first.covariance.type;
+  o.mapper.training.regularization = o.mapper.initialization.regularization = first.covariance.regularization;
   o.mapper.initialization.seed = first.seed;
   o.mapper.training.threads = 0;
   o.mapper.training.exchange = nullptr;  // every configuration is trained by one process
   if (first.method == hmm::MappingMethod::rhmm) {
     const std::string key = fmt::format("{}|N={}|M={}|cov={}|seed={}", first.speaker, first.states, first.mixtures,
-                                        hmm::to_string(first.covariance), first.seed);
+                                        first.covariance.to_string(), first.seed);
     o.visual_model = [&visual_models, key](const hmm::SequenceSet& visual, const hmm::MapperOptions& mapper, hmm::TrainingReport* report) {
       return visual_models.get(key, visual, mapper, report);
     };

@@ -21,11 +21,14 @@ TEST_CASE("mapper files round-trip to identical predictions", "[io][mapper]") {
     hmm::MapperOptions o;
     o.method = method;
     o.states = 4;
+    o.training.regularization.method = kernels::RegularizationMethod::shrink;  // recorded in the file
+    o.training.regularization.shrinkage_frames = 50.0;
     const hmm::CrossModalHmm m = hmm::train_mapper(audio, visual, o);
     const auto path = dir / fmt::format("{}.npz", hmm::to_string(method));
     io::save_mapper(path, m);
     const hmm::CrossModalHmm back = io::load_mapper(path);
     CHECK(back.method == method);
+    CHECK(back.regularization == o.training.regularization);
     CHECK(back.synthesize(data.audio[0]) == m.synthesize(data.audio[0]));
   }
   // A GMM-HMM model file is not a mapper.

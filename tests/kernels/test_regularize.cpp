@@ -3,6 +3,7 @@
 #include "avmap/kernels/error.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <catch2/catch.hpp>
 
 using namespace avmap::kernels;
@@ -62,4 +63,54 @@ TEST_CASE("one Cholesky routine: sound factors pass, singular and indefinite mat
   const auto llt = avmap::kernels::cholesky(spd, "t");
   CHECK((llt.matrixL().toDenseMatrix() * llt.matrixL().toDenseMatrix().transpose() - spd).norm() < 1e-12);
   CHECK_THROWS_WITH(avmap::kernels::cholesky(singular, "model: covariance 3"), Catch::Contains("model: covariance 3: not positive definite"));
+}
+
+TEST_CASE("the additive, eigenvalue and shrinkage regularisers do what SPEC 1.6 says", "[kernels][regularize]") {
+  // A nearly singular 3×3 covariance: strong correlation between dimensions 0 and 1.
+  Eigen::MatrixXd u(3, 3);
+  u << 1.0, 0.999, 0.1, 0.999, 1.0, 0.1, 0.1, 0.1, 2.0;
+  const Eigen::VectorXd global = (Eigen::VectorXd(3) << 1.0, 2.0, 4.0).finished();
+  CovarianceRegularization r;
+  r.relative_floor = 0.05;
+
+  r.method = RegularizationMethod::additive;
+  Eigen::MatrixXd a = u;
+  regularize_covariance(a, global, r);
+  CHECK((a - u).isApprox(Eigen::MatrixXd((0.05 * global).asDiagonal())));
+
+  r.method = RegularizationMethod::eigen;
+  Eigen::MatrixXd e = u;
+  CHECK(regularize_covariance(e, global, r) == 1);  // only the smallest eigenvalue (≈ 0.001) is below 0.05
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(e);
+  CHECK(solver.eigenvalues().minCoeff() == Approx(0.05));
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> before(u);
+  CHECK(solver.eigenvalues().maxCoeff() == Approx(before.eigenvalues().maxCoeff()));  // the others are kept
+  CHECK((solver.eigenvectors().col(2).cwiseAbs() - before.eigenvectors().col(2).cwiseAbs()).norm() < 1e-9);
+  Eigen::MatrixXd well = Eigen::MatrixXd::Identity(3, 3);
+  CHECK(regularize_covariance(well, global, r) == 0);
+  CHECK(well == Eigen::MatrixXd::Identity(3, 3));
+
+  r.method = RegularizationMethod::shrink;
+  r.shrinkage_frames = 30.0;
+  Eigen::MatrixXd s = u;
+  regularize_covariance(s, global, r, 90.0);  // ρ = 30 / (90 + 30) = 1/4
+  CHECK(s.diagonal() == u.diagonal());
+  CHECK(s(0, 1) == Approx(0.75 * 0.999));
+  CHECK(s(1, 2) == Approx(0.75 * 0.1));
+  Eigen::MatrixXd lots = u;
+  regularize_covariance(lots, global, r, 1e9);  // ρ → 0 as the data grow
+  CHECK((lots - u).cwiseAbs().maxCoeff() < 1e-7);
+}
+
+TEST_CASE("regularisation specs round-trip as text and bad ones are named", "[kernels][regularize]") {
+  for (const char* text : {"vfloor:0.001", "additive:0.01", "eigen:0.02", "shrink:0.001:100"}) {
+    CAPTURE(text);
+    const CovarianceRegularization r = parse_regularization(text, "test");
+    CHECK(to_string(r) == text);
+  }
+  CHECK(parse_regularization("eigen", "test").relative_floor == 1e-3);
+  CHECK_THROWS_WITH(parse_regularization("ridge:1", "sweep"), Catch::Contains("unknown covariance regularisation 'ridge'"));
+  CHECK_THROWS_WITH(parse_regularization("eigen:-1", "sweep"), Catch::Contains("non-negative number"));
+  CHECK_THROWS_WITH(parse_regularization("shrink:0.001", "sweep"), Catch::Contains("shrink:FLOOR:TAU"));
+  CHECK_THROWS_WITH(parse_regularization("eigen:0.1:3", "sweep"), Catch::Contains("METHOD[:FLOOR]"));
 }

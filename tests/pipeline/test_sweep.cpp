@@ -22,7 +22,7 @@ SweepGrid small_grid() {
   g.contexts = {true, false};
   g.states = {5, 12};
   g.mixtures = {1};
-  g.covariances = {hmm::CovarianceType::full};
+  g.covariances = {CovarianceSpec{}};
   g.seeds = {0};
   return g;
 }
@@ -134,7 +134,7 @@ TEST_CASE("R-HMM's visual HMM is trained once for the feature sets and contexts 
   g.contexts = {true, false};
   g.states = {3};
   g.mixtures = {1};
-  g.covariances = {hmm::CovarianceType::full};
+  g.covariances = {CovarianceSpec{}};
   g.seeds = {0, 1};
   SweepOptions o;
   o.eval_splits = {"test"};
@@ -169,4 +169,29 @@ TEST_CASE("R-HMM's visual HMM is trained once for the feature sets and contexts 
     CHECK(shared.splits[0].cc == own.splits[0].cc);
     CHECK(shared.splits[0].nmse == own.splits[0].nmse);
   }
+}
+
+TEST_CASE("a covariance column names its regularisation, the default as before", "[pipeline][sweep]") {
+  CHECK(parse_covariance_spec("full", "sweep") == CovarianceSpec{});
+  CHECK(CovarianceSpec{}.to_string() == "full");
+  const CovarianceSpec eigen = parse_covariance_spec("full+eigen:0.01", "sweep");
+  CHECK(eigen.type == hmm::CovarianceType::full);
+  CHECK(eigen.regularization.method == kernels::RegularizationMethod::eigen);
+  CHECK(eigen.regularization.relative_floor == 0.01);
+  CHECK(eigen.to_string() == "full+eigen:0.01");
+  CHECK(parse_covariance_spec("diag+shrink:0.001:100", "sweep").to_string() == "diag+shrink:0.001:100");
+  SweepGrid g;
+  g.speakers = {"CXYF"};
+  g.methods = {hmm::MappingMethod::lms};
+  g.features = {"lda"};
+  g.contexts = {true};
+  g.states = {5};
+  g.mixtures = {1};
+  g.covariances = {CovarianceSpec{}, eigen};
+  g.seeds = {0};
+  const auto configs = g.expand();
+  REQUIRE(configs.size() == 2);
+  CHECK(configs[0].key() == "CXYF,lms,lda,1,5,1,full,0");
+  CHECK(configs[1].key() == "CXYF,lms,lda,1,5,1,full+eigen:0.01,0");
+  CHECK_THROWS_WITH(parse_covariance_spec("full+ridge", "sweep"), Catch::Contains("unknown covariance regularisation"));
 }

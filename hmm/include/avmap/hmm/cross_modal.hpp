@@ -72,6 +72,8 @@ struct CrossModalHmm {
   GmmHmm audio;
   GmmHmm joint;
   HmmiOptions hmmi;
+  // How its covariances were regularised in training (recorded, not used at synthesis).
+  kernels::CovarianceRegularization regularization;
 
   // What synthesis computes from the HMMs once (factorised audio densities
   // and chain, LMS-HMM's regressions, HMMI's joint precisions), shared by

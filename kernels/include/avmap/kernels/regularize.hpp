@@ -6,24 +6,50 @@
 #include <Eigen/Core>
 
 #include <optional>
+#include <string>
 #include <string_view>
 
 namespace avmap::kernels {
 
+// How an M-step's covariance is kept from overfitting (SPEC §1.6), with f =
+// relative_floor and g the global per-dimension variance of the data:
+//   vfloor    HTK's vFloor (HTK Book §8.2): U_ii ← max(U_ii, f·g_i);
+//   additive  U ← U + f·diag(g);
+//   eigen     every eigenvalue of U raised to at least f·min_i g_i;
+//   shrink    U ← (1 − ρ) U + ρ diag(U), ρ = τ / (n + τ) for a component
+//             of occupancy n (a MAP prior of τ pseudo-frames whose
+//             covariance is U's own diagonal: ρ falls as the data grow),
+//             then the vFloor.
+// diagonal_prior is added to every diagonal entry afterwards in all four.
+// For diagonal covariances: vfloor and shrink floor each variance at f·g_i,
+// additive adds f·g_i, eigen floors at f·min g.
+enum class RegularizationMethod { vfloor, additive, eigen, shrink };
+std::string_view to_string(RegularizationMethod method) noexcept;
+// "vfloor" | "additive" | "eigen" | "shrink"; throws naming `who`.
+RegularizationMethod parse_regularization_method(std::string_view text, std::string_view who);
+
 struct CovarianceRegularization {
-  // HTK's vFloor (HTK Book §8.2): each diagonal entry is floored at
-  // relative_floor × the global variance of its dimension.
-  double relative_floor = 1e-3;
+  double relative_floor = 1e-3;  // f
   // An absolute amount added to every diagonal entry, as hmmlearn's
   // min_covar (default 1e-3 there) and the MATLAB HMM toolbox's cov_prior
   // (0.01 there). 0 here by default.
   double diagonal_prior = 0.0;
+  RegularizationMethod method = RegularizationMethod::vfloor;
+  double shrinkage_frames = 0.0;  // τ (shrink)
+  bool operator==(const CovarianceRegularization&) const = default;
 };
 
-// U_ii ← max(U_ii, relative_floor · g_i) + diagonal_prior, g = global variance.
-// Returns how many diagonal entries were raised by the floor.
+// "vfloor:0.001", "eigen:0.01", "shrink:0.001:100": method, floor f and (for
+// shrink) τ; the diagonal prior is not part of it. The parse takes "method"
+// alone (f = 1e-3) and throws naming `who` on anything else.
+std::string to_string(const CovarianceRegularization& regularization);
+CovarianceRegularization parse_regularization(std::string_view text, std::string_view who);
+
+// Regularises one component's covariance (or variances) of occupancy
+// `occupancy` frames as `regularization` says. Returns how many entries (or
+// eigenvalues) the floor raised.
 int regularize_covariance(Eigen::MatrixXd& covariance, const Eigen::VectorXd& global_variance,
-                          const CovarianceRegularization& regularization);
+                          const CovarianceRegularization& regularization, double occupancy = 0.0);
 int regularize_variances(Eigen::Ref<Eigen::VectorXd> variances, const Eigen::VectorXd& global_variance,
                          const CovarianceRegularization& regularization);
 

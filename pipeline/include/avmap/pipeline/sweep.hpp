@@ -1,5 +1,6 @@
 // Parameter sweeps over audio-to-visual models: a grid of configurations
-// (speaker × method × features × context × N × M × covariance × seed), each
+// (speaker × method × features × context × N × M × covariance and its
+// regularisation × seed), each
 // trained on the training split and scored on the evaluation splits, run in
 // parallel, one CSV row per configuration, resumable (a configuration whose
 // row is already in the file is not run again).
@@ -20,6 +21,18 @@
 
 namespace avmap::pipeline {
 
+// A covariance type and its regularisation as the covariance column writes
+// them: "full" or "diag" for the default (HTK's vFloor at 1e-3 of the global
+// variance), else "full+eigen:0.01", "full+additive:0.001",
+// "full+shrink:0.001:100", … (kernels/regularize.hpp, SPEC §1.6).
+struct CovarianceSpec {
+  hmm::CovarianceType type = hmm::CovarianceType::full;
+  kernels::CovarianceRegularization regularization;
+  std::string to_string() const;
+  bool operator==(const CovarianceSpec&) const = default;
+};
+CovarianceSpec parse_covariance_spec(std::string_view text, std::string_view who);
+
 struct SweepConfig {
   std::string speaker;  // one speaker's utterances; "A+B": those speakers pooled; "all": every speaker's
   hmm::MappingMethod method = hmm::MappingMethod::hmmi;
@@ -27,7 +40,7 @@ struct SweepConfig {
   bool context = true;
   int states = 8;
   int mixtures = 1;
-  hmm::CovarianceType covariance = hmm::CovarianceType::full;
+  CovarianceSpec covariance;
   std::uint64_t seed = 0;
 
   // The configuration columns of its CSV row ("CXYF,hmmi,lda,1,24,1,full,1").
@@ -41,7 +54,7 @@ struct SweepGrid {
   std::vector<bool> contexts;
   std::vector<int> states;
   std::vector<int> mixtures;
-  std::vector<hmm::CovarianceType> covariances;
+  std::vector<CovarianceSpec> covariances;
   std::vector<std::uint64_t> seeds;
 
   // Every combination, in grid order, duplicates removed. Throws avmap::Error
