@@ -34,3 +34,23 @@ for speaker, features, method in sorted({k[:3] for k in by}, key=lambda k: (k[0]
             if mean_val > best_val:
                 best, best_val = c, mean_val
         print(f"\nChosen on validation (best mean over N): **{best}**.")
+
+# One setting for every speaker: the best mean validation CC over speakers and N, and its test CC drop from N = 5 to 48.
+print("\n## One regulariser per feature set and method, chosen on validation over both speakers\n")
+print("| features | method | chosen | mean validation | test N=48 − N=5 per speaker | vfloor's (the default's) |")
+print("|---|---|---|---|---|---|")
+speakers = sorted({k[0] for k in by})
+for features in sorted({k[1] for k in by}):
+    for method in ("lms", "hmmi"):
+        specs = sorted({c for s, f, m, c in by if (f, m) == (features, method)})
+        def mean_validation(c):
+            vals = [float(r["cc_mean_validation"]) for s in speakers for r in by[(s, features, method, c)].values()]
+            return sum(vals) / len(vals)
+        def drops(c):
+            out = []
+            for s in speakers:
+                rs = by[(s, features, method, c)]
+                out.append(f"{s} {float(rs[48]['cc_mean_test']) - float(rs[5]['cc_mean_test']):+.3f}" if 48 in rs and 5 in rs else f"{s} –")
+            return ", ".join(out)
+        best = max(specs, key=mean_validation)
+        print(f"| {features} | {method} | {best} | {mean_validation(best):.3f} | {drops(best)} | {mean_validation('full'):.3f}; {drops('full')} |")
