@@ -67,22 +67,39 @@ double cosine_series(const std::vector<double>& s, double omega) {
   return g;
 }
 
-// Roots in (0, π) of the cosine series: sign changes on a grid, then bisection.
+// The root of the cosine series in [lo, hi], where it changes sign, by the Illinois method (false
+// position, halving the retained end's value when the same end is kept twice): superlinear, and
+// always bracketed; a step that leaves the bracket is a bisection instead.
+double bracketed_root(const std::vector<double>& s, double lo, double hi, double glo, double ghi) {
+  double root = 0.5 * (lo + hi);
+  int kept = 0;  // −1: lo was moved last, +1: hi
+  for (int it = 0; it < 100 && hi - lo > 1e-15; ++it) {
+    double x = (lo * ghi - hi * glo) / (ghi - glo);
+    if (!(x > lo && x < hi)) x = 0.5 * (lo + hi);
+    const double g = cosine_series(s, x);
+    root = x;
+    if (g == 0.0) break;
+    if ((g < 0.0) == (glo < 0.0)) {
+      lo = x, glo = g;
+      if (kept == -1) ghi *= 0.5;
+      kept = -1;
+    } else {
+      hi = x, ghi = g;
+      if (kept == 1) glo *= 0.5;
+      kept = 1;
+    }
+  }
+  return root;
+}
+
+// Roots in (0, π) of the cosine series: sign changes on a grid, each refined in its bracket.
 std::vector<double> unit_circle_roots(const std::vector<double>& s, int grid) {
   std::vector<double> roots;
   const double step = std::numbers::pi / grid;
   double x0 = 0.0, g0 = cosine_series(s, 0.0);
   for (int i = 1; i <= grid; ++i) {
     const double x1 = i * step, g1 = cosine_series(s, x1);
-    if ((g0 < 0.0) != (g1 < 0.0) && g1 != 0.0) {
-      double lo = x0, hi = x1, glo = g0;
-      for (int it = 0; it < 60 && hi - lo > 1e-15; ++it) {
-        const double mid = 0.5 * (lo + hi), gm = cosine_series(s, mid);
-        if ((gm < 0.0) == (glo < 0.0)) lo = mid, glo = gm;
-        else hi = mid;
-      }
-      roots.push_back(0.5 * (lo + hi));
-    }
+    if ((g0 < 0.0) != (g1 < 0.0) && g1 != 0.0) roots.push_back(bracketed_root(s, x0, x1, g0, g1));
     x0 = x1;
     g0 = g1;
   }
