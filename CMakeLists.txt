@@ -49,9 +49,11 @@ if(AVMAP_NATIVE)
   add_compile_options(-march=native)
 endif()
 # -Wno-maybe-uninitialized: GCC 12 false positives inside its own AVX-512 intrinsic headers.
+# -Wno-subobject-linkage: in a unity translation unit GCC takes each .cpp for an included header and
+# warns about a class of that file holding one of its anonymous-namespace types; the unit is one file.
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  add_compile_options(-Wno-maybe-uninitialized)
+  add_compile_options(-Wno-maybe-uninitialized -Wno-subobject-linkage)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

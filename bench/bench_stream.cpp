@@ -27,9 +27,7 @@ constexpr double kFrameRate = 60.0;
 
 double window_seconds() {
   const features::AudioFeatureOptions o;
-  const features::FrameAnalyzer a(16000.0, o);
-  const Eigen::Index k = 100, centre = Eigen::Index(std::llround(double(k) * 16000.0 / kFrameRate));
-  return double(a.end(k) - centre) / 16000.0;
+  return double(features::FrameAnalyzer(16000.0, o).lookahead()) / 16000.0;
 }
 
 void stream(benchmark::State& state, MappingMethod method) {

@@ -43,14 +43,16 @@ FrameAnalyzer::FrameAnalyzer(double sample_rate, const AudioFeatureOptions& o)
 }
 
 Eigen::Index FrameAnalyzer::begin(Eigen::Index k) const {
-  const Eigen::Index centre = Eigen::Index(std::llround(double(k) * sample_rate_ / options_.framing.frame_rate));
+  const Eigen::Index centre = frame_centre(k, sample_rate_, options_.framing.frame_rate);
   return std::min(frame_start(k, sample_rate_, options_.framing) - 1, yin_.begin(centre));
 }
 
 Eigen::Index FrameAnalyzer::end(Eigen::Index k) const {
-  const Eigen::Index centre = Eigen::Index(std::llround(double(k) * sample_rate_ / options_.framing.frame_rate));
+  const Eigen::Index centre = frame_centre(k, sample_rate_, options_.framing.frame_rate);
   return std::max(frame_start(k, sample_rate_, options_.framing) + window_.size(), yin_.end(centre));
 }
+
+Eigen::Index FrameAnalyzer::lookahead() const { return end(0) - frame_centre(0, sample_rate_, options_.framing.frame_rate); }
 
 const FrameAnalyzer::Frame& FrameAnalyzer::analyze(std::span<const double> view, Eigen::Index offset, Eigen::Index k,
                                                    const double* previous_lsf) {
@@ -58,7 +60,7 @@ const FrameAnalyzer::Frame& FrameAnalyzer::analyze(std::span<const double> view,
   const Eigen::Index length = window_.size();
   frame_at(view, offset, k, sample_rate_, options_.framing, window_, windowed_.data());
   frame_.log_energy = log_energy(windowed_.data(), length);
-  const Eigen::Index centre = Eigen::Index(std::llround(double(k) * sample_rate_ / options_.framing.frame_rate));
+  const Eigen::Index centre = frame_centre(k, sample_rate_, options_.framing.frame_rate);
   double aperiodicity = 1.0;
   frame_.f0 = 0.0;
   frame_.voiced = yin_.analyze(view, offset, centre, frame_.f0, aperiodicity);

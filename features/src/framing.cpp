@@ -23,8 +23,12 @@ Eigen::VectorXd hamming_window(Eigen::Index length) {
   return w;
 }
 
+Eigen::Index frame_centre(Eigen::Index k, double sample_rate, double frame_rate) {
+  return Eigen::Index(std::llround(double(k) * sample_rate / frame_rate));
+}
+
 Eigen::Index frame_start(Eigen::Index k, double sample_rate, const FrameOptions& o) {
-  return Eigen::Index(std::llround(double(k) * sample_rate / o.frame_rate)) - window_length(sample_rate, o) / 2;
+  return frame_centre(k, sample_rate, o.frame_rate) - window_length(sample_rate, o) / 2;
 }
 
 void frame_at(std::span<const double> view, Eigen::Index offset, Eigen::Index k, double sample_rate, const FrameOptions& o,

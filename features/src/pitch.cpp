@@ -9,7 +9,7 @@ namespace avmap::features {
 
 std::vector<Eigen::Index> frame_centres(Eigen::Index frames, double sample_rate, double frame_rate) {
   std::vector<Eigen::Index> c(std::size_t(std::max<Eigen::Index>(frames, 0)));
-  for (Eigen::Index k = 0; k < frames; ++k) c[std::size_t(k)] = Eigen::Index(std::llround(double(k) * sample_rate / frame_rate));
+  for (Eigen::Index k = 0; k < frames; ++k) c[std::size_t(k)] = frame_centre(k, sample_rate, frame_rate);
   return c;
 }
 

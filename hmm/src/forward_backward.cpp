@@ -186,9 +186,16 @@ void OnlineViterbi::trace(Eigen::Index first, std::span<std::int32_t> states) co
   }
 }
 
+int best_component(const double* log_joint, int state, int mixtures) noexcept {
+  const double* row = log_joint + state * mixtures;
+  int best = 0;
+  for (int c = 1; c < mixtures; ++c)
+    if (row[c] > row[best]) best = c;
+  return best;
+}
+
 ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace&) {
   const Eigen::Index t_count = log_joint.rows();
-  const int m = mixtures;
   OnlineViterbi online(chain, mixtures, t_count);
   for (Eigen::Index t = 0; t < t_count; ++t) online.push({log_joint.row(t).data(), std::size_t(log_joint.cols())});
   ViterbiPath path;
@@ -196,13 +203,8 @@ ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_join
   path.components.resize(std::size_t(t_count));
   path.log_probability = online.best_log_probability();
   online.trace(0, path.states);
-  for (Eigen::Index t = 0; t < t_count; ++t) {
-    const int best = path.states[std::size_t(t)];
-    int best_component = 0;
-    for (int c = 1; c < m; ++c)
-      if (log_joint(t, best * m + c) > log_joint(t, best * m + best_component)) best_component = c;
-    path.components[std::size_t(t)] = best_component;
-  }
+  for (Eigen::Index t = 0; t < t_count; ++t)
+    path.components[std::size_t(t)] = best_component(log_joint.row(t).data(), path.states[std::size_t(t)], mixtures);
   return path;
 }
 

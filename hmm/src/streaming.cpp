@@ -55,8 +55,7 @@ struct StreamingSynthesizer::State {
   long hmmi_iterations = 0, hmmi_windows = 0;
 
   State(const CrossModalHmm& m, int l)
-      : mapper(m), cache(m.synthesis_cache && m.synthesis_cache->serves(m.method) ? m.synthesis_cache : std::make_shared<const SynthesisCache>(m)),
-        lag(l), audio(m.audio_dim), log_joint(cache->audio->components()) {}
+      : mapper(m), cache(m.cache_for_synthesis()), lag(l), audio(m.audio_dim), log_joint(cache->audio->components()) {}
 
   int mixtures() const { return cache->audio_mixtures; }
 
@@ -78,13 +77,8 @@ struct StreamingSynthesizer::State {
   std::vector<int> components_of(std::span<const std::int32_t> states) const {
     const int m = mixtures();
     std::vector<int> k(states.size());
-    for (std::size_t i = 0; i < states.size(); ++i) {
-      const double* row = log_joint.view(Eigen::Index(i), 1).data();
-      int best = 0;
-      for (int c = 1; c < m; ++c)
-        if (row[states[i] * m + c] > row[states[i] * m + best]) best = c;
-      k[i] = states[i] * m + best;
-    }
+    for (std::size_t i = 0; i < states.size(); ++i)
+      k[i] = states[i] * m + best_component(log_joint.view(Eigen::Index(i), 1).data(), states[i], m);
     return k;
   }
 

@@ -9,7 +9,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <memory>
 
 #include <unistd.h>
 
@@ -28,26 +27,14 @@ void check_info(const SF_INFO& info, const std::string& name, bool pipe) {
 }  // namespace
 
 Audio read_audio(const std::filesystem::path& path) {
-  const std::string name = path.string();
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", name);
-  SF_INFO info{};
-  std::unique_ptr<SNDFILE, int (*)(SNDFILE*)> file(sf_open(name.c_str(), SFM_READ, &info), &sf_close);
-  if (!file) fail("{}: not a readable audio file: {}", name, sf_strerror(nullptr));
-  check_info(info, name, false);
-  std::vector<double> interleaved(std::size_t(info.frames) * std::size_t(info.channels));
-  const sf_count_t got = sf_readf_double(file.get(), interleaved.data(), info.frames);
-  if (got < 1) fail("{}: no audio frames could be read: {}", name, sf_strerror(file.get()));
+  // The whole file through the chunked reader: one way to open, check and mix down, and nothing
+  // allocated for frames the header claims but the file does not hold.
+  AudioSource source = AudioSource::open_file(path);
   Audio audio;
-  audio.sample_rate = info.samplerate;
-  audio.samples.resize(std::size_t(got));
-  for (sf_count_t i = 0; i < got; ++i) {
-    double sum = 0.0;
-    for (int c = 0; c < info.channels; ++c) sum += interleaved[std::size_t(i) * std::size_t(info.channels) + std::size_t(c)];
-    audio.samples[std::size_t(i)] = sum / info.channels;
-    if (!std::isfinite(audio.samples[std::size_t(i)]))
-      fail("{}: sample {} ({:.3f} s) is NaN or infinite", name, i, double(i) / info.samplerate);
-  }
+  audio.sample_rate = source.sample_rate();
+  std::vector<double> chunk(std::size_t(1) << 16);
+  for (std::size_t n; (n = source.read(chunk)) > 0;) audio.samples.insert(audio.samples.end(), chunk.begin(), chunk.begin() + std::ptrdiff_t(n));
+  if (audio.samples.empty()) fail("{}: no audio frames could be read", source.name());
   return audio;
 }
 

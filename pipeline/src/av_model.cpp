@@ -22,12 +22,16 @@ RowMatrix raw_audio(const features::AudioFeatures& a, const std::string& set, bo
 
 }  // namespace
 
-RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio) const { return audio_vectors(audio, front_end.audio.context); }
+RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio) const {
+  return project_audio(raw_audio_vectors(audio, front_end.audio.context));
+}
 
-RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio, int context_offset) const {
-  RowMatrix x = raw_audio(audio, features, context, context_offset);
-  if (lda) x = lda->apply(x);
-  return audio_normalizer.apply(x);
+RowMatrix AvModel::raw_audio_vectors(const features::AudioFeatures& audio, int context_offset) const {
+  return raw_audio(audio, features, context, context_offset);
+}
+
+RowMatrix AvModel::project_audio(ConstRowMatrixRef raw) const {
+  return audio_normalizer.apply(lda ? lda->apply(raw) : RowMatrix(raw));
 }
 
 AvModel::Prediction AvModel::predict(const features::AudioFeatures& audio, hmm::SynthesisReport* report) const {

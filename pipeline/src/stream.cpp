@@ -10,6 +10,20 @@
 #include <vector>
 
 namespace avmap::pipeline {
+namespace {
+
+// Appends the frames of `more` to `to` (components, positions, articulators).
+void append(AvModel::Prediction& to, const AvModel::Prediction& more) {
+  if (more.components.rows() == 0) return;
+  for (auto [into, rows] : {std::pair{&to.components, &more.components}, std::pair{&to.positions, &more.positions},
+                            std::pair{&to.articulators, &more.articulators}}) {
+    const Eigen::Index r = into->rows();
+    into->conservativeResize(r + rows->rows(), rows->cols());
+    into->bottomRows(rows->rows()) = *rows;
+  }
+}
+
+}  // namespace
 
 struct AudioStream::State {
   const AvModel& model;
@@ -115,8 +129,9 @@ struct AudioStream::State {
         local.mfcc.row(r) = f.mfcc.transpose();
         local.pcbf.row(r) = f.pcbf.transpose();
       }
-      const RowMatrix x = model.audio_vectors(local, 1);
-      held.emplace_back(x.row(1).data(), x.row(1).data() + x.cols());
+      // The middle row's vector alone goes through the LDA and the normalisation.
+      const RowMatrix x = model.project_audio(model.raw_audio_vectors(local, 1).row(1));
+      held.emplace_back(x.data(), x.data() + x.cols());
       ++vectors_made;
     }
     // A recording too short for the context is an error (as offline); until it is known to be long enough, hold back.
@@ -128,18 +143,12 @@ struct AudioStream::State {
   }
 
   void collect() {
-    const RowMatrix components = synthesizer.take();
-    if (components.rows() == 0) return;
-    const RowMatrix positions = model.pca.back_project(components);
-    const RowMatrix articulated = features::articulators(positions, articulators);
-    const auto append = [](RowMatrix& to, const RowMatrix& rows) {
-      const Eigen::Index r = to.rows();
-      to.conservativeResize(r + rows.rows(), rows.cols());
-      to.bottomRows(rows.rows()) = rows;
-    };
-    append(out.components, components);
-    append(out.positions, positions);
-    append(out.articulators, articulated);
+    AvModel::Prediction p;
+    p.components = synthesizer.take();
+    if (p.components.rows() == 0) return;
+    p.positions = model.pca.back_project(p.components);
+    p.articulators = features::articulators(p.positions, articulators);
+    append(out, p);
   }
 
   // Drop what no frame still needs: samples before the next frame's support, frames before its context.
@@ -226,9 +235,7 @@ StreamLatency AudioStream::latency() const noexcept {
   l.context_frames = s.offset;
   l.frame_rate = s.frame_rate;
   // Samples a frame reads beyond its centre (the window's half and YIN's segment), and the resampler's delay.
-  const Eigen::Index k = 100;
-  const auto centre = Eigen::Index(std::llround(double(k) * s.rate / s.frame_rate));
-  l.window_seconds = double(s.analyzer.end(k) - centre) / s.rate + (s.resampler ? s.resampler->delay() / s.rate : 0.0);
+  l.window_seconds = double(s.analyzer.lookahead()) / s.rate + (s.resampler ? s.resampler->delay() / s.rate : 0.0);
   return l;
 }
 
@@ -236,24 +243,12 @@ AvModel::Prediction stream_recording(const AvModel& model, const io::Audio& audi
   if (chunk < 1) fail("stream: chunks of at least one sample, got {}", chunk);
   AudioStream s(model, audio.sample_rate, options);
   AvModel::Prediction all;
-  const auto append = [](RowMatrix& to, const RowMatrix& rows) {
-    if (rows.rows() == 0) return;
-    const Eigen::Index r = to.rows();
-    to.conservativeResize(r + rows.rows(), rows.cols());
-    to.bottomRows(rows.rows()) = rows;
-  };
-  const auto collect = [&] {
-    const AvModel::Prediction p = s.take();
-    append(all.components, p.components);
-    append(all.positions, p.positions);
-    append(all.articulators, p.articulators);
-  };
   for (std::size_t at = 0; at < audio.samples.size(); at += chunk) {
     s.push(std::span(audio.samples).subspan(at, std::min(chunk, audio.samples.size() - at)));
-    collect();
+    append(all, s.take());
   }
   s.finish();
-  collect();
+  append(all, s.take());
   return all;
 }
 

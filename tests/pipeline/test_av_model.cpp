@@ -7,6 +7,7 @@
 #include "avmap/kernels/error.hpp"
 #include "test_support.hpp"
 #include "tiny_corpus.hpp"
+#include "tiny_model.hpp"
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
@@ -53,14 +54,7 @@ Trained train(const FrontEnd& front_end, const std::string& features, hmm::Mappi
   d.front_end = front_end;
   t.train = load_dataset(t.corpus, t.corpus.select("train"), d, "test");
   t.test = load_dataset(t.corpus, t.corpus.select("test"), d, "test");
-  AvModelOptions o;
-  o.features = features;
-  o.mapper.method = method;
-  o.mapper.states = 3;
-  o.lda_dims = 4;
-  o.lda_codewords = 8;
-  o.pca_components = 3;
-  t.model = train_av_model(t.train, t.corpus, d, o);
+  t.model = train_av_model(t.train, t.corpus, d, test::tiny_model_options(features, method));
   return t;
 }
 

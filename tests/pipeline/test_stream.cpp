@@ -7,6 +7,7 @@
 #include "avmap/kernels/error.hpp"
 #include "test_support.hpp"
 #include "tiny_corpus.hpp"
+#include "tiny_model.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -19,23 +20,12 @@ AvModel train(const std::string& features, hmm::MappingMethod method, const std:
   const Corpus corpus = load_manifest(test::make_tiny_corpus(test::temp_dir(name)));
   DatasetOptions d;
   const Dataset train = load_dataset(corpus, corpus.select("train"), d, "test");
-  AvModelOptions o;
-  o.features = features;
-  o.mapper.method = method;
-  o.mapper.states = 3;
-  o.lda_dims = 4;
-  o.lda_codewords = 8;
-  o.pca_components = 3;
-  return train_av_model(train, corpus, d, o);
+  return train_av_model(train, corpus, d, test::tiny_model_options(features, method));
 }
 
 io::Audio test_audio(const std::string& name) {
   const Corpus corpus = load_manifest(test::make_tiny_corpus(test::temp_dir(name)));
   return io::read_audio(corpus.select("test").front().audio);
-}
-
-AvModel::Prediction stream(const AvModel& model, const io::Audio& audio, const StreamOptions& options, std::size_t chunk) {
-  return stream_recording(model, audio, options, chunk);
 }
 
 void check_same(const AvModel::Prediction& a, const AvModel::Prediction& b) {
@@ -59,8 +49,8 @@ TEST_CASE("a stream with a lag as long as the recording is offline synthesis bit
       const AvModel::Prediction offline = model.predict(*audio, "test");
       StreamOptions o;
       o.lag = int(offline.components.rows());
-      check_same(stream(model, *audio, o, 4096), offline);
-      check_same(stream(model, *audio, o, 333), offline);
+      check_same(stream_recording(model, *audio, o, 4096), offline);
+      check_same(stream_recording(model, *audio, o, 333), offline);
     }
   }
 }
@@ -75,11 +65,11 @@ TEST_CASE("a stream's output does not depend on the chunk sizes", "[pipeline][st
       StreamOptions o;
       o.lag = 3;
       o.pitch_lookahead = 2;
-      const AvModel::Prediction whole = stream(model, *audio, o, audio->samples.size());
+      const AvModel::Prediction whole = stream_recording(model, *audio, o, audio->samples.size());
       REQUIRE(whole.components.rows() == model.predict(*audio, "test").components.rows());
       for (std::size_t chunk : {std::size_t(1), std::size_t(7), std::size_t(160), std::size_t(4097)}) {
         CAPTURE(chunk);
-        check_same(stream(model, *audio, o, chunk), whole);
+        check_same(stream_recording(model, *audio, o, chunk), whole);
       }
     }
   }

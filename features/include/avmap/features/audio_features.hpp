@@ -45,6 +45,9 @@ class FrameAnalyzer {
   // it (pre-emphasis) and its YIN segment.
   Eigen::Index begin(Eigen::Index k) const;
   Eigen::Index end(Eigen::Index k) const;
+  // Samples a frame reads beyond its centre (the same for every frame): how
+  // long after a frame's time its last sample arrives.
+  Eigen::Index lookahead() const;
 
   struct Frame {
     double log_energy = 0.0;

@@ -28,6 +28,9 @@ Eigen::Index frame_count(std::size_t samples, double sample_rate, double frame_r
 RowMatrix frame_signal(std::span<const double> samples, double sample_rate, Eigen::Index frames,
                        const FrameOptions& options);
 
+// The sample frame k is centred on: round(k · sample_rate / frame_rate).
+Eigen::Index frame_centre(Eigen::Index k, double sample_rate, double frame_rate);
+
 // The first sample frame k's window covers (pre-emphasis reads one before it).
 Eigen::Index frame_start(Eigen::Index k, double sample_rate, const FrameOptions& options);
 

@@ -82,6 +82,8 @@ struct CrossModalHmm {
   // synthesize call computes its own (the results are the same).
   std::shared_ptr<const SynthesisCache> synthesis_cache;
   void prepare();
+  // The preparation synthesis uses: synthesis_cache where it serves this method, else a new one.
+  std::shared_ptr<const SynthesisCache> cache_for_synthesis() const;
 
   // The visual trajectory (T×K) for one audio sequence (T×D).
   RowMatrix synthesize(ConstRowMatrixRef audio_frames, SynthesisReport* report = nullptr) const;
@@ -93,7 +95,6 @@ struct CrossModalHmm {
   HmmiResult fine_tune(ConstRowMatrixRef audio_frames, RowMatrix start) const;
 
  private:
-  std::shared_ptr<const SynthesisCache> cache_for_synthesis() const;
   RowMatrix synthesize(const SynthesisCache& cache, ConstRowMatrixRef audio_frames, SynthesisReport* report) const;
 };
 

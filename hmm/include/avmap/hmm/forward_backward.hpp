@@ -58,6 +58,10 @@ struct ViterbiPath {
 // max-plus step; ties go to the lowest state index.
 ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace& workspace);
 
+// The best mixture of `state` among one frame's component log-joints
+// (states × mixtures values; ties go to the lowest), as viterbi() reports it.
+int best_component(const double* log_joint, int state, int mixtures) noexcept;
+
 // The same recursion one frame at a time, keeping the back-pointers of the
 // last `history` frames: viterbi() feeds it every frame and traces back from
 // the end; a fixed-lag decoder traces back a lag's worth of frames after each

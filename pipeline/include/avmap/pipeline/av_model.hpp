@@ -65,8 +65,10 @@ struct AvModel {
 
   // The mapper's audio input for one utterance's features.
   RowMatrix audio_vectors(const features::AudioFeatures& audio) const;
-  // The same with another context offset (a stream's three-row window uses 1).
-  RowMatrix audio_vectors(const features::AudioFeatures& audio, int context_offset) const;
+  // Its two steps: the feature set's vectors, with the context at `context_offset` frames (a stream's
+  // three-row window uses 1), and the fitted LDA and normalisation of such vectors, row by row.
+  RowMatrix raw_audio_vectors(const features::AudioFeatures& audio, int context_offset) const;
+  RowMatrix project_audio(ConstRowMatrixRef raw) const;
 
   struct Prediction {
     RowMatrix components;    // T × PCA components
