@@ -237,7 +237,7 @@ void run_synth(const SynthOptions& o, const Output& output) {
     const auto frames = r.prediction->components.rows();
     json j = {{"utterance", r.id}, {"source", r.source}, {"frames", frames}, {"seconds", double(frames) / rate},
               {"method", hmm::to_string(model.mapper.method)}};
-    if (model.mapper.method == hmm::MappingMethod::hmmi)
+    if (hmm::refines(model.mapper.method))
       j["hmmi"] = {{"iterations", r.report.hmmi_iterations}, {"converged", r.report.hmmi_converged},
                    {"decreases", r.report.hmmi_decreases}, {"log_likelihoods", r.report.log_likelihoods}};
     if (!file.empty()) j["output"] = file;
@@ -284,7 +284,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
   auto t = std::make_shared<TrainOptions>();
   CLI::App* train = app.add_subcommand("train", "Train an audio-to-visual mapper on a corpus split");
   add_corpus_options(train, t->corpus, {"train"});
-  train->add_option("--method", t->method, "rhmm | lms | hmmi");
+  train->add_option("--method", t->method, "rhmm | lms | hmmi | lms-mlpg | hmmi-mlpg");
   train->add_option("--features", t->model.features, "pp | lpc | lsf | mfcc | pcbf | comb | lda");
   train->add_option("--context", t->context, "Tapped-delay context (on | off)");
   train->add_option("--states,-N", t->model.mapper.states, "HMM states");

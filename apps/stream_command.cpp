@@ -119,7 +119,7 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
                         {"real_time_factor", wall > 0 ? seconds / wall : 0.0}, {"latency_ms", 1000.0 * l.seconds()},
                         {"lag_frames", l.lag_frames}, {"pitch_lookahead_frames", l.pitch_frames}, {"context_frames", l.context_frames},
                         {"window_ms", 1000.0 * l.window_seconds}, {"method", hmm::to_string(model.mapper.method)}};
-    if (model.mapper.method == hmm::MappingMethod::hmmi)
+    if (hmm::refines(model.mapper.method))
       j["hmmi"] = {{"windows", synth.hmmi_windows()}, {"iterations", synth.hmmi_iterations()}};
     if (!o.out.empty()) j["output"] = o.out;
     std::fprintf(stderr, "%s\n", j.dump().c_str());

@@ -174,7 +174,7 @@ void add_sweep_command(CLI::App& app, const Output& output) {
   CLI::App* c = app.add_subcommand("sweep", "Train and score a grid of models (parallel, resumable; one CSV row each)");
   add_corpus_options(c, o->corpus, {"", false, false, true, true});
   c->add_option("--speaker", o->speakers, "Speakers, each a grid value (default: every speaker separately; A+B: pooled; all: every one pooled)")->delimiter(',');
-  c->add_option("--method", o->methods, "rhmm,lms,hmmi")->delimiter(',')->capture_default_str();
+  c->add_option("--method", o->methods, "any of rhmm,lms,hmmi,lms-mlpg,hmmi-mlpg")->delimiter(',')->capture_default_str();
   c->add_option("--features", o->features, "pp,lpc,lsf,mfcc,pcbf,comb,lda")->delimiter(',')->capture_default_str();
   c->add_option("--context", o->contexts, "on,off")->delimiter(',')->capture_default_str();
   c->add_option("--states,-N", o->states, "State counts")->delimiter(',')->capture_default_str();

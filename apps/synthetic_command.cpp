@@ -60,7 +60,9 @@ void run_synthetic(const SyntheticCommandOptions& options, const Output& output)
         {"test_visual", matrix_json(r.test.visual[0])},
         {"rhmm_model", {{"audio", gaussians_json(r.rhmm.audio, 0, 2)}, {"visual", gaussians_json(r.rhmm.visual, 0, 2)}}},
         {"joint_model", {{"audio", gaussians_json(r.joint.joint, 0, 2)}, {"visual", gaussians_json(r.joint.joint, 2, 2)}}},
-        {"training_iterations", {{"rhmm", r.rhmm_training.iterations.size()}, {"joint", r.joint_training.iterations.size()}}},
+        {"training_iterations",
+         {{"rhmm", r.rhmm_training.iterations.size()}, {"joint", r.joint_training.iterations.size()},
+          {"trajectory", r.trajectory_training.iterations.size()}}},
         {"methods", nlohmann::json::object()}};
     for (const pipeline::SyntheticMethodResult& m : r.methods) {
       const features::Scores& pooled = m.evaluation.pooled;
@@ -75,9 +77,8 @@ void run_synthetic(const SyntheticCommandOptions& options, const Output& output)
                                 {"prediction", matrix_json(m.predictions[0])},
                                 {"hmmi_max_iterations_used", hmmi_iterations},
                                 {"hmmi_log_likelihoods", m.reports[0].log_likelihoods}};
-      const std::string label = name == "rhmm" ? "R-HMM" : name == "lms" ? "LMS-HMM" : "HMMI";
       table += fmt::format("| {} | {} | {:.4f} | {:.4f} | {:.4f} | {:.4f} | {:.4f} | {:.4f} | {:.3f} |\n", the_case.name,
-                           label, pooled.correlation(0), pooled.correlation(1), pooled.correlation.mean(),
+                           hmm::display_name(m.method), pooled.correlation(0), pooled.correlation(1), pooled.correlation.mean(),
                            pooled.nmse(0), pooled.nmse(1), pooled.nmse.mean(), m.roughness);
       if (output.json)
         std::printf("%s\n", nlohmann::json({{"case", the_case.name}, {"method", name}, {"cc_mean", pooled.correlation.mean()},

@@ -1,4 +1,4 @@
-// Synthesis time of the three mappers on the paper's test-set size (15
+// Synthesis time of the paper's three mappers and the two MLPG ones on the paper's test-set size (15
 // sentences × 180 frames) for the model sizes of Fu et al. 2005 Table II,
 // with LDA-sized (10) and LPC-with-context-sized (36) audio and 4 visual
 // dimensions. Mappers are trained as mapper_setup.hpp says. Mappers are
@@ -24,12 +24,8 @@ void synthesis(benchmark::State& state, MappingMethod method, bool fine_tuning_o
   const MapperSetup& s = mapper_setup(audio_dim, n, m);
   double iterations = 0.0;
   for (auto _ : state) {
-    if (method == MappingMethod::rhmm) {
-      benchmark::DoNotOptimize(s.rhmm.synthesize(s.test_audio, threads));
-    } else if (method == MappingMethod::lms) {
-      benchmark::DoNotOptimize(s.lms.synthesize(s.test_audio, threads));
-    } else if (!fine_tuning_only) {  // HMMI whole: Viterbi, LMS-HMM start, EM (sharing the audio densities)
-      benchmark::DoNotOptimize(s.hmmi.synthesize(s.test_audio, threads));
+    if (!fine_tuning_only) {  // whole synthesis (HMMI: Viterbi, LMS-HMM start, EM, sharing the audio densities)
+      benchmark::DoNotOptimize(s.of(method).synthesize(s.test_audio, threads));
     } else {
       // HMMI fine-tuning alone, from the LMS-HMM outputs (Table II's HMMI*).
       iterations = 0.0;
@@ -54,4 +50,6 @@ BENCHMARK_CAPTURE(synthesis, rhmm, MappingMethod::rhmm)->Apply(sizes);
 BENCHMARK_CAPTURE(synthesis, lms, MappingMethod::lms)->Apply(sizes);
 BENCHMARK_CAPTURE(synthesis, hmmi, MappingMethod::hmmi)->Apply(sizes);
 BENCHMARK_CAPTURE(synthesis, hmmi_fine_tuning, MappingMethod::hmmi, true)->Apply(sizes);
+BENCHMARK_CAPTURE(synthesis, lms_mlpg, MappingMethod::lms_mlpg)->Apply(sizes);
+BENCHMARK_CAPTURE(synthesis, hmmi_mlpg, MappingMethod::hmmi_mlpg)->Apply(sizes);
 BENCHMARK_MAIN();

@@ -33,7 +33,7 @@ double window_seconds() {
 void stream(benchmark::State& state, MappingMethod method) {
   const int audio_dim = int(state.range(0)), n = int(state.range(1)), m = int(state.range(2)), lag = int(state.range(3));
   const bench::MapperSetup& s = bench::mapper_setup(audio_dim, n, m);
-  const CrossModalHmm& mapper = method == MappingMethod::rhmm ? s.rhmm : method == MappingMethod::lms ? s.lms : s.hmmi;
+  const CrossModalHmm& mapper = s.of(method);
   const Eigen::Index frames = s.test_audio.total_frames();
   long iterations = 0, windows = 0;
   for (auto _ : state) {
@@ -53,7 +53,7 @@ void stream(benchmark::State& state, MappingMethod method) {
   }
   state.counters["real_time_factor"] = benchmark::Counter(double(frames) / kFrameRate, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["latency_ms"] = 1000.0 * ((2.0 * lag + 5.0) / kFrameRate + window_seconds());
-  if (method == MappingMethod::hmmi) state.counters["hmmi_iterations_per_window"] = windows ? double(iterations) / double(windows) : 0.0;
+  if (refines(method)) state.counters["hmmi_iterations_per_window"] = windows ? double(iterations) / double(windows) : 0.0;
 }
 
 void sizes(benchmark::internal::Benchmark* b) {
@@ -87,5 +87,7 @@ void front_end(benchmark::State& state) {
 BENCHMARK_CAPTURE(stream, rhmm, MappingMethod::rhmm)->Apply(sizes);
 BENCHMARK_CAPTURE(stream, lms, MappingMethod::lms)->Apply(sizes);
 BENCHMARK_CAPTURE(stream, hmmi, MappingMethod::hmmi)->Apply(sizes);
+BENCHMARK_CAPTURE(stream, lms_mlpg, MappingMethod::lms_mlpg)->Apply(sizes);
+BENCHMARK_CAPTURE(stream, hmmi_mlpg, MappingMethod::hmmi_mlpg)->Apply(sizes);
 BENCHMARK(front_end)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();

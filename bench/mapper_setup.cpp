@@ -20,6 +20,17 @@ hmm::SequenceSet sample_set(const hmm::GmmHmm& truth, int sequences, int length,
 
 }  // namespace
 
+const hmm::CrossModalHmm& MapperSetup::of(hmm::MappingMethod method) const {
+  switch (method) {
+    case hmm::MappingMethod::rhmm: return rhmm;
+    case hmm::MappingMethod::lms: return lms;
+    case hmm::MappingMethod::hmmi: return hmmi;
+    case hmm::MappingMethod::lms_mlpg: return lms_mlpg;
+    case hmm::MappingMethod::hmmi_mlpg: return hmmi_mlpg;
+  }
+  return hmmi;
+}
+
 const MapperSetup& mapper_setup(int audio_dim, int n, int m) {
   static std::map<std::tuple<int, int, int>, std::unique_ptr<MapperSetup>> cache;
   auto& slot = cache[{audio_dim, n, m}];
@@ -42,6 +53,10 @@ const MapperSetup& mapper_setup(int audio_dim, int n, int m) {
   s->lms = train_mapper(train_audio, train_visual, o);
   s->hmmi = s->lms;
   s->hmmi.method = hmm::MappingMethod::hmmi;
+  o.method = hmm::MappingMethod::lms_mlpg;
+  s->lms_mlpg = train_mapper(train_audio, train_visual, o);
+  s->hmmi_mlpg = s->lms_mlpg;
+  s->hmmi_mlpg.method = hmm::MappingMethod::hmmi_mlpg;
   std::mt19937_64 test_rng(2);
   s->test_audio = sample_set(truth, 15, 180, 0, audio_dim, test_rng);
   s->lms_outputs = s->lms.synthesize(s->test_audio, 1);

@@ -2,7 +2,8 @@
 // iterations) on 240 × 180 frames sampled from a random joint HMM of N
 // states × M mixtures on [audio (D); visual (4)], with the paper's test-set
 // size (15 sentences × 180 frames) sampled from it for synthesis. Built once
-// per (D, N, M) and kept.
+// per (D, N, M) and kept. The MLPG mappers' joint model is on [a; v; Δv] of
+// the same data.
 #pragma once
 
 #include "avmap/hmm/cross_modal.hpp"
@@ -14,7 +15,8 @@ namespace avmap::bench {
 inline constexpr int kVisualDims = 4;
 
 struct MapperSetup {
-  hmm::CrossModalHmm rhmm, lms, hmmi;
+  hmm::CrossModalHmm rhmm, lms, hmmi, lms_mlpg, hmmi_mlpg;
+  const hmm::CrossModalHmm& of(hmm::MappingMethod method) const;
   hmm::SequenceSet test_audio;
   std::vector<RowMatrix> lms_outputs;  // LMS-HMM's synthesis of test_audio (HMMI*'s start)
 };

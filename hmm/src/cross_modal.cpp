@@ -39,15 +39,30 @@ std::string_view to_string(MappingMethod method) noexcept {
     case MappingMethod::rhmm: return "rhmm";
     case MappingMethod::lms: return "lms";
     case MappingMethod::hmmi: return "hmmi";
+    case MappingMethod::lms_mlpg: return "lms-mlpg";
+    case MappingMethod::hmmi_mlpg: return "hmmi-mlpg";
   }
   return "hmmi";
+}
+
+std::string_view display_name(MappingMethod method) noexcept {
+  switch (method) {
+    case MappingMethod::rhmm: return "R-HMM";
+    case MappingMethod::lms: return "LMS-HMM";
+    case MappingMethod::hmmi: return "HMMI";
+    case MappingMethod::lms_mlpg: return "LMS-MLPG";
+    case MappingMethod::hmmi_mlpg: return "HMMI-MLPG";
+  }
+  return "HMMI";
 }
 
 MappingMethod parse_mapping_method(std::string_view text, std::string_view who) {
   if (text == "rhmm" || text == "r-hmm") return MappingMethod::rhmm;
   if (text == "lms" || text == "lms-hmm") return MappingMethod::lms;
   if (text == "hmmi") return MappingMethod::hmmi;
-  fail("{}: unknown method '{}' (expected rhmm, lms or hmmi)", who, text);
+  if (text == "lms-mlpg" || text == "lms_mlpg") return MappingMethod::lms_mlpg;
+  if (text == "hmmi-mlpg" || text == "hmmi_mlpg") return MappingMethod::hmmi_mlpg;
+  fail("{}: unknown method '{}' (expected rhmm, lms, hmmi, lms-mlpg or hmmi-mlpg)", who, text);
 }
 
 void check_pairs(const SequenceSet& audio, const SequenceSet& visual, std::string_view who) {
@@ -124,58 +139,23 @@ GmmHmm remap(const GmmHmm& visual_model, const SequenceSet& visual_observations,
 namespace {
 RowMatrix smooth_window(const GmmHmm& model, std::span<const int> components, const Eigen::RowVectorXd* previous) {
   if (model.dim % 2 != 0) fail("smooth_trajectory: the model has odd dimension {}, expected [v, Δv]", model.dim);
-  const int kv = model.dim / 2;
-  const Eigen::Index t_count = Eigen::Index(components.size());
-  if (t_count == 0) fail("smooth_trajectory: no frames");
   // Precision P_k and P_k μ_k of each component, computed when first used.
   std::vector<Eigen::MatrixXd> precision(std::size_t(model.components()));
   std::vector<Eigen::VectorXd> weighted_mean(std::size_t(model.components()));
-  auto blocks = [&](int k) {
-    if (k < 0 || k >= model.components()) fail("smooth_trajectory: component {} out of range", k);
-    if (precision[std::size_t(k)].size() == 0) {
-      precision[std::size_t(k)] = kernels::cholesky(model.covariance_of(k), fmt::format("smooth_trajectory: covariance of component {}", k))
-                                      .solve(Eigen::MatrixXd::Identity(model.dim, model.dim));
-      weighted_mean[std::size_t(k)] = precision[std::size_t(k)] * model.means.col(k);
-    }
-  };
-  if (previous && previous->size() != kv) fail("smooth_trajectory: the previous frame has {} values, expected {}", previous->size(), kv);
-  // o_t = E v_t + F v_{t−1}, E = [I; I], F = [0; −I] (t ≥ 1); o_0 = [I; 0] v_0, or with the frame
-  // before fixed at p (a window of a stream), o_0 = E v_0 + F p: E₀ᵀPE₀ = A + B + Bᵀ + C and
-  // E₀ᵀP(μ − F p) = g_p + g_d + (B + C) p.
-  // With P = [A B; Bᵀ C] and Pμ = [g_p; g_d]:
-  //   EᵀPE = A + B + Bᵀ + C, FᵀPF = C, EᵀPF = −(B + C), E₀ᵀPE₀ = A,
-  //   EᵀPμ = g_p + g_d, FᵀPμ = −g_d, E₀ᵀPμ = g_p.
-  RowMatrix diagonal = RowMatrix::Zero(t_count * kv, kv);
-  RowMatrix sub = RowMatrix::Zero(std::max<Eigen::Index>(t_count - 1, 0) * kv, kv);
-  RowMatrix rhs = RowMatrix::Zero(t_count, kv);
-  for (Eigen::Index t = 0; t < t_count; ++t) {
-    const int k = components[std::size_t(t)];
-    blocks(k);
-    const Eigen::MatrixXd& p = precision[std::size_t(k)];
-    const auto a = p.topLeftCorner(kv, kv);
-    const auto b = p.topRightCorner(kv, kv);
-    const auto c = p.bottomRightCorner(kv, kv);
-    const auto gp = weighted_mean[std::size_t(k)].head(kv);
-    const auto gd = weighted_mean[std::size_t(k)].tail(kv);
-    if (t == 0 && previous) {
-      diagonal.middleRows(0, kv) += a + b + b.transpose() + c;
-      rhs.row(0) += (gp + gd).transpose() + *previous * (b + c).transpose();
-      continue;
-    }
-    if (t == 0) {
-      diagonal.middleRows(0, kv) += a;
-      rhs.row(0) += gp.transpose();
-      continue;
-    }
-    diagonal.middleRows(t * kv, kv) += a + b + b.transpose() + c;
-    diagonal.middleRows((t - 1) * kv, kv) += c;
-    sub.middleRows((t - 1) * kv, kv) = -(b + c);
-    rhs.row(t) += (gp + gd).transpose();
-    rhs.row(t - 1) -= gd.transpose();
-  }
-  if (!kernels::solve_block_tridiagonal(diagonal, sub, rhs))
-    fail("smooth_trajectory: the trajectory system is not positive definite");
-  return rhs;
+  return detail::delta_trajectory(
+      model.dim / 2, Eigen::Index(components.size()), previous,
+      [&](Eigen::Index t, Eigen::MatrixXd& p, Eigen::VectorXd& b) {
+        const int k = components[std::size_t(t)];
+        if (k < 0 || k >= model.components()) fail("smooth_trajectory: component {} out of range", k);
+        if (precision[std::size_t(k)].size() == 0) {
+          precision[std::size_t(k)] = kernels::cholesky(model.covariance_of(k), fmt::format("smooth_trajectory: covariance of component {}", k))
+                                          .solve(Eigen::MatrixXd::Identity(model.dim, model.dim));
+          weighted_mean[std::size_t(k)] = precision[std::size_t(k)] * model.means.col(k);
+        }
+        p = precision[std::size_t(k)];
+        b = weighted_mean[std::size_t(k)];
+      },
+      "smooth_trajectory");
 }
 
 }  // namespace
@@ -209,6 +189,27 @@ HmmiResult hmmi_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef aud
   return HmmiCache(joint, audio_dim).refine(audio, std::move(start), options);
 }
 
+namespace {
+HmmiCache trajectory_cache(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, std::string_view who) {
+  if (audio_dim < 1 || audio_dim >= joint.dim || (joint.dim - audio_dim) % 2 != 0)
+    fail("{}: audio dimension {} for a joint model on [a; v; Δv] of {}", who, audio_dim, joint.dim);
+  if (audio.cols() != audio_dim) fail("{}: audio has {} dimensions, expected {}", who, audio.cols(), audio_dim);
+  return HmmiCache(joint, audio_dim, true);
+}
+}  // namespace
+
+RowMatrix mlpg_trajectory(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, const RowMatrix& posteriors) {
+  const HmmiCache cache = trajectory_cache(joint, audio_dim, audio, "mlpg_trajectory");
+  if (posteriors.rows() != audio.rows() || posteriors.cols() != joint.components())
+    fail("mlpg_trajectory: posteriors are {}×{}, expected {}×{}", posteriors.rows(), posteriors.cols(), audio.rows(), joint.components());
+  HmmiCache::Scratch w;
+  return cache.trajectory_step(posteriors, audio * cache.stacked_va, w, nullptr);
+}
+
+HmmiResult mlpg_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start, const HmmiOptions& options) {
+  return trajectory_cache(joint, audio_dim, audio, "mlpg_refine").refine(audio, std::move(start), options);
+}
+
 void validate(const CrossModalHmm& m, std::string_view who) {
   if (m.audio_dim < 1 || m.visual_dim < 1) fail("{}: mapper dimensions audio {}, visual {}", who, m.audio_dim, m.visual_dim);
   if (m.method == MappingMethod::rhmm) {
@@ -218,6 +219,11 @@ void validate(const CrossModalHmm& m, std::string_view who) {
     if (m.audio.dim != m.audio_dim) fail("{}: R-HMM audio model has dimension {}, expected {}", who, m.audio.dim, m.audio_dim);
     if (m.audio.states != m.visual.states || m.audio.mixtures != m.visual.mixtures)
       fail("{}: R-HMM audio and visual models differ in shape", who);
+  } else if (is_trajectory(m.method)) {
+    validate(m.joint, who);
+    if (m.joint.dim != m.audio_dim + 2 * m.visual_dim)
+      fail("{}: {} joint model has dimension {}, expected {} + 2 × {} ([a; v; Δv])", who, to_string(m.method), m.joint.dim, m.audio_dim,
+           m.visual_dim);
   } else {
     validate(m.joint, who);
     if (m.joint.dim != m.audio_dim + m.visual_dim)
@@ -246,11 +252,20 @@ RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixR
       components[t] = d.path.states[t] * audio.mixtures + d.path.components[t];
     return smooth_trajectory(visual, components);
   }
-  const std::vector<int> states(d.path.states.begin(), d.path.states.end());
-  RowMatrix estimate = cache.lms->conditional_mean(audio_frames, states, d.log_joint);
-  if (method == MappingMethod::lms) return estimate;
-  // The audio model of LMS-HMM and HMMI is the joint's marginal: its log-joints are HMMI's audio part.
-  HmmiResult refined = cache.hmmi->refine(audio_frames, std::move(estimate), hmmi, d.log_joint);
+  HmmiResult refined;
+  if (is_trajectory(method)) {
+    std::vector<int> components(d.path.states.size());
+    for (std::size_t t = 0; t < components.size(); ++t) components[t] = d.path.states[t] * joint.mixtures + d.path.components[t];
+    RowMatrix start = cache.hmmi->component_trajectory(audio_frames, components);
+    if (method == MappingMethod::lms_mlpg) return start;
+    refined = cache.hmmi->refine(audio_frames, std::move(start), hmmi, d.log_joint);
+  } else {
+    const std::vector<int> states(d.path.states.begin(), d.path.states.end());
+    RowMatrix estimate = cache.lms->conditional_mean(audio_frames, states, d.log_joint);
+    if (method == MappingMethod::lms) return estimate;
+    // The audio model of LMS-HMM and HMMI is the joint's marginal: its log-joints are HMMI's audio part.
+    refined = cache.hmmi->refine(audio_frames, std::move(estimate), hmmi, d.log_joint);
+  }
   if (report) {
     report->hmmi_iterations = refined.iterations;
     report->hmmi_converged = refined.converged;
@@ -261,7 +276,7 @@ RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixR
 }
 
 HmmiResult CrossModalHmm::fine_tune(ConstRowMatrixRef audio_frames, RowMatrix start) const {
-  if (method == MappingMethod::rhmm) fail("fine_tune: an R-HMM mapper has no joint model");
+  if (!is_joint(method)) fail("fine_tune: an R-HMM mapper has no joint model");
   check_audio(*this, audio_frames, "fine_tune");
   return cache_for_synthesis()->hmmi->refine(audio_frames, std::move(start), hmmi);
 }
@@ -339,8 +354,12 @@ CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, 
                            visual_observations);
   }
   CrossModalHmm m = untrained_mapper(audio, visual, options);
-  RowMatrix frames(audio.total_frames(), audio.dim() + visual.dim());
-  frames << audio.frames(), visual.frames();
+  // LMS-HMM and HMMI: [a; v]; the MLPG mappers: [a; v; Δv].
+  std::optional<SequenceSet> deltas;
+  if (is_trajectory(options.method)) deltas = delta_observations(visual);
+  const SequenceSet& visual_part = deltas ? *deltas : visual;
+  RowMatrix frames(audio.total_frames(), audio.dim() + visual_part.dim());
+  frames << audio.frames(), visual_part.frames();
   const SequenceSet joint_set(std::move(frames), audio.lengths(), "train_mapper");
   m.joint = initialize_model(joint_set, options.states, options.mixtures, options.covariance, options.topology, options.initialization);
   TrainingReport run = train(m.joint, joint_set, options.training, on_iteration);

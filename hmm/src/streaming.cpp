@@ -46,9 +46,9 @@ struct StreamingSynthesizer::State {
   std::vector<double> out;
   bool finished = false;
   Workspace workspace;
-  // R-HMM: the last decided frame.
+  // R-HMM and the MLPG mappers: the last decided frame.
   std::optional<Eigen::RowVectorXd> previous;
-  // HMMI: log p(q_first | decided frames), the window's chain, the last window's estimates of its frames after the first.
+  // HMMI and hmmi-mlpg: log p(q_first | decided frames), the window's chain, the last window's estimates of its frames after the first.
   Eigen::VectorXd log_prior;
   Chain window_chain;
   RowMatrix estimates;
@@ -88,6 +88,12 @@ struct StreamingSynthesizer::State {
                                         log_joint.copy(from, Eigen::Index(states.size())));
   }
 
+  // lms-mlpg's trajectory over the window [first, frames_in), after the last decided frame.
+  RowMatrix mlpg_start(std::span<const std::int32_t> states) const {
+    return cache->hmmi->component_trajectory(audio.view(0, Eigen::Index(states.size())), components_of(states),
+                                             previous ? &*previous : nullptr);
+  }
+
   // Decides frames [first, first + count) of the window [first, frames_in).
   void decide(Eigen::Index count) {
     const Eigen::Index window = frames_in - first;
@@ -104,18 +110,29 @@ struct StreamingSynthesizer::State {
         previous = decided.row(count - 1);
         break;
       }
-      case MappingMethod::hmmi: {
-        RowMatrix start(window, mapper.visual_dim);
+      case MappingMethod::lms_mlpg:
+        decided = mlpg_start(states);
+        previous = decided.row(count - 1);
+        break;
+      case MappingMethod::hmmi:
+      case MappingMethod::hmmi_mlpg: {
+        const bool trajectory = mapper.method == MappingMethod::hmmi_mlpg;
         const Eigen::Index carried = std::min<Eigen::Index>(estimates.rows(), window);
+        // The start: the last window's estimates, LMS-HMM's (lms-mlpg's) for the frames new to this one.
+        RowMatrix start(window, mapper.visual_dim);
+        if (carried < window && trajectory) start = mlpg_start(states);
+        if (carried < window && !trajectory)
+          start.bottomRows(window - carried) = lms_estimates(carried, std::span(states).subspan(std::size_t(carried)));
         if (carried > 0) start.topRows(carried) = estimates.topRows(carried);
-        if (carried < window) start.bottomRows(window - carried) = lms_estimates(carried, std::span(states).subspan(std::size_t(carried)));
+        const Eigen::RowVectorXd* before = previous ? &*previous : nullptr;
         HmmiResult r = cache->hmmi->refine(audio.view(0, window), std::move(start), mapper.hmmi, log_joint.copy(0, window),
-                                           first > 0 ? &window_chain : nullptr);
+                                           first > 0 ? &window_chain : nullptr, trajectory ? before : nullptr);
         hmmi_iterations += r.iterations;
         ++hmmi_windows;
         decided = std::move(r.visual);
         estimates = decided.bottomRows(window - count);
-        advance_prior(decided.topRows(count), count);
+        advance_prior(cache->hmmi->observed(decided.topRows(count), before), count);
+        if (trajectory) previous = decided.row(count - 1);
         break;
       }
     }
@@ -125,7 +142,8 @@ struct StreamingSynthesizer::State {
     first += count;
   }
 
-  // HMMI: the forward message through the decided frames [first, first + count) at their estimates.
+  // HMMI: the forward message through the decided frames [first, first + count) at their estimates (for
+  // hmmi-mlpg, their [v; Δv]).
   void advance_prior(const RowMatrix& visual, Eigen::Index count) {
     const detail::HmmiCache& h = *cache->hmmi;
     const Chain& chain = h.chain;
@@ -188,7 +206,7 @@ void StreamingSynthesizer::finish() {
     SynthesisReport report;
     const RowMatrix visual = s.mapper.synthesize(s.audio.view(0, s.frames_in), &report);
     s.hmmi_iterations += report.hmmi_iterations;
-    s.hmmi_windows += s.mapper.method == MappingMethod::hmmi;
+    s.hmmi_windows += refines(s.mapper.method);
     s.emit(visual, visual.rows());
     s.first = s.frames_in;
     return;

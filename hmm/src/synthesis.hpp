@@ -7,6 +7,7 @@
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/emissions.hpp"
 #include "avmap/hmm/forward_backward.hpp"
+#include "avmap/kernels/block_tridiagonal.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/regularize.hpp"
 
@@ -39,6 +40,57 @@ inline Decoded decode_one(const Emissions& emissions, const Chain& chain, int mi
   emissions.log_joint(frames, d.log_joint, w);
   d.path = viterbi(chain, mixtures, d.log_joint, w);
   return d;
+}
+
+// The maximum-likelihood trajectory under per-frame Gaussians on y_t = [v_t; v_t − v_{t−1}]:
+// argmax_v Σ_t (−½ y_tᵀ P_t y_t + y_tᵀ b_t) (b_t = P_t μ_t for N(μ_t, P_t⁻¹)), the block-tridiagonal SPD
+// system (Wᵀ P W) v = Wᵀ b in O(T·K³). `frame(t, p, b)` fills frame t's P_t (2K×2K, symmetric) and b_t
+// (2K). Without `previous`, Δv_0 = 0 (y_0 = [v_0; 0]); with it, the frame before the first is fixed there
+// (a stream's window) and Δv_0 = v_0 − previous. R-HMM (eq. 3) and the MLPG mappers (SPEC §1.5) share it.
+template <class Frame>
+RowMatrix delta_trajectory(int kv, Eigen::Index t_count, const Eigen::RowVectorXd* previous, Frame&& frame, std::string_view who) {
+  if (t_count == 0) fail("{}: no frames", who);
+  if (previous && previous->size() != kv) fail("{}: the previous frame has {} values, expected {}", who, previous->size(), kv);
+  // o_t = E v_t + F v_{t−1}, E = [I; I], F = [0; −I] (t ≥ 1); o_0 = [I; 0] v_0, or with the frame before
+  // fixed at p, o_0 = E v_0 + F p. With P = [A B; Bᵀ C] and b = [g_p; g_d]:
+  //   EᵀPE = A + B + Bᵀ + C, FᵀPF = C, EᵀPF = −(B + C), [I; 0]ᵀP[I; 0] = A,
+  //   Eᵀb = g_p + g_d, Fᵀb = −g_d, [I; 0]ᵀb = g_p; with p fixed, frame 0 adds (B + C) p to its right side.
+  RowMatrix diagonal = RowMatrix::Zero(t_count * kv, kv);
+  RowMatrix sub = RowMatrix::Zero(std::max<Eigen::Index>(t_count - 1, 0) * kv, kv);
+  RowMatrix rhs = RowMatrix::Zero(t_count, kv);
+  Eigen::MatrixXd p(2 * kv, 2 * kv);
+  Eigen::VectorXd b(2 * kv);
+  for (Eigen::Index t = 0; t < t_count; ++t) {
+    frame(t, p, b);
+    const auto a = p.topLeftCorner(kv, kv);
+    const auto bb = p.topRightCorner(kv, kv);
+    const auto c = p.bottomRightCorner(kv, kv);
+    const auto gp = b.head(kv);
+    const auto gd = b.tail(kv);
+    if (t == 0 && !previous) {
+      diagonal.topRows(kv) += a;
+      rhs.row(0) += gp.transpose();
+      continue;
+    }
+    diagonal.middleRows(t * kv, kv) += a + bb + bb.transpose() + c;
+    rhs.row(t) += (gp + gd).transpose();
+    if (t == 0) {
+      rhs.row(0) += *previous * (bb + c).transpose();
+      continue;
+    }
+    diagonal.middleRows((t - 1) * kv, kv) += c;
+    sub.middleRows((t - 1) * kv, kv) = -(bb + c);
+    rhs.row(t - 1) -= gd.transpose();
+  }
+  if (!kernels::solve_block_tridiagonal(diagonal, sub, rhs)) fail("{}: the trajectory system is not positive definite", who);
+  return rhs;
+}
+
+// y_t = [v_t; v_t − v_{t−1}] (T×2K) with Δv_0 = 0, or v_0 − previous where the frame before is given.
+inline RowMatrix delta_frames(ConstRowMatrixRef visual, const Eigen::RowVectorXd* previous) {
+  RowMatrix y = with_deltas(visual);
+  if (previous) y.row(0).tail(visual.cols()) = visual.row(0) - *previous;
+  return y;
 }
 
 // LMS-HMM's regressions: per component v̂ = offset_k + R_k a, R_k = U^va (U^aa)⁻¹, offset_k = μ^v − R_k μ^a.
@@ -87,8 +139,12 @@ struct LmsRegression {
 // (P^aa = (U^aa)⁻¹ + P^av (P^vv)⁻¹ P^va and |U| = |U^vv| |U^aa − U^av (U^vv)⁻¹ U^va|). The first term is
 // the audio marginal's density, which LMS-HMM's Viterbi pass has already computed; everything but the
 // last two terms is computed once per sentence, so an EM iteration costs T·K·kv², not T·K·(D + kv)².
+// With `trajectory` (the MLPG mappers, SPEC §1.5) the joint is on [a; y], y = [v; Δv]: "visual" below
+// is y (kv = 2K), the M-step solves for the whole trajectory v through y = W v, and refine's estimates
+// are v (T×K).
 struct HmmiCache {
   int audio_dim = 0, visual_dim = 0, components = 0, mixtures = 1;
+  bool trajectory = false;
   // The products of an iteration, over the kv(kv+1)/2 distinct entries of the symmetric P^vv_k (packed: i ≤ j):
   Eigen::MatrixXd e_weights;     // (packed + kv) × K: −½ P^vv_ii, −P^vv_ij (i < j); P^vv_k μ^v_k
   RowMatrix m_weights;           // K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k + P^va_k μ^a_k
@@ -101,10 +157,11 @@ struct HmmiCache {
   Emissions audio_marginal;      // log c_k + log N(a; μ^a_k, U^aa_k)
   Chain chain;
 
-  HmmiCache(const GmmHmm& joint, int d)
-      : audio_dim(d), visual_dim(joint.dim - d), components(joint.components()), mixtures(joint.mixtures),
+  HmmiCache(const GmmHmm& joint, int d, bool on_deltas = false)
+      : audio_dim(d), visual_dim(joint.dim - d), components(joint.components()), mixtures(joint.mixtures), trajectory(on_deltas),
         audio_marginal(marginal(joint, 0, d), DensityForm::automatic, "HMMI: audio model"), chain(make_chain(joint)) {
     const int kv = visual_dim;
+    if (trajectory && kv % 2 != 0) fail("HMMI: a trajectory model's visual part has odd dimension {}, expected [v, Δv]", kv);
     inverse_vv.resize(components, kv * kv);
     stacked_va.resize(d, Eigen::Index(components) * kv);
     va_means.resize(Eigen::Index(components) * kv);
@@ -220,22 +277,34 @@ struct HmmiCache {
     return r.log_likelihood;
   }
 
-  // v̂_t = (Σ_k γ P^vv_k)⁻¹ Σ_k γ (c_k − P^va_k a_t); `projected` = a · stacked_va.
-  RowMatrix m_step(const RowMatrix& gamma, const Eigen::MatrixXd& projected, Scratch& w) const {
+  // The per-frame sums of an M-step: Σ_k γ P^vv_k (packed, in w.matrices) and the returned
+  // b_t = Σ_k γ (P^vv_k μ^v_k − P^va_k (a_t − μ^a_k)); `projected` = a · stacked_va.
+  Eigen::MatrixXd frame_sums(const RowMatrix& gamma, const Eigen::MatrixXd& projected, Scratch& w) const {
     const int kv = visual_dim;
-    const Eigen::Index t_count = gamma.rows();
     w.matrices.noalias() = gamma * m_weights;  // T × (packed + kv): Σ_k γ P^vv_k (packed), Σ_k γ c_k
     // b_t = Σ_k γ c_k − Σ_k γ P^va_k a_t, the second along the frames.
     const Eigen::MatrixXd g = gamma;
     Eigen::MatrixXd b = w.matrices.rightCols(kv);
     for (int k = 0; k < components; ++k)
       for (int i = 0; i < kv; ++i) b.col(i) -= g.col(k).cwiseProduct(projected.col(Eigen::Index(k) * kv + i));
-    RowMatrix out(t_count, kv);
+    return b;
+  }
+
+  // Frame t's packed Σ_k γ P^vv_k, unpacked.
+  void unpack(const Scratch& w, Eigen::Index t, Eigen::MatrixXd& m) const {
+    const double* sums = w.matrices.row(t).data();
+    for (int i = 0; i < visual_dim; ++i)
+      for (int j = i; j < visual_dim; ++j) m(i, j) = m(j, i) = *sums++;
+  }
+
+  // HMMI's M-step, frame by frame: v̂_t = (Σ_k γ P^vv_k)⁻¹ b_t.
+  RowMatrix m_step(const RowMatrix& gamma, const Eigen::MatrixXd& projected, Scratch& w) const {
+    const int kv = visual_dim;
+    const Eigen::MatrixXd b = frame_sums(gamma, projected, w);
+    RowMatrix out(gamma.rows(), kv);
     Eigen::MatrixXd m(kv, kv);
-    for (Eigen::Index t = 0; t < t_count; ++t) {
-      const double* sums = w.matrices.row(t).data();
-      for (int i = 0; i < kv; ++i)
-        for (int j = i; j < kv; ++j) m(i, j) = m(j, i) = *sums++;
+    for (Eigen::Index t = 0; t < gamma.rows(); ++t) {
+      unpack(w, t, m);
       w.llt.compute(m);
       if (w.llt.info() != Eigen::Success) fail("HMMI M-step: the visual precision of frame {} is not positive definite", t);
       out.row(t) = w.llt.solve(b.row(t).transpose()).transpose();
@@ -243,40 +312,77 @@ struct HmmiCache {
     return out;
   }
 
-  // EM over v̂ from `start` (hmmi_refine); `marginal_log_joint` as for sentence(). `window_chain`: the
-  // chain with another distribution of the first frame's state (a stream's window, whose first frame
-  // follows decided ones), else the model's.
+  // The MLPG M-step (trajectory models): the v maximising Σ_t Σ_k γ_t(k) log N([a_t; W_t v]; μ_k, U_k),
+  // i.e. SPEC §1.5's P̄_t = Σ_k γ D_k⁻¹, b̄_t = Σ_k γ D_k⁻¹ E_tk (D_k⁻¹ = P^yy_k, D_k⁻¹ E_tk = b_t's
+  // term) in (Wᵀ P̄ W) v = Wᵀ b̄. A one-hot γ (the Viterbi component) gives lms-mlpg.
+  RowMatrix trajectory_step(const RowMatrix& gamma, const Eigen::MatrixXd& projected, Scratch& w,
+                            const Eigen::RowVectorXd* previous) const {
+    const Eigen::MatrixXd b = frame_sums(gamma, projected, w);
+    return delta_trajectory(
+        visual_dim / 2, gamma.rows(), previous,
+        [&](Eigen::Index t, Eigen::MatrixXd& p, Eigen::VectorXd& rhs) {
+          unpack(w, t, p);
+          rhs = b.row(t).transpose();
+        },
+        "MLPG");
+  }
+
+  // What the E-step scores: v̂ itself, or y = W v for a trajectory model.
+  RowMatrix observed(const RowMatrix& estimate, const Eigen::RowVectorXd* previous) const {
+    return trajectory ? delta_frames(estimate, previous) : estimate;
+  }
+
+  // EM over v̂ from `start` (hmmi_refine; for a trajectory model, hmmi-mlpg's EM over v); `marginal_log_joint`
+  // as for sentence(). `window_chain`: the chain with another distribution of the first frame's state (a
+  // stream's window, whose first frame follows decided ones), else the model's; `previous` (trajectory
+  // models): the decided frame before the window.
   HmmiResult refine(ConstRowMatrixRef audio, RowMatrix start, const HmmiOptions& options, RowMatrix marginal_log_joint = {},
-                    const Chain* window_chain = nullptr) const {
+                    const Chain* window_chain = nullptr, const Eigen::RowVectorXd* previous = nullptr) const {
     const Chain& c = window_chain ? *window_chain : chain;
-    if (start.rows() != audio.rows() || start.cols() != visual_dim)
-      fail("hmmi_refine: start is {}×{}, expected {}×{}", start.rows(), start.cols(), audio.rows(), visual_dim);
+    const int estimate_dim = trajectory ? visual_dim / 2 : visual_dim;
+    if (start.rows() != audio.rows() || start.cols() != estimate_dim)
+      fail("hmmi_refine: start is {}×{}, expected {}×{}", start.rows(), start.cols(), audio.rows(), estimate_dim);
     if (audio.cols() != audio_dim) fail("hmmi_refine: audio has {} dimensions, expected {}", audio.cols(), audio_dim);
     Scratch w;
     const Sentence s = sentence(audio, std::move(marginal_log_joint), w.workspace);
     HmmiResult result;
     result.visual = std::move(start);
     RowMatrix gamma;
-    double previous = e_step(s, result.visual, gamma, w, c);
-    result.log_likelihoods.push_back(previous);
+    double last = e_step(s, observed(result.visual, previous), gamma, w, c);
+    result.log_likelihoods.push_back(last);
     for (int it = 1; it <= options.max_iterations; ++it) {
-      RowMatrix next = m_step(gamma, s.projected, w);
+      RowMatrix next = trajectory ? trajectory_step(gamma, s.projected, w, previous) : m_step(gamma, s.projected, w);
       RowMatrix next_gamma;
-      const double current = e_step(s, next, next_gamma, w, c);
+      const double current = e_step(s, observed(next, previous), next_gamma, w, c);
       result.visual = std::move(next);
       gamma = std::move(next_gamma);
       result.log_likelihoods.push_back(current);
       result.iterations = it;
       // A decrease is never convergence (EM must not lower log p(a, v̂ | λ)); it is counted.
-      const double change = (current - previous) / std::abs(previous);
+      const double change = (current - last) / std::abs(last);
       if (change < -kLikelihoodSlack) ++result.decreases;
       else if (change <= options.tolerance) {
         result.converged = true;
         break;
       }
-      previous = current;
+      last = current;
     }
     return result;
+  }
+
+  // lms-mlpg (trajectory models): the trajectory of the given component at each frame (one-hot γ).
+  RowMatrix component_trajectory(ConstRowMatrixRef audio, std::span<const int> components_per_frame,
+                                 const Eigen::RowVectorXd* previous = nullptr) const {
+    if (Eigen::Index(components_per_frame.size()) != audio.rows())
+      fail("lms-mlpg: {} components for {} frames", components_per_frame.size(), audio.rows());
+    RowMatrix gamma = RowMatrix::Zero(audio.rows(), components);
+    for (Eigen::Index t = 0; t < audio.rows(); ++t) {
+      const int k = components_per_frame[std::size_t(t)];
+      if (k < 0 || k >= components) fail("lms-mlpg: component {} out of range", k);
+      gamma(t, k) = 1.0;
+    }
+    Scratch w;
+    return trajectory_step(gamma, audio * stacked_va, w, previous);
   }
 };
 
@@ -285,7 +391,8 @@ struct HmmiCache {
 // What synthesis needs of a mapper's HMMs: the audio model's densities and
 // chain (R-HMM's remapped model, or the joint's marginal), and for a joint
 // model LMS-HMM's regressions and HMMI's form of the joint (so that a prepared
-// LMS-HMM mapper also serves as HMMI, which shares its model).
+// LMS-HMM mapper also serves as HMMI, which shares its model), or for a joint
+// model on [a; v; Δv] the trajectory form that lms-mlpg and hmmi-mlpg share.
 struct SynthesisCache {
   std::optional<Emissions> audio;
   Chain audio_chain;
@@ -299,12 +406,21 @@ struct SynthesisCache {
       audio_chain = make_chain(m.audio);
       audio_mixtures = m.audio.mixtures;
     }
-    if (m.joint.dim == m.audio_dim + m.visual_dim && m.joint.states > 0 && m.audio_dim > 0 && m.visual_dim > 0) {
-      lms.emplace(m.joint, m.audio_dim);
-      hmmi.emplace(m.joint, m.audio_dim);
+    if (m.joint.states > 0 && m.audio_dim > 0 && m.visual_dim > 0) {
+      if (m.joint.dim == m.audio_dim + m.visual_dim) {
+        lms.emplace(m.joint, m.audio_dim);
+        hmmi.emplace(m.joint, m.audio_dim);
+      } else if (m.joint.dim == m.audio_dim + 2 * m.visual_dim) {
+        hmmi.emplace(m.joint, m.audio_dim, true);
+      }
     }
   }
-  bool serves(MappingMethod method) const { return audio && (method == MappingMethod::rhmm || (lms && hmmi)); }
+  bool serves(MappingMethod method) const {
+    if (!audio) return false;
+    if (method == MappingMethod::rhmm) return true;
+    if (is_trajectory(method)) return hmmi && hmmi->trajectory;
+    return lms && hmmi;
+  }
 };
 
 }  // namespace avmap::hmm

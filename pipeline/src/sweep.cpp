@@ -42,11 +42,9 @@ std::size_t nth_comma(const std::string& line, int i) {
   return at;
 }
 
-bool joint_method(hmm::MappingMethod m) { return m != hmm::MappingMethod::rhmm; }
-
-// Configurations that train the same model: LMS-HMM and HMMI share one.
+// Configurations that train the same model: LMS-HMM and HMMI share one, lms-mlpg and hmmi-mlpg another.
 std::string training_key(SweepConfig c) {
-  if (joint_method(c.method)) c.method = hmm::MappingMethod::lms;
+  c.method = hmm::model_method(c.method);
   return c.key();
 }
 
@@ -217,7 +215,8 @@ std::vector<std::string> speakers_of(const std::string& field) {
 
 double training_cost(const SweepConfig& c, Eigen::Index frames, const FrontEnd& front_end, const AvModelOptions& model) {
   const double audio = feature_dims(front_end, c.features, c.context, model.lda_dims), visual = model.pca_components;
-  const double d2 = joint_method(c.method) ? (audio + visual) * (audio + visual) : 4.0 * visual * visual + audio * audio;
+  const double joint = audio + (hmm::is_trajectory(c.method) ? 2.0 : 1.0) * visual;
+  const double d2 = hmm::is_joint(c.method) ? joint * joint : 4.0 * visual * visual + audio * audio;
   return double(frames) * c.states * c.mixtures * (c.covariance.type == hmm::CovarianceType::full ? d2 : std::sqrt(d2));
 }
 
@@ -324,7 +323,7 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Str
       row.splits.push_back(std::move(scores));
       for (const auto& r : e.reports) {
         hmmi_iterations += r.hmmi_iterations;
-        row.hmmi_cap_hits += c.method == hmm::MappingMethod::hmmi && !r.hmmi_converged;
+        row.hmmi_cap_hits += hmm::refines(c.method) && !r.hmmi_converged;
         row.hmmi_decreases += r.hmmi_decreases;
       }
       utterances += double(e.reports.size());

@@ -33,7 +33,7 @@ SyntheticCaseResult run_synthetic_case(const SyntheticCase& the_case, const Synt
   const auto visual = hmm::SequenceSet::concatenate(r.train.visual, "synthetic");
   const auto test_audio = hmm::SequenceSet::concatenate(r.test.audio, "synthetic");
 
-  // Models: R-HMM, and the joint HMM that LMS-HMM and HMMI share.
+  // Models: R-HMM, the joint HMM that LMS-HMM and HMMI share, and the one on [a; v; Δv] of the MLPG mappers.
   hmm::MapperOptions options;
   options.states = o.states;
   options.mixtures = 1;
@@ -46,11 +46,13 @@ SyntheticCaseResult run_synthetic_case(const SyntheticCase& the_case, const Synt
   r.rhmm = hmm::train_mapper(audio, visual, options, {}, &r.rhmm_training);
   options.method = hmm::MappingMethod::lms;
   r.joint = hmm::train_mapper(audio, visual, options, {}, &r.joint_training);
+  options.method = hmm::MappingMethod::lms_mlpg;
+  r.trajectory = hmm::train_mapper(audio, visual, options, {}, &r.trajectory_training);
 
   // Synthesis and scores.
   const double test_roughness = features::roughness(r.test.visual);
-  for (auto method : {hmm::MappingMethod::rhmm, hmm::MappingMethod::lms, hmm::MappingMethod::hmmi}) {
-    hmm::CrossModalHmm mapper = method == hmm::MappingMethod::rhmm ? r.rhmm : r.joint;
+  for (auto method : hmm::kMappingMethods) {
+    hmm::CrossModalHmm mapper = !hmm::is_joint(method) ? r.rhmm : hmm::is_trajectory(method) ? r.trajectory : r.joint;
     mapper.method = method;
     SyntheticMethodResult m;
     m.method = method;

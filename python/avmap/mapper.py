@@ -24,7 +24,9 @@ def _sequences(x, name):
 class Mapper:
     """An audio-to-visual mapper.
 
-    method: "rhmm" (remapping HMM), "lms" (LMS-HMM) or "hmmi" (HMM inversion);
+    method: "rhmm" (remapping HMM), "lms" (LMS-HMM), "hmmi" (HMM inversion),
+    or the trajectory mappers "lms-mlpg" and "hmmi-mlpg" (a joint model on
+    [a; v; dv] and the maximum-likelihood trajectory, SPEC 1.5);
     n_states, n_mix, covariance_type ("full" or "diag"), n_iter and tol of its
     Baum-Welch, random_state (the k-means seed), n_threads (0: all cores).
     """

@@ -32,6 +32,29 @@ double auxiliary(const GmmHmm& joint, const RowMatrix& audio, const RowMatrix& v
   return q;
 }
 
+// Posteriors: positive rows summing to one.
+RowMatrix random_posteriors(Eigen::Index t_count, int components, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.01, 1.0);
+  RowMatrix g(t_count, components);
+  for (Eigen::Index i = 0; i < g.size(); ++i) g.data()[i] = std::pow(u(rng), 4.0);
+  g.array().colwise() /= g.rowwise().sum().array();
+  return g;
+}
+
+// W of y = W v: y_t = [v_t; v_t − v_{t−1}] (Δv_0 = 0), dense (2TK × TK).
+Eigen::MatrixXd delta_operator(int t_count, int kv) {
+  const int n = t_count * kv;
+  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(2 * n, n);
+  for (int t = 0; t < t_count; ++t) {
+    w.block(2 * kv * t, kv * t, kv, kv).setIdentity();
+    if (t > 0) {
+      w.block(2 * kv * t + kv, kv * t, kv, kv).setIdentity();
+      w.block(2 * kv * t + kv, kv * (t - 1), kv, kv) = -Eigen::MatrixXd::Identity(kv, kv);
+    }
+  }
+  return w;
+}
+
 }  // namespace
 
 TEST_CASE("the R-HMM trajectory equals a dense solve of the normal equations", "[hmm][cross_modal]") {
@@ -44,14 +67,10 @@ TEST_CASE("the R-HMM trajectory equals a dense solve of the normal equations", "
     const RowMatrix v = smooth_trajectory(model, components);
     // Dense: o = W v with o_t = [v_t; v_t − v_{t−1}] (Δv_0 = 0), P block diagonal.
     const int n = t_count * kv;
-    Eigen::MatrixXd w = Eigen::MatrixXd::Zero(2 * n, n), p = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+    const Eigen::MatrixXd w = delta_operator(t_count, kv);
+    Eigen::MatrixXd p = Eigen::MatrixXd::Zero(2 * n, 2 * n);
     Eigen::VectorXd mu(2 * n);
     for (int t = 0; t < t_count; ++t) {
-      w.block(2 * kv * t, kv * t, kv, kv).setIdentity();
-      if (t > 0) {
-        w.block(2 * kv * t + kv, kv * t, kv, kv).setIdentity();
-        w.block(2 * kv * t + kv, kv * (t - 1), kv, kv) = -Eigen::MatrixXd::Identity(kv, kv);
-      }
       const int k = components[std::size_t(t)];
       p.block(2 * kv * t, 2 * kv * t, 2 * kv, 2 * kv) = model.covariance_of(k).inverse();
       mu.segment(2 * kv * t, 2 * kv) = model.means.col(k);
@@ -196,7 +215,7 @@ TEST_CASE("a prepared mapper synthesises what an unprepared one does, and copies
   g.sequences = 6;
   const auto data = features::make_synthetic(g);
   const SequenceSet audio = to_set(data.audio);
-  for (auto method : {MappingMethod::rhmm, MappingMethod::lms, MappingMethod::hmmi}) {
+  for (auto method : kMappingMethods) {
     CAPTURE(to_string(method));
     MapperOptions o;
     o.method = method;
@@ -216,5 +235,130 @@ TEST_CASE("a prepared mapper synthesises what an unprepared one does, and copies
       CHECK(as_hmmi.fine_tune(audio.sequence(0), start).visual ==
             hmmi_refine(prepared.joint, prepared.audio_dim, audio.sequence(0), start, prepared.hmmi).visual);
     }
+    if (method == MappingMethod::lms_mlpg) {  // and lms-mlpg's serves hmmi-mlpg
+      CrossModalHmm as_hmmi = prepared;
+      as_hmmi.method = MappingMethod::hmmi_mlpg;
+      const RowMatrix start = prepared.synthesize(audio.sequence(0));
+      CHECK(as_hmmi.synthesize(audio.sequence(0)) == as_hmmi.fine_tune(audio.sequence(0), start).visual);
+      CHECK(as_hmmi.synthesis_cache == prepared.synthesis_cache);
+      CrossModalHmm wrong = prepared;
+      wrong.method = MappingMethod::lms;  // a trajectory model is not LMS-HMM's
+      CHECK_THROWS_WITH(validate(wrong, "check"), Catch::Contains("joint model has dimension"));
+    }
   }
+}
+
+TEST_CASE("the MLPG trajectory equals a dense solve of SPEC 1.5's conditional-Gaussian system", "[hmm][cross_modal][mlpg]") {
+  // (Wᵀ P̄ W) v = Wᵀ b̄, P̄_t = Σ_k γ D_k⁻¹, b̄_t = Σ_k γ D_k⁻¹ E_tk, from the conditional Gaussians of
+  // y = [v; Δv] given a computed here from the covariances (the code goes through the joint precision).
+  std::mt19937_64 rng(64);
+  const int d = 3, kv = 2, ky = 2 * kv;
+  const GmmHmm joint = test::random_model(3, 2, d + ky, CovarianceType::full, rng, 1.0);
+  std::normal_distribution<double> normal;
+  for (int t_count : {1, 2, 9}) {
+    CAPTURE(t_count);
+    RowMatrix audio(t_count, d);
+    for (Eigen::Index i = 0; i < audio.size(); ++i) audio.data()[i] = normal(rng);
+    const RowMatrix gamma = random_posteriors(t_count, joint.components(), rng);
+    const RowMatrix v = mlpg_trajectory(joint, d, audio, gamma);
+    REQUIRE(v.rows() == t_count);
+    REQUIRE(v.cols() == kv);
+    const int n = t_count * kv;
+    Eigen::MatrixXd p = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * n);
+    for (int t = 0; t < t_count; ++t)
+      for (int k = 0; k < joint.components(); ++k) {
+        const Eigen::MatrixXd u = joint.covariance_of(k);
+        const Eigen::MatrixXd gain = u.block(d, 0, ky, d) * u.topLeftCorner(d, d).inverse();
+        const Eigen::VectorXd e = joint.means.col(k).tail(ky) + gain * (audio.row(t).transpose() - joint.means.col(k).head(d));
+        const Eigen::MatrixXd precision = (u.bottomRightCorner(ky, ky) - gain * u.block(0, d, d, ky)).inverse();
+        p.block(ky * t, ky * t, ky, ky) += gamma(t, k) * precision;
+        b.segment(ky * t, ky) += gamma(t, k) * precision * e;
+      }
+    const Eigen::MatrixXd w = delta_operator(t_count, kv);
+    const Eigen::VectorXd dense = (w.transpose() * p * w).ldlt().solve(w.transpose() * b);
+    const Eigen::VectorXd ours = Eigen::Map<const Eigen::VectorXd>(v.data(), n);
+    CHECK((ours - dense).norm() <= 1e-10 * (1.0 + dense.norm()));
+  }
+}
+
+TEST_CASE("the MLPG M-step maximises the auxiliary function, and hmmi-mlpg never lowers log p(a, Wv)", "[hmm][cross_modal][mlpg]") {
+  std::mt19937_64 rng(65);
+  const int d = 3, kv = 2;
+  const GmmHmm joint = test::random_model(4, 2, d + 2 * kv, CovarianceType::full, rng, 1.5);
+  const auto seq = hmm::sample(joint, 40, rng);
+  const RowMatrix audio = seq.frames.leftCols(d);
+  RowMatrix start = seq.frames.middleCols(d, kv);
+  std::normal_distribution<double> normal;
+  for (Eigen::Index i = 0; i < start.size(); ++i) start.data()[i] += 0.5 * normal(rng);
+  const RowMatrix gamma = random_posteriors(40, joint.components(), rng);
+  const RowMatrix best = mlpg_trajectory(joint, d, audio, gamma);
+  const double q = auxiliary(joint, audio, with_deltas(best), gamma);
+  CHECK(q >= auxiliary(joint, audio, with_deltas(start), gamma));
+  // Finite differences in v (each v_t enters y_t and Δv_{t+1}): a zero gradient and a maximum.
+  const double eps = 1e-4;
+  for (Eigen::Index t : {0, 13, 39})
+    for (int i = 0; i < kv; ++i) {
+      RowMatrix plus = best, minus = best;
+      plus(t, i) += eps;
+      minus(t, i) -= eps;
+      const double qp = auxiliary(joint, audio, with_deltas(plus), gamma), qm = auxiliary(joint, audio, with_deltas(minus), gamma);
+      CHECK(std::abs(qp - qm) / (2 * eps) < 1e-5);
+      CHECK(qp < q);
+      CHECK(qm < q);
+    }
+  const HmmiResult r = mlpg_refine(joint, d, audio, start, {100, 1e-12});
+  REQUIRE(r.log_likelihoods.size() >= 2);
+  for (std::size_t i = 1; i < r.log_likelihoods.size(); ++i)
+    CHECK(r.log_likelihoods[i] >= r.log_likelihoods[i - 1] - 1e-9 * std::abs(r.log_likelihoods[i - 1]));
+  CHECK(r.log_likelihoods.back() > r.log_likelihoods.front());
+  // Its first E-step scores [a; W start] under the joint model's own densities.
+  RowMatrix observed(40, d + 2 * kv);
+  observed << audio, with_deltas(start);
+  CHECK(r.log_likelihoods.front() == Approx(score(joint, SequenceSet(std::move(observed), {40}), 1).front()).epsilon(1e-11));
+  CHECK_THROWS_WITH(mlpg_refine(joint, d + 1, RowMatrix::Zero(5, d + 1), RowMatrix::Zero(5, kv), {}), Catch::Contains("[a; v; Δv]"));
+  CHECK_THROWS_WITH(mlpg_trajectory(joint, d, audio, gamma.topRows(3)), Catch::Contains("posteriors are 3×8"));
+}
+
+TEST_CASE("lms-mlpg is the trajectory of the audio Viterbi components, hmmi-mlpg its EM, and both are smoother than LMS-HMM",
+          "[hmm][cross_modal][mlpg]") {
+  features::SyntheticOptions g;
+  g.sequences = 12;
+  const auto train = features::make_synthetic(g);
+  g.seed = 98;
+  g.sequences = 3;
+  const auto test = features::make_synthetic(g);
+  MapperOptions o;
+  o.method = MappingMethod::lms_mlpg;
+  o.states = 8;
+  o.initialization.seed = 3;
+  const CrossModalHmm m = train_mapper(to_set(train.audio), to_set(train.visual), o);
+  REQUIRE(m.joint.dim == 2 + 2 * 2);
+  const SequenceSet audio = to_set(test.audio);
+  const RowMatrix a = audio.sequence(0);
+  // lms-mlpg against its building blocks.
+  RowMatrix log_joint(a.rows(), m.audio.components());
+  Workspace w;
+  Emissions(m.audio).log_joint(a, log_joint, w);
+  const ViterbiPath path = viterbi(make_chain(m.audio), m.audio.mixtures, log_joint, w);
+  RowMatrix one_hot = RowMatrix::Zero(a.rows(), m.joint.components());
+  for (Eigen::Index t = 0; t < a.rows(); ++t) one_hot(t, path.states[std::size_t(t)] * m.joint.mixtures + path.components[std::size_t(t)]) = 1.0;
+  const RowMatrix lms_mlpg = m.synthesize(a);
+  CHECK((lms_mlpg - mlpg_trajectory(m.joint, m.audio_dim, a, one_hot)).norm() <= 1e-12 * lms_mlpg.norm());
+  // hmmi-mlpg from it, with the mapper's options.
+  CrossModalHmm refining = m;
+  refining.method = MappingMethod::hmmi_mlpg;
+  SynthesisReport report;
+  const RowMatrix hmmi_mlpg = refining.synthesize(a, &report);
+  CHECK(hmmi_mlpg == mlpg_refine(m.joint, m.audio_dim, a, lms_mlpg, m.hmmi).visual);
+  CHECK(report.hmmi_decreases == 0);
+  CHECK(report.log_likelihoods.size() == std::size_t(report.hmmi_iterations) + 1);
+  // Accuracy and smoothness against the frame-wise LMS-HMM on the same data.
+  o.method = MappingMethod::lms;
+  const CrossModalHmm lms = train_mapper(to_set(train.audio), to_set(train.visual), o);
+  const auto frame_wise = lms.synthesize(audio), trajectories = m.synthesize(audio), refined = refining.synthesize(audio);
+  CHECK(features::evaluate(trajectories, test.visual).pooled.correlation.mean() > 0.9);
+  CHECK(features::evaluate(refined, test.visual).pooled.correlation.mean() > 0.9);
+  CHECK(features::roughness(trajectories) < features::roughness(frame_wise));
+  CHECK(features::roughness(refined) < features::roughness(frame_wise));
 }

@@ -61,7 +61,7 @@ double mean_cc(const RowMatrix& predicted, const RowMatrix& truth) { return feat
 }  // namespace
 
 TEST_CASE("a lag as long as the utterance streams offline synthesis bit for bit", "[hmm][streaming]") {
-  for (MappingMethod method : {MappingMethod::rhmm, MappingMethod::lms, MappingMethod::hmmi}) {
+  for (MappingMethod method : kMappingMethods) {
     CAPTURE(to_string(method));
     const Trained t = trained(method);
     const RowMatrix& audio = t.test.audio[0];
@@ -71,7 +71,7 @@ TEST_CASE("a lag as long as the utterance streams offline synthesis bit for bit"
 }
 
 TEST_CASE("a short lag decides every frame once and stays close to offline synthesis", "[hmm][streaming]") {
-  for (MappingMethod method : {MappingMethod::rhmm, MappingMethod::lms, MappingMethod::hmmi}) {
+  for (MappingMethod method : kMappingMethods) {
     CAPTURE(to_string(method));
     const Trained t = trained(method, method == MappingMethod::rhmm ? 2 : 1);
     for (std::size_t s = 0; s < t.test.audio.size(); ++s) {

@@ -17,7 +17,7 @@ TEST_CASE("mapper files round-trip to identical predictions", "[io][mapper]") {
   const auto data = features::make_synthetic(g);
   const auto audio = hmm::SequenceSet::concatenate(data.audio), visual = hmm::SequenceSet::concatenate(data.visual);
   const auto dir = test::temp_dir("mapper_roundtrip");
-  for (auto method : {hmm::MappingMethod::rhmm, hmm::MappingMethod::lms, hmm::MappingMethod::hmmi}) {
+  for (auto method : hmm::kMappingMethods) {
     hmm::MapperOptions o;
     o.method = method;
     o.states = 4;

@@ -8,18 +8,20 @@ using namespace avmap::pipeline;
 
 namespace {
 struct Scores {
-  double cc[3], nmse[3];  // R-HMM, LMS-HMM, HMMI
+  double cc[5], nmse[5], roughness[5];  // R-HMM, LMS-HMM, HMMI, lms-mlpg, hmmi-mlpg
 };
 Scores run(const SyntheticCase& c) {
   const SyntheticCaseResult r = run_synthetic_case(c);
-  REQUIRE(r.methods.size() == 3);
+  REQUIRE(r.methods.size() == 5);
   Scores s;
-  for (int i = 0; i < 3; ++i) {
+  for (int i = 0; i < 5; ++i) {
     s.cc[i] = r.methods[std::size_t(i)].evaluation.pooled.correlation.mean();
     s.nmse[i] = r.methods[std::size_t(i)].evaluation.pooled.nmse.mean();
+    s.roughness[i] = r.methods[std::size_t(i)].roughness;
   }
   CHECK(r.methods[0].method == hmm::MappingMethod::rhmm);
   CHECK(r.methods[2].method == hmm::MappingMethod::hmmi);
+  CHECK(r.methods[4].method == hmm::MappingMethod::hmmi_mlpg);
   return s;
 }
 }  // namespace
@@ -32,6 +34,11 @@ TEST_CASE("synthetic data: all methods map 1:1 and 2:1 — one-to-many 1:2 defea
     CHECK(e->cc[0] > 0.95);
     CHECK(e->cc[1] > 0.9);
     CHECK(e->cc[2] > 0.9);
+    CHECK(e->cc[3] > 0.9);
+    CHECK(e->cc[4] > 0.9);
+    // The trajectory methods model Δv: smoother than the frame-wise LMS-HMM and HMMI.
+    CHECK(e->roughness[3] < e->roughness[1]);
+    CHECK(e->roughness[4] < e->roughness[2]);
   }
   // LMS-HMM and HMMI fail on 1:2. R-HMM's Viterbi recovers the video phase
   // from circle switches (which happen only at the junction); without

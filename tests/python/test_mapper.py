@@ -45,7 +45,7 @@ def paired(n_sequences, seed):
     return audio, visual
 
 
-@pytest.mark.parametrize("method", ["rhmm", "lms", "hmmi"])
+@pytest.mark.parametrize("method", ["rhmm", "lms", "hmmi", "lms-mlpg", "hmmi-mlpg"])
 def test_a_mapper_predicts_the_visual_trajectory(method, tmp_path):
     audio, visual = paired(20, 1)
     test_audio, test_visual = paired(5, 2)

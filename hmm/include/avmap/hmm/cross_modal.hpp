@@ -8,6 +8,12 @@
 //           regression in place of eq. 6);
 //   HMMI    Choi & Hwang: the same joint HMM, with the visual sequence
 //           re-estimated by EM from the LMS-HMM start (eq. 7).
+// And two beyond the paper (SPEC §1.5; Toda, Black & Tokuda 2008):
+//   lms-mlpg   a joint HMM on [a; v; Δv], audio Viterbi, and the maximum-
+//              likelihood trajectory of the Viterbi components' conditional
+//              Gaussians of [v; Δv] given a (R-HMM's block-tridiagonal solve);
+//   hmmi-mlpg  the same model, with that trajectory re-estimated by EM over
+//              soft component posteriors from the lms-mlpg start.
 #pragma once
 
 #include "avmap/hmm/baum_welch.hpp"
@@ -22,10 +28,23 @@
 
 namespace avmap::hmm {
 
-enum class MappingMethod { rhmm, lms, hmmi };
-std::string_view to_string(MappingMethod method) noexcept;
-// "rhmm" | "lms" | "hmmi" (also "r-hmm", "lms-hmm"); throws naming `who`.
+enum class MappingMethod { rhmm, lms, hmmi, lms_mlpg, hmmi_mlpg };
+inline constexpr MappingMethod kMappingMethods[] = {MappingMethod::rhmm, MappingMethod::lms, MappingMethod::hmmi, MappingMethod::lms_mlpg,
+                                                    MappingMethod::hmmi_mlpg};
+std::string_view to_string(MappingMethod method) noexcept;  // "rhmm", "lms", "hmmi", "lms-mlpg", "hmmi-mlpg"
+std::string_view display_name(MappingMethod method) noexcept;  // "R-HMM", "LMS-HMM", "HMMI", "LMS-MLPG", "HMMI-MLPG"
+// Those names (also "r-hmm", "lms-hmm", "lms_mlpg", "hmmi_mlpg"); throws naming `who`.
 MappingMethod parse_mapping_method(std::string_view text, std::string_view who);
+// Every method but R-HMM trains one joint HMM on audio and visual.
+constexpr bool is_joint(MappingMethod m) noexcept { return m != MappingMethod::rhmm; }
+// lms-mlpg and hmmi-mlpg: the joint HMM is on [a; v; Δv] and synthesis solves for the trajectory.
+constexpr bool is_trajectory(MappingMethod m) noexcept { return m == MappingMethod::lms_mlpg || m == MappingMethod::hmmi_mlpg; }
+// HMMI and hmmi-mlpg refine their estimate by EM at synthesis (HmmiOptions, SynthesisReport).
+constexpr bool refines(MappingMethod m) noexcept { return m == MappingMethod::hmmi || m == MappingMethod::hmmi_mlpg; }
+// The method whose training gives this one's model: HMMI shares LMS-HMM's, hmmi-mlpg lms-mlpg's.
+constexpr MappingMethod model_method(MappingMethod m) noexcept {
+  return m == MappingMethod::hmmi ? MappingMethod::lms : m == MappingMethod::hmmi_mlpg ? MappingMethod::lms_mlpg : m;
+}
 
 struct HmmiOptions {
   int max_iterations = 50;
@@ -43,7 +62,7 @@ struct MapperOptions {
   HmmiOptions hmmi;
 };
 
-// What one synthesis did (HMMI only: the EM over the visual sequence).
+// What one synthesis did (HMMI and hmmi-mlpg only: the EM over the visual sequence).
 struct SynthesisReport {
   int hmmi_iterations = 0;            // M-steps done
   bool hmmi_converged = false;           // false: stopped at the iteration cap
@@ -63,7 +82,7 @@ struct HmmiResult {
 
 // A trained mapper. R-HMM keeps `visual` (on [v, Δv], 2K dims) and `audio`
 // (remapped); LMS-HMM and HMMI keep `joint` (on [a; v]) and `audio` (its
-// marginal).
+// marginal); lms-mlpg and hmmi-mlpg `joint` on [a; v; Δv] and its marginal.
 struct CrossModalHmm {
   MappingMethod method = MappingMethod::hmmi;
   int audio_dim = 0;
@@ -91,7 +110,8 @@ struct CrossModalHmm {
   std::vector<RowMatrix> synthesize(const SequenceSet& audio_set, int threads = 0,
                                     std::vector<SynthesisReport>* reports = nullptr) const;
   // HMMI's EM over the visual sequence alone, from `start` (Table II's HMMI*:
-  // fine-tuning of the LMS-HMM estimate), with this mapper's HMMI options.
+  // fine-tuning of the LMS-HMM estimate), with this mapper's HMMI options;
+  // for a trajectory mapper, hmmi-mlpg's EM.
   HmmiResult fine_tune(ConstRowMatrixRef audio_frames, RowMatrix start) const;
 
  private:
@@ -156,5 +176,14 @@ RowMatrix hmmi_m_step(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audi
 // convergence) or the iteration cap.
 HmmiResult hmmi_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start,
                        const HmmiOptions& options);
+
+// The MLPG mappers' M-step (SPEC §1.5) for a joint model on [a; v; Δv]: given component posteriors γ_t(k)
+// (T×K), the trajectory v (T×visual) maximising Σ_t Σ_k γ_t(k) log N([a_t; v_t; v_t − v_{t−1}]; μ_k, U_k)
+// (Δv_0 = 0): (Wᵀ P̄ W) v = Wᵀ b̄ with P̄_t = Σ_k γ D_k⁻¹, b̄_t = Σ_k γ D_k⁻¹ E_tk. A one-hot γ on the
+// Viterbi components is lms-mlpg's trajectory.
+RowMatrix mlpg_trajectory(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, const RowMatrix& posteriors);
+
+// hmmi-mlpg's EM from `start` (T×visual), as hmmi_refine: log p(a, W v | λ) never decreases.
+HmmiResult mlpg_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start, const HmmiOptions& options);
 
 }  // namespace avmap::hmm

@@ -8,7 +8,9 @@
 //            sliding-window smoother);
 //   HMMI     its EM over the same window, started from the previous window's
 //            estimates (LMS-HMM's for the new frame), the first frame's state
-//            distributed as the forward message of the decided frames says.
+//            distributed as the forward message of the decided frames says;
+//   lms-mlpg, hmmi-mlpg  as R-HMM and HMMI, with the trajectory solve of
+//            SPEC §1.5 over the window after the last decided frame.
 // Until lag + 1 frames have arrived nothing is decided: finish() then decides
 // them with CrossModalHmm::synthesize on the frames as one batch, so a lag at
 // least as long as the utterance gives offline synthesis bit for bit. The
@@ -41,7 +43,7 @@ class StreamingSynthesizer {
   int lag() const noexcept;
   Eigen::Index frames_in() const noexcept;
   Eigen::Index frames_out() const noexcept;
-  // HMMI: EM iterations over all windows so far, and windows.
+  // HMMI and hmmi-mlpg: EM iterations over all windows so far, and windows.
   long hmmi_iterations() const noexcept;
   long hmmi_windows() const noexcept;
 

@@ -1,7 +1,7 @@
 // The synthetic experiment of Fu et al. 2005 §III (SPEC §4): R-HMM, LMS-HMM
-// and HMMI trained on the circles-to-figure-eight data (features/synthetic.hpp)
-// at each speed ratio and scored on fresh test sequences. Shared by
-// `avmap synthetic` and the tests.
+// and HMMI, and beside them lms-mlpg and hmmi-mlpg (SPEC §1.5), trained on the
+// circles-to-figure-eight data (features/synthetic.hpp) at each speed ratio
+// and scored on fresh test sequences. Shared by `avmap synthetic` and the tests.
 #pragma once
 
 #include "avmap/features/metrics.hpp"
@@ -46,8 +46,9 @@ struct SyntheticCaseResult {
   SyntheticCase the_case;
   features::SyntheticSet train, test;
   hmm::CrossModalHmm rhmm, joint;  // joint: the LMS-HMM's model, which HMMI shares
-  hmm::TrainingReport rhmm_training, joint_training;
-  std::vector<SyntheticMethodResult> methods;  // R-HMM, LMS-HMM, HMMI
+  hmm::CrossModalHmm trajectory;   // lms-mlpg's model on [a; v; Δv], which hmmi-mlpg shares
+  hmm::TrainingReport rhmm_training, joint_training, trajectory_training;
+  std::vector<SyntheticMethodResult> methods;  // in the order of hmm::kMappingMethods
 };
 
 // Throws avmap::Error on non-positive sizes.
