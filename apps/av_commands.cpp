@@ -3,6 +3,7 @@
 #include "corpus_options.hpp"
 #include "output.hpp"
 #include "regularization_options.hpp"
+#include "target_options.hpp"
 #include "trajectory_csv.hpp"
 
 #include "avmap/io/files.hpp"
@@ -27,7 +28,7 @@ struct TrainOptions {
   CorpusOptions corpus;
   FrontEndOptions front_end;
   pipeline::AvModelOptions model;
-  std::string method = "hmmi", covariance = "full", context = "on", out;
+  std::string method = "hmmi", covariance = "full", context = "on", normalize = "none", out;
   int iterations = 100;
   double tolerance = 1e-4;
   RegularizationOptions regularization;
@@ -41,6 +42,7 @@ void run_train(const TrainOptions& o, const Output& output) {
   pipeline::check_feature_set_name(m.features, who);
   m.context = parse_switch(o.context, who);
   m.mapper.method = hmm::parse_mapping_method(o.method, who);
+  m.normalization = pipeline::parse_normalization(o.normalize, who);
   m.mapper.covariance = hmm::parse_covariance_type(o.covariance, who);
   m.mapper.training.max_iterations = o.iterations;
   m.mapper.training.tolerance = o.tolerance;
@@ -56,9 +58,10 @@ void run_train(const TrainOptions& o, const Output& output) {
   data.processes = &processes;
   const std::string speakers = o.corpus.speakers.empty() ? "" : fmt::format(", speaker {}", fmt::join(o.corpus.speakers, "+"));
   if (!output.quiet && !output.json)
-    print_line(fmt::format("train: {} utterances of {} (split {}{}); features {}{}; {}, N={}, M={}, {} covariance", utterances.size(),
+    print_line(fmt::format("train: {} utterances of {} (split {}{}); features {}{}; {}, N={}, M={}, {} covariance{}", utterances.size(),
                            corpus.name, o.corpus.split, speakers, m.features, m.context ? " with context" : "", o.method,
-                           m.mapper.states, m.mapper.mixtures, o.covariance));
+                           m.mapper.states, m.mapper.mixtures, o.covariance,
+                           m.normalization == pipeline::Normalization::none ? "" : fmt::format("; {} normalisation", o.normalize)));
   const pipeline::Dataset train = pipeline::load_dataset(corpus, utterances, data, who);
   report_dataset(train, who);
   hmm::TrainingReport report;
@@ -95,6 +98,8 @@ struct EvalOptions {
   bool mean_filter = false;
   int stream_lag = -1;  // ≥ 0: score what avmap stream writes with this lag
   int pitch_lookahead = -1;
+  std::string target_split;     // a normalised model: each speaker's statistics from its utterances of this split
+  bool unknown_target = false;  // a normalised model: use nothing the model knows of the speakers
 };
 
 // The three groups a model is scored on, with their dimension names.
@@ -121,12 +126,37 @@ void run_eval(const EvalOptions& o, const Output& output) {
   const auto utterances = o.corpus.select(corpus, who);
   const pipeline::Dataset data = pipeline::load_dataset(corpus, utterances, o.corpus.dataset(model.front_end, output, who), who);
   report_dataset(data, who);
+  // A normalised model: what is known of each evaluated speaker.
+  if (model.normalization == pipeline::Normalization::none && (!o.target_split.empty() || o.unknown_target))
+    fail("eval: --target-split and --unknown-target are for a speaker-normalised model (train --normalize speaker); {} is not", o.model);
+  if (!o.target_split.empty() && o.unknown_target) fail("eval: give --target-split or --unknown-target, not both");
+  std::optional<pipeline::Dataset> recordings;
+  if (!o.target_split.empty()) {
+    CorpusOptions own = o.corpus;
+    own.utterances.clear();
+    std::vector<std::string> evaluated;
+    for (const auto& u : data.utterances)
+      if (std::find(evaluated.begin(), evaluated.end(), u.speaker) == evaluated.end()) evaluated.push_back(u.speaker);
+    own.speakers = evaluated;
+    recordings = pipeline::load_dataset(corpus, own.select(corpus, who, o.target_split),
+                                        own.dataset(model.front_end, output, "eval target"), "eval --target-split");
+  }
+  const pipeline::TargetMap targets =
+      o.unknown_target ? pipeline::TargetMap{}
+                       : pipeline::evaluation_targets(model, data, recordings ? &*recordings : nullptr, o.target_split + " split");
+  std::map<std::string, std::string> target_notes;
+  if (model.normalization != pipeline::Normalization::none)
+    for (const auto& u : data.utterances) {
+      const auto t = targets.find(u.speaker);
+      target_notes[u.speaker] = model.describe(t == targets.end() ? pipeline::TargetStatistics{} : t->second);
+    }
   pipeline::StreamOptions stream;
   stream.lag = o.stream_lag;
   stream.pitch_lookahead = o.pitch_lookahead;
   if (o.stream_lag < 0 && o.pitch_lookahead >= 0) fail("eval: --pitch-lookahead is for --stream-lag");
-  const pipeline::AvEvaluation e = o.stream_lag >= 0 ? pipeline::evaluate_streamed(model, corpus, data, stream, o.mean_filter, o.corpus.threads)
-                                                     : pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads);
+  const pipeline::AvEvaluation e =
+      o.stream_lag >= 0 ? pipeline::evaluate_streamed(model, corpus, data, stream, o.mean_filter, o.corpus.threads, targets)
+                        : pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads, {}, targets);
   const auto groups = score_groups(model, e);
 
   // CSV: one row per utterance, then pooled and the sentence mean; CC and NMSE of every dimension of every group.
@@ -151,6 +181,7 @@ void run_eval(const EvalOptions& o, const Output& output) {
     json j = {{"model", o.model}, {"split", o.corpus.split}, {"utterances", e.ids.size()}, {"mean_filter", o.mean_filter},
               {"skipped", skipped_json(e.skipped)}};
     if (o.stream_lag >= 0) j["stream"] = {{"lag_frames", o.stream_lag}, {"pitch_lookahead_frames", o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead}};
+    if (!target_notes.empty()) j["normalization"] = {{"mode", pipeline::to_string(model.normalization)}, {"targets", target_notes}};
     for (const auto& g : groups)
       for (std::size_t i = 0; i < g.names.size(); ++i) {
         const auto k = Eigen::Index(i);
@@ -168,6 +199,8 @@ void run_eval(const EvalOptions& o, const Output& output) {
                          + (o.stream_lag >= 0 ? fmt::format(", streamed with a lag of {} frames and a pitch look-ahead of {}", o.stream_lag,
                                                             o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead)
                                               : ""));
+  for (const auto& [speaker, note] : target_notes)
+    print_line(fmt::format("eval: {} normalisation, speaker {}: {}", pipeline::to_string(model.normalization), speaker, note));
   for (const auto& g : groups) {
     print_line(fmt::format("\n{}\n{:<16} {:>10} {:>10} {:>12} {:>12}", g.title, "", "CC", "NMSE", "CC sent.", "NMSE sent."));
     for (std::size_t i = 0; i < g.names.size(); ++i) {
@@ -187,6 +220,7 @@ struct SynthOptions {
   std::string model, out, out_dir;
   std::vector<std::string> audio;
   bool mean_filter = false;
+  std::string target_speaker;
 };
 
 void run_synth(const SynthOptions& o, const Output& output) {
@@ -194,6 +228,10 @@ void run_synth(const SynthOptions& o, const Output& output) {
   if (o.audio.empty() == !o.corpus.given())
     fail("synth: give --audio FILE… or a corpus (--stem-e2va DIR or --manifest FILE, with --split/--utterance), not both");
   const pipeline::AvModel model = pipeline::load_av_model(o.model);
+  const pipeline::TargetStatistics target = resolve_target(model, o.target_speaker, who);
+  const std::string target_note = model.describe(target);
+  if (!target_note.empty() && !output.quiet && !output.json)
+    print_line(fmt::format("synth: {} normalisation: {}", pipeline::to_string(model.normalization), target_note));
   // What to synthesise.
   std::vector<pipeline::Recording> recordings;
   std::vector<pipeline::SkippedUtterance> skipped;
@@ -219,7 +257,7 @@ void run_synth(const SynthOptions& o, const Output& output) {
   const bool to_stdout = one_file && (o.out.empty() || o.out == "-");
 
   // Synthesis, in parallel; nothing is written unless every named file worked.
-  std::vector<pipeline::SynthesisResult> results = pipeline::synthesize_recordings(model, recordings, o.mean_filter, o.corpus.threads);
+  std::vector<pipeline::SynthesisResult> results = pipeline::synthesize_recordings(model, recordings, o.mean_filter, o.corpus.threads, target);
   std::vector<const pipeline::SynthesisResult*> done;
   for (const auto& r : results) {
     if (r.prediction) {
@@ -237,6 +275,7 @@ void run_synth(const SynthOptions& o, const Output& output) {
     const auto frames = r.prediction->components.rows();
     json j = {{"utterance", r.id}, {"source", r.source}, {"frames", frames}, {"seconds", double(frames) / rate},
               {"method", hmm::to_string(model.mapper.method)}};
+    if (!target_note.empty()) j["normalization"] = {{"mode", pipeline::to_string(model.normalization)}, {"statistics", target_note}};
     if (hmm::refines(model.mapper.method))
       j["hmmi"] = {{"iterations", r.report.hmmi_iterations}, {"converged", r.report.hmmi_converged},
                    {"decreases", r.report.hmmi_decreases}, {"log_likelihoods", r.report.log_likelihoods}};
@@ -293,6 +332,8 @@ void add_av_commands(CLI::App& app, const Output& output) {
   train->add_option("--iterations", t->iterations, "Baum-Welch iteration cap");
   train->add_option("--tol", t->tolerance, "Relative log-likelihood change that counts as converged");
   add_regularization_options(train, t->regularization);
+  train->add_option("--normalize", t->normalize,
+                    "none | speaker (audio and visual per speaker) | utterance (audio per utterance, visual per speaker)");
   train->add_option("--seed", t->model.mapper.initialization.seed, "k-means++ seed (also of LDA's codebook)");
   train->add_option("--lda-dims", t->model.lda_dims, "LDA dimensions (features lda)");
   train->add_option("--lda-codewords", t->model.lda_codewords, "k-means codewords that are LDA's classes");
@@ -310,6 +351,11 @@ void add_av_commands(CLI::App& app, const Output& output) {
       ->check(CLI::Range(0, 100000000));
   eval->add_option("--pitch-lookahead", e->pitch_lookahead, "With --stream-lag: the stream's pitch look-ahead (default: the lag)")
       ->check(CLI::Range(0, 100000000));
+  eval->add_option("--target-split", e->target_split,
+                   "A speaker-normalised model: each evaluated speaker's statistics from its utterances of this split (a neutral "
+                   "recording); default: the model's own of a training speaker");
+  eval->add_flag("--unknown-target", e->unknown_target,
+                 "A speaker-normalised model: treat every speaker as unknown (audio per utterance, the training speakers' average visual frame)");
   eval->add_option("-o,--output", e->out, "CSV of per-utterance, pooled and sentence-mean scores");
   eval->callback(on_root([e, &output] { run_eval(*e, output); }));
 
@@ -319,6 +365,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
   synth->add_option("--audio", s->audio, "Audio file(s)");
   add_corpus_options(synth, s->corpus, {"test", true, true, true, false});
   synth->add_flag("--mean-filter", s->mean_filter, "3-frame mean filter on the predictions (paper Fig. 4)");
+  add_target_option(synth, s->target_speaker);
   synth->add_option("-o,--output", s->out, "CSV file for one recording (default: standard output)");
   synth->add_option("--out-dir", s->out_dir, "Folder for one CSV per utterance and summary.csv");
   synth->callback(on_root([s, &output] { run_synth(*s, output); }));

@@ -2,6 +2,7 @@
 // 16-bit PCM on standard input), each frame written as soon as it is decided.
 #include "commands.hpp"
 #include "output.hpp"
+#include "target_options.hpp"
 #include "trajectory_csv.hpp"
 
 #include "avmap/io/audio.hpp"
@@ -29,6 +30,7 @@ struct StreamCommandOptions {
   int lag = 6;
   int pitch_lookahead = -1;
   int chunk = 1024;
+  std::string target_speaker;
 };
 
 // Where the frames go: standard output, flushed after every batch, or a file that appears whole at the end.
@@ -69,6 +71,7 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
   pipeline::StreamOptions so;
   so.lag = o.lag;
   so.pitch_lookahead = o.pitch_lookahead;
+  so.target = resolve_target(model, o.target_speaker, "stream");
   pipeline::AudioStream stream(model, source.sample_rate(), so);
 
   const auto started = std::chrono::steady_clock::now();
@@ -119,6 +122,9 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
                         {"real_time_factor", wall > 0 ? seconds / wall : 0.0}, {"latency_ms", 1000.0 * l.seconds()},
                         {"lag_frames", l.lag_frames}, {"pitch_lookahead_frames", l.pitch_frames}, {"context_frames", l.context_frames},
                         {"window_ms", 1000.0 * l.window_seconds}, {"method", hmm::to_string(model.mapper.method)}};
+    if (model.normalization != pipeline::Normalization::none)
+      j["normalization"] = {{"mode", pipeline::to_string(model.normalization)},
+                            {"statistics", model.describe(so.target, "audio by running estimates from the training speakers' average")}};
     if (hmm::refines(model.mapper.method))
       j["hmmi"] = {{"windows", synth.hmmi_windows()}, {"iterations", synth.hmmi_iterations()}};
     if (!o.out.empty()) j["output"] = o.out;
@@ -146,6 +152,7 @@ void add_stream_command(CLI::App& app, const Output& output) {
   c->add_option("--pitch-lookahead", s->pitch_lookahead, "Frames an unvoiced stretch waits for the next voiced frame (default: the lag)")
       ->check(CLI::Range(0, 100000000));
   c->add_option("--chunk", s->chunk, "Samples read at a time");
+  add_target_option(c, s->target_speaker);
   c->add_option("--format", s->format, "csv (as synth writes) or jsonl (full precision)");
   c->add_option("-o,--output", s->out, "File for the frames, complete at the end (default: standard output, as they come)");
   c->callback(on_root([s, &output] { run_stream(*s, output); }));

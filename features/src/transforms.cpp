@@ -52,6 +52,11 @@ RowMatrix Normalizer::apply(ConstRowMatrixRef x) const {
   return ((x.rowwise() - mean).array().rowwise() / scale.array()).matrix();
 }
 
+RowMatrix Normalizer::invert(ConstRowMatrixRef z) const {
+  if (z.cols() != mean.size()) fail("Normalizer: {} dimensions, fitted on {}", z.cols(), mean.size());
+  return (z.array().rowwise() * scale.array()).matrix().rowwise() + mean;
+}
+
 LinearDiscriminant LinearDiscriminant::fit(ConstRowMatrixRef x, std::span<const int> labels, int dims, double ridge) {
   const Eigen::Index n = x.rows(), d = x.cols();
   if (Eigen::Index(labels.size()) != n) fail("LinearDiscriminant::fit: {} labels for {} frames", labels.size(), n);

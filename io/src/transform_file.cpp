@@ -46,7 +46,8 @@ features::Normalizer normalizer_from(const std::map<std::string, NpyArray>& arra
   features::Normalizer n;
   n.mean = get(arrays, prefix, "normalizer_mean", where, 1);
   n.scale = get(arrays, prefix, "normalizer_scale", where, 1);
-  if (n.scale.size() != n.mean.size() || !(n.scale.array() > 0.0).all()) fail("{}: inconsistent normalizer", where);
+  if (n.scale.size() != n.mean.size() || !(n.scale.array() > 0.0).all() || !n.scale.allFinite() || !n.mean.allFinite())
+    fail("{}: inconsistent normalizer under '{}'", where, prefix);
   return n;
 }
 

@@ -22,8 +22,88 @@ RowMatrix raw_audio(const features::AudioFeatures& a, const std::string& set, bo
 
 }  // namespace
 
-RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio) const {
-  return project_audio(raw_audio_vectors(audio, front_end.audio.context));
+std::string_view to_string(Normalization n) noexcept {
+  switch (n) {
+    case Normalization::none: return "none";
+    case Normalization::speaker: return "speaker";
+    case Normalization::utterance: return "utterance";
+  }
+  return "none";
+}
+
+Normalization parse_normalization(std::string_view text, std::string_view who) {
+  for (auto n : {Normalization::none, Normalization::speaker, Normalization::utterance})
+    if (text == to_string(n)) return n;
+  fail("{}: unknown normalisation '{}' (expected none, speaker or utterance)", who, text);
+}
+
+const SpeakerStatistics* AvModel::statistics_of(std::string_view speaker) const {
+  for (const auto& s : speakers)
+    if (s.speaker == speaker) return &s;
+  return nullptr;
+}
+
+namespace {
+features::Normalizer average(const std::vector<SpeakerStatistics>& speakers, features::Normalizer SpeakerStatistics::*part) {
+  if (speakers.empty()) fail("predict: the model has no speaker statistics");
+  features::Normalizer n = speakers.front().*part;
+  for (std::size_t i = 1; i < speakers.size(); ++i) n.mean += (speakers[i].*part).mean, n.scale += (speakers[i].*part).scale;
+  n.mean /= double(speakers.size());
+  n.scale /= double(speakers.size());
+  return n;
+}
+}  // namespace
+
+features::Normalizer AvModel::average_audio() const { return average(speakers, &SpeakerStatistics::audio); }
+features::Normalizer AvModel::average_visual() const { return average(speakers, &SpeakerStatistics::visual); }
+
+TargetStatistics AvModel::target_statistics(const std::vector<const UtteranceStreams*>& recordings, std::string source) const {
+  if (recordings.empty()) fail("target statistics: no recordings ({})", source);
+  std::vector<RowMatrix> audio, visual;
+  for (const UtteranceStreams* u : recordings) {
+    audio.push_back(raw_audio_vectors(u->audio, front_end.audio.context));
+    visual.push_back(u->visual);
+  }
+  TargetStatistics t;
+  t.audio = features::Normalizer::fit(audio);
+  t.visual = features::Normalizer::fit(visual);
+  t.source = std::move(source);
+  return t;
+}
+
+TargetStatistics AvModel::known_target(std::string_view speaker) const {
+  TargetStatistics t;
+  if (const SpeakerStatistics* s = statistics_of(speaker)) {
+    t.audio = s->audio;
+    t.visual = s->visual;
+    t.source = fmt::format("the model's statistics of {}", speaker);
+  }
+  return t;
+}
+
+const features::Normalizer* AvModel::audio_statistics(const TargetStatistics& target) const {
+  return normalization == Normalization::speaker && target.audio ? &*target.audio : nullptr;
+}
+
+features::Normalizer AvModel::visual_statistics(const TargetStatistics& target) const {
+  return target.visual ? *target.visual : average_visual();
+}
+
+std::string AvModel::describe(const TargetStatistics& target, std::string_view unknown_audio) const {
+  if (normalization == Normalization::none) return "";
+  const std::string audio = audio_statistics(target) ? "audio from " + target.source : std::string(unknown_audio);
+  const std::string visual = target.visual ? "visual from " + target.source
+                                           : fmt::format("visual from the training speakers' average ({} speakers)", speakers.size());
+  return audio + "; " + visual;
+}
+
+RowMatrix AvModel::audio_vectors(const features::AudioFeatures& audio, const TargetStatistics& target) const {
+  RowMatrix raw = raw_audio_vectors(audio, front_end.audio.context);
+  if (normalization != Normalization::none) {
+    const features::Normalizer* known = audio_statistics(target);
+    raw = known ? known->apply(raw) : features::Normalizer::fit({raw}).apply(raw);
+  }
+  return project_audio(raw);
 }
 
 RowMatrix AvModel::raw_audio_vectors(const features::AudioFeatures& audio, int context_offset) const {
@@ -34,18 +114,24 @@ RowMatrix AvModel::project_audio(ConstRowMatrixRef raw) const {
   return audio_normalizer.apply(lda ? lda->apply(raw) : RowMatrix(raw));
 }
 
-AvModel::Prediction AvModel::predict(const features::AudioFeatures& audio, hmm::SynthesisReport* report) const {
+RowMatrix AvModel::visual_components(ConstRowMatrixRef visual, const TargetStatistics& target) const {
+  return pca.project(normalization == Normalization::none ? RowMatrix(visual) : visual_statistics(target).apply(visual));
+}
+
+AvModel::Prediction AvModel::predict(const features::AudioFeatures& audio, hmm::SynthesisReport* report, const TargetStatistics& target) const {
   Prediction p;
-  p.components = mapper.synthesize(audio_vectors(audio), report);
+  p.components = mapper.synthesize(audio_vectors(audio, target), report);
   p.positions = pca.back_project(p.components);
+  if (normalization != Normalization::none) p.positions = visual_statistics(target).invert(p.positions);
   p.articulators = features::articulators(p.positions, articulator_definitions(layout));
   return p;
 }
 
-AvModel::Prediction AvModel::predict(const io::Audio& audio, std::string_view where, hmm::SynthesisReport* report) const {
+AvModel::Prediction AvModel::predict(const io::Audio& audio, std::string_view where, hmm::SynthesisReport* report,
+                                     const TargetStatistics& target) const {
   const features::AudioFeatures f = extract_audio_features(front_end, audio, where);
   if (auto reason = too_short(front_end, f.pp.rows())) fail("{}: {}", where, *reason);
-  return predict(f, report);
+  return predict(f, report, target);
 }
 
 AvModel train_av_model(const Dataset& train, const Corpus& corpus, const DatasetOptions& data, const AvModelOptions& o,
@@ -68,15 +154,41 @@ AvModel train_av_model(const Dataset& train, const Corpus& corpus, const Dataset
   m.corpus = corpus.name;
   m.trained_on = train.ids();
   m.skipped = train.skipped;
+  m.normalization = o.normalization;
+  std::vector<RowMatrix> visual, audio;
+  for (const auto& u : train.utterances) {
+    visual.push_back(u.visual);
+    audio.push_back(raw_audio(u.audio, m.features, m.context, m.front_end.audio.context));
+  }
+  if (m.normalization != Normalization::none) {
+    // Each speaker's statistics from its training frames; audio and visual standardised with them
+    // (the audio with each utterance's own under utterance normalisation).
+    std::map<std::string, std::vector<std::size_t>> by_speaker;
+    std::vector<std::string> order;
+    for (std::size_t i = 0; i < train.utterances.size(); ++i) {
+      auto [it, fresh] = by_speaker.try_emplace(train.utterances[i].speaker);
+      if (fresh) order.push_back(train.utterances[i].speaker);
+      it->second.push_back(i);
+    }
+    for (const auto& name : order) {
+      std::vector<RowMatrix> a, v;
+      SpeakerStatistics s;
+      s.speaker = name;
+      for (std::size_t i : by_speaker[name]) a.push_back(audio[i]), v.push_back(visual[i]), s.frames += long(visual[i].rows());
+      s.audio = features::Normalizer::fit(a);
+      s.visual = features::Normalizer::fit(v);
+      for (std::size_t i : by_speaker[name]) {
+        audio[i] = (m.normalization == Normalization::utterance ? features::Normalizer::fit({audio[i]}) : s.audio).apply(audio[i]);
+        visual[i] = s.visual.apply(visual[i]);
+      }
+      m.speakers.push_back(std::move(s));
+    }
+  }
   // Visual PCA, fitted on the training visual vectors.
-  std::vector<RowMatrix> visual;
-  for (const auto& u : train.utterances) visual.push_back(u.visual);
   m.pca = features::PrincipalComponents::fit(visual, o.pca_components);
   std::vector<RowMatrix> components;
   for (const auto& v : visual) components.push_back(m.pca.project(v));
   // Audio: feature set, LDA (classes from k-means of the training PCA vectors), normalisation.
-  std::vector<RowMatrix> audio;
-  for (const auto& u : train.utterances) audio.push_back(raw_audio(u.audio, m.features, m.context, m.front_end.audio.context));
   if (is_lda(m.features)) {
     const hmm::SequenceSet a = hmm::SequenceSet::concatenate(audio, "train");
     const hmm::SequenceSet v = hmm::SequenceSet::concatenate(components, "train");
@@ -102,6 +214,8 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
   for (const auto& a : m.layout.articulators) articulators.push_back({{"name", a.name}, {"plus", a.plus}, {"minus", a.minus}});
   json skipped = json::array();
   for (const auto& s : m.skipped) skipped.push_back({{"id", s.id}, {"reason", s.reason}});
+  json speakers = json::array();
+  for (const auto& s : m.speakers) speakers.push_back({{"speaker", s.speaker}, {"frames", s.frames}});
   const json meta = {{"format", "avmap-av-model"},
                      {"version", kAvModelFormatVersion},
                      {"features", m.features},
@@ -114,7 +228,9 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
                      {"layout", {{"channels", m.layout.channels}, {"articulators", articulators}}},
                      {"corpus", m.corpus},
                      {"trained_on", m.trained_on},
-                     {"skipped", skipped}};
+                     {"skipped", skipped},
+                     {"normalization", to_string(m.normalization)},
+                     {"speakers", speakers}};
   io::NpzMembers members;
   members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
   io::NpzMembers mapper;
@@ -123,6 +239,10 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
   io::add_members(members, m.audio_normalizer, "audio/");
   if (m.lda) io::add_members(members, *m.lda, "audio/");
   io::add_members(members, m.pca, "visual/");
+  for (std::size_t i = 0; i < m.speakers.size(); ++i) {
+    io::add_members(members, m.speakers[i].audio, fmt::format("speaker/{}/audio/", i));
+    io::add_members(members, m.speakers[i].visual, fmt::format("speaker/{}/visual/", i));
+  }
   io::write_npz(path, members);
 }
 
@@ -137,8 +257,8 @@ AvModel load_av_model(const std::filesystem::path& path) {
     if (meta.at("format").get<std::string>() != "avmap-av-model")
       fail("{}: not an avmap audio-visual model (format '{}')", where, meta.at("format").get<std::string>());
     const int version = meta.at("version").get<int>();
-    if (version != 1 && version != kAvModelFormatVersion)
-      fail("{}: model file format version {}; this avmap reads versions 1 and {}", where, version, kAvModelFormatVersion);
+    if (version < 1 || version > kAvModelFormatVersion)
+      fail("{}: model file format version {}; this avmap reads versions 1 to {}", where, version, kAvModelFormatVersion);
     m.features = meta.at("features").get<std::string>();
     check_feature_set_name(m.features, where);
     m.context = meta.at("context").get<bool>();
@@ -171,6 +291,10 @@ AvModel load_av_model(const std::filesystem::path& path) {
       m.trained_on = meta.at("trained_on").get<std::vector<std::string>>();
       for (const auto& s : meta.at("skipped")) m.skipped.push_back({s.at("id").get<std::string>(), s.at("reason").get<std::string>()});
     }
+    if (version >= 3) {
+      m.normalization = parse_normalization(meta.at("normalization").get<std::string>(), where);
+      for (const auto& s : meta.at("speakers")) m.speakers.push_back({s.at("speaker").get<std::string>(), {}, {}, s.at("frames").get<long>()});
+    }
   } catch (const json::exception& e) {
     fail("{}: model header is invalid: {}", where, e.what());
   }
@@ -183,6 +307,16 @@ AvModel load_av_model(const std::filesystem::path& path) {
   if (arrays.count("audio/lda_mean")) m.lda = io::lda_from(arrays, "audio/", where);
   if (is_lda(m.features) != m.lda.has_value()) fail("{}: features '{}' {} an LDA", where, m.features, m.lda ? "but the file has" : "without");
   m.pca = io::pca_from(arrays, "visual/", where);
+  if ((m.normalization == Normalization::none) != m.speakers.empty())
+    fail("{}: normalisation '{}' with statistics of {} speakers", where, to_string(m.normalization), m.speakers.size());
+  for (std::size_t i = 0; i < m.speakers.size(); ++i) {
+    m.speakers[i].audio = io::normalizer_from(arrays, fmt::format("speaker/{}/audio/", i), where);
+    m.speakers[i].visual = io::normalizer_from(arrays, fmt::format("speaker/{}/visual/", i), where);
+    const int raw_dims = feature_dims(m.front_end, is_lda(m.features) ? "comb" : m.features, m.context, 0);
+    if (m.speakers[i].audio.mean.size() != raw_dims || m.speakers[i].visual.mean.size() != Eigen::Index(m.layout.channels.size()))
+      fail("{}: speaker {}'s statistics are over {} audio and {} visual dimensions, the model's features have {} and {}", where,
+           m.speakers[i].speaker, m.speakers[i].audio.mean.size(), m.speakers[i].visual.mean.size(), raw_dims, m.layout.channels.size());
+  }
   if (m.pca.components.cols() != m.mapper.visual_dim)
     fail("{}: PCA has {} components, the mapper {}", where, m.pca.components.cols(), m.mapper.visual_dim);
   if (m.pca.components.rows() != Eigen::Index(m.layout.channels.size()))
@@ -204,7 +338,7 @@ void check_compatible(const AvModel& model, const Corpus& corpus, std::string_vi
 }
 
 std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const std::vector<Recording>& recordings, bool mean_filter,
-                                                   int threads) {
+                                                   int threads, const TargetStatistics& target) {
   std::vector<SynthesisResult> out(recordings.size());
   auto run = [&] {
     tbb::parallel_for(std::size_t(0), recordings.size(), [&](std::size_t i) {
@@ -213,7 +347,7 @@ std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const s
       s.id = r.id;
       s.source = r.source;
       try {
-        AvModel::Prediction p = model.predict(r.read(), r.source, &s.report);
+        AvModel::Prediction p = model.predict(r.read(), r.source, &s.report, target);
         if (mean_filter)
           for (RowMatrix* m : {&p.components, &p.positions, &p.articulators}) *m = features::mean_filter3(*m);
         s.prediction = std::move(p);
@@ -227,7 +361,8 @@ std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const s
   return out;
 }
 
-AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads, const UtterancePredictor& predict) {
+AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads, const UtterancePredictor& predict,
+                               const TargetMap& targets) {
   const auto& utterances = data.utterances;
   if (utterances.empty()) fail("eval: no utterances");
   const auto definitions = articulator_definitions(model.layout);
@@ -236,12 +371,15 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
   std::vector<RowMatrix> predicted[3], truth[3];  // articulators, positions, components
   for (int g = 0; g < 3; ++g) predicted[g].resize(n), truth[g].resize(n);
   e.reports.resize(n);
+  const TargetStatistics unknown;
   auto predict_all = [&] {
     tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
       const auto& u = utterances[i];
       if (u.visual.cols() != Eigen::Index(model.layout.channels.size()))
         fail("eval: {} has {} visual channels, the model {}", u.id, u.visual.cols(), model.layout.channels.size());
-      AvModel::Prediction p = predict ? predict(i, &e.reports[i]) : model.predict(u.audio, &e.reports[i]);
+      const auto target = targets.find(u.speaker);
+      const TargetStatistics& t = target == targets.end() ? unknown : target->second;
+      AvModel::Prediction p = predict ? predict(i, &e.reports[i]) : model.predict(u.audio, &e.reports[i], t);
       if (p.components.rows() != u.visual.rows())
         fail("eval: {}: {} frames predicted, {} measured", u.id, p.components.rows(), u.visual.rows());
       predicted[0][i] = std::move(p.articulators);
@@ -249,7 +387,7 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
       predicted[2][i] = std::move(p.components);
       truth[0][i] = features::articulators(u.visual, definitions);
       truth[1][i] = u.visual;
-      truth[2][i] = model.pca.project(u.visual);
+      truth[2][i] = model.visual_components(u.visual, t);
     });
   };
   if (threads > 0) tbb::task_arena(threads).execute(predict_all);
@@ -260,6 +398,25 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
   e.components = features::evaluate(predicted[2], truth[2], mean_filter);
   e.skipped = data.skipped;
   return e;
+}
+
+}  // namespace avmap::pipeline
+
+namespace avmap::pipeline {
+
+TargetMap evaluation_targets(const AvModel& model, const Dataset& data, const Dataset* recordings, std::string_view what) {
+  TargetMap targets;
+  if (model.normalization == Normalization::none) return targets;
+  for (const auto& u : data.utterances) {
+    if (targets.count(u.speaker)) continue;
+    std::vector<const UtteranceStreams*> own;
+    if (recordings)
+      for (const auto& r : recordings->utterances)
+        if (r.speaker == u.speaker) own.push_back(&r);
+    targets[u.speaker] = own.empty() ? model.known_target(u.speaker)
+                                     : model.target_statistics(own, fmt::format("{}'s {} ({} utterances)", u.speaker, what, own.size()));
+  }
+  return targets;
 }
 
 }  // namespace avmap::pipeline

@@ -53,6 +53,12 @@ struct AudioStream::State {
 
   AvModel::Prediction out;
   Eigen::Index taken = 0;
+  // A normalised model: the audio statistics (the target's, or running sums over the frames so far on
+  // top of the prior), and the visual statistics predictions are mapped back with.
+  const features::Normalizer* known_audio = nullptr;
+  Eigen::RowVectorXd sum, sum_squares;
+  double count = 0.0;
+  features::Normalizer visual;
 
   State(const AvModel& m, double in_rate, const StreamOptions& o)
       : model(m), input_rate(in_rate), rate(m.front_end.sample_rate), frame_rate(m.front_end.audio.framing.frame_rate), options(o),
@@ -61,6 +67,29 @@ struct AudioStream::State {
     if (!(in_rate >= io::kMinSampleRate && in_rate <= io::kMaxSampleRate))
       fail("stream: input sample rate {} Hz is outside {} Hz … {} Hz", in_rate, io::kMinSampleRate, io::kMaxSampleRate);
     if (input_rate != rate) resampler.emplace(input_rate, rate);
+    if (m.normalization != Normalization::none) {
+      known_audio = m.audio_statistics(o.target);
+      visual = m.visual_statistics(o.target);
+      const features::Normalizer prior = m.average_audio();
+      count = kRunningPriorFrames;
+      sum = count * prior.mean;
+      sum_squares = count * (prior.scale.array().square() + prior.mean.array().square()).matrix();
+    }
+  }
+
+  // The raw vector of one frame, normalised as the model was trained (speaker normalisation).
+  RowMatrix normalized(RowMatrix raw) {
+    if (model.normalization == Normalization::none) return raw;
+    if (known_audio) return known_audio->apply(raw);
+    sum += raw.row(0);
+    sum_squares += raw.row(0).array().square().matrix();
+    count += 1.0;
+    features::Normalizer running;
+    running.mean = sum / count;
+    running.scale = (sum_squares / count - running.mean.array().square().matrix()).cwiseMax(0.0).cwiseSqrt();
+    for (Eigen::Index i = 0; i < running.scale.size(); ++i)
+      if (!(running.scale(i) > 0.0)) running.scale(i) = 1.0;
+    return running.apply(raw);
   }
 
   features::FrameAnalyzer::Frame& frame(Eigen::Index k) { return frames[std::size_t(k - first_kept)]; }
@@ -130,7 +159,7 @@ struct AudioStream::State {
         local.pcbf.row(r) = f.pcbf.transpose();
       }
       // The middle row's vector alone goes through the LDA and the normalisation.
-      const RowMatrix x = model.project_audio(model.raw_audio_vectors(local, 1).row(1));
+      const RowMatrix x = model.project_audio(normalized(model.raw_audio_vectors(local, 1).row(1)));
       held.emplace_back(x.data(), x.data() + x.cols());
       ++vectors_made;
     }
@@ -147,6 +176,7 @@ struct AudioStream::State {
     p.components = synthesizer.take();
     if (p.components.rows() == 0) return;
     p.positions = model.pca.back_project(p.components);
+    if (model.normalization != Normalization::none) p.positions = visual.invert(p.positions);
     p.articulators = features::articulators(p.positions, articulators);
     append(out, p);
   }
@@ -253,16 +283,21 @@ AvModel::Prediction stream_recording(const AvModel& model, const io::Audio& audi
 }
 
 AvEvaluation evaluate_streamed(const AvModel& model, const Corpus& corpus, const Dataset& data, const StreamOptions& options,
-                               bool mean_filter, int threads) {
+                               bool mean_filter, int threads, const TargetMap& targets) {
   std::map<std::string, const Utterance*> by_id;
   for (const auto& u : corpus.utterances) by_id[u.id] = &u;
-  return evaluate_av_model(model, data, mean_filter, threads, [&](std::size_t i, hmm::SynthesisReport*) {
-    const auto& id = data.utterances[i].id;
-    const auto found = by_id.find(id);
-    if (found == by_id.end()) fail("eval: {} is not in {}", id, corpus.name);
-    const io::Audio audio = load_utterance(corpus, *found->second, 0.0).audio;
-    return stream_recording(model, audio, options);
-  });
+  return evaluate_av_model(
+      model, data, mean_filter, threads,
+      [&](std::size_t i, hmm::SynthesisReport*) {
+        const auto& id = data.utterances[i].id;
+        const auto found = by_id.find(id);
+        if (found == by_id.end()) fail("eval: {} is not in {}", id, corpus.name);
+        const io::Audio audio = load_utterance(corpus, *found->second, 0.0).audio;
+        StreamOptions o = options;
+        if (const auto t = targets.find(data.utterances[i].speaker); t != targets.end()) o.target = t->second;
+        return stream_recording(model, audio, o);
+      },
+      targets);
 }
 
 }  // namespace avmap::pipeline

@@ -21,7 +21,8 @@ struct Normalizer {
   Eigen::RowVectorXd mean;
   Eigen::RowVectorXd scale;
   static Normalizer fit(const std::vector<RowMatrix>& training);
-  RowMatrix apply(ConstRowMatrixRef x) const;
+  RowMatrix apply(ConstRowMatrixRef x) const;   // (x − mean) / scale, per column
+  RowMatrix invert(ConstRowMatrixRef z) const;  // mean + z · scale, per column
 };
 
 // Fisher LDA (Duda, Hart & Stork, Pattern Classification, §3.8.3): the

@@ -5,22 +5,28 @@
 // utterances it was trained on and which it skipped; saved as one versioned
 // .npz.
 //
-//   meta        |S scalar, JSON: {"format": "avmap-av-model", "version": 2,
+//   meta        |S scalar, JSON: {"format": "avmap-av-model", "version": 3,
 //               "features", "context", "lda_dims", "lda_codewords",
 //               "pca_components", "front_end": {…} (front_end.hpp),
 //               "motion_format", "layout": {"channels", "articulators"},
-//               "corpus", "trained_on": [ids], "skipped": [{"id", "reason"}]}
+//               "corpus", "trained_on": [ids], "skipped": [{"id", "reason"}],
+//               "normalization": "none" | "speaker" | "utterance",
+//               "speakers": [{"speaker", "frames"}]}
 //   mapper/*    the mapper (mapper_file.hpp)
 //   audio/*     normaliser and (LDA) the discriminant (transform_file.hpp)
 //   visual/*    the PCA
+//   speaker/<i>/audio/*, speaker/<i>/visual/*
+//               the i-th training speaker's statistics (normalised models)
 // Version 1 files (sample rate, frame rate and context offset only, every
-// other front-end setting at its default then) are read too.
+// other front-end setting at its default then) and version 2 files (no
+// normalisation) are read too.
 #pragma once
 
 #include "avmap/features/metrics.hpp"
 #include "avmap/features/transforms.hpp"
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/pipeline/dataset.hpp"
+#include "avmap/pipeline/speaker_normalization.hpp"
 
 #include <filesystem>
 #include <functional>
@@ -31,7 +37,7 @@
 
 namespace avmap::pipeline {
 
-inline constexpr int kAvModelFormatVersion = 2;
+inline constexpr int kAvModelFormatVersion = 3;
 
 struct AvModelOptions {
   std::string features = "lda";  // pp | lpc | lsf | mfcc | pcbf | comb | lda (LDA of COMB)
@@ -39,6 +45,7 @@ struct AvModelOptions {
   int lda_dims = 10;
   int lda_codewords = 32;
   int pca_components = 4;
+  Normalization normalization = Normalization::none;  // speaker_normalization.hpp
   hmm::MapperOptions mapper;
   // R-HMM: where the visual HMM comes from when the caller has it or shares it (a sweep over feature
   // sets trains it once per training set, N, M, covariance and seed); given the training set's visual
@@ -62,9 +69,30 @@ struct AvModel {
   std::string corpus;                      // name of the corpus it was trained on
   std::vector<std::string> trained_on;     // utterance ids
   std::vector<SkippedUtterance> skipped;   // by the corpus policy, with the reason
+  // Speaker normalisation: how, and each training speaker's statistics (empty when none).
+  Normalization normalization = Normalization::none;
+  std::vector<SpeakerStatistics> speakers;
 
-  // The mapper's audio input for one utterance's features.
-  RowMatrix audio_vectors(const features::AudioFeatures& audio) const;
+  // A training speaker's statistics, or null.
+  const SpeakerStatistics* statistics_of(std::string_view speaker) const;
+  // The training speakers' average statistics (mean of their means and of their scales).
+  features::Normalizer average_audio() const;
+  features::Normalizer average_visual() const;
+  // A target's statistics from recordings of it (their audio features and visual vectors).
+  TargetStatistics target_statistics(const std::vector<const UtteranceStreams*>& recordings, std::string source) const;
+  // What a normalised model knows of a speaker: its training statistics, or nothing.
+  TargetStatistics known_target(std::string_view speaker) const;
+  // The statistics a prediction for `target` uses (normalised models): audio, the target's (speaker
+  // normalisation) or, null, each utterance's own; visual, the target's or the training speakers'
+  // average. describe() says which, in words.
+  const features::Normalizer* audio_statistics(const TargetStatistics& target) const;
+  features::Normalizer visual_statistics(const TargetStatistics& target) const;
+  // `unknown_audio`: how the audio is normalised without the target's statistics.
+  std::string describe(const TargetStatistics& target, std::string_view unknown_audio = "audio per utterance") const;
+
+  // The mapper's audio input for one utterance's features (for a normalised model, with the target's
+  // audio statistics or the utterance's own).
+  RowMatrix audio_vectors(const features::AudioFeatures& audio, const TargetStatistics& target = {}) const;
   // Its two steps: the feature set's vectors, with the context at `context_offset` frames (a stream's
   // three-row window uses 1), and the fitted LDA and normalisation of such vectors, row by row.
   RowMatrix raw_audio_vectors(const features::AudioFeatures& audio, int context_offset) const;
@@ -75,10 +103,14 @@ struct AvModel {
     RowMatrix positions;     // T × layout channels (back-projected, mm)
     RowMatrix articulators;  // T × layout articulators (mm), from `positions`
   };
-  Prediction predict(const features::AudioFeatures& audio, hmm::SynthesisReport* report = nullptr) const;
+  Prediction predict(const features::AudioFeatures& audio, hmm::SynthesisReport* report = nullptr,
+                     const TargetStatistics& target = {}) const;
   // The front end on a recording (resampled to the model's rate), then
   // predict; throws naming `where` when it is too short for the context.
-  Prediction predict(const io::Audio& audio, std::string_view where, hmm::SynthesisReport* report = nullptr) const;
+  Prediction predict(const io::Audio& audio, std::string_view where, hmm::SynthesisReport* report = nullptr,
+                     const TargetStatistics& target = {}) const;
+  // A normalised model's components (T × PCA) of visual vectors (mm) of `target`, as predict makes them.
+  RowMatrix visual_components(ConstRowMatrixRef visual, const TargetStatistics& target = {}) const;
 };
 
 // Fits the transforms on `train` and trains the mapper; the bundle records
@@ -112,7 +144,7 @@ struct SynthesisResult {
 // With mean_filter, every predicted trajectory is smoothed by the paper's
 // 3-frame mean filter (features::mean_filter3).
 std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const std::vector<Recording>& recordings, bool mean_filter,
-                                                   int threads = 0);
+                                                   int threads = 0, const TargetStatistics& target = {});
 
 struct AvEvaluation {
   std::vector<std::string> ids;
@@ -127,8 +159,15 @@ struct AvEvaluation {
 // from its visual vector exactly as the prediction's.
 // `predict`, when given, makes utterance i's prediction instead of
 // AvModel::predict on its features (a stream's, evaluate_streamed).
+// A normalised model predicts each utterance for its speaker's entry of
+// `targets` (a speaker not there is unknown).
 using UtterancePredictor = std::function<AvModel::Prediction(std::size_t utterance, hmm::SynthesisReport* report)>;
 AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads = 0,
-                               const UtterancePredictor& predict = {});
+                               const UtterancePredictor& predict = {}, const TargetMap& targets = {});
+
+// The targets of an evaluation of `data`'s speakers: each speaker's statistics from its utterances in
+// `recordings` where it has any there (source: `what`, e.g. "validation split"), else what the model
+// knows of it (a training speaker), else unknown.
+TargetMap evaluation_targets(const AvModel& model, const Dataset& data, const Dataset* recordings, std::string_view what);
 
 }  // namespace avmap::pipeline

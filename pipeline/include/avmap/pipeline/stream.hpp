@@ -29,7 +29,12 @@ namespace avmap::pipeline {
 struct StreamOptions {
   int lag = 6;               // frames the mapper looks ahead (6 at 60 fps: 100 ms)
   int pitch_lookahead = -1;  // frames an unvoiced stretch waits for a voiced one; −1: the lag
+  // A normalised model's target speaker (speaker_normalization.hpp). Without its audio statistics the
+  // stream normalises the audio with running estimates: the mean and variance of the frames so far,
+  // started from the training speakers' average as if it had been seen for kRunningPriorFrames frames.
+  TargetStatistics target;
 };
+inline constexpr double kRunningPriorFrames = 60.0;
 
 // The algorithmic latency: how long after a sample arrives the frame it
 // belongs to is written (not counting computation).
@@ -74,7 +79,8 @@ AvModel::Prediction stream_recording(const AvModel& model, const io::Audio& audi
 
 // evaluate_av_model with every utterance streamed from its recording (read
 // again from the corpus: the dataset holds features, a stream takes samples).
+// A normalised model streams each utterance for its speaker's entry of `targets`.
 AvEvaluation evaluate_streamed(const AvModel& model, const Corpus& corpus, const Dataset& data, const StreamOptions& options,
-                               bool mean_filter, int threads = 0);
+                               bool mean_filter, int threads = 0, const TargetMap& targets = {});
 
 }  // namespace avmap::pipeline
