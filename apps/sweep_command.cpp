@@ -22,8 +22,9 @@ namespace {
 struct SweepCommandOptions {
   CorpusOptions corpus;
   FrontEndOptions front_end;
-  std::vector<std::string> speakers, methods = {"rhmm", "lms", "hmmi"}, features = {"lda"}, contexts = {"on"},
-                                     covariances = {"full"}, eval_splits = {"validation", "test"};
+  std::vector<std::string> speakers, eval_speakers, methods = {"rhmm", "lms", "hmmi"}, features = {"lda"}, contexts = {"on"},
+                                     covariances = {"full"}, eval_splits = {"validation", "test"}, normalizations = {"none"};
+  std::string target_split;
   std::vector<int> states = {24}, mixtures = {1};
   std::vector<std::uint64_t> seeds = {0};
   std::string train_split = "train", out;
@@ -61,14 +62,25 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   pipeline::SweepGrid grid;
   grid.speakers = o.speakers;
   if (grid.speakers.empty()) grid.speakers = corpus.speakers();  // every speaker of the corpus, separately
+  grid.eval_speakers = o.eval_speakers;
+  grid.normalizations.clear();
+  for (const auto& n : o.normalizations) grid.normalizations.push_back(pipeline::parse_normalization(n, who));
+  grid.target_split = o.target_split;
   const auto known = corpus.speakers();
-  for (const auto& field : grid.speakers)
-    for (const auto& s : pipeline::speakers_of(field))
+  std::vector<std::string> selections = o.eval_speakers;
+  for (const auto& field : grid.speakers) {
+    const pipeline::SpeakerField f = pipeline::parse_speaker_field(field, who);
+    selections.push_back(f.train);
+    selections.push_back(f.eval);
+  }
+  for (const auto& selection : selections)
+    for (const auto& s : pipeline::speakers_of(selection))
       if (std::find(known.begin(), known.end(), s) == known.end())
         fail("sweep: no speaker '{}' in {} (speakers: {}; A+B pools speakers, all pools every one)", s, corpus.name, fmt::join(known, ", "));
   const auto splits = corpus.splits();
   std::vector<std::string> used_splits = o.eval_splits;
   used_splits.push_back(o.train_split);
+  if (!o.target_split.empty()) used_splits.push_back(o.target_split);
   for (const std::string& split : used_splits)
     if (std::find(splits.begin(), splits.end(), split) == splits.end())
       fail("sweep: no split '{}' in {} (splits: {})", split, corpus.name, fmt::join(splits, ", "));
@@ -174,6 +186,15 @@ void add_sweep_command(CLI::App& app, const Output& output) {
   CLI::App* c = app.add_subcommand("sweep", "Train and score a grid of models (parallel, resumable; one CSV row each)");
   add_corpus_options(c, o->corpus, {"", false, false, true, true});
   c->add_option("--speaker", o->speakers, "Speakers, each a grid value (default: every speaker separately; A+B: pooled; all: every one pooled)")->delimiter(',');
+  c->add_option("--eval-speaker", o->eval_speakers,
+                "Evaluate each training selection on each of these instead of itself (cross-speaker; A+B pooled)")
+      ->delimiter(',');
+  c->add_option("--normalize", o->normalizations, "none,speaker,utterance (speaker normalisation, SPEC 1.6)")
+      ->delimiter(',')
+      ->capture_default_str();
+  c->add_option("--target-split", o->target_split,
+                "Normalised configurations: each evaluated speaker's statistics from its utterances of this split (default: the "
+                "model's own of a training speaker, else unknown)");
   c->add_option("--method", o->methods, "any of rhmm,lms,hmmi,lms-mlpg,hmmi-mlpg")->delimiter(',')->capture_default_str();
   c->add_option("--features", o->features, "pp,lpc,lsf,mfcc,pcbf,comb,lda")->delimiter(',')->capture_default_str();
   c->add_option("--context", o->contexts, "on,off")->delimiter(',')->capture_default_str();

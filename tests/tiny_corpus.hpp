@@ -30,11 +30,18 @@ inline void write_wav(const std::filesystem::path& path, const std::vector<doubl
   sf_close(file);
 }
 
+// How speaker B (the odd utterances) differs from A: its markers in another
+// sensor frame (scaled about the origin, then shifted) and its voice louder
+// or quieter.
+struct SpeakerDifference {
+  double visual_scale = 1.0, visual_offset = 0.0, audio_gain = 1.0;
+};
+
 // `count` utterances of `seconds` each (16 kHz audio, 100 Hz motion) under
 // `dir`; returns the manifest's path. Utterances 0…count−3 are "train", the
-// last two "test".
+// last two "test"; even ones are speaker A's, odd ones B's.
 inline std::filesystem::path make_tiny_corpus(const std::filesystem::path& dir, int count = 6, double seconds = 1.5,
-                                              std::uint64_t seed = 5) {
+                                              std::uint64_t seed = 5, const SpeakerDifference& b = {}) {
   std::filesystem::create_directories(dir);
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> noise;
@@ -47,6 +54,8 @@ inline std::filesystem::path make_tiny_corpus(const std::filesystem::path& dir, 
     // Mouth opening: a sum of slow sinusoids with random phases, in [0, 1].
     const double p1 = 6.0 * std::uniform_real_distribution<double>()(rng), p2 = 6.0 * std::uniform_real_distribution<double>()(rng);
     auto opening = [&](double t) { return 0.5 + 0.3 * std::sin(2 * std::numbers::pi * 2.1 * t + p1) + 0.2 * std::sin(2 * std::numbers::pi * 3.7 * t + p2); };
+    const bool is_b = u % 2 == 1;
+    const double gain = is_b ? b.audio_gain : 1.0, scale = is_b ? b.visual_scale : 1.0, offset = is_b ? b.visual_offset : 0.0;
     std::vector<double> audio(n);
     double phase = 0.0, previous = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
@@ -56,7 +65,7 @@ inline std::filesystem::path make_tiny_corpus(const std::filesystem::path& dir, 
       double buzz = 0.0;
       for (int h = 1; h <= 12; ++h) buzz += std::pow(0.35 + 0.5 * m, h) * std::sin(h * phase);
       const double x = 0.3 * m * buzz + 0.002 * noise(rng);
-      audio[i] = 0.6 * x + 0.4 * previous;
+      audio[i] = gain * (0.6 * x + 0.4 * previous);
       previous = x;
     }
     write_wav(dir / (id + ".wav"), audio, rate);
@@ -64,9 +73,9 @@ inline std::filesystem::path make_tiny_corpus(const std::filesystem::path& dir, 
     const auto frames = std::size_t(seconds * motion_rate);
     for (std::size_t k = 0; k < frames; ++k) {
       const double m = opening(double(k) / motion_rate), e = 0.05;
-      csv += fmt::format("{:.5f},{:.5f},{:.5f},{:.5f},{:.5f},{:.5f},{:.5f},{:.5f}\n", e * noise(rng), 5 + 6 * m + e * noise(rng),
-                         e * noise(rng), -5 - 6 * m + e * noise(rng), 25 - 3 * m + e * noise(rng), 1 + e * noise(rng),
-                         -25 + 3 * m + e * noise(rng), 1 + e * noise(rng));
+      const double values[8] = {e * noise(rng), 5 + 6 * m + e * noise(rng), e * noise(rng), -5 - 6 * m + e * noise(rng),
+                                25 - 3 * m + e * noise(rng), 1 + e * noise(rng), -25 + 3 * m + e * noise(rng), 1 + e * noise(rng)};
+      for (int c = 0; c < 8; ++c) csv += fmt::format("{:.5f}{}", scale * values[c] + offset, c < 7 ? "," : "\n");
     }
     io::write_file_atomically(dir / (id + ".csv"), csv);
     utterances += fmt::format(R"({}{{"id": "{}", "audio": "{}.wav", "motion": "{}.csv", "speaker": "{}", "split": "{}"}})",

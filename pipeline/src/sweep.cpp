@@ -42,9 +42,14 @@ std::size_t nth_comma(const std::string& line, int i) {
   return at;
 }
 
-// Configurations that train the same model: LMS-HMM and HMMI share one, lms-mlpg and hmmi-mlpg another.
+// Configurations that train the same model: LMS-HMM and HMMI share one, lms-mlpg and hmmi-mlpg another,
+// and configurations evaluated on other speakers (or with other target statistics) share it too.
 std::string training_key(SweepConfig c) {
   c.method = hmm::model_method(c.method);
+  SpeakerField f = parse_speaker_field(c.speaker, "sweep");
+  f.eval = f.train;
+  f.target_split.clear();
+  c.speaker = f.to_string();
   return c.key();
 }
 
@@ -78,6 +83,41 @@ CovarianceSpec parse_covariance_spec(std::string_view text, std::string_view who
   return c;
 }
 
+std::string SpeakerField::to_string() const {
+  std::string s = train;
+  if (normalization != Normalization::none) s += fmt::format(":{}", pipeline::to_string(normalization));
+  if (!eval.empty() && eval != train) s += ">" + eval;
+  if (!target_split.empty()) s += "@" + target_split;
+  return s;
+}
+
+SpeakerField parse_speaker_field(const std::string& field, std::string_view who) {
+  SpeakerField f;
+  std::size_t at = 0;
+  char kind = 0;  // 0: the training selection
+  while (at <= field.size()) {
+    const std::size_t end = std::min(field.find_first_of(">:@", at), field.size());
+    const std::string part = field.substr(at, end - at);
+    if (part.empty()) fail("{}: speaker field '{}' has an empty part", who, field);
+    std::string& slot = kind == 0 ? f.train : kind == '>' ? f.eval : kind == '@' ? f.target_split : f.train;
+    if (kind == ':') {
+      if (f.normalization != Normalization::none) fail("{}: speaker field '{}' names a normalisation twice", who, field);
+      f.normalization = parse_normalization(part, who);
+      if (f.normalization == Normalization::none) fail("{}: speaker field '{}': ':none' is written without the part", who, field);
+    } else {
+      if (kind != 0 && !slot.empty()) fail("{}: speaker field '{}' repeats '{}'", who, field, kind);
+      slot = part;
+    }
+    if (end == field.size()) break;
+    kind = field[end];
+    at = end + 1;
+  }
+  if (f.eval.empty()) f.eval = f.train;
+  if (!f.target_split.empty() && f.normalization == Normalization::none)
+    fail("{}: speaker field '{}': @{} names target statistics, which only a normalised model uses", who, field, f.target_split);
+  return f;
+}
+
 std::string SweepConfig::key() const {
   return fmt::format("{},{},{},{},{},{},{},{}", speaker, hmm::to_string(method), features, context ? 1 : 0, states, mixtures,
                      covariance.to_string(), seed);
@@ -97,6 +137,21 @@ std::vector<SweepConfig> SweepGrid::expand() const {
   need(seeds.empty(), "seeds");
   for (const auto& s : speakers)
     if (s.empty() || s.find_first_of(",\"\n\r") != std::string::npos) fail("sweep: speaker name '{}' cannot be a CSV field", s);
+  for (const auto& s : eval_speakers)
+    if (s.empty() || s.find_first_of(",\"\n\r>:@") != std::string::npos) fail("sweep: evaluation speakers '{}' cannot be a selection", s);
+  if (normalizations.empty()) fail("sweep: the grid has no normalisations");
+  // The speaker fields: each training selection × evaluation selection × normalisation.
+  std::vector<std::string> fields;
+  for (const auto& s : speakers)
+    for (const auto& e : eval_speakers.empty() ? std::vector<std::string>{""} : eval_speakers)
+      for (auto n : normalizations) {
+        SpeakerField f = parse_speaker_field(s, "sweep");
+        if (!e.empty()) f.eval = e;
+        if (n != Normalization::none) f.normalization = n;
+        if (f.normalization != Normalization::none && f.target_split.empty()) f.target_split = target_split;
+        const std::string text = f.to_string();
+        if (std::find(fields.begin(), fields.end(), text) == fields.end()) fields.push_back(text);
+      }
   for (const auto& f : features) check_feature_set_name(f, "sweep");
   for (int n : states)
     if (n < 1) fail("sweep: N must be at least 1, got {}", n);
@@ -104,7 +159,7 @@ std::vector<SweepConfig> SweepGrid::expand() const {
     if (m < 1) fail("sweep: M must be at least 1, got {}", m);
   std::vector<SweepConfig> out;
   std::set<std::string> seen;
-  for (const auto& speaker : speakers)
+  for (const auto& speaker : fields)
     for (const auto& f : features)
       for (bool context : contexts)
         for (auto cov : covariances)
@@ -222,9 +277,13 @@ double training_cost(const SweepConfig& c, Eigen::Index frames, const FrontEnd& 
 
 namespace {
 
+// A speaker field's data: the training selection's training split, the evaluated selection's evaluation
+// splits, and (normalised, with @SPLIT) its recordings that give each evaluated speaker's statistics.
 struct Streams {
-  Dataset train;
-  std::vector<Dataset> eval;
+  std::shared_ptr<const Dataset> train;
+  std::vector<std::shared_ptr<const Dataset>> eval;
+  std::shared_ptr<const Dataset> targets;
+  std::string target_split;
 };
 
 // R-HMM's visual HMMs, each trained once per (speaker selection, N, M, covariance, seed) and shared by the
@@ -275,10 +334,14 @@ class VisualModels {
 };
 
 // Trains one group's model and scores it with each of the group's methods.
-std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Streams& s, const Corpus& corpus, const DatasetOptions& d,
-                                const SweepOptions& options, VisualModels& visual_models) {
+std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const std::map<std::string, Streams>& data, const Corpus& corpus,
+                                const DatasetOptions& d, const SweepOptions& options, VisualModels& visual_models) {
   const SweepConfig& first = group.front();
+  SpeakerField trained = parse_speaker_field(first.speaker, "sweep");
+  trained.eval = trained.train;
+  trained.target_split.clear();
   AvModelOptions o = options.model;
+  o.normalization = trained.normalization;
   o.features = first.features;
   o.context = first.context;
   o.mapper.method = first.method;
@@ -290,7 +353,7 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Str
   o.mapper.training.threads = 0;
   o.mapper.training.exchange = nullptr;  // every configuration is trained by one process
   if (first.method == hmm::MappingMethod::rhmm) {
-    const std::string key = fmt::format("{}|N={}|M={}|cov={}|seed={}", first.speaker, first.states, first.mixtures,
+    const std::string key = fmt::format("{}|N={}|M={}|cov={}|seed={}", trained.to_string(), first.states, first.mixtures,
                                         first.covariance.to_string(), first.seed);
     o.visual_model = [&visual_models, key](const hmm::SequenceSet& visual, const hmm::MapperOptions& mapper, hmm::TrainingReport* report) {
       return visual_models.get(key, visual, mapper, report);
@@ -298,9 +361,9 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Str
   }
   hmm::TrainingReport training;
   const auto start = std::chrono::steady_clock::now();
-  AvModel model = train_av_model(s.train, corpus, d, o, {}, &training);
+  AvModel model = train_av_model(*data.at(first.speaker).train, corpus, d, o, {}, &training);
   const double train_seconds = seconds_since(start);
-  const Eigen::Index frames = s.train.frames();
+  const Eigen::Index frames = data.at(first.speaker).train->frames();
   std::vector<SweepRow> rows;
   for (const auto& c : group) {
     model.mapper.method = c.method;
@@ -312,8 +375,10 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const Str
     row.train_seconds = train_seconds;
     const auto synth_start = std::chrono::steady_clock::now();
     double hmmi_iterations = 0.0, utterances = 0.0;
+    const Streams& s = data.at(c.speaker);
     for (const auto& split : s.eval) {
-      const AvEvaluation e = evaluate_av_model(model, split, false);
+      const TargetMap targets = evaluation_targets(model, *split, s.targets.get(), s.target_split + " split");
+      const AvEvaluation e = evaluate_av_model(model, *split, false, 0, {}, targets);
       SweepRow::Scores scores;
       for (Eigen::Index a = 0; a < e.articulators.pooled.correlation.size(); ++a) {
         scores.cc.push_back(e.articulators.pooled.correlation(a));
@@ -402,22 +467,27 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
   std::map<std::string, Streams> data;
   DatasetOptions d = options.data;
   d.threads = options.threads;
-  for (const auto& [key, group] : groups) {
-    const std::string& speaker = group.front().speaker;
-    if (data.count(speaker)) continue;
-    const auto speakers = speakers_of(speaker);
-    auto load = [&](const std::string& split) {
-      const auto u = corpus.select(split, speakers);
-      if (u.empty()) fail("sweep: {} has no utterances in split '{}' for speaker {}", corpus.name, split, speaker);
-      Dataset loaded = load_dataset(corpus, u, d, fmt::format("sweep: {} {}", speaker, split));
-      if (callbacks.on_loaded) callbacks.on_loaded(speaker, split, loaded);
-      return loaded;
-    };
-    Streams s;
-    s.train = load(options.train_split);
-    for (const auto& split : options.eval_splits) s.eval.push_back(split == options.train_split ? s.train : load(split));
-    data.emplace(speaker, std::move(s));
-  }
+  std::map<std::pair<std::string, std::string>, std::shared_ptr<const Dataset>> loaded;  // (selection, split) → data
+  auto load = [&](const std::string& selection, const std::string& split) {
+    auto& slot = loaded[{selection, split}];
+    if (slot) return slot;
+    const auto u = corpus.select(split, speakers_of(selection));
+    if (u.empty()) fail("sweep: {} has no utterances in split '{}' for speaker {}", corpus.name, split, selection);
+    slot = std::make_shared<const Dataset>(load_dataset(corpus, u, d, fmt::format("sweep: {} {}", selection, split)));
+    if (callbacks.on_loaded) callbacks.on_loaded(selection, split, *slot);
+    return slot;
+  };
+  for (const auto& [key, group] : groups)
+    for (const auto& c : group) {
+      if (data.count(c.speaker)) continue;
+      const SpeakerField f = parse_speaker_field(c.speaker, "sweep");
+      Streams s;
+      s.train = load(f.train, options.train_split);
+      for (const auto& split : options.eval_splits) s.eval.push_back(load(f.eval, split));
+      if (!f.target_split.empty()) s.targets = load(f.eval, f.target_split);
+      s.target_split = f.target_split;
+      data.emplace(c.speaker, std::move(s));
+    }
 
   // Largest models first, so that the last ones to finish are short.
   std::vector<const std::vector<SweepConfig>*> order;
@@ -425,7 +495,7 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
   SweepProgress progress;
   for (const auto& [key, group] : groups) {
     order.push_back(&group);
-    const double c = training_cost(group.front(), data.at(group.front().speaker).train.frames(), options.data.front_end, options.model);
+    const double c = training_cost(group.front(), data.at(group.front().speaker).train->frames(), options.data.front_end, options.model);
     cost[&group] = c;
     progress.cost_total += c;
   }
@@ -435,7 +505,7 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
     Outcome out;
     out.group = g;
     try {
-      out.rows = run_group(*order[g], data.at(order[g]->front().speaker), corpus, d, options, visual_models);
+      out.rows = run_group(*order[g], data, corpus, d, options, visual_models);
     } catch (const std::exception& e) {
       out.error = e.what();
     }

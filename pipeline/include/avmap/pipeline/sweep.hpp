@@ -33,8 +33,23 @@ struct CovarianceSpec {
 };
 CovarianceSpec parse_covariance_spec(std::string_view text, std::string_view who);
 
+// A configuration's speaker field, TRAIN[>EVAL][:NORM][@SPLIT]:
+//   TRAIN   the training selection: one speaker, "A+B" (pooled) or "all";
+//   >EVAL   the selection evaluated (cross-speaker), by default TRAIN;
+//   :NORM   speaker normalisation, "speaker" or "utterance" (speaker_normalization.hpp; default none);
+//   @SPLIT  the split whose utterances of each evaluated speaker give its statistics (a recording of the
+//           target); without it a training speaker uses the model's statistics and another is unknown.
+// "CXYF", "CXYF>DPM", "CXYF:speaker>DPM@validation" … (the order of the parts is free).
+struct SpeakerField {
+  std::string train, eval;
+  Normalization normalization = Normalization::none;
+  std::string target_split;
+  std::string to_string() const;
+};
+SpeakerField parse_speaker_field(const std::string& field, std::string_view who);
+
 struct SweepConfig {
-  std::string speaker;  // one speaker's utterances; "A+B": those speakers pooled; "all": every speaker's
+  std::string speaker;  // a SpeakerField
   hmm::MappingMethod method = hmm::MappingMethod::hmmi;
   std::string features = "lda";
   bool context = true;
@@ -48,7 +63,10 @@ struct SweepConfig {
 };
 
 struct SweepGrid {
-  std::vector<std::string> speakers;
+  std::vector<std::string> speakers;       // training selections (or whole speaker fields)
+  std::vector<std::string> eval_speakers;  // each training selection evaluated on each of these (empty: on itself)
+  std::vector<Normalization> normalizations = {Normalization::none};
+  std::string target_split;                // of normalised configurations (SpeakerField)
   std::vector<hmm::MappingMethod> methods;
   std::vector<std::string> features;
   std::vector<bool> contexts;
@@ -71,9 +89,9 @@ struct SweepOptions {
   int threads = 0;       // 0: all cores
 };
 
-// The speakers whose utterances a configuration's `speaker` field selects
+// The speakers whose utterances a selection ("A", "A+B", "all") names
 // (empty: every speaker).
-std::vector<std::string> speakers_of(const std::string& speaker_field);
+std::vector<std::string> speakers_of(const std::string& selection);
 
 // The cost model of the schedule and of the ETA: the Baum-Welch work of
 // training the configuration's model, frames × N × M × d² with d the
