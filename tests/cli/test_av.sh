@@ -231,4 +231,36 @@ else
   failed "sweep retry of failed configurations"; cat fail2.log fail2.err fail3.log
 fi
 
+# Speaker normalisation across two speakers: ONE (CXYF's takes) and TWO (DPM's).
+mkdir -p two/wavfiles two/matfiles
+for take in IA01 IJ01 MA01 MJ02 IS03 NE01 NE02 IA13 IJ14; do
+  for pair in ONE:CXYF TWO:DPM; do
+    ln -s "$stem/wavfiles/${pair#*:}$take.wav" "two/wavfiles/${pair%:*}$take.wav"
+    ln -s "$stem/matfiles/${pair#*:}$take.mat" "two/matfiles/${pair%:*}$take.mat"
+  done
+done
+if "$avmap" -q train --stem-e2va two --speaker ONE --features mfcc -N 3 --method lms-mlpg --normalize speaker -o one.npz &&
+   "$avmap" -q --json eval --model one.npz --stem-e2va two --speaker TWO --target-split validation > cross.json 2> cross.err &&
+   grep -q '"normalization":{"mode":"speaker","targets":{"TWO":"audio from TWO.s validation split (2 utterances); visual from TWO.s validation split (2 utterances)"}}' cross.json &&
+   "$avmap" -q --json eval --model one.npz --stem-e2va two --speaker TWO --unknown-target > blind.json 2> blind.err &&
+   grep -q "audio per utterance; visual from the training speakers' average (1 speakers)" blind.json &&
+   "$avmap" -q --json eval --model one.npz --stem-e2va two --speaker ONE > own.json 2> own.err &&
+   grep -q "the model's statistics of ONE" own.json; then
+  pass "a speaker-normalised lms-mlpg model evaluated on another speaker: statistics from its recording, unknown, or the model's own"
+else
+  failed "speaker-normalised eval"; cat cross.err blind.err own.err
+fi
+"$avmap" -q train --stem-e2va two --speaker ONE --features mfcc -N 3 --method lms -o plain.npz
+expect_error "target statistics for a model that is not normalised" "are for a speaker-normalised model" out.csv \
+  "$avmap" eval --model plain.npz --stem-e2va two --speaker TWO --target-split validation -o out.csv
+expect_error "an unknown target speaker lists the known ones" "no statistics of speaker 'TWO' (it has ONE)" out.csv \
+  "$avmap" synth --model one.npz --audio "$stem/wavfiles/DPMIA13.wav" --target-speaker TWO -o out.csv
+if "$avmap" -q sweep --stem-e2va two --speaker ONE,ONE+TWO --eval-speaker ONE,TWO --normalize none,speaker --target-split validation \
+     --features mfcc -N 3 --method lms-mlpg,hmmi-mlpg -o cross.csv 2> cross_sweep.err && [ "$(wc -l < cross.csv)" -eq 17 ] &&
+   grep -q "^ONE:speaker>TWO@validation,hmmi-mlpg,mfcc,1,3,1,full,0,[0-9]" cross.csv && grep -q "^ONE+TWO>TWO,lms-mlpg," cross.csv; then
+  pass "sweep across speakers and normalisations: one row per speaker field and method"
+else
+  failed "cross-speaker sweep"; cat cross_sweep.err; cut -d, -f1-3 cross.csv
+fi
+
 finish
