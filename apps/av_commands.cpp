@@ -188,6 +188,7 @@ void run_eval(const EvalOptions& o, const Output& output) {
         j[g.key][g.names[i]] = {{"cc", g.evaluation->pooled.correlation(k)}, {"nmse", g.evaluation->pooled.nmse(k)},
                                 {"cc_sentence_mean", g.evaluation->sentence_mean.correlation(k)},
                                 {"nmse_sentence_mean", g.evaluation->sentence_mean.nmse(k)}};
+        if (g.evaluation == &e.articulators) j[g.key][g.names[i]]["roughness"] = e.roughness(k);
       }
     if (!o.out.empty()) j["output"] = o.out;
     print_json(j);
@@ -209,6 +210,9 @@ void run_eval(const EvalOptions& o, const Output& output) {
                              g.evaluation->pooled.nmse(k), g.evaluation->sentence_mean.correlation(k), g.evaluation->sentence_mean.nmse(k)));
     }
   }
+  std::string rough;
+  for (std::size_t i = 0; i < groups.front().names.size(); ++i) rough += fmt::format(" {} {:.3f}", groups.front().names[i], e.roughness(Eigen::Index(i)));
+  print_line(fmt::format("\nroughness (predicted over measured mean squared second difference):{}", rough));
   print_line("\n(CC, NMSE: pooled over the split's frames; sent.: mean over its sentences)");
   if (!o.out.empty()) print_line(fmt::format("eval: wrote {}", o.out));
 }

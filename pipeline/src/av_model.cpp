@@ -9,6 +9,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <limits>
+
 namespace avmap::pipeline {
 namespace {
 
@@ -393,6 +395,13 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
   if (threads > 0) tbb::task_arena(threads).execute(predict_all);
   else predict_all();
   e.ids = data.ids();
+  e.roughness.resize(Eigen::Index(definitions.size()));
+  for (Eigen::Index a = 0; a < e.roughness.size(); ++a) {
+    std::vector<RowMatrix> p(n), t(n);
+    for (std::size_t i = 0; i < n; ++i) p[i] = predicted[0][i].col(a), t[i] = truth[0][i].col(a);
+    const double measured = features::roughness(t);
+    e.roughness(a) = measured > 0.0 ? features::roughness(p) / measured : std::numeric_limits<double>::quiet_NaN();
+  }
   e.articulators = features::evaluate(predicted[0], truth[0], mean_filter);
   e.positions = features::evaluate(predicted[1], truth[1], mean_filter);
   e.components = features::evaluate(predicted[2], truth[2], mean_filter);

@@ -16,8 +16,9 @@ import os
 import statistics
 import sys
 
-METHODS = ["rhmm", "lms", "hmmi"]
-METHOD_NAMES = {"rhmm": "R-HMM", "lms": "LMS-HMM", "hmmi": "HMMI"}
+PAPER_METHODS = ["rhmm", "lms", "hmmi"]
+METHODS = PAPER_METHODS + ["lms-mlpg", "hmmi-mlpg"]  # and beyond the paper (SPEC 1.5)
+METHOD_NAMES = {"rhmm": "R-HMM", "lms": "LMS-HMM", "hmmi": "HMMI", "lms-mlpg": "LMS-MLPG", "hmmi-mlpg": "HMMI-MLPG"}
 FEATURES = ["lpc", "lsf", "mfcc", "pcbf", "pp", "comb", "lda"]
 SPLITS = ["validation", "test"]
 STATES = [5, 8, 12, 16, 24, 36, 48, 64]
@@ -67,34 +68,70 @@ def fmt(v, digits=3):
     return "—" if v is None else f"{v:.{digits}f}"
 
 
+def best_config(study, speaker, method):
+    """(validation mean CC, features, N) of the method's best configuration on validation over Table I's grid."""
+    scored = []
+    for f in FEATURES:
+        n = study.best_n(speaker, method, f)
+        if n is not None:
+            scored.append((study.value("cc_mean_validation", speaker, method, f, states=n), f, n))
+    return max(scored) if scored else None
+
+
 def table1(study, out):
+    methods = [m for m in METHODS if any(study.rows(s, m, "lda", states=n) for s in study.speakers for n in STATES)]
     lines = ["# Table I on STEM-E2VA", "",
-             "CC (pooled over the split's frames; mean over the seeds) of the three mappers for each feature set,",
+             "CC (pooled over the split's frames; mean over the seeds) of the paper's three mappers and the two trajectory",
+             "mappers beyond it (LMS-MLPG, HMMI-MLPG: SPEC 1.5) for each feature set,",
              "one full-covariance Gaussian per state, ±5-frame context, N chosen per (speaker, method, feature set)",
              "as the best mean validation CC among N ∈ {5, 8, 12, 16, 24, 36, 48, 64}. Bold: best in its column.",
              "Regenerate: `results/study/table1.sh`.", ""]
+    # Each method at its validation-chosen configuration (feature set and N), and the paper's best method so chosen.
+    lines += ["## Each method at its best configuration (chosen on validation)", "",
+              "| speaker | method | features | N | validation mean CC | test mean CC | test MH | test MW |", "|---|---|---|---|---|---|---|---|"]
+    for speaker in study.speakers:
+        chosen = {}
+        for m in methods:
+            b = best_config(study, speaker, m)
+            if b is None:
+                continue
+            chosen[m] = b
+            _, f, n = b
+            test = study.value("cc_mean_test", speaker, m, f, states=n)
+            arts = [study.value(f"cc_{a}_test", speaker, m, f, states=n) for a in study.articulators]
+            lines.append(f"| {speaker} | {METHOD_NAMES[m]} | {f.upper()} | {n} | {fmt(b[0])} | {fmt(test)} | " + " | ".join(fmt(v) for v in arts) + " |")
+        paper = max((chosen[m], m) for m in PAPER_METHODS if m in chosen)
+        ours = [(chosen[m], m) for m in ("lms-mlpg", "hmmi-mlpg") if m in chosen]
+        if ours:
+            ours = max(ours)
+            t_paper = study.value("cc_mean_test", speaker, paper[1], paper[0][1], states=paper[0][2])
+            t_ours = study.value("cc_mean_test", speaker, ours[1], ours[0][1], states=ours[0][2])
+            lines.append(f"| {speaker} | **{METHOD_NAMES[ours[1]]} − paper's best ({METHOD_NAMES[paper[1]]}), both chosen on validation** | | | "
+                         f"{ours[0][0] - paper[0][0]:+.3f} | **{t_ours - t_paper:+.3f}** | | |")
+    lines.append("")
     for speaker in study.speakers:
         for split in SPLITS:
-            header = "| features | " + " | ".join(f"{METHOD_NAMES[m]} {a}" for m in METHODS for a in study.articulators) + " | N (R-HMM, LMS-HMM, HMMI) |"
-            lines += [f"## {speaker}, {split}", "", header, "|" + "---|" * (2 + len(METHODS) * len(study.articulators))]
+            header = ("| features | " + " | ".join(f"{METHOD_NAMES[m]} {a}" for m in methods for a in study.articulators) +
+                      f" | N ({', '.join(METHOD_NAMES[m] for m in methods)}) |")
+            lines += [f"## {speaker}, {split}", "", header, "|" + "---|" * (2 + len(methods) * len(study.articulators))]
             cells = {}
             for f in FEATURES:
-                for m in METHODS:
+                for m in methods:
                     n = study.best_n(speaker, m, f)
                     for a in study.articulators:
                         cells[(f, m, a)] = study.value(f"cc_{a}_{split}", speaker, m, f, states=n) if n else None
             best = {}
-            for m in METHODS:
+            for m in methods:
                 for a in study.articulators:
                     vals = [cells[(f, m, a)] for f in FEATURES if cells[(f, m, a)] is not None]
                     best[(m, a)] = max(vals) if vals else None
             for f in FEATURES:
                 row = []
-                for m in METHODS:
+                for m in methods:
                     for a in study.articulators:
                         v = cells[(f, m, a)]
                         row.append(f"**{fmt(v)}**" if v is not None and v == best[(m, a)] else fmt(v))
-                ns = ", ".join(str(study.best_n(speaker, m, f)) for m in METHODS)
+                ns = ", ".join(str(study.best_n(speaker, m, f)) for m in methods)
                 lines.append(f"| {f.upper()} | " + " | ".join(row) + f" | {ns} |")
             lines.append("")
     seeds = {study.seeds(s, "hmmi", "lda") for s in study.speakers}

@@ -94,6 +94,14 @@ TEST_CASE("a speaker-normalised model predicts in the target's sensor frame when
   const AvEvaluation e_known = evaluate_av_model(normalised, s.test_b, false, 0, {}, {{"B", b}});
   CHECK(e_known.positions.pooled.nmse.mean() < 0.1 * e_plain.positions.pooled.nmse.mean());
   CHECK(e_known.articulators.pooled.correlation(0) > 0.8);
+  // The evaluation's roughness: of the predicted articulators over the measured ones', per articulator.
+  REQUIRE(e_known.roughness.size() == 2);
+  std::vector<RowMatrix> predicted_mh, measured_mh;
+  for (const auto& u : s.test_b.utterances) {
+    predicted_mh.push_back(normalised.predict(u.audio, nullptr, b).articulators.col(0));
+    measured_mh.push_back(features::articulators(u.visual, articulator_definitions(s.corpus.layout)).col(0));
+  }
+  CHECK(e_known.roughness(0) == Approx(features::roughness(predicted_mh) / features::roughness(measured_mh)).epsilon(1e-12));
   // Which statistics were used, in words.
   CHECK(normalised.describe(b) == "audio from B's training split; visual from B's training split");
   CHECK(normalised.describe({}) == "audio per utterance; visual from the training speakers' average (1 speakers)");

@@ -151,6 +151,9 @@ struct AvEvaluation {
   features::Evaluation articulators;  // per articulator: CC, NMSE per sentence and pooled
   features::Evaluation positions;     // per visual channel (back-projected positions)
   features::Evaluation components;    // per PCA component (truth projected by the model's PCA)
+  // Per articulator: the predictions' mean squared second difference over the measured trajectories'
+  // (features::roughness; the synthetic study's smoothness), before any mean filter.
+  Eigen::VectorXd roughness;
   std::vector<hmm::SynthesisReport> reports;  // per utterance
   std::vector<SkippedUtterance> skipped;      // of the dataset
 };
