@@ -24,6 +24,9 @@ namespace avmap::hmm {
 namespace {
 
 constexpr Eigen::Index kFrameTask = 512;  // frames per log-density task
+// Statistics blocks per E-step wave, at least (and at least two per thread): the log-joints held are one
+// wave's, ≈ kWaveBlocks × kStatisticsBlockFrames × K doubles.
+constexpr Eigen::Index kWaveBlocks = 4;
 enum TrainingSlot : std::size_t { kStatePosteriors = 8, kGathered = 9, kGatheredWeights = 10 };
 
 using Workspaces = tbb::enumerable_thread_specific<Workspace>;
@@ -61,11 +64,13 @@ SequenceRange sequences_of_blocks(const SequenceSet& data, const std::vector<Eig
 // frames of `range`, in tasks of kFrameTask frames counted from each start in
 // `starts` (the statistics blocks' first frames, so that a frame is computed
 // in the same company whichever process does its block: GEMM rounding can
-// depend on a row's place in its panel).
+// depend on a row's place in its panel). With `reuse`, a log_joint with
+// more rows is kept (rows beyond the range's are left as they are): the
+// waves of one iteration share one buffer.
 void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range,
-                       const std::vector<Eigen::Index>& starts, RowMatrix& log_joint, Workspaces& workspaces) {
+                       const std::vector<Eigen::Index>& starts, RowMatrix& log_joint, Workspaces& workspaces, bool reuse = false) {
   const Eigen::Index total = range.frames();
-  log_joint.resize(total, emissions.components());
+  if (!reuse || log_joint.rows() < total || log_joint.cols() != emissions.components()) log_joint.resize(total, emissions.components());
   std::vector<std::pair<Eigen::Index, Eigen::Index>> tasks;  // (first frame, rows), relative to the range
   for (std::size_t i = 0; i < starts.size(); ++i) {
     const Eigen::Index end = i + 1 < starts.size() ? starts[i + 1] : range.frame_end;
@@ -471,7 +476,8 @@ struct BaumWelch::State {
   Eigen::VectorXd variance;
   tbb::task_arena arena;
   Workspaces workspaces;
-  RowMatrix log_joint;  // this process's frames
+  RowMatrix log_joint;  // the frames of one wave of statistics blocks (SPEC §5: O(wave × K), not O(T × K))
+  Eigen::Index wave_blocks = 1;  // statistics blocks per wave: enough frames for every thread
   std::vector<Eigen::MatrixXd> transitions;
   std::vector<Eigen::VectorXd> initial;
   std::vector<std::string> events;
@@ -511,6 +517,7 @@ struct BaumWelch::State {
     last_block = first_block_of[std::size_t(rank + 1)];
     range = sequences_of_blocks(d, bounds, first_block, last_block);
     for (Eigen::Index b = first_block; b < last_block; ++b) block_starts.push_back(sequences_of_blocks(d, bounds, b, b + 1).frame_begin);
+    wave_blocks = std::max<Eigen::Index>(kWaveBlocks, 2 * Eigen::Index(arena.max_concurrency()));
     mine.resize(offsets[std::size_t(last_block)] - offsets[std::size_t(first_block)]);
   }
 };
@@ -626,38 +633,44 @@ IterationRecord BaumWelch::iterate() {
     record.iteration = ++st.iteration;
     record.events = std::move(st.events);
     st.events.clear();
-    // E-step, phase 1: log-joints of this process's frames.
+    // E-step, wave by wave of statistics blocks (so that the log-joints and posteriors held are those of one
+    // wave): phase 1, the log-joints of its frames; phase 2, forward-backward per sequence and per block the
+    // sums in sequence order; phase 3, per-block component statistics. Each block's result is the same
+    // whatever the waves: tasks are counted from block starts, sequences and blocks are independent.
     const Emissions emissions(model, st.lower, st.options.density);
     const Chain chain = make_chain(model);
     record.density = emissions.form();
-    compute_log_joint(emissions, st.data, st.range, st.block_starts, st.log_joint, st.workspaces);
-    record.phase_seconds.densities = lap();
-    // Phase 2: forward-backward per sequence; per block, the sums in sequence order.
-    const std::vector<SequenceOutcome> outcomes = run_forward_backward(
-        chain, model.mixtures, emissions, st.data, st.range, st.log_joint, &st.transitions, &st.initial, st.workspaces);
     std::vector<double>& mine = st.mine;
     const int n = model.states;
-    for (Eigen::Index b = st.first_block; b < st.last_block; ++b) {
-      const BlockLayout& layout = st.layouts[std::size_t(b)];
-      double* block = mine.data() + (st.offsets[std::size_t(b)] - st.offsets[std::size_t(st.first_block)]);
-      std::fill(block, block + layout.occupancy(), 0.0);  // the sums below; phase 3 writes all the rest
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> transitions(block + layout.transitions(), n, n);
-      Eigen::Map<Eigen::VectorXd> initial(block + layout.initial(), n);
-      for (Eigen::Index s = st.bounds[std::size_t(b)]; s < st.bounds[std::size_t(b + 1)]; ++s) {
-        const SequenceOutcome& o = outcomes[std::size_t(s - st.range.first)];
-        if (!std::isfinite(o.log_likelihood)) fail("train: sequence {} has zero likelihood under the model", s);
-        block[0] += o.log_likelihood;
-        block[layout.fell_back() + (s - st.bounds[std::size_t(b)])] = o.fell_back ? 1.0 : 0.0;
-        transitions += st.transitions[std::size_t(s)];
-        initial += st.initial[std::size_t(s)];
+    for (Eigen::Index w0 = st.first_block; w0 < st.last_block; w0 += st.wave_blocks) {
+      const Eigen::Index w1 = std::min(st.last_block, w0 + st.wave_blocks);
+      const SequenceRange wave = sequences_of_blocks(st.data, st.bounds, w0, w1);
+      const std::vector<Eigen::Index> starts(st.block_starts.begin() + (w0 - st.first_block), st.block_starts.begin() + (w1 - st.first_block));
+      compute_log_joint(emissions, st.data, wave, starts, st.log_joint, st.workspaces, true);
+      record.phase_seconds.densities += lap();
+      const std::vector<SequenceOutcome> outcomes = run_forward_backward(
+          chain, model.mixtures, emissions, st.data, wave, st.log_joint, &st.transitions, &st.initial, st.workspaces);
+      for (Eigen::Index b = w0; b < w1; ++b) {
+        const BlockLayout& layout = st.layouts[std::size_t(b)];
+        double* block = mine.data() + (st.offsets[std::size_t(b)] - st.offsets[std::size_t(st.first_block)]);
+        std::fill(block, block + layout.occupancy(), 0.0);  // the sums below; phase 3 writes all the rest
+        Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> transitions(block + layout.transitions(), n, n);
+        Eigen::Map<Eigen::VectorXd> initial(block + layout.initial(), n);
+        for (Eigen::Index s = st.bounds[std::size_t(b)]; s < st.bounds[std::size_t(b + 1)]; ++s) {
+          const SequenceOutcome& o = outcomes[std::size_t(s - wave.first)];
+          if (!std::isfinite(o.log_likelihood)) fail("train: sequence {} has zero likelihood under the model", s);
+          block[0] += o.log_likelihood;
+          block[layout.fell_back() + (s - st.bounds[std::size_t(b)])] = o.fell_back ? 1.0 : 0.0;
+          transitions += st.transitions[std::size_t(s)];
+          initial += st.initial[std::size_t(s)];
+        }
       }
+      record.phase_seconds.forward_backward += lap();
+      accumulate_blocks(st.data, wave, st.log_joint, model.covariance, st.options.posterior_threshold,
+                        st.options.update_means ? nullptr : &model.means, st.bounds, w0, w1, st.layouts, st.offsets,
+                        mine.data() + (st.offsets[std::size_t(w0)] - st.offsets[std::size_t(st.first_block)]), st.workspaces);
+      record.phase_seconds.statistics += lap();
     }
-    record.phase_seconds.forward_backward = lap();
-    // Phase 3: per-block component statistics.
-    accumulate_blocks(st.data, st.range, st.log_joint, model.covariance, st.options.posterior_threshold,
-                      st.options.update_means ? nullptr : &model.means, st.bounds, st.first_block, st.last_block, st.layouts,
-                      st.offsets, mine.data(), st.workspaces);
-    record.phase_seconds.statistics = lap();
     // Every block's statistics merged up the fixed tree (across processes: the root broadcast).
     BlockExchange* exchange = st.options.exchange;
     const Leaf leaf = [&](Eigen::Index b) {

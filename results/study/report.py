@@ -3,6 +3,7 @@
 
 Usage: report.py SWEEP_CSV OUT_DIR table1 | fig2 | fig3 | fig4 | summary
        report.py SWEEP_CSV OUT_DIR best-n --speaker S --method M --features F
+       report.py SWEEP_CSV OUT_DIR best-config --speaker S --method M
 
 Every number is the mean over the seeds the sweep holds for a configuration
 (the spread over seeds is printed beside it where it matters). CC is pooled
@@ -333,7 +334,7 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("sweep")
     p.add_argument("out")
-    p.add_argument("what", choices=["table1", "fig2", "fig3", "fig4", "summary", "best-n"])
+    p.add_argument("what", choices=["table1", "fig2", "fig3", "fig4", "summary", "best-n", "best-config"])
     p.add_argument("--speaker")
     p.add_argument("--method")
     p.add_argument("--features")
@@ -344,6 +345,12 @@ def main():
         if n is None:
             sys.exit(f"report: no {a.method}/{a.features} rows for {a.speaker} in {a.sweep}")
         print(n)
+        return
+    if a.what == "best-config":  # the feature set and N Table I chooses for the method on validation
+        b = best_config(study, a.speaker, a.method)
+        if b is None:
+            sys.exit(f"report: no {a.method} rows for {a.speaker} in {a.sweep}")
+        print(b[1], b[2])
         return
     {"table1": table1, "fig2": fig2, "fig3": fig3, "fig4": fig4, "summary": summary}[a.what](study, a.out)
 
