@@ -118,6 +118,28 @@ TEST_CASE("the trained model is bit-identical for 1 and 2 threads", "[hmm][baum_
   }
 }
 
+TEST_CASE("an E-step in waves of statistics blocks trains the model one wave does, for any thread count", "[hmm][baum_welch][blocks]") {
+  // 11 blocks of ≥ 8192 frames: 1 thread runs waves of 4 blocks, 3 threads waves of 6, 8 threads one wave.
+  std::mt19937_64 rng(24);
+  const GmmHmm truth = test::random_model(3, 1, 2, CovarianceType::full, rng, 1.5);
+  const SequenceSet data = test::sample_set(truth, 360, 250, rng);
+  REQUIRE(statistics_blocks(data).size() - 1 == 11);
+  const GmmHmm start = initialize_model(data, 3, 1, CovarianceType::full, Topology::ergodic, {.seed = 2});
+  std::vector<GmmHmm> trained;
+  std::vector<double> last;
+  for (int threads : {1, 3, 8}) {
+    GmmHmm m = start;
+    TrainingOptions options = plain_em(3);
+    options.threads = threads;
+    last.push_back(train(m, data, options).iterations.back().log_likelihood);
+    trained.push_back(m);
+  }
+  CHECK(identical(trained[0], trained[1]));
+  CHECK(identical(trained[0], trained[2]));
+  CHECK(last[0] == last[1]);
+  CHECK(last[0] == last[2]);
+}
+
 TEST_CASE("duplicated and constant dimensions train without NaN", "[hmm][baum_welch]") {
   std::mt19937_64 rng(24);
   const GmmHmm truth = test::random_model(3, 1, 2, CovarianceType::full, rng, 3.0);
