@@ -2,7 +2,7 @@
 # A mapper on a voice it never heard (issue 14 part 3, SPEC 1.6): STEM-E2VA's
 # two speakers, trained on one and tested on the other in both directions,
 # and pooled, without and with speaker normalisation, beside the same-speaker
-# numbers. LMS-HMM and lms-mlpg, five feature sets, N = 5…36, three seeds;
+# numbers. LMS-HMM and lms-mlpg, four feature sets (COMB left out: 90× the cost, and no better across speakers in a first look), N = 5…36, three seeds;
 # every configuration picked on the validation split, reported on test.
 # Speaker fields (avmap sweep, pipeline/sweep.hpp):
 #   CXYF                         same speaker (Table I's setting)
@@ -21,6 +21,6 @@ for pair in CXYF:DPM DPM:CXYF; do
   fields+=",$a>$b,$a:speaker>$b,$a:speaker>$b@validation,CXYF+DPM>$b,CXYF+DPM:speaker>$b"
 done
 "$avmap" -q sweep --stem-e2va "$data/stem-e2va" --cache "$cache" --speaker "$fields" --method lms,lms-mlpg \
-  --features mfcc,pcbf,lsf,comb,lda -N 5,8,12,16,24,36 --seed 0,1,2 -o "$here/sweep.csv"
+  --features mfcc,pcbf,lsf,lda -N 5,8,12,16,24,36 --seed 0,1,2 -o "$here/sweep.csv"
 python3 "$here/make_table.py" "$here/sweep.csv" > "$here/tables.md"
 echo "wrote $here/tables.md"
