@@ -4,18 +4,14 @@
 //   bench_hmm --benchmark_format=json
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/hmm/forward_backward.hpp"
-#include "avmap/hmm/initialize.hpp"
-#include "avmap/hmm/sample.hpp"
 #include "gemm_reference.hpp"
 #include "random_model.hpp"
+#include "training_setup.hpp"
 
 #include <Eigen/Dense>
 #include <benchmark/benchmark.h>
 
-#include <map>
-#include <memory>
 #include <random>
-#include <tuple>
 
 using namespace avmap;
 using namespace avmap::hmm;
@@ -24,67 +20,9 @@ namespace {
 constexpr int kSequences = 240;
 constexpr int kLength = 180;
 
-struct Setup {
-  SequenceSet data;
-  GmmHmm start;
-};
-
-// Data sampled from a random model of the benchmarked size and the k-means
-// starting model, built once per (d, N, M).
-const Setup& setup(int d, int n, int m) {
-  static std::map<std::tuple<int, int, int>, std::unique_ptr<Setup>> cache;
-  auto& slot = cache[{d, n, m}];
-  if (!slot) {
-    std::mt19937_64 rng(std::uint64_t(d * 1000 + n * 10 + m));
-    const GmmHmm truth = bench::random_model(n, m, d, 2.0, rng);
-    RowMatrix frames(Eigen::Index(kSequences) * kLength, d);
-    for (int s = 0; s < kSequences; ++s)
-      frames.middleRows(Eigen::Index(s) * kLength, kLength) = sample(truth, kLength, rng).frames;
-    SequenceSet data(std::move(frames), std::vector<Eigen::Index>(kSequences, kLength));
-    GmmHmm start = initialize_model(data, n, m, CovarianceType::full, Topology::ergodic, {.seed = 1});
-    slot = std::make_unique<Setup>(Setup{std::move(data), std::move(start)});
-  }
-  return *slot;
-}
-
-// One steady-state Baum-Welch iteration (E-step, M-step, re-factorisation)
-// of a trainer that has already done one, so that first-touch allocation is
-// not counted; every repetition restarts from the same model, so that runs
-// with 1 and 2 threads time identical work. Nominal flops 3·T·N·M·d² (SPEC §5); GFLOPS and of_gemm count
-// those.
 void baum_welch_iteration(benchmark::State& state) {
   const int d = int(state.range(0)), n = int(state.range(1)), m = int(state.range(2)), threads = int(state.range(3));
-  const Setup& s = setup(d, n, m);
-  TrainingOptions options;
-  options.threads = threads;
-  GmmHmm model = s.start;
-  BaumWelch trainer(model, s.data, options);
-  trainer.iterate();
-  const GmmHmm snapshot = model;  // every timed iteration starts from this model
-  IterationRecord last;
-  IterationRecord::PhaseSeconds phases;
-  for (auto _ : state) {
-    state.PauseTiming();
-    model = snapshot;
-    trainer.model_changed();
-    state.ResumeTiming();
-    last = trainer.iterate();
-    phases.densities += last.phase_seconds.densities;
-    phases.forward_backward += last.phase_seconds.forward_backward;
-    phases.statistics += last.phase_seconds.statistics;
-    phases.maximization += last.phase_seconds.maximization;
-  }
-  const double frames = double(s.data.total_frames());
-  const double nominal = 3.0 * frames * n * m * double(d) * d;
-  bench::set_rate_counters(state, nominal, threads);
-  state.counters["frames_per_second"] = benchmark::Counter(frames, benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["statistics_fraction"] = last.statistics_fraction;
-  const double count = double(state.iterations());
-  state.counters["s_densities"] = phases.densities / count;
-  state.counters["s_forward_backward"] = phases.forward_backward / count;
-  state.counters["s_statistics"] = phases.statistics / count;
-  state.counters["s_maximization"] = phases.maximization / count;
-  state.SetLabel(std::string(to_string(last.density)));
+  bench::time_iteration(state, bench::training_setup(kSequences, kLength, d, n, m), threads);
 }
 
 void baum_welch_sizes(benchmark::internal::Benchmark* b) {

@@ -1,0 +1,65 @@
+#include "training_setup.hpp"
+
+#include "avmap/hmm/initialize.hpp"
+#include "avmap/hmm/sample.hpp"
+#include "gemm_reference.hpp"
+#include "random_model.hpp"
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <random>
+#include <string>
+#include <tuple>
+
+namespace avmap::bench {
+
+const TrainingSetup& training_setup(int sequences, int length, int d, int n, int m) {
+  static std::map<std::tuple<int, int, int, int, int>, std::unique_ptr<TrainingSetup>> cache;
+  auto& slot = cache[{sequences, length, d, n, m}];
+  if (!slot) {
+    std::mt19937_64 rng(std::uint64_t(d * 1000 + n * 10 + m));
+    const hmm::GmmHmm truth = random_model(n, m, d, 2.0, rng);
+    RowMatrix frames(Eigen::Index(sequences) * length, d);
+    for (int s = 0; s < sequences; ++s) frames.middleRows(Eigen::Index(s) * length, length) = hmm::sample(truth, length, rng).frames;
+    hmm::SequenceSet data(std::move(frames), std::vector<Eigen::Index>(std::size_t(sequences), length));
+    hmm::GmmHmm start = hmm::initialize_model(data, n, m, hmm::CovarianceType::full, hmm::Topology::ergodic, {.seed = 1});
+    slot = std::make_unique<TrainingSetup>(TrainingSetup{std::move(data), std::move(start)});
+  }
+  return *slot;
+}
+
+void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads) {
+  hmm::TrainingOptions options;
+  options.threads = threads;
+  hmm::GmmHmm model = s.start;
+  hmm::BaumWelch trainer(model, s.data, options);
+  trainer.iterate();
+  const hmm::GmmHmm snapshot = model;  // every timed iteration starts from this model
+  hmm::IterationRecord last;
+  hmm::IterationRecord::PhaseSeconds phases;
+  for (auto _ : state) {
+    state.PauseTiming();
+    model = snapshot;
+    trainer.model_changed();
+    state.ResumeTiming();
+    last = trainer.iterate();
+    phases.densities += last.phase_seconds.densities;
+    phases.forward_backward += last.phase_seconds.forward_backward;
+    phases.statistics += last.phase_seconds.statistics;
+    phases.maximization += last.phase_seconds.maximization;
+  }
+  const double frames = double(s.data.total_frames());
+  const double nominal = 3.0 * frames * s.start.states * s.start.mixtures * double(s.start.dim) * s.start.dim;
+  set_rate_counters(state, nominal, threads);
+  state.counters["frames_per_second"] = benchmark::Counter(frames, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["statistics_fraction"] = last.statistics_fraction;
+  const double count = double(state.iterations());
+  state.counters["s_densities"] = phases.densities / count;
+  state.counters["s_forward_backward"] = phases.forward_backward / count;
+  state.counters["s_statistics"] = phases.statistics / count;
+  state.counters["s_maximization"] = phases.maximization / count;
+  state.SetLabel(std::string(hmm::to_string(last.density)));
+}
+
+}  // namespace avmap::bench
