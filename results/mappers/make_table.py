@@ -10,7 +10,8 @@ PAPER = {
     (24, 4): {"rhmm": (2.7, 2.9), "lms": (2.0, 13), "hmmi_fine_tuning": (3.1, 9.2)},
     (48, 8): {"rhmm": (2.9, 2.9), "lms": (2.2, 14), "hmmi_fine_tuning": (5.8, 17.6)},
 }
-NAMES = {"rhmm": "R-HMM", "lms": "LMS-HMM", "hmmi_fine_tuning": "HMMI (fine-tuning only)", "hmmi": "HMMI (whole: Viterbi, LMS start, EM)"}
+NAMES = {"rhmm": "R-HMM", "lms": "LMS-HMM", "hmmi_fine_tuning": "HMMI (fine-tuning only)", "hmmi": "HMMI (whole: Viterbi, LMS start, EM)",
+         "lms_mlpg": "LMS-MLPG (beyond the paper)", "hmmi_mlpg": "HMMI-MLPG (whole: Viterbi, LMS-MLPG start, EM)"}
 
 
 def main(path):
@@ -24,7 +25,7 @@ def main(path):
         a = {k: int(v) for k, v in re.findall(r"(\w+):(\d+)", b["run_name"])}
         rows[(method, a["N"], a["M"], a["D"])] = b
     c = data["context"]
-    print("# Synthesis speed of the three mappers (Table II sizes)\n")
+    print("# Synthesis speed of the mappers (Table II sizes)\n")
     print("Regenerate with `results/mappers/run.sh` (after `scripts/build.sh native`); `bench/bench_mappers.cpp`.")
     print("Time to synthesise 15 sentences × 180 frames on **1 thread**, median of 5 repetitions; audio of")
     print("10 dimensions (the paper's LDA) or 36 (LPC with context), 4 visual dimensions; mappers trained for")
@@ -34,7 +35,7 @@ def main(path):
     print(f"Machine: {c.get('num_cpus')} CPUs at {c.get('mhz_per_cpu')} MHz, {c.get('date', '')}.\n")
     print("| method | N | M | avmap LDA-size (s) | paper LDA (s) | ratio | avmap LPC-size (s) | paper LPC (s) | ratio | HMMI iterations/sentence (LDA, LPC) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for method in ("rhmm", "lms", "hmmi_fine_tuning", "hmmi"):
+    for method in ("rhmm", "lms", "hmmi_fine_tuning", "hmmi", "lms_mlpg", "hmmi_mlpg"):
         for (n, m), paper in PAPER.items():
             lda, lpc = rows.get((method, n, m, 10)), rows.get((method, n, m, 36))
             if not lda or not lpc:
@@ -55,7 +56,8 @@ def main(path):
     print("takes the audio part of its densities from the audio marginal LMS-HMM's Viterbi pass evaluated (an EM")
     print("iteration costs T·K·kv², not T·K·(D + kv)²), and the density form is chosen per component. Before")
     print("these (results of 2026-12-13, same machine, N = 48, M = 8, LPC-sized): R-HMM 0.0910 s, LMS-HMM")
-    print("0.1762 s, HMMI fine-tuning 1.0221 s.")
+    print("0.1762 s, HMMI fine-tuning 1.0221 s. The MLPG mappers' joint model is on [a; v; Δv] (8 visual dimensions),")
+    print("and their synthesis adds the block-tridiagonal trajectory solve (SPEC 1.5).")
 
 
 if __name__ == "__main__":
