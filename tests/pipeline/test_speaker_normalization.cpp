@@ -17,6 +17,8 @@
 #include "tiny_model.hpp"
 
 #include <catch2/catch.hpp>
+#include <fmt/format.h>
+#include <unistd.h>  // getpid: ctest runs the test cases as processes side by side, each with its own folders
 
 using namespace avmap;
 using namespace avmap::pipeline;
@@ -36,7 +38,7 @@ const Setup& setup() {
     b.visual_scale = 1.5;
     b.visual_offset = 40.0;
     b.audio_gain = 0.3;
-    s.corpus = load_manifest(test::make_tiny_corpus(test::temp_dir("speaker_normalization"), 10, 1.5, 5, b));
+    s.corpus = load_manifest(test::make_tiny_corpus(test::temp_dir(fmt::format("speaker_normalization_{}", ::getpid())), 10, 1.5, 5, b));
     s.train_a = load_dataset(s.corpus, s.corpus.select("train", {"A"}), s.data, "test");
     s.train_b = load_dataset(s.corpus, s.corpus.select("train", {"B"}), s.data, "test");
     s.train_all = load_dataset(s.corpus, s.corpus.select("train"), s.data, "test");
@@ -124,14 +126,14 @@ TEST_CASE("evaluation targets: a recording of the speaker, else the model's stat
   CHECK(evaluation_targets(train(s.train_a, Normalization::none), test_all, &s.train_b, "train split").empty());
 }
 
-TEST_CASE("pooled normalised training keeps each speaker's statistics; the file keeps them", "[pipeline][normalization]") {
+TEST_CASE("pooled normalised training keeps each speaker's statistics, and the file keeps them", "[pipeline][normalization]") {
   const Setup& s = setup();
   for (auto n : {Normalization::speaker, Normalization::utterance}) {
     CAPTURE(to_string(n));
     const AvModel m = train(s.train_all, n, hmm::MappingMethod::lms_mlpg);
     REQUIRE(m.speakers.size() == 2);
     CHECK(m.statistics_of("B")->visual.mean.mean() > m.statistics_of("A")->visual.mean.mean() + 30.0);
-    const auto path = test::temp_dir("normalised_bundle") / fmt::format("{}.npz", to_string(n));
+    const auto path = test::temp_dir(fmt::format("normalised_bundle_{}", ::getpid())) / fmt::format("{}.npz", to_string(n));
     save_av_model(path, m);
     const AvModel back = load_av_model(path);
     CHECK(back.normalization == n);
@@ -146,7 +148,7 @@ TEST_CASE("pooled normalised training keeps each speaker's statistics; the file 
     // Each speaker's own statistics put it in its own frame.
     CHECK(std::abs(frame_bias(m, s.test_b, b)) < 2.0);
     // Files whose statistics do not fit are refused, naming the file.
-    const auto broken = test::temp_dir("normalised_bundle") / "broken.npz";
+    const auto broken = test::temp_dir(fmt::format("normalised_bundle_{}", ::getpid())) / "broken.npz";
     AvModel wrong = m;
     wrong.speakers[1].audio.mean.resize(3);
     wrong.speakers[1].audio.scale.setOnes(3);
@@ -160,7 +162,7 @@ TEST_CASE("pooled normalised training keeps each speaker's statistics; the file 
   CHECK_THROWS_WITH(parse_normalization("cmvn", "train"), Catch::Contains("unknown normalisation 'cmvn'"));
 }
 
-TEST_CASE("a stream of a normalised model with a known target is offline prediction; without one it runs on estimates",
+TEST_CASE("a stream of a normalised model with a known target is offline prediction, and without one it runs on estimates",
           "[pipeline][normalization]") {
   const Setup& s = setup();
   const AvModel m = train(s.train_all, Normalization::speaker);
