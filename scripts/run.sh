@@ -7,13 +7,13 @@ bash "$root/scripts/install-deps.sh"
 bash "$root/scripts/build.sh" native -DAVMAP_BUILD_TESTS=OFF -DAVMAP_BUILD_BENCH=OFF
 avmap=$root/build/apps/avmap
 if [[ $# -ge 1 && -n "$1" ]]; then
-  # A small version of the STEM-E2VA study (results/study/ has the full one): the three mappers with
+  # A small version of the STEM-E2VA study (results/study/ has the full one): the paper's three mappers and lms-mlpg with
   # LPC, MFCC and LDA features, N ∈ {8, 24}, each speaker separately; N chosen on validation.
   data=$1
   [[ -d $data/stem-e2va ]] || { echo "run: no STEM-E2VA corpus under $data (expected $data/stem-e2va)" >&2; exit 1; }
   out=$root/build/study
   mkdir -p "$out"
-  "$avmap" sweep --stem-e2va "$data/stem-e2va" --cache "$root/build/feature-cache" --method rhmm,lms,hmmi \
+  "$avmap" sweep --stem-e2va "$data/stem-e2va" --cache "$root/build/feature-cache" --method rhmm,lms,hmmi,lms-mlpg \
     --features lpc,mfcc,lda -N 8,24 -o "$out/sweep.csv"
   /usr/bin/python3 "$root/results/study/report.py" "$out/sweep.csv" "$out" summary
   echo "run: rows in $out/sweep.csv; the full study: results/study/*.sh"
