@@ -24,9 +24,6 @@ namespace avmap::hmm {
 namespace {
 
 constexpr Eigen::Index kFrameTask = 512;  // frames per log-density task
-// Statistics blocks per E-step wave, at least (and at least two per thread): the log-joints held are one
-// wave's, ≈ kWaveBlocks × kStatisticsBlockFrames × K doubles.
-constexpr Eigen::Index kWaveBlocks = 4;
 enum TrainingSlot : std::size_t { kStatePosteriors = 8, kGathered = 9, kGatheredWeights = 10 };
 
 using Workspaces = tbb::enumerable_thread_specific<Workspace>;
@@ -517,7 +514,13 @@ struct BaumWelch::State {
     last_block = first_block_of[std::size_t(rank + 1)];
     range = sequences_of_blocks(d, bounds, first_block, last_block);
     for (Eigen::Index b = first_block; b < last_block; ++b) block_starts.push_back(sequences_of_blocks(d, bounds, b, b + 1).frame_begin);
-    wave_blocks = std::max<Eigen::Index>(kWaveBlocks, 2 * Eigen::Index(arena.max_concurrency()));
+    // Waves: as many blocks as TrainingOptions::e_step_bytes holds, at least two per thread, of equal size.
+    const Eigen::Index blocks = last_block - first_block;
+    const double block_bytes = double(kStatisticsBlockFrames) * double(m.components()) * sizeof(double);
+    const Eigen::Index fit = Eigen::Index(std::min(double(std::max<Eigen::Index>(blocks, 1)), double(o.e_step_bytes) / block_bytes));
+    const Eigen::Index widest = std::max<Eigen::Index>({fit, 2 * Eigen::Index(arena.max_concurrency()), 1});
+    const Eigen::Index waves = std::max<Eigen::Index>((blocks + widest - 1) / widest, 1);
+    wave_blocks = std::max<Eigen::Index>((blocks + waves - 1) / waves, 1);
     mine.resize(offsets[std::size_t(last_block)] - offsets[std::size_t(first_block)]);
   }
 };

@@ -119,7 +119,8 @@ TEST_CASE("the trained model is bit-identical for 1 and 2 threads", "[hmm][baum_
 }
 
 TEST_CASE("an E-step in waves of statistics blocks trains the model one wave does, for any thread count", "[hmm][baum_welch][blocks]") {
-  // 11 blocks of ≥ 8192 frames: 1 thread runs waves of 4 blocks, 3 threads waves of 6, 8 threads one wave.
+  // 11 blocks of ≥ 8192 frames and a budget of one byte: 1 thread runs 6 waves of ≤ 2 blocks, 3 threads 2 waves of
+  // ≤ 6, 8 threads one wave; the default budget, one wave.
   std::mt19937_64 rng(24);
   const GmmHmm truth = test::random_model(3, 1, 2, CovarianceType::full, rng, 1.5);
   const SequenceSet data = test::sample_set(truth, 360, 250, rng);
@@ -127,17 +128,18 @@ TEST_CASE("an E-step in waves of statistics blocks trains the model one wave doe
   const GmmHmm start = initialize_model(data, 3, 1, CovarianceType::full, Topology::ergodic, {.seed = 2});
   std::vector<GmmHmm> trained;
   std::vector<double> last;
-  for (int threads : {1, 3, 8}) {
+  for (int threads : {1, 3, 8, 0}) {
     GmmHmm m = start;
     TrainingOptions options = plain_em(3);
     options.threads = threads;
+    if (threads > 0) options.e_step_bytes = 1;
     last.push_back(train(m, data, options).iterations.back().log_likelihood);
     trained.push_back(m);
   }
-  CHECK(identical(trained[0], trained[1]));
-  CHECK(identical(trained[0], trained[2]));
-  CHECK(last[0] == last[1]);
-  CHECK(last[0] == last[2]);
+  for (std::size_t i = 1; i < trained.size(); ++i) {
+    CHECK(identical(trained[0], trained[i]));
+    CHECK(last[0] == last[i]);
+  }
 }
 
 TEST_CASE("duplicated and constant dimensions train without NaN", "[hmm][baum_welch]") {

@@ -51,6 +51,10 @@ struct TrainingOptions {
   bool update_weights = true;
   bool update_means = true;
   bool update_covariances = true;
+  // The E-step holds the log-joints (then posteriors) of a wave of statistics blocks at a time: as many
+  // blocks as fit in this many bytes (frames × components doubles), at least two per thread, the
+  // waves of equal size. The trained model does not depend on it.
+  std::size_t e_step_bytes = std::size_t(256) << 20;
   // Several processes (MPI): each computes the E-step of its own statistics
   // blocks and this shares them; null: one process does every block.
   BlockExchange* exchange = nullptr;
