@@ -130,25 +130,23 @@ void run_eval(const EvalOptions& o, const Output& output) {
   if (model.normalization == pipeline::Normalization::none && (!o.target_split.empty() || o.unknown_target))
     fail("eval: --target-split and --unknown-target are for a speaker-normalised model (train --normalize speaker); {} is not", o.model);
   if (!o.target_split.empty() && o.unknown_target) fail("eval: give --target-split or --unknown-target, not both");
+  const std::vector<std::string> evaluated = data.speakers();
   std::optional<pipeline::Dataset> recordings;
   if (!o.target_split.empty()) {
     CorpusOptions own = o.corpus;
     own.utterances.clear();
-    std::vector<std::string> evaluated;
-    for (const auto& u : data.utterances)
-      if (std::find(evaluated.begin(), evaluated.end(), u.speaker) == evaluated.end()) evaluated.push_back(u.speaker);
     own.speakers = evaluated;
     recordings = pipeline::load_dataset(corpus, own.select(corpus, who, o.target_split),
                                         own.dataset(model.front_end, output, "eval target"), "eval --target-split");
   }
   const pipeline::TargetMap targets =
       o.unknown_target ? pipeline::TargetMap{}
-                       : pipeline::evaluation_targets(model, data, recordings ? &*recordings : nullptr, o.target_split + " split");
+                       : pipeline::evaluation_targets(model, evaluated, recordings ? &*recordings : nullptr, o.target_split + " split");
   std::map<std::string, std::string> target_notes;
   if (model.normalization != pipeline::Normalization::none)
-    for (const auto& u : data.utterances) {
-      const auto t = targets.find(u.speaker);
-      target_notes[u.speaker] = model.describe(t == targets.end() ? pipeline::TargetStatistics{} : t->second);
+    for (const auto& speaker : evaluated) {
+      const auto t = targets.find(speaker);
+      target_notes[speaker] = model.describe(t == targets.end() ? pipeline::TargetStatistics{} : t->second);
     }
   pipeline::StreamOptions stream;
   stream.lag = o.stream_lag;

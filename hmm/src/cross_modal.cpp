@@ -180,7 +180,7 @@ RowMatrix conditional_mean(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef
 RowMatrix hmmi_m_step(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, const RowMatrix& posteriors) {
   const HmmiCache cache(joint, audio_dim);
   HmmiCache::Scratch w;
-  return cache.m_step(posteriors, audio * cache.stacked_va, w);
+  return cache.m_step(posteriors, cache.projected(audio), w);
 }
 
 HmmiResult hmmi_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start,
@@ -203,7 +203,7 @@ RowMatrix mlpg_trajectory(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef 
   if (posteriors.rows() != audio.rows() || posteriors.cols() != joint.components())
     fail("mlpg_trajectory: posteriors are {}×{}, expected {}×{}", posteriors.rows(), posteriors.cols(), audio.rows(), joint.components());
   HmmiCache::Scratch w;
-  return cache.trajectory_step(posteriors, audio * cache.stacked_va, w, nullptr);
+  return cache.trajectory_step(posteriors, cache.projected(audio), w, nullptr);
 }
 
 HmmiResult mlpg_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start, const HmmiOptions& options) {
@@ -246,19 +246,16 @@ RowMatrix CrossModalHmm::synthesize(ConstRowMatrixRef audio_frames, SynthesisRep
 RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixRef audio_frames, SynthesisReport* report) const {
   check_audio(*this, audio_frames, "synthesize");
   const Decoded d = decode_one(*cache.audio, cache.audio_chain, cache.audio_mixtures, audio_frames);
-  if (method == MappingMethod::rhmm) {
-    std::vector<int> components(d.path.states.size());
-    for (std::size_t t = 0; t < components.size(); ++t)
-      components[t] = d.path.states[t] * audio.mixtures + d.path.components[t];
-    return smooth_trajectory(visual, components);
-  }
+  if (method == MappingMethod::rhmm) return smooth_trajectory(visual, detail::path_components(d.path, cache.audio_mixtures));
   HmmiResult refined;
   if (is_trajectory(method)) {
-    std::vector<int> components(d.path.states.size());
-    for (std::size_t t = 0; t < components.size(); ++t) components[t] = d.path.states[t] * joint.mixtures + d.path.components[t];
-    RowMatrix start = cache.hmmi->component_trajectory(audio_frames, components);
-    if (method == MappingMethod::lms_mlpg) return start;
-    refined = cache.hmmi->refine(audio_frames, std::move(start), hmmi, d.log_joint);
+    const detail::HmmiCache& h = *cache.hmmi;
+    const std::vector<int> components = detail::path_components(d.path, cache.audio_mixtures);
+    if (method == MappingMethod::lms_mlpg) return h.component_trajectory(h.projected(audio_frames), components);
+    // hmmi-mlpg: the sentence's P^va a_t serves both the start and the EM.
+    Workspace w;
+    const HmmiCache::Sentence s = h.sentence(audio_frames, d.log_joint, w);
+    refined = h.refine(s, h.component_trajectory(s.projected, components), hmmi);
   } else {
     const std::vector<int> states(d.path.states.begin(), d.path.states.end());
     RowMatrix estimate = cache.lms->conditional_mean(audio_frames, states, d.log_joint);

@@ -88,10 +88,10 @@ struct StreamingSynthesizer::State {
                                         log_joint.copy(from, Eigen::Index(states.size())));
   }
 
-  // lms-mlpg's trajectory over the window [first, frames_in), after the last decided frame.
-  RowMatrix mlpg_start(std::span<const std::int32_t> states) const {
-    return cache->hmmi->component_trajectory(audio.view(0, Eigen::Index(states.size())), components_of(states),
-                                             previous ? &*previous : nullptr);
+  // lms-mlpg's trajectory over the window [first, frames_in), after the last decided frame; `projected`:
+  // the window's P^va a_t (HmmiCache::projected).
+  RowMatrix mlpg_start(std::span<const std::int32_t> states, const Eigen::MatrixXd& projected) const {
+    return cache->hmmi->component_trajectory(projected, components_of(states), previous ? &*previous : nullptr);
   }
 
   // Decides frames [first, first + count) of the window [first, frames_in).
@@ -111,27 +111,28 @@ struct StreamingSynthesizer::State {
         break;
       }
       case MappingMethod::lms_mlpg:
-        decided = mlpg_start(states);
+        decided = mlpg_start(states, cache->hmmi->projected(audio.view(0, window)));
         previous = decided.row(count - 1);
         break;
       case MappingMethod::hmmi:
       case MappingMethod::hmmi_mlpg: {
         const bool trajectory = mapper.method == MappingMethod::hmmi_mlpg;
+        const detail::HmmiCache& h = *cache->hmmi;
+        const auto sentence = h.sentence(audio.view(0, window), log_joint.copy(0, window), workspace);
         const Eigen::Index carried = std::min<Eigen::Index>(estimates.rows(), window);
         // The start: the last window's estimates, LMS-HMM's (lms-mlpg's) for the frames new to this one.
         RowMatrix start(window, mapper.visual_dim);
-        if (carried < window && trajectory) start = mlpg_start(states);
+        if (carried < window && trajectory) start = mlpg_start(states, sentence.projected);
         if (carried < window && !trajectory)
           start.bottomRows(window - carried) = lms_estimates(carried, std::span(states).subspan(std::size_t(carried)));
         if (carried > 0) start.topRows(carried) = estimates.topRows(carried);
-        const Eigen::RowVectorXd* before = previous ? &*previous : nullptr;
-        HmmiResult r = cache->hmmi->refine(audio.view(0, window), std::move(start), mapper.hmmi, log_joint.copy(0, window),
-                                           first > 0 ? &window_chain : nullptr, trajectory ? before : nullptr);
+        const Eigen::RowVectorXd* before = previous ? &*previous : nullptr;  // set for hmmi-mlpg only
+        HmmiResult r = h.refine(sentence, std::move(start), mapper.hmmi, first > 0 ? &window_chain : nullptr, before);
         hmmi_iterations += r.iterations;
         ++hmmi_windows;
         decided = std::move(r.visual);
         estimates = decided.bottomRows(window - count);
-        advance_prior(cache->hmmi->observed(decided.topRows(count), before), count);
+        advance_prior(h.observed(decided.topRows(count), before), count);
         if (trajectory) previous = decided.row(count - 1);
         break;
       }

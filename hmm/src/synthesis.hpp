@@ -42,6 +42,13 @@ inline Decoded decode_one(const Emissions& emissions, const Chain& chain, int mi
   return d;
 }
 
+// The component (state·M + mixture) a Viterbi path takes at each frame.
+inline std::vector<int> path_components(const ViterbiPath& path, int mixtures) {
+  std::vector<int> k(path.states.size());
+  for (std::size_t t = 0; t < k.size(); ++t) k[t] = path.states[t] * mixtures + path.components[t];
+  return k;
+}
+
 // The maximum-likelihood trajectory under per-frame Gaussians on y_t = [v_t; v_t − v_{t−1}]:
 // argmax_v Σ_t (−½ y_tᵀ P_t y_t + y_tᵀ b_t) (b_t = P_t μ_t for N(μ_t, P_t⁻¹)), the block-tridiagonal SPD
 // system (Wᵀ P W) v = Wᵀ b in O(T·K³). `frame(t, p, b)` fills frame t's P_t (2K×2K, symmetric) and b_t
@@ -215,7 +222,7 @@ struct HmmiCache {
       marginal_log_joint.resize(audio.rows(), components);
       audio_marginal.log_joint(audio, marginal_log_joint, w);
     }
-    s.projected.noalias() = audio * stacked_va;
+    s.projected = projected(audio);
     s.cross = s.projected.rowwise() - va_means;
     Eigen::MatrixXd extra(audio.rows(), components);  // −½ cᵀ (P^vv)⁻¹ c + cᵀ μ^v + base_constant
     for (int k = 0; k < components; ++k) {
@@ -229,6 +236,9 @@ struct HmmiCache {
   }
 
   int packed() const noexcept { return visual_dim * (visual_dim + 1) / 2; }
+
+  // P^va_k a_t for every component (T × K·kv, column-major): what an M-step takes as `projected`.
+  Eigen::MatrixXd projected(ConstRowMatrixRef audio) const { return audio * stacked_va; }
 
   // log_joint(t, k) = log c_k + log N([a_t; v̂_t]; μ_k, U_k)
   //   = base − (P^va_k x_t)ᵀ v̂_t + [v̂_i v̂_j (i ≤ j), v̂] · e_weights_k: one T × (packed + kv) × K product.
@@ -332,28 +342,40 @@ struct HmmiCache {
     return trajectory ? delta_frames(estimate, previous) : estimate;
   }
 
+  // The E-step on an estimate (v̂, or v of a trajectory model, scored as y = W v).
+  double score(const Sentence& s, const RowMatrix& estimate, const Eigen::RowVectorXd* previous, RowMatrix& gamma, Scratch& w,
+               const Chain& markov) const {
+    return trajectory ? e_step(s, observed(estimate, previous), gamma, w, markov) : e_step(s, estimate, gamma, w, markov);
+  }
+
   // EM over v̂ from `start` (hmmi_refine; for a trajectory model, hmmi-mlpg's EM over v); `marginal_log_joint`
   // as for sentence(). `window_chain`: the chain with another distribution of the first frame's state (a
   // stream's window, whose first frame follows decided ones), else the model's; `previous` (trajectory
   // models): the decided frame before the window.
   HmmiResult refine(ConstRowMatrixRef audio, RowMatrix start, const HmmiOptions& options, RowMatrix marginal_log_joint = {},
                     const Chain* window_chain = nullptr, const Eigen::RowVectorXd* previous = nullptr) const {
+    if (audio.cols() != audio_dim) fail("hmmi_refine: audio has {} dimensions, expected {}", audio.cols(), audio_dim);
+    Workspace w;
+    return refine(sentence(audio, std::move(marginal_log_joint), w), std::move(start), options, window_chain, previous);
+  }
+
+  // The same on a sentence already prepared (whose `projected` may also have given the start).
+  HmmiResult refine(const Sentence& s, RowMatrix start, const HmmiOptions& options, const Chain* window_chain = nullptr,
+                    const Eigen::RowVectorXd* previous = nullptr) const {
     const Chain& c = window_chain ? *window_chain : chain;
     const int estimate_dim = trajectory ? visual_dim / 2 : visual_dim;
-    if (start.rows() != audio.rows() || start.cols() != estimate_dim)
-      fail("hmmi_refine: start is {}×{}, expected {}×{}", start.rows(), start.cols(), audio.rows(), estimate_dim);
-    if (audio.cols() != audio_dim) fail("hmmi_refine: audio has {} dimensions, expected {}", audio.cols(), audio_dim);
+    if (start.rows() != s.base.rows() || start.cols() != estimate_dim)
+      fail("hmmi_refine: start is {}×{}, expected {}×{}", start.rows(), start.cols(), s.base.rows(), estimate_dim);
     Scratch w;
-    const Sentence s = sentence(audio, std::move(marginal_log_joint), w.workspace);
     HmmiResult result;
     result.visual = std::move(start);
     RowMatrix gamma;
-    double last = e_step(s, observed(result.visual, previous), gamma, w, c);
+    double last = score(s, result.visual, previous, gamma, w, c);
     result.log_likelihoods.push_back(last);
     for (int it = 1; it <= options.max_iterations; ++it) {
       RowMatrix next = trajectory ? trajectory_step(gamma, s.projected, w, previous) : m_step(gamma, s.projected, w);
       RowMatrix next_gamma;
-      const double current = e_step(s, observed(next, previous), next_gamma, w, c);
+      const double current = score(s, next, previous, next_gamma, w, c);
       result.visual = std::move(next);
       gamma = std::move(next_gamma);
       result.log_likelihoods.push_back(current);
@@ -370,19 +392,21 @@ struct HmmiCache {
     return result;
   }
 
-  // lms-mlpg (trajectory models): the trajectory of the given component at each frame (one-hot γ).
-  RowMatrix component_trajectory(ConstRowMatrixRef audio, std::span<const int> components_per_frame,
+  // lms-mlpg (trajectory models): the trajectory of the given component at each frame (one-hot γ);
+  // `projected` = projected(audio).
+  RowMatrix component_trajectory(const Eigen::MatrixXd& projected_audio, std::span<const int> components_per_frame,
                                  const Eigen::RowVectorXd* previous = nullptr) const {
-    if (Eigen::Index(components_per_frame.size()) != audio.rows())
-      fail("lms-mlpg: {} components for {} frames", components_per_frame.size(), audio.rows());
-    RowMatrix gamma = RowMatrix::Zero(audio.rows(), components);
-    for (Eigen::Index t = 0; t < audio.rows(); ++t) {
+    const Eigen::Index t_count = projected_audio.rows();
+    if (Eigen::Index(components_per_frame.size()) != t_count)
+      fail("lms-mlpg: {} components for {} frames", components_per_frame.size(), t_count);
+    RowMatrix gamma = RowMatrix::Zero(t_count, components);
+    for (Eigen::Index t = 0; t < t_count; ++t) {
       const int k = components_per_frame[std::size_t(t)];
       if (k < 0 || k >= components) fail("lms-mlpg: component {} out of range", k);
       gamma(t, k) = 1.0;
     }
     Scratch w;
-    return trajectory_step(gamma, audio * stacked_va, w, previous);
+    return trajectory_step(gamma, projected_audio, w, previous);
   }
 };
 

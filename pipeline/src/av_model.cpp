@@ -409,21 +409,17 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
   return e;
 }
 
-}  // namespace avmap::pipeline
-
-namespace avmap::pipeline {
-
-TargetMap evaluation_targets(const AvModel& model, const Dataset& data, const Dataset* recordings, std::string_view what) {
+TargetMap evaluation_targets(const AvModel& model, const std::vector<std::string>& speakers, const Dataset* recordings,
+                             std::string_view what) {
   TargetMap targets;
   if (model.normalization == Normalization::none) return targets;
-  for (const auto& u : data.utterances) {
-    if (targets.count(u.speaker)) continue;
+  for (const auto& speaker : speakers) {
     std::vector<const UtteranceStreams*> own;
     if (recordings)
       for (const auto& r : recordings->utterances)
-        if (r.speaker == u.speaker) own.push_back(&r);
-    targets[u.speaker] = own.empty() ? model.known_target(u.speaker)
-                                     : model.target_statistics(own, fmt::format("{}'s {} ({} utterances)", u.speaker, what, own.size()));
+        if (r.speaker == speaker) own.push_back(&r);
+    targets[speaker] = own.empty() ? model.known_target(speaker)
+                                   : model.target_statistics(own, fmt::format("{}'s {} ({} utterances)", speaker, what, own.size()));
   }
   return targets;
 }

@@ -189,6 +189,16 @@ std::vector<std::string> Dataset::ids() const {
   return out;
 }
 
+std::vector<std::string> distinct_speakers(const std::vector<const Dataset*>& datasets) {
+  std::vector<std::string> out;
+  for (const Dataset* d : datasets)
+    for (const auto& u : d->utterances)
+      if (std::find(out.begin(), out.end(), u.speaker) == out.end()) out.push_back(u.speaker);
+  return out;
+}
+
+std::vector<std::string> Dataset::speakers() const { return distinct_speakers({this}); }
+
 Eigen::Index Dataset::frames() const {
   Eigen::Index n = 0;
   for (const auto& u : utterances) n += u.visual.rows();

@@ -68,8 +68,8 @@ struct AudioStream::State {
       fail("stream: input sample rate {} Hz is outside {} Hz … {} Hz", in_rate, io::kMinSampleRate, io::kMaxSampleRate);
     if (input_rate != rate) resampler.emplace(input_rate, rate);
     if (m.normalization != Normalization::none) {
-      known_audio = m.audio_statistics(o.target);
-      visual = m.visual_statistics(o.target);
+      known_audio = m.audio_statistics(options.target);  // this stream's own copy of the options
+      visual = m.visual_statistics(options.target);
       const features::Normalizer prior = m.average_audio();
       count = kRunningPriorFrames;
       sum = count * prior.mean;

@@ -46,10 +46,7 @@ std::size_t nth_comma(const std::string& line, int i) {
 // and configurations evaluated on other speakers (or with other target statistics) share it too.
 std::string training_key(SweepConfig c) {
   c.method = hmm::model_method(c.method);
-  SpeakerField f = parse_speaker_field(c.speaker, "sweep");
-  f.eval = f.train;
-  f.target_split.clear();
-  c.speaker = f.to_string();
+  c.speaker = parse_speaker_field(c.speaker, "sweep").trained().to_string();
   return c.key();
 }
 
@@ -337,9 +334,7 @@ class VisualModels {
 std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const std::map<std::string, Streams>& data, const Corpus& corpus,
                                 const DatasetOptions& d, const SweepOptions& options, VisualModels& visual_models) {
   const SweepConfig& first = group.front();
-  SpeakerField trained = parse_speaker_field(first.speaker, "sweep");
-  trained.eval = trained.train;
-  trained.target_split.clear();
+  const SpeakerField trained = parse_speaker_field(first.speaker, "sweep").trained();
   AvModelOptions o = options.model;
   o.normalization = trained.normalization;
   o.features = first.features;
@@ -376,8 +371,11 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const std
     const auto synth_start = std::chrono::steady_clock::now();
     double hmmi_iterations = 0.0, utterances = 0.0;
     const Streams& s = data.at(c.speaker);
+    // What the model knows of the evaluated speakers, once for all evaluation splits.
+    std::vector<const Dataset*> splits;
+    for (const auto& split : s.eval) splits.push_back(split.get());
+    const TargetMap targets = evaluation_targets(model, distinct_speakers(splits), s.targets.get(), s.target_split + " split");
     for (const auto& split : s.eval) {
-      const TargetMap targets = evaluation_targets(model, *split, s.targets.get(), s.target_split + " split");
       const AvEvaluation e = evaluate_av_model(model, *split, false, 0, {}, targets);
       SweepRow::Scores scores;
       for (Eigen::Index a = 0; a < e.articulators.pooled.correlation.size(); ++a) {

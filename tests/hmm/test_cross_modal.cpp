@@ -32,6 +32,44 @@ double auxiliary(const GmmHmm& joint, const RowMatrix& audio, const RowMatrix& v
   return q;
 }
 
+// Training sequences of the synthetic experiment's default seed, and 3 test sequences of another.
+struct SyntheticSplit {
+  features::SyntheticSet train, test;
+};
+SyntheticSplit synthetic_split(int train_sequences, std::uint64_t test_seed) {
+  features::SyntheticOptions g;
+  g.sequences = train_sequences;
+  SyntheticSplit s{features::make_synthetic(g), {}};
+  g.seed = test_seed;
+  g.sequences = 3;
+  s.test = features::make_synthetic(g);
+  return s;
+}
+
+// Finite differences of q at `best` along each coordinate of frames {0, 13, 39}: a zero gradient and a
+// maximum (q(best) = q_best).
+template <class Q>
+void check_maximum(const Q& q, const RowMatrix& best, double q_best) {
+  const double eps = 1e-4;
+  for (Eigen::Index t : {0, 13, 39})
+    for (Eigen::Index i = 0; i < best.cols(); ++i) {
+      RowMatrix plus = best, minus = best;
+      plus(t, i) += eps;
+      minus(t, i) -= eps;
+      const double qp = q(plus), qm = q(minus);
+      CHECK(std::abs(qp - qm) / (2 * eps) < 1e-5);
+      CHECK(qp < q_best);
+      CHECK(qm < q_best);
+    }
+}
+
+// EM's log-likelihoods never decrease (beyond 1e-9 relative rounding).
+void check_monotone(const HmmiResult& r) {
+  REQUIRE(r.log_likelihoods.size() >= 2);
+  for (std::size_t i = 1; i < r.log_likelihoods.size(); ++i)
+    CHECK(r.log_likelihoods[i] >= r.log_likelihoods[i - 1] - 1e-9 * std::abs(r.log_likelihoods[i - 1]));
+}
+
 // Posteriors: positive rows summing to one.
 RowMatrix random_posteriors(Eigen::Index t_count, int components, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> u(0.01, 1.0);
@@ -128,31 +166,14 @@ TEST_CASE("one HMMI M-step maximises the auxiliary function, and HMMI never lowe
   const double q = auxiliary(joint, audio, best, gamma);
   CHECK(q >= auxiliary(joint, audio, start, gamma));
   // Finite differences: a zero gradient and a maximum along every coordinate.
-  const double eps = 1e-4;
-  for (Eigen::Index t : {0, 13, 39})
-    for (int i = 0; i < kv; ++i) {
-      RowMatrix plus = best, minus = best;
-      plus(t, i) += eps;
-      minus(t, i) -= eps;
-      const double qp = auxiliary(joint, audio, plus, gamma), qm = auxiliary(joint, audio, minus, gamma);
-      CHECK(std::abs(qp - qm) / (2 * eps) < 1e-5);
-      CHECK(qp < q);
-      CHECK(qm < q);
-    }
+  check_maximum([&](const RowMatrix& v) { return auxiliary(joint, audio, v, gamma); }, best, q);
   const HmmiResult r = hmmi_refine(joint, d, audio, start, {100, 1e-12});
-  REQUIRE(r.log_likelihoods.size() >= 2);
-  for (std::size_t i = 1; i < r.log_likelihoods.size(); ++i)
-    CHECK(r.log_likelihoods[i] >= r.log_likelihoods[i - 1] - 1e-9 * std::abs(r.log_likelihoods[i - 1]));
+  check_monotone(r);
   CHECK(r.iterations == int(r.log_likelihoods.size()) - 1);
 }
 
 TEST_CASE("R-HMM works with several mixtures per state", "[hmm][cross_modal]") {
-  features::SyntheticOptions g;
-  g.sequences = 15;
-  const auto train = features::make_synthetic(g);
-  g.seed = 99;
-  g.sequences = 3;
-  const auto test = features::make_synthetic(g);
+  const auto [train, test] = synthetic_split(15, 99);
   MapperOptions o;
   o.method = MappingMethod::rhmm;
   o.states = 6;
@@ -296,21 +317,9 @@ TEST_CASE("the MLPG M-step maximises the auxiliary function, and hmmi-mlpg never
   const double q = auxiliary(joint, audio, with_deltas(best), gamma);
   CHECK(q >= auxiliary(joint, audio, with_deltas(start), gamma));
   // Finite differences in v (each v_t enters y_t and Δv_{t+1}): a zero gradient and a maximum.
-  const double eps = 1e-4;
-  for (Eigen::Index t : {0, 13, 39})
-    for (int i = 0; i < kv; ++i) {
-      RowMatrix plus = best, minus = best;
-      plus(t, i) += eps;
-      minus(t, i) -= eps;
-      const double qp = auxiliary(joint, audio, with_deltas(plus), gamma), qm = auxiliary(joint, audio, with_deltas(minus), gamma);
-      CHECK(std::abs(qp - qm) / (2 * eps) < 1e-5);
-      CHECK(qp < q);
-      CHECK(qm < q);
-    }
+  check_maximum([&](const RowMatrix& v) { return auxiliary(joint, audio, with_deltas(v), gamma); }, best, q);
   const HmmiResult r = mlpg_refine(joint, d, audio, start, {100, 1e-12});
-  REQUIRE(r.log_likelihoods.size() >= 2);
-  for (std::size_t i = 1; i < r.log_likelihoods.size(); ++i)
-    CHECK(r.log_likelihoods[i] >= r.log_likelihoods[i - 1] - 1e-9 * std::abs(r.log_likelihoods[i - 1]));
+  check_monotone(r);
   CHECK(r.log_likelihoods.back() > r.log_likelihoods.front());
   // Its first E-step scores [a; W start] under the joint model's own densities.
   RowMatrix observed(40, d + 2 * kv);
@@ -322,12 +331,7 @@ TEST_CASE("the MLPG M-step maximises the auxiliary function, and hmmi-mlpg never
 
 TEST_CASE("lms-mlpg is the trajectory of the audio Viterbi components, hmmi-mlpg its EM, and both are smoother than LMS-HMM",
           "[hmm][cross_modal][mlpg]") {
-  features::SyntheticOptions g;
-  g.sequences = 12;
-  const auto train = features::make_synthetic(g);
-  g.seed = 98;
-  g.sequences = 3;
-  const auto test = features::make_synthetic(g);
+  const auto [train, test] = synthetic_split(12, 98);
   MapperOptions o;
   o.method = MappingMethod::lms_mlpg;
   o.states = 8;

@@ -115,15 +115,16 @@ TEST_CASE("evaluation targets: a recording of the speaker, else the model's stat
   const Setup& s = setup();
   const AvModel m = train(s.train_a, Normalization::speaker);
   const Dataset test_all = load_dataset(s.corpus, s.corpus.select("test"), s.data, "test");
-  const TargetMap known = evaluation_targets(m, test_all, nullptr, "");
+  REQUIRE(test_all.speakers() == std::vector<std::string>{"A", "B"});
+  const TargetMap known = evaluation_targets(m, test_all.speakers(), nullptr, "");
   REQUIRE(known.size() == 2);
   CHECK(known.at("A").source == "the model's statistics of A");
   CHECK(known.at("A").visual->mean == m.speakers[0].visual.mean);
   CHECK_FALSE(known.at("B").visual);
-  const TargetMap recorded = evaluation_targets(m, test_all, &s.train_b, "train split");
+  const TargetMap recorded = evaluation_targets(m, test_all.speakers(), &s.train_b, "train split");
   CHECK(recorded.at("B").source == "B's train split (4 utterances)");
   CHECK(recorded.at("A").source == "the model's statistics of A");
-  CHECK(evaluation_targets(train(s.train_a, Normalization::none), test_all, &s.train_b, "train split").empty());
+  CHECK(evaluation_targets(train(s.train_a, Normalization::none), test_all.speakers(), &s.train_b, "train split").empty());
 }
 
 TEST_CASE("pooled normalised training keeps each speaker's statistics, and the file keeps them", "[pipeline][normalization]") {

@@ -168,9 +168,10 @@ using UtterancePredictor = std::function<AvModel::Prediction(std::size_t utteran
 AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads = 0,
                                const UtterancePredictor& predict = {}, const TargetMap& targets = {});
 
-// The targets of an evaluation of `data`'s speakers: each speaker's statistics from its utterances in
+// The targets of an evaluation of these speakers: each speaker's statistics from its utterances in
 // `recordings` where it has any there (source: `what`, e.g. "validation split"), else what the model
-// knows of it (a training speaker), else unknown.
-TargetMap evaluation_targets(const AvModel& model, const Dataset& data, const Dataset* recordings, std::string_view what);
+// knows of it (a training speaker), else unknown. Empty for a model that is not normalised.
+TargetMap evaluation_targets(const AvModel& model, const std::vector<std::string>& speakers, const Dataset* recordings,
+                             std::string_view what);
 
 }  // namespace avmap::pipeline

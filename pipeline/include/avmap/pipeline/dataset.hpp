@@ -65,8 +65,12 @@ struct Dataset {
   std::vector<std::string> warnings;         // e.g. damaged cache entries (recomputed)
   std::size_t from_cache = 0;
   std::vector<std::string> ids() const;
+  std::vector<std::string> speakers() const;  // distinct, in order of first appearance
   Eigen::Index frames() const;
 };
+
+// The speakers of these datasets' utterances, distinct, in order of first appearance.
+std::vector<std::string> distinct_speakers(const std::vector<const Dataset*>& datasets);
 
 // Throws avmap::Error naming `who`: when no utterance is usable, or (strict
 // policy) when any is not, listing each with its reason.

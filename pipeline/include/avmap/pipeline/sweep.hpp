@@ -45,6 +45,8 @@ struct SpeakerField {
   Normalization normalization = Normalization::none;
   std::string target_split;
   std::string to_string() const;
+  // The field of the model it trains: the training selection and normalisation alone.
+  SpeakerField trained() const { return {train, train, normalization, {}}; }
 };
 SpeakerField parse_speaker_field(const std::string& field, std::string_view who);
 
