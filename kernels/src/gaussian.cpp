@@ -27,6 +27,13 @@ constexpr double kLog2Pi = 1.8378770664093454835606594728112;  // log 2π
 constexpr Eigen::Index kFrameBlock = 128;
 // Columns of the stacked Cholesky product per pass (component groups).
 constexpr Eigen::Index kCholeskyColumns = 1024;
+// The natural form's frames per block and features per chunk: a chunk of
+// the feature block (256 × 256 doubles, 512 KiB) is built and multiplied
+// while it is in cache, instead of building the whole T × d(d+1)/2 block
+// (12 MiB at d = 154) first (bench_kernels, d = 154, K = 48: 0.57 → 0.86 of
+// GEMM; 128/512/1024 and 192/512 measured no better).
+constexpr Eigen::Index kNaturalFrameBlock = 256;
+constexpr Eigen::Index kNaturalChunkFeatures = 256;
 
 void check_factors(const char* who, const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower) {
   if (means.cols() != static_cast<Eigen::Index>(lower.size()))
@@ -144,33 +151,56 @@ NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const
       for (Eigen::Index j = i + 1; j < d; ++j) w(o++) = -precision(i, j);
     }
   }
+  // Rows of the quadratic features grouped into chunks of about
+  // kNaturalChunkFeatures (the first also holds the constant and linear ones).
+  const Eigen::Index target = kNaturalChunkFeatures;
+  Eigen::Index offset = 0, row = 0;
+  while (row < d) {
+    FeatureChunk chunk{row, row, offset, row == 0 ? 1 + d : 0};
+    while (chunk.last_row < d && (chunk.last_row == chunk.first_row || chunk.features + (d - chunk.last_row) <= target)) {
+      chunk.features += d - chunk.last_row;
+      ++chunk.last_row;
+    }
+    offset += chunk.features;
+    row = chunk.last_row;
+    chunk_features_ = std::max(chunk_features_, chunk.features);
+    chunks_.push_back(chunk);
+  }
 }
 
 void NaturalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
   check_shapes("NaturalGaussians::log_densities", frames, out, dim_, count_);
   const Eigen::Index d = dim_;
-  const Eigen::Index features = weights_.rows();
   const Eigen::Index t_total = frames.rows();
-  double* scaled_memory = workspace.reserve(std::size_t(kFrameBlock * d), 0);
-  double* feature_memory = workspace.reserve(std::size_t(kFrameBlock * features), 1);
-  for (Eigen::Index t0 = 0; t0 < t_total; t0 += kFrameBlock) {
-    const Eigen::Index rows = std::min(kFrameBlock, t_total - t0);
+  const Eigen::Index block = kNaturalFrameBlock;
+  double* scaled_memory = workspace.reserve(std::size_t(block * d), 0);
+  double* feature_memory = workspace.reserve(std::size_t(block * chunk_features_), 1);
+  for (Eigen::Index t0 = 0; t0 < t_total; t0 += block) {
+    const Eigen::Index rows = std::min(block, t_total - t0);
     RowMap scaled(scaled_memory, rows, d);
     scale_block(frames, t0, rows, center_, inverse_scale_, scaled);
-    // φ(x') = [1, x', x'_i x'_j for i ≤ j], row-major, in the order of weights_.
-    RowMap phi(feature_memory, rows, features);
-    for (Eigen::Index t = 0; t < rows; ++t) {
-      const double* x = scaled_memory + t * d;
-      double* p = feature_memory + t * features;
-      p[0] = 1.0;
-      std::copy(x, x + d, p + 1);
-      p += 1 + d;
-      for (Eigen::Index i = 0; i < d; ++i) {
-        const double xi = x[i];
-        for (Eigen::Index j = i; j < d; ++j) *p++ = xi * x[j];
+    auto result = out.middleRows(t0, rows);
+    // φ(x') = [1, x', x'_i x'_j for i ≤ j] in the order of weights_, built a
+    // chunk of rows i at a time so that the chunk stays in cache for its GEMM.
+    for (std::size_t c = 0; c < chunks_.size(); ++c) {
+      const FeatureChunk& chunk = chunks_[c];
+      RowMap phi(feature_memory, rows, chunk.features);
+      for (Eigen::Index t = 0; t < rows; ++t) {
+        const double* x = scaled_memory + t * d;
+        double* p = feature_memory + t * chunk.features;
+        if (c == 0) {
+          *p++ = 1.0;
+          p = std::copy(x, x + d, p);
+        }
+        for (Eigen::Index i = chunk.first_row; i < chunk.last_row; ++i) {
+          const double xi = x[i];
+          for (Eigen::Index j = i; j < d; ++j) *p++ = xi * x[j];
+        }
       }
+      const auto w = weights_.middleRows(chunk.offset, chunk.features);
+      if (c == 0) result.noalias() = phi * w;
+      else result.noalias() += phi * w;
     }
-    out.middleRows(t0, rows).noalias() = phi * weights_;
   }
 }
 

@@ -48,7 +48,8 @@ double max_relative_error(const RowMatrix& got, const Case& c) {
 TEST_CASE("Cholesky and natural-parameter forms equal the direct log-density", "[kernels][gaussian]") {
   std::mt19937_64 rng(3);
   Workspace w;
-  for (int d : {1, 3, 14, 40}) {
+  // d = 40 and 70: the natural form's features come in several chunks.
+  for (int d : {1, 3, 14, 40, 70}) {
     for (int k : {1, 5, 24}) {
       for (double offset : {0.0, 50.0}) {
         INFO("d = " << d << ", K = " << k << ", offset " << offset);

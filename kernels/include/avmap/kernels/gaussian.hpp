@@ -79,6 +79,13 @@ class NaturalGaussians {
   Eigen::VectorXd center_;
   Eigen::VectorXd inverse_scale_;
   Eigen::MatrixXd weights_;  // (1 + d + d(d+1)/2) × K
+  // The features of rows [first_row, last_row) of the upper triangle, at
+  // `offset` in weights_ (the first chunk also holds 1 and x').
+  struct FeatureChunk {
+    Eigen::Index first_row, last_row, offset, features;
+  };
+  std::vector<FeatureChunk> chunks_;
+  Eigen::Index chunk_features_ = 0;
   double max_precision_trace_ = 0.0;
   std::vector<double> precision_traces_;
 };
