@@ -146,12 +146,204 @@ struct BlockLayout {
   Eigen::Index size() const { return second() + k * moments; }
 };
 
+// Phase 3, the exact form, for components [k0, k0 + ks) (ks ≤ kMaxSparseChunk)
+// of one block: each component's kept frames gathered in frame order, Σγx,
+// then ZᵀZ of the rows √γ_t (x_t − c) about the centre c (the kept frames'
+// own mean unless `centers`): two passes within the block.
+constexpr Eigen::Index kMaxSparseChunk = 8;
+
+struct BlockTask {
+  const SequenceSet& data;
+  const RowMatrix& posteriors;
+  const SequenceRange& range;
+  const SequenceRange block;
+  const BlockLayout& layout;
+  double* stats;
+  double threshold;
+  const Eigen::MatrixXd* centers;
+  bool full;
+};
+
+void sparse_statistics(const BlockTask& task, Eigen::Index k0, Eigen::Index ks, Workspace& w) {
+  const Eigen::Index d = task.data.dim();
+  const Eigen::Index t0 = task.block.frame_begin - task.range.frame_begin, total = task.block.frames();
+  const BlockLayout& layout = task.layout;
+  double* stats = task.stats;
+  const double* frames = task.data.frames().data();
+  // Kept frames and weights of component k0 + j at [j·T, j·T + count_j).
+  Eigen::Index* index = w.reserve_indices(std::size_t(ks * total));
+  double* weight = w.reserve(std::size_t(ks * total), kGatheredWeights);
+  Eigen::Index count[kMaxSparseChunk] = {};
+  double occupancy[kMaxSparseChunk] = {};
+  for (Eigen::Index t = 0; t < total; ++t) {
+    const double* g = task.posteriors.row(t0 + t).data() + k0;
+    for (Eigen::Index j = 0; j < ks; ++j) {
+      occupancy[j] += g[j];
+      if (g[j] > task.threshold) {
+        index[j * total + count[j]] = task.block.frame_begin + t;
+        weight[j * total + count[j]++] = g[j];
+      }
+    }
+  }
+  for (Eigen::Index j = 0; j < ks; ++j) {
+    const Eigen::Index k = k0 + j;
+    const Eigen::Index n = count[j];
+    stats[layout.occupancy() + k] = occupancy[j];
+    stats[layout.kept() + k] = double(n);
+    Eigen::Map<Eigen::VectorXd> sum(stats + layout.sums() + k * d, d);
+    Eigen::Map<Eigen::VectorXd> second(stats + layout.second() + k * layout.moments, layout.moments);
+    const Eigen::Map<const Eigen::VectorXd> weights(weight + j * total, n);
+    const double mass = weights.sum();
+    stats[layout.mass() + k] = mass;
+    if (!(mass > 0.0)) {
+      sum.setZero();
+      second.setZero();
+      continue;
+    }
+    // Gather the kept frames; Σγx in frame order.
+    RowMap x(w.reserve(std::size_t(std::max<Eigen::Index>(n, 1) * d), kGathered), n, d);
+    const Eigen::Index* rows = index + j * total;
+    for (Eigen::Index r = 0; r < n; ++r)
+      std::memcpy(x.row(r).data(), frames + rows[r] * d, sizeof(double) * std::size_t(d));
+    sum = x.transpose() * weights;
+    const Eigen::RowVectorXd center =
+        task.centers ? Eigen::RowVectorXd(task.centers->col(k).transpose()) : Eigen::RowVectorXd(sum.transpose() / mass);
+    // Rows √γ_t (x_t − c): the second moment about the centre (two-pass within the block).
+    x.rowwise() -= center;
+    x.array().colwise() *= weights.array().sqrt();
+    if (task.full) {
+      // ZᵀZ as a rank update of the column-major view of Z (d × n); its lower triangle, by columns.
+      Eigen::MatrixXd u = Eigen::MatrixXd::Zero(d, d);
+      u.selfadjointView<Eigen::Lower>().rankUpdate(Eigen::Map<const Eigen::MatrixXd>(x.data(), d, n));
+      Eigen::Index at = 0;
+      for (Eigen::Index col = 0; col < d; ++col, at += d - col + 1) second.segment(at, d - col) = u.col(col).tail(d - col);
+    } else {
+      second = x.colwise().squaredNorm().transpose();
+    }
+  }
+}
+
+// Phase 3, the feature form, for full covariances of small d: with
+// Φ_t = [1, x'_t, x'_i x'_j for i ≤ j] of x' = x − s (s the block's plain
+// frame mean), the sums m, Σγx' and Σγx'x'ᵀ of a component are one sum
+// Σ γ_t Φ_t over its kept frames: an axpy of 1 + d + d(d+1)/2 per kept pair
+// from a panel of Φ in cache, four kept frames at a time, instead of the
+// exact form's gather and d×d update. The second moment about the
+// component's centre follows as Σγx'x'ᵀ − m μ'μ'ᵀ (or with the given centre).
+// That difference cancels digits when a component lies far from s for its
+// spread: a component whose second moment keeps less than
+// 1/kFeatureMaxCancellation of its raw moment on some coordinate is computed
+// again by the exact form.
+constexpr Eigen::Index kFeaturePanelBytes = 128 * 1024;  // a panel of Φ (96–128 KiB measured best at d = 14)
+constexpr Eigen::Index kFeatureGroup = 128;              // components per task
+constexpr double kFeatureMaxCancellation = 1e3;
+enum FeatureSlot : std::size_t { kFeatures = 0, kFeatureWeights = 1, kFeatureMoments = kStatePosteriors };
+
+void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eigen::Index k0, Eigen::Index ks, Workspace& w) {
+  const Eigen::Index d = task.data.dim();
+  const Eigen::Index m = task.layout.moments;
+  const Eigen::Index features = 1 + d + m;
+  const Eigen::Index t0 = task.block.frame_begin - task.range.frame_begin, total = task.block.frames();
+  const BlockLayout& layout = task.layout;
+  double* stats = task.stats;
+  const Eigen::Index panel = std::clamp<Eigen::Index>(kFeaturePanelBytes / (8 * features), 8, 256);
+  RowMap moments(w.reserve(std::size_t(ks * features), kFeatureMoments), ks, features);
+  double* phi_memory = w.reserve(std::size_t(panel * features), kFeatures);
+  double* weight = w.reserve(std::size_t(panel * ks), kFeatureWeights);
+  Eigen::Index* index = w.reserve_indices(std::size_t(panel * ks));
+  moments.setZero();
+  Eigen::ArrayXd occupancy = Eigen::ArrayXd::Zero(ks);
+  std::vector<Eigen::Index> kept(static_cast<std::size_t>(ks), 0), count(static_cast<std::size_t>(ks), 0);
+  static_assert(RowMatrix::IsRowMajor);
+  for (Eigen::Index p0 = 0; p0 < total; p0 += panel) {
+    const Eigen::Index rows = std::min(panel, total - p0);
+    for (Eigen::Index t = 0; t < rows; ++t) {
+      const double* x = task.data.frames().row(task.block.frame_begin + p0 + t).data();
+      double* f = phi_memory + t * features;
+      *f++ = 1.0;
+      for (Eigen::Index i = 0; i < d; ++i) f[i] = x[i] - shift(i);
+      const double* centred = f;
+      f += d;
+      for (Eigen::Index i = 0; i < d; ++i) {
+        const double xi = centred[i];
+        for (Eigen::Index j = i; j < d; ++j) *f++ = xi * centred[j];
+      }
+    }
+    // Occupancies: column sums of the panel's posteriors. Then each
+    // component's kept frames of the panel in frame order, a component at a
+    // time (written always, counted when kept: no branch on the posterior).
+    const auto posteriors = task.posteriors.block(t0 + p0, k0, rows, ks);
+    occupancy += posteriors.colwise().sum().transpose().array();
+    for (Eigen::Index j = 0; j < ks; ++j) {
+      const double* g = posteriors.data() + j;
+      const Eigen::Index stride = task.posteriors.cols();
+      Eigen::Index* at = index + j * panel;
+      double* kept_weight = weight + j * panel;
+      Eigen::Index c = 0;
+      for (Eigen::Index t = 0; t < rows; ++t) {
+        const double value = g[t * stride];
+        at[c] = t;
+        kept_weight[c] = value;
+        c += value > task.threshold ? 1 : 0;
+      }
+      count[std::size_t(j)] = c;
+    }
+    const auto row = [&](Eigen::Index t) { return Eigen::Map<const Eigen::RowVectorXd>(phi_memory + t * features, features); };
+    for (Eigen::Index j = 0; j < ks; ++j) {
+      const Eigen::Index n = count[std::size_t(j)];
+      kept[std::size_t(j)] += n;
+      const Eigen::Index* at = index + j * panel;
+      const double* g = weight + j * panel;
+      auto sum = moments.row(j);
+      Eigen::Index i = 0;
+      for (; i + 8 <= n; i += 8)
+        sum += g[i] * row(at[i]) + g[i + 1] * row(at[i + 1]) + g[i + 2] * row(at[i + 2]) + g[i + 3] * row(at[i + 3]) +
+               g[i + 4] * row(at[i + 4]) + g[i + 5] * row(at[i + 5]) + g[i + 6] * row(at[i + 6]) + g[i + 7] * row(at[i + 7]);
+      for (; i + 4 <= n; i += 4)
+        sum += g[i] * row(at[i]) + g[i + 1] * row(at[i + 1]) + g[i + 2] * row(at[i + 2]) + g[i + 3] * row(at[i + 3]);
+      for (; i < n; ++i) sum += g[i] * row(at[i]);
+    }
+  }
+  for (Eigen::Index j = 0; j < ks; ++j) {
+    const Eigen::Index k = k0 + j;
+    const double mass = moments(j, 0);
+    stats[layout.occupancy() + k] = occupancy(j);
+    stats[layout.kept() + k] = double(kept[std::size_t(j)]);
+    stats[layout.mass() + k] = mass;
+    Eigen::Map<Eigen::VectorXd> sum(stats + layout.sums() + k * d, d);
+    Eigen::Map<Eigen::VectorXd> second(stats + layout.second() + k * m, m);
+    if (!(mass > 0.0)) {
+      sum.setZero();
+      second.setZero();
+      continue;
+    }
+    const Eigen::VectorXd shifted = moments.row(j).segment(1, d).transpose();  // Σγ(x − s)
+    sum = shifted + mass * shift;
+    // The centre relative to the shift, b = c − s: M = Σγx'x'ᵀ − a bᵀ − b aᵀ + m b bᵀ, a = Σγx'.
+    const Eigen::VectorXd offset = task.centers ? Eigen::VectorXd(task.centers->col(k) - shift) : Eigen::VectorXd(shifted / mass);
+    const double* raw = moments.row(j).data() + 1 + d;
+    bool cancelled = false;
+    Eigen::Index at = 0;
+    for (Eigen::Index i = 0; i < d; ++i)
+      for (Eigen::Index l = i; l < d; ++l, ++at) {
+        const double value = raw[at] - shifted(i) * offset(l) - offset(i) * shifted(l) + mass * offset(i) * offset(l);
+        second(at) = value;
+        if (l == i && !(value * kFeatureMaxCancellation > raw[at])) cancelled = true;
+      }
+    if (cancelled) sparse_statistics(task, k, 1, w);
+  }
+}
+
 // Phase 3 for the blocks of `range`: each block's component statistics into
 // its slice of `out` (block b at offsets[b] − offsets[first_block]).
-// posteriors holds the frames of `range` (frame-major). Components are taken
-// in chunks of up to 8 (one cache line of a posterior row); one task does one
-// chunk of one block, listing each component's kept frames in frame order:
-// the result does not depend on how tasks are spread over threads.
+// posteriors holds the frames of `range` (frame-major). Full covariances of
+// d ≤ kFeatureMaxDim take the feature form, the others the exact form. Tasks
+// are (block, group of components): groups of up to 8 (one cache line of a
+// posterior row) in the exact form, kFeatureGroup in the feature form; each
+// lists its frames in frame order, so that the result does not depend on how
+// tasks are spread over threads.
+constexpr Eigen::Index kFeatureMaxDim = 24;  // at d = 40 the exact form is faster (bench_hmm N = 48, M = 8: 85 against 105–135 ms)
+
 void accumulate_blocks(const SequenceSet& data, const SequenceRange& range, const RowMatrix& posteriors, CovarianceType type,
                        double threshold, const Eigen::MatrixXd* centers, const std::vector<Eigen::Index>& bounds,
                        Eigen::Index first_block, Eigen::Index last_block, const std::vector<BlockLayout>& layouts,
@@ -159,71 +351,29 @@ void accumulate_blocks(const SequenceSet& data, const SequenceRange& range, cons
   const Eigen::Index k_count = posteriors.cols();
   const Eigen::Index d = data.dim();
   const bool full = type == CovarianceType::full;
-  constexpr Eigen::Index kMaxChunk = 8;
-  const Eigen::Index chunk = std::clamp<Eigen::Index>(k_count / 8, 1, kMaxChunk);
-  const Eigen::Index chunks = (k_count + chunk - 1) / chunk;
   const Eigen::Index blocks = last_block - first_block;
-  const double* frames = data.frames().data();
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, chunks * blocks, 1), [&](const tbb::blocked_range<Eigen::Index>& tasks) {
+  const bool features = full && d <= kFeatureMaxDim;
+  // The feature form's shift per block: its plain frame mean.
+  std::vector<Eigen::VectorXd> shifts(static_cast<std::size_t>(blocks));
+  if (features)
+    for (Eigen::Index i = 0; i < blocks; ++i) {
+      const SequenceRange block = sequences_of_blocks(data, bounds, first_block + i, first_block + i + 1);
+      shifts[std::size_t(i)] = block.frames() > 0
+                                   ? Eigen::VectorXd(data.frames().middleRows(block.frame_begin, block.frames()).colwise().mean().transpose())
+                                   : Eigen::VectorXd::Zero(d);
+    }
+  const Eigen::Index group = features ? kFeatureGroup : std::clamp<Eigen::Index>(k_count / 8, 1, kMaxSparseChunk);
+  std::vector<std::array<Eigen::Index, 3>> tasks;  // (block, first component, components)
+  for (Eigen::Index b = first_block; b < last_block; ++b)
+    for (Eigen::Index k0 = 0; k0 < k_count; k0 += group) tasks.push_back({b, k0, std::min(group, k_count - k0)});
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<std::size_t>& range_of_tasks) {
     Workspace& w = workspaces.local();
-    for (Eigen::Index task = tasks.begin(); task < tasks.end(); ++task) {
-      const Eigen::Index b = first_block + task / chunks, c = task % chunks;
-      const SequenceRange block = sequences_of_blocks(data, bounds, b, b + 1);
-      const Eigen::Index t0 = block.frame_begin - range.frame_begin, total = block.frames();
-      const BlockLayout& layout = layouts[std::size_t(b)];
-      double* stats = out + (offsets[std::size_t(b)] - offsets[std::size_t(first_block)]);
-      const Eigen::Index k0 = c * chunk;
-      const Eigen::Index ks = std::min(chunk, k_count - k0);
-      // Kept frames and weights of component k0 + j at [j·T, j·T + count_j).
-      Eigen::Index* index = w.reserve_indices(std::size_t(ks * total));
-      double* weight = w.reserve(std::size_t(ks * total), kGatheredWeights);
-      Eigen::Index count[kMaxChunk] = {};
-      double occupancy[kMaxChunk] = {};
-      for (Eigen::Index t = 0; t < total; ++t) {
-        const double* g = posteriors.row(t0 + t).data() + k0;
-        for (Eigen::Index j = 0; j < ks; ++j) {
-          occupancy[j] += g[j];
-          if (g[j] > threshold) {
-            index[j * total + count[j]] = block.frame_begin + t;
-            weight[j * total + count[j]++] = g[j];
-          }
-        }
-      }
-      for (Eigen::Index j = 0; j < ks; ++j) {
-        const Eigen::Index k = k0 + j;
-        const Eigen::Index n = count[j];
-        stats[layout.occupancy() + k] = occupancy[j];
-        stats[layout.kept() + k] = double(n);
-        Eigen::Map<Eigen::VectorXd> sum(stats + layout.sums() + k * d, d);
-        Eigen::Map<Eigen::VectorXd> second(stats + layout.second() + k * layout.moments, layout.moments);
-        const Eigen::Map<const Eigen::VectorXd> weights(weight + j * total, n);
-        const double mass = weights.sum();
-        stats[layout.mass() + k] = mass;
-        if (!(mass > 0.0)) {
-          sum.setZero();
-          second.setZero();
-          continue;
-        }
-        // Gather the kept frames; Σγx in frame order.
-        RowMap x(w.reserve(std::size_t(std::max<Eigen::Index>(n, 1) * d), kGathered), n, d);
-        const Eigen::Index* rows = index + j * total;
-        for (Eigen::Index r = 0; r < n; ++r)
-          std::memcpy(x.row(r).data(), frames + rows[r] * d, sizeof(double) * std::size_t(d));
-        sum = x.transpose() * weights;
-        const Eigen::RowVectorXd center = centers ? Eigen::RowVectorXd(centers->col(k).transpose()) : Eigen::RowVectorXd(sum.transpose() / mass);
-        // Rows √γ_t (x_t − c): the second moment about the centre (two-pass within the block).
-        x.rowwise() -= center;
-        x.array().colwise() *= weights.array().sqrt();
-        if (full) {
-          // ZᵀZ as a rank update of the column-major view of Z (d × n); its lower triangle, by columns.
-          Eigen::MatrixXd u = Eigen::MatrixXd::Zero(d, d);
-          u.selfadjointView<Eigen::Lower>().rankUpdate(Eigen::Map<const Eigen::MatrixXd>(x.data(), d, n));
-          Eigen::Index at = 0;
-          for (Eigen::Index col = 0; col < d; ++col, at += d - col + 1) second.segment(at, d - col) = u.col(col).tail(d - col);
-        } else {
-          second = x.colwise().squaredNorm().transpose();
-        }
-      }
+    for (std::size_t i = range_of_tasks.begin(); i < range_of_tasks.end(); ++i) {
+      const auto [b, k0, ks] = tasks[i];
+      const BlockTask task{data, posteriors, range, sequences_of_blocks(data, bounds, b, b + 1), layouts[std::size_t(b)],
+                           out + (offsets[std::size_t(b)] - offsets[std::size_t(first_block)]), threshold, centers, full};
+      if (features) feature_statistics(task, shifts[std::size_t(b - first_block)], k0, ks, w);
+      else sparse_statistics(task, k0, ks, w);
     }
   });
 }

@@ -142,6 +142,69 @@ TEST_CASE("an E-step in waves of statistics blocks trains the model one wave doe
   }
 }
 
+TEST_CASE("component statistics equal the weighted means and covariances of the kept frames, in both forms", "[hmm][baum_welch][statistics]") {
+  // d ≤ 24 takes the feature form (sums of [1, x', x'x'ᵀ] about the block's
+  // mean), d = 30 the exact form (gathers); the far case puts components
+  // 1e4 spreads from the block's mean, where the feature form must hand them
+  // to the exact form (a raw-moment difference would lose ~8 digits).
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> normal;
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  for (int d : {3, 14, 30}) {
+    for (bool far : {false, true}) {
+      INFO("d = " << d << (far ? ", far components" : ""));
+      const int k = 7;
+      const std::vector<Eigen::Index> lengths{130, 400, 77, 290};
+      const Eigen::Index t_total = std::accumulate(lengths.begin(), lengths.end(), Eigen::Index(0));
+      RowMatrix frames(t_total, d), posteriors(t_total, k);
+      for (Eigen::Index t = 0; t < t_total; ++t) {
+        // Frames in two clusters; in the far case the second sits 1e4 away.
+        const bool second = t % 3 == 0;
+        for (int i = 0; i < d; ++i) frames(t, i) = normal(rng) + (second ? (far ? 1e4 : 2.0) : 0.0);
+        double total = 0.0;
+        for (int j = 0; j < k; ++j) {
+          // Components 0–2 belong to the second cluster; some posteriors fall below the threshold
+          // (in the far case all those of the other cluster: each component's kept frames are tight).
+          const bool mine = (j < 3) == second;
+          const double p = mine ? uniform(rng) : (far || uniform(rng) < 0.5 ? 1e-14 : 1e-3 * uniform(rng));
+          posteriors(t, j) = p;
+          total += p;
+        }
+        posteriors.row(t) /= total;
+      }
+      const SequenceSet data(frames, lengths);
+      const double threshold = 1e-10;
+      const ComponentStatistics got = component_statistics(data, posteriors, CovarianceType::full, threshold, 2);
+      Eigen::Index kept_pairs = 0;
+      for (int j = 0; j < k; ++j) {
+        double occupancy = 0.0, mass = 0.0;
+        Eigen::VectorXd sum = Eigen::VectorXd::Zero(d);
+        for (Eigen::Index t = 0; t < t_total; ++t) {
+          const double g = posteriors(t, j);
+          occupancy += g;
+          if (g > threshold) {
+            mass += g;
+            sum += g * frames.row(t).transpose();
+            ++kept_pairs;
+          }
+        }
+        const Eigen::VectorXd mean = sum / mass;
+        Eigen::MatrixXd covariance = Eigen::MatrixXd::Zero(d, d);
+        for (Eigen::Index t = 0; t < t_total; ++t)
+          if (posteriors(t, j) > threshold) {
+            const Eigen::VectorXd z = frames.row(t).transpose() - mean;
+            covariance += posteriors(t, j) * z * z.transpose();
+          }
+        covariance /= mass;
+        CHECK(got.occupancy(j) == Approx(occupancy).epsilon(1e-13));
+        CHECK((got.means.col(j) - mean).cwiseAbs().maxCoeff() <= 1e-12 * (1.0 + mean.cwiseAbs().maxCoeff()));
+        CHECK((got.covariances[std::size_t(j)] - covariance).cwiseAbs().maxCoeff() <= 1e-12 * covariance.cwiseAbs().maxCoeff());
+      }
+      CHECK(got.kept_pairs == kept_pairs);
+    }
+  }
+}
+
 TEST_CASE("duplicated and constant dimensions train without NaN", "[hmm][baum_welch]") {
   std::mt19937_64 rng(24);
   const GmmHmm truth = test::random_model(3, 1, 2, CovarianceType::full, rng, 3.0);
