@@ -243,6 +243,11 @@ struct HmmiCache {
   // log_joint(t, k) = log c_k + log N([a_t; v̂_t]; μ_k, U_k)
   //   = base − (P^va_k x_t)ᵀ v̂_t + [v̂_i v̂_j (i ≤ j), v̂] · e_weights_k: one T × (packed + kv) × K product.
   void log_joint(const Sentence& s, const RowMatrix& visual, RowMatrix& out) const {
+    Eigen::MatrixXd cross_term;
+    log_joint(s, visual, out, cross_term);
+  }
+  // The same with the buffer of Σ_i c_i(t, k) v̂_i(t) (T × K) kept by the caller.
+  void log_joint(const Sentence& s, const RowMatrix& visual, RowMatrix& out, Eigen::MatrixXd& cross_term) const {
     const int kv = visual_dim;
     const Eigen::Index t_count = visual.rows();
     RowMatrix features(t_count, packed() + kv);
@@ -253,7 +258,7 @@ struct HmmiCache {
         for (int j = i; j < kv; ++j) *f++ = v[i] * v[j];
       for (int i = 0; i < kv; ++i) *f++ = v[i];
     }
-    Eigen::MatrixXd cross_term(t_count, components);  // Σ_i c_i(t, k) v̂_i(t), along the frames
+    cross_term.resize(t_count, components);  // Σ_i c_i(t, k) v̂_i(t), along the frames
     const Eigen::MatrixXd v = visual;
     for (int k = 0; k < components; ++k) {
       auto column = cross_term.col(k);
@@ -269,18 +274,19 @@ struct HmmiCache {
   struct Scratch {
     Workspace workspace;
     RowMatrix states, matrices;
+    Eigen::MatrixXd cross_term, gamma_columns;  // log_joint's Σ_i c_i v̂_i; frame_sums' γ by columns
     Eigen::MatrixXd counts;
     Eigen::LLT<Eigen::MatrixXd> llt;
   };
 
   // E-step: component posteriors γ (T×K) of [a; v̂] and log p(a, v̂ | λ).
   double e_step(const Sentence& s, const RowMatrix& visual, RowMatrix& gamma, Scratch& w, const Chain& markov) const {
-    log_joint(s, visual, gamma);
+    log_joint(s, visual, gamma, w.cross_term);
     w.states.resize(visual.rows(), markov.states);
     w.counts.setZero(markov.states, markov.states);  // transition counts: not used here
     ForwardBackwardResult r = forward_backward(markov, mixtures, gamma, w.states, w.counts, w.workspace);
     if (r.underflow) {
-      log_joint(s, visual, gamma);
+      log_joint(s, visual, gamma, w.cross_term);
       r = reference::forward_backward(markov, mixtures, gamma, w.states, w.counts);
     }
     if (!std::isfinite(r.log_likelihood)) fail("synthesize: the joint model gives the sequence zero likelihood");
@@ -293,7 +299,8 @@ struct HmmiCache {
     const int kv = visual_dim;
     w.matrices.noalias() = gamma * m_weights;  // T × (packed + kv): Σ_k γ P^vv_k (packed), Σ_k γ c_k
     // b_t = Σ_k γ c_k − Σ_k γ P^va_k a_t, the second along the frames.
-    const Eigen::MatrixXd g = gamma;
+    Eigen::MatrixXd& g = w.gamma_columns;
+    g = gamma;
     Eigen::MatrixXd b = w.matrices.rightCols(kv);
     for (int k = 0; k < components; ++k)
       for (int i = 0; i < kv; ++i) b.col(i) -= g.col(k).cwiseProduct(projected.col(Eigen::Index(k) * kv + i));
@@ -369,15 +376,15 @@ struct HmmiCache {
     Scratch w;
     HmmiResult result;
     result.visual = std::move(start);
-    RowMatrix gamma;
+    // γ of the current estimate and of the next, swapped: no buffer of an iteration is allocated twice.
+    RowMatrix gamma, next_gamma;
     double last = score(s, result.visual, previous, gamma, w, c);
     result.log_likelihoods.push_back(last);
     for (int it = 1; it <= options.max_iterations; ++it) {
       RowMatrix next = trajectory ? trajectory_step(gamma, s.projected, w, previous) : m_step(gamma, s.projected, w);
-      RowMatrix next_gamma;
       const double current = score(s, next, previous, next_gamma, w, c);
       result.visual = std::move(next);
-      gamma = std::move(next_gamma);
+      gamma.swap(next_gamma);
       result.log_likelihoods.push_back(current);
       result.iterations = it;
       // A decrease is never convergence (EM must not lower log p(a, v̂ | λ)); it is counted.
