@@ -28,7 +28,7 @@ struct TrainOptions {
   CorpusOptions corpus;
   FrontEndOptions front_end;
   pipeline::AvModelOptions model;
-  std::string method = "hmmi", covariance = "full", context = "on", normalize = "none", out;
+  std::string method = "hmmi", covariance = "full", context = "on", normalize = "none", precision = "double", out;
   int iterations = 100;
   double tolerance = 1e-4;
   RegularizationOptions regularization;
@@ -47,6 +47,7 @@ void run_train(const TrainOptions& o, const Output& output) {
   m.mapper.training.max_iterations = o.iterations;
   m.mapper.training.tolerance = o.tolerance;
   m.mapper.training.threads = o.corpus.threads;
+  m.mapper.training.precision = kernels::parse_precision(o.precision, who);
   m.mapper.training.regularization = m.mapper.initialization.regularization = o.regularization.resolve(who);
   // Under mpirun: the features of each rank's share of the utterances, then Baum-Welch over shared blocks.
   pipeline::Processes& processes = pipeline::Processes::world();
@@ -333,6 +334,8 @@ void add_av_commands(CLI::App& app, const Output& output) {
   train->add_option("--cov", t->covariance, "full | diag");
   train->add_option("--iterations", t->iterations, "Baum-Welch iteration cap");
   train->add_option("--tol", t->tolerance, "Relative log-likelihood change that counts as converged");
+  train->add_option("--precision", t->precision,
+                    "Training's natural-form densities in double | single (float GEMM; statistics in double; synthesis stays double)");
   add_regularization_options(train, t->regularization);
   train->add_option("--normalize", t->normalize,
                     "none | speaker (audio and visual per speaker) | utterance (audio per utterance, visual per speaker)");

@@ -82,6 +82,7 @@ struct FitOptions {
   RegularizationOptions regularization;  // --variance-floor is its floor
   double diagonal_prior = 0.0;
   double posterior_threshold = 1e-10;
+  std::string precision = "double";
   std::string out;
 };
 
@@ -112,6 +113,7 @@ void run_fit(const FitOptions& o, const Output& output) {
   options.tolerance = o.tolerance;
   options.threads = o.data.threads;
   options.density = hmm::parse_density_form(o.data.density, "fit");
+  options.precision = kernels::parse_precision(o.precision, "fit");
   options.regularization = regularization;
   options.posterior_threshold = o.posterior_threshold;
   // Under mpirun every rank holds the data and trains on its share of the statistics blocks.
@@ -269,6 +271,8 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   add_regularization_options(fit, fit_options->regularization, "--variance-floor");
   fit->add_option("--diagonal-prior", fit_options->diagonal_prior, "Added to every covariance diagonal (hmmlearn min_covar)");
   fit->add_option("--posterior-threshold", fit_options->posterior_threshold, "Skip statistics where γ ≤ this (0: dense)");
+  fit->add_option("--precision", fit_options->precision,
+                  "Natural-form densities in double | single (float GEMM; statistics in double; results/engine/precision.md)");
   fit->add_option("-o,--output", fit_options->out, "Model file to write (.npz)")->required();
   fit->callback([fit_options, &output] { run_fit(*fit_options, output); });
 

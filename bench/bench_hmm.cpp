@@ -25,6 +25,21 @@ void baum_welch_iteration(benchmark::State& state) {
   bench::time_iteration(state, bench::training_setup(kSequences, kLength, d, n, m), threads);
 }
 
+// The same iteration with the natural form in single precision (statistics in double).
+void baum_welch_iteration_single(benchmark::State& state) {
+  const int d = int(state.range(0)), n = int(state.range(1)), m = int(state.range(2)), threads = int(state.range(3));
+  bench::time_iteration(state, bench::training_setup(kSequences, kLength, d, n, m), threads, kernels::Precision::single_precision);
+}
+
+void baum_welch_single_sizes(benchmark::internal::Benchmark* b) {
+  for (int threads : {1, 2}) {
+    b->Args({14, 48, 8, threads});
+    b->Args({40, 48, 8, threads});
+    b->Args({154, 48, 1, threads});
+  }
+  b->ArgNames({"d", "N", "M", "threads"})->Unit(benchmark::kMillisecond)->UseRealTime();
+}
+
 void baum_welch_sizes(benchmark::internal::Benchmark* b) {
   for (int threads : {1, 2}) {
     for (int d : {14, 40})
@@ -63,6 +78,7 @@ void forward_backward_frames(benchmark::State& state) {
 
 BENCHMARK(forward_backward_frames)->ArgName("N")->Arg(5)->Arg(24)->Arg(48)->Arg(64)->Unit(benchmark::kMillisecond);
 BENCHMARK(baum_welch_iteration)->Apply(baum_welch_sizes);
+BENCHMARK(baum_welch_iteration_single)->Apply(baum_welch_single_sizes);
 
 int main(int argc, char** argv) {
   avmap::bench::register_gemm_benchmarks(2);

@@ -29,9 +29,10 @@ const TrainingSetup& training_setup(int sequences, int length, int d, int n, int
   return *slot;
 }
 
-void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads) {
+void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads, kernels::Precision precision) {
   hmm::TrainingOptions options;
   options.threads = threads;
+  options.precision = precision;
   hmm::GmmHmm model = s.start;
   hmm::BaumWelch trainer(model, s.data, options);
   trainer.iterate();
@@ -59,7 +60,7 @@ void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads
   state.counters["s_forward_backward"] = phases.forward_backward / count;
   state.counters["s_statistics"] = phases.statistics / count;
   state.counters["s_maximization"] = phases.maximization / count;
-  state.SetLabel(std::string(hmm::to_string(last.density)));
+  state.SetLabel(std::string(hmm::to_string(last.density)) + (precision == kernels::Precision::single_precision ? "/single" : ""));
 }
 
 }  // namespace avmap::bench

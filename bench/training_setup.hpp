@@ -24,7 +24,8 @@ const TrainingSetup& training_setup(int sequences, int length, int d, int n, int
 // 3·T·N·M·d² (SPEC §5) as GFLOPS and of_gemm, frames_per_second,
 // statistics_fraction, and the seconds of each phase (s_densities,
 // s_forward_backward, s_statistics, s_maximization); the label is the
-// density form.
-void time_iteration(benchmark::State& state, const TrainingSetup& setup, int threads);
+// density form, with "/single" for single precision.
+void time_iteration(benchmark::State& state, const TrainingSetup& setup, int threads,
+                    kernels::Precision precision = kernels::Precision::double_precision);
 
 }  // namespace avmap::bench

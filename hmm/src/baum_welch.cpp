@@ -790,7 +790,7 @@ IterationRecord BaumWelch::iterate() {
     // wave): phase 1, the log-joints of its frames; phase 2, forward-backward per sequence and per block the
     // sums in sequence order; phase 3, per-block component statistics. Each block's result is the same
     // whatever the waves: tasks are counted from block starts, sequences and blocks are independent.
-    const Emissions emissions(model, st.lower, st.options.density);
+    const Emissions emissions(model, st.lower, st.options.density, st.options.precision);
     const Chain chain = make_chain(model);
     record.density = emissions.form();
     std::vector<double>& mine = st.mine;

@@ -32,14 +32,14 @@ Emissions::Emissions(const GmmHmm& model, DensityForm form, std::string_view who
       lower.emplace_back(kernels::cholesky(model.covariances[k], fmt::format("{}: covariance of component {}", who, k)).matrixL());
     }
   }
-  build(model, lower, form);
+  build(model, lower, form, kernels::Precision::double_precision);
 }
 
-Emissions::Emissions(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form) {
-  build(model, lower, form);
+Emissions::Emissions(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form, kernels::Precision precision) {
+  build(model, lower, form, precision);
 }
 
-void Emissions::build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form) {
+void Emissions::build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form, kernels::Precision precision) {
   dim_ = model.dim;
   log_weights_.resize(model.components());
   for (int j = 0; j < model.states; ++j)
@@ -51,7 +51,7 @@ void Emissions::build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lowe
   }
   const bool natural_pays = model.components() >= kNaturalFormMinComponents;
   if (form == DensityForm::natural || (form == DensityForm::automatic && natural_pays)) {
-    kernels::NaturalGaussians natural(model.means, lower);
+    kernels::NaturalGaussians natural(model.means, lower, precision);
     if (form == DensityForm::natural || natural.max_precision_trace() <= kNaturalFormMaxPrecisionTrace) {
       cache_.emplace<kernels::NaturalGaussians>(std::move(natural));
       form_ = DensityForm::natural;
@@ -73,7 +73,7 @@ void Emissions::build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lowe
         return std::pair{means, factors};
       };
       const auto [good_means, good_factors] = subset(good);
-      kernels::NaturalGaussians well_scaled(good_means, good_factors);
+      kernels::NaturalGaussians well_scaled(good_means, good_factors, precision);
       // The subset's own change of variables: checked again.
       if (well_scaled.max_precision_trace() <= kNaturalFormMaxPrecisionTrace) {
         const auto [bad_means, bad_factors] = subset(bad);

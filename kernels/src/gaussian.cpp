@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <type_traits>
 
 namespace avmap::kernels {
 namespace {
@@ -122,7 +123,18 @@ void CholeskyGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out
 }
 
 // ---------------------------------------------------------------------------
-NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower) {
+std::string_view to_string(Precision precision) noexcept {
+  return precision == Precision::single_precision ? "single" : "double";
+}
+
+Precision parse_precision(std::string_view text, std::string_view who) {
+  if (text == "double") return Precision::double_precision;
+  if (text == "single") return Precision::single_precision;
+  fail("{}: unknown precision '{}' (expected double or single)", who, text);
+}
+
+NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower, Precision precision)
+    : precision_(precision) {
   check_factors("NaturalGaussians", means, lower);
   dim_ = static_cast<int>(means.rows());
   count_ = static_cast<int>(means.cols());
@@ -166,40 +178,64 @@ NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const
     chunk_features_ = std::max(chunk_features_, chunk.features);
     chunks_.push_back(chunk);
   }
+  if (precision_ == Precision::single_precision) weights_single_ = weights_.cast<float>();
 }
 
 void NaturalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
   check_shapes("NaturalGaussians::log_densities", frames, out, dim_, count_);
+  if (precision_ == Precision::single_precision) evaluate<float>(frames, out, workspace);
+  else evaluate<double>(frames, out, workspace);
+}
+
+// Scalar: the features' and GEMM's arithmetic (float: into a float block, converted to double at the end).
+template <class Scalar>
+void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+  using Rows = Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>, Eigen::Aligned16>;
+  constexpr bool single = std::is_same_v<Scalar, float>;
+  const auto& weights = [this]() -> const auto& {
+    if constexpr (single) return weights_single_;
+    else return weights_;
+  }();
   const Eigen::Index d = dim_;
   const Eigen::Index t_total = frames.rows();
   const Eigen::Index block = kNaturalFrameBlock;
   double* scaled_memory = workspace.reserve(std::size_t(block * d), 0);
-  double* feature_memory = workspace.reserve(std::size_t(block * chunk_features_), 1);
+  // Float buffers live in double slots (half the doubles hold them).
+  Scalar* feature_memory = reinterpret_cast<Scalar*>(workspace.reserve(std::size_t(block * chunk_features_), 1));
+  Scalar* result_memory = single ? reinterpret_cast<Scalar*>(workspace.reserve(std::size_t(block * count_), 2)) : nullptr;
   for (Eigen::Index t0 = 0; t0 < t_total; t0 += block) {
     const Eigen::Index rows = std::min(block, t_total - t0);
     RowMap scaled(scaled_memory, rows, d);
     scale_block(frames, t0, rows, center_, inverse_scale_, scaled);
-    auto result = out.middleRows(t0, rows);
-    // φ(x') = [1, x', x'_i x'_j for i ≤ j] in the order of weights_, built a
-    // chunk of rows i at a time so that the chunk stays in cache for its GEMM.
-    for (std::size_t c = 0; c < chunks_.size(); ++c) {
-      const FeatureChunk& chunk = chunks_[c];
-      RowMap phi(feature_memory, rows, chunk.features);
-      for (Eigen::Index t = 0; t < rows; ++t) {
-        const double* x = scaled_memory + t * d;
-        double* p = feature_memory + t * chunk.features;
-        if (c == 0) {
-          *p++ = 1.0;
-          p = std::copy(x, x + d, p);
+    const auto accumulate = [&](auto&& result) {
+      // φ(x') = [1, x', x'_i x'_j for i ≤ j] in the order of weights_, built a
+      // chunk of rows i at a time so that the chunk stays in cache for its GEMM.
+      for (std::size_t c = 0; c < chunks_.size(); ++c) {
+        const FeatureChunk& chunk = chunks_[c];
+        Rows phi(feature_memory, rows, chunk.features);
+        for (Eigen::Index t = 0; t < rows; ++t) {
+          const double* x = scaled_memory + t * d;
+          Scalar* p = feature_memory + t * chunk.features;
+          if (c == 0) {
+            *p++ = Scalar(1);
+            for (Eigen::Index i = 0; i < d; ++i) *p++ = Scalar(x[i]);
+          }
+          for (Eigen::Index i = chunk.first_row; i < chunk.last_row; ++i) {
+            const double xi = x[i];
+            for (Eigen::Index j = i; j < d; ++j) *p++ = Scalar(xi * x[j]);
+          }
         }
-        for (Eigen::Index i = chunk.first_row; i < chunk.last_row; ++i) {
-          const double xi = x[i];
-          for (Eigen::Index j = i; j < d; ++j) *p++ = xi * x[j];
-        }
+        const auto w = weights.middleRows(chunk.offset, chunk.features);
+        if (c == 0) result.noalias() = phi * w;
+        else result.noalias() += phi * w;
       }
-      const auto w = weights_.middleRows(chunk.offset, chunk.features);
-      if (c == 0) result.noalias() = phi * w;
-      else result.noalias() += phi * w;
+    };
+    if constexpr (single) {
+      Rows result(result_memory, rows, count_);
+      accumulate(result);
+      out.middleRows(t0, rows) = result.template cast<double>();
+    } else {
+      accumulate(out.middleRows(t0, rows));
     }
   }
 }

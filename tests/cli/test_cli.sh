@@ -49,6 +49,7 @@ expect_error "NaN in data" "nan.csv: sequence 0, frame 1, dimension 1 is nan" ou
 printf 'not a model' > junk.npz
 expect_error "corrupt model" "junk.npz: " out.npz "$avmap" hmm score --model junk.npz --data frames.csv
 expect_error "unknown covariance" "unknown covariance type 'bogus'" out.npz "$avmap" hmm fit --data frames.csv --states 2 --cov bogus -o out.npz
+expect_error "unknown precision" "unknown precision 'half' (expected double or single)" out.npz "$avmap" hmm fit --data frames.csv --states 2 --precision half -o out.npz
 printf '1,2,3\n' > three.csv
 expect_error "dimension mismatch" "data have 3 dimensions, the model 2" out.npz "$avmap" hmm score --model model.npz --data three.csv
 

@@ -64,6 +64,28 @@ TEST_CASE("Cholesky and natural-parameter forms equal the direct log-density", "
   }
 }
 
+TEST_CASE("the natural form in single precision stays within float rounding of the direct log-density", "[kernels][gaussian]") {
+  std::mt19937_64 rng(5);
+  Workspace w;
+  for (int d : {3, 14, 40}) {
+    for (int k : {5, 24}) {
+      INFO("d = " << d << ", K = " << k);
+      const Case c = make_case(d, k, 300, 10.0, rng);
+      RowMatrix exact(300, k), single(300, k);
+      NaturalGaussians(c.means, c.lower).log_densities(c.frames, exact, w);
+      const NaturalGaussians fast(c.means, c.lower, Precision::single_precision);
+      CHECK(fast.precision() == Precision::single_precision);
+      fast.log_densities(c.frames, single, w);
+      const double error = max_relative_error(single, c);
+      CHECK(error < 1e-4);
+      CHECK(error > 1e-12);  // the float path is the one that ran
+      CHECK(max_relative_error(exact, c) < 1e-9);
+    }
+  }
+  CHECK(parse_precision("single", "test") == Precision::single_precision);
+  CHECK_THROWS_WITH(parse_precision("half", "test"), Catch::Contains("unknown precision 'half'"));
+}
+
 TEST_CASE("diagonal Gaussians equal the full form with a diagonal covariance", "[kernels][gaussian]") {
   std::mt19937_64 rng(5);
   Workspace w;

@@ -37,6 +37,10 @@ struct TrainingOptions {
   double tolerance = 1e-4;
   int threads = 0;  // 0: all cores
   DensityForm density = DensityForm::automatic;
+  // The natural-form densities' arithmetic (single: float features and GEMM,
+  // statistics still accumulated in double; see results/engine/precision.md
+  // for what it changes).
+  kernels::Precision precision = kernels::Precision::double_precision;
   kernels::CovarianceRegularization regularization;
   // Frames whose posterior for a component is at most this (of the frame's
   // unit mass) are left out of that component's mean and covariance

@@ -38,7 +38,10 @@ class Emissions {
                      std::string_view who = "Emissions");
   // With the Cholesky factors of the full covariances already at hand
   // (ignored for diagonal models).
-  Emissions(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form);
+  // `precision`: the arithmetic of the natural-form components (the Cholesky
+  // and diagonal forms are always double).
+  Emissions(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form,
+            kernels::Precision precision = kernels::Precision::double_precision);
 
   // out(t, k) = log c_k + log N(x_t; μ_k, U_k), out T×K.
   void log_joint(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
@@ -53,7 +56,7 @@ class Emissions {
   int natural_components() const noexcept { return natural_components_; }
 
  private:
-  void build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form);
+  void build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, DensityForm form, kernels::Precision precision);
 
   // The natural form for the well-conditioned components, the Cholesky form for the others.
   struct Mixed {

@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 
 #include <span>
+#include <string_view>
 #include <vector>
 
 namespace avmap::kernels {
@@ -58,14 +59,23 @@ class CholeskyGaussians {
 //   log N(x') = g − ½ x'ᵀ P' x' + x'ᵀ P' μ',  g = −½ (d log 2π + log|U'| + μ'ᵀ P' μ'),
 // evaluated as [1, x', vech(x' x'ᵀ)] · W, one GEMM of T × (1 + d + d(d+1)/2)
 // by (1 + d + d(d+1)/2) × K: half the flops of the Cholesky form.
+// The arithmetic of the natural form's features and GEMM: double, or single
+// (float features, weights and GEMM, about twice the rate; the log-densities
+// are returned in double). The weights are always computed in double.
+enum class Precision { double_precision, single_precision };
+std::string_view to_string(Precision precision) noexcept;
+Precision parse_precision(std::string_view text, std::string_view who);
+
 class NaturalGaussians {
  public:
-  NaturalGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower);
+  NaturalGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower,
+                   Precision precision = Precision::double_precision);
 
   void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
 
   int dim() const noexcept { return dim_; }
   int count() const noexcept { return count_; }
+  Precision precision() const noexcept { return precision_; }
   // max_k trace(P'_k): how far from unit scale the precisions are after the
   // change of variables; large values cost accuracy (cancellation).
   double max_precision_trace() const noexcept { return max_precision_trace_; }
@@ -86,6 +96,10 @@ class NaturalGaussians {
   };
   std::vector<FeatureChunk> chunks_;
   Eigen::Index chunk_features_ = 0;
+  Precision precision_ = Precision::double_precision;
+  Eigen::MatrixXf weights_single_;  // weights_ in float (single precision only)
+  template <class Scalar>
+  void evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
   double max_precision_trace_ = 0.0;
   std::vector<double> precision_traces_;
 };
