@@ -70,7 +70,7 @@ void run_train(const TrainOptions& o, const Output& output) {
   const pipeline::AvModel model = pipeline::train_av_model(train, corpus, data, m, [&](const hmm::IterationRecord& r) {
     if (output.json)
       print_json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", r.relative_change},
-                  {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}});
+                  {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}, {"density", hmm::to_string(r.density)}});
     else if (!output.quiet) {
       elapsed += r.seconds;
       const double eta = elapsed / r.iteration * (m.mapper.training.max_iterations - r.iteration);

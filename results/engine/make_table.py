@@ -58,7 +58,7 @@ def main(kernels_path, hmm_path):
     print("(frame, component) pairs the posterior threshold kept.\n")
     print("| d | N | M | threads | seconds | nominal GFLOPS | of_gemm | 2-thread speed-up | form | stats | densities / fb / stats / M-step (ms) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    rows = [(args(n), n, b) for n, b in hmm.items() if n.startswith("baum_welch_iteration")]
+    rows = [(args(n), n, b) for n, b in hmm.items() if n.startswith("baum_welch_iteration/")]
     rows.sort(key=lambda r: (r[0]["d"], r[0]["N"], r[0]["M"], r[0]["threads"]))
     times = {(a["d"], a["N"], a["M"], a["threads"]): b["real_time"] for a, _, b in rows}
     for a, name, b in rows:
@@ -70,6 +70,65 @@ def main(kernels_path, hmm_path):
         print(f"| {a['d']} | {a['N']} | {a['M']} | {a['threads']} | {b['real_time'] / 1e3:.4f} | {b['GFLOPS']:.1f} | "
               f"{b['of_gemm']:.2f} | {speedup} | {b.get('label', '')} | {100 * b['statistics_fraction']:.1f}% | {phases} |")
 
+    single = [(args(n), b) for n, b in hmm.items() if n.startswith("baum_welch_iteration_single/")]
+    if single:
+        print("\n## The same iteration with single-precision natural-form densities\n")
+        print("`TrainingOptions::precision` / `--precision single`: the natural form's features, weights and GEMM in")
+        print("float, log-densities returned and statistics accumulated in double. Speed-up over the double row")
+        print("above of the same run; what it changes: `precision.md`.\n")
+        print("| d | N | M | threads | seconds | nominal of_gemm | speed-up over double | densities (ms) |")
+        print("|---|---|---|---|---|---|---|---|")
+        single.sort(key=lambda r: (r[0]["d"], r[0]["N"], r[0]["M"], r[0]["threads"]))
+        for a, b in single:
+            exact = times.get((a["d"], a["N"], a["M"], a["threads"]))
+            speedup = f"{exact / b['real_time']:.2f}×" if exact else ""
+            print(f"| {a['d']} | {a['N']} | {a['M']} | {a['threads']} | {b['real_time'] / 1e3:.4f} | {b['of_gemm']:.2f} | {speedup} | "
+                  f"{1e3 * b['s_densities']:.1f} |")
+
+    # The targets of issue 13 that these benchmarks check.
+    comb = next((b for a, _, b in rows if (a["d"], a["N"], a["M"], a["threads"]) == (154, 48, 1, 2)), None)
+    small = next((b for a, _, b in rows if (a["d"], a["N"], a["M"], a["threads"]) == (14, 48, 8, 1)), None)
+    print("\n## Targets\n")
+    print("| target | measured here |")
+    print("|---|---|")
+    if comb:
+        print(f"| COMB-48 (d = 154, N = 48, M = 1) on 2 threads: ≤ 0.5 s, nominal of_gemm ≥ 2.5 | {comb['real_time'] / 1e3:.3f} s, "
+              f"of_gemm {comb['of_gemm']:.2f} |")
+    natural = [(args(n), b) for n, b in kernels.items() if n.startswith("log_density_natural/d:154/")]
+    if natural:
+        cells = ", ".join(f"K = {a['K']}: {b['of_gemm']:.2f}" for a, b in sorted(natural, key=lambda r: r[0]["K"]) if a["K"] >= 24)
+        print(f"| natural-form density kernel at d = 154, K ≥ 24: ≥ 0.9 of GEMM (1 thread) | {cells} |")
+    if small:
+        total = sum(small[k] for k in ("s_densities", "s_forward_backward", "s_statistics", "s_maximization"))
+        print(f"| d = 14, N = 48, M = 8, 1 thread: statistics ≤ 1/3 of the iteration | {1e3 * small['s_statistics']:.1f} of "
+              f"{1e3 * total:.1f} ms = {small['s_statistics'] / total:.2f} |")
+
+
+def precision_table(path):
+    with open(path) as f:
+        runs = json.load(f)
+    print("# Single against double precision densities\n")
+    print("Regenerate with `results/engine/run.sh` (`bench/precision_deviation`: the Table II data size,")
+    print("240 × 180 frames sampled from a random model, 10 Baum-Welch iterations from the same k-means")
+    print("start in each precision, 2 threads). Relative log-likelihood difference |L_single − L_double| / |L_double|")
+    print("per iteration (the largest over the 10); parameters after the 10th: the largest mean difference in")
+    print("units of the component's largest standard deviation, and the largest covariance difference")
+    print("relative to the component covariance's largest entry. The effect on a mapper's test CC on the")
+    print("shared corpus: `precision_cc.md`.\n")
+    print("| d | N | M | form | max relative log-likelihood difference | mean difference (sd) | covariance difference |")
+    print("|---|---|---|---|---|---|---|")
+    for r in runs:
+        print(f"| {r['d']} | {r['N']} | {r['M']} | {r['density']} | {r['max_relative_log_likelihood']:.2e} | "
+              f"{r['max_mean_deviation_in_sd']:.2e} | {r['max_relative_covariance_deviation']:.2e} |")
+    print("\nPer iteration:\n")
+    print("| d | N | M | " + " | ".join(str(i + 1) for i in range(len(runs[0]["iterations"]))) + " |")
+    print("|---|---|---|" + "---|" * len(runs[0]["iterations"]))
+    for r in runs:
+        print(f"| {r['d']} | {r['N']} | {r['M']} | " + " | ".join(f"{i['relative']:.1e}" for i in r["iterations"]) + " |")
+
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2])
+    if sys.argv[1] == "--precision":
+        precision_table(sys.argv[2])
+    else:
+        main(sys.argv[1], sys.argv[2])

@@ -10,7 +10,9 @@ out=$(mktemp -d)
 common=(--benchmark_format=json --benchmark_repetitions="$reps" --benchmark_report_aggregates_only=true)
 "$build/bench/bench_kernels" "${common[@]}" --benchmark_min_time=0.2 > "$out/kernels.json"
 "$build/bench/bench_hmm" "${common[@]}" --benchmark_min_time=0.5 > "$out/hmm.json"
-cp "$out/kernels.json" "$out/hmm.json" "$here/"
+"$build/bench/precision_deviation" 10 > "$out/precision.json"
+cp "$out/kernels.json" "$out/hmm.json" "$out/precision.json" "$here/"
+python3 "$here/make_table.py" --precision "$here/precision.json" > "$here/precision.md"
 python3 "$here/make_table.py" "$here/kernels.json" "$here/hmm.json" > "$here/README.md.new"
 mv "$here/README.md.new" "$here/README.md"
 echo "wrote $here/README.md"
