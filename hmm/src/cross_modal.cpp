@@ -245,7 +245,7 @@ RowMatrix CrossModalHmm::synthesize(ConstRowMatrixRef audio_frames, SynthesisRep
 
 RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixRef audio_frames, SynthesisReport* report) const {
   check_audio(*this, audio_frames, "synthesize");
-  const Decoded d = decode_one(*cache.audio, cache.audio_chain, cache.audio_mixtures, audio_frames);
+  const Decoded d = decode_one(*cache.audio, cache.audio_chain, cache.audio_mixtures, audio_frames, cache.workspaces.local());
   if (method == MappingMethod::rhmm) return smooth_trajectory(visual, detail::path_components(d.path, cache.audio_mixtures));
   HmmiResult refined;
   if (is_trajectory(method)) {
@@ -253,8 +253,7 @@ RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixR
     const std::vector<int> components = detail::path_components(d.path, cache.audio_mixtures);
     if (method == MappingMethod::lms_mlpg) return h.component_trajectory(h.projected(audio_frames), components);
     // hmmi-mlpg: the sentence's P^va a_t serves both the start and the EM.
-    Workspace w;
-    const HmmiCache::Sentence s = h.sentence(audio_frames, d.log_joint, w);
+    const HmmiCache::Sentence s = h.sentence(audio_frames, d.log_joint, cache.workspaces.local());
     refined = h.refine(s, h.component_trajectory(s.projected, components), hmmi);
   } else {
     const std::vector<int> states(d.path.states.begin(), d.path.states.end());

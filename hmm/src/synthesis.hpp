@@ -18,6 +18,8 @@
 #include <numbers>
 #include <optional>
 
+#include <tbb/enumerable_thread_specific.h>
+
 namespace avmap::hmm {
 namespace detail {
 
@@ -33,9 +35,8 @@ struct Decoded {
   ViterbiPath path;
 };
 
-inline Decoded decode_one(const Emissions& emissions, const Chain& chain, int mixtures, ConstRowMatrixRef frames) {
+inline Decoded decode_one(const Emissions& emissions, const Chain& chain, int mixtures, ConstRowMatrixRef frames, Workspace& w) {
   Decoded d;
-  Workspace w;
   d.log_joint.resize(frames.rows(), emissions.components());
   emissions.log_joint(frames, d.log_joint, w);
   d.path = viterbi(chain, mixtures, d.log_joint, w);
@@ -122,16 +123,18 @@ struct LmsRegression {
     const Eigen::Index kv = offsets.rows();
     const int m = mixtures;
     RowMatrix out(audio.rows(), kv);
-    Eigen::VectorXd weights(m);
+    Eigen::VectorXd weights(m), v(kv), a(audio.cols());  // no allocation per frame
     for (Eigen::Index t = 0; t < audio.rows(); ++t) {
       const int j = states[std::size_t(t)];
       const double top = audio_log_joint.row(t).segment(j * m, m).maxCoeff();
       for (int c = 0; c < m; ++c) weights(c) = std::exp(audio_log_joint(t, j * m + c) - top);
       weights /= weights.sum();
-      Eigen::VectorXd v = Eigen::VectorXd::Zero(kv);
+      a = audio.row(t).transpose();
+      v.setZero();
       for (int c = 0; c < m; ++c) {
         const int k = j * m + c;
-        v += weights(c) * (offsets.col(k) + regression[std::size_t(k)] * audio.row(t).transpose());
+        v += weights(c) * offsets.col(k);
+        v.noalias() += weights(c) * (regression[std::size_t(k)] * a);
       }
       out.row(t) = v.transpose();
     }
@@ -430,6 +433,9 @@ struct SynthesisCache {
   int audio_mixtures = 1;
   std::optional<detail::LmsRegression> lms;
   std::optional<detail::HmmiCache> hmmi;
+  // Scratch of the sentences synthesised with this cache, one per thread (kept between sentences: the
+  // densities' buffers are not allocated and zeroed for each).
+  mutable tbb::enumerable_thread_specific<Workspace> workspaces;
 
   explicit SynthesisCache(const CrossModalHmm& m) {
     if (m.audio.dim == m.audio_dim && m.audio.states > 0) {
