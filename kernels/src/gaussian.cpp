@@ -200,9 +200,14 @@ void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Work
   const Eigen::Index t_total = frames.rows();
   const Eigen::Index block = kNaturalFrameBlock;
   double* scaled_memory = workspace.reserve(std::size_t(block * d), 0);
-  // Float buffers live in double slots (half the doubles hold them).
-  Scalar* feature_memory = reinterpret_cast<Scalar*>(workspace.reserve(std::size_t(block * chunk_features_), 1));
-  Scalar* result_memory = single ? reinterpret_cast<Scalar*>(workspace.reserve(std::size_t(block * count_), 2)) : nullptr;
+  Scalar* feature_memory = nullptr;
+  Scalar* result_memory = nullptr;  // single: the float block of results, converted into `out`
+  if constexpr (single) {
+    feature_memory = workspace.reserve_single(std::size_t(block * chunk_features_), 0);
+    result_memory = workspace.reserve_single(std::size_t(block * count_), 1);
+  } else {
+    feature_memory = workspace.reserve(std::size_t(block * chunk_features_), 1);
+  }
   for (Eigen::Index t0 = 0; t0 < t_total; t0 += block) {
     const Eigen::Index rows = std::min(block, t_total - t0);
     RowMap scaled(scaled_memory, rows, d);

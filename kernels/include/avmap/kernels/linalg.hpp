@@ -49,12 +49,20 @@ inline RowMatrix multiply_rows(const Eigen::Ref<const RowMatrix>& a, const Eigen
 // Caller-owned scratch memory (one per thread): a fixed set of slots, each
 // growing only, so that a kernel called in a loop allocates on its first call
 // at most. Slots 0–1 belong to the Gaussian kernels, 2–7 to forward-backward,
-// 8–10 to their callers, 11 to hmm::Emissions (mixed density forms).
+// 8–10 to their callers, 11 to hmm::Emissions (mixed density forms); the two
+// single-precision slots to the natural form in single precision.
 class Workspace {
  public:
   static constexpr std::size_t kSlots = 12;
   double* reserve(std::size_t count, std::size_t slot = 0) {
     auto& buffer = slots_.at(slot);
+    if (buffer.size() < count) buffer.resize(count);
+    return buffer.data();
+  }
+  // Single-precision slots (0: features, 1: results).
+  static constexpr std::size_t kSingleSlots = 2;
+  float* reserve_single(std::size_t count, std::size_t slot = 0) {
+    auto& buffer = single_slots_.at(slot);
     if (buffer.size() < count) buffer.resize(count);
     return buffer.data();
   }
@@ -66,6 +74,7 @@ class Workspace {
 
  private:
   std::array<std::vector<double, Eigen::aligned_allocator<double>>, kSlots> slots_;
+  std::array<std::vector<float, Eigen::aligned_allocator<float>>, kSingleSlots> single_slots_;
   std::vector<Eigen::Index> indices_;
 };
 
