@@ -274,9 +274,9 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
     // time (written always, counted when kept: no branch on the posterior).
     const auto posteriors = task.posteriors.block(t0 + p0, k0, rows, ks);
     occupancy += posteriors.colwise().sum().transpose().array();
+    const Eigen::Index stride = task.posteriors.cols();
     for (Eigen::Index j = 0; j < ks; ++j) {
       const double* g = posteriors.data() + j;
-      const Eigen::Index stride = task.posteriors.cols();
       Eigen::Index* at = index + j * panel;
       double* kept_weight = weight + j * panel;
       Eigen::Index c = 0;
@@ -296,9 +296,6 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
       const double* g = weight + j * panel;
       auto sum = moments.row(j);
       Eigen::Index i = 0;
-      for (; i + 8 <= n; i += 8)
-        sum += g[i] * row(at[i]) + g[i + 1] * row(at[i + 1]) + g[i + 2] * row(at[i + 2]) + g[i + 3] * row(at[i + 3]) +
-               g[i + 4] * row(at[i + 4]) + g[i + 5] * row(at[i + 5]) + g[i + 6] * row(at[i + 6]) + g[i + 7] * row(at[i + 7]);
       for (; i + 4 <= n; i += 4)
         sum += g[i] * row(at[i]) + g[i + 1] * row(at[i + 1]) + g[i + 2] * row(at[i + 2]) + g[i + 3] * row(at[i + 3]);
       for (; i < n; ++i) sum += g[i] * row(at[i]);
