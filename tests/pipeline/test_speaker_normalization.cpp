@@ -151,7 +151,7 @@ TEST_CASE("pooled normalised training keeps each speaker's statistics, and the f
     // Files whose statistics do not fit are refused, naming the file.
     const auto broken = test::temp_dir(fmt::format("normalised_bundle_{}", ::getpid())) / "broken.npz";
     AvModel wrong = m;
-    wrong.speakers[1].audio.mean.resize(3);
+    wrong.speakers[1].audio.mean = m.speakers[1].audio.mean.head(3).eval();  // finite values, only the size is wrong
     wrong.speakers[1].audio.scale.setOnes(3);
     save_av_model(broken, wrong);
     CHECK_THROWS_WITH(load_av_model(broken), Catch::Contains("broken.npz") && Catch::Contains("speaker B's statistics are over 3 audio"));
