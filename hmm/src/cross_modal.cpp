@@ -180,7 +180,7 @@ RowMatrix conditional_mean(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef
 RowMatrix hmmi_m_step(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, const RowMatrix& posteriors) {
   const HmmiCache cache(joint, audio_dim);
   HmmiCache::Scratch w;
-  return cache.m_step(posteriors, cache.projected(audio), w);
+  return cache.m_step(posteriors, cache.cross_only(audio), w);
 }
 
 HmmiResult hmmi_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start,
@@ -203,7 +203,7 @@ RowMatrix mlpg_trajectory(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef 
   if (posteriors.rows() != audio.rows() || posteriors.cols() != joint.components())
     fail("mlpg_trajectory: posteriors are {}×{}, expected {}×{}", posteriors.rows(), posteriors.cols(), audio.rows(), joint.components());
   HmmiCache::Scratch w;
-  return cache.trajectory_step(posteriors, cache.projected(audio), w, nullptr);
+  return cache.trajectory_step(posteriors, cache.cross_only(audio), w, nullptr);
 }
 
 HmmiResult mlpg_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start, const HmmiOptions& options) {
@@ -251,10 +251,10 @@ RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixR
   if (is_trajectory(method)) {
     const detail::HmmiCache& h = *cache.hmmi;
     const std::vector<int> components = detail::path_components(d.path, cache.audio_mixtures);
-    if (method == MappingMethod::lms_mlpg) return h.component_trajectory(h.projected(audio_frames), components);
-    // hmmi-mlpg: the sentence's P^va a_t serves both the start and the EM.
+    if (method == MappingMethod::lms_mlpg) return h.component_trajectory(h.cross_only(audio_frames), components);
+    // hmmi-mlpg: the sentence's c_tk serve both the start and the EM.
     const HmmiCache::Sentence s = h.sentence(audio_frames, d.log_joint, cache.workspaces.local());
-    refined = h.refine(s, h.component_trajectory(s.projected, components), hmmi);
+    refined = h.refine(s, h.component_trajectory(s, components), hmmi);
   } else {
     const std::vector<int> states(d.path.states.begin(), d.path.states.end());
     RowMatrix estimate = cache.lms->conditional_mean(audio_frames, states, d.log_joint);

@@ -101,6 +101,7 @@ ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatr
   if (result.underflow) return result;
   const RowMap& emission = recursion.emission;
   const RowMap& alpha = recursion.alpha;
+  const bool counting = transition_counts.size() > 0;  // an empty transition_counts: not wanted
 
   // Backward pass, β̂_t normalised to sum one. next_mass row t holds
   // u_{t+1} = e_{t+1} ∘ β̂_{t+1}, scaled_alpha row t holds α̂_t / z_t, where
@@ -118,10 +119,10 @@ ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatr
     const double z = alpha.row(t).dot(raw);
     const double r = raw.sum();
     if (!(z > 0.0) || !(r > 0.0) || !std::isfinite(z)) return {-kInf, true};
-    scaled_alpha.row(t) = alpha.row(t) / z;
+    if (counting) scaled_alpha.row(t) = alpha.row(t) / z;
     beta.row(t) = raw.transpose() / r;
   }
-  if (t_count > 1)
+  if (counting && t_count > 1)
     transition_counts.array() += chain.transition.array() * (scaled_alpha.transpose() * next_mass).array();
 
   // Posteriors: γ_t(j) ∝ α̂_t(j) β̂_t(j); γ_t(j, m) = γ_t(j) e_t(j, m) / e_t(j).
@@ -236,7 +237,7 @@ ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatr
       for (int j = 0; j < n; ++j) terms[std::size_t(j)] = log_a(i, j) + state_log(t + 1, j) + log_beta(t + 1, j);
       log_beta(t, i) = kernels::reference::log_sum_exp(terms);
     }
-  for (Eigen::Index t = 0; t + 1 < t_count; ++t)
+  for (Eigen::Index t = 0; transition_counts.size() > 0 && t + 1 < t_count; ++t)
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < n; ++j)
         transition_counts(i, j) +=

@@ -88,10 +88,10 @@ struct StreamingSynthesizer::State {
                                         log_joint.copy(from, Eigen::Index(states.size())));
   }
 
-  // lms-mlpg's trajectory over the window [first, frames_in), after the last decided frame; `projected`:
-  // the window's P^va a_t (HmmiCache::projected).
-  RowMatrix mlpg_start(std::span<const std::int32_t> states, const Eigen::MatrixXd& projected) const {
-    return cache->hmmi->component_trajectory(projected, components_of(states), previous ? &*previous : nullptr);
+  // lms-mlpg's trajectory over the window [first, frames_in), after the last decided frame; `window`:
+  // the window's sentence (HmmiCache::cross_only suffices).
+  RowMatrix mlpg_start(std::span<const std::int32_t> states, const detail::HmmiCache::Sentence& window) const {
+    return cache->hmmi->component_trajectory(window, components_of(states), previous ? &*previous : nullptr);
   }
 
   // Decides frames [first, first + count) of the window [first, frames_in).
@@ -111,7 +111,7 @@ struct StreamingSynthesizer::State {
         break;
       }
       case MappingMethod::lms_mlpg:
-        decided = mlpg_start(states, cache->hmmi->projected(audio.view(0, window)));
+        decided = mlpg_start(states, cache->hmmi->cross_only(audio.view(0, window)));
         previous = decided.row(count - 1);
         break;
       case MappingMethod::hmmi:
@@ -122,7 +122,7 @@ struct StreamingSynthesizer::State {
         const Eigen::Index carried = std::min<Eigen::Index>(estimates.rows(), window);
         // The start: the last window's estimates, LMS-HMM's (lms-mlpg's) for the frames new to this one.
         RowMatrix start(window, mapper.visual_dim);
-        if (carried < window && trajectory) start = mlpg_start(states, sentence.projected);
+        if (carried < window && trajectory) start = mlpg_start(states, sentence);
         if (carried < window && !trajectory)
           start.bottomRows(window - carried) = lms_estimates(carried, std::span(states).subspan(std::size_t(carried)));
         if (carried > 0) start.topRows(carried) = estimates.topRows(carried);

@@ -17,6 +17,7 @@
 #include <cmath>
 #include <numbers>
 #include <optional>
+#include <type_traits>
 
 #include <tbb/enumerable_thread_specific.h>
 
@@ -157,7 +158,7 @@ struct HmmiCache {
   bool trajectory = false;
   // The products of an iteration, over the kv(kv+1)/2 distinct entries of the symmetric P^vv_k (packed: i ≤ j):
   Eigen::MatrixXd e_weights;     // (packed + kv) × K: −½ P^vv_ii, −P^vv_ij (i < j); P^vv_k μ^v_k
-  RowMatrix m_weights;           // K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k + P^va_k μ^a_k
+  RowMatrix m_weights;           // K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k
   Eigen::MatrixXd stacked_va;    // D × (K·kv): block k = (P^va_k)ᵀ
   Eigen::RowVectorXd va_means;   // K·kv: block k = (P^va_k μ^a_k)ᵀ
   Eigen::MatrixXd visual_means;  // kv × K
@@ -199,7 +200,7 @@ struct HmmiCache {
           m_weights(k, at) = pvv(i, j);
         }
       e_weights.col(k).tail(kv) = weighted_visual_mean;
-      m_weights.row(k).tail(kv) = (weighted_visual_mean + pva * joint.means.col(k).head(d)).transpose();
+      m_weights.row(k).tail(kv) = weighted_visual_mean.transpose();
       const double aa = log_det(kernels::cholesky(u.topLeftCorner(d, d), fmt::format("HMMI: audio covariance of component {}", k)));
       const double vv = log_det(kernels::cholesky(u.bottomRightCorner(kv, kv), fmt::format("HMMI: visual covariance of component {}", k)));
       base_constant(k) = 0.5 * (aa + vv - log_det(whole)) - 0.5 * kv * std::log(2.0 * std::numbers::pi) - 0.5 * vv -
@@ -207,16 +208,26 @@ struct HmmiCache {
     }
   }
 
+  int packed() const noexcept { return visual_dim * (visual_dim + 1) / 2; }
+
+  // c_tk = P^va_k (a_t − μ^a_k) for every frame and component: T × (K·kv), row-major, so that an
+  // iteration's per-frame sums over the components run along one row (12 KiB at K = 384, kv = 4).
+  RowMatrix cross(ConstRowMatrixRef audio) const {
+    RowMatrix c(audio.rows(), stacked_va.cols());
+    c.noalias() = audio * stacked_va;
+    c.rowwise() -= va_means;
+    return c;
+  }
+
   // The parts of one sentence's log-joints that do not change with v̂ (T×K): expanding
   // yᵀ P^vv y = vᵀP^vv v − 2 vᵀP^vv μ^v + μ^vᵀP^vv μ^v and cᵀ y = cᵀ v − cᵀ μ^v,
-  //   base = [audio marginal's log-joint] + base_constant_k − ½ cᵀ (P^vv_k)⁻¹ c + cᵀ μ^v_k;
-  // `cross` = c = P^va_k (a_t − μ^a_k) (T × K·kv) and `projected` = P^va_k a_t (the M-step's).
-  // `projected` and `cross` are column-major, so that the per-component sums of an iteration run along
-  // the frames.
+  //   base = [audio marginal's log-joint] + base_constant_k − ½ cᵀ (P^vv_k)⁻¹ c + cᵀ μ^v_k,
+  // and the c_tk that the E-step's −c_tkᵀ v̂_t and the M-step's right side take.
   struct Sentence {
-    RowMatrix base;
-    Eigen::MatrixXd projected, cross;
+    RowMatrix base, cross;
   };
+  // A sentence with its c_tk only: what the M-steps and lms-mlpg's trajectory take (no E-step).
+  Sentence cross_only(ConstRowMatrixRef audio) const { return {RowMatrix(), cross(audio)}; }
   // `marginal_log_joint`: log c_k + log N(a_t; μ^a_k, U^aa_k) where the caller has it (LMS-HMM's pass), else empty.
   Sentence sentence(ConstRowMatrixRef audio, RowMatrix marginal_log_joint, Workspace& w) const {
     const int kv = visual_dim;
@@ -225,109 +236,145 @@ struct HmmiCache {
       marginal_log_joint.resize(audio.rows(), components);
       audio_marginal.log_joint(audio, marginal_log_joint, w);
     }
-    s.projected = projected(audio);
-    s.cross = s.projected.rowwise() - va_means;
-    Eigen::MatrixXd extra(audio.rows(), components);  // −½ cᵀ (P^vv)⁻¹ c + cᵀ μ^v + base_constant
-    for (int k = 0; k < components; ++k) {
-      const auto c = s.cross.middleCols(Eigen::Index(k) * kv, kv);
-      const Eigen::Map<const RowMatrix> inverse(inverse_vv.row(k).data(), kv, kv);
-      extra.col(k) = (-0.5 * (c * inverse).cwiseProduct(c).rowwise().sum() + c * visual_means.col(k)).array() + base_constant(k);
-    }
+    s.cross = cross(audio);
     s.base = std::move(marginal_log_joint);
-    s.base += extra;
+    with_visual_dim([&](auto kv) {  // base += −½ cᵀ (P^vv)⁻¹ c + cᵀ μ^v + base_constant, frame by frame
+      for (Eigen::Index t = 0; t < audio.rows(); ++t) add_constant_part(kv, s.cross.row(t).data(), s.base.row(t).data());
+    });
     return s;
   }
 
-  int packed() const noexcept { return visual_dim * (visual_dim + 1) / 2; }
-
-  // P^va_k a_t for every component (T × K·kv, column-major): what an M-step takes as `projected`.
-  Eigen::MatrixXd projected(ConstRowMatrixRef audio) const { return audio * stacked_va; }
-
-  // log_joint(t, k) = log c_k + log N([a_t; v̂_t]; μ_k, U_k)
-  //   = base − (P^va_k x_t)ᵀ v̂_t + [v̂_i v̂_j (i ≤ j), v̂] · e_weights_k: one T × (packed + kv) × K product.
-  void log_joint(const Sentence& s, const RowMatrix& visual, RowMatrix& out) const {
-    Eigen::MatrixXd cross_term;
-    log_joint(s, visual, out, cross_term);
+  // Frame t's part of the log-joints that is linear in v̂_t: out_k = base_tk − c_tkᵀ v̂_t.
+  void linear_part(const Sentence& s, Eigen::Index t, const double* v, double* out) const {
+    with_visual_dim([&](auto kv) { linear_part_of(kv, s.cross.row(t).data(), s.base.row(t).data(), v, out); });
   }
-  // The same with the buffer of Σ_i c_i(t, k) v̂_i(t) (T × K) kept by the caller.
-  void log_joint(const Sentence& s, const RowMatrix& visual, RowMatrix& out, Eigen::MatrixXd& cross_term) const {
+
+  // Calls f with the visual dimension as a compile-time constant where it is a common one (the per-frame
+  // loops over the components then keep their kv sums in registers), else as a run-time value.
+  template <class F>
+  void with_visual_dim(F&& f) const {
+    switch (visual_dim) {
+      case 2: return f(std::integral_constant<int, 2>{});
+      case 3: return f(std::integral_constant<int, 3>{});
+      case 4: return f(std::integral_constant<int, 4>{});
+      case 6: return f(std::integral_constant<int, 6>{});
+      case 8: return f(std::integral_constant<int, 8>{});
+      default: return f(visual_dim);
+    }
+  }
+  template <class Kv>
+  void add_constant_part(Kv kv, const double* c, double* base) const {
+    for (int k = 0; k < components; ++k, c += int(kv)) {
+      const double* inverse = inverse_vv.row(k).data();
+      const double* mean = visual_means.col(k).data();
+      double quadratic = 0.0, linear = 0.0;
+      for (int i = 0; i < int(kv); ++i) {
+        double row = 0.0;
+        for (int j = 0; j < int(kv); ++j) row += inverse[i * int(kv) + j] * c[j];
+        quadratic += row * c[i];
+        linear += c[i] * mean[i];
+      }
+      base[k] += (-0.5 * quadratic + linear) + base_constant(k);
+    }
+  }
+  template <class Kv>
+  void linear_part_of(Kv kv, const double* c, const double* base, const double* v, double* out) const {
+    for (int k = 0; k < components; ++k, c += int(kv)) {
+      double dot = 0.0;
+      for (int i = 0; i < int(kv); ++i) dot += c[i] * v[i];
+      out[k] = base[k] - dot;
+    }
+  }
+  // b_i −= Σ_k g_k c_ki over the K components of a frame (c: K × kv, row-major).
+  template <class Kv>
+  void subtract_weighted_cross(Kv kv, const double* g, const double* c, double* b) const {
+    constexpr int kMax = 16;
+    if (int(kv) > kMax) {  // a large visual part: the sums in memory
+      for (int k = 0; k < components; ++k, c += int(kv))
+        for (int i = 0; i < int(kv); ++i) b[i] -= g[k] * c[i];
+      return;
+    }
+    double sums[kMax] = {};
+    for (int k = 0; k < components; ++k, c += int(kv))
+      for (int i = 0; i < int(kv); ++i) sums[i] += g[k] * c[i];
+    for (int i = 0; i < int(kv); ++i) b[i] -= sums[i];
+  }
+
+  // out += [v̂_i v̂_j (i ≤ j), v̂] · e_weights: the quadratic part, one T × (packed + kv) × K product.
+  void add_quadratic_part(const RowMatrix& visual, RowMatrix& out, RowMatrix& features) const {
     const int kv = visual_dim;
-    const Eigen::Index t_count = visual.rows();
-    RowMatrix features(t_count, packed() + kv);
-    for (Eigen::Index t = 0; t < t_count; ++t) {
+    features.resize(visual.rows(), packed() + kv);
+    for (Eigen::Index t = 0; t < visual.rows(); ++t) {
       const double* v = visual.row(t).data();
       double* f = features.row(t).data();
       for (int i = 0; i < kv; ++i)
         for (int j = i; j < kv; ++j) *f++ = v[i] * v[j];
       for (int i = 0; i < kv; ++i) *f++ = v[i];
     }
-    cross_term.resize(t_count, components);  // Σ_i c_i(t, k) v̂_i(t), along the frames
-    const Eigen::MatrixXd v = visual;
-    for (int k = 0; k < components; ++k) {
-      auto column = cross_term.col(k);
-      column = s.cross.col(Eigen::Index(k) * kv).cwiseProduct(v.col(0));
-      for (int i = 1; i < kv; ++i) column += s.cross.col(Eigen::Index(k) * kv + i).cwiseProduct(v.col(i));
-    }
-    out = s.base;
     out.noalias() += features * e_weights;
-    out -= cross_term;
+  }
+
+  // log_joint(t, k) = log c_k + log N([a_t; v̂_t]; μ_k, U_k) = base − c_tkᵀ v̂_t + [v̂_i v̂_j, v̂] · e_weights_k.
+  void log_joint(const Sentence& s, const RowMatrix& visual, RowMatrix& out, RowMatrix& features) const {
+    out.resize(visual.rows(), components);
+    for (Eigen::Index t = 0; t < visual.rows(); ++t) linear_part(s, t, visual.row(t).data(), out.row(t).data());
+    add_quadratic_part(visual, out, features);
+  }
+  void log_joint(const Sentence& s, const RowMatrix& visual, RowMatrix& out) const {
+    RowMatrix features;
+    log_joint(s, visual, out, features);
   }
 
   // Buffers of one refine, kept across its iterations.
   struct Scratch {
     Workspace workspace;
-    RowMatrix states, matrices;
-    Eigen::MatrixXd cross_term, gamma_columns;  // log_joint's Σ_i c_i v̂_i; frame_sums' γ by columns
-    Eigen::MatrixXd counts;
+    RowMatrix states, matrices, features, rhs;
+    Eigen::MatrixXd no_counts;  // 0×0: forward_backward skips the transition counts, which HMMI does not use
     Eigen::LLT<Eigen::MatrixXd> llt;
   };
 
-  // E-step: component posteriors γ (T×K) of [a; v̂] and log p(a, v̂ | λ).
-  double e_step(const Sentence& s, const RowMatrix& visual, RowMatrix& gamma, Scratch& w, const Chain& markov) const {
-    log_joint(s, visual, gamma, w.cross_term);
+  // E-step: component posteriors γ (T×K) of [a; v̂] and log p(a, v̂ | λ). With `linear_ready`, gamma
+  // already holds the linear part of v̂'s log-joints (the M-step's, frame by frame).
+  double e_step(const Sentence& s, const RowMatrix& visual, RowMatrix& gamma, Scratch& w, const Chain& markov,
+                bool linear_ready = false) const {
+    if (linear_ready) add_quadratic_part(visual, gamma, w.features);
+    else log_joint(s, visual, gamma, w.features);
     w.states.resize(visual.rows(), markov.states);
-    w.counts.setZero(markov.states, markov.states);  // transition counts: not used here
-    ForwardBackwardResult r = forward_backward(markov, mixtures, gamma, w.states, w.counts, w.workspace);
+    ForwardBackwardResult r = forward_backward(markov, mixtures, gamma, w.states, w.no_counts, w.workspace);
     if (r.underflow) {
-      log_joint(s, visual, gamma, w.cross_term);
-      r = reference::forward_backward(markov, mixtures, gamma, w.states, w.counts);
+      log_joint(s, visual, gamma, w.features);
+      r = reference::forward_backward(markov, mixtures, gamma, w.states, w.no_counts);
     }
     if (!std::isfinite(r.log_likelihood)) fail("synthesize: the joint model gives the sequence zero likelihood");
     return r.log_likelihood;
   }
 
-  // The per-frame sums of an M-step: Σ_k γ P^vv_k (packed, in w.matrices) and the returned
-  // b_t = Σ_k γ (P^vv_k μ^v_k − P^va_k (a_t − μ^a_k)); `projected` = a · stacked_va.
-  Eigen::MatrixXd frame_sums(const RowMatrix& gamma, const Eigen::MatrixXd& projected, Scratch& w) const {
+  // The per-frame sums of an M-step, frame t: Σ_k γ P^vv_k (packed, row t of w.matrices, which the
+  // caller has set to gamma · m_weights) unpacked into m, and b_t = Σ_k γ (P^vv_k μ^v_k − c_tk).
+  void frame_sums(const RowMatrix& gamma, const Sentence& s, const Scratch& w, Eigen::Index t, Eigen::MatrixXd& m, double* b) const {
     const int kv = visual_dim;
-    w.matrices.noalias() = gamma * m_weights;  // T × (packed + kv): Σ_k γ P^vv_k (packed), Σ_k γ c_k
-    // b_t = Σ_k γ c_k − Σ_k γ P^va_k a_t, the second along the frames.
-    Eigen::MatrixXd& g = w.gamma_columns;
-    g = gamma;
-    Eigen::MatrixXd b = w.matrices.rightCols(kv);
-    for (int k = 0; k < components; ++k)
-      for (int i = 0; i < kv; ++i) b.col(i) -= g.col(k).cwiseProduct(projected.col(Eigen::Index(k) * kv + i));
-    return b;
-  }
-
-  // Frame t's packed Σ_k γ P^vv_k, unpacked.
-  void unpack(const Scratch& w, Eigen::Index t, Eigen::MatrixXd& m) const {
     const double* sums = w.matrices.row(t).data();
-    for (int i = 0; i < visual_dim; ++i)
-      for (int j = i; j < visual_dim; ++j) m(i, j) = m(j, i) = *sums++;
+    for (int i = 0; i < kv; ++i)
+      for (int j = i; j < kv; ++j) m(i, j) = m(j, i) = *sums++;
+    for (int i = 0; i < kv; ++i) b[i] = sums[i];
+    with_visual_dim([&](auto kv) { subtract_weighted_cross(kv, gamma.row(t).data(), s.cross.row(t).data(), b); });
   }
 
-  // HMMI's M-step, frame by frame: v̂_t = (Σ_k γ P^vv_k)⁻¹ b_t.
-  RowMatrix m_step(const RowMatrix& gamma, const Eigen::MatrixXd& projected, Scratch& w) const {
+  // HMMI's M-step, frame by frame: v̂_t = (Σ_k γ P^vv_k)⁻¹ b_t. With `next`, each frame's linear part of
+  // the next E-step's log-joints is written there while the frame's c_tk are in cache.
+  RowMatrix m_step(const RowMatrix& gamma, const Sentence& s, Scratch& w, RowMatrix* next = nullptr) const {
     const int kv = visual_dim;
-    const Eigen::MatrixXd b = frame_sums(gamma, projected, w);
+    w.matrices.noalias() = gamma * m_weights;
     RowMatrix out(gamma.rows(), kv);
+    if (next) next->resize(gamma.rows(), components);
     Eigen::MatrixXd m(kv, kv);
+    Eigen::VectorXd b(kv);
     for (Eigen::Index t = 0; t < gamma.rows(); ++t) {
-      unpack(w, t, m);
+      frame_sums(gamma, s, w, t, m, b.data());
       w.llt.compute(m);
       if (w.llt.info() != Eigen::Success) fail("HMMI M-step: the visual precision of frame {} is not positive definite", t);
-      out.row(t) = w.llt.solve(b.row(t).transpose()).transpose();
+      out.row(t) = w.llt.solve(b).transpose();
+      if (next) linear_part(s, t, out.row(t).data(), next->row(t).data());
     }
     return out;
   }
@@ -335,16 +382,11 @@ struct HmmiCache {
   // The MLPG M-step (trajectory models): the v maximising Σ_t Σ_k γ_t(k) log N([a_t; W_t v]; μ_k, U_k),
   // i.e. SPEC §1.5's P̄_t = Σ_k γ D_k⁻¹, b̄_t = Σ_k γ D_k⁻¹ E_tk (D_k⁻¹ = P^yy_k, D_k⁻¹ E_tk = b_t's
   // term) in (Wᵀ P̄ W) v = Wᵀ b̄. A one-hot γ (the Viterbi component) gives lms-mlpg.
-  RowMatrix trajectory_step(const RowMatrix& gamma, const Eigen::MatrixXd& projected, Scratch& w,
-                            const Eigen::RowVectorXd* previous) const {
-    const Eigen::MatrixXd b = frame_sums(gamma, projected, w);
+  RowMatrix trajectory_step(const RowMatrix& gamma, const Sentence& s, Scratch& w, const Eigen::RowVectorXd* previous) const {
+    w.matrices.noalias() = gamma * m_weights;
     return delta_trajectory(
         visual_dim / 2, gamma.rows(), previous,
-        [&](Eigen::Index t, Eigen::MatrixXd& p, Eigen::VectorXd& rhs) {
-          unpack(w, t, p);
-          rhs = b.row(t).transpose();
-        },
-        "MLPG");
+        [&](Eigen::Index t, Eigen::MatrixXd& p, Eigen::VectorXd& rhs) { frame_sums(gamma, s, w, t, p, rhs.data()); }, "MLPG");
   }
 
   // What the E-step scores: v̂ itself, or y = W v for a trajectory model.
@@ -369,7 +411,7 @@ struct HmmiCache {
     return refine(sentence(audio, std::move(marginal_log_joint), w), std::move(start), options, window_chain, previous);
   }
 
-  // The same on a sentence already prepared (whose `projected` may also have given the start).
+  // The same on a sentence already prepared (whose `cross` may also have given the start).
   HmmiResult refine(const Sentence& s, RowMatrix start, const HmmiOptions& options, const Chain* window_chain = nullptr,
                     const Eigen::RowVectorXd* previous = nullptr) const {
     const Chain& c = window_chain ? *window_chain : chain;
@@ -384,8 +426,15 @@ struct HmmiCache {
     double last = score(s, result.visual, previous, gamma, w, c);
     result.log_likelihoods.push_back(last);
     for (int it = 1; it <= options.max_iterations; ++it) {
-      RowMatrix next = trajectory ? trajectory_step(gamma, s.projected, w, previous) : m_step(gamma, s.projected, w);
-      const double current = score(s, next, previous, next_gamma, w, c);
+      double current;
+      RowMatrix next;
+      if (trajectory) {
+        next = trajectory_step(gamma, s, w, previous);
+        current = score(s, next, previous, next_gamma, w, c);
+      } else {  // the M-step also writes the next E-step's linear part, frame by frame
+        next = m_step(gamma, s, w, &next_gamma);
+        current = e_step(s, next, next_gamma, w, c, true);
+      }
       result.visual = std::move(next);
       gamma.swap(next_gamma);
       result.log_likelihoods.push_back(current);
@@ -403,10 +452,10 @@ struct HmmiCache {
   }
 
   // lms-mlpg (trajectory models): the trajectory of the given component at each frame (one-hot γ);
-  // `projected` = projected(audio).
-  RowMatrix component_trajectory(const Eigen::MatrixXd& projected_audio, std::span<const int> components_per_frame,
+  // `s` needs only its `cross` (cross_only).
+  RowMatrix component_trajectory(const Sentence& s, std::span<const int> components_per_frame,
                                  const Eigen::RowVectorXd* previous = nullptr) const {
-    const Eigen::Index t_count = projected_audio.rows();
+    const Eigen::Index t_count = s.cross.rows();
     if (Eigen::Index(components_per_frame.size()) != t_count)
       fail("lms-mlpg: {} components for {} frames", components_per_frame.size(), t_count);
     RowMatrix gamma = RowMatrix::Zero(t_count, components);
@@ -416,7 +465,7 @@ struct HmmiCache {
       gamma(t, k) = 1.0;
     }
     Scratch w;
-    return trajectory_step(gamma, projected_audio, w, previous);
+    return trajectory_step(gamma, s, w, previous);
   }
 };
 

@@ -38,7 +38,8 @@ struct ForwardBackwardResult {
 //   α̂_t(j) ∝ (Σ_i α̂_{t−1}(i) a_ij) b_j(x_t),  log p(X|λ) = Σ_t (m_t + log s_t).
 // In:  log_joint, T×K (K = N·M, component k = j·M + m).
 // Out: log_joint ← component posteriors γ_t(j, m); state_posteriors (T×N)
-//      ← γ_t(j); transition_counts (N×N) += Σ_t ξ_t(i, j).
+//      ← γ_t(j); transition_counts (N×N) += Σ_t ξ_t(i, j), unless it is empty
+//      (0×0: the caller does not want them, and the backward pass skips them).
 ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatrixRef log_joint,
                                        RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts,
                                        Workspace& workspace);
