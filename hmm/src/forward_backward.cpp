@@ -45,22 +45,31 @@ struct Recursion {
         predicted.noalias() = chain.transition.transpose() * alpha.row(t - 1).transpose();
       // Shift by the largest log-joint among the states reachable at t, so
       // that a reachable state always keeps a representable emission.
+      bool all_reachable = true;
+      for (int j = 0; j < n; ++j) all_reachable = all_reachable && predicted(j) > 0.0;
       double shift = -kInf;
-      for (int j = 0; j < n; ++j) {
-        if (!(predicted(j) > 0.0)) continue;
-        const double best = m == 1 ? l[j] : kernels::max({l + j * m, std::size_t(m)});
-        shift = std::max(shift, best);
+      if (all_reachable) {
+        shift = kernels::max({l, std::size_t(k)});
+      } else {
+        for (int j = 0; j < n; ++j) {
+          if (!(predicted(j) > 0.0)) continue;
+          const double best = m == 1 ? l[j] : kernels::max({l + j * m, std::size_t(m)});
+          shift = std::max(shift, best);
+        }
       }
       if (!std::isfinite(shift)) return {-kInf, true};
-      kernels::exp_shifted({l, std::size_t(k)}, shift, {l, std::size_t(k)});
       // Unreachable states may exceed the shift; their mass is multiplied by
-      // zero below, and clamping keeps the backward pass finite.
-      for (Eigen::Index c = 0; c < k; ++c) l[c] = std::min(l[c], 1.0);
+      // zero below, and clamping at one keeps the backward pass finite.
+      double* e = emission.row(t).data();
+      if (m == 1) {
+        kernels::exp_shifted({l, std::size_t(k)}, shift, {l, std::size_t(k)});
+        for (Eigen::Index c = 0; c < k; ++c) e[c] = l[c] = std::min(l[c], 1.0);
+      } else {
+        kernels::clamped_exp_sums({l, std::size_t(k)}, shift, std::size_t(m), {l, std::size_t(k)}, {e, std::size_t(n)});
+      }
       double total = 0.0;
       for (int j = 0; j < n; ++j) {
-        const double e = m == 1 ? l[j] : kernels::sum({l + j * m, std::size_t(m)});
-        emission(t, j) = e;
-        const double a = predicted(j) * e;
+        const double a = predicted(j) * e[j];
         alpha(t, j) = a;
         total += a;
       }

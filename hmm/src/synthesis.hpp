@@ -14,6 +14,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <optional>
@@ -143,6 +144,12 @@ struct LmsRegression {
   }
 };
 
+// Eigen's size for a dimension passed as a compile-time constant (HmmiCache::with_visual_dim), else Dynamic.
+template <class Dim>
+inline constexpr int fixed_size = Eigen::Dynamic;
+template <int N>
+inline constexpr int fixed_size<std::integral_constant<int, N>> = N;
+
 // HMMI's joint model in the form its EM over v̂ uses. With y = v − μ^v_k, x = a − μ^a_k, the joint
 // precision P_k = U_k⁻¹ and c = P^va_k x,
 //   log N([a; v]; μ_k, U_k) = log N(a; μ^a_k, U^aa_k) + ½ log(|U^aa_k| |U^vv_k| / |U_k|) − ½ cᵀ (P^vv_k)⁻¹ c
@@ -156,27 +163,38 @@ struct LmsRegression {
 struct HmmiCache {
   int audio_dim = 0, visual_dim = 0, components = 0, mixtures = 1;
   bool trajectory = false;
+  // Per-frame quantities over the components are stored in blocks of kLanes components, coordinate-major
+  // within a block: entry (k, i) of a frame's c_tk (K × kv) lies at (k / kLanes)·kLanes·kv + i·kLanes +
+  // k % kLanes, and the last block is padded with zeros. The per-frame loops then run along the lanes.
+  static constexpr int kLanes = 8;
+  int blocks = 0;
   // The products of an iteration, over the kv(kv+1)/2 distinct entries of the symmetric P^vv_k (packed: i ≤ j):
-  Eigen::MatrixXd e_weights;     // (packed + kv) × K: −½ P^vv_ii, −P^vv_ij (i < j); P^vv_k μ^v_k
-  RowMatrix m_weights;           // K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k
-  Eigen::MatrixXd stacked_va;    // D × (K·kv): block k = (P^va_k)ᵀ
-  Eigen::RowVectorXd va_means;   // K·kv: block k = (P^va_k μ^a_k)ᵀ
-  Eigen::MatrixXd visual_means;  // kv × K
+  Eigen::MatrixXd e_weights;       // (packed + kv) × K: −½ P^vv_ii, −P^vv_ij (i < j); P^vv_k μ^v_k
+  RowMatrix m_weights;             // K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k
+  Eigen::MatrixXd stacked_va;      // D × (blocks·kLanes·kv), blocked: (P^va_k)ᵀ's column i at entry (k, i)
+  Eigen::RowVectorXd va_means;     // blocks·kLanes·kv, blocked: P^va_k μ^a_k
+  Eigen::VectorXd visual_means;    // blocks·kLanes·kv, blocked: μ^v_k
+  Eigen::VectorXd inverse_vv;      // blocks × kv × kv × kLanes: (P^vv_k)⁻¹ (i, j) at [k / kLanes][i][j][k % kLanes]
   // K: ½ log(|U^aa_k| |U^vv_k| / |U_k|) − ½ kv log 2π − ½ log|U^vv_k| − ½ μ^v_kᵀ P^vv_k μ^v_k (sentence's base)
   Eigen::RowVectorXd base_constant;
-  RowMatrix inverse_vv;          // K × kv²: (P^vv_k)⁻¹ (row-major)
-  Emissions audio_marginal;      // log c_k + log N(a; μ^a_k, U^aa_k)
+  Emissions audio_marginal;        // log c_k + log N(a; μ^a_k, U^aa_k)
   Chain chain;
+
+  Eigen::Index at(int k, int i) const noexcept {
+    return Eigen::Index(k / kLanes) * kLanes * visual_dim + Eigen::Index(i) * kLanes + k % kLanes;
+  }
 
   HmmiCache(const GmmHmm& joint, int d, bool on_deltas = false)
       : audio_dim(d), visual_dim(joint.dim - d), components(joint.components()), mixtures(joint.mixtures), trajectory(on_deltas),
-        audio_marginal(marginal(joint, 0, d), DensityForm::automatic, "HMMI: audio model"), chain(make_chain(joint)) {
+        blocks((joint.components() + kLanes - 1) / kLanes), audio_marginal(marginal(joint, 0, d), DensityForm::automatic, "HMMI: audio model"),
+        chain(make_chain(joint)) {
     const int kv = visual_dim;
     if (trajectory && kv % 2 != 0) fail("HMMI: a trajectory model's visual part has odd dimension {}, expected [v, Δv]", kv);
-    inverse_vv.resize(components, kv * kv);
-    stacked_va.resize(d, Eigen::Index(components) * kv);
-    va_means.resize(Eigen::Index(components) * kv);
-    visual_means = joint.means.bottomRows(kv);
+    const Eigen::Index blocked = Eigen::Index(blocks) * kLanes * kv;
+    stacked_va.setZero(d, blocked);
+    va_means.setZero(blocked);
+    visual_means.setZero(blocked);
+    inverse_vv.setZero(blocked * kv);
     base_constant.resize(components);
     e_weights.resize(packed() + kv, components);
     m_weights.resize(components, packed() + kv);
@@ -189,11 +207,16 @@ struct HmmiCache {
       const Eigen::MatrixXd pva = p.bottomLeftCorner(kv, d);
       const Eigen::MatrixXd inverse = kernels::cholesky(pvv, fmt::format("HMMI: visual precision of component {}", k))
                                           .solve(Eigen::MatrixXd::Identity(kv, kv));
-      const RowMatrix inverse_rows = 0.5 * (inverse + inverse.transpose());
-      inverse_vv.row(k) = Eigen::Map<const Eigen::RowVectorXd>(inverse_rows.data(), kv * kv);
       const Eigen::VectorXd weighted_visual_mean = pvv * joint.means.col(k).tail(kv);  // P^vv_k μ^v_k
-      stacked_va.middleCols(Eigen::Index(k) * kv, kv) = pva.transpose();
-      va_means.segment(Eigen::Index(k) * kv, kv) = (pva * joint.means.col(k).head(d)).transpose();
+      const Eigen::VectorXd va_mean = pva * joint.means.col(k).head(d);
+      for (int i = 0; i < kv; ++i) {
+        stacked_va.col(at(k, i)) = pva.row(i).transpose();
+        va_means(at(k, i)) = va_mean(i);
+        visual_means(at(k, i)) = joint.means(d + i, k);
+        for (int j = 0; j < kv; ++j)
+          inverse_vv((Eigen::Index(k / kLanes) * kv * kv + Eigen::Index(i) * kv + j) * kLanes + k % kLanes) =
+              0.5 * (inverse(i, j) + inverse(j, i));
+      }
       for (int i = 0, at = 0; i < kv; ++i)
         for (int j = i; j < kv; ++j, ++at) {
           e_weights(at, k) = (i == j ? -0.5 : -1.0) * pvv(i, j);
@@ -210,8 +233,8 @@ struct HmmiCache {
 
   int packed() const noexcept { return visual_dim * (visual_dim + 1) / 2; }
 
-  // c_tk = P^va_k (a_t − μ^a_k) for every frame and component: T × (K·kv), row-major, so that an
-  // iteration's per-frame sums over the components run along one row (12 KiB at K = 384, kv = 4).
+  // c_tk = P^va_k (a_t − μ^a_k) for every frame and component: T × (blocks·kLanes·kv), a frame per row,
+  // blocked (12 KiB a frame at K = 384, kv = 4).
   RowMatrix cross(ConstRowMatrixRef audio) const {
     RowMatrix c(audio.rows(), stacked_va.cols());
     c.noalias() = audio * stacked_va;
@@ -230,7 +253,6 @@ struct HmmiCache {
   Sentence cross_only(ConstRowMatrixRef audio) const { return {RowMatrix(), cross(audio)}; }
   // `marginal_log_joint`: log c_k + log N(a_t; μ^a_k, U^aa_k) where the caller has it (LMS-HMM's pass), else empty.
   Sentence sentence(ConstRowMatrixRef audio, RowMatrix marginal_log_joint, Workspace& w) const {
-    const int kv = visual_dim;
     Sentence s;
     if (marginal_log_joint.rows() != audio.rows() || marginal_log_joint.cols() != components) {
       marginal_log_joint.resize(audio.rows(), components);
@@ -250,7 +272,7 @@ struct HmmiCache {
   }
 
   // Calls f with the visual dimension as a compile-time constant where it is a common one (the per-frame
-  // loops over the components then keep their kv sums in registers), else as a run-time value.
+  // loops then unroll over it), else as a run-time value.
   template <class F>
   void with_visual_dim(F&& f) const {
     switch (visual_dim) {
@@ -262,42 +284,61 @@ struct HmmiCache {
       default: return f(visual_dim);
     }
   }
+
+  // The per-frame loops, a block of kLanes components at a time; `lanes` (≤ kLanes) are the block's
+  // components, the rest padding.
   template <class Kv>
   void add_constant_part(Kv kv, const double* c, double* base) const {
-    for (int k = 0; k < components; ++k, c += int(kv)) {
-      const double* inverse = inverse_vv.row(k).data();
-      const double* mean = visual_means.col(k).data();
-      double quadratic = 0.0, linear = 0.0;
-      for (int i = 0; i < int(kv); ++i) {
-        double row = 0.0;
-        for (int j = 0; j < int(kv); ++j) row += inverse[i * int(kv) + j] * c[j];
-        quadratic += row * c[i];
-        linear += c[i] * mean[i];
-      }
-      base[k] += (-0.5 * quadratic + linear) + base_constant(k);
+    const int n = int(kv);
+    for (int b = 0; b < blocks; ++b, c += kLanes * n) {
+      const double* inverse = inverse_vv.data() + Eigen::Index(b) * n * n * kLanes;
+      const double* mean = visual_means.data() + Eigen::Index(b) * n * kLanes;
+      double value[kLanes] = {};
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j)
+          for (int l = 0; l < kLanes; ++l) value[l] -= 0.5 * inverse[(i * n + j) * kLanes + l] * c[i * kLanes + l] * c[j * kLanes + l];
+      for (int i = 0; i < n; ++i)
+        for (int l = 0; l < kLanes; ++l) value[l] += c[i * kLanes + l] * mean[i * kLanes + l];
+      const int lanes = std::min(kLanes, components - b * kLanes);
+      for (int l = 0; l < lanes; ++l) base[b * kLanes + l] += value[l] + base_constant(b * kLanes + l);
     }
   }
   template <class Kv>
   void linear_part_of(Kv kv, const double* c, const double* base, const double* v, double* out) const {
-    for (int k = 0; k < components; ++k, c += int(kv)) {
-      double dot = 0.0;
-      for (int i = 0; i < int(kv); ++i) dot += c[i] * v[i];
-      out[k] = base[k] - dot;
+    const int n = int(kv);
+    for (int b = 0; b < blocks; ++b, c += kLanes * n) {
+      double dot[kLanes] = {};
+      for (int i = 0; i < n; ++i)
+        for (int l = 0; l < kLanes; ++l) dot[l] += c[i * kLanes + l] * v[i];
+      const int lanes = std::min(kLanes, components - b * kLanes);
+      for (int l = 0; l < lanes; ++l) out[b * kLanes + l] = base[b * kLanes + l] - dot[l];
     }
   }
-  // b_i −= Σ_k g_k c_ki over the K components of a frame (c: K × kv, row-major).
+  // b_i −= Σ_k g_k c_ki over the K components of a frame.
   template <class Kv>
   void subtract_weighted_cross(Kv kv, const double* g, const double* c, double* b) const {
+    const int n = int(kv);
     constexpr int kMax = 16;
-    if (int(kv) > kMax) {  // a large visual part: the sums in memory
-      for (int k = 0; k < components; ++k, c += int(kv))
-        for (int i = 0; i < int(kv); ++i) b[i] -= g[k] * c[i];
-      return;
+    double sums[kMax][kLanes] = {};
+    double* spill = n > kMax ? b : nullptr;  // a visual part larger than kMax: summed straight into b
+    double padded[kLanes] = {};  // the last block's weights, where it is not full
+    for (int l = 0; l < components - (blocks - 1) * kLanes; ++l) padded[l] = g[(blocks - 1) * kLanes + l];
+    for (int block = 0; block < blocks; ++block, c += kLanes * n) {
+      const double* weight = (block + 1) * kLanes <= components ? g + block * kLanes : padded;
+      if (spill) {
+        for (int i = 0; i < n; ++i)
+          for (int l = 0; l < kLanes; ++l) spill[i] -= weight[l] * c[i * kLanes + l];
+        continue;
+      }
+      for (int i = 0; i < n; ++i)
+        for (int l = 0; l < kLanes; ++l) sums[i][l] += weight[l] * c[i * kLanes + l];
     }
-    double sums[kMax] = {};
-    for (int k = 0; k < components; ++k, c += int(kv))
-      for (int i = 0; i < int(kv); ++i) sums[i] += g[k] * c[i];
-    for (int i = 0; i < int(kv); ++i) b[i] -= sums[i];
+    if (spill) return;
+    for (int i = 0; i < n; ++i) {
+      double total = 0.0;
+      for (int l = 0; l < kLanes; ++l) total += sums[i][l];
+      b[i] -= total;
+    }
   }
 
   // out += [v̂_i v̂_j (i ≤ j), v̂] · e_weights: the quadratic part, one T × (packed + kv) × K product.
@@ -330,7 +371,6 @@ struct HmmiCache {
     Workspace workspace;
     RowMatrix states, matrices, features, rhs;
     Eigen::MatrixXd no_counts;  // 0×0: forward_backward skips the transition counts, which HMMI does not use
-    Eigen::LLT<Eigen::MatrixXd> llt;
   };
 
   // E-step: component posteriors γ (T×K) of [a; v̂] and log p(a, v̂ | λ). With `linear_ready`, gamma
@@ -351,31 +391,35 @@ struct HmmiCache {
 
   // The per-frame sums of an M-step, frame t: Σ_k γ P^vv_k (packed, row t of w.matrices, which the
   // caller has set to gamma · m_weights) unpacked into m, and b_t = Σ_k γ (P^vv_k μ^v_k − c_tk).
-  void frame_sums(const RowMatrix& gamma, const Sentence& s, const Scratch& w, Eigen::Index t, Eigen::MatrixXd& m, double* b) const {
-    const int kv = visual_dim;
+  template <class Kv, class Matrix>
+  void frame_sums(Kv kv, const RowMatrix& gamma, const Sentence& s, const Scratch& w, Eigen::Index t, Matrix& m, double* b) const {
     const double* sums = w.matrices.row(t).data();
-    for (int i = 0; i < kv; ++i)
-      for (int j = i; j < kv; ++j) m(i, j) = m(j, i) = *sums++;
-    for (int i = 0; i < kv; ++i) b[i] = sums[i];
-    with_visual_dim([&](auto kv) { subtract_weighted_cross(kv, gamma.row(t).data(), s.cross.row(t).data(), b); });
+    for (int i = 0; i < int(kv); ++i)
+      for (int j = i; j < int(kv); ++j) m(i, j) = m(j, i) = *sums++;
+    for (int i = 0; i < int(kv); ++i) b[i] = sums[i];
+    subtract_weighted_cross(kv, gamma.row(t).data(), s.cross.row(t).data(), b);
   }
 
   // HMMI's M-step, frame by frame: v̂_t = (Σ_k γ P^vv_k)⁻¹ b_t. With `next`, each frame's linear part of
   // the next E-step's log-joints is written there while the frame's c_tk are in cache.
   RowMatrix m_step(const RowMatrix& gamma, const Sentence& s, Scratch& w, RowMatrix* next = nullptr) const {
-    const int kv = visual_dim;
     w.matrices.noalias() = gamma * m_weights;
-    RowMatrix out(gamma.rows(), kv);
+    RowMatrix out(gamma.rows(), visual_dim);
     if (next) next->resize(gamma.rows(), components);
-    Eigen::MatrixXd m(kv, kv);
-    Eigen::VectorXd b(kv);
-    for (Eigen::Index t = 0; t < gamma.rows(); ++t) {
-      frame_sums(gamma, s, w, t, m, b.data());
-      w.llt.compute(m);
-      if (w.llt.info() != Eigen::Success) fail("HMMI M-step: the visual precision of frame {} is not positive definite", t);
-      out.row(t) = w.llt.solve(b).transpose();
-      if (next) linear_part(s, t, out.row(t).data(), next->row(t).data());
-    }
+    with_visual_dim([&](auto kv) {
+      constexpr int n = fixed_size<decltype(kv)>;  // 4×4 systems in registers, not on the heap
+      const int dim = int(kv);
+      Eigen::Matrix<double, n, n> m(dim, dim);
+      Eigen::Matrix<double, n, 1> b(dim);
+      Eigen::LLT<Eigen::Matrix<double, n, n>> llt(dim);
+      for (Eigen::Index t = 0; t < gamma.rows(); ++t) {
+        frame_sums(kv, gamma, s, w, t, m, b.data());
+        llt.compute(m);
+        if (llt.info() != Eigen::Success) fail("HMMI M-step: the visual precision of frame {} is not positive definite", t);
+        out.row(t) = llt.solve(b).transpose();
+        if (next) linear_part_of(kv, s.cross.row(t).data(), s.base.row(t).data(), out.row(t).data(), next->row(t).data());
+      }
+    });
     return out;
   }
 
@@ -386,7 +430,8 @@ struct HmmiCache {
     w.matrices.noalias() = gamma * m_weights;
     return delta_trajectory(
         visual_dim / 2, gamma.rows(), previous,
-        [&](Eigen::Index t, Eigen::MatrixXd& p, Eigen::VectorXd& rhs) { frame_sums(gamma, s, w, t, p, rhs.data()); }, "MLPG");
+        [&](Eigen::Index t, Eigen::MatrixXd& p, Eigen::VectorXd& rhs) { frame_sums(visual_dim, gamma, s, w, t, p, rhs.data()); },
+        "MLPG");
   }
 
   // What the E-step scores: v̂ itself, or y = W v for a trajectory model.

@@ -2,6 +2,7 @@
 
 #include <xsimd/xsimd.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -83,6 +84,11 @@ void max_plus(std::span<const double> delta, const double* log_a, std::span<doub
   active().max_plus(delta.data(), log_a, delta.size(), out.data(), argmax.data());
 }
 
+void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width, std::span<double> y,
+                      std::span<double> sums) noexcept {
+  active().clamped_exp_sums(x.data(), sums.size(), width, shift, y.data(), sums.data());
+}
+
 namespace reference {
 
 double max(std::span<const double> x) noexcept {
@@ -126,6 +132,18 @@ void max_plus(std::span<const double> delta, const double* log_a, std::span<doub
     }
     out[j] = best;
     argmax[j] = index;
+  }
+}
+
+void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width, std::span<double> y,
+                      std::span<double> sums) noexcept {
+  for (std::size_t j = 0; j < sums.size(); ++j) {
+    double s = 0.0;
+    for (std::size_t i = j * width; i < (j + 1) * width; ++i) {
+      y[i] = std::min(std::exp(x[i] - shift), 1.0);
+      s += y[i];
+    }
+    sums[j] = s;
   }
 }
 

@@ -86,6 +86,28 @@ struct Simd {
     }
   }
 
+  static void clamped_exp_sums(const double* x, std::size_t segments, std::size_t width, double shift, double* y,
+                               double* sums) noexcept {
+    const Batch s(shift), one(1.0);
+    for (std::size_t j = 0; j < segments; ++j, x += width, y += width) {
+      Batch acc(0.0);  // as sum() adds a span: full batches, then the tail with zeros
+      std::size_t i = 0;
+      for (; i + kWidth <= width; i += kWidth) {
+        const Batch e = xsimd::min(exp(Batch::load_unaligned(x + i) - s), one);
+        e.store_unaligned(y + i);
+        acc += e;
+      }
+      if (i < width) {
+        alignas(64) double lanes[kWidth];
+        const Batch e = xsimd::min(exp(load_tail(x + i, width - i, -kInf) - s), one);  // −inf lanes give 0
+        e.store_aligned(lanes);
+        for (std::size_t k = 0; i + k < width; ++k) y[i + k] = lanes[k];
+        acc += e;
+      }
+      sums[j] = xsimd::hadd(acc);
+    }
+  }
+
   // out_j = max_i delta_i + log_a[i n + j]; the index is carried as a double
   // (exact below 2^53) so that it selects with the same mask as the value.
   static void max_plus(const double* delta, const double* log_a, std::size_t n, double* out,
@@ -114,7 +136,7 @@ struct Simd {
   }
 
   static KernelTable table() noexcept {
-    return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus};
+    return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus, &clamped_exp_sums};
   }
 };
 

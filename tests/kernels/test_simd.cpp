@@ -133,8 +133,40 @@ void check_max_plus(SimdTarget target) {
     }
   }
 }
+
+void check_clamped_exp_sums(SimdTarget target) {
+  std::mt19937_64 rng(11);
+  const KernelTable& k = kernel_table(target);
+  for (std::size_t width : {1, 2, 3, 7, 8, 9, 16, 17, 33})
+    for (std::size_t segments : {0, 1, 5, 48}) {
+      for (bool neg_inf : {false, true}) {
+        INFO("target " << target_name(target) << ", " << segments << " segments of " << width << ", -inf entries " << neg_inf);
+        const std::size_t n = width * segments;
+        const auto x = random_values(n, rng, neg_inf);
+        const double top = reference::max(x);
+        const double shift = std::isfinite(top) ? top - 2.0 : 0.0;  // some entries above the shift: clamped at one
+        std::vector<double> y(n), sums(segments), y_ref(n), sums_ref(segments);
+        k.clamped_exp_sums(x.data(), segments, width, shift, y.data(), sums.data());
+        reference::clamped_exp_sums(x, shift, width, y_ref, sums_ref);
+        for (std::size_t i = 0; i < n; ++i) {
+          CHECK(y[i] <= 1.0);
+          CHECK(std::abs(y[i] - y_ref[i]) <= 2e-16 * 4 * std::abs(y_ref[i]));
+        }
+        for (std::size_t j = 0; j < segments; ++j) {
+          CHECK(std::abs(sums[j] - sums_ref[j]) <= 1e-14 * (1.0 + sums_ref[j]));
+          CHECK(sums[j] == k.sum(y.data() + j * width, width));  // each segment added as sum() adds it
+        }
+        auto z = x;  // in place
+        std::vector<double> z_sums(segments);
+        k.clamped_exp_sums(z.data(), segments, width, shift, z.data(), z_sums.data());
+        CHECK(z == y);
+        CHECK(z_sums == sums);
+      }
+    }
+}
 }  // namespace
 
 AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp, max, sum and exp equal their references over awkward sizes", check_span_kernels)
+AVMAP_FOR_EACH_TARGET("SIMD clamped exp with segment sums equals its reference", check_clamped_exp_sums)
 AVMAP_FOR_EACH_TARGET("log-sum-exp edge cases", check_log_sum_exp_edges)
 AVMAP_FOR_EACH_TARGET("SIMD max-plus Viterbi step equals its reference", check_max_plus)

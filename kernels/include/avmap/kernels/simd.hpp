@@ -1,5 +1,5 @@
-// Vectorized span kernels: log-sum-exp, shifted exp, max, sum and the
-// max-plus step of the Viterbi recursion. Each has a scalar twin in
+// Vectorized span kernels: log-sum-exp, shifted exp, max, sum, the forward
+// pass's clamped exp with segment sums and the max-plus step of the Viterbi recursion. Each has a scalar twin in
 // avmap::kernels::reference, which the tests hold the SIMD paths to.
 //
 // The SIMD bodies are written once as templates over the xsimd
@@ -27,6 +27,12 @@ double sum(std::span<const double> x) noexcept;
 // y_i = exp(x_i − shift). y may alias x; y.size() == x.size().
 void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept;
 
+// y_i = min(exp(x_i − shift), 1) and sums_j = Σ_{i < width} y_{j·width + i}, j < sums.size(), with
+// x.size() == y.size() == width · sums.size(): the forward pass's emissions (a state's mixture components
+// are `width` consecutive log-joints). y may alias x. Each sum adds its segment as sum() does.
+void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width, std::span<double> y,
+                      std::span<double> sums) noexcept;
+
 // One step of the Viterbi recursion (Rabiner 1989 eq. 33a):
 //   out_j = max_i (delta_i + log_a[i·n + j]),  argmax_j = the smallest such i,
 // with log_a the n×n row-major log transition matrix (row = from-state).
@@ -50,6 +56,8 @@ struct KernelTable {
   void (*exp_shifted)(const double* x, std::size_t n, double shift, double* y) noexcept;
   void (*max_plus)(const double* delta, const double* log_a, std::size_t n, double* out,
                    std::int32_t* argmax) noexcept;
+  void (*clamped_exp_sums)(const double* x, std::size_t segments, std::size_t width, double shift, double* y,
+                           double* sums) noexcept;
 };
 const KernelTable& kernel_table(SimdTarget target) noexcept;
 
@@ -60,6 +68,8 @@ double sum(std::span<const double> x) noexcept;
 void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept;
 void max_plus(std::span<const double> delta, const double* log_a, std::span<double> out,
               std::span<std::int32_t> argmax) noexcept;
+void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width, std::span<double> y,
+                      std::span<double> sums) noexcept;
 }  // namespace reference
 
 }  // namespace avmap::kernels
