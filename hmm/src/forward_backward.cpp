@@ -163,7 +163,8 @@ void OnlineViterbi::push(std::span<const double> log_joint) {
   const int n = chain_->states, m = mixtures_;
   if (Eigen::Index(log_joint.size()) != Eigen::Index(n) * m)
     fail("OnlineViterbi: {} log-joints for {} states of {} mixtures", log_joint.size(), n, m);
-  for (int j = 0; j < n; ++j) state_log_(j) = m == 1 ? log_joint[std::size_t(j)] : kernels::log_sum_exp(log_joint.subspan(std::size_t(j * m), std::size_t(m)));
+  if (m == 1) std::copy(log_joint.begin(), log_joint.end(), state_log_.data());
+  else kernels::log_sum_exp_segments(log_joint, std::size_t(m), {state_log_.data(), std::size_t(n)});
   if (frames_ == 0) {
     delta_ = chain_->log_initial + state_log_;
   } else {

@@ -89,6 +89,10 @@ void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width
   active().clamped_exp_sums(x.data(), sums.size(), width, shift, y.data(), sums.data());
 }
 
+void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::span<double> out) noexcept {
+  active().log_sum_exp_segments(x.data(), out.size(), width, out.data());
+}
+
 namespace reference {
 
 double max(std::span<const double> x) noexcept {
@@ -145,6 +149,10 @@ void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width
     }
     sums[j] = s;
   }
+}
+
+void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::span<double> out) noexcept {
+  for (std::size_t j = 0; j < out.size(); ++j) out[j] = log_sum_exp(x.subspan(j * width, width));
 }
 
 }  // namespace reference

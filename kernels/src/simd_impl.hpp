@@ -75,6 +75,38 @@ struct Simd {
     return m + std::log(xsimd::hadd(acc));  // NaN in x propagates through exp.
   }
 
+  // Each segment's maximum m_j and Σ exp(x − m_j) as log_sum_exp() takes them; then m_j + log s_j for
+  // kWidth segments at a time. A segment whose maximum is ±inf gives it (NaN where it holds a NaN).
+  static void log_sum_exp_segments(const double* x, std::size_t segments, std::size_t width, double* out) noexcept {
+    alignas(64) double tops[kWidth], sums[kWidth];
+    for (std::size_t j0 = 0; j0 < segments; j0 += kWidth) {
+      const std::size_t count = segments - j0 < kWidth ? segments - j0 : kWidth;
+      for (std::size_t q = 0; q < kWidth; ++q) {
+        tops[q] = 0.0, sums[q] = 1.0;  // unused lanes: log 1 = 0
+        if (q >= count) continue;
+        const double* segment = x + (j0 + q) * width;
+        const double m = max(segment, width);
+        if (m == kInf || m == -kInf) {
+          tops[q] = m;
+          for (std::size_t i = 0; i < width; ++i)
+            if (std::isnan(segment[i])) tops[q] = segment[i];
+          continue;
+        }
+        const Batch shift(m);
+        Batch acc(0.0);
+        std::size_t i = 0;
+        for (; i + kWidth <= width; i += kWidth) acc += exp(Batch::load_unaligned(segment + i) - shift);
+        if (i < width) acc += exp(load_tail(segment + i, width - i, -kInf) - shift);
+        tops[q] = m;
+        sums[q] = xsimd::hadd(acc);  // NaN in the segment propagates through exp
+      }
+      const Batch result = Batch::load_aligned(tops) + xsimd::log(Batch::load_aligned(sums));
+      alignas(64) double lanes[kWidth];
+      result.store_aligned(lanes);
+      for (std::size_t q = 0; q < count; ++q) out[j0 + q] = lanes[q];
+    }
+  }
+
   static void exp_shifted(const double* x, std::size_t n, double shift, double* y) noexcept {
     const Batch s(shift);
     std::size_t i = 0;
@@ -136,7 +168,7 @@ struct Simd {
   }
 
   static KernelTable table() noexcept {
-    return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus, &clamped_exp_sums};
+    return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments};
   }
 };
 

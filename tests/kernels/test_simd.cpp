@@ -6,6 +6,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -164,9 +165,35 @@ void check_clamped_exp_sums(SimdTarget target) {
       }
     }
 }
+
+void check_log_sum_exp_segments(SimdTarget target) {
+  std::mt19937_64 rng(13);
+  const KernelTable& k = kernel_table(target);
+  for (std::size_t width : {1, 2, 3, 7, 8, 9, 17})
+    for (std::size_t segments : {0, 1, 5, 8, 9, 48}) {
+      for (bool neg_inf : {false, true}) {
+        INFO("target " << target_name(target) << ", " << segments << " segments of " << width << ", -inf entries " << neg_inf);
+        auto x = random_values(width * segments, rng, neg_inf);
+        if (segments >= 5) {  // a segment all −inf, one with +inf, one with a NaN
+          std::fill(x.begin() + 1 * width, x.begin() + 2 * width, -kInf);
+          x[2 * width + width / 2] = kInf;
+          x[3 * width] = std::nan("");
+        }
+        std::vector<double> out(segments), expected(segments);
+        k.log_sum_exp_segments(x.data(), segments, width, out.data());
+        reference::log_sum_exp_segments(x, width, expected);
+        for (std::size_t j = 0; j < segments; ++j) {
+          if (std::isnan(expected[j])) CHECK(std::isnan(out[j]));
+          else if (std::isinf(expected[j])) CHECK(out[j] == expected[j]);
+          else CHECK(std::abs(out[j] - expected[j]) <= 1e-14 * (1.0 + std::abs(expected[j])));
+        }
+      }
+    }
+}
 }  // namespace
 
 AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp, max, sum and exp equal their references over awkward sizes", check_span_kernels)
+AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp of consecutive segments equals its reference", check_log_sum_exp_segments)
 AVMAP_FOR_EACH_TARGET("SIMD clamped exp with segment sums equals its reference", check_clamped_exp_sums)
 AVMAP_FOR_EACH_TARGET("log-sum-exp edge cases", check_log_sum_exp_edges)
 AVMAP_FOR_EACH_TARGET("SIMD max-plus Viterbi step equals its reference", check_max_plus)

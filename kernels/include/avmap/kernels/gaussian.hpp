@@ -88,7 +88,9 @@ class NaturalGaussians {
   int count_ = 0;
   Eigen::VectorXd center_;
   Eigen::VectorXd inverse_scale_;
-  Eigen::MatrixXd weights_;  // (1 + d + d(d+1)/2) × K
+  // (1 + d + d(d+1)/2) × K, row-major: the GEMM into row-major results runs as (weights)ᵀ · φᵀ, and
+  // its packing of the weights then reads them contiguously.
+  RowMatrix weights_;
   // The features of rows [first_row, last_row) of the upper triangle, at
   // `offset` in weights_ (the first chunk also holds 1 and x').
   struct FeatureChunk {
@@ -97,7 +99,7 @@ class NaturalGaussians {
   std::vector<FeatureChunk> chunks_;
   Eigen::Index chunk_features_ = 0;
   Precision precision_ = Precision::double_precision;
-  Eigen::MatrixXf weights_single_;  // weights_ in float (single precision only)
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> weights_single_;  // weights_ in float (single precision only)
   template <class Scalar>
   void evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
   double max_precision_trace_ = 0.0;

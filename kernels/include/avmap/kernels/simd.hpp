@@ -18,6 +18,11 @@ namespace avmap::kernels {
 // Empty or all −inf: −inf. Any +inf: +inf. Any NaN: NaN.
 double log_sum_exp(std::span<const double> x) noexcept;
 
+// out_j = log_sum_exp of x's segment j, x[j·width, (j + 1)·width), for j < out.size() (x.size() ==
+// width · out.size(), width ≥ 1): a state's mixture components at once, for every state, with the
+// logarithms taken together.
+void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::span<double> out) noexcept;
+
 // max_i x_i; −inf for an empty span. NaN inputs give an unspecified element.
 double max(std::span<const double> x) noexcept;
 
@@ -58,6 +63,7 @@ struct KernelTable {
                    std::int32_t* argmax) noexcept;
   void (*clamped_exp_sums)(const double* x, std::size_t segments, std::size_t width, double shift, double* y,
                            double* sums) noexcept;
+  void (*log_sum_exp_segments)(const double* x, std::size_t segments, std::size_t width, double* out) noexcept;
 };
 const KernelTable& kernel_table(SimdTarget target) noexcept;
 
@@ -70,6 +76,7 @@ void max_plus(std::span<const double> delta, const double* log_a, std::span<doub
               std::span<std::int32_t> argmax) noexcept;
 void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width, std::span<double> y,
                       std::span<double> sums) noexcept;
+void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::span<double> out) noexcept;
 }  // namespace reference
 
 }  // namespace avmap::kernels
