@@ -118,26 +118,20 @@ struct Simd {
     }
   }
 
+  // The exponentials in full batches over the whole span (as exp_shifted), then each segment's sum as
+  // sum() adds it: narrow segments (M < kWidth) do not take a tail batch of exponentials each.
   static void clamped_exp_sums(const double* x, std::size_t segments, std::size_t width, double shift, double* y,
                                double* sums) noexcept {
+    const std::size_t n = segments * width;
     const Batch s(shift), one(1.0);
-    for (std::size_t j = 0; j < segments; ++j, x += width, y += width) {
-      Batch acc(0.0);  // as sum() adds a span: full batches, then the tail with zeros
-      std::size_t i = 0;
-      for (; i + kWidth <= width; i += kWidth) {
-        const Batch e = xsimd::min(exp(Batch::load_unaligned(x + i) - s), one);
-        e.store_unaligned(y + i);
-        acc += e;
-      }
-      if (i < width) {
-        alignas(64) double lanes[kWidth];
-        const Batch e = xsimd::min(exp(load_tail(x + i, width - i, -kInf) - s), one);  // −inf lanes give 0
-        e.store_aligned(lanes);
-        for (std::size_t k = 0; i + k < width; ++k) y[i + k] = lanes[k];
-        acc += e;
-      }
-      sums[j] = xsimd::hadd(acc);
+    std::size_t i = 0;
+    for (; i + kWidth <= n; i += kWidth) xsimd::min(exp(Batch::load_unaligned(x + i) - s), one).store_unaligned(y + i);
+    if (i < n) {
+      alignas(64) double lanes[kWidth];
+      xsimd::min(exp(load_tail(x + i, n - i, -kInf) - s), one).store_aligned(lanes);
+      for (std::size_t k = 0; i + k < n; ++k) y[i + k] = lanes[k];
     }
+    for (std::size_t j = 0; j < segments; ++j) sums[j] = sum(y + j * width, width);
   }
 
   // out_j = max_i delta_i + log_a[i n + j]; the index is carried as a double
