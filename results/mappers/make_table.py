@@ -58,6 +58,14 @@ def main(path):
     print("these (results of 2026-12-13, same machine, N = 48, M = 8, LPC-sized): R-HMM 0.0910 s, LMS-HMM")
     print("0.1762 s, HMMI fine-tuning 1.0221 s. The MLPG mappers' joint model is on [a; v; Δv] (8 visual dimensions),")
     print("and their synthesis adds the block-tridiagonal trajectory solve (SPEC 1.5).")
+    print()
+    print("HMMI's EM (2026-12-14) keeps one c_tk = P^va_k (a_t − μ^a_k) per sentence in blocks of 8 components, its")
+    print("M-step writes the next E-step's linear part frame by frame while the frame's c_tk are in cache, and the")
+    print("forward pass and Viterbi take every state's mixture sums in one kernel call. The previous commit and this")
+    print("one, built side by side and run alternately (3 rounds, min of 5 repetitions, LPC-sized, N = 48, M = 8):")
+    print("HMMI fine-tuning 144/117, 148/106, 165/106 ms; HMMI whole 151/109, 152/111, 173/113 ms; LMS-HMM")
+    print("32.6/30.3, 31.5/31.2, 36.5/30.4 ms (old/new). The machine's speed varies by ±25 % between runs of the")
+    print("table above; only such interleaved pairs compare two versions.")
 
 
 if __name__ == "__main__":
