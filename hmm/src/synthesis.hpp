@@ -369,7 +369,7 @@ struct HmmiCache {
   // Buffers of one refine, kept across its iterations.
   struct Scratch {
     Workspace workspace;
-    RowMatrix states, matrices, features, rhs;
+    RowMatrix states, matrices, features;
     Eigen::MatrixXd no_counts;  // 0×0: forward_backward skips the transition counts, which HMMI does not use
   };
 
@@ -416,7 +416,8 @@ struct HmmiCache {
         frame_sums(kv, gamma, s, w, t, m, b.data());
         llt.compute(m);
         if (llt.info() != Eigen::Success) fail("HMMI M-step: the visual precision of frame {} is not positive definite", t);
-        out.row(t) = llt.solve(b).transpose();
+        llt.solveInPlace(b);
+        std::copy(b.data(), b.data() + dim, out.row(t).data());
         if (next) linear_part_of(kv, s.cross.row(t).data(), s.base.row(t).data(), out.row(t).data(), next->row(t).data());
       }
     });

@@ -59,46 +59,40 @@ struct Simd {
     return xsimd::hadd(acc);
   }
 
-  static double log_sum_exp(const double* x, std::size_t n) noexcept {
-    const double m = max(x, n);
-    if (m == kInf || m == -kInf) {
-      // All −inf, or a +inf present; a NaN anywhere still wins.
-      for (std::size_t i = 0; i < n; ++i)
-        if (std::isnan(x[i])) return x[i];
-      return m;
-    }
+  // log_sum_exp's two parts. Where max m is ±inf (all −inf, or a +inf present) the result is m, or a NaN
+  // of x (a NaN anywhere still wins); else it is m + log Σ exp(x − m), the sum from exp_sum.
+  static double infinite_result(const double* x, std::size_t n, double m) noexcept {
+    for (std::size_t i = 0; i < n; ++i)
+      if (std::isnan(x[i])) return x[i];
+    return m;
+  }
+  static double exp_sum(const double* x, std::size_t n, double m) noexcept {
     const Batch shift(m);
     Batch acc(0.0);
     std::size_t i = 0;
     for (; i + kWidth <= n; i += kWidth) acc += exp(Batch::load_unaligned(x + i) - shift);
     if (i < n) acc += exp(load_tail(x + i, n - i, -kInf) - shift);
-    return m + std::log(xsimd::hadd(acc));  // NaN in x propagates through exp.
+    return xsimd::hadd(acc);  // NaN in x propagates through exp
   }
 
-  // Each segment's maximum m_j and Σ exp(x − m_j) as log_sum_exp() takes them; then m_j + log s_j for
-  // kWidth segments at a time. A segment whose maximum is ±inf gives it (NaN where it holds a NaN).
+  static double log_sum_exp(const double* x, std::size_t n) noexcept {
+    const double m = max(x, n);
+    if (m == kInf || m == -kInf) return infinite_result(x, n, m);
+    return m + std::log(exp_sum(x, n, m));
+  }
+
+  // log_sum_exp() of each segment, with the logarithms of kWidth segments taken at once.
   static void log_sum_exp_segments(const double* x, std::size_t segments, std::size_t width, double* out) noexcept {
     alignas(64) double tops[kWidth], sums[kWidth];
     for (std::size_t j0 = 0; j0 < segments; j0 += kWidth) {
       const std::size_t count = segments - j0 < kWidth ? segments - j0 : kWidth;
       for (std::size_t q = 0; q < kWidth; ++q) {
-        tops[q] = 0.0, sums[q] = 1.0;  // unused lanes: log 1 = 0
+        tops[q] = 0.0, sums[q] = 1.0;  // unused lanes and infinite maxima: + log 1 = 0
         if (q >= count) continue;
         const double* segment = x + (j0 + q) * width;
         const double m = max(segment, width);
-        if (m == kInf || m == -kInf) {
-          tops[q] = m;
-          for (std::size_t i = 0; i < width; ++i)
-            if (std::isnan(segment[i])) tops[q] = segment[i];
-          continue;
-        }
-        const Batch shift(m);
-        Batch acc(0.0);
-        std::size_t i = 0;
-        for (; i + kWidth <= width; i += kWidth) acc += exp(Batch::load_unaligned(segment + i) - shift);
-        if (i < width) acc += exp(load_tail(segment + i, width - i, -kInf) - shift);
-        tops[q] = m;
-        sums[q] = xsimd::hadd(acc);  // NaN in the segment propagates through exp
+        if (m == kInf || m == -kInf) tops[q] = infinite_result(segment, width, m);
+        else tops[q] = m, sums[q] = exp_sum(segment, width, m);
       }
       const Batch result = Batch::load_aligned(tops) + xsimd::log(Batch::load_aligned(sums));
       alignas(64) double lanes[kWidth];
@@ -107,30 +101,28 @@ struct Simd {
     }
   }
 
-  static void exp_shifted(const double* x, std::size_t n, double shift, double* y) noexcept {
+  // y_i = f(exp(x_i − shift)) in full batches, the tail through an aligned buffer (y may alias x).
+  template <class F>
+  static void map_exp_shifted(const double* x, std::size_t n, double shift, double* y, F f) noexcept {
     const Batch s(shift);
     std::size_t i = 0;
-    for (; i + kWidth <= n; i += kWidth) exp(Batch::load_unaligned(x + i) - s).store_unaligned(y + i);
+    for (; i + kWidth <= n; i += kWidth) f(exp(Batch::load_unaligned(x + i) - s)).store_unaligned(y + i);
     if (i < n) {
       alignas(64) double lanes[kWidth];
-      exp(load_tail(x + i, n - i, -kInf) - s).store_aligned(lanes);
+      f(exp(load_tail(x + i, n - i, -kInf) - s)).store_aligned(lanes);
       for (std::size_t k = 0; i + k < n; ++k) y[i + k] = lanes[k];
     }
   }
 
-  // The exponentials in full batches over the whole span (as exp_shifted), then each segment's sum as
-  // sum() adds it: narrow segments (M < kWidth) do not take a tail batch of exponentials each.
+  static void exp_shifted(const double* x, std::size_t n, double shift, double* y) noexcept {
+    map_exp_shifted(x, n, shift, y, [](const Batch& e) { return e; });
+  }
+
+  // The exponentials in full batches over the whole span, then each segment's sum as sum() adds it:
+  // narrow segments (M < kWidth) do not take a tail batch of exponentials each.
   static void clamped_exp_sums(const double* x, std::size_t segments, std::size_t width, double shift, double* y,
                                double* sums) noexcept {
-    const std::size_t n = segments * width;
-    const Batch s(shift), one(1.0);
-    std::size_t i = 0;
-    for (; i + kWidth <= n; i += kWidth) xsimd::min(exp(Batch::load_unaligned(x + i) - s), one).store_unaligned(y + i);
-    if (i < n) {
-      alignas(64) double lanes[kWidth];
-      xsimd::min(exp(load_tail(x + i, n - i, -kInf) - s), one).store_aligned(lanes);
-      for (std::size_t k = 0; i + k < n; ++k) y[i + k] = lanes[k];
-    }
+    map_exp_shifted(x, segments * width, shift, y, [](const Batch& e) { return xsimd::min(e, Batch(1.0)); });
     for (std::size_t j = 0; j < segments; ++j) sums[j] = sum(y + j * width, width);
   }
 
