@@ -2,6 +2,7 @@
 
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/regularize.hpp"
+#include "avmap/kernels/simd.hpp"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>
@@ -178,7 +179,19 @@ NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const
     chunk_features_ = std::max(chunk_features_, chunk.features);
     chunks_.push_back(chunk);
   }
-  if (precision_ == Precision::single_precision) weights_single_ = weights_.cast<float>();
+  if (precision_ == Precision::single_precision) {
+    weights_single_ = weights_.cast<float>();
+    return;
+  }
+  std::size_t size = 0;
+  for (FeatureChunk& chunk : chunks_) {
+    chunk.packed = size;
+    size += packed_size(std::size_t(chunk.features), std::size_t(count_));
+  }
+  packed_.resize(size);
+  for (const FeatureChunk& chunk : chunks_)
+    pack_panels(weights_.row(chunk.offset).data(), std::size_t(count_), std::size_t(chunk.features), std::size_t(count_),
+                packed_.data() + chunk.packed);
 }
 
 void NaturalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
@@ -230,9 +243,15 @@ void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Work
             for (Eigen::Index j = i; j < d; ++j) *p++ = Scalar(xi * x[j]);
           }
         }
-        const auto w = weights.middleRows(chunk.offset, chunk.features);
-        if (c == 0) result.noalias() = phi * w;
-        else result.noalias() += phi * w;
+        if constexpr (single) {
+          const auto w = weights.middleRows(chunk.offset, chunk.features);
+          if (c == 0) result.noalias() = phi * w;
+          else result.noalias() += phi * w;
+        } else {
+          multiply_packed(feature_memory, std::size_t(chunk.features), std::size_t(rows), std::size_t(chunk.features),
+                          packed_.data() + chunk.packed, std::size_t(count_), result.data(), std::size_t(result.outerStride()),
+                          c > 0);
+        }
       }
     };
     if constexpr (single) {
@@ -258,15 +277,17 @@ DiagonalGaussians::DiagonalGaussians(const Eigen::MatrixXd& means, const Eigen::
   center_ = scaling.center;
   inverse_scale_ = scaling.scale.cwiseInverse();
   const double log_jacobian = scaling.scale.array().log().sum();
-  weights_.resize(2 * d + 1, count_);
+  RowMatrix weights(2 * d + 1, count_);
   for (Eigen::Index k = 0; k < count_; ++k) {
     const Eigen::ArrayXd var = variances.col(k).array() * inverse_scale_.array().square();
     const Eigen::ArrayXd mean = (means.col(k) - center_).array() * inverse_scale_.array();
     const Eigen::ArrayXd precision = var.inverse();
-    weights_(0, k) = -0.5 * ((kLog2Pi + var.log()).sum() + (mean.square() * precision).sum()) - log_jacobian;
-    weights_.col(k).segment(1, d) = (mean * precision).matrix();
-    weights_.col(k).segment(1 + d, d) = (-0.5 * precision).matrix();
+    weights(0, k) = -0.5 * ((kLog2Pi + var.log()).sum() + (mean.square() * precision).sum()) - log_jacobian;
+    weights.col(k).segment(1, d) = (mean * precision).matrix();
+    weights.col(k).segment(1 + d, d) = (-0.5 * precision).matrix();
   }
+  packed_.resize(packed_size(std::size_t(2 * d + 1), std::size_t(count_)));
+  pack_panels(weights.data(), std::size_t(count_), std::size_t(2 * d + 1), std::size_t(count_), packed_.data());
 }
 
 void DiagonalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
@@ -283,7 +304,8 @@ void DiagonalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out
     phi.col(0).setOnes();
     phi.middleCols(1, d) = scaled;
     phi.middleCols(1 + d, d) = scaled.array().square().matrix();
-    out.middleRows(t0, rows).noalias() = phi * weights_;
+    multiply_packed(phi.data(), std::size_t(2 * d + 1), std::size_t(rows), std::size_t(2 * d + 1), packed_.data(),
+                    std::size_t(count_), out.row(t0).data(), std::size_t(out.outerStride()), false);
   }
 }
 

@@ -93,6 +93,24 @@ void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::spa
   active().log_sum_exp_segments(x.data(), out.size(), width, out.data());
 }
 
+std::size_t packed_size(std::size_t depth, std::size_t cols) noexcept {
+  return (cols + kPanelWidth - 1) / kPanelWidth * depth * kPanelWidth;
+}
+
+void pack_panels(const double* b, std::size_t ldb, std::size_t depth, std::size_t cols, double* packed) noexcept {
+  for (std::size_t q = 0; q * kPanelWidth < cols; ++q)
+    for (std::size_t p = 0; p < depth; ++p)
+      for (std::size_t l = 0; l < kPanelWidth; ++l) {
+        const std::size_t j = q * kPanelWidth + l;
+        *packed++ = j < cols ? b[p * ldb + j] : 0.0;
+      }
+}
+
+void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
+                     std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
+  active().multiply_packed(a, lda, rows, depth, packed, cols, c, ldc, accumulate);
+}
+
 namespace reference {
 
 double max(std::span<const double> x) noexcept {
@@ -153,6 +171,17 @@ void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width
 
 void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::span<double> out) noexcept {
   for (std::size_t j = 0; j < out.size(); ++j) out[j] = log_sum_exp(x.subspan(j * width, width));
+}
+
+void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
+                     std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
+  for (std::size_t i = 0; i < rows; ++i)
+    for (std::size_t j = 0; j < cols; ++j) {
+      const double* b = packed + j / kPanelWidth * depth * kPanelWidth + j % kPanelWidth;
+      double sum = accumulate ? c[i * ldc + j] : 0.0;
+      for (std::size_t p = 0; p < depth; ++p) sum = std::fma(a[i * lda + p], b[p * kPanelWidth], sum);
+      c[i * ldc + j] = sum;
+    }
 }
 
 }  // namespace reference

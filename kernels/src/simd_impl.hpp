@@ -7,8 +7,10 @@
 
 #include <xsimd/xsimd.hpp>
 
+#include <array>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace avmap::kernels::detail {
 
@@ -153,8 +155,87 @@ struct Simd {
     }
   }
 
+  // multiply_packed's register tile: kTileRows rows of A by kTilePanels panels of B (8 columns each), as many
+  // accumulators as the target's registers hold beside a panel row and a broadcast (AVX-512: 8 × 3 zmm of 32;
+  // AVX2: 6 × 2 ymm of 16; SSE2: 2 × 4 xmm of 16).
+  static constexpr std::size_t kPanelBatches = kPanelWidth / kWidth;
+  static constexpr std::size_t kTileRows = kWidth == 8 ? 8 : kWidth == 4 ? 6 : 2;
+  static constexpr std::size_t kTilePanels = kWidth == 8 ? 3 : 1;
+  static_assert(kPanelWidth % kWidth == 0);
+
+  // One R × P-panel tile of C: acc = C (or 0), then acc += a_ip · B_p for p in order, one fused
+  // multiply-add per product (a multiply and an add on SSE2). `width` ≤ P · 8 columns of C are valid.
+  template <std::size_t R, std::size_t P>
+  static void tile(const double* a, std::size_t lda, std::size_t depth, const double* packed, std::size_t panel_stride,
+                   double* c, std::size_t ldc, bool accumulate, std::size_t width) noexcept {
+    constexpr std::size_t V = P * kPanelBatches;
+    Batch acc[R][V];
+    for (std::size_t r = 0; r < R; ++r)
+      for (std::size_t v = 0; v < V; ++v) {
+        const std::size_t col = v * kWidth;
+        const double* source = c + r * ldc + col;
+        if (!accumulate) acc[r][v] = Batch(0.0);
+        else if (col + kWidth <= width) acc[r][v] = Batch::load_unaligned(source);
+        else acc[r][v] = load_tail(source, col < width ? width - col : 0, 0.0);
+      }
+    for (std::size_t p = 0; p < depth; ++p) {
+      Batch b[V];
+      for (std::size_t q = 0; q < P; ++q)
+        for (std::size_t l = 0; l < kPanelBatches; ++l)
+          b[q * kPanelBatches + l] = Batch::load_unaligned(packed + q * panel_stride + p * kPanelWidth + l * kWidth);
+      for (std::size_t r = 0; r < R; ++r) {
+        const Batch x(a[r * lda + p]);
+        for (std::size_t v = 0; v < V; ++v) acc[r][v] = xsimd::fma(x, b[v], acc[r][v]);
+      }
+    }
+    for (std::size_t r = 0; r < R; ++r)
+      for (std::size_t v = 0; v < V; ++v) {
+        const std::size_t col = v * kWidth;
+        double* target = c + r * ldc + col;
+        if (col + kWidth <= width) {
+          acc[r][v].store_unaligned(target);
+        } else if (col < width) {
+          alignas(64) double lanes[kWidth];
+          acc[r][v].store_aligned(lanes);
+          for (std::size_t k = 0; col + k < width; ++k) target[k] = lanes[k];
+        }
+      }
+  }
+
+  using TileFunction = void (*)(const double*, std::size_t, std::size_t, const double*, std::size_t, double*, std::size_t,
+                                bool, std::size_t) noexcept;
+  // tile<r + 1, p + 1> at [r][p]: the full tile, and the narrower ones of the last rows and panels.
+  template <std::size_t... Rs, std::size_t... Ps>
+  static constexpr auto tile_table(std::index_sequence<Rs...>, std::index_sequence<Ps...> ps) noexcept {
+    return std::array<std::array<TileFunction, sizeof...(Ps)>, sizeof...(Rs)>{tile_row<Rs + 1>(ps)...};
+  }
+  template <std::size_t R, std::size_t... Ps>
+  static constexpr std::array<TileFunction, sizeof...(Ps)> tile_row(std::index_sequence<Ps...>) noexcept {
+    return {&tile<R, Ps + 1>...};
+  }
+
+  // C = (or +=) A · B, B packed by pack_panels: rows of A a tile at a time (kept in L1 while every column tile
+  // passes), B's panels streamed.
+  static void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
+                              std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
+    static constexpr auto tiles = tile_table(std::make_index_sequence<kTileRows>{}, std::make_index_sequence<kTilePanels>{});
+    const std::size_t panels = (cols + kPanelWidth - 1) / kPanelWidth;
+    const std::size_t panel_stride = depth * kPanelWidth;
+    for (std::size_t i0 = 0; i0 < rows; i0 += kTileRows) {
+      const std::size_t r = rows - i0 < kTileRows ? rows - i0 : kTileRows;
+      for (std::size_t q0 = 0; q0 < panels; q0 += kTilePanels) {
+        const std::size_t p = panels - q0 < kTilePanels ? panels - q0 : kTilePanels;
+        const std::size_t col = q0 * kPanelWidth;
+        const std::size_t width = cols - col < p * kPanelWidth ? cols - col : p * kPanelWidth;
+        tiles[r - 1][p - 1](a + i0 * lda, lda, depth, packed + q0 * panel_stride, panel_stride, c + i0 * ldc + col, ldc,
+                            accumulate, width);
+      }
+    }
+  }
+
   static KernelTable table() noexcept {
-    return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments};
+    return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments,
+                       &multiply_packed};
   }
 };
 

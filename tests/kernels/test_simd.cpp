@@ -190,8 +190,54 @@ void check_log_sum_exp_segments(SimdTarget target) {
       }
     }
 }
+
+// multiply_packed against its scalar twin over every tile remainder (rows, panels, columns of the last panel),
+// with strided A and C whose padding columns must stay untouched. With fused multiply-adds (AVX2, AVX-512) each
+// element is the twin's sum to the bit; SSE2 rounds its products apart, so it is held to a bound.
+void check_multiply_packed(SimdTarget target) {
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const KernelTable& k = kernel_table(target);
+  const bool fused = target != SimdTarget::sse2;
+  for (std::size_t rows : {0, 1, 2, 5, 8, 9, 13, 17})
+    for (std::size_t depth : {0, 1, 3, 64})
+      for (std::size_t cols : {1, 3, 8, 9, 16, 24, 25, 31, 48, 57})
+        for (bool accumulate : {false, true}) {
+          INFO("target " << target_name(target) << ", " << rows << " × " << depth << " by " << depth << " × " << cols
+                         << (accumulate ? ", accumulating" : ""));
+          const std::size_t lda = depth + 3, ldb = cols + 2, ldc = cols + 5;
+          std::vector<double> a(rows * lda), b(depth * ldb), c(rows * ldc);
+          for (auto& v : a) v = u(rng);
+          for (auto& v : b) v = u(rng);
+          for (auto& v : c) v = u(rng);
+          std::vector<double> packed(packed_size(depth, cols), std::nan(""));
+          pack_panels(b.data(), ldb, depth, cols, packed.data());
+          auto out = c, expected = c;
+          k.multiply_packed(a.data(), lda, rows, depth, packed.data(), cols, out.data(), ldc, accumulate);
+          reference::multiply_packed(a.data(), lda, rows, depth, packed.data(), cols, expected.data(), ldc, accumulate);
+          std::size_t wrong = 0, padding_touched = 0;
+          for (std::size_t i = 0; i < rows; ++i)
+            for (std::size_t j = 0; j < ldc; ++j) {
+              const double got = out[i * ldc + j], want = expected[i * ldc + j];
+              if (j >= cols) {
+                padding_touched += got != c[i * ldc + j];
+                continue;
+              }
+              // The twin's own sum, from the matrix as given (not from the packing), agrees too.
+              double direct = accumulate ? c[i * ldc + j] : 0.0;
+              for (std::size_t p = 0; p < depth; ++p) direct = std::fma(a[i * lda + p], b[p * ldb + j], direct);
+              if (direct != want) ++wrong;
+              double scale = std::abs(accumulate ? c[i * ldc + j] : 0.0);
+              for (std::size_t p = 0; p < depth; ++p) scale += std::abs(a[i * lda + p] * b[p * ldb + j]);
+              if (fused ? got != want : !(std::abs(got - want) <= 4e-16 * double(depth + 1) * scale)) ++wrong;
+            }
+          CHECK(wrong == 0);
+          CHECK(padding_touched == 0);
+        }
+}
 }  // namespace
 
+AVMAP_FOR_EACH_TARGET("SIMD multiply with a packed right-hand side equals its reference", check_multiply_packed)
 AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp, max, sum and exp equal their references over awkward sizes", check_span_kernels)
 AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp of consecutive segments equals its reference", check_log_sum_exp_segments)
 AVMAP_FOR_EACH_TARGET("SIMD clamped exp with segment sums equals its reference", check_clamped_exp_sums)

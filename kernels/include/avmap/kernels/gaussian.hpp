@@ -58,7 +58,10 @@ class CholeskyGaussians {
 // Full covariances in the natural-parameter form (Kaldi's full-GMM form):
 //   log N(x') = g − ½ x'ᵀ P' x' + x'ᵀ P' μ',  g = −½ (d log 2π + log|U'| + μ'ᵀ P' μ'),
 // evaluated as [1, x', vech(x' x'ᵀ)] · W, one GEMM of T × (1 + d + d(d+1)/2)
-// by (1 + d + d(d+1)/2) × K: half the flops of the Cholesky form.
+// by (1 + d + d(d+1)/2) × K: half the flops of the Cholesky form. In double
+// precision the product is kernels::multiply_packed over weights packed at
+// construction (1.5× Eigen's GEMM here, bench_kernels); single precision keeps
+// Eigen's float GEMM.
 // The arithmetic of the natural form's features and GEMM: double, or single
 // (float features, weights and GEMM, about twice the rate; the log-densities
 // are returned in double). The weights are always computed in double.
@@ -88,14 +91,16 @@ class NaturalGaussians {
   int count_ = 0;
   Eigen::VectorXd center_;
   Eigen::VectorXd inverse_scale_;
-  // (1 + d + d(d+1)/2) × K, row-major: the GEMM into row-major results runs as (weights)ᵀ · φᵀ, and
-  // its packing of the weights then reads them contiguously.
+  // (1 + d + d(d+1)/2) × K, row-major.
   RowMatrix weights_;
   // The features of rows [first_row, last_row) of the upper triangle, at
-  // `offset` in weights_ (the first chunk also holds 1 and x').
+  // `offset` in weights_ (the first chunk also holds 1 and x'); its rows of
+  // the weights packed for kernels::multiply_packed at `packed` in packed_.
   struct FeatureChunk {
     Eigen::Index first_row, last_row, offset, features;
+    std::size_t packed = 0;
   };
+  std::vector<double> packed_;  // double precision: the weights a chunk at a time, packed once
   std::vector<FeatureChunk> chunks_;
   Eigen::Index chunk_features_ = 0;
   Precision precision_ = Precision::double_precision;
@@ -123,7 +128,7 @@ class DiagonalGaussians {
   int count_ = 0;
   Eigen::VectorXd center_;
   Eigen::VectorXd inverse_scale_;
-  Eigen::MatrixXd weights_;  // (2d + 1) × K
+  std::vector<double> packed_;  // the (2d + 1) × K weights, packed for kernels::multiply_packed
 };
 
 namespace reference {

@@ -1,5 +1,6 @@
 // Vectorized span kernels: log-sum-exp, shifted exp, max, sum, the forward
-// pass's clamped exp with segment sums and the max-plus step of the Viterbi recursion. Each has a scalar twin in
+// pass's clamped exp with segment sums, the max-plus step of the Viterbi recursion, and a matrix product
+// with a packed right-hand side. Each has a scalar twin in
 // avmap::kernels::reference, which the tests hold the SIMD paths to.
 //
 // The SIMD bodies are written once as templates over the xsimd
@@ -44,6 +45,21 @@ void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width
 void max_plus(std::span<const double> delta, const double* log_a, std::span<double> out,
               std::span<std::int32_t> argmax) noexcept;
 
+// A matrix product with a right-hand side packed once and reused (the natural-form densities' weights):
+//   C = A · B  (accumulate: C += A · B),  C rows × cols with row stride ldc, A rows × depth with row stride lda,
+// both row-major, B depth × cols packed by pack_panels. Each c_ij adds its products a_ip b_pj to c_ij (or 0) in
+// the order p = 0, 1, …, depth − 1, by fused multiply-adds (SSE2: a multiply and an add), so the result does not
+// depend on the target beyond that, nor on the blocking. A and B are read as they lie: the caller keeps depth
+// to what fits in cache (a few hundred).
+inline constexpr std::size_t kPanelWidth = 8;
+// Doubles that pack_panels writes for a depth × cols matrix: ⌈cols/8⌉ panels of depth × 8.
+std::size_t packed_size(std::size_t depth, std::size_t cols) noexcept;
+// B (depth × cols, row-major, row stride ldb) into panels of 8 columns, each depth × 8 row-major, the last
+// padded with zeros.
+void pack_panels(const double* b, std::size_t ldb, std::size_t depth, std::size_t cols, double* packed) noexcept;
+void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
+                     std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept;
+
 // The instruction sets the kernels are compiled for.
 enum class SimdTarget { sse2, avx2, avx512 };
 
@@ -64,6 +80,8 @@ struct KernelTable {
   void (*clamped_exp_sums)(const double* x, std::size_t segments, std::size_t width, double shift, double* y,
                            double* sums) noexcept;
   void (*log_sum_exp_segments)(const double* x, std::size_t segments, std::size_t width, double* out) noexcept;
+  void (*multiply_packed)(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
+                          std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept;
 };
 const KernelTable& kernel_table(SimdTarget target) noexcept;
 
@@ -77,6 +95,9 @@ void max_plus(std::span<const double> delta, const double* log_a, std::span<doub
 void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width, std::span<double> y,
                       std::span<double> sums) noexcept;
 void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::span<double> out) noexcept;
+// The same sums as multiply_packed's, each by std::fma in order (the SSE2 target rounds its products apart).
+void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
+                     std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept;
 }  // namespace reference
 
 }  // namespace avmap::kernels
