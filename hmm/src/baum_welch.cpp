@@ -1,6 +1,7 @@
 #include "avmap/hmm/baum_welch.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/simd.hpp"
 #include "avmap/hmm/initialize.hpp"
 
 #include <tbb/blocked_range.h>
@@ -226,18 +227,22 @@ void sparse_statistics(const BlockTask& task, Eigen::Index k0, Eigen::Index ks, 
 // Phase 3, the feature form, for full covariances of small d: with
 // Φ_t = [1, x'_t, x'_i x'_j for i ≤ j] of x' = x − s (s the block's plain
 // frame mean), the sums m, Σγx' and Σγx'x'ᵀ of a component are one sum
-// Σ γ_t Φ_t over its kept frames: an axpy of 1 + d + d(d+1)/2 per kept pair
-// from a panel of Φ in cache, four kept frames at a time, instead of the
-// exact form's gather and d×d update. The second moment about the
-// component's centre follows as Σγx'x'ᵀ − m μ'μ'ᵀ (or with the given centre).
-// That difference cancels digits when a component lies far from s for its
-// spread: a component whose second moment keeps less than
-// 1/kFeatureMaxCancellation of its raw moment on some coordinate is computed
-// again by the exact form.
+// Σ γ_t Φ_t over its kept frames, and for a panel of frames those sums of all
+// the group's components are one product Gᵀ Φ, G the panel's posteriors with
+// the ones not kept (γ ≤ threshold) set to 0: kernels::multiply_packed_selected
+// over the panel of Φ packed, for runs of 8 components over the frames where
+// one of the run is kept (a state's components share their frames, so the
+// product does about the kept pairs' flops, at the product's rate).
+// The second moment about the component's centre follows as
+// Σγx'x'ᵀ − m μ'μ'ᵀ (or with the given centre). That difference cancels
+// digits when a component lies far from s for its spread: a component whose
+// second moment keeps less than 1/kFeatureMaxCancellation of its raw moment
+// on some coordinate is computed again by the exact form.
 constexpr Eigen::Index kFeaturePanelBytes = 128 * 1024;  // a panel of Φ (96–128 KiB measured best at d = 14)
-constexpr Eigen::Index kFeatureGroup = 128;              // components per task
+constexpr Eigen::Index kFeatureGroup = 512;              // components per task
 constexpr double kFeatureMaxCancellation = 1e3;
-enum FeatureSlot : std::size_t { kFeatures = 0, kFeatureWeights = 1, kFeatureMoments = kStatePosteriors };
+constexpr Eigen::Index kFeatureTile = 8;                 // components sharing a list of frames
+enum FeatureSlot : std::size_t { kFeatures = 0, kFeatureWeights = 1, kFeaturePacked = 2, kFeatureMoments = kStatePosteriors };
 
 void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eigen::Index k0, Eigen::Index ks, Workspace& w) {
   const Eigen::Index d = task.data.dim();
@@ -249,11 +254,14 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
   const Eigen::Index panel = std::clamp<Eigen::Index>(kFeaturePanelBytes / (8 * features), 8, 256);
   RowMap moments(w.reserve(std::size_t(ks * features), kFeatureMoments), ks, features);
   double* phi_memory = w.reserve(std::size_t(panel * features), kFeatures);
-  double* weight = w.reserve(std::size_t(panel * ks), kFeatureWeights);
-  Eigen::Index* index = w.reserve_indices(std::size_t(panel * ks));
+  double* packed = w.reserve(kernels::packed_size(std::size_t(panel), std::size_t(features)), kFeaturePacked);
+  double* kept_posteriors = w.reserve(std::size_t(panel * ks), kFeatureWeights);  // Gᵀ, a run of rows at a time
   moments.setZero();
   Eigen::ArrayXd occupancy = Eigen::ArrayXd::Zero(ks);
-  std::vector<Eigen::Index> kept(static_cast<std::size_t>(ks), 0), count(static_cast<std::size_t>(ks), 0);
+  std::vector<Eigen::Index> kept(static_cast<std::size_t>(ks), 0);
+  const Eigen::Index runs = (ks + kFeatureTile - 1) / kFeatureTile;
+  std::vector<std::uint32_t> selected(static_cast<std::size_t>(panel * runs));
+  std::vector<std::size_t> frames_of_run(static_cast<std::size_t>(runs));
   static_assert(RowMatrix::IsRowMajor);
   for (Eigen::Index p0 = 0; p0 < total; p0 += panel) {
     const Eigen::Index rows = std::min(panel, total - p0);
@@ -269,36 +277,48 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
         for (Eigen::Index j = i; j < d; ++j) *f++ = xi * centred[j];
       }
     }
-    // Occupancies: column sums of the panel's posteriors. Then each
-    // component's kept frames of the panel in frame order, a component at a
-    // time (written always, counted when kept: no branch on the posterior).
-    const auto posteriors = task.posteriors.block(t0 + p0, k0, rows, ks);
-    occupancy += posteriors.colwise().sum().transpose().array();
+    // For each run of kFeatureTile components (a state's mixture components, where M = 8),
+    // the frames where one of them is kept and those frames' kept posteriors
+    // (the others 0), a row per component: its part of Gᵀ without the frames
+    // where all of the run's posteriors are 0; and the occupancies, Σ γ.
+    const double* panel_posteriors = task.posteriors.row(t0 + p0).data() + k0;
     const Eigen::Index stride = task.posteriors.cols();
-    for (Eigen::Index j = 0; j < ks; ++j) {
-      const double* g = posteriors.data() + j;
-      Eigen::Index* at = index + j * panel;
-      double* kept_weight = weight + j * panel;
-      Eigen::Index c = 0;
-      for (Eigen::Index t = 0; t < rows; ++t) {
-        const double value = g[t * stride];
-        at[c] = t;
-        kept_weight[c] = value;
-        c += value > task.threshold ? 1 : 0;
+    kernels::pack_panels(phi_memory, std::size_t(features), std::size_t(rows), std::size_t(features), packed);
+    // One pass over the panel's posteriors, a frame's row at a time (the rows are far apart; read along them).
+    // Run q's rows of Gᵀ at kept_posteriors + q·kFeatureTile·rows, its frames at selected + q·rows.
+    std::fill(frames_of_run.begin(), frames_of_run.end(), std::size_t(0));
+    for (Eigen::Index t = 0; t < rows; ++t) {
+      const double* g = panel_posteriors + t * stride;
+      for (Eigen::Index j = 0; j < ks; ++j) {
+        occupancy(j) += g[j];
+        kept[std::size_t(j)] += g[j] > task.threshold ? 1 : 0;
       }
-      count[std::size_t(j)] = c;
+      const auto add_frame = [&](Eigen::Index q, auto count) {
+        const Eigen::Index j0 = q * kFeatureTile;
+        double* run = kept_posteriors + j0 * rows;
+        std::size_t& n = frames_of_run[std::size_t(q)];
+        bool any = false;
+        for (Eigen::Index j = 0; j < Eigen::Index(count); ++j) {
+          const double value = g[j0 + j];
+          const bool keep = value > task.threshold;
+          run[j * rows + Eigen::Index(n)] = keep ? value : 0.0;
+          any = any || keep;
+        }
+        selected[std::size_t(q * rows) + n] = std::uint32_t(t);
+        n += any ? 1 : 0;
+      };
+      Eigen::Index q = 0;
+      for (; (q + 1) * kFeatureTile <= ks; ++q) add_frame(q, std::integral_constant<Eigen::Index, kFeatureTile>{});
+      if (q * kFeatureTile < ks) add_frame(q, ks - q * kFeatureTile);
     }
-    const auto row = [&](Eigen::Index t) { return Eigen::Map<const Eigen::RowVectorXd>(phi_memory + t * features, features); };
-    for (Eigen::Index j = 0; j < ks; ++j) {
-      const Eigen::Index n = count[std::size_t(j)];
-      kept[std::size_t(j)] += n;
-      const Eigen::Index* at = index + j * panel;
-      const double* g = weight + j * panel;
-      auto sum = moments.row(j);
-      Eigen::Index i = 0;
-      for (; i + 4 <= n; i += 4)
-        sum += g[i] * row(at[i]) + g[i + 1] * row(at[i + 1]) + g[i + 2] * row(at[i + 2]) + g[i + 3] * row(at[i + 3]);
-      for (; i < n; ++i) sum += g[i] * row(at[i]);
+    for (Eigen::Index j0 = 0; j0 < ks; j0 += kFeatureTile) {
+      const Eigen::Index q = j0 / kFeatureTile, tile = std::min(kFeatureTile, ks - j0);
+      const std::size_t n = frames_of_run[std::size_t(q)];
+      if (n == 0) continue;
+      kernels::multiply_packed_selected(kept_posteriors + j0 * rows, std::size_t(rows), std::size_t(tile),
+                                        {selected.data() + q * rows, n}, packed,
+                                        std::size_t(rows), std::size_t(features), moments.row(j0).data(),
+                                        std::size_t(features), true);
     }
   }
   for (Eigen::Index j = 0; j < ks; ++j) {

@@ -111,6 +111,13 @@ void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::si
   active().multiply_packed(a, lda, rows, depth, packed, cols, c, ldc, accumulate);
 }
 
+void multiply_packed_selected(const double* a, std::size_t lda, std::size_t rows, std::span<const std::uint32_t> selected,
+                              const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
+                              bool accumulate) noexcept {
+  active().multiply_packed_selected(a, lda, rows, selected.data(), selected.size(), packed, packed_depth, cols, c, ldc,
+                                    accumulate);
+}
+
 namespace reference {
 
 double max(std::span<const double> x) noexcept {
@@ -173,15 +180,31 @@ void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::spa
   for (std::size_t j = 0; j < out.size(); ++j) out[j] = log_sum_exp(x.subspan(j * width, width));
 }
 
-void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
-                     std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
+namespace {
+// c_ij (+)= Σ_p a_ip b_{row(p), j} by std::fma in the order of p.
+template <class Row>
+void packed_product(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, Row row, const double* packed,
+                    std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
   for (std::size_t i = 0; i < rows; ++i)
     for (std::size_t j = 0; j < cols; ++j) {
-      const double* b = packed + j / kPanelWidth * depth * kPanelWidth + j % kPanelWidth;
+      const double* b = packed + j / kPanelWidth * packed_depth * kPanelWidth + j % kPanelWidth;
       double sum = accumulate ? c[i * ldc + j] : 0.0;
-      for (std::size_t p = 0; p < depth; ++p) sum = std::fma(a[i * lda + p], b[p * kPanelWidth], sum);
+      for (std::size_t p = 0; p < depth; ++p) sum = std::fma(a[i * lda + p], b[row(p) * kPanelWidth], sum);
       c[i * ldc + j] = sum;
     }
+}
+}  // namespace
+
+void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
+                     std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
+  packed_product(a, lda, rows, depth, [](std::size_t p) { return p; }, packed, depth, cols, c, ldc, accumulate);
+}
+
+void multiply_packed_selected(const double* a, std::size_t lda, std::size_t rows, std::span<const std::uint32_t> selected,
+                              const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
+                              bool accumulate) noexcept {
+  packed_product(a, lda, rows, selected.size(), [&](std::size_t p) { return std::size_t(selected[p]); }, packed,
+                 packed_depth, cols, c, ldc, accumulate);
 }
 
 }  // namespace reference

@@ -165,9 +165,10 @@ struct Simd {
 
   // One R × P-panel tile of C: acc = C (or 0), then acc += a_ip · B_p for p in order, one fused
   // multiply-add per product (a multiply and an add on SSE2). `width` ≤ P · 8 columns of C are valid.
+  // With `selected`, product p takes B's row selected[p] (multiply_packed_selected).
   template <std::size_t R, std::size_t P>
-  static void tile(const double* a, std::size_t lda, std::size_t depth, const double* packed, std::size_t panel_stride,
-                   double* c, std::size_t ldc, bool accumulate, std::size_t width) noexcept {
+  static void tile(const double* a, std::size_t lda, std::size_t depth, const std::uint32_t* selected, const double* packed,
+                   std::size_t panel_stride, double* c, std::size_t ldc, bool accumulate, std::size_t width) noexcept {
     constexpr std::size_t V = P * kPanelBatches;
     Batch acc[R][V];
     for (std::size_t r = 0; r < R; ++r)
@@ -178,16 +179,20 @@ struct Simd {
         else if (col + kWidth <= width) acc[r][v] = Batch::load_unaligned(source);
         else acc[r][v] = load_tail(source, col < width ? width - col : 0, 0.0);
       }
-    for (std::size_t p = 0; p < depth; ++p) {
+    const auto step = [&](std::size_t p, std::size_t row) {
       Batch b[V];
       for (std::size_t q = 0; q < P; ++q)
         for (std::size_t l = 0; l < kPanelBatches; ++l)
-          b[q * kPanelBatches + l] = Batch::load_unaligned(packed + q * panel_stride + p * kPanelWidth + l * kWidth);
+          b[q * kPanelBatches + l] = Batch::load_unaligned(packed + q * panel_stride + row * kPanelWidth + l * kWidth);
       for (std::size_t r = 0; r < R; ++r) {
         const Batch x(a[r * lda + p]);
         for (std::size_t v = 0; v < V; ++v) acc[r][v] = xsimd::fma(x, b[v], acc[r][v]);
       }
-    }
+    };
+    if (selected == nullptr)
+      for (std::size_t p = 0; p < depth; ++p) step(p, p);
+    else
+      for (std::size_t p = 0; p < depth; ++p) step(p, selected[p]);
     for (std::size_t r = 0; r < R; ++r)
       for (std::size_t v = 0; v < V; ++v) {
         const std::size_t col = v * kWidth;
@@ -202,8 +207,8 @@ struct Simd {
       }
   }
 
-  using TileFunction = void (*)(const double*, std::size_t, std::size_t, const double*, std::size_t, double*, std::size_t,
-                                bool, std::size_t) noexcept;
+  using TileFunction = void (*)(const double*, std::size_t, std::size_t, const std::uint32_t*, const double*, std::size_t,
+                                double*, std::size_t, bool, std::size_t) noexcept;
   // tile<r + 1, p + 1> at [r][p]: the full tile, and the narrower ones of the last rows and panels.
   template <std::size_t... Rs, std::size_t... Ps>
   static constexpr auto tile_table(std::index_sequence<Rs...>, std::index_sequence<Ps...> ps) noexcept {
@@ -218,24 +223,34 @@ struct Simd {
   // passes), B's panels streamed.
   static void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                               std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
+    multiply(a, lda, rows, depth, nullptr, packed, depth, cols, c, ldc, accumulate);
+  }
+  static void multiply_packed_selected(const double* a, std::size_t lda, std::size_t rows, const std::uint32_t* selected,
+                                       std::size_t count, const double* packed, std::size_t packed_depth, std::size_t cols,
+                                       double* c, std::size_t ldc, bool accumulate) noexcept {
+    multiply(a, lda, rows, count, selected, packed, packed_depth, cols, c, ldc, accumulate);
+  }
+  static void multiply(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const std::uint32_t* selected,
+                       const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
+                       bool accumulate) noexcept {
     static constexpr auto tiles = tile_table(std::make_index_sequence<kTileRows>{}, std::make_index_sequence<kTilePanels>{});
     const std::size_t panels = (cols + kPanelWidth - 1) / kPanelWidth;
-    const std::size_t panel_stride = depth * kPanelWidth;
+    const std::size_t panel_stride = packed_depth * kPanelWidth;
     for (std::size_t i0 = 0; i0 < rows; i0 += kTileRows) {
       const std::size_t r = rows - i0 < kTileRows ? rows - i0 : kTileRows;
       for (std::size_t q0 = 0; q0 < panels; q0 += kTilePanels) {
         const std::size_t p = panels - q0 < kTilePanels ? panels - q0 : kTilePanels;
         const std::size_t col = q0 * kPanelWidth;
         const std::size_t width = cols - col < p * kPanelWidth ? cols - col : p * kPanelWidth;
-        tiles[r - 1][p - 1](a + i0 * lda, lda, depth, packed + q0 * panel_stride, panel_stride, c + i0 * ldc + col, ldc,
-                            accumulate, width);
+        tiles[r - 1][p - 1](a + i0 * lda, lda, depth, selected, packed + q0 * panel_stride, panel_stride, c + i0 * ldc + col,
+                            ldc, accumulate, width);
       }
     }
   }
 
   static KernelTable table() noexcept {
     return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments,
-                       &multiply_packed};
+                       &multiply_packed, &multiply_packed_selected};
   }
 };
 

@@ -233,6 +233,33 @@ void check_multiply_packed(SimdTarget target) {
             }
           CHECK(wrong == 0);
           CHECK(padding_touched == 0);
+          // Over selected rows of B (out of order, one twice), A's columns the selection's.
+          std::vector<std::uint32_t> selected;
+          for (std::size_t p = depth; p-- > 0;)
+            if (p % 3 != 1) selected.push_back(std::uint32_t(p));
+          if (depth > 0) selected.push_back(0);
+          auto chosen = c, chosen_expected = c;
+          k.multiply_packed_selected(a.data(), lda, rows, selected.data(), selected.size(), packed.data(), depth, cols,
+                                     chosen.data(), ldc, accumulate);
+          reference::multiply_packed_selected(a.data(), lda, rows, selected, packed.data(), depth, cols,
+                                              chosen_expected.data(), ldc, accumulate);
+          std::size_t wrong_selected = 0;
+          for (std::size_t i = 0; i < rows; ++i)
+            for (std::size_t j = 0; j < ldc; ++j) {
+              const double got = chosen[i * ldc + j], want = chosen_expected[i * ldc + j];
+              if (j >= cols) {
+                wrong_selected += got != c[i * ldc + j];
+                continue;
+              }
+              double direct = accumulate ? c[i * ldc + j] : 0.0, scale = std::abs(direct);
+              for (std::size_t p = 0; p < selected.size(); ++p) {
+                direct = std::fma(a[i * lda + p], b[selected[p] * ldb + j], direct);
+                scale += std::abs(a[i * lda + p] * b[selected[p] * ldb + j]);
+              }
+              if (direct != want) ++wrong_selected;
+              if (fused ? got != want : !(std::abs(got - want) <= 4e-16 * double(depth + 2) * scale)) ++wrong_selected;
+            }
+          CHECK(wrong_selected == 0);
         }
 }
 }  // namespace
