@@ -10,6 +10,7 @@
 #include "avmap/kernels/block_tridiagonal.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/regularize.hpp"
+#include "avmap/kernels/simd.hpp"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>
@@ -171,6 +172,7 @@ struct HmmiCache {
   // The products of an iteration, over the kv(kv+1)/2 distinct entries of the symmetric P^vv_k (packed: i ≤ j):
   Eigen::MatrixXd e_weights;       // (packed + kv) × K: −½ P^vv_ii, −P^vv_ij (i < j); P^vv_k μ^v_k
   RowMatrix m_weights;             // K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k
+  std::vector<double> e_packed, m_packed;  // both packed for kernels::multiply_packed
   Eigen::MatrixXd stacked_va;      // D × (blocks·kLanes·kv), blocked: (P^va_k)ᵀ's column i at entry (k, i)
   Eigen::RowVectorXd va_means;     // blocks·kLanes·kv, blocked: P^va_k μ^a_k
   Eigen::VectorXd visual_means;    // blocks·kLanes·kv, blocked: μ^v_k
@@ -229,6 +231,21 @@ struct HmmiCache {
       base_constant(k) = 0.5 * (aa + vv - log_det(whole)) - 0.5 * kv * std::log(2.0 * std::numbers::pi) - 0.5 * vv -
                          0.5 * joint.means.col(k).tail(kv).dot(weighted_visual_mean);
     }
+    const RowMatrix e_rows = e_weights;
+    e_packed.resize(kernels::packed_size(std::size_t(e_rows.rows()), std::size_t(components)));
+    kernels::pack_panels(e_rows.data(), std::size_t(components), std::size_t(e_rows.rows()), std::size_t(components), e_packed.data());
+    m_packed.resize(kernels::packed_size(std::size_t(components), std::size_t(m_weights.cols())));
+    kernels::pack_panels(m_weights.data(), std::size_t(m_weights.cols()), std::size_t(components), std::size_t(m_weights.cols()),
+                         m_packed.data());
+  }
+
+  // w.matrices = gamma · m_weights: each frame's Σ_k γ P^vv_k (packed) and Σ_k γ P^vv_k μ^v_k.
+  template <class Scratch>
+  void weighted_precisions(const RowMatrix& gamma, Scratch& w) const {
+    w.matrices.resize(gamma.rows(), m_weights.cols());
+    kernels::multiply_packed(gamma.data(), std::size_t(components), std::size_t(gamma.rows()), std::size_t(components),
+                             m_packed.data(), std::size_t(m_weights.cols()), w.matrices.data(), std::size_t(m_weights.cols()),
+                             false);
   }
 
   int packed() const noexcept { return visual_dim * (visual_dim + 1) / 2; }
@@ -352,7 +369,9 @@ struct HmmiCache {
         for (int j = i; j < kv; ++j) *f++ = v[i] * v[j];
       for (int i = 0; i < kv; ++i) *f++ = v[i];
     }
-    out.noalias() += features * e_weights;
+    kernels::multiply_packed(features.data(), std::size_t(features.cols()), std::size_t(features.rows()),
+                             std::size_t(features.cols()), e_packed.data(), std::size_t(components), out.data(),
+                             std::size_t(components), true);
   }
 
   // log_joint(t, k) = log c_k + log N([a_t; v̂_t]; μ_k, U_k) = base − c_tkᵀ v̂_t + [v̂_i v̂_j, v̂] · e_weights_k.
@@ -403,7 +422,7 @@ struct HmmiCache {
   // HMMI's M-step, frame by frame: v̂_t = (Σ_k γ P^vv_k)⁻¹ b_t. With `next`, each frame's linear part of
   // the next E-step's log-joints is written there while the frame's c_tk are in cache.
   RowMatrix m_step(const RowMatrix& gamma, const Sentence& s, Scratch& w, RowMatrix* next = nullptr) const {
-    w.matrices.noalias() = gamma * m_weights;
+    weighted_precisions(gamma, w);
     RowMatrix out(gamma.rows(), visual_dim);
     if (next) next->resize(gamma.rows(), components);
     with_visual_dim([&](auto kv) {
@@ -428,7 +447,7 @@ struct HmmiCache {
   // i.e. SPEC §1.5's P̄_t = Σ_k γ D_k⁻¹, b̄_t = Σ_k γ D_k⁻¹ E_tk (D_k⁻¹ = P^yy_k, D_k⁻¹ E_tk = b_t's
   // term) in (Wᵀ P̄ W) v = Wᵀ b̄. A one-hot γ (the Viterbi component) gives lms-mlpg.
   RowMatrix trajectory_step(const RowMatrix& gamma, const Sentence& s, Scratch& w, const Eigen::RowVectorXd* previous) const {
-    w.matrices.noalias() = gamma * m_weights;
+    weighted_precisions(gamma, w);
     return delta_trajectory(
         visual_dim / 2, gamma.rows(), previous,
         [&](Eigen::Index t, Eigen::MatrixXd& p, Eigen::VectorXd& rhs) { frame_sums(visual_dim, gamma, s, w, t, p, rhs.data()); },
