@@ -255,11 +255,12 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
   RowMap moments(w.reserve(std::size_t(ks * features), kFeatureMoments), ks, features);
   double* phi_memory = w.reserve(std::size_t(panel * features), kFeatures);
   double* packed = w.reserve(kernels::packed_size(std::size_t(panel), std::size_t(features)), kFeaturePacked);
-  double* kept_posteriors = w.reserve(std::size_t(panel * ks), kFeatureWeights);  // Gᵀ, a run of rows at a time
+  const Eigen::Index runs = (ks + kFeatureTile - 1) / kFeatureTile;
+  // G, a run of kFeatureTile columns at a time (the last run's rows as wide as the others).
+  double* kept_posteriors = w.reserve(std::size_t(panel * runs * kFeatureTile), kFeatureWeights);
   moments.setZero();
   Eigen::ArrayXd occupancy = Eigen::ArrayXd::Zero(ks);
   std::vector<Eigen::Index> kept(static_cast<std::size_t>(ks), 0);
-  const Eigen::Index runs = (ks + kFeatureTile - 1) / kFeatureTile;
   std::vector<std::uint32_t> selected(static_cast<std::size_t>(panel * runs));
   std::vector<std::size_t> frames_of_run(static_cast<std::size_t>(runs));
   static_assert(RowMatrix::IsRowMajor);
@@ -285,7 +286,8 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
     const Eigen::Index stride = task.posteriors.cols();
     kernels::pack_panels(phi_memory, std::size_t(features), std::size_t(rows), std::size_t(features), packed);
     // One pass over the panel's posteriors, a frame's row at a time (the rows are far apart; read along them).
-    // Run q's rows of Gᵀ at kept_posteriors + q·kFeatureTile·rows, its frames at selected + q·rows.
+    // Run q's part of G at kept_posteriors + q·kFeatureTile·rows (a selected frame's kFeatureTile posteriors
+    // at a time: the vector the pass reads, written out whole), its frames at selected + q·rows.
     std::fill(frames_of_run.begin(), frames_of_run.end(), std::size_t(0));
     for (Eigen::Index t = 0; t < rows; ++t) {
       const double* g = panel_posteriors + t * stride;
@@ -295,17 +297,17 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
       }
       const auto add_frame = [&](Eigen::Index q, auto count) {
         const Eigen::Index j0 = q * kFeatureTile;
-        double* run = kept_posteriors + j0 * rows;
         std::size_t& n = frames_of_run[std::size_t(q)];
-        bool any = false;
+        double* frame = kept_posteriors + j0 * rows + Eigen::Index(n) * kFeatureTile;
+        int any = 0;
         for (Eigen::Index j = 0; j < Eigen::Index(count); ++j) {
           const double value = g[j0 + j];
           const bool keep = value > task.threshold;
-          run[j * rows + Eigen::Index(n)] = keep ? value : 0.0;
-          any = any || keep;
+          frame[j] = keep ? value : 0.0;
+          any |= keep ? 1 : 0;
         }
         selected[std::size_t(q * rows) + n] = std::uint32_t(t);
-        n += any ? 1 : 0;
+        n += std::size_t(any);
       };
       Eigen::Index q = 0;
       for (; (q + 1) * kFeatureTile <= ks; ++q) add_frame(q, std::integral_constant<Eigen::Index, kFeatureTile>{});
@@ -315,7 +317,7 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
       const Eigen::Index q = j0 / kFeatureTile, tile = std::min(kFeatureTile, ks - j0);
       const std::size_t n = frames_of_run[std::size_t(q)];
       if (n == 0) continue;
-      kernels::multiply_packed_selected(kept_posteriors + j0 * rows, std::size_t(rows), std::size_t(tile),
+      kernels::multiply_packed_selected(kept_posteriors + j0 * rows, std::size_t(kFeatureTile), std::size_t(tile),
                                         {selected.data() + q * rows, n}, packed,
                                         std::size_t(rows), std::size_t(features), moments.row(j0).data(),
                                         std::size_t(features), true);

@@ -111,10 +111,10 @@ void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::si
   active().multiply_packed(a, lda, rows, depth, packed, cols, c, ldc, accumulate);
 }
 
-void multiply_packed_selected(const double* a, std::size_t lda, std::size_t rows, std::span<const std::uint32_t> selected,
+void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t rows, std::span<const std::uint32_t> selected,
                               const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
                               bool accumulate) noexcept {
-  active().multiply_packed_selected(a, lda, rows, selected.data(), selected.size(), packed, packed_depth, cols, c, ldc,
+  active().multiply_packed_selected(at, ldat, rows, selected.data(), selected.size(), packed, packed_depth, cols, c, ldc,
                                     accumulate);
 }
 
@@ -181,15 +181,16 @@ void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::spa
 }
 
 namespace {
-// c_ij (+)= Σ_p a_ip b_{row(p), j} by std::fma in the order of p.
+// c_ij (+)= Σ_p a_ip b_{row(p), j} by std::fma in the order of p, a_ip at a[i·a_row + p·a_column].
 template <class Row>
-void packed_product(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, Row row, const double* packed,
-                    std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
+void packed_product(const double* a, std::size_t a_row, std::size_t a_column, std::size_t rows, std::size_t depth, Row row,
+                    const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
+                    bool accumulate) noexcept {
   for (std::size_t i = 0; i < rows; ++i)
     for (std::size_t j = 0; j < cols; ++j) {
       const double* b = packed + j / kPanelWidth * packed_depth * kPanelWidth + j % kPanelWidth;
       double sum = accumulate ? c[i * ldc + j] : 0.0;
-      for (std::size_t p = 0; p < depth; ++p) sum = std::fma(a[i * lda + p], b[row(p) * kPanelWidth], sum);
+      for (std::size_t p = 0; p < depth; ++p) sum = std::fma(a[i * a_row + p * a_column], b[row(p) * kPanelWidth], sum);
       c[i * ldc + j] = sum;
     }
 }
@@ -197,13 +198,13 @@ void packed_product(const double* a, std::size_t lda, std::size_t rows, std::siz
 
 void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                      std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
-  packed_product(a, lda, rows, depth, [](std::size_t p) { return p; }, packed, depth, cols, c, ldc, accumulate);
+  packed_product(a, lda, 1, rows, depth, [](std::size_t p) { return p; }, packed, depth, cols, c, ldc, accumulate);
 }
 
-void multiply_packed_selected(const double* a, std::size_t lda, std::size_t rows, std::span<const std::uint32_t> selected,
+void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t rows, std::span<const std::uint32_t> selected,
                               const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
                               bool accumulate) noexcept {
-  packed_product(a, lda, rows, selected.size(), [&](std::size_t p) { return std::size_t(selected[p]); }, packed,
+  packed_product(at, 1, ldat, rows, selected.size(), [&](std::size_t p) { return std::size_t(selected[p]); }, packed,
                  packed_depth, cols, c, ldc, accumulate);
 }
 

@@ -165,10 +165,12 @@ struct Simd {
 
   // One R × P-panel tile of C: acc = C (or 0), then acc += a_ip · B_p for p in order, one fused
   // multiply-add per product (a multiply and an add on SSE2). `width` ≤ P · 8 columns of C are valid.
-  // With `selected`, product p takes B's row selected[p] (multiply_packed_selected).
+  // A's entry (r, p) at a[r·a_row + p·a_column]. With `selected`, product p takes B's row selected[p]
+  // (multiply_packed_selected).
   template <std::size_t R, std::size_t P>
-  static void tile(const double* a, std::size_t lda, std::size_t depth, const std::uint32_t* selected, const double* packed,
-                   std::size_t panel_stride, double* c, std::size_t ldc, bool accumulate, std::size_t width) noexcept {
+  static void tile(const double* a, std::size_t a_row, std::size_t a_column, std::size_t depth, const std::uint32_t* selected,
+                   const double* packed, std::size_t panel_stride, double* c, std::size_t ldc, bool accumulate,
+                   std::size_t width) noexcept {
     constexpr std::size_t V = P * kPanelBatches;
     Batch acc[R][V];
     for (std::size_t r = 0; r < R; ++r)
@@ -185,7 +187,7 @@ struct Simd {
         for (std::size_t l = 0; l < kPanelBatches; ++l)
           b[q * kPanelBatches + l] = Batch::load_unaligned(packed + q * panel_stride + row * kPanelWidth + l * kWidth);
       for (std::size_t r = 0; r < R; ++r) {
-        const Batch x(a[r * lda + p]);
+        const Batch x(a[r * a_row + p * a_column]);
         for (std::size_t v = 0; v < V; ++v) acc[r][v] = xsimd::fma(x, b[v], acc[r][v]);
       }
     };
@@ -207,8 +209,8 @@ struct Simd {
       }
   }
 
-  using TileFunction = void (*)(const double*, std::size_t, std::size_t, const std::uint32_t*, const double*, std::size_t,
-                                double*, std::size_t, bool, std::size_t) noexcept;
+  using TileFunction = void (*)(const double*, std::size_t, std::size_t, std::size_t, const std::uint32_t*, const double*,
+                                std::size_t, double*, std::size_t, bool, std::size_t) noexcept;
   // tile<r + 1, p + 1> at [r][p]: the full tile, and the narrower ones of the last rows and panels.
   template <std::size_t... Rs, std::size_t... Ps>
   static constexpr auto tile_table(std::index_sequence<Rs...>, std::index_sequence<Ps...> ps) noexcept {
@@ -223,16 +225,16 @@ struct Simd {
   // passes), B's panels streamed.
   static void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                               std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
-    multiply(a, lda, rows, depth, nullptr, packed, depth, cols, c, ldc, accumulate);
+    multiply(a, lda, 1, rows, depth, nullptr, packed, depth, cols, c, ldc, accumulate);
   }
-  static void multiply_packed_selected(const double* a, std::size_t lda, std::size_t rows, const std::uint32_t* selected,
+  static void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t rows, const std::uint32_t* selected,
                                        std::size_t count, const double* packed, std::size_t packed_depth, std::size_t cols,
                                        double* c, std::size_t ldc, bool accumulate) noexcept {
-    multiply(a, lda, rows, count, selected, packed, packed_depth, cols, c, ldc, accumulate);
+    multiply(at, 1, ldat, rows, count, selected, packed, packed_depth, cols, c, ldc, accumulate);
   }
-  static void multiply(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const std::uint32_t* selected,
-                       const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
-                       bool accumulate) noexcept {
+  static void multiply(const double* a, std::size_t a_row, std::size_t a_column, std::size_t rows, std::size_t depth,
+                       const std::uint32_t* selected, const double* packed, std::size_t packed_depth, std::size_t cols,
+                       double* c, std::size_t ldc, bool accumulate) noexcept {
     static constexpr auto tiles = tile_table(std::make_index_sequence<kTileRows>{}, std::make_index_sequence<kTilePanels>{});
     const std::size_t panels = (cols + kPanelWidth - 1) / kPanelWidth;
     const std::size_t panel_stride = packed_depth * kPanelWidth;
@@ -242,8 +244,8 @@ struct Simd {
         const std::size_t p = panels - q0 < kTilePanels ? panels - q0 : kTilePanels;
         const std::size_t col = q0 * kPanelWidth;
         const std::size_t width = cols - col < p * kPanelWidth ? cols - col : p * kPanelWidth;
-        tiles[r - 1][p - 1](a + i0 * lda, lda, depth, selected, packed + q0 * panel_stride, panel_stride, c + i0 * ldc + col,
-                            ldc, accumulate, width);
+        tiles[r - 1][p - 1](a + i0 * a_row, a_row, a_column, depth, selected, packed + q0 * panel_stride, panel_stride,
+                            c + i0 * ldc + col, ldc, accumulate, width);
       }
     }
   }

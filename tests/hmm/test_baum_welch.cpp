@@ -150,10 +150,10 @@ TEST_CASE("component statistics equal the weighted means and covariances of the 
   std::mt19937_64 rng(17);
   std::normal_distribution<double> normal;
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  // K = 7: one short run of the feature form's 8-component runs; K = 20: two whole runs and a short one.
   for (int d : {3, 14, 30}) {
-    for (bool far : {false, true}) {
-      INFO("d = " << d << (far ? ", far components" : ""));
-      const int k = 7;
+    for (auto [k, far] : {std::pair{7, false}, {7, true}, {20, false}}) {
+      INFO("d = " << d << ", K = " << k << (far ? ", far components" : ""));
       const std::vector<Eigen::Index> lengths{130, 400, 77, 290};
       const Eigen::Index t_total = std::accumulate(lengths.begin(), lengths.end(), Eigen::Index(0));
       RowMatrix frames(t_total, d), posteriors(t_total, k);

@@ -233,15 +233,19 @@ void check_multiply_packed(SimdTarget target) {
             }
           CHECK(wrong == 0);
           CHECK(padding_touched == 0);
-          // Over selected rows of B (out of order, one twice), A's columns the selection's.
+          // Over selected rows of B (out of order, one twice), A given transposed: At's row p multiplies B's
+          // row selected[p].
           std::vector<std::uint32_t> selected;
           for (std::size_t p = depth; p-- > 0;)
             if (p % 3 != 1) selected.push_back(std::uint32_t(p));
           if (depth > 0) selected.push_back(0);
+          const std::size_t ldat = rows + 2;
+          std::vector<double> at(selected.size() * ldat);
+          for (auto& v : at) v = u(rng);
           auto chosen = c, chosen_expected = c;
-          k.multiply_packed_selected(a.data(), lda, rows, selected.data(), selected.size(), packed.data(), depth, cols,
+          k.multiply_packed_selected(at.data(), ldat, rows, selected.data(), selected.size(), packed.data(), depth, cols,
                                      chosen.data(), ldc, accumulate);
-          reference::multiply_packed_selected(a.data(), lda, rows, selected, packed.data(), depth, cols,
+          reference::multiply_packed_selected(at.data(), ldat, rows, selected, packed.data(), depth, cols,
                                               chosen_expected.data(), ldc, accumulate);
           std::size_t wrong_selected = 0;
           for (std::size_t i = 0; i < rows; ++i)
@@ -253,8 +257,8 @@ void check_multiply_packed(SimdTarget target) {
               }
               double direct = accumulate ? c[i * ldc + j] : 0.0, scale = std::abs(direct);
               for (std::size_t p = 0; p < selected.size(); ++p) {
-                direct = std::fma(a[i * lda + p], b[selected[p] * ldb + j], direct);
-                scale += std::abs(a[i * lda + p] * b[selected[p] * ldb + j]);
+                direct = std::fma(at[p * ldat + i], b[selected[p] * ldb + j], direct);
+                scale += std::abs(at[p * ldat + i] * b[selected[p] * ldb + j]);
               }
               if (direct != want) ++wrong_selected;
               if (fused ? got != want : !(std::abs(got - want) <= 4e-16 * double(depth + 2) * scale)) ++wrong_selected;

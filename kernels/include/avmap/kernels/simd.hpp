@@ -59,10 +59,11 @@ std::size_t packed_size(std::size_t depth, std::size_t cols) noexcept;
 void pack_panels(const double* b, std::size_t ldb, std::size_t depth, std::size_t cols, double* packed) noexcept;
 void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                      std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept;
-// The same over some rows of B: C (+)= A · B[selected, :], A rows × selected.size() (its column p multiplies B's
-// row selected[p]), B packed_depth × cols packed by pack_panels, selected[p] < packed_depth: a product whose A
-// has zero columns skips them (the sums take their products in the order of `selected`).
-void multiply_packed_selected(const double* a, std::size_t lda, std::size_t rows, std::span<const std::uint32_t> selected,
+// The same over some rows of B, with A given transposed: C (+)= Atᵀ · B[selected, :], At selected.size() × rows
+// (row-major, row stride ldat: its row p multiplies B's row selected[p]), B packed_depth × cols packed by
+// pack_panels, selected[p] < packed_depth: a product whose A has zero columns skips them (the sums take their
+// products in the order of `selected`). At is what a pass along the frames writes, a frame's row at a time.
+void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t rows, std::span<const std::uint32_t> selected,
                               const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
                               bool accumulate) noexcept;
 
@@ -88,7 +89,7 @@ struct KernelTable {
   void (*log_sum_exp_segments)(const double* x, std::size_t segments, std::size_t width, double* out) noexcept;
   void (*multiply_packed)(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                           std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept;
-  void (*multiply_packed_selected)(const double* a, std::size_t lda, std::size_t rows, const std::uint32_t* selected,
+  void (*multiply_packed_selected)(const double* at, std::size_t ldat, std::size_t rows, const std::uint32_t* selected,
                                    std::size_t count, const double* packed, std::size_t packed_depth, std::size_t cols,
                                    double* c, std::size_t ldc, bool accumulate) noexcept;
 };
@@ -107,7 +108,7 @@ void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::spa
 // The same sums as multiply_packed's, each by std::fma in order (the SSE2 target rounds its products apart).
 void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                      std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept;
-void multiply_packed_selected(const double* a, std::size_t lda, std::size_t rows, std::span<const std::uint32_t> selected,
+void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t rows, std::span<const std::uint32_t> selected,
                               const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
                               bool accumulate) noexcept;
 }  // namespace reference
