@@ -40,7 +40,7 @@ EM reaches a fixed point (the last relative change is at rounding level). Our re
 here: in 154 dimensions the frames' state posteriors are nearly hard, so once no frame changes state
 the M-step returns the same model. The
 paper's 500 iterations were on ≈43,000 frames; at the per-iteration rate measured in `../table2.md`
-for that size (0.66 s on 2 cores for LPC, d = 40, 384 components; the engine's d = 154, N = 48 benchmark is 0.6–0.8 s per
-iteration on 43,200 frames, `../engine/README.md`) 500 iterations would take ≈5–10 minutes, against
+for that size (0.32 s on 2 cores for LPC, d = 40, 384 components; the engine's d = 154, N = 48 benchmark is 0.42 s per
+iteration on 43,200 frames, `../engine/README.md`) 500 iterations would take ≈3–4 minutes, against
 the paper's week (≈20 minutes per iteration). The model itself is not good: its CC is below COMB with 5
 states (Table I), because a 154-dim full covariance per state from ≈300 frames per state overfits.""")
