@@ -1,5 +1,6 @@
 // Kernel benchmarks: the batched log-density kernels (Cholesky, natural,
-// diagonal) and the SIMD span kernels, each next to the same run's GEMM rate.
+// diagonal), the SIMD span kernels and multiply_packed beside Eigen's GEMM on the densities' shapes,
+// each next to the same run's GEMM rate.
 //   bench_kernels --benchmark_format=json
 #include "avmap/kernels/gaussian.hpp"
 #include "avmap/kernels/simd.hpp"
@@ -9,6 +10,7 @@
 #include <benchmark/benchmark.h>
 
 #include <random>
+#include <vector>
 
 using namespace avmap;
 using namespace avmap::kernels;
@@ -101,8 +103,44 @@ void span_kernel(benchmark::State& state, int which) {
   state.counters["elements_per_second"] = benchmark::Counter(double(n), benchmark::Counter::kIsIterationInvariantRate);
   state.SetLabel(std::string(target_name(active_target())));
 }
+
+// kernels::multiply_packed against Eigen's GEMM on the densities' shapes (a natural-form chunk of 256
+// frames × 256 features by K components; LMS-HMM's LPC-sized sentence, 180 × 703 by 384).
+RowMatrix random_matrix(Eigen::Index rows, Eigen::Index cols) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  RowMatrix m(rows, cols);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
+  return m;
+}
+
+void product(benchmark::State& state, bool packed) {
+  const Eigen::Index m = state.range(0), k = state.range(1), n = state.range(2);
+  const RowMatrix a = random_matrix(m, k), b = random_matrix(k, n);
+  RowMatrix c(m, n);
+  std::vector<double> panels(packed_size(std::size_t(k), std::size_t(n)));
+  pack_panels(b.data(), std::size_t(n), std::size_t(k), std::size_t(n), panels.data());
+  for (auto _ : state) {
+    if (packed)
+      multiply_packed(a.data(), std::size_t(k), std::size_t(m), std::size_t(k), panels.data(), std::size_t(n), c.data(),
+                      std::size_t(n), false);
+    else
+      c.noalias() = a * b;
+    benchmark::DoNotOptimize(c.data());
+    benchmark::ClobberMemory();
+  }
+  bench::set_rate_counters(state, 2.0 * double(m) * double(k) * double(n), 1);
+}
+
+void product_sizes(benchmark::internal::Benchmark* b) {
+  for (int n : {24, 48, 384}) b->Args({256, 256, n});
+  b->Args({180, 703, 384});
+  b->ArgNames({"rows", "depth", "cols"})->Unit(benchmark::kMicrosecond);
+}
 }  // namespace
 
+BENCHMARK_CAPTURE(product, packed, true)->Apply(product_sizes);
+BENCHMARK_CAPTURE(product, eigen, false)->Apply(product_sizes);
 BENCHMARK(log_density_cholesky)->Apply(sizes);
 BENCHMARK(log_density_natural)->Apply(sizes);
 BENCHMARK(log_density_diagonal)->Apply(sizes);
