@@ -278,10 +278,9 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
         for (Eigen::Index j = i; j < d; ++j) *f++ = xi * centred[j];
       }
     }
-    // For each run of kFeatureTile components (a state's mixture components, where M = 8),
-    // the frames where one of them is kept and those frames' kept posteriors
-    // (the others 0), a row per component: its part of Gᵀ without the frames
-    // where all of the run's posteriors are 0; and the occupancies, Σ γ.
+    // For each run of kFeatureTile components (a state's mixture components, where M = 8), the frames
+    // where one of them is kept and those frames' kept posteriors (the others 0): its columns of G without
+    // the frames where all of the run's posteriors are 0; and the occupancies, Σ γ.
     const double* panel_posteriors = task.posteriors.row(t0 + p0).data() + k0;
     const Eigen::Index stride = task.posteriors.cols();
     kernels::pack_panels(phi_memory, std::size_t(features), std::size_t(rows), std::size_t(features), packed);
