@@ -188,9 +188,11 @@ void packed_product(const double* a, std::size_t a_row, std::size_t a_column, st
                     bool accumulate) noexcept {
   for (std::size_t i = 0; i < rows; ++i)
     for (std::size_t j = 0; j < cols; ++j) {
-      const double* b = packed + j / kPanelWidth * packed_depth * kPanelWidth + j % kPanelWidth;
+      // Indices, not pointers: with depth 0 the operands may be empty (null).
+      const std::size_t b = j / kPanelWidth * packed_depth * kPanelWidth + j % kPanelWidth;
       double sum = accumulate ? c[i * ldc + j] : 0.0;
-      for (std::size_t p = 0; p < depth; ++p) sum = std::fma(a[i * a_row + p * a_column], b[row(p) * kPanelWidth], sum);
+      for (std::size_t p = 0; p < depth; ++p)
+        sum = std::fma(a[i * a_row + p * a_column], packed[b + row(p) * kPanelWidth], sum);
       c[i * ldc + j] = sum;
     }
 }

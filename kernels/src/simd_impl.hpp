@@ -7,9 +7,11 @@
 
 #include <xsimd/xsimd.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 #include <utility>
 
 namespace avmap::kernels::detail {
@@ -155,6 +157,15 @@ struct Simd {
     }
   }
 
+  // x·y + z rounded once. xsimd 8 has no AVX-512 fma (its generic one is x * y + z, which GCC contracts
+  // into an FMA and clang does not), so that target takes the intrinsic.
+  static Batch fused(const Batch& x, const Batch& y, const Batch& z) noexcept {
+#if defined(__AVX512F__)
+    if constexpr (std::is_same_v<Arch, xsimd::avx512f>) return Batch(_mm512_fmadd_pd(x, y, z));
+#endif
+    return xsimd::fma(x, y, z);
+  }
+
   // multiply_packed's register tile: kTileRows rows of A by kTilePanels panels of B (8 columns each), as many
   // accumulators as the target's registers hold beside a panel row and a broadcast (AVX-512: 8 × 3 zmm of 32;
   // AVX2: 6 × 2 ymm of 16; SSE2: 2 × 4 xmm of 16).
@@ -164,7 +175,7 @@ struct Simd {
   static_assert(kPanelWidth % kWidth == 0);
 
   // One R × P-panel tile of C: acc = C (or 0), then acc += a_ip · B_p for p in order, one fused
-  // multiply-add per product (a multiply and an add on SSE2). `width` ≤ P · 8 columns of C are valid.
+  // multiply-add per product (SSE2 has none: a multiply and an add, unless the compiler contracts them). `width` ≤ P · 8 columns of C are valid.
   // A's entry (r, p) at a[r·a_row + p·a_column]. With `selected`, product p takes B's row selected[p]
   // (multiply_packed_selected).
   template <std::size_t R, std::size_t P>
@@ -188,7 +199,7 @@ struct Simd {
           b[q * kPanelBatches + l] = Batch::load_unaligned(packed + q * panel_stride + row * kPanelWidth + l * kWidth);
       for (std::size_t r = 0; r < R; ++r) {
         const Batch x(a[r * a_row + p * a_column]);
-        for (std::size_t v = 0; v < V; ++v) acc[r][v] = xsimd::fma(x, b[v], acc[r][v]);
+        for (std::size_t v = 0; v < V; ++v) acc[r][v] = fused(x, b[v], acc[r][v]);
       }
     };
     if (selected == nullptr)
@@ -236,6 +247,11 @@ struct Simd {
                        const std::uint32_t* selected, const double* packed, std::size_t packed_depth, std::size_t cols,
                        double* c, std::size_t ldc, bool accumulate) noexcept {
     static constexpr auto tiles = tile_table(std::make_index_sequence<kTileRows>{}, std::make_index_sequence<kTilePanels>{});
+    if (depth == 0) {  // no products (A and B may be empty, null): C = 0, or C unchanged
+      if (!accumulate)
+        for (std::size_t i = 0; i < rows; ++i) std::fill(c + i * ldc, c + i * ldc + cols, 0.0);
+      return;
+    }
     const std::size_t panels = (cols + kPanelWidth - 1) / kPanelWidth;
     const std::size_t panel_stride = packed_depth * kPanelWidth;
     for (std::size_t i0 = 0; i0 < rows; i0 += kTileRows) {

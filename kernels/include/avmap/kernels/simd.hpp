@@ -48,7 +48,8 @@ void max_plus(std::span<const double> delta, const double* log_a, std::span<doub
 // A matrix product with a right-hand side packed once and reused (the natural-form densities' weights):
 //   C = A · B  (accumulate: C += A · B),  C rows × cols with row stride ldc, A rows × depth with row stride lda,
 // both row-major, B depth × cols packed by pack_panels. Each c_ij adds its products a_ip b_pj to c_ij (or 0) in
-// the order p = 0, 1, …, depth − 1, by fused multiply-adds (SSE2: a multiply and an add), so the result does not
+// the order p = 0, 1, …, depth − 1, by fused multiply-adds (SSE2, which has none: a multiply and an add, unless
+// the compiler contracts them), so the result does not
 // depend on the target beyond that, nor on the blocking. A and B are read as they lie: the caller keeps depth
 // to what fits in cache (a few hundred).
 inline constexpr std::size_t kPanelWidth = 8;
