@@ -10,6 +10,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <utility>
 #include <vector>
 
 using namespace avmap::kernels;
@@ -212,25 +213,35 @@ void check_multiply_packed(SimdTarget target) {
           for (auto& v : c) v = u(rng);
           std::vector<double> packed(packed_size(depth, cols), std::nan(""));
           pack_panels(b.data(), ldb, depth, cols, packed.data());
+          // Wrong elements of `out` against the twin's `expected` (and the twin against its own sum recomputed from
+          // the unpacked operands, factors(i, j, p) = (a, b) of product p), and padding columns of C touched.
+          const auto mismatches = [&](const std::vector<double>& out, const std::vector<double>& expected,
+                                      std::size_t terms, auto factors) {
+            std::size_t wrong = 0, padding_touched = 0;
+            for (std::size_t i = 0; i < rows; ++i)
+              for (std::size_t j = 0; j < ldc; ++j) {
+                const double got = out[i * ldc + j], want = expected[i * ldc + j];
+                if (j >= cols) {
+                  padding_touched += got != c[i * ldc + j];
+                  continue;
+                }
+                double direct = accumulate ? c[i * ldc + j] : 0.0, scale = std::abs(direct);
+                for (std::size_t p = 0; p < terms; ++p) {
+                  const auto [x, y] = factors(i, j, p);
+                  direct = std::fma(x, y, direct);
+                  scale += std::abs(x * y);
+                }
+                if (direct != want) ++wrong;
+                if (fused ? got != want : !(std::abs(got - want) <= 4e-16 * double(terms + 1) * scale)) ++wrong;
+              }
+            return std::pair{wrong, padding_touched};
+          };
           auto out = c, expected = c;
           k.multiply_packed(a.data(), lda, rows, depth, packed.data(), cols, out.data(), ldc, accumulate);
           reference::multiply_packed(a.data(), lda, rows, depth, packed.data(), cols, expected.data(), ldc, accumulate);
-          std::size_t wrong = 0, padding_touched = 0;
-          for (std::size_t i = 0; i < rows; ++i)
-            for (std::size_t j = 0; j < ldc; ++j) {
-              const double got = out[i * ldc + j], want = expected[i * ldc + j];
-              if (j >= cols) {
-                padding_touched += got != c[i * ldc + j];
-                continue;
-              }
-              // The twin's own sum, from the matrix as given (not from the packing), agrees too.
-              double direct = accumulate ? c[i * ldc + j] : 0.0;
-              for (std::size_t p = 0; p < depth; ++p) direct = std::fma(a[i * lda + p], b[p * ldb + j], direct);
-              if (direct != want) ++wrong;
-              double scale = std::abs(accumulate ? c[i * ldc + j] : 0.0);
-              for (std::size_t p = 0; p < depth; ++p) scale += std::abs(a[i * lda + p] * b[p * ldb + j]);
-              if (fused ? got != want : !(std::abs(got - want) <= 4e-16 * double(depth + 1) * scale)) ++wrong;
-            }
+          const auto [wrong, padding_touched] = mismatches(out, expected, depth, [&](std::size_t i, std::size_t j, std::size_t p) {
+            return std::pair{a[i * lda + p], b[p * ldb + j]};
+          });
           CHECK(wrong == 0);
           CHECK(padding_touched == 0);
           // Over selected rows of B (out of order, one twice), A given transposed: At's row p multiplies B's
@@ -247,23 +258,12 @@ void check_multiply_packed(SimdTarget target) {
                                      chosen.data(), ldc, accumulate);
           reference::multiply_packed_selected(at.data(), ldat, rows, selected, packed.data(), depth, cols,
                                               chosen_expected.data(), ldc, accumulate);
-          std::size_t wrong_selected = 0;
-          for (std::size_t i = 0; i < rows; ++i)
-            for (std::size_t j = 0; j < ldc; ++j) {
-              const double got = chosen[i * ldc + j], want = chosen_expected[i * ldc + j];
-              if (j >= cols) {
-                wrong_selected += got != c[i * ldc + j];
-                continue;
-              }
-              double direct = accumulate ? c[i * ldc + j] : 0.0, scale = std::abs(direct);
-              for (std::size_t p = 0; p < selected.size(); ++p) {
-                direct = std::fma(at[p * ldat + i], b[selected[p] * ldb + j], direct);
-                scale += std::abs(at[p * ldat + i] * b[selected[p] * ldb + j]);
-              }
-              if (direct != want) ++wrong_selected;
-              if (fused ? got != want : !(std::abs(got - want) <= 4e-16 * double(depth + 2) * scale)) ++wrong_selected;
-            }
+          const auto [wrong_selected, padding_touched_selected] =
+              mismatches(chosen, chosen_expected, selected.size(), [&](std::size_t i, std::size_t j, std::size_t p) {
+                return std::pair{at[p * ldat + i], b[selected[p] * ldb + j]};
+              });
           CHECK(wrong_selected == 0);
+          CHECK(padding_touched_selected == 0);
         }
 }
 }  // namespace
