@@ -170,9 +170,10 @@ struct HmmiCache {
   static constexpr int kLanes = 8;
   int blocks = 0;
   // The products of an iteration, over the kv(kv+1)/2 distinct entries of the symmetric P^vv_k (packed: i ≤ j):
-  Eigen::MatrixXd e_weights;       // (packed + kv) × K: −½ P^vv_ii, −P^vv_ij (i < j); P^vv_k μ^v_k
-  RowMatrix m_weights;             // K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k
-  std::vector<double> e_packed, m_packed;  // both packed for kernels::multiply_packed
+  //   e_weights (packed + kv) × K: −½ P^vv_ii, −P^vv_ij (i < j); P^vv_k μ^v_k
+  //   m_weights K × (packed + kv): P^vv_ij (i ≤ j); P^vv_k μ^v_k
+  // each packed once for kernels::multiply_packed.
+  std::vector<double> e_packed, m_packed;
   Eigen::MatrixXd stacked_va;      // D × (blocks·kLanes·kv), blocked: (P^va_k)ᵀ's column i at entry (k, i)
   Eigen::RowVectorXd va_means;     // blocks·kLanes·kv, blocked: P^va_k μ^a_k
   Eigen::VectorXd visual_means;    // blocks·kLanes·kv, blocked: μ^v_k
@@ -198,8 +199,7 @@ struct HmmiCache {
     visual_means.setZero(blocked);
     inverse_vv.setZero(blocked * kv);
     base_constant.resize(components);
-    e_weights.resize(packed() + kv, components);
-    m_weights.resize(components, packed() + kv);
+    RowMatrix e_weights(packed() + kv, components), m_weights(components, packed() + kv);
     const auto log_det = [](const Eigen::LLT<Eigen::MatrixXd>& llt) { return 2.0 * llt.matrixLLT().diagonal().array().log().sum(); };
     for (int k = 0; k < components; ++k) {
       const Eigen::MatrixXd u = joint.covariance_of(k);
@@ -231,21 +231,20 @@ struct HmmiCache {
       base_constant(k) = 0.5 * (aa + vv - log_det(whole)) - 0.5 * kv * std::log(2.0 * std::numbers::pi) - 0.5 * vv -
                          0.5 * joint.means.col(k).tail(kv).dot(weighted_visual_mean);
     }
-    const RowMatrix e_rows = e_weights;
-    e_packed.resize(kernels::packed_size(std::size_t(e_rows.rows()), std::size_t(components)));
-    kernels::pack_panels(e_rows.data(), std::size_t(components), std::size_t(e_rows.rows()), std::size_t(components), e_packed.data());
-    m_packed.resize(kernels::packed_size(std::size_t(components), std::size_t(m_weights.cols())));
-    kernels::pack_panels(m_weights.data(), std::size_t(m_weights.cols()), std::size_t(components), std::size_t(m_weights.cols()),
-                         m_packed.data());
+    const std::size_t weights = std::size_t(packed() + kv);
+    e_packed.resize(kernels::packed_size(weights, std::size_t(components)));
+    kernels::pack_panels(e_weights.data(), std::size_t(components), weights, std::size_t(components), e_packed.data());
+    m_packed.resize(kernels::packed_size(std::size_t(components), weights));
+    kernels::pack_panels(m_weights.data(), weights, std::size_t(components), weights, m_packed.data());
   }
 
   // w.matrices = gamma · m_weights: each frame's Σ_k γ P^vv_k (packed) and Σ_k γ P^vv_k μ^v_k.
   template <class Scratch>
   void weighted_precisions(const RowMatrix& gamma, Scratch& w) const {
-    w.matrices.resize(gamma.rows(), m_weights.cols());
+    const Eigen::Index weights = packed() + visual_dim;
+    w.matrices.resize(gamma.rows(), weights);
     kernels::multiply_packed(gamma.data(), std::size_t(components), std::size_t(gamma.rows()), std::size_t(components),
-                             m_packed.data(), std::size_t(m_weights.cols()), w.matrices.data(), std::size_t(m_weights.cols()),
-                             false);
+                             m_packed.data(), std::size_t(weights), w.matrices.data(), std::size_t(weights), false);
   }
 
   int packed() const noexcept { return visual_dim * (visual_dim + 1) / 2; }
