@@ -17,6 +17,7 @@
 #   kernels -> {io, hmm, features} -> pipeline -> apps
 cmake_minimum_required(VERSION 3.20)
 project(avmap VERSION 0.1.0 LANGUAGES CXX)
+include(GNUInstallDirs)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -6,6 +6,7 @@
 #include "target_options.hpp"
 #include "trajectory_csv.hpp"
 
+#include "avmap/io/csv.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/pipeline/av_model.hpp"
@@ -36,6 +37,7 @@ struct TrainOptions {
 
 void run_train(const TrainOptions& o, const Output& output) {
   const char* who = "train";
+  io::refuse_output_over_input(who, o.out, o.corpus.manifest, "manifest");
   if (o.model.mapper.states < 1) fail("train: --states must be at least 1, got {}", o.model.mapper.states);
   if (o.model.mapper.mixtures < 1) fail("train: --mixtures must be at least 1, got {}", o.model.mapper.mixtures);
   pipeline::AvModelOptions m = o.model;
@@ -57,9 +59,10 @@ void run_train(const TrainOptions& o, const Output& output) {
   const auto utterances = o.corpus.select(corpus, who);
   pipeline::DatasetOptions data = o.corpus.dataset(front_end, output, who);
   data.processes = &processes;
-  const std::string speakers = o.corpus.speakers.empty() ? "" : fmt::format(", speaker {}", fmt::join(o.corpus.speakers, "+"));
+  const auto chosen = speakers_in(utterances);
+  const std::string speakers = fmt::format(", {} {}", chosen.size() == 1 ? "speaker" : "speakers", fmt::join(chosen, "+"));
   if (!output.quiet && !output.json)
-    print_line(fmt::format("train: {} utterances of {} (split {}{}); features {}{}; {}, N={}, M={}, {} covariance{}", utterances.size(),
+    print_line(fmt::format("train: {} of {} (split {}{}); features {}{}; {}, N={}, M={}, {} covariance{}", count_of(utterances.size(), "utterance"),
                            corpus.name, o.corpus.split, speakers, m.features, m.context ? " with context" : "", o.method,
                            m.mapper.states, m.mapper.mixtures, o.covariance,
                            m.normalization == pipeline::Normalization::none ? "" : fmt::format("; {} normalisation", o.normalize)));
@@ -69,13 +72,13 @@ void run_train(const TrainOptions& o, const Output& output) {
   double elapsed = 0.0;
   const pipeline::AvModel model = pipeline::train_av_model(train, corpus, data, m, [&](const hmm::IterationRecord& r) {
     if (output.json)
-      print_json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", r.relative_change},
+      print_json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", change_json(r.iteration, r.relative_change)},
                   {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}, {"density", hmm::to_string(r.density)}});
     else if (!output.quiet) {
       elapsed += r.seconds;
       const double eta = elapsed / r.iteration * (m.mapper.training.max_iterations - r.iteration);
-      print_line(fmt::format("iter {:4}/{}  loglik {:.10e}  change {:9.2e}  {:8.3f} s  (at most {:.0f} s more)", r.iteration,
-                             m.mapper.training.max_iterations, r.log_likelihood, r.relative_change, r.seconds, eta));
+      print_line(fmt::format("iter {:4}/{}  loglik {:.10e}  change {}  {:8.3f} s  (at most {:.0f} s more)", r.iteration,
+                             m.mapper.training.max_iterations, r.log_likelihood, change_text(r.iteration, r.relative_change), r.seconds, eta));
       for (const auto& e : r.events) print_line(fmt::format("           note: {}", e));
     }
   }, &report);
@@ -85,10 +88,10 @@ void run_train(const TrainOptions& o, const Output& output) {
                 {"ranks", processes.size()},
                 {"decreases", report.decreases}, {"utterances", train.utterances.size()}, {"skipped", skipped_json(train.skipped)}});
   else
-    print_line(fmt::format("train: {} after {} iterations ({:.2f} s{}) on {} utterances ({} skipped); wrote {}",
-                           report.converged ? "converged" : "stopped at the cap", report.iterations.size(), report.seconds,
-                           report.decreases ? fmt::format(", {} log-likelihood decrease(s)", report.decreases) : "",
-                           train.utterances.size(), train.skipped.size(), o.out));
+    print_line(fmt::format("train: {} after {} ({:.2f} s{}) on {} ({} skipped){}; wrote {}",
+                           report.converged ? "converged" : "stopped at the cap", count_of(report.iterations.size(), "iteration"),
+                           report.seconds, decreases_note(report.decreases, m.mapper.training.regularization),
+                           count_of(train.utterances.size(), "utterance"), train.skipped.size(), ranks_note(processes), o.out));
 }
 
 // ---- eval ----
@@ -121,6 +124,8 @@ std::vector<ScoreGroup> score_groups(const pipeline::AvModel& model, const pipel
 
 void run_eval(const EvalOptions& o, const Output& output) {
   const char* who = "eval";
+  io::refuse_output_over_input(who, o.out, o.model, "model");
+  io::refuse_output_over_input(who, o.out, o.corpus.manifest, "manifest");
   const pipeline::AvModel model = pipeline::load_av_model(o.model);
   const pipeline::Corpus corpus = o.corpus.corpus();
   pipeline::check_compatible(model, corpus, who);
@@ -164,7 +169,7 @@ void run_eval(const EvalOptions& o, const Output& output) {
     for (const auto& n : g.names) csv += fmt::format(",cc_{0},nmse_{0}", n);
   csv += "\n";
   auto row = [&](const std::string& label, auto scores_of) {
-    std::string line = label;
+    std::string line = io::csv_field(label);
     for (const auto& g : groups) {
       const features::Scores& s = scores_of(*g.evaluation);
       for (Eigen::Index i = 0; i < Eigen::Index(g.names.size()); ++i) line += fmt::format(",{:.6f},{:.6f}", s.correlation(i), s.nmse(i));
@@ -193,7 +198,7 @@ void run_eval(const EvalOptions& o, const Output& output) {
     print_json(j);
     return;
   }
-  print_line(fmt::format("eval: {} utterances (split {}{}){}", e.ids.size(), o.corpus.split,
+  print_line(fmt::format("eval: {} (split {}{}){}", count_of(e.ids.size(), "utterance"), o.corpus.split,
                          e.skipped.empty() ? "" : fmt::format(", {} skipped", e.skipped.size()),
                          o.mean_filter ? ", 3-frame mean filter" : "")
                          + (o.stream_lag >= 0 ? fmt::format(", streamed with a lag of {} frames and a pitch look-ahead of {}", o.stream_lag,
@@ -230,6 +235,8 @@ void run_synth(const SynthOptions& o, const Output& output) {
   const char* who = "synth";
   if (o.audio.empty() == !o.corpus.given())
     fail("synth: give --audio FILE… or a corpus (--stem-e2va DIR or --manifest FILE, with --split/--utterance), not both");
+  io::refuse_output_over_input(who, o.out, o.model, "model");
+  for (const auto& a : o.audio) io::refuse_output_over_input(who, o.out, a, "audio");
   const pipeline::AvModel model = pipeline::load_av_model(o.model);
   const pipeline::TargetStatistics target = resolve_target(model, o.target_speaker, who);
   const std::string target_note = model.describe(target);
@@ -263,6 +270,7 @@ void run_synth(const SynthOptions& o, const Output& output) {
   std::vector<pipeline::SynthesisResult> results = pipeline::synthesize_recordings(model, recordings, o.mean_filter, o.corpus.threads, target);
   std::vector<const pipeline::SynthesisResult*> done;
   for (const auto& r : results) {
+    if (!r.warning.empty()) warn(who, r.warning);
     if (r.prediction) {
       done.push_back(&r);
       continue;
@@ -271,7 +279,7 @@ void run_synth(const SynthOptions& o, const Output& output) {
     skipped.push_back({r.id, r.error});
     warn(who, fmt::format("skipping {}: {}", r.id, r.error));
   }
-  if (done.empty()) fail("synth: none of the {} utterance(s) could be synthesised", results.size());
+  if (done.empty()) fail("synth: {} could be synthesised", results.size() == 1 ? "the utterance" : fmt::format("none of the {} utterances", results.size()));
 
   const double rate = model.front_end.audio.framing.frame_rate;
   auto report_json = [&](const pipeline::SynthesisResult& r, const std::string& file) {
@@ -289,7 +297,7 @@ void run_synth(const SynthOptions& o, const Output& output) {
     const auto& r = *done.front();
     const std::string csv = trajectory_csv(model, *r.prediction);
     if (to_stdout) {
-      std::fwrite(csv.data(), 1, csv.size(), stdout);
+      write_stdout(csv);
       return;
     }
     io::write_file_atomically(o.out, csv);
@@ -297,26 +305,38 @@ void run_synth(const SynthOptions& o, const Output& output) {
     else if (!output.quiet) print_line(fmt::format("synth: {} frames written to {}", r.prediction->components.rows(), o.out));
     return;
   }
+  for (const auto* r : done)
+    if (r->id == "summary") fail("synth: utterance 'summary' would be overwritten by {}/summary.csv; rename it", o.out_dir);
   std::error_code ec;
+  const bool made_folder = !std::filesystem::exists(o.out_dir, ec);
   std::filesystem::create_directories(o.out_dir, ec);
   if (ec) fail("{}: cannot create the output folder: {}", o.out_dir, ec.message());
+  // Every file, or none (the folder too, when synth made it).
+  std::vector<std::pair<std::filesystem::path, std::string>> files;
   std::string summary = "utterance,source,frames,seconds,hmmi_iterations,hmmi_converged,hmmi_decreases,log_likelihood,output\n";
   for (const auto* r : done) {
     const std::string file = (std::filesystem::path(o.out_dir) / (r->id + ".csv")).string();
-    io::write_file_atomically(file, trajectory_csv(model, *r->prediction));
+    files.emplace_back(file, trajectory_csv(model, *r->prediction));
     const auto frames = r->prediction->components.rows();
     const auto& ll = r->report.log_likelihoods;
-    summary += fmt::format("{},{},{},{:.4f},{},{},{},{},{}\n", r->id, r->source, frames, double(frames) / rate, r->report.hmmi_iterations,
-                           r->report.hmmi_converged ? 1 : 0, r->report.hmmi_decreases,
-                           ll.empty() ? std::string() : fmt::format("{:.10g}", ll.back()), file);
-    if (output.json) print_json(report_json(*r, file));
+    summary += fmt::format("{},{},{},{:.4f},{},{},{},{},{}\n", io::csv_field(r->id), io::csv_field(r->source), frames, double(frames) / rate,
+                           r->report.hmmi_iterations, r->report.hmmi_converged ? 1 : 0, r->report.hmmi_decreases,
+                           ll.empty() ? std::string() : fmt::format("{:.10g}", ll.back()), io::csv_field(file));
   }
   const std::string summary_file = (std::filesystem::path(o.out_dir) / "summary.csv").string();
-  io::write_file_atomically(summary_file, summary);
+  files.emplace_back(summary_file, summary);
+  try {
+    io::write_files_atomically(files);
+  } catch (const Error&) {
+    if (made_folder) std::filesystem::remove(o.out_dir, ec);
+    throw;
+  }
+  if (output.json)
+    for (std::size_t i = 0; i < done.size(); ++i) print_json(report_json(*done[i], files[i].first.string()));
   if (output.json)
     print_json({{"synthesised", done.size()}, {"skipped", skipped_json(skipped)}, {"out_dir", o.out_dir}, {"summary", summary_file}});
   else if (!output.quiet)
-    print_line(fmt::format("synth: {} utterances written to {} ({} skipped); summary in {}", done.size(), o.out_dir, skipped.size(),
+    print_line(fmt::format("synth: {} written to {} ({} skipped); summary in {}", count_of(done.size(), "utterance"), o.out_dir, skipped.size(),
                            summary_file));
 }
 
@@ -367,7 +387,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
   auto s = std::make_shared<SynthOptions>();
   CLI::App* synth = app.add_subcommand("synth", "Predict visual trajectories for audio files or a corpus split");
   synth->add_option("--model", s->model, "Model file")->required();
-  synth->add_option("--audio", s->audio, "Audio file(s)");
+  synth->add_option("--audio", s->audio, "Audio files (comma-separated, or the option repeated)")->delimiter(',');
   add_corpus_options(synth, s->corpus, {"test", true, true, true, false});
   synth->add_flag("--mean-filter", s->mean_filter, "3-frame mean filter on the predictions (paper Fig. 4)");
   add_target_option(synth, s->target_speaker);

@@ -1,9 +1,13 @@
 // Subcommand registration for the avmap command line.
 #pragma once
 
+#include "avmap/hmm/threads.hpp"
 #include "avmap/pipeline/distributed.hpp"
 
 #include <CLI/CLI.hpp>
+
+#include <stdexcept>
+#include <string>
 
 namespace avmap::apps {
 
@@ -20,6 +24,27 @@ auto on_root(F body) {
   return [body] {
     if (pipeline::Processes::world().root()) body();
   };
+}
+
+// --threads N (0: all cores), bounded by hmm::max_worker_threads().
+inline CLI::Option* add_threads_option(CLI::App* command, int& threads) {
+  return command->add_option("--threads", threads, "Worker threads (0: all cores)")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            long long n = 0;
+            try {
+              std::size_t used = 0;
+              n = std::stoll(text, &used);
+              if (used != text.size()) throw std::invalid_argument(text);
+            } catch (const std::exception&) {
+              return "expected a whole number of threads, got '" + text + "'";
+            }
+            if (n < 0 || n > hmm::max_worker_threads())
+              return "takes 0 (all cores) to " + std::to_string(hmm::max_worker_threads()) + " (" +
+                     std::to_string(hmm::kMaxThreadsPerCore) + " per hardware thread of this machine), got " + text;
+            return {};
+          },
+          "THREADS"));
 }
 
 void add_hmm_commands(CLI::App& app, const Output& output);

@@ -48,8 +48,10 @@ void run_scan(const ScanOptions& o, const Output& output) {
                 {"usable", checks.size() - unusable}, {"unusable", unusable}, {"warnings", warnings}, {"usable_per_split", per_split},
                 {"length_tolerance", o.corpus.policy.length_tolerance}, {"problems", problems}, {"notes", corpus.notes}});
   } else {
-    print_line(fmt::format("corpus scan: {} ({}), {} utterances, speakers {}; length tolerance {:.3f} s", corpus.name, corpus.motion_format,
-                           checks.size(), fmt::join(corpus.speakers(), ", "), o.corpus.policy.length_tolerance));
+    const auto chosen = speakers_in(utterances);
+    print_line(fmt::format("corpus scan: {} ({}), {}, {} {}; length tolerance {:.3f} s", corpus.name, corpus.motion_format,
+                           count_of(checks.size(), "utterance"), chosen.size() == 1 ? "speaker" : "speakers", fmt::join(chosen, ", "),
+                           o.corpus.policy.length_tolerance));
     std::size_t width = 9;
     for (const auto& c : checks) width = std::max(width, c.id.size());
     bool header = false;
@@ -65,8 +67,8 @@ void run_scan(const ScanOptions& o, const Output& output) {
                            splits.empty() ? "none" : splits, unusable, warnings));
   }
   if (unusable > 0)
-    fail("corpus scan: {} of {} utterances unusable (train, eval, synth and sweep skip them; --strict makes them errors)", unusable,
-         checks.size());
+    fail("corpus scan: {} of {} unusable (train, eval, synth and sweep skip them; --strict makes them errors)", unusable,
+         count_of(checks.size(), "utterance"));
 }
 
 struct ManifestOptions {
@@ -126,8 +128,8 @@ void run_manifest(ManifestOptions o, const Output& output) {
   std::string splits;
   for (const auto& [split, n] : per_split) splits += fmt::format("{}{} {}", splits.empty() ? "" : ", ", split, n);
   if (!output.quiet)
-    print_line(fmt::format("corpus manifest: {} utterances ({}) of {}, speakers {}; wrote {}", corpus.utterances.size(), splits,
-                           corpus.name, fmt::join(corpus.speakers(), ", "), o.out));
+    print_line(fmt::format("corpus manifest: {} ({}) of {}, {} {}; wrote {}", count_of(corpus.utterances.size(), "utterance"), splits,
+                           corpus.name, corpus.speakers().size() == 1 ? "speaker" : "speakers", fmt::join(corpus.speakers(), ", "), o.out));
 }
 
 }  // namespace

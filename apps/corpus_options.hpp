@@ -6,6 +6,7 @@
 #include "output.hpp"
 
 #include "avmap/kernels/error.hpp"
+#include "avmap/pipeline/corpus.hpp"
 #include "avmap/pipeline/dataset.hpp"
 
 #include <CLI/CLI.hpp>
@@ -44,16 +45,31 @@ struct CorpusOptions {
 
   // The selected utterances of `split` (the option's when empty); unknown
   // names get an error listing the valid ones.
+  // The speakers the --speaker values name ("A", "A+B", "all"; empty: every
+  // speaker), each checked against the corpus.
+  std::vector<std::string> speaker_filter(const pipeline::Corpus& c, std::string_view who) const {
+    const auto known = c.speakers();
+    std::vector<std::string> out;
+    for (const auto& value : speakers) {
+      if (value == "all") return {};
+      const auto named = pipeline::speakers_of(value);
+      if (named.empty()) fail("{}: an empty --speaker value (give a speaker, A+B or all)", who);
+      for (const auto& s : named) {
+        if (std::find(known.begin(), known.end(), s) == known.end())
+          fail("{}: no speaker '{}' in {} (speakers: {}; A+B pools speakers, all selects every one)", who, s, c.name, fmt::join(known, ", "));
+        if (std::find(out.begin(), out.end(), s) == out.end()) out.push_back(s);
+      }
+    }
+    return out;
+  }
+
   std::vector<pipeline::Utterance> select(const pipeline::Corpus& c, std::string_view who, std::string chosen_split = {}) const {
     if (chosen_split.empty()) chosen_split = split;
-    const auto known_speakers = c.speakers();
-    for (const auto& s : speakers)
-      if (std::find(known_speakers.begin(), known_speakers.end(), s) == known_speakers.end())
-        fail("{}: no speaker '{}' in {} (speakers: {})", who, s, c.name, fmt::join(known_speakers, ", "));
+    const std::vector<std::string> chosen_speakers = speaker_filter(c, who);
     const auto splits = c.splits();
     if (!chosen_split.empty() && std::find(splits.begin(), splits.end(), chosen_split) == splits.end())
       fail("{}: no split '{}' in {} (splits: {})", who, chosen_split, c.name, fmt::join(splits, ", "));
-    auto u = c.select(chosen_split, speakers);
+    auto u = c.select(chosen_split, chosen_speakers);
     if (!utterances.empty()) {
       for (const auto& id : utterances)
         if (std::none_of(c.utterances.begin(), c.utterances.end(), [&](const auto& x) { return x.id == id; }))
@@ -62,7 +78,7 @@ struct CorpusOptions {
     }
     if (u.empty())
       fail("{}: no utterances in split '{}'{}{} of {}", who, chosen_split,
-           speakers.empty() ? "" : fmt::format(" for speaker {}", fmt::join(speakers, "+")),
+           chosen_speakers.empty() ? "" : fmt::format(" for speaker {}", fmt::join(chosen_speakers, "+")),
            utterances.empty() ? "" : " among the given --utterance ids", c.name);
     return u;
   }
@@ -79,6 +95,14 @@ struct CorpusOptions {
     return d;
   }
 };
+
+// The distinct speakers of a selection, in order.
+inline std::vector<std::string> speakers_in(const std::vector<pipeline::Utterance>& utterances) {
+  std::vector<std::string> out;
+  for (const auto& u : utterances)
+    if (std::find(out.begin(), out.end(), u.speaker) == out.end()) out.push_back(u.speaker);
+  return out;
+}
 
 // One warning line per damaged cache entry and per skipped utterance.
 inline void report_dataset(const pipeline::Dataset& d, std::string_view who) {
@@ -104,7 +128,8 @@ inline void add_corpus_options(CLI::App* c, CorpusOptions& o, const CorpusFlags&
   o.split = flags.default_split;
   c->add_option("--stem-e2va", o.stem, "STEM-E2VA folder (wavfiles/, matfiles/; any speaker)");
   c->add_option("--manifest", o.manifest, "Corpus manifest (JSON; see the README or `avmap corpus manifest`)");
-  if (flags.speakers) c->add_option("--speaker", o.speakers, "Only these speakers' utterances (comma-separated; pooled)")->delimiter(',');
+  if (flags.speakers)
+    c->add_option("--speaker", o.speakers, "Only these speakers' utterances (A, A+B or A,B: pooled; all: every speaker)")->delimiter(',');
   if (!flags.default_split.empty()) c->add_option("--split", o.split, "Split to use");
   if (flags.utterances) c->add_option("--utterance", o.utterances, "Only these utterance ids (comma-separated)")->delimiter(',');
   if (flags.policy) {
@@ -114,7 +139,7 @@ inline void add_corpus_options(CLI::App* c, CorpusOptions& o, const CorpusFlags&
     c->add_flag("--strict", o.policy.strict, "Make any unusable utterance an error instead of skipping it");
   }
   if (flags.cache) c->add_option("--cache", o.cache, "Feature cache folder");
-  c->add_option("--threads", o.threads, "Worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  add_threads_option(c, o.threads);
 }
 
 // The audio front end (features/): every setting that shapes the features.

@@ -36,6 +36,8 @@ std::vector<std::string> column_names(const std::string& base, Eigen::Index per_
 
 void run_features(const FeaturesOptions& o, const Output& output) {
   const char* who = "features";
+  io::refuse_output_over_input(who, o.out, o.audio, "audio");
+  io::refuse_output_over_input(who, o.out, o.corpus.manifest, "manifest");
   const pipeline::FrontEnd front_end = o.front_end.resolve(who);
   const bool context = parse_switch(o.context, who);
   const bool visual = o.set == "visual" || o.set == "articulators";
@@ -51,7 +53,10 @@ void run_features(const FeaturesOptions& o, const Output& output) {
     if (visual) fail("features: set '{}' needs an utterance with motion, not a bare audio file", o.set);
     audio = pipeline::extract_audio_features(front_end, io::read_audio(o.audio), o.audio);
   } else {
-    if (o.corpus.utterances.size() != 1) fail("features: give --utterance ID (with --stem-e2va or --manifest) or --audio FILE");
+    if (o.corpus.utterances.size() > 1)
+      fail("features: --utterance takes one id, got {} ({}); features dumps one utterance at a time", o.corpus.utterances.size(),
+           fmt::join(o.corpus.utterances, ", "));
+    if (o.corpus.utterances.empty()) fail("features: give --utterance ID (with --stem-e2va or --manifest) or --audio FILE");
     const pipeline::Corpus corpus = o.corpus.corpus();
     const auto chosen = o.corpus.select(corpus, who);
     pipeline::DatasetOptions data = o.corpus.dataset(front_end, output, who);
@@ -87,7 +92,7 @@ void run_features(const FeaturesOptions& o, const Output& output) {
     csv += "\n";
   }
   if (o.out.empty() || o.out == "-") {
-    std::fwrite(csv.data(), 1, csv.size(), stdout);
+    write_stdout(csv);
     return;
   }
   io::write_file_atomically(o.out, csv);

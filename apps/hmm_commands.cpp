@@ -1,5 +1,6 @@
 // avmap hmm fit | score | decode, and avmap demo.
 #include "commands.hpp"
+#include "output.hpp"
 #include "regularization_options.hpp"
 
 #include "avmap/hmm/baum_welch.hpp"
@@ -8,6 +9,7 @@
 #include "avmap/io/files.hpp"
 #include "avmap/io/model_file.hpp"
 #include "avmap/io/sequences_file.hpp"
+#include "avmap/pipeline/feature_cache.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <fmt/format.h>
@@ -41,14 +43,14 @@ struct DataOptions {
 void add_data_options(CLI::App* command, DataOptions& o) {
   command->add_option("--data", o.data, "Frames: .npz (X, lengths), .npy, or CSV/text (blank line ends a sequence)")->required();
   command->add_option("--lengths", o.lengths, "Sequence lengths: .npy or text of integers");
-  command->add_option("--threads", o.threads, "Worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  add_threads_option(command, o.threads);
   command->add_option("--density", o.density, "Full-covariance kernel: auto | cholesky | natural");
 }
 
 void print_iteration(const hmm::IterationRecord& r, const Output& output) {
   if (output.json) {
     nlohmann::json j = {{"iteration", r.iteration},          {"log_likelihood", r.log_likelihood},
-                        {"relative_change", r.relative_change}, {"seconds", r.seconds},
+                        {"relative_change", change_json(r.iteration, r.relative_change)}, {"seconds", r.seconds},
                         {"statistics_fraction", r.statistics_fraction}, {"density", hmm::to_string(r.density)},
                         {"phase_seconds", {{"densities", r.phase_seconds.densities},
                                            {"forward_backward", r.phase_seconds.forward_backward},
@@ -61,7 +63,7 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
                         {"events", r.events}};
     std::printf("%s\n", j.dump().c_str());
   } else if (!output.quiet) {
-    const std::string change = r.iteration == 1 ? "         -" : fmt::format("{:10.3e}", r.relative_change);
+    const std::string change = change_text(r.iteration, r.relative_change);
     std::printf("iter %4d  loglik %.10e  change %s  %8.3f s  stats %5.1f%% of pairs\n", r.iteration, r.log_likelihood,
                 change.c_str(), r.seconds, 100.0 * r.statistics_fraction);
     for (const auto& e : r.events) std::printf("           note: %s\n", e.c_str());
@@ -71,8 +73,9 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
 
 struct FitOptions {
   DataOptions data;
-  int states = 0;
+  int states = 8;  // as train's
   int mixtures = 1;
+  bool sizes_given = false;  // -N or -M on the command line (with --init they must match the model)
   std::string covariance = "full";
   std::string topology = "ergodic";
   int iterations = 100;
@@ -87,6 +90,9 @@ struct FitOptions {
 };
 
 void run_fit(const FitOptions& o, const Output& output) {
+  io::refuse_output_over_input("fit", o.out, o.data.data, "data");
+  io::refuse_output_over_input("fit", o.out, o.data.lengths, "lengths");
+  io::refuse_output_over_input("fit", o.out, o.init, "initial model");
   const hmm::SequenceSet data = o.data.load();
   kernels::CovarianceRegularization regularization = o.regularization.resolve("fit");
   regularization.diagonal_prior = o.diagonal_prior;
@@ -95,8 +101,11 @@ void run_fit(const FitOptions& o, const Output& output) {
     model = io::load_model(o.init);
     if (model.dim != data.dim())
       fail("fit: initial model {} has dimension {}, the data {}", o.init, model.dim, data.dim());
+    if (o.sizes_given && (o.states != model.states || o.mixtures != model.mixtures))
+      fail("fit: --states {} --mixtures {} differ from the initial model {} (N = {}, M = {}); leave them out with --init", o.states,
+           o.mixtures, o.init, model.states, model.mixtures);
   } else {
-    if (o.states < 1) fail("fit: --states must be at least 1 (or give --init MODEL)");
+    if (o.states < 1) fail("fit: --states must be at least 1");
     hmm::InitializationOptions init;
     init.seed = o.seed;
     init.regularization = regularization;
@@ -116,9 +125,17 @@ void run_fit(const FitOptions& o, const Output& output) {
   options.precision = kernels::parse_precision(o.precision, "fit");
   options.regularization = regularization;
   options.posterior_threshold = o.posterior_threshold;
-  // Under mpirun every rank holds the data and trains on its share of the statistics blocks.
+  // Under mpirun every rank holds the data and trains on its share of the statistics blocks: the same data on every rank.
   pipeline::Processes& processes = pipeline::Processes::world();
   options.exchange = processes.exchange();
+  if (processes.distributed()) {
+    std::uint64_t digest = pipeline::fnv1a(std::string_view(reinterpret_cast<const char*>(data.frames().data()),
+                                                            std::size_t(data.frames().size()) * sizeof(double)));
+    digest = pipeline::fnv1a(std::string_view(reinterpret_cast<const char*>(data.lengths().data()), data.lengths().size() * sizeof(Eigen::Index)),
+                             digest);
+    processes.agree("the training data", digest,
+                    fmt::format("{}: {} frames × {} in {}", o.data.data, data.total_frames(), data.dim(), count_of(std::size_t(data.size()), "sequence")));
+  }
   const hmm::TrainingReport report =
       hmm::train(model, data, options, [&](const hmm::IterationRecord& r) { print_iteration(r, output); });
   if (processes.root()) io::save_model(o.out, model);
@@ -134,9 +151,9 @@ void run_fit(const FitOptions& o, const Output& output) {
                             .dump()
                             .c_str());
   } else {
-    std::printf("fit: %s after %zu iterations (%.3f s%s); log-likelihood %.10e; wrote %s\n",
-                report.converged ? "converged" : "stopped at the iteration cap", report.iterations.size(), report.seconds,
-                report.decreases ? fmt::format(", {} log-likelihood decrease(s)", report.decreases).c_str() : "", last, o.out.c_str());
+    print_line(fmt::format("fit: {} after {} ({:.3f} s{}{}); log-likelihood {:.10e}; wrote {}",
+                           report.converged ? "converged" : "stopped at the iteration cap", count_of(report.iterations.size(), "iteration"),
+                           report.seconds, decreases_note(report.decreases, regularization), ranks_note(processes), last, o.out));
   }
 }
 
@@ -161,6 +178,8 @@ void run_score(const std::string& model_path, const DataOptions& o, const Output
 }
 
 void run_decode(const std::string& model_path, const DataOptions& o, const std::string& out, const Output& output) {
+  io::refuse_output_over_input("decode", out, model_path, "model");
+  io::refuse_output_over_input("decode", out, o.data, "data");
   const hmm::GmmHmm model = io::load_model(model_path);
   const hmm::SequenceSet data = o.load();
   const auto paths = hmm::decode(model, data, o.threads, hmm::parse_density_form(o.density, "decode"));
@@ -168,7 +187,7 @@ void run_decode(const std::string& model_path, const DataOptions& o, const std::
   for (std::size_t s = 0; s < paths.size(); ++s)
     for (std::size_t t = 0; t < paths[s].states.size(); ++t)
       csv += fmt::format("{},{},{},{}\n", s, t, paths[s].states[t], paths[s].components[t]);
-  if (out.empty() || out == "-") std::fwrite(csv.data(), 1, csv.size(), stdout);
+  if (out.empty() || out == "-") write_stdout(csv);
   else io::write_file_atomically(out, csv);
   if (!out.empty() && out != "-" && !output.quiet) {
     double total = 0.0;
@@ -260,15 +279,16 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   auto fit_options = std::make_shared<FitOptions>();
   CLI::App* fit = hmm->add_subcommand("fit", "Baum-Welch training from k-means or from a given model");
   add_data_options(fit, fit_options->data);
-  fit->add_option("--states,-N", fit_options->states, "Number of states N");
-  fit->add_option("--mixtures,-M", fit_options->mixtures, "Gaussians per state M")->check(CLI::PositiveNumber);
+  auto given = [fit_options](const std::string&) { fit_options->sizes_given = true; };
+  fit->add_option("--states,-N", fit_options->states, "Number of states N (with --init: the model's)")->each(given);
+  fit->add_option("--mixtures,-M", fit_options->mixtures, "Gaussians per state M (with --init: the model's)")->check(CLI::PositiveNumber)->each(given);
   fit->add_option("--cov", fit_options->covariance, "Covariance: full | diag");
   fit->add_option("--topology", fit_options->topology, "ergodic | left-to-right");
   fit->add_option("--iterations", fit_options->iterations, "Iteration cap")->check(CLI::NonNegativeNumber);
   fit->add_option("--tol", fit_options->tolerance, "Relative log-likelihood change that counts as converged");
   fit->add_option("--seed", fit_options->seed, "Seed of the k-means++ initialisation");
   fit->add_option("--init", fit_options->init, "Start from this model file instead of k-means");
-  add_regularization_options(fit, fit_options->regularization, "--variance-floor");
+  add_regularization_options(fit, fit_options->regularization);
   fit->add_option("--diagonal-prior", fit_options->diagonal_prior, "Added to every covariance diagonal (hmmlearn min_covar)");
   fit->add_option("--posterior-threshold", fit_options->posterior_threshold, "Skip statistics where γ ≤ this (0: dense)");
   fit->add_option("--precision", fit_options->precision,
@@ -300,7 +320,7 @@ void add_demo_command(CLI::App& app, const Output& output) {
   demo->add_option("--dim", o->dim, "Observation dimension");
   demo->add_option("--sequences", o->sequences, "Number of sequences");
   demo->add_option("--length", o->length, "Frames per sequence");
-  demo->add_option("--threads", o->threads, "Worker threads (0: all cores)");
+  add_threads_option(demo, o->threads);
   demo->add_option("--seed", o->seed, "Random seed");
   demo->callback(on_root([o, &output] { run_demo(*o, output); }));
 }

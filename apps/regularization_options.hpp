@@ -30,10 +30,11 @@ struct RegularizationOptions {
   }
 };
 
-// `floor_name`: the option that sets f (hmm fit keeps its --variance-floor).
-inline void add_regularization_options(CLI::App* c, RegularizationOptions& o, const std::string& floor_name = "--cov-floor") {
+// The same names in hmm fit, train and (as a grid axis) sweep; --variance-floor is the older name of
+// --cov-floor, still accepted.
+inline void add_regularization_options(CLI::App* c, RegularizationOptions& o) {
   c->add_option("--cov-reg", o.method, "Covariance regularisation: vfloor (HTK), additive, eigen or shrink")->capture_default_str();
-  c->add_option(floor_name, o.floor, "Its floor f, a fraction of the global variance")->capture_default_str();
+  c->add_option("--cov-floor,--variance-floor", o.floor, "Its floor f, a fraction of the global variance")->capture_default_str();
   c->add_option("--shrinkage", o.shrinkage, "shrink: pseudo-frames tau of the diagonal prior, rho = tau / (n + tau)");
 }
 

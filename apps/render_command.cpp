@@ -12,6 +12,8 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -24,6 +26,7 @@ namespace {
 struct RenderOptions {
   CorpusOptions corpus;
   std::string model, audio, truth, truth_format, out;
+  double truth_rate = 0.0;  // csv truth
   std::vector<std::string> overlays;
   int frames = 12;  // contact sheet
   int width = 960, height = 720;
@@ -40,9 +43,11 @@ std::string caption_font() {
 // A WAV in the temporary folder, removed when this goes.
 struct TemporaryWav {
   std::filesystem::path path;
+  std::unique_ptr<io::CleanupOnSignal> cleanup;  // removed on SIGINT/SIGTERM too
   explicit TemporaryWav(const io::Audio& audio) {
     std::random_device entropy;
     path = std::filesystem::temp_directory_path() / fmt::format("avmap-render-{}-{:08x}.wav", ::getpid(), entropy());
+    cleanup = std::make_unique<io::CleanupOnSignal>(path);
     io::write_wav(path, audio);
   }
   ~TemporaryWav() {
@@ -51,15 +56,53 @@ struct TemporaryWav {
   }
 };
 
+// The sides of a contact sheet that ffmpeg encodes (and the memory it takes) stay within this.
+constexpr long kMaxSheetSide = 8192;
+
+// The motion format of --truth: --truth-format, else its extension (.ema mocha, .txy xrmb, .csv csv;
+// .mat the model's own MAT format).
+std::string truth_format(const RenderOptions& o, const pipeline::AvModel& model) {
+  const auto& formats = pipeline::motion_formats();
+  if (!o.truth_format.empty()) {
+    if (std::find(formats.begin(), formats.end(), o.truth_format) == formats.end())
+      fail("render: --truth-format '{}' is not a motion format ({})", o.truth_format, fmt::join(formats, ", "));
+    return o.truth_format;
+  }
+  std::string e = std::filesystem::path(o.truth).extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  if (e == ".ema") return "mocha";
+  if (e == ".txy") return "xrmb";
+  if (e == ".csv") return "csv";
+  if (e == ".mat" && (model.motion_format == "stem-e2va" || model.motion_format == "mview")) return model.motion_format;
+  if (e == ".mat") return "stem-e2va";
+  fail("render: cannot tell the motion format of {} from its name: give --truth-format ({})", o.truth, fmt::join(formats, ", "));
+}
+
 void run_render(const RenderOptions& o, const Output& output) {
   const char* who = "render";
   const io::VideoFormat format = io::video_format(o.out);
-  if (o.audio.empty() == !o.corpus.given())
-    fail("render: give --audio FILE (with --truth MOTION if measured lips are to be drawn) or a corpus with --utterance ID, not both");
+  for (const auto& [input, what] : {std::pair{o.model, "model"}, std::pair{o.audio, "audio"}, std::pair{o.truth, "truth"},
+                                    std::pair{o.corpus.manifest, "manifest"}})
+    io::refuse_output_over_input(who, o.out, input, what);
+  for (const auto& overlay : o.overlays) io::refuse_output_over_input(who, o.out, overlay, "overlay model");
+  if (o.audio.empty() && !o.corpus.given())
+    fail("render: give the sentence: --audio FILE (with --truth MOTION to draw the measured lips), or a corpus (--stem-e2va DIR or "
+         "--manifest FILE) with --utterance ID");
+  if (!o.audio.empty() && o.corpus.given()) fail("render: give --audio FILE or a corpus utterance, not both");
   if (!o.truth.empty() && o.corpus.given()) fail("render: --truth is for --audio; with a corpus the utterance's own motion is drawn");
+  if (o.truth.empty() && (!o.truth_format.empty() || o.truth_rate > 0.0)) fail("render: --truth-format and --truth-rate are for --truth");
   if (format == io::VideoFormat::png && (o.frames < 1 || o.frames > 100)) fail("render: --frames takes 1 to 100, got {}", o.frames);
   if (!(o.trace_seconds > 0.0 && o.trace_seconds <= 60.0)) fail("render: --trace-seconds takes (0, 60], got {}", o.trace_seconds);
-  if (o.width % 2 || o.height % 2) fail("render: --size must be even (H.264), got {}x{}", o.width, o.height);
+  if (o.width % 2 || o.height % 2) fail("render: --width and --height must be even (H.264 and the half-size GIF and sheet), got {}x{}", o.width, o.height);
+  if (format == io::VideoFormat::png) {
+    // The sheet (frames at half size, tiled) within what ffmpeg encodes, checked before anything is drawn.
+    const int columns = int(std::ceil(std::sqrt(double(o.frames)))), rows = (o.frames + columns - 1) / columns;
+    const long sheet_width = long(columns) * (o.width / 2 + 4), sheet_height = long(rows) * (o.height / 2 + 4);
+    if (sheet_width > kMaxSheetSide || sheet_height > kMaxSheetSide)
+      fail("render: a contact sheet of {}×{} frames of {}×{} (at half size) is {}×{} pixels, more than {}×{}: give fewer --frames or a "
+           "smaller --width/--height",
+           columns, rows, o.width, o.height, sheet_width, sheet_height, kMaxSheetSide, kMaxSheetSide);
+  }
   io::ffmpeg_program(who);  // before any model is loaded or any audio synthesised
 
   const pipeline::AvModel model = pipeline::load_av_model(o.model);
@@ -80,7 +123,9 @@ void run_render(const RenderOptions& o, const Output& output) {
   pipeline::Corpus one;
   if (o.corpus.given()) {
     const pipeline::Corpus corpus = o.corpus.corpus();
-    if (o.corpus.utterances.size() != 1) fail("render: name one utterance with --utterance ID");
+    if (o.corpus.utterances.size() != 1)
+      fail("render: name one utterance with --utterance ID{}", o.corpus.utterances.empty() ? std::string()
+                                                                : fmt::format(" (got {}: {})", o.corpus.utterances.size(), fmt::join(o.corpus.utterances, ", ")));
     if (!(corpus.layout == model.layout))
       fail("render: {} has another visual layout than the model {} (channels {} against {})", corpus.name, o.model,
            fmt::join(corpus.layout.channels, ","), fmt::join(model.layout.channels, ","));
@@ -97,8 +142,20 @@ void run_render(const RenderOptions& o, const Output& output) {
       audio = io::read_audio(o.audio);
     } else {
       one.name = o.truth;
-      one.motion_format = o.truth_format.empty() ? model.motion_format : o.truth_format;
-      if (one.motion_format == "csv") fail("render: csv truth needs a manifest (its rate and layout); use --manifest with --utterance");
+      one.motion_format = truth_format(o, model);
+      if (one.motion_format == "csv") {
+        if (!(o.truth_rate > 0.0 && std::isfinite(o.truth_rate) && o.truth_rate <= 100000.0))
+          fail("render: a csv truth needs --truth-rate HZ (its frames per second); its header names the model's channels ({})",
+               fmt::join(model.layout.channels, ","));
+        one.motion_rate = o.truth_rate;
+      } else if (o.truth_rate > 0.0) {
+        fail("render: --truth-rate is for a csv truth; a {} file has its own rate", one.motion_format);
+      } else if (pipeline::builtin_layout(one.motion_format).channels != model.layout.channels) {
+        fail("render: {} is {} motion, whose visual vector ({}) is not the model's ({}): measured lips are drawn in the model's "
+             "layout; render the prediction alone, or with a model trained on {} data",
+             o.truth, one.motion_format, fmt::join(pipeline::builtin_layout(one.motion_format).channels, ","),
+             fmt::join(model.layout.channels, ","), one.motion_format);
+      }
       one.layout = model.layout;
       one.utterances = {{id, o.audio, o.truth}};
       auto loaded = pipeline::load_utterance(one, one.utterances.front(), 0.0, o.corpus.policy.length_tolerance);
@@ -106,9 +163,7 @@ void run_render(const RenderOptions& o, const Output& output) {
       motion = std::move(loaded.motion);
     }
   }
-  if (audio.sample_rate < model.front_end.sample_rate)
-    fail("render: {} is sampled at {} Hz, below the model's {} Hz: the front end would see no content above {} Hz", source,
-         audio.sample_rate, model.front_end.sample_rate, audio.sample_rate / 2);
+  if (const std::string low = pipeline::low_rate_warning(model.front_end, audio.sample_rate, source); !low.empty()) warn(who, low);
 
   // Prediction, overlays, measurement: one track each, at the model's frame rate.
   pipeline::RenderScene scene;
@@ -189,7 +244,8 @@ void add_render_command(CLI::App& app, const Output& output) {
   c->add_option("--model", r->model, "Model file (avmap train)")->required();
   c->add_option("--audio", r->audio, "Audio file");
   c->add_option("--truth", r->truth, "Measured motion of that audio (drawn over the prediction)");
-  c->add_option("--truth-format", r->truth_format, "Format of --truth (default: the model's corpus format)");
+  c->add_option("--truth-format", r->truth_format, "Format of --truth: stem-e2va | mview | mocha | xrmb | csv (default: from its extension)");
+  c->add_option("--truth-rate", r->truth_rate, "Frames per second of a csv --truth (its header names the model's channels)");
   add_corpus_options(c, r->corpus, {"", false, true, true, false});
   c->add_option("--method-overlay", r->overlays, "Further models whose predictions are drawn too");
   c->add_option("--frames", r->frames, "Frames on a PNG contact sheet");

@@ -15,10 +15,13 @@
 #include <nlohmann/json.hpp>
 
 #include <cerrno>
+#include <cmath>
 #include <chrono>
 #include <cstring>
 #include <cstdio>
 #include <memory>
+
+#include <unistd.h>
 
 namespace avmap::apps {
 namespace {
@@ -26,6 +29,7 @@ namespace {
 struct StreamCommandOptions {
   std::string model, input, out, format = "csv";
   double rate = 0.0;  // raw PCM on standard input
+  bool rate_given = false;
   int channels = 1;
   int lag = 6;
   int pitch_lookahead = -1;
@@ -63,9 +67,16 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
   if (o.format != "csv" && o.format != "jsonl") fail("stream: --format takes csv or jsonl, got '{}'", o.format);
   if (o.chunk < 1 || o.chunk > (1 << 24)) fail("stream: --chunk takes 1 to {} samples, got {}", 1 << 24, o.chunk);
   const bool from_stdin = o.input.empty() || o.input == "-";
-  if (!from_stdin && o.rate > 0.0) fail("stream: --rate is for raw PCM on standard input; {} has its own header", o.input);
+  if (o.rate_given && !(std::isfinite(o.rate) && o.rate >= io::kMinSampleRate && o.rate <= io::kMaxSampleRate))
+    fail("stream: --rate takes a sample rate of {} to {} Hz, got {}", io::kMinSampleRate, io::kMaxSampleRate, o.rate);
+  if (from_stdin && ::isatty(0))
+    fail("stream: standard input is a terminal: pipe audio into it (e.g. arecord … | avmap stream --model M --input - --rate 16000) or "
+         "give --input FILE");
+  io::refuse_output_over_input("stream", o.out, o.model, "model");
+  if (!from_stdin) io::refuse_output_over_input("stream", o.out, o.input, "audio");
+  if (!from_stdin && o.rate_given) fail("stream: --rate is for raw PCM on standard input; {} has its own header", o.input);
   const pipeline::AvModel model = pipeline::load_av_model(o.model);
-  io::AudioSource source = from_stdin ? (o.rate > 0.0 ? io::AudioSource::open_raw(0, "standard input", o.rate, o.channels)
+  io::AudioSource source = from_stdin ? (o.rate_given ? io::AudioSource::open_raw(0, "standard input", o.rate, o.channels)
                                                       : io::AudioSource::open_descriptor(0, "standard input"))
                                       : io::AudioSource::open_file(o.input);
   pipeline::StreamOptions so;
@@ -73,6 +84,14 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
   so.pitch_lookahead = o.pitch_lookahead;
   so.target = resolve_target(model, o.target_speaker, "stream");
   pipeline::AudioStream stream(model, source.sample_rate(), so);
+  if (const std::string low = pipeline::low_rate_warning(model.front_end, source.sample_rate(), source.name()); !low.empty())
+    warn("stream", low);
+  // What a normalised model predicts with, before the first frame (the summary at the end repeats it).
+  const std::string statistics = model.normalization == pipeline::Normalization::none
+                                     ? std::string()
+                                     : model.describe(so.target, "audio by running estimates from the training speakers' average");
+  if (!statistics.empty() && !output.quiet && !output.json)
+    std::fprintf(stderr, "stream: %s normalisation: %s\n", std::string(pipeline::to_string(model.normalization)).c_str(), statistics.c_str());
 
   const auto started = std::chrono::steady_clock::now();
   std::size_t samples = 0;
@@ -123,8 +142,7 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
                         {"lag_frames", l.lag_frames}, {"pitch_lookahead_frames", l.pitch_frames}, {"context_frames", l.context_frames},
                         {"window_ms", 1000.0 * l.window_seconds}, {"method", hmm::to_string(model.mapper.method)}};
     if (model.normalization != pipeline::Normalization::none)
-      j["normalization"] = {{"mode", pipeline::to_string(model.normalization)},
-                            {"statistics", model.describe(so.target, "audio by running estimates from the training speakers' average")}};
+      j["normalization"] = {{"mode", pipeline::to_string(model.normalization)}, {"statistics", statistics}};
     if (hmm::refines(model.mapper.method))
       j["hmmi"] = {{"windows", synth.hmmi_windows()}, {"iterations", synth.hmmi_iterations()}};
     if (!o.out.empty()) j["output"] = o.out;
@@ -146,7 +164,9 @@ void add_stream_command(CLI::App& app, const Output& output) {
   CLI::App* c = app.add_subcommand("stream", "Lips from audio as it arrives: each frame written as soon as it is decided");
   c->add_option("--model", s->model, "Model file (avmap train)")->required();
   c->add_option("--input", s->input, "Audio file, or - for standard input (a WAV, or raw 16-bit PCM with --rate)");
-  c->add_option("--rate", s->rate, "Sample rate of raw 16-bit little-endian PCM on standard input (Hz)");
+  c->add_option("--rate", s->rate, "Sample rate of raw 16-bit little-endian PCM on standard input (Hz)")->each([s](const std::string&) {
+    s->rate_given = true;
+  });
   c->add_option("--channels", s->channels, "Channels of that raw PCM (averaged)")->check(CLI::Range(1, 1024));
   c->add_option("--lag", s->lag, "Frames the mapper looks ahead before deciding one (6 = 100 ms at 60 frames/s)")->check(CLI::Range(0, 100000000));
   c->add_option("--pitch-lookahead", s->pitch_lookahead, "Frames an unvoiced stretch waits for the next voiced frame (default: the lag)")

@@ -23,7 +23,7 @@ struct SweepCommandOptions {
   CorpusOptions corpus;
   FrontEndOptions front_end;
   std::vector<std::string> speakers, eval_speakers, methods = {"rhmm", "lms", "hmmi"}, features = {"lda"}, contexts = {"on"},
-                                     covariances = {"full"}, eval_splits = {"validation", "test"}, normalizations = {"none"};
+                                     covariances = {"full"}, eval_splits, normalizations = {"none"};
   std::string target_split;
   std::vector<int> states = {24}, mixtures = {1};
   std::vector<std::uint64_t> seeds = {0};
@@ -57,8 +57,26 @@ std::string duration(double seconds) {
 
 void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   const char* who = "sweep";
+  io::refuse_output_over_input(who, o.out, o.corpus.manifest, "manifest");
   const pipeline::FrontEnd front_end = o.front_end.resolve(who);
-  const pipeline::Corpus corpus = o.corpus.corpus();
+  pipeline::Corpus corpus = o.corpus.corpus();
+  if (!o.corpus.utterances.empty()) {  // only these utterances, whatever their split
+    for (const auto& id : o.corpus.utterances)
+      if (std::none_of(corpus.utterances.begin(), corpus.utterances.end(), [&](const auto& u) { return u.id == id; }))
+        fail("sweep: no utterance '{}' in {}", id, corpus.name);
+    std::erase_if(corpus.utterances, [&](const auto& u) {
+      return std::find(o.corpus.utterances.begin(), o.corpus.utterances.end(), u.id) == o.corpus.utterances.end();
+    });
+  }
+  // Scored on --eval-split (or --split), else on the corpus's validation and test splits, whichever it has.
+  std::vector<std::string> eval_splits = o.eval_splits;
+  if (eval_splits.empty()) {
+    for (const char* s : {"validation", "test"})
+      if (const auto all = corpus.splits(); std::find(all.begin(), all.end(), s) != all.end()) eval_splits.push_back(s);
+    if (eval_splits.empty())
+      fail("sweep: {} has no validation or test split (splits: {}); name the splits to score with --eval-split", corpus.name,
+           fmt::join(corpus.splits(), ", "));
+  }
   pipeline::SweepGrid grid;
   grid.speakers = o.speakers;
   if (grid.speakers.empty()) grid.speakers = corpus.speakers();  // every speaker of the corpus, separately
@@ -78,7 +96,7 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
       if (std::find(known.begin(), known.end(), s) == known.end())
         fail("sweep: no speaker '{}' in {} (speakers: {}; A+B pools speakers, all pools every one)", s, corpus.name, fmt::join(known, ", "));
   const auto splits = corpus.splits();
-  std::vector<std::string> used_splits = o.eval_splits;
+  std::vector<std::string> used_splits = eval_splits;
   used_splits.push_back(o.train_split);
   if (!o.target_split.empty()) used_splits.push_back(o.target_split);
   for (const std::string& split : used_splits)
@@ -93,7 +111,7 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   grid.seeds = o.seeds;
   const std::vector<pipeline::SweepConfig> configs = grid.expand();
 
-  const std::string header = pipeline::sweep_header(o.eval_splits, pipeline::sweep_articulators(corpus));
+  const std::string header = pipeline::sweep_header(eval_splits, pipeline::sweep_articulators(corpus));
   bool upgraded = false;
   std::map<std::string, std::string> rows = pipeline::read_sweep_file(o.out, header, &upgraded);
   if (upgraded && !output.quiet)
@@ -110,18 +128,20 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
     else ++to_run, retried += row != rows.end();
   }
   if (!output.json && !output.quiet)
-    std::printf("sweep: %zu configurations, %zu already in %s, %zu to run%s\n", configs.size(), done.size(), o.out.c_str(), to_run,
-                retried ? fmt::format(" ({} failed before, retried)", retried).c_str() : "");
+    print_line(fmt::format("sweep: {}, {} already in {}, {} to run{}{}", count_of(configs.size(), "configuration"), done.size(), o.out, to_run,
+                           retried ? fmt::format(" ({} failed before, retried)", retried) : "", ranks_note(pipeline::Processes::world())));
   if (o.list) {
+    std::string text = std::string(pipeline::kSweepConfigColumns) + "\n";
     for (const auto& c : configs)
-      if (!done.count(c.key())) std::printf("%s\n", c.key().c_str());
+      if (!done.count(c.key())) text += c.key() + "\n";
+    write_stdout(text);
     return;
   }
   if (to_run == 0) return;
 
   pipeline::SweepOptions options;
   options.train_split = o.train_split;
-  options.eval_splits = o.eval_splits;
+  options.eval_splits = eval_splits;
   options.data = o.corpus.dataset(front_end, output, who);
   // Under mpirun: features loaded in shares, configurations handed out to every rank, rank 0 writes the rows.
   options.data.processes = &pipeline::Processes::world();
@@ -161,22 +181,22 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
       print_json({{"done", finished + failed}, {"total", to_run}, {"row", line}, {"elapsed", elapsed}, {"eta", eta_seconds(p)}});
     } else if (!output.quiet) {
       std::string scores;
-      for (std::size_t s = 0; s < r.splits.size(); ++s) scores += fmt::format(" {} {:.3f}", o.eval_splits[s], r.splits[s].mean_cc());
+      for (std::size_t s = 0; s < r.splits.size(); ++s) scores += fmt::format(" {} {:.3f}", eval_splits[s], r.splits[s].mean_cc());
       const std::size_t n = finished + failed;
       print_line(fmt::format("[{:>{}}/{}] {}: CC{} ({} its, {:.1f} s)  elapsed {}, ETA {}", n, std::to_string(to_run).size(), to_run,
-                             r.config.key(), scores, r.iterations, r.train_seconds, duration(elapsed), duration(eta_seconds(p))));
+                             r.config.label(), scores, r.iterations, r.train_seconds, duration(elapsed), duration(eta_seconds(p))));
     }
   };
   callbacks.on_error = [&](const pipeline::SweepConfig& c, const std::string& error, const pipeline::SweepProgress&) {
     ++failed;
     rows[c.key()] = pipeline::format_failed_sweep_row(c, error, header);
     write();
-    warn(who, fmt::format("{} failed: {}", c.key(), error));
+    warn(who, fmt::format("{} failed: {}", c.label(), error));
   };
   pipeline::run_sweep(corpus, configs, done, options, callbacks);
   if (!output.json && !output.quiet)
     std::printf("sweep: %zu configurations finished, %zu failed; wrote %s\n", finished, failed, o.out.c_str());
-  if (failed > 0) fail("sweep: {} configuration(s) failed (their rows in {} say why; running the sweep again retries them)", failed, o.out);
+  if (failed > 0) fail("sweep: {} failed (their rows in {} say why; running the sweep again retries them)", count_of(failed, "configuration"), o.out);
 }
 
 }  // namespace
@@ -207,7 +227,10 @@ void add_sweep_command(CLI::App& app, const Output& output) {
   c->add_option("--iterations", o->iterations, "Baum-Welch iteration cap")->capture_default_str();
   c->add_option("--tol", o->tolerance, "Relative log-likelihood change that counts as converged")->capture_default_str();
   c->add_option("--train-split", o->train_split, "Split the models are trained on")->capture_default_str();
-  c->add_option("--eval-split", o->eval_splits, "Splits they are scored on")->delimiter(',')->capture_default_str();
+  c->add_option("--eval-split,--split", o->eval_splits, "Splits they are scored on (default: validation,test, those the corpus has)")
+      ->delimiter(',');
+  c->add_option("--utterance", o->corpus.utterances, "Only these utterance ids, in whatever split they are (comma-separated)")
+      ->delimiter(',');
   add_front_end_options(c, o->front_end);
   c->add_flag("--list", o->list, "Print the configurations still to run and stop");
   c->add_option("-o,--output", o->out, "Sweep CSV (read first: finished configurations are skipped)")->required();

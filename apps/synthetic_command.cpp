@@ -111,7 +111,7 @@ void add_synthetic_command(CLI::App& app, const Output& output) {
   c->add_option("--length", o->length, "Frames per sequence");
   c->add_option("--noise", o->noise, "Standard deviation of the noise on both streams");
   c->add_option("--seed", o->seed, "Seed of the data and the k-means initialisation");
-  c->add_option("--threads", o->threads, "Worker threads (0: all cores)");
+  add_threads_option(c, o->threads);
   c->callback(on_root([options, &output] { run_synthetic(*options, output); }));
 }
 

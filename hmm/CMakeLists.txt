@@ -8,6 +8,7 @@ add_library(avmap_hmm
   src/sample.cpp
   src/cross_modal.cpp
   src/streaming.cpp
+  src/threads.cpp
 )
 target_include_directories(avmap_hmm PUBLIC include)
 target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)

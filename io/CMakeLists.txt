@@ -1,5 +1,6 @@
 add_library(avmap_io
   src/files.cpp
+  src/csv.cpp
   src/npy.cpp
   src/model_file.cpp
   src/sequences_file.cpp

@@ -6,6 +6,13 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/scripts/install-deps.sh"
 bash "$root/scripts/build.sh" native -DAVMAP_BUILD_TESTS=OFF -DAVMAP_BUILD_BENCH=OFF
 avmap=$root/build/apps/avmap
+# avmap on PATH: installed into /usr/local/bin where this user may write there (root), else the line to add.
+if [[ -w /usr/local/bin ]]; then
+  cmake --install "$root/build" --component cli --prefix /usr/local > /dev/null
+  echo "run: installed avmap as /usr/local/bin/avmap ($(/usr/local/bin/avmap --version))"
+else
+  echo "run: avmap is $avmap; put it on PATH with: export PATH=\"$root/build/apps:\$PATH\" (or sudo cmake --install $root/build)"
+fi
 if [[ $# -ge 1 && -n "$1" ]]; then
   # A small version of the STEM-E2VA study (results/study/ has the full one): the paper's three mappers and lms-mlpg with
   # LPC, MFCC and LDA features, N ∈ {8, 24}, each speaker separately; N chosen on validation.

@@ -3,6 +3,7 @@
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/simd.hpp"
 #include "avmap/hmm/initialize.hpp"
+#include "avmap/hmm/threads.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -31,7 +32,7 @@ using Workspaces = tbb::enumerable_thread_specific<Workspace>;
 
 template <class F>
 decltype(auto) in_arena(int threads, F&& body) {
-  tbb::task_arena arena(threads > 0 ? threads : tbb::info::default_concurrency());
+  tbb::task_arena arena(worker_threads(threads));
   return arena.execute(std::forward<F>(body));
 }
 
@@ -667,7 +668,7 @@ struct BaumWelch::State {
         data(d),
         options(o),
         variance(global_variance(d)),
-        arena(o.threads > 0 ? o.threads : tbb::info::default_concurrency()),
+        arena(worker_threads(o.threads, "train")),
         transitions(std::size_t(d.size())),
         initial(std::size_t(d.size())),
         bounds(statistics_blocks(d)) {
@@ -675,6 +676,14 @@ struct BaumWelch::State {
     offsets = block_offsets(layouts);
     const int ranks = o.exchange ? o.exchange->ranks() : 1, rank = o.exchange ? o.exchange->rank() : 0;
     first_block_of = assign_blocks(d, bounds, ranks);
+    if (ranks > 1) {
+      int idle = 0;
+      for (int r = 0; r < ranks; ++r) idle += first_block_of[std::size_t(r)] == first_block_of[std::size_t(r + 1)];
+      if (idle > 0)
+        events.push_back(fmt::format("{} of the {} ranks hold no statistics block and wait: the {} frames make {} block{} of at least {} "
+                                     "frames, one rank's work at least",
+                                     idle, ranks, d.total_frames(), layouts.size(), layouts.size() == 1 ? "" : "s", kStatisticsBlockFrames));
+    }
     moments = {2 + m.states * m.states + m.states, m.components(), m.dim,
                m.covariance == CovarianceType::full ? m.dim * (m.dim + 1) / 2 : m.dim, m.covariance == CovarianceType::full};
     tree = {Eigen::Index(layouts.size()), first_block_of};

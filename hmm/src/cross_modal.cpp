@@ -7,6 +7,7 @@
 #include "avmap/kernels/block_tridiagonal.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/regularize.hpp"
+#include "avmap/hmm/threads.hpp"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>
@@ -282,7 +283,7 @@ std::vector<RowMatrix> CrossModalHmm::synthesize(const SequenceSet& audio_set, i
   const std::shared_ptr<const SynthesisCache> cache = cache_for_synthesis();
   std::vector<RowMatrix> out(std::size_t(audio_set.size()));
   if (reports) reports->assign(std::size_t(audio_set.size()), SynthesisReport{});
-  tbb::task_arena arena(threads > 0 ? threads : tbb::info::default_concurrency());
+  tbb::task_arena arena(worker_threads(threads, "synthesize"));
   arena.execute([&] {
     tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, audio_set.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& r) {
       for (Eigen::Index s = r.begin(); s < r.end(); ++s)

@@ -1,10 +1,12 @@
 #include "avmap/io/audio.hpp"
+#include "avmap/io/files.hpp"
 
 #include "avmap/kernels/error.hpp"
 
 #include <sndfile.h>
 #include <soxr.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdint>
@@ -126,8 +128,7 @@ AudioSource::~AudioSource() {
 }
 
 AudioSource AudioSource::open_file(const std::filesystem::path& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", path.string());
+  require_regular_file(path);
   AudioSource source;
   source.name_ = path.string();
   SF_INFO info{};
@@ -176,19 +177,31 @@ std::size_t AudioSource::read(std::span<double> out) {
     // Whole frames of 16-bit little-endian PCM; a partial frame waits for the next read.
     const std::size_t frame_bytes = 2 * channels;
     std::size_t have = bytes_.size();
-    bytes_.resize(out.size() * frame_bytes);
-    while (have < frame_bytes) {
+    bytes_.resize(std::max(out.size() * frame_bytes, std::size_t(4)));
+    // Raw PCM has no header: a container's magic at the start means a file, whose header would be decoded as samples.
+    const bool at_start = read_so_far_ == 0 && !checked_magic_;
+    while (have < frame_bytes || (at_start && have < 4)) {
       const ssize_t n = ::read(fd_, bytes_.data() + have, bytes_.size() - have);
       if (n < 0 && errno == EINTR) continue;
       if (n < 0) fail("{}: read error: {}", name_, std::strerror(errno));
       if (n == 0) {
+        if (have >= frame_bytes) break;
         if (have > 0) fail("{}: the input ends inside a sample frame ({} of {} bytes)", name_, have, frame_bytes);
         bytes_.clear();
         return 0;
       }
       have += std::size_t(n);
     }
-    got = have / frame_bytes;
+    if (at_start && have >= 4) {
+      checked_magic_ = true;
+      const std::string_view magic(reinterpret_cast<const char*>(bytes_.data()), 4);
+      for (const auto& [m, what] : {std::pair{"RIFF", "a WAV (RIFF) header"}, std::pair{"RF64", "an RF64 (WAV) header"},
+                                    std::pair{"FORM", "an AIFF (FORM) header"}, std::pair{"fLaC", "a FLAC header"},
+                                    std::pair{"OggS", "an Ogg header"}})
+        if (magic == m)
+          fail("{}: the input starts with {}, not raw PCM: leave out --rate and --channels, and the header gives them", name_, what);
+    }
+    got = std::min(have / frame_bytes, out.size());
     interleaved_.resize(got * channels);
     for (std::size_t i = 0; i < got * channels; ++i) {
       const auto v = std::int16_t(std::uint16_t(bytes_[2 * i]) | std::uint16_t(bytes_[2 * i + 1]) << 8);

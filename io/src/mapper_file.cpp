@@ -1,5 +1,6 @@
 #include "avmap/io/mapper_file.hpp"
 
+#include "avmap/io/json_fields.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/regularize.hpp"
 
@@ -37,20 +38,20 @@ hmm::CrossModalHmm mapper_from_members(const std::map<std::string, NpyArray>& ar
     const nlohmann::json meta = nlohmann::json::parse(it->second.to_bytes_string(where));
     const std::string format = meta.at("format").get<std::string>();
     if (format != kMapperFormatName) fail("{}: not an avmap mapper (format '{}')", where, format);
-    const int version = meta.at("version").get<int>();
+    const int version = int_field(meta, "version", where, 0, 1 << 30);
     if (version != kMapperFormatVersion)
       fail("{}: mapper file format version {}; this avmap reads version {}", where, version, kMapperFormatVersion);
     m.method = hmm::parse_mapping_method(meta.at("method").get<std::string>(), where);
-    m.audio_dim = meta.at("audio_dim").get<int>();
-    m.visual_dim = meta.at("visual_dim").get<int>();
-    m.hmmi.max_iterations = meta.at("hmmi_max_iterations").get<int>();
-    m.hmmi.tolerance = meta.at("hmmi_tolerance").get<double>();
+    m.audio_dim = int_field(meta, "audio_dim", where, 1, 1 << 20);
+    m.visual_dim = int_field(meta, "visual_dim", where, 1, 1 << 20);
+    m.hmmi.max_iterations = int_field(meta, "hmmi_max_iterations", where, 0, 1 << 30);
+    m.hmmi.tolerance = number_field(meta, "hmmi_tolerance", where);
     if (meta.contains("regularization")) {  // files written before it was recorded: the defaults of their time
       const auto& r = meta.at("regularization");
       m.regularization.method = kernels::parse_regularization_method(r.at("method").get<std::string>(), where);
-      m.regularization.relative_floor = r.at("relative_floor").get<double>();
-      m.regularization.diagonal_prior = r.at("diagonal_prior").get<double>();
-      m.regularization.shrinkage_frames = r.at("shrinkage_frames").get<double>();
+      m.regularization.relative_floor = number_field(r, "relative_floor", where);
+      m.regularization.diagonal_prior = number_field(r, "diagonal_prior", where);
+      m.regularization.shrinkage_frames = number_field(r, "shrinkage_frames", where);
     }
   } catch (const nlohmann::json::exception& e) {
     fail("{}: mapper header is invalid: {}", where, e.what());

@@ -1,5 +1,6 @@
 #include "avmap/io/model_file.hpp"
 
+#include "avmap/io/json_fields.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/linalg.hpp"
 
@@ -80,12 +81,12 @@ hmm::GmmHmm model_from_members(const std::map<std::string, NpyArray>& arrays, st
   try {
     if (meta.at("format").get<std::string>() != kModelFormatName)
       fail("{}: not an avmap GMM-HMM (format '{}')", where, meta.at("format").get<std::string>());
-    const int version = meta.at("version").get<int>();
+    const int version = int_field(meta, "version", where, 0, 1 << 30);
     if (version != kModelFormatVersion)
       fail("{}: model file format version {}; this avmap reads version {}", where, version, kModelFormatVersion);
-    m.states = meta.at("states").get<int>();
-    m.mixtures = meta.at("mixtures").get<int>();
-    m.dim = meta.at("dim").get<int>();
+    m.states = int_field(meta, "states", where, 1, 1 << 30);
+    m.mixtures = int_field(meta, "mixtures", where, 1, 1 << 30);
+    m.dim = int_field(meta, "dim", where, 1, 1 << 30);
     m.covariance = hmm::parse_covariance_type(meta.at("covariance").get<std::string>(), where);
     m.topology = hmm::parse_topology(meta.at("topology").get<std::string>(), where);
   } catch (const nlohmann::json::exception& e) {

@@ -219,8 +219,7 @@ void check_mat_v5(const std::filesystem::path& path) { MatChecker(path.string())
 struct MatFile {
   mat_t* mat = nullptr;
   explicit MatFile(const std::filesystem::path& path) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", path.string());
+    require_regular_file(path);
     check_mat_v5(path);
     mat = Mat_Open(path.string().c_str(), MAT_ACC_RDONLY);
     if (!mat) fail("{}: not a readable MATLAB file", path.string());
@@ -304,8 +303,6 @@ std::vector<std::vector<double>> parse_rows(const std::string& text, std::size_t
 }
 
 std::string read_existing(const std::filesystem::path& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", path.string());
   return read_file(path);
 }
 

@@ -75,6 +75,8 @@ std::string dict_value(std::string_view dict, std::string_view key, std::string_
   return std::string(dict.substr(pos, end - pos));
 }
 
+constexpr std::size_t kMaxByteString = std::size_t(256) << 20;
+
 struct ElementType {
   char kind = 0;  // 'f', 'i', 'u', 'b', 'S'
   std::size_t size = 0;
@@ -88,8 +90,13 @@ ElementType element_type(const std::string& descr, std::string_view where) {
   const char* first = descr.data() + 2;
   const char* last = descr.data() + descr.size();
   const auto [end, error] = std::from_chars(first, last, t.size);
-  if (error != std::errc() || end != last || t.size == 0 || t.size > (1u << 20))
+  if (error != std::errc() || end != last || t.size == 0)
     fail("{}: unsupported dtype '{}' (the element size is not a number of bytes)", where, descr);
+  // A byte string (a header's JSON) may be long, but not beyond what any avmap file holds; its bytes are
+  // checked against the file before anything is allocated.
+  if (t.kind == 'S' && t.size > kMaxByteString)
+    fail("{}: member too large: a byte string of {} bytes (at most {} MiB)", where, t.size, kMaxByteString >> 20);
+  if (t.kind != 'S' && t.size > 16) fail("{}: unsupported dtype '{}' (elements of {} bytes)", where, descr, t.size);
   if (order == '>' && t.size > 1) fail("{}: big-endian dtype '{}' is not supported", where, descr);
   if (std::string_view("fiubS").find(t.kind) == std::string_view::npos) fail("{}: unsupported dtype '{}'", where, descr);
   return t;
@@ -248,8 +255,8 @@ void write_npy(const std::filesystem::path& path, const std::string& image) { wr
 
 std::map<std::string, NpyArray> read_npz(const std::filesystem::path& path) {
   const std::string name = path.string();
+  require_regular_file(path);
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", name);
   const auto file_size = std::uint64_t(std::filesystem::file_size(path, ec));
   if (ec) fail("{}: cannot read its size: {}", name, ec.message());
   int code = 0;

@@ -89,11 +89,17 @@ Text read_text(const std::filesystem::path& path) {
   return text;
 }
 
+// A length from a lengths file or member: a positive integer of at most 2^53 (every integer up to it is exact in a double).
+Eigen::Index checked_length(std::int64_t v, std::string_view where) {
+  if (v < 1 || v > (std::int64_t(1) << 53)) fail("{}: length {} is not a positive integer of at most 2^53", where, v);
+  return Eigen::Index(v);
+}
+
 std::vector<Eigen::Index> read_lengths(const std::filesystem::path& path) {
   const std::string name = path.string();
   std::vector<Eigen::Index> lengths;
   if (path.extension() == ".npy") {
-    for (auto v : read_npy(path).to_int64(name)) lengths.push_back(Eigen::Index(v));
+    for (auto v : read_npy(path).to_int64(name)) lengths.push_back(checked_length(v, name));
   } else {
     const Text text = read_text(path);
     for (Eigen::Index i = 0; i < text.frames.size(); ++i) {
@@ -122,8 +128,7 @@ RowMatrix frames_from_npy(const NpyArray& a, std::string_view where) {
 
 hmm::SequenceSet load_sequences(const std::filesystem::path& data, const std::optional<std::filesystem::path>& lengths) {
   const std::string name = data.string();
-  std::error_code ec;
-  if (!std::filesystem::exists(data, ec)) fail("{}: no such file", name);
+  require_regular_file(data);
   RowMatrix frames;
   std::vector<Eigen::Index> found;
   const auto extension = data.extension();
@@ -133,7 +138,7 @@ hmm::SequenceSet load_sequences(const std::filesystem::path& data, const std::op
     if (x == arrays.end()) fail("{}: no member 'X' (frames)", name);
     frames = frames_from_npy(x->second, name + " [X]");
     if (const auto l = arrays.find("lengths"); l != arrays.end())
-      for (auto v : l->second.to_int64(name + " [lengths]")) found.push_back(Eigen::Index(v));
+      for (auto v : l->second.to_int64(name + " [lengths]")) found.push_back(checked_length(v, name + " [lengths]"));
   } else if (extension == ".npy") {
     frames = frames_from_npy(read_npy(data), name);
   } else {

@@ -56,7 +56,10 @@ features::LinearDiscriminant lda_from(const std::map<std::string, NpyArray>& arr
   lda.mean = get(arrays, prefix, "lda_mean", where, 1);
   lda.projection = get(arrays, prefix, "lda_projection", where, lda.mean.size());
   lda.eigenvalues = get(arrays, prefix, "lda_eigenvalues", where, 1).transpose();
-  if (lda.eigenvalues.size() != lda.projection.cols()) fail("{}: inconsistent LDA", where);
+  if (lda.eigenvalues.size() != lda.projection.cols() || lda.projection.cols() < 1) fail("{}: inconsistent LDA under '{}'", where, prefix);
+  for (const auto& [name, finite] : {std::pair{"lda_mean", lda.mean.allFinite()}, std::pair{"lda_projection", lda.projection.allFinite()},
+                                      std::pair{"lda_eigenvalues", lda.eigenvalues.allFinite()}})
+    if (!finite) fail("{}: transform member '{}{}' holds a NaN or infinite value", where, prefix, name);
   return lda;
 }
 
@@ -66,7 +69,13 @@ features::PrincipalComponents pca_from(const std::map<std::string, NpyArray>& ar
   pca.components = get(arrays, prefix, "pca_components", where, pca.mean.size());
   pca.variances = get(arrays, prefix, "pca_variances", where, 1).transpose();
   pca.explained = get(arrays, prefix, "pca_explained", where, 1)(0, 0);
-  if (pca.variances.size() != pca.components.cols()) fail("{}: inconsistent PCA", where);
+  if (pca.variances.size() != pca.components.cols() || pca.components.cols() < 1) fail("{}: inconsistent PCA under '{}'", where, prefix);
+  for (const auto& [name, finite] : {std::pair{"pca_mean", pca.mean.allFinite()}, std::pair{"pca_components", pca.components.allFinite()}})
+    if (!finite) fail("{}: transform member '{}{}' holds a NaN or infinite value", where, prefix, name);
+  if (!pca.variances.allFinite() || (pca.variances.array() < 0.0).any())
+    fail("{}: transform member '{}pca_variances' must hold finite, non-negative variances", where, prefix);
+  if (!(pca.explained >= 0.0 && pca.explained <= 1.0 + 1e-9))
+    fail("{}: transform member '{}pca_explained' = {} is not a fraction", where, prefix, pca.explained);
   return pca;
 }
 

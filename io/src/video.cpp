@@ -6,6 +6,9 @@
 #include <sndfile.h>
 
 #include <algorithm>
+#include <chrono>
+#include <thread>
+#include <poll.h>
 #include <cerrno>
 #include <cmath>
 #include <csignal>
@@ -71,7 +74,9 @@ std::vector<std::string> ffmpeg_arguments(const std::filesystem::path& ffmpeg, c
                                 "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", fmt::format("{}x{}", o.width, o.height),
                                 "-framerate", fmt::format("{:.10g}", o.frame_rate), "-i", "pipe:0"};
   const bool sound = o.format == VideoFormat::mp4 && !o.audio.empty();
-  if (sound) a.insert(a.end(), {"-i", o.audio.string()});
+  // "file:" and an absolute path: a name such as "12:30.mp4" is not taken for a protocol.
+  auto file_url = [](const std::filesystem::path& p) { return "file:" + std::filesystem::absolute(p).string(); };
+  if (sound) a.insert(a.end(), {"-i", file_url(o.audio)});
   std::string filters = o.filters;
   switch (o.format) {
     case VideoFormat::mp4:
@@ -90,7 +95,7 @@ std::vector<std::string> ffmpeg_arguments(const std::filesystem::path& ffmpeg, c
       a.insert(a.end(), {"-frames:v", "1", "-c:v", "png", "-f", "image2", "-update", "1"});
       break;
   }
-  a.push_back(path.string());
+  a.push_back(file_url(path));
   return a;
 }
 
@@ -100,6 +105,16 @@ std::string tail_of(const std::filesystem::path& log) {
   while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
   if (text.size() > 600) text = "…" + text.substr(text.size() - 600);
   return text;
+}
+
+// Seconds ffmpeg may take to accept a frame or to finish after its input closed before it counts as
+// hung (AVMAP_FFMPEG_TIMEOUT overrides it, for tests).
+int ffmpeg_timeout_seconds() {
+  if (const char* v = std::getenv("AVMAP_FFMPEG_TIMEOUT")) {
+    const int s = std::atoi(v);
+    if (s >= 1) return s;
+  }
+  return 300;
 }
 
 }  // namespace
@@ -119,6 +134,7 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& 
 
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) fail("{}: cannot make a pipe for ffmpeg: {}", path.string(), std::strerror(errno));
+  log_cleanup_ = std::make_unique<CleanupOnSignal>(log_);
   const int log = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
   if (log < 0) {
     ::close(fds[0]);
@@ -141,6 +157,7 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& 
     fail("{}: cannot start {}: {}", path.string(), ffmpeg.string(), std::strerror(rc));
   }
   pid_ = pid;
+  pid_cleanup_ = std::make_unique<CleanupOnSignal>(pid);
   input_ = fds[1];
   // A write to an ffmpeg that has stopped must be an error, not SIGPIPE.
   std::signal(SIGPIPE, SIG_IGN);
@@ -149,7 +166,7 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& 
 VideoWriter::~VideoWriter() {
   if (input_ >= 0) ::close(input_);
   if (pid_ > 0) {
-    ::kill(pid_, SIGTERM);
+    ::kill(pid_, SIGKILL);  // an unfinished video is abandoned: nothing of ffmpeg's output is kept
     int status = 0;
     while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
     }
@@ -164,14 +181,31 @@ std::string VideoWriter::stop() {
   if (input_ >= 0) ::close(input_);
   input_ = -1;
   int status = 0;
-  if (pid_ > 0)
-    while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+  bool hung = false;
+  if (pid_ > 0) {
+    // Bounded: a hung ffmpeg is killed, not waited for.
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(ffmpeg_timeout_seconds());
+    for (;;) {
+      const pid_t done = ::waitpid(pid_, &status, WNOHANG);
+      if (done == pid_ || (done < 0 && errno != EINTR)) break;
+      if (std::chrono::steady_clock::now() >= until) {
+        hung = true;
+        ::kill(pid_, SIGKILL);
+        while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+        }
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
+  }
   pid_ = -1;
+  pid_cleanup_.reset();
   const std::string log = tail_of(log_);
   std::error_code ec;
   std::filesystem::remove(log_, ec);
   log_.clear();
+  log_cleanup_.reset();
+  if (hung) return fmt::format("no end {} s after its last frame; killed", ffmpeg_timeout_seconds());
   if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return {};
   const std::string how = WIFEXITED(status) ? fmt::format("exit status {}", WEXITSTATUS(status))
                                             : fmt::format("signal {}", WIFSIGNALED(status) ? WTERMSIG(status) : 0);
@@ -185,6 +219,13 @@ void VideoWriter::write(std::span<const std::uint8_t> rgb) {
   const std::uint8_t* p = rgb.data();
   std::size_t left = rgb.size();
   while (left > 0) {
+    pollfd ready{input_, POLLOUT, 0};
+    const int polled = ::poll(&ready, 1, 1000 * ffmpeg_timeout_seconds());
+    if (polled < 0 && errno == EINTR) continue;
+    if (polled == 0) {
+      ::kill(pid_, SIGKILL);
+      fail("{}: ffmpeg took no frame for {} s ({})", path_.string(), ffmpeg_timeout_seconds(), stop());
+    }
     const ssize_t n = ::write(input_, p, left);
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) fail("{}: ffmpeg stopped reading frames ({})", path_.string(), stop());

@@ -3,7 +3,9 @@
 #include "avmap/io/mapper_file.hpp"
 #include "avmap/io/npy.hpp"
 #include "avmap/io/transform_file.hpp"
+#include "avmap/io/json_fields.hpp"
 #include "avmap/kernels/error.hpp"
+#include "avmap/hmm/threads.hpp"
 
 #include <nlohmann/json.hpp>
 #include <tbb/parallel_for.h>
@@ -95,7 +97,7 @@ std::string AvModel::describe(const TargetStatistics& target, std::string_view u
   if (normalization == Normalization::none) return "";
   const std::string audio = audio_statistics(target) ? "audio from " + target.source : std::string(unknown_audio);
   const std::string visual = target.visual ? "visual from " + target.source
-                                           : fmt::format("visual from the training speakers' average ({} speakers)", speakers.size());
+                                           : fmt::format("visual from the training speakers' average ({} {})", speakers.size(), speakers.size() == 1 ? "speaker" : "speakers");
   return audio + "; " + visual;
 }
 
@@ -258,7 +260,7 @@ AvModel load_av_model(const std::filesystem::path& path) {
     const json meta = json::parse(it->second.to_bytes_string(where));
     if (meta.at("format").get<std::string>() != "avmap-av-model")
       fail("{}: not an avmap audio-visual model (format '{}')", where, meta.at("format").get<std::string>());
-    const int version = meta.at("version").get<int>();
+    const int version = io::int_field(meta, "version", where, 0, 1 << 30);
     if (version < 1 || version > kAvModelFormatVersion)
       fail("{}: model file format version {}; this avmap reads versions 1 to {}", where, version, kAvModelFormatVersion);
     m.features = meta.at("features").get<std::string>();
@@ -267,9 +269,9 @@ AvModel load_av_model(const std::filesystem::path& path) {
     m.motion_format = meta.at("motion_format").get<std::string>();
     if (version == 1) {
       // Every other front-end setting had its default then.
-      m.front_end.sample_rate = meta.at("sample_rate").get<double>();
-      m.front_end.audio.framing.frame_rate = meta.at("frame_rate").get<double>();
-      m.front_end.audio.context = meta.at("context_offset").get<int>();
+      m.front_end.sample_rate = io::number_field(meta, "sample_rate", where);
+      m.front_end.audio.framing.frame_rate = io::number_field(meta, "frame_rate", where);
+      m.front_end.audio.context = io::int_field(meta, "context_offset", where, 1, 100);
       validate(m.front_end, where);
       m.layout.channels = meta.at("visual_channels").get<std::vector<std::string>>();
       const auto names = meta.at("articulators").get<std::vector<std::string>>();
@@ -281,9 +283,9 @@ AvModel load_av_model(const std::filesystem::path& path) {
         m.layout.articulators.push_back({names[i], m.layout.channels[columns[i].first], m.layout.channels[columns[i].second]});
       }
     } else {
-      m.lda_dims = meta.at("lda_dims").get<int>();
-      m.lda_codewords = meta.at("lda_codewords").get<int>();
-      m.pca_components = meta.at("pca_components").get<int>();
+      m.lda_dims = io::int_field(meta, "lda_dims", where, 1, 1 << 20);
+      m.lda_codewords = io::int_field(meta, "lda_codewords", where, 1, 1 << 20);
+      m.pca_components = io::int_field(meta, "pca_components", where, 1, 1 << 20);
       m.front_end = front_end_from_json(meta.at("front_end"), where);
       const json& layout = meta.at("layout");
       m.layout.channels = layout.at("channels").get<std::vector<std::string>>();
@@ -295,7 +297,7 @@ AvModel load_av_model(const std::filesystem::path& path) {
     }
     if (version >= 3) {
       m.normalization = parse_normalization(meta.at("normalization").get<std::string>(), where);
-      for (const auto& s : meta.at("speakers")) m.speakers.push_back({s.at("speaker").get<std::string>(), {}, {}, s.at("frames").get<long>()});
+      for (const auto& s : meta.at("speakers")) m.speakers.push_back({s.at("speaker").get<std::string>(), {}, {}, long(io::integer_field(s, "frames", where, 0, std::int64_t(1) << 53))});
     }
   } catch (const json::exception& e) {
     fail("{}: model header is invalid: {}", where, e.what());
@@ -349,7 +351,9 @@ std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const s
       s.id = r.id;
       s.source = r.source;
       try {
-        AvModel::Prediction p = model.predict(r.read(), r.source, &s.report, target);
+        const io::Audio audio = r.read();
+        s.warning = low_rate_warning(model.front_end, audio.sample_rate, r.source);
+        AvModel::Prediction p = model.predict(audio, r.source, &s.report, target);
         if (mean_filter)
           for (RowMatrix* m : {&p.components, &p.positions, &p.articulators}) *m = features::mean_filter3(*m);
         s.prediction = std::move(p);
@@ -358,8 +362,7 @@ std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const s
       }
     });
   };
-  if (threads > 0) tbb::task_arena(threads).execute(run);
-  else run();
+  tbb::task_arena(hmm::worker_threads(threads, "synth")).execute(run);
   return out;
 }
 
@@ -392,8 +395,7 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
       truth[2][i] = model.visual_components(u.visual, t);
     });
   };
-  if (threads > 0) tbb::task_arena(threads).execute(predict_all);
-  else predict_all();
+  tbb::task_arena(hmm::worker_threads(threads, "eval")).execute(predict_all);
   e.ids = data.ids();
   e.roughness.resize(Eigen::Index(definitions.size()));
   for (Eigen::Index a = 0; a < e.roughness.size(); ++a) {
@@ -419,7 +421,7 @@ TargetMap evaluation_targets(const AvModel& model, const std::vector<std::string
       for (const auto& r : recordings->utterances)
         if (r.speaker == speaker) own.push_back(&r);
     targets[speaker] = own.empty() ? model.known_target(speaker)
-                                   : model.target_statistics(own, fmt::format("{}'s {} ({} utterances)", speaker, what, own.size()));
+                                   : model.target_statistics(own, fmt::format("{}'s {} ({} {})", speaker, what, own.size(), own.size() == 1 ? "utterance" : "utterances"));
   }
   return targets;
 }

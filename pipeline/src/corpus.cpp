@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <map>
 #include <regex>
@@ -77,6 +78,24 @@ void check_format(const std::string& format, std::string_view where) {
 }
 
 // Fills the corpus-level defaults and checks what a manifest or folder scan produced.
+// Why `name` cannot be an utterance id (a file name synth writes, a CSV field), a speaker (a selection
+// joins speakers with '+', "all" names every one) or a split; empty when it can.
+std::string unsafe_name(std::string_view name, std::string_view kind) {
+  const bool id = kind == "utterance id";
+  const std::size_t limit = id ? 200 : 100;
+  auto allowed = [&](char ch) {
+    return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '.' || ch == '-' || (id && ch == '+');
+  };
+  const std::string rule = fmt::format("a {} is 1 to {} letters, digits and {} (not starting with . or -)", kind, limit,
+                                       id ? "'. _ + -'" : "'. _ -'");
+  std::string shown;
+  for (const char ch : name.substr(0, 60)) shown += std::isprint(static_cast<unsigned char>(ch)) ? std::string(1, ch) : fmt::format("\\x{:02x}", int(static_cast<unsigned char>(ch)));
+  if (name.empty() || name.size() > limit || !std::all_of(name.begin(), name.end(), allowed) || name[0] == '.' || name[0] == '-')
+    return fmt::format("{} '{}' is not safe: {}", kind, shown, rule);
+  if (kind == "speaker" && name == "all") return "speaker 'all' is reserved (--speaker all selects every speaker)";
+  return {};
+}
+
 void finish_corpus(Corpus& c, std::string_view where) {
   check_format(c.motion_format, where);
   if (c.motion_format == "csv" && !(c.motion_rate > 0.0 && std::isfinite(c.motion_rate)))
@@ -90,8 +109,11 @@ void finish_corpus(Corpus& c, std::string_view where) {
   std::set<std::string> ids;
   for (const auto& u : c.utterances) {
     if (u.id.empty()) fail("{}: an utterance has an empty id", where);
+    if (const std::string bad = unsafe_name(u.id, "utterance id"); !bad.empty()) fail("{}: {}", where, bad);
     if (!ids.insert(u.id).second) fail("{}: duplicate utterance id '{}'", where, u.id);
     if (u.split.empty()) fail("{}: utterance '{}' has an empty split", where, u.id);
+    for (const auto& [value, kind] : {std::pair{&u.speaker, "speaker"}, std::pair{&u.split, "split"}})
+      if (const std::string bad = unsafe_name(*value, kind); !bad.empty()) fail("{}: utterance '{}': {}", where, u.id, bad);
   }
   if (c.utterances.empty()) fail("{}: no utterances", where);
 }
@@ -197,6 +219,18 @@ std::vector<std::string> Corpus::splits() const {
   return out;
 }
 
+std::vector<std::string> speakers_of(const std::string& field) {
+  std::vector<std::string> out;
+  if (field == "all") return out;
+  std::size_t at = 0;
+  while (at <= field.size()) {
+    const std::size_t end = std::min(field.find('+', at), field.size());
+    if (end > at) out.push_back(field.substr(at, end - at));
+    at = end + 1;
+  }
+  return out;
+}
+
 std::vector<std::string> Corpus::speakers() const {
   std::vector<std::string> out;
   for (const auto& u : utterances)
@@ -206,8 +240,7 @@ std::vector<std::string> Corpus::speakers() const {
 
 Corpus load_manifest(const std::filesystem::path& path) {
   const std::string name = path.string();
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) fail("{}: no such file", name);
+  io::require_regular_file(path);
   const std::filesystem::path base = path.parent_path();
   Corpus c;
   json j;
@@ -295,10 +328,18 @@ Corpus stem_e2va(const std::filesystem::path& root) {
   std::set<std::string> ids;
   for (const auto& wav : files) {
     const std::string id = wav.stem().string();
+    if (const std::string bad = unsafe_name(id, "utterance id"); !bad.empty()) {
+      c.notes.push_back(fmt::format("{}: skipped: {}", wav.string(), bad));
+      continue;
+    }
     std::smatch m;
     if (!std::regex_match(id, m, id_pattern)) {
       c.notes.push_back(fmt::format("{}: not a STEM-E2VA utterance name (speaker, emotion NE|IJ|MJ|IA|MA|IS|MS, two-digit text)",
                                     wav.string()));
+      continue;
+    }
+    if (const std::string bad = unsafe_name(m[1].str(), "speaker"); !bad.empty()) {
+      c.notes.push_back(fmt::format("{}: skipped: {}", wav.string(), bad));
       continue;
     }
     Utterance u;
@@ -362,6 +403,10 @@ Corpus folder_corpus(const FolderManifestOptions& o) {
   }
   const bool needs_audio = o.motion_format != "mview";
   for (const auto& [stem, motions] : motion) {
+    if (const std::string bad = unsafe_name(stem, "utterance id"); !bad.empty()) {
+      c.notes.push_back(fmt::format("{}: skipped: {}", motions.front().string(), bad));
+      continue;
+    }
     if (motions.size() > 1) fail("{}: several motion files with the stem '{}': {}", where, stem, path_list(motions));
     const auto a = audio.find(stem);
     if (needs_audio && a == audio.end()) {
@@ -434,6 +479,7 @@ LoadedUtterance load_utterance(const Corpus& corpus, const Utterance& u, double 
   } else {
     out.audio = io::read_audio(u.audio);
   }
+  out.source_rate = out.audio.sample_rate;
   if (audio_rate > 0.0 && out.audio.sample_rate != audio_rate) {
     out.audio.samples = io::resample(out.audio.samples, out.audio.sample_rate, audio_rate);
     out.audio.sample_rate = audio_rate;

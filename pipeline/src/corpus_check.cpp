@@ -2,6 +2,7 @@
 
 #include "avmap/pipeline/dataset.hpp"
 #include "avmap/kernels/error.hpp"
+#include "avmap/hmm/threads.hpp"
 
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
@@ -40,9 +41,7 @@ UtteranceCheck check_one(const Corpus& corpus, const Utterance& u, const FrontEn
     fatal(e.what());
   }
   if (audio) {
-    if (audio->sample_rate < front_end.sample_rate)
-      warning(fmt::format("audio at {:g} Hz is upsampled to the {:g} Hz analysis rate (no content above {:g} Hz)", audio->sample_rate,
-                          front_end.sample_rate, audio->sample_rate / 2));
+    if (const std::string low = low_rate_warning(front_end, audio->sample_rate, "the audio"); !low.empty()) warning(low);
     const auto n = double(audio->samples.size());
     const auto clipped = std::count_if(audio->samples.begin(), audio->samples.end(), [](double x) { return std::abs(x) >= 0.999; });
     if (double(clipped) > 1e-3 * n) warning(fmt::format("{:.2f}% of the audio samples are at full scale (clipped)", 100.0 * double(clipped) / n));
@@ -75,7 +74,7 @@ std::vector<UtteranceCheck> check_utterances(const Corpus& corpus, const std::ve
                                              double length_tolerance, int threads) {
   validate(front_end, "corpus scan");
   std::vector<UtteranceCheck> out(utterances.size());
-  tbb::task_arena arena(threads > 0 ? threads : tbb::info::default_concurrency());
+  tbb::task_arena arena(hmm::worker_threads(threads, "corpus scan"));
   arena.execute([&] {
     tbb::parallel_for(std::size_t(0), utterances.size(),
                       [&](std::size_t i) { out[i] = check_one(corpus, utterances[i], front_end, length_tolerance); });

@@ -3,6 +3,7 @@
 #include "avmap/pipeline/distributed.hpp"
 #include "avmap/pipeline/feature_cache.hpp"
 #include "avmap/kernels/error.hpp"
+#include "avmap/hmm/threads.hpp"
 
 #include <nlohmann/json.hpp>
 #include <tbb/info.h>
@@ -10,6 +11,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <cstring>
 #include <mutex>
@@ -34,6 +36,7 @@ std::string settings_text(const Corpus& corpus, const FrontEnd& front_end) {
 struct Loaded {
   UtteranceStreams streams;
   double audio_seconds = 0.0, motion_seconds = 0.0;
+  double source_rate = 0.0;  // 0: unknown (a cache entry written before it was recorded)
 };
 
 Loaded compute(const Corpus& corpus, const Utterance& u, const FrontEnd& front_end, double tolerance) {
@@ -41,6 +44,7 @@ Loaded compute(const Corpus& corpus, const Utterance& u, const FrontEnd& front_e
   Loaded out;
   out.audio_seconds = loaded.audio_seconds;
   out.motion_seconds = loaded.motion_seconds;
+  out.source_rate = loaded.source_rate;
   UtteranceStreams& s = out.streams;
   s.audio = extract_audio_features(front_end, loaded.audio, u.id);
   const Eigen::Index frames = s.audio.pp.rows();
@@ -176,6 +180,8 @@ std::variant<CachedStreams, std::string> streams_from_cache_entry(std::map<std::
   const Eigen::Index expected = frame_count(f, std::min(d->second(0, 0), d->second(0, 1)));
   if (frames != expected) return fmt::format("{} frames, but its durations make {}", frames, expected);
   CachedStreams out;
+  if (const auto r = m.find("audio_rate"); r != m.end() && r->second.size() == 1 && std::isfinite(r->second(0, 0)) && r->second(0, 0) > 0.0)
+    out.source_rate = r->second(0, 0);
   out.audio = {std::move(m["pp"]), std::move(m["lpc"]), std::move(m["lsf"]), std::move(m["mfcc"]), std::move(m["pcbf"])};
   out.visual = std::move(m["visual"]);
   out.audio_seconds = d->second(0, 0);
@@ -229,11 +235,26 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
   const std::vector<std::size_t> share = distributed ? share_by_size(utterances, o.processes->size())
                                                      : std::vector<std::size_t>{0, utterances.size()};
   const int rank = distributed ? o.processes->rank() : 0;
+  if (distributed) {
+    // Every rank must select the same utterances of the same files (sizes stand in for the contents, which only
+    // the ranks that extract them read) under the same settings.
+    std::string selection = settings;
+    for (const auto& u : utterances) {
+      selection += '\n' + u.id;
+      for (const auto& p : {u.audio, u.motion}) {
+        std::error_code ec;
+        selection += fmt::format(" {}", p.empty() ? std::uintmax_t(0) : std::filesystem::file_size(p, ec));
+      }
+    }
+    o.processes->agree("the corpus selection", fnv1a(selection),
+                       fmt::format("{}: {}, first {}", corpus.name, utterances.size() == 1 ? std::string("1 utterance") : fmt::format("{} utterances", utterances.size()),
+                                   utterances.front().id));
+  }
   const std::size_t first = share[std::size_t(rank)], last = share[std::size_t(rank + 1)];
   std::atomic<std::size_t> cached{0};
   std::size_t done = 0;
   std::mutex progress;
-  tbb::task_arena arena(o.threads > 0 ? o.threads : tbb::info::default_concurrency());
+  tbb::task_arena arena(hmm::worker_threads(o.threads, who));
   arena.execute([&] {
     tbb::parallel_for(first, last, [&](std::size_t i) {
       const Utterance& u = utterances[i];
@@ -254,6 +275,7 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
               loaded.streams.visual = std::move(c.visual);
               loaded.audio_seconds = c.audio_seconds;
               loaded.motion_seconds = c.motion_seconds;
+              loaded.source_rate = c.source_rate;
               hit = true;
             }
           }
@@ -271,11 +293,15 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
             durations << loaded.audio_seconds, loaded.motion_seconds;
             const auto& a = loaded.streams.audio;
             cache->store(key, {{"pp", a.pp}, {"lpc", a.lpc}, {"lsf", a.lsf}, {"mfcc", a.mfcc}, {"pcbf", a.pcbf},
-                               {"visual", loaded.streams.visual}, {"durations", durations}});
+                               {"visual", loaded.streams.visual}, {"durations", durations},
+                               {"audio_rate", RowMatrix::Constant(1, 1, loaded.source_rate)}});
           }
         }
         UtteranceStreams& s = loaded.streams;
         if (auto reason = too_short(o.front_end, s.visual.rows())) fail("{}: {}", u.id, *reason);
+        if (const std::string low = low_rate_warning(o.front_end, loaded.source_rate, u.audio.empty() ? u.motion.string() : u.audio.string());
+            !low.empty())
+          warnings[i] += (warnings[i].empty() ? "" : "\n") + low;
         s.id = u.id;
         s.speaker = u.speaker;
         s.articulators = features::articulators(s.visual, definitions);
@@ -302,7 +328,11 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
   Dataset d;
   d.from_cache = std::size_t(std::count(hits.begin(), hits.end(), 1));
   for (std::size_t i = 0; i < utterances.size(); ++i) {
-    if (!warnings[i].empty()) d.warnings.push_back(warnings[i]);
+    for (std::size_t at = 0; at < warnings[i].size();) {  // one line each
+      const std::size_t end = std::min(warnings[i].find('\n', at), warnings[i].size());
+      d.warnings.push_back(warnings[i].substr(at, end - at));
+      at = end + 1;
+    }
     if (streams[i]) d.utterances.push_back(std::move(*streams[i]));
     else d.skipped.push_back({utterances[i].id, reasons[i]});
   }
@@ -312,9 +342,9 @@ Dataset load_dataset(const Corpus& corpus, const std::vector<Utterance>& utteran
     return text;
   };
   if (d.utterances.empty())
-    fail("{}: none of the {} utterance(s) is usable: {}", who, utterances.size(), listing());
+    fail("{}: {} usable: {}", who, utterances.size() == 1 ? "the utterance is not" : fmt::format("none of the {} utterances is", utterances.size()), listing());
   if (o.policy.strict && !d.skipped.empty())
-    fail("{}: {} of {} utterances unusable (strict corpus policy): {}", who, d.skipped.size(), utterances.size(), listing());
+    fail("{}: {} of {} unusable (strict corpus policy): {}", who, d.skipped.size(), utterances.size() == 1 ? "1 utterance" : fmt::format("{} utterances", utterances.size()), listing());
   return d;
 }
 

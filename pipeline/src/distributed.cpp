@@ -190,6 +190,19 @@ std::vector<std::string> Processes::allgather(const std::string& mine) {
 #endif
 }
 
+void Processes::agree(std::string_view what, std::uint64_t digest, std::string_view description) {
+  if (!distributed()) return;
+  const std::string mine = fmt::format("{:016x}{}", digest, description.substr(0, 300));
+  const std::vector<std::string> all = allgather(mine);
+  std::string differ;
+  for (std::size_t r = 1; r < all.size(); ++r)
+    if (all[r].substr(0, 16) != all[0].substr(0, 16))
+      differ += fmt::format("; rank {}: {}", r, all[r].substr(16));
+  if (!differ.empty())
+    fail("the ranks disagree on {} (every rank must run the same command on the same data): rank 0: {}{}", what, all[0].substr(16),
+         differ);
+}
+
 void Processes::barrier() {
 #ifdef AVMAP_HAVE_MPI
   if (distributed()) check(MPI_Barrier(MPI_COMM_WORLD), "barrier");

@@ -1,5 +1,7 @@
 #include "avmap/pipeline/front_end.hpp"
 
+#include "avmap/io/audio.hpp"
+#include "avmap/io/json_fields.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <cmath>
@@ -11,15 +13,18 @@ void validate(const FrontEnd& f, std::string_view who) {
   auto need = [&](bool ok, std::string_view setting, auto value, std::string_view rule) {
     if (!ok) fail("{}: {} = {} ({})", who, setting, value, rule);
   };
-  need(std::isfinite(f.sample_rate) && f.sample_rate >= 1000.0, "sample rate", f.sample_rate, "at least 1000 Hz");
-  need(std::isfinite(a.framing.frame_rate) && a.framing.frame_rate > 0.0 && a.framing.frame_rate <= f.sample_rate / 8,
-       "frame rate", a.framing.frame_rate, "positive and at most an eighth of the sample rate");
+  need(std::isfinite(f.sample_rate) && f.sample_rate >= 1000.0 && f.sample_rate <= io::kMaxSampleRate, "sample rate", f.sample_rate,
+       fmt::format("between 1000 and {} Hz", io::kMaxSampleRate));
+  need(std::isfinite(a.framing.frame_rate) && a.framing.frame_rate >= 1.0 && a.framing.frame_rate <= f.sample_rate / 8,
+       "frame rate", a.framing.frame_rate, "at least 1 per second and at most an eighth of the sample rate");
   need(std::isfinite(a.framing.window_hops) && a.framing.window_hops >= 0.5 && a.framing.window_hops <= 16.0, "window length in hops",
        a.framing.window_hops, "between 0.5 and 16");
   need(std::isfinite(a.framing.preemphasis) && a.framing.preemphasis >= 0.0 && a.framing.preemphasis < 1.0, "pre-emphasis",
        a.framing.preemphasis, "in [0, 1)");
   const Eigen::Index window = features::window_length(f.sample_rate, a.framing);
-  need(a.order >= 1 && a.order < window, "LPC order", a.order, fmt::format("at least 1 and below the {}-sample window", window));
+  need(window >= 8 && window <= (1 << 20), "analysis window", window, "8 to 2^20 samples (sample rate / frame rate × window hops)");
+  need(a.order >= 1 && a.order <= 100 && a.order < window, "LPC order", a.order,
+       fmt::format("between 1 and 100 and below the {}-sample window", window));
   need(a.mfcc.channels >= 1 && a.mfcc.channels <= 256, "MFCC channels", a.mfcc.channels, "between 1 and 256");
   need(a.mfcc.coefficients >= 1 && a.mfcc.coefficients <= a.mfcc.channels, "MFCC coefficients", a.mfcc.coefficients,
        "at least 1 and at most the channels");
@@ -57,32 +62,39 @@ FrontEnd front_end_from_json(const nlohmann::json& j, std::string_view where) {
   FrontEnd f;
   auto& a = f.audio;
   try {
-    f.sample_rate = j.at("sample_rate").get<double>();
-    a.framing.frame_rate = j.at("frame_rate").get<double>();
-    a.framing.window_hops = j.at("window_hops").get<double>();
-    a.framing.preemphasis = j.at("preemphasis").get<double>();
+    f.sample_rate = io::number_field(j, "sample_rate", where);
+    a.framing.frame_rate = io::number_field(j, "frame_rate", where);
+    a.framing.window_hops = io::number_field(j, "window_hops", where);
+    a.framing.preemphasis = io::number_field(j, "preemphasis", where);
     a.framing.hamming = j.at("hamming").get<bool>();
-    a.order = j.at("lpc_order").get<int>();
+    a.order = io::int_field(j, "lpc_order", where, 1, 1000);
     const auto& m = j.at("mfcc");
-    a.mfcc.coefficients = m.at("coefficients").get<int>();
-    a.mfcc.channels = m.at("channels").get<int>();
-    a.mfcc.lifter = m.at("lifter").get<int>();
-    a.mfcc.floor = m.at("floor").get<double>();
-    a.mfcc.fft_length = m.at("fft_length").get<Eigen::Index>();
+    a.mfcc.coefficients = io::int_field(m, "coefficients", where, 1, 256);
+    a.mfcc.channels = io::int_field(m, "channels", where, 1, 256);
+    a.mfcc.lifter = io::int_field(m, "lifter", where, 0, 1 << 20);
+    a.mfcc.floor = io::number_field(m, "floor", where);
+    a.mfcc.fft_length = Eigen::Index(io::integer_field(m, "fft_length", where, 0, 1 << 20));
     const auto& p = j.at("pcbf");
-    a.pcbf.bands = p.at("bands").get<int>();
-    a.pcbf.floor = p.at("floor").get<double>();
-    a.pcbf.fft_length = p.at("fft_length").get<Eigen::Index>();
+    a.pcbf.bands = io::int_field(p, "bands", where, 1, 64);
+    a.pcbf.floor = io::number_field(p, "floor", where);
+    a.pcbf.fft_length = Eigen::Index(io::integer_field(p, "fft_length", where, 0, 1 << 20));
     const auto& pitch = j.at("pitch");
-    a.pitch.min_f0 = pitch.at("min_f0").get<double>();
-    a.pitch.max_f0 = pitch.at("max_f0").get<double>();
-    a.pitch.threshold = pitch.at("threshold").get<double>();
-    a.context = j.at("context").get<int>();
+    a.pitch.min_f0 = io::number_field(pitch, "min_f0", where);
+    a.pitch.max_f0 = io::number_field(pitch, "max_f0", where);
+    a.pitch.threshold = io::number_field(pitch, "threshold", where);
+    a.context = io::int_field(j, "context", where, 1, 100);
   } catch (const nlohmann::json::exception& e) {
     fail("{}: front-end settings are invalid: {}", where, e.what());
   }
   validate(f, where);
   return f;
+}
+
+std::string low_rate_warning(const FrontEnd& f, double rate, std::string_view source) {
+  if (!(rate > 0.0) || rate >= f.sample_rate) return {};
+  return fmt::format("{} is sampled at {:g} Hz, below the {:g} Hz analysis rate: upsampled, it has no content above {:g} Hz, and "
+                     "predictions from it are poorer",
+                     source, rate, f.sample_rate, rate / 2);
 }
 
 Eigen::Index frame_count(const FrontEnd& f, double seconds) {

@@ -2,8 +2,10 @@
 
 #include "avmap/pipeline/distributed.hpp"
 
+#include "avmap/io/csv.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
+#include "avmap/hmm/threads.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -120,10 +122,21 @@ std::string SweepConfig::key() const {
                      covariance.to_string(), seed);
 }
 
+std::string SweepConfig::label() const {
+  return fmt::format("{} {} {} context={} N={} M={} {} seed={}", speaker, hmm::to_string(method), features, context ? "on" : "off", states,
+                     mixtures, covariance.to_string(), seed);
+}
+
 std::vector<SweepConfig> SweepGrid::expand() const {
   auto need = [](bool empty, const char* axis) {
     if (empty) fail("sweep: the grid has no {}", axis);
   };
+  const double size = double(speakers.size()) * double(std::max<std::size_t>(eval_speakers.size(), 1)) * double(normalizations.size()) *
+                      double(methods.size()) * double(features.size()) * double(contexts.size()) * double(states.size()) *
+                      double(mixtures.size()) * double(covariances.size()) * double(seeds.size());
+  if (size > kMaxSweepConfigurations)
+    fail("sweep: the grid has {:.0f} configurations, more than {:.0f}: split it into several sweeps (they can share one file)", size,
+         kMaxSweepConfigurations);
   need(speakers.empty(), "speakers");
   need(methods.empty(), "methods");
   need(features.empty(), "feature sets");
@@ -198,12 +211,12 @@ std::string format_sweep_row(const SweepRow& r) {
 }
 
 std::string format_failed_sweep_row(const SweepConfig& config, const std::string& error, const std::string& header) {
-  // The configuration, empty results, the message on one line without commas.
+  // The configuration, empty results, the message on one line (a CSV text field, quoted where it must be).
   std::string message = error.empty() ? "failed without a message" : error;
   for (char& c : message)
-    if (c == ',' || c == '\n' || c == '\r') c = c == ',' ? ';' : ' ';
+    if (c == '\n' || c == '\r') c = ' ';
   const auto columns = std::count(header.begin(), header.end(), ',') + 1;
-  return config.key() + std::string(std::size_t(columns - kConfigColumns - 1), ',') + "," + message;
+  return config.key() + std::string(std::size_t(columns - kConfigColumns - 1), ',') + "," + io::csv_field(message);
 }
 
 bool sweep_row_failed(const std::string& line) { return !line.empty() && line.back() != ','; }
@@ -239,8 +252,8 @@ std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& 
   for (int number = 2; std::getline(in, line); ++number) {
     if (line.empty()) continue;
     const auto expected = columns - (old_format ? 3 : 0) - (no_error ? 1 : 0);
-    if (std::count(line.begin(), line.end(), ',') != expected)
-      fail("{}:{}: row has {} columns, the header {}", path.string(), number, std::count(line.begin(), line.end(), ',') + 1, expected + 1);
+    const auto fields = std::ptrdiff_t(io::split_csv_line(line, fmt::format("{}:{}", path.string(), number)).size());
+    if (fields != expected + 1) fail("{}:{}: row has {} columns, the header {}", path.string(), number, fields, expected + 1);
     if (old_format) {  // not recorded then: empty fields
       const std::size_t at = nth_comma(line, kColumnsBeforeEvents - 1);
       line.insert(at == std::string::npos ? line.size() : at, ",,,");
@@ -252,18 +265,6 @@ std::map<std::string, std::string> read_sweep_file(const std::filesystem::path& 
 }
 
 std::vector<std::string> sweep_articulators(const Corpus& corpus) { return articulator_names(corpus.layout); }
-
-std::vector<std::string> speakers_of(const std::string& field) {
-  std::vector<std::string> out;
-  if (field == "all") return out;
-  std::size_t at = 0;
-  while (at <= field.size()) {
-    const std::size_t end = std::min(field.find('+', at), field.size());
-    if (end > at) out.push_back(field.substr(at, end - at));
-    at = end + 1;
-  }
-  return out;
-}
 
 double training_cost(const SweepConfig& c, Eigen::Index frames, const FrontEnd& front_end, const AvModelOptions& model) {
   const double audio = feature_dims(front_end, c.features, c.context, model.lda_dims), visual = model.pca_components;
@@ -460,7 +461,7 @@ void run_sweep(const Corpus& corpus, const std::vector<SweepConfig>& configs, co
     if (!done.count(c.key())) groups[training_key(c)].push_back(c);
   if (groups.empty()) return;
 
-  tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::info::default_concurrency());
+  tbb::task_arena arena(hmm::worker_threads(options.threads, "sweep"));
   // Every speaker selection's splits, loaded once (under MPI each process computes a share of the features).
   std::map<std::string, Streams> data;
   DatasetOptions d = options.data;

@@ -139,7 +139,7 @@ expect_error "unknown feature" "unknown feature set 'plp' (expected one of pp, l
   "$avmap" train --stem-e2va news --features plp -o out.npz
 expect_error "unknown split lists the valid ones" "no split 'valid' in STEM-E2VA (splits: train, test, validation)" out.npz \
   "$avmap" train --stem-e2va news --split valid -o out.npz
-expect_error "unknown speaker lists the valid ones" "no speaker 'CXYF' in STEM-E2VA (speakers: NEWS)" out.npz \
+expect_error "unknown speaker lists the valid ones" "no speaker 'CXYF' in STEM-E2VA (speakers: NEWS; A+B pools speakers, all selects every one)" out.npz \
   "$avmap" train --stem-e2va news --speaker CXYF -o out.npz
 expect_error "missing manifest" "absent.json: no such file" out.npz "$avmap" train --manifest absent.json -o out.npz
 expect_error "missing audio" "absent.wav: no such file" out.csv "$avmap" synth --model news.npz --audio absent.wav -o out.csv
@@ -195,7 +195,7 @@ else
   failed "finished sweep"; cat sweep3.log
 fi
 grep -v "^NEWS,lms,lpc,1,4," sweep_second.csv > sweep.csv
-if sweep -N 3,4,5 -o sweep.csv > sweep4.log 2>&1 && grep -q "1 to run" sweep4.log && grep -q "NEWS,lms,lpc,1,4,1,full,0: CC" sweep4.log &&
+if sweep -N 3,4,5 -o sweep.csv > sweep4.log 2>&1 && grep -q "1 to run" sweep4.log && grep -q "NEWS lms lpc context=on N=4 M=1 full seed=0: CC" sweep4.log &&
    [ "$(wc -l < sweep.csv)" -eq 7 ]; then
   pass "sweep reruns only the configuration missing from its file"
 else
@@ -219,7 +219,7 @@ if sweep -N 3,1000000 -o failing.csv > fail1.log 2> fail1.err; then
   failed "sweep with a failing configuration: exit status 0"
 elif grep -q "^NEWS,hmmi,lpc,1,1000000,1,full,0,,.*more components than the .* training frames" failing.csv &&
      grep -q "^NEWS,hmmi,lpc,1,3,1,full,0,[0-9]" failing.csv && [ "$(wc -l < failing.csv)" -eq 5 ] &&
-     head -1 failing.csv | grep -q ",error$" && grep -q "sweep: 2 configuration(s) failed (their rows in failing.csv say why" fail1.err; then
+     head -1 failing.csv | grep -q ",error$" && grep -q "sweep: 2 configurations failed (their rows in failing.csv say why" fail1.err; then
   pass "a failing configuration: its row gives the error, the others are scored, a non-zero exit"
 else
   failed "sweep with a failing configuration"; cat fail1.log fail1.err failing.csv
@@ -243,7 +243,7 @@ if "$avmap" -q train --stem-e2va two --speaker ONE --features mfcc -N 3 --method
    "$avmap" -q --json eval --model one.npz --stem-e2va two --speaker TWO --target-split validation > cross.json 2> cross.err &&
    grep -q '"normalization":{"mode":"speaker","targets":{"TWO":"audio from TWO.s validation split (2 utterances); visual from TWO.s validation split (2 utterances)"}}' cross.json &&
    "$avmap" -q --json eval --model one.npz --stem-e2va two --speaker TWO --unknown-target > blind.json 2> blind.err &&
-   grep -q "audio per utterance; visual from the training speakers' average (1 speakers)" blind.json &&
+   grep -q "audio per utterance; visual from the training speakers' average (1 speaker)" blind.json &&
    "$avmap" -q --json eval --model one.npz --stem-e2va two --speaker ONE > own.json 2> own.err &&
    grep -q "the model's statistics of ONE" own.json; then
   pass "a speaker-normalised lms-mlpg model evaluated on another speaker: statistics from its recording, unknown, or the model's own"

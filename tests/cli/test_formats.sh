@@ -76,7 +76,7 @@ check_format csv MH,MW --folder markers --motion-format csv --motion-rate 60 \
 
 # The MOCHA fixture's motion is 0.286 s shorter than its audio: without a wider tolerance it is skipped, and,
 # being the only utterance, training has nothing left.
-expect_error "mocha without --length-tolerance" "none of the 1 utterance(s) is usable: fsew0_001: audio" out.npz \
+expect_error "mocha without --length-tolerance" "the utterance is not usable: fsew0_001: audio" out.npz \
   "$avmap" train --manifest mocha.json --features lpc -N 2 -o out.npz
 
 finish

@@ -45,7 +45,7 @@ fi
 sweep=(sweep "${corpus[@]}" --method rhmm,lms,hmmi --features lpc,lda -N 5,8,1000000)
 "$avmap" -q "${sweep[@]}" -o alone.csv > sweep_alone.log 2>&1 && { failed "sweep, one process: exit status 0"; cat sweep_alone.log; }
 if ! mpi 2 "$avmap" "${sweep[@]}" --threads 1 -o ranks.csv > sweep_ranks.log 2>&1 &&
-   grep -q "sweep: 6 configuration(s) failed" sweep_ranks.log && /usr/bin/python3 - <<'PY'
+   grep -q "sweep: 6 configurations failed" sweep_ranks.log && /usr/bin/python3 - <<'PY'
 import csv, sys
 def rows(name):  # every column but train_seconds and synth_seconds
     with open(name) as f:

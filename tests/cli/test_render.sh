@@ -3,7 +3,7 @@
 # one AAC audio stream of the sentence's duration, whose front view's lip
 # opening in pixels follows the MH that `avmap synth` gives for the same model
 # and audio (decoded from the MP4; no stored video); GIF and PNG contact
-# sheet; and the clear errors (no ffmpeg, audio below the model's rate, truth
+# sheet; audio below the model's rate (used, with a warning); and the clear errors (no ffmpeg, truth
 # of another length, unknown file type), none leaving a file behind.
 # Usage: test_render.sh AVMAP_BINARY WORK_DIR DATA_DIR
 set -u
@@ -86,12 +86,21 @@ with wave.open(sys.argv[2], "wb") as out:
     out.setnchannels(1); out.setsampwidth(2); out.setframerate(8000)
     out.writeframes(x[::6].tobytes())
 PY
-expect_error "render of audio below the model's rate" "below the model's" out/x.mp4 \
-  "$avmap" render --model hmmi.npz --audio low.wav -o out/x.mp4
+# One policy for audio below the model's rate, in render, synth and stream: used, with one warning naming it.
+for command in "render --model hmmi.npz --audio low.wav --frames 1 -o out/low.png" "synth --model hmmi.npz --audio low.wav -o low.csv" \
+               "stream --model hmmi.npz --input low.wav -o low-stream.csv"; do
+  read -r -a args <<< "$command"
+  if "$avmap" -q "${args[@]}" > low.out 2> low.err && [ "$(grep -c "warning: ${args[0]}: low.wav is sampled at 8000 Hz, below the 16000 Hz analysis rate" low.err)" -eq 1 ] &&
+     [ -s "${args[-1]}" ]; then
+    pass "${args[0]} of audio below the model's rate: written, with one warning"
+  else
+    failed "${args[0]} of audio below the model's rate"; cat low.err
+  fi
+done
 expect_error "render to an unknown file type" "unknown video file type" out/x.avi \
   "$avmap" render --model hmmi.npz --audio "$stem/wavfiles/CXYFNE14.wav" -o out/x.avi
 expect_error "render of a model that is not one" "nope.npz" out/x.mp4 \
   "$avmap" render --model nope.npz --audio "$stem/wavfiles/CXYFNE14.wav" -o out/x.mp4
-if [ -z "$(ls -A out | grep -v -x -e r.mp4 -e r.gif -e sheet.png)" ]; then pass "nothing else left in the output folder"
+if [ -z "$(ls -A out | grep -v -x -e r.mp4 -e r.gif -e sheet.png -e low.png)" ]; then pass "nothing else left in the output folder"
 else failed "left files: $(ls -A out)"; fi
 finish

@@ -98,7 +98,7 @@ TEST_CASE("the corpus policy skips unusable utterances and says why, and strict 
   CHECK_THROWS_WITH(pipeline::load_dataset(c, c.utterances, o, "test"),
                     Catch::Contains("2 of 3 utterances unusable") && Catch::Contains("b: ") && Catch::Contains("c: audio"));
   o.policy.strict = false;
-  CHECK_THROWS_WITH(pipeline::load_dataset(c, {c.utterances[1]}, o, "test"), Catch::Contains("none of the 1 utterance(s) is usable"));
+  CHECK_THROWS_WITH(pipeline::load_dataset(c, {c.utterances[1]}, o, "test"), Catch::Contains("the utterance is not usable"));
   // The scan reports every problem at once.
   const auto checks = pipeline::check_utterances(c, c.utterances, {}, 0.05);
   REQUIRE(checks.size() == 3);
@@ -239,7 +239,7 @@ TEST_CASE("the dataset cache: a hit equals the computation, every front-end sett
   CHECK(again.utterances[0].visual == first.utterances[0].visual);
   // The tolerance is checked on a hit too (the cached entry keeps both durations).
   o.policy.length_tolerance = 0.05;
-  CHECK_THROWS_WITH(pipeline::load_dataset(c, c.utterances, o, "test"), Catch::Contains("none of the 1") && Catch::Contains("lasts 1.932 s"));
+  CHECK_THROWS_WITH(pipeline::load_dataset(c, c.utterances, o, "test"), Catch::Contains("the utterance is not usable") && Catch::Contains("lasts 1.932 s"));
   o.policy.length_tolerance = 0.3;
   // Any front-end setting changes the features, so it misses: Hamming window and FFT length among them.
   pipeline::DatasetOptions changed = o;

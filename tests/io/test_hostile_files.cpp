@@ -80,7 +80,7 @@ TEST_CASE("D1: sequence lengths whose sum overflows are refused", "[io][hostile]
   std::vector<double> x(400, 0.5);
   std::vector<std::int64_t> lengths = {huge, huge, 202};
   io::write_npz(dir / "d1.npz", {{"X", io::format_npy(x.data(), {200, 2})}, {"lengths", io::format_npy(lengths.data(), {3})}});
-  CHECK_THROWS_WITH(io::load_sequences(dir / "d1.npz"), Catch::Contains("d1.npz: sequence 0 has length"));
+  CHECK_THROWS_WITH(io::load_sequences(dir / "d1.npz"), Catch::Contains("d1.npz [lengths]: length 9223372036854775807 is not a positive integer of at most 2^53"));
 }
 
 TEST_CASE("D2: audio that resamples to nothing, or at an absurd rate, is refused, not crashed on", "[io][hostile]") {

@@ -106,7 +106,7 @@ TEST_CASE("a speaker-normalised model predicts in the target's sensor frame when
   CHECK(e_known.roughness(0) == Approx(features::roughness(predicted_mh) / features::roughness(measured_mh)).epsilon(1e-12));
   // Which statistics were used, in words.
   CHECK(normalised.describe(b) == "audio from B's training split; visual from B's training split");
-  CHECK(normalised.describe({}) == "audio per utterance; visual from the training speakers' average (1 speakers)");
+  CHECK(normalised.describe({}) == "audio per utterance; visual from the training speakers' average (1 speaker)");
   CHECK(plain.describe(b).empty());
 }
 

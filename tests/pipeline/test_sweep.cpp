@@ -1,5 +1,6 @@
 #include "avmap/pipeline/sweep.hpp"
 
+#include "avmap/io/csv.hpp"
 #include "avmap/io/files.hpp"
 #include "test_support.hpp"
 #include "tiny_corpus.hpp"
@@ -101,9 +102,12 @@ TEST_CASE("a failed configuration's row: empty results and the error, retried by
   const std::string header = sweep_header({"test"}, {"MH"});
   REQUIRE(header.substr(header.size() - 6) == ",error");
   const SweepConfig config = small_grid().expand()[0];
-  const std::string line = format_failed_sweep_row(config, "train: N = 9 states, too many\nfor 8 frames", header);
+  const std::string line = format_failed_sweep_row(config, "train: N = 9 states, too \"many\"\nfor 8 frames", header);
+  // The message on one line, one RFC 4180 field (quoted, its quotes doubled).
   CHECK(line == config.key() + std::string(std::size_t(std::count(header.begin(), header.end(), ',') - 7), ',') +
-                    "train: N = 9 states; too many for 8 frames");
+                    "\"train: N = 9 states, too \"\"many\"\" for 8 frames\"");
+  CHECK(io::split_csv_line(line, "row").back() == "train: N = 9 states, too \"many\" for 8 frames");
+  CHECK(io::split_csv_line(line, "row").size() == std::size_t(std::count(header.begin(), header.end(), ',') + 1));
   CHECK(sweep_row_failed(line));
   // A file written before the error column (with the event columns) gains an empty one.
   const std::string before = header.substr(0, header.size() - 6);

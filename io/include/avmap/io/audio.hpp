@@ -81,6 +81,7 @@ class AudioSource {
   std::size_t read_so_far_ = 0;
   std::vector<double> interleaved_;
   std::vector<unsigned char> bytes_;  // raw: a partial frame kept between reads
+  bool checked_magic_ = false;        // raw: the start was checked for a container's header
 };
 
 }  // namespace avmap::io

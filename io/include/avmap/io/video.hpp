@@ -4,9 +4,11 @@
 #pragma once
 
 #include "avmap/io/audio.hpp"
+#include "avmap/io/files.hpp"
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -36,7 +38,10 @@ struct VideoOptions {
 };
 
 // Starts ffmpeg writing `path` (the caller's temporary file: the format comes
-// from the options, not the name). Throws avmap::Error naming `path` when
+// from the options, not the name). A frame ffmpeg does not take, or an end
+// it does not reach, within 300 s (AVMAP_FFMPEG_TIMEOUT seconds) is a hung
+// ffmpeg: it is killed and the write fails. SIGINT/SIGTERM kill it and
+// remove its log (io::CleanupOnSignal). Throws avmap::Error naming `path` when
 // ffmpeg is missing or cannot be started. The destructor of an unfinished
 // writer stops ffmpeg and leaves `path` to the caller to remove.
 class VideoWriter {
@@ -59,6 +64,7 @@ class VideoWriter {
   VideoOptions options_;
   int input_ = -1;  // ffmpeg's standard input
   int pid_ = -1;
+  std::unique_ptr<CleanupOnSignal> log_cleanup_, pid_cleanup_;  // a signal removes the log and kills ffmpeg
 };
 
 }  // namespace avmap::io

@@ -140,6 +140,7 @@ struct SynthesisResult {
   std::optional<AvModel::Prediction> prediction;  // empty on error
   hmm::SynthesisReport report;
   std::string error;
+  std::string warning;  // low_rate_warning, when the audio is below the model's rate
 };
 // With mean_filter, every predicted trajectory is smoothed by the paper's
 // 3-frame mean filter (features::mean_filter3).

@@ -96,6 +96,12 @@ struct Corpus {
   std::vector<std::string> speakers() const;
 };
 
+// The speakers whose utterances a selection names: "A", "A+B" (pooled) or
+// "all" (every speaker: empty). The same spelling in every command: a sweep
+// takes one selection per grid value, the one-model commands (train, eval,
+// synth, …) the union of the selections they are given.
+std::vector<std::string> speakers_of(const std::string& selection);
+
 // Throws avmap::Error naming the file on malformed JSON, unknown formats or
 // keys, missing fields, an invalid layout or duplicate ids.
 Corpus load_manifest(const std::filesystem::path& path);
@@ -153,6 +159,7 @@ struct LoadedUtterance {
   io::Audio audio;
   io::Motion motion;
   double audio_seconds = 0.0, motion_seconds = 0.0;  // before cutting
+  double source_rate = 0.0;                          // the audio's own sample rate, before any resampling
 };
 LoadedUtterance load_utterance(const Corpus& corpus, const Utterance& utterance, double audio_rate, double tolerance = 0.05);
 

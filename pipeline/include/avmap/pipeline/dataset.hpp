@@ -90,6 +90,7 @@ struct CachedStreams {
   features::AudioFeatures audio;
   RowMatrix visual;
   double audio_seconds = 0.0, motion_seconds = 0.0;
+  double source_rate = 0.0;  // the audio's own rate; 0 in entries written before it was recorded
 };
 std::variant<CachedStreams, std::string> streams_from_cache_entry(std::map<std::string, RowMatrix> entry, const Corpus& corpus,
                                                                   const FrontEnd& front_end);

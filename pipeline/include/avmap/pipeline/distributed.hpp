@@ -8,9 +8,11 @@
 
 #include "avmap/hmm/baum_welch.hpp"
 
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace avmap::pipeline {
@@ -43,6 +45,12 @@ class Processes {
   // Collectives (every rank must call them, in the same order).
   std::vector<std::string> allgather(const std::string& mine);  // every rank's bytes, in rank order
   void barrier();
+  // Every rank passes its `digest` of `what` (the command line, the data) and
+  // a short description of it; when they are not all equal, every rank throws
+  // avmap::Error naming the ranks that differ from rank 0 and their
+  // descriptions, so that a job whose ranks would do different work (another
+  // command, other files) fails at once instead of deadlocking or mixing.
+  void agree(std::string_view what, std::uint64_t digest, std::string_view description);
 
   // Point to point, for the sweep's dynamic schedule: send bytes with a tag;
   // receive the next message with `tag` (kAnyTag: any) from any rank

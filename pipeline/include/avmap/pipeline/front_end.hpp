@@ -41,6 +41,15 @@ features::AudioFeatures extract_audio_features(const FrontEnd& front_end, const 
 // Frames of a recording of `seconds` at the front end's frame rate.
 Eigen::Index frame_count(const FrontEnd& front_end, double seconds);
 
+// Audio sampled below the analysis rate: one policy in every command (synth,
+// stream, render, eval, train, sweep, features, corpus scan). It is
+// upsampled and used, with one warning naming the source: it holds nothing
+// above half its own rate, so the upper bands of the spectral features are
+// empty and the predictions are poorer than on audio at the analysis rate.
+// The warning's text for `source` at `rate` Hz; empty at or above the
+// analysis rate (or for an unknown rate, 0).
+std::string low_rate_warning(const FrontEnd& front_end, double rate, std::string_view source);
+
 // The feature-set names a model can be trained on: the five of features/
 // and COMB (audio_features.hpp), plus "lda", the LDA of COMB (SPEC §2.1).
 const std::vector<std::string>& feature_set_names();

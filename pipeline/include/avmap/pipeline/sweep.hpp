@@ -62,7 +62,16 @@ struct SweepConfig {
 
   // The configuration columns of its CSV row ("CXYF,hmmi,lda,1,24,1,full,1").
   std::string key() const;
+  // The same in words, for progress lines ("CXYF hmmi lda context=on N=24 M=1 full seed=1").
+  std::string label() const;
 };
+
+// The names of the configuration columns (the first of a sweep file's header, and of `sweep --list`).
+inline constexpr std::string_view kSweepConfigColumns = "speaker,method,features,context,states,mixtures,covariance,seed";
+
+// The most configurations one grid may expand to (a sweep of more is refused before anything is
+// allocated for it; split it into several sweeps on the same file).
+inline constexpr double kMaxSweepConfigurations = 1e6;
 
 struct SweepGrid {
   std::vector<std::string> speakers;       // training selections (or whole speaker fields)
@@ -79,7 +88,8 @@ struct SweepGrid {
 
   // Every combination, in grid order, duplicates removed. Throws avmap::Error
   // on an empty axis, an unknown feature set (listing the valid ones), N or
-  // M < 1, or a speaker name that cannot be a CSV field.
+  // M < 1, a speaker name that cannot be a CSV field, or a grid of more than
+  // kMaxSweepConfigurations.
   std::vector<SweepConfig> expand() const;
 };
 
@@ -90,10 +100,6 @@ struct SweepOptions {
   AvModelOptions model;  // everything but what the grid sets
   int threads = 0;       // 0: all cores
 };
-
-// The speakers whose utterances a selection ("A", "A+B", "all") names
-// (empty: every speaker).
-std::vector<std::string> speakers_of(const std::string& selection);
 
 // The cost model of the schedule and of the ETA: the Baum-Welch work of
 // training the configuration's model, frames × N × M × d² with d the
