@@ -18,6 +18,9 @@ RowMatrix stack(const std::vector<RowMatrix>& parts, std::string_view who) {
     rows += p.rows();
   }
   if (rows == 0) fail("{}: no training frames", who);
+  if (parts.front().cols() == 0) fail("{}: frames of no dimensions", who);
+  for (std::size_t i = 0; i < parts.size(); ++i)
+    if (!parts[i].allFinite()) fail("{}: sequence {} holds a NaN or infinite value", who, i);
   RowMatrix all(rows, parts.front().cols());
   Eigen::Index o = 0;
   for (const auto& p : parts) all.middleRows(o, p.rows()) = p, o += p.rows();
@@ -93,6 +96,9 @@ LinearDiscriminant LinearDiscriminant::fit_to_visual(ConstRowMatrixRef audio, Co
   if (audio.rows() != visual.rows())
     fail("LinearDiscriminant::fit_to_visual: {} audio frames but {} visual frames", audio.rows(), visual.rows());
   if (codewords < 2) fail("LinearDiscriminant::fit_to_visual: need at least 2 codewords, got {}", codewords);
+  if (codewords > visual.rows())
+    fail("LinearDiscriminant::fit_to_visual: {} codewords for {} frames (at most one per frame)", codewords, visual.rows());
+  if (!audio.allFinite() || !visual.allFinite()) fail("LinearDiscriminant::fit_to_visual: the frames hold a NaN or infinite value");
   const kernels::KMeansResult classes = kernels::kmeans(visual, codewords, seed);
   return fit(audio, classes.labels, dims);
 }

@@ -103,6 +103,11 @@ Eigen::Index frame_count(const FrontEnd& f, double seconds) {
 
 features::AudioFeatures extract_audio_features(const FrontEnd& f, const io::Audio& audio, std::string_view where) {
   if (audio.samples.empty()) fail("{}: the audio is empty", where);
+  if (!(audio.sample_rate >= io::kMinSampleRate && audio.sample_rate <= io::kMaxSampleRate))
+    fail("{}: sample rate {} Hz is outside {} Hz … {} Hz", where, audio.sample_rate, io::kMinSampleRate, io::kMaxSampleRate);
+  for (std::size_t i = 0; i < audio.samples.size(); ++i)
+    if (!std::isfinite(audio.samples[i]))
+      fail("{}: sample {} ({:.3f} s) is NaN or infinite", where, i, double(i) / audio.sample_rate);
   std::vector<double> resampled;
   std::span<const double> samples = audio.samples;
   if (audio.sample_rate != f.sample_rate) {

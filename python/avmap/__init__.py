@@ -8,13 +8,32 @@
 """
 from . import corpus, features, hmm, metrics
 from . import _avmap
+from ._checks import number, real_array
 from .mapper import Mapper, load_mapper
 
-__all__ = ["hmm", "metrics", "features", "corpus", "Mapper", "load_mapper", "load_model"]
+__all__ = ["hmm", "metrics", "features", "corpus", "Mapper", "load_mapper", "load_model", "AvModel"]
+
+
+class AvModel:
+    """A bundle of ``avmap train`` (front end, transforms, mapper). ``predict_wav(path)`` and
+    ``predict_audio(samples, sample_rate)`` return a dict of the predicted PCA components, marker positions
+    and articulators (frames × …), their names and the frame rate; the bundle's settings are its attributes
+    (``features``, ``method``, ``front_end``, ``trained_on``, …)."""
+
+    def __init__(self, bundle):
+        self._bundle = bundle
+
+    def __getattr__(self, name):
+        return getattr(self._bundle, name)
+
+    def predict_wav(self, path):
+        return self._bundle.predict_wav(str(path))
+
+    def predict_audio(self, samples, sample_rate):
+        """Mono samples (full scale ±1) at ``sample_rate`` Hz (100 Hz … 1 MHz), resampled to the model's rate."""
+        return self._bundle.predict_audio(real_array(samples, "samples", ndim=1), number(sample_rate, "sample_rate", 100.0, 1e6))
 
 
 def load_model(path):
-    """The audio-visual bundle of ``avmap train``: ``predict_wav(path)`` and ``predict_audio(samples, rate)``
-    return a dict of the predicted PCA components, marker positions and articulators (frames × …), their
-    names and the frame rate."""
-    return _avmap.load_av_model(str(path))
+    """The audio-visual bundle of ``avmap train`` (an :class:`AvModel`)."""
+    return AvModel(_avmap.load_av_model(str(path)))

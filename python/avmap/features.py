@@ -14,6 +14,7 @@ import json
 import numpy as np
 
 from . import _avmap
+from ._checks import count, real_array, sequences
 
 __all__ = ["compute", "from_wav", "default_front_end", "SETS", "lda", "pca"]
 
@@ -26,9 +27,17 @@ def default_front_end():
 
 
 def compute(samples, sample_rate, feature_set="mfcc", context=True, front_end=None):
-    """One feature set of a mono recording (float samples, full scale ±1)."""
-    return _avmap.audio_features(np.asarray(samples, dtype=np.float64), float(sample_rate), feature_set, bool(context),
-                                 "" if front_end is None else json.dumps(front_end))
+    """One feature set of a mono recording (float samples, full scale ±1, at 100 Hz … 1 MHz)."""
+    samples = real_array(samples, "samples", ndim=1)
+    rate = _sample_rate(sample_rate)
+    if front_end is not None and not isinstance(front_end, dict):
+        raise TypeError(f"front_end: expected a dict of settings (default_front_end()), got {type(front_end).__name__}")
+    return _avmap.audio_features(samples, rate, str(feature_set), bool(context), "" if front_end is None else json.dumps(front_end))
+
+
+def _sample_rate(rate):
+    from ._checks import number
+    return number(rate, "sample_rate", 100.0, 1e6)
 
 
 def from_wav(path, feature_set="mfcc", context=True, front_end=None):
@@ -43,10 +52,12 @@ def lda(audio, visual, dims=10, codewords=32, seed=0):
     audio, visual: lists of frame-synchronous (frames × dims) arrays. Returns an object with
     ``apply(x)`` ((x − mean) W, ``dims`` columns) and ``eigenvalues``.
     """
-    return _avmap.LinearDiscriminant.fit_to_visual([np.asarray(a, dtype=np.float64) for a in audio],
-                                                   [np.asarray(v, dtype=np.float64) for v in visual], dims, codewords, seed)
+    audio, visual = sequences(audio, "audio"), sequences(visual, "visual")
+    return _avmap.LinearDiscriminant.fit_to_visual(audio, visual, count(dims, "dims", 1, audio[0].shape[1]),
+                                                   count(codewords, "codewords", 2, 1 << 20), count(seed, "seed", 0, 2**64 - 1))
 
 
 def pca(training, dims):
     """PCA of a list of (frames × channels) arrays: ``project``, ``back_project``, ``variances``, ``explained``."""
-    return _avmap.PrincipalComponents.fit([np.asarray(t, dtype=np.float64) for t in training], dims)
+    training = sequences(training, "training")
+    return _avmap.PrincipalComponents.fit(training, count(dims, "dims", 1, training[0].shape[1]))

@@ -26,6 +26,7 @@ from collections import deque
 import numpy as np
 
 from . import _avmap
+from ._checks import count, number, real_array
 
 __all__ = ["GaussianHMM", "GMMHMM", "ConvergenceMonitor", "load"]
 
@@ -80,7 +81,7 @@ def _check_random_state(seed):
 
 
 def _as_frames(X):
-    X = np.asarray(X, dtype=np.float64)
+    X = real_array(X, "X", min_rows=0)
     if X.ndim != 2:
         raise ValueError(f"Expected a 2-dimensional array (n_samples, n_features), got {X.ndim} dimension(s)")
     if X.shape[0] == 0:
@@ -91,7 +92,10 @@ def _as_frames(X):
 def _as_lengths(X, lengths):
     if lengths is None:
         return [len(X)]
-    lengths = [int(n) for n in np.asarray(lengths).ravel()]
+    lengths = real_array(lengths, "lengths", min_rows=0).ravel()
+    if not np.all(lengths == np.floor(lengths)):
+        raise ValueError(f"lengths must be whole numbers, got {lengths}")
+    lengths = [int(n) for n in lengths]
     if any(n < 1 for n in lengths):
         raise ValueError(f"lengths must be positive, got {lengths}")
     if sum(lengths) != len(X):
@@ -384,10 +388,25 @@ class GaussianHMM:
             i = np.arange(c.shape[-1])
             c[..., i, i] = np.maximum(c[..., i, i], floor)
 
+    def _check_settings(self, X):
+        """The numeric settings, before anything of their size is allocated."""
+        n = count(self.n_components, "n_components")
+        m = count(self.n_mix, "n_mix")
+        if n * m > len(X):
+            raise ValueError(f"n_components={n} × n_mix={m} components for {len(X)} samples (at most one per sample)")
+        count(self.n_iter, "n_iter", 0)
+        if not isinstance(self.tol, (int, float, np.floating, np.integer)) or np.isnan(self.tol):
+            raise ValueError(f"tol: {self.tol!r} must be a number (-inf: never stop early)")
+        number(self.min_covar, "min_covar", 0.0)
+        number(self.variance_floor, "variance_floor", 0.0)
+        number(self.posterior_threshold, "posterior_threshold", 0.0, 1.0)
+        count(self.n_threads, "n_threads", 0, _avmap.max_threads())
+
     def fit(self, X, lengths=None):
         """Estimate the parameters by EM (after initialising those in ``init_params``). Returns self."""
         X = _as_frames(X)
         lengths = _as_lengths(X, lengths)
+        self._check_settings(X)
         self._init(X)
         self._check()
         self._data_variance = X.var(0)

@@ -8,17 +8,9 @@ visual trajectory of new audio, with avmap's engine (the CLI's
 import numpy as np
 
 from . import _avmap
+from ._checks import choice, count, number, sequences
 
 __all__ = ["Mapper", "load_mapper"]
-
-
-def _sequences(x, name):
-    if isinstance(x, np.ndarray) and x.ndim == 2:
-        return [np.asarray(x, dtype=np.float64)]
-    seqs = [np.asarray(s, dtype=np.float64) for s in x]
-    if not seqs:
-        raise ValueError(f"{name}: no sequences")
-    return seqs
 
 
 class Mapper:
@@ -44,9 +36,20 @@ class Mapper:
 
     def fit(self, audio, visual):
         """Trains on paired sequences (one array each, or lists of equal-length pairs). Returns self."""
+        audio, visual = sequences(audio, "audio"), sequences(visual, "visual")
+        if len(audio) != len(visual):
+            raise ValueError(f"audio has {len(audio)} sequences, visual {len(visual)}")
+        for i, (a, v) in enumerate(zip(audio, visual)):
+            if len(a) != len(v):
+                raise ValueError(f"sequence {i}: {len(a)} audio frames, {len(v)} visual frames (they must be frame-synchronous)")
+        frames = sum(len(a) for a in audio)
+        states, mix = count(self.n_states, "n_states"), count(self.n_mix, "n_mix")
+        if states * mix > frames:
+            raise ValueError(f"n_states={states} × n_mix={mix} components for {frames} training frames (at most one per frame)")
         self._mapper, self.history_, self.converged_ = _avmap.train_mapper(
-            _sequences(audio, "audio"), _sequences(visual, "visual"), self.method, self.n_states, self.n_mix,
-            self.covariance_type, self.n_iter, self.tol, int(self.random_state or 0), self.n_threads)
+            audio, visual, str(self.method), states, mix, choice(self.covariance_type, "covariance_type", {"full", "diag"}),
+            count(self.n_iter, "n_iter", 0), number(self.tol, "tol", 0.0), count(self.random_state or 0, "random_state", 0, 2**64 - 1),
+            count(self.n_threads, "n_threads", 0, _avmap.max_threads()))
         return self
 
     def _check_fitted(self):
@@ -57,7 +60,8 @@ class Mapper:
         """The visual trajectory of one audio sequence (an array), or a list of them for a list."""
         self._check_fitted()
         single = isinstance(audio, np.ndarray) and audio.ndim == 2
-        out, self.hmmi_iterations_ = self._mapper.synthesize(_sequences(audio, "audio"), self.n_threads)
+        out, self.hmmi_iterations_ = self._mapper.synthesize(sequences(audio, "audio", columns=self._mapper.audio_dim),
+                                                             count(self.n_threads, "n_threads", 0, _avmap.max_threads()))
         return out[0] if single else out
 
     @property

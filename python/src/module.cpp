@@ -8,6 +8,7 @@
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sequences.hpp"
+#include "avmap/hmm/threads.hpp"
 #include "avmap/features/audio_features.hpp"
 #include "avmap/io/audio.hpp"
 #include "avmap/io/mapper_file.hpp"
@@ -464,6 +465,7 @@ PYBIND11_MODULE(_avmap, module) {
       });
 
   module.def("default_front_end", [] { return pipeline::to_json(pipeline::FrontEnd{}).dump(); });
+  module.def("max_threads", [] { return hmm::max_worker_threads(); }, "The most worker threads a call may ask for on this machine.");
   module.def("read_wav", [](const std::string& path) {
     const io::Audio a = io::read_audio(path);
     return py::make_tuple(py::array_t<double>(py::ssize_t(a.samples.size()), a.samples.data()), a.sample_rate);

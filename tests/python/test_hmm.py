@@ -220,7 +220,7 @@ def test_errors_are_value_errors_with_avmap_messages():
         m.score(np.zeros((4, 3)))
     bad = np.zeros((4, 2))
     bad[2, 1] = np.nan
-    with pytest.raises(ValueError, match="X: sequence 0, frame 2, dimension 1 is nan"):
+    with pytest.raises(ValueError, match=r"X: NaN or infinite value at index \(2, 1\)"):
         m.score(bad)
     with pytest.raises(ValueError, match="not fitted"):
         hmm.GaussianHMM().score(np.zeros((3, 1)))
