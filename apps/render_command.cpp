@@ -80,11 +80,11 @@ std::string truth_format(const RenderOptions& o, const pipeline::AvModel& model)
 
 void run_render(const RenderOptions& o, const Output& output) {
   const char* who = "render";
-  const io::VideoFormat format = io::video_format(o.out);
   for (const auto& [input, what] : {std::pair{o.model, "model"}, std::pair{o.audio, "audio"}, std::pair{o.truth, "truth"},
                                     std::pair{o.corpus.manifest, "manifest"}})
     io::refuse_output_over_input(who, o.out, input, what);
   for (const auto& overlay : o.overlays) io::refuse_output_over_input(who, o.out, overlay, "overlay model");
+  const io::VideoFormat format = io::video_format(o.out);
   if (o.audio.empty() && !o.corpus.given())
     fail("render: give the sentence: --audio FILE (with --truth MOTION to draw the measured lips), or a corpus (--stem-e2va DIR or "
          "--manifest FILE) with --utterance ID");
@@ -202,6 +202,7 @@ void run_render(const RenderOptions& o, const Output& output) {
   v.frame_rate = rate;
   v.format = format;
   v.filters = renderer.text_filters(font);
+  v.name = o.out;
   std::vector<Eigen::Index> which;
   if (format == io::VideoFormat::png) {  // a contact sheet of evenly spaced frames, at half size
     const int columns = int(std::ceil(std::sqrt(double(o.frames)))), rows = (o.frames + columns - 1) / columns;

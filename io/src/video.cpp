@@ -119,13 +119,14 @@ int ffmpeg_timeout_seconds() {
 
 }  // namespace
 
-VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& options) : path_(path), options_(options) {
+VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& options)
+    : path_(path), name_(options.name.empty() ? path.string() : options.name), options_(options) {
   if (options.width < 1 || options.height < 1 || options.width > 8192 || options.height > 8192)
-    fail("{}: video size {}×{} out of range", path.string(), options.width, options.height);
+    fail("{}: video size {}×{} out of range", name_, options.width, options.height);
   if (options.format == VideoFormat::mp4 && (options.width % 2 || options.height % 2))
-    fail("{}: an mp4 needs even sizes, got {}×{}", path.string(), options.width, options.height);
-  if (!(options.frame_rate > 0.0 && options.frame_rate <= 1000.0)) fail("{}: frame rate {} out of range", path.string(), options.frame_rate);
-  const std::filesystem::path ffmpeg = ffmpeg_program(path.string());
+    fail("{}: an mp4 needs even sizes, got {}×{}", name_, options.width, options.height);
+  if (!(options.frame_rate > 0.0 && options.frame_rate <= 1000.0)) fail("{}: frame rate {} out of range", name_, options.frame_rate);
+  const std::filesystem::path ffmpeg = ffmpeg_program(name_);
   log_ = path.parent_path() / (path.filename().string() + ".ffmpeg-log");
   const std::vector<std::string> args = ffmpeg_arguments(ffmpeg, path, options);
   std::vector<char*> argv;
@@ -133,13 +134,13 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& 
   argv.push_back(nullptr);
 
   int fds[2];
-  if (::pipe2(fds, O_CLOEXEC) != 0) fail("{}: cannot make a pipe for ffmpeg: {}", path.string(), std::strerror(errno));
+  if (::pipe2(fds, O_CLOEXEC) != 0) fail("{}: cannot make a pipe for ffmpeg: {}", name_, std::strerror(errno));
   log_cleanup_ = std::make_unique<CleanupOnSignal>(log_);
   const int log = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
   if (log < 0) {
     ::close(fds[0]);
     ::close(fds[1]);
-    fail("{}: cannot write {}: {}", path.string(), log_.string(), std::strerror(errno));
+    fail("{}: cannot write {}: {}", name_, log_.string(), std::strerror(errno));
   }
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
@@ -154,11 +155,13 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, const VideoOptions& 
   if (rc != 0) {
     ::close(fds[1]);
     std::filesystem::remove(log_);
-    fail("{}: cannot start {}: {}", path.string(), ffmpeg.string(), std::strerror(rc));
+    fail("{}: cannot start {}: {}", name_, ffmpeg.string(), std::strerror(rc));
   }
   pid_ = pid;
   pid_cleanup_ = std::make_unique<CleanupOnSignal>(pid);
   input_ = fds[1];
+  // Our end does not block, so that a frame ffmpeg does not take is noticed within the time limit (poll in write()).
+  ::fcntl(input_, F_SETFL, ::fcntl(input_, F_GETFL) | O_NONBLOCK);
   // A write to an ffmpeg that has stopped must be an error, not SIGPIPE.
   std::signal(SIGPIPE, SIG_IGN);
 }
@@ -214,8 +217,8 @@ std::string VideoWriter::stop() {
 
 void VideoWriter::write(std::span<const std::uint8_t> rgb) {
   if (rgb.size() != std::size_t(options_.width) * std::size_t(options_.height) * 3)
-    fail("{}: a frame of {} bytes, expected {}×{}×3", path_.string(), rgb.size(), options_.width, options_.height);
-  if (input_ < 0) fail("{}: the video is already finished", path_.string());
+    fail("{}: a frame of {} bytes, expected {}×{}×3", name_, rgb.size(), options_.width, options_.height);
+  if (input_ < 0) fail("{}: the video is already finished", name_);
   const std::uint8_t* p = rgb.data();
   std::size_t left = rgb.size();
   while (left > 0) {
@@ -224,19 +227,19 @@ void VideoWriter::write(std::span<const std::uint8_t> rgb) {
     if (polled < 0 && errno == EINTR) continue;
     if (polled == 0) {
       ::kill(pid_, SIGKILL);
-      fail("{}: ffmpeg took no frame for {} s ({})", path_.string(), ffmpeg_timeout_seconds(), stop());
+      fail("{}: ffmpeg took no frame for {} s ({})", name_, ffmpeg_timeout_seconds(), stop());
     }
     const ssize_t n = ::write(input_, p, left);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) fail("{}: ffmpeg stopped reading frames ({})", path_.string(), stop());
+    if (n < 0 && (errno == EINTR || errno == EAGAIN || errno == EWOULDBLOCK)) continue;
+    if (n <= 0) fail("{}: ffmpeg stopped reading frames ({})", name_, stop());
     p += n;
     left -= std::size_t(n);
   }
 }
 
 void VideoWriter::finish() {
-  if (input_ < 0) fail("{}: the video is already finished", path_.string());
-  if (const std::string problem = stop(); !problem.empty()) fail("{}: ffmpeg failed ({})", path_.string(), problem);
+  if (input_ < 0) fail("{}: the video is already finished", name_);
+  if (const std::string problem = stop(); !problem.empty()) fail("{}: ffmpeg failed ({})", name_, problem);
 }
 
 }  // namespace avmap::io

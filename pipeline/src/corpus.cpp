@@ -86,7 +86,7 @@ std::string unsafe_name(std::string_view name, std::string_view kind) {
   auto allowed = [&](char ch) {
     return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '.' || ch == '-' || (id && ch == '+');
   };
-  const std::string rule = fmt::format("a {} is 1 to {} letters, digits and {} (not starting with . or -)", kind, limit,
+  const std::string rule = fmt::format("{}s are 1 to {} letters, digits and {} (not starting with . or -)", kind, limit,
                                        id ? "'. _ + -'" : "'. _ -'");
   std::string shown;
   for (const char ch : name.substr(0, 60)) shown += std::isprint(static_cast<unsigned char>(ch)) ? std::string(1, ch) : fmt::format("\\x{:02x}", int(static_cast<unsigned char>(ch)));

@@ -68,3 +68,96 @@ for at in range(len(data) - 4):
     if signature == b"PK\x03\x04": data[at + 22:at + 26] = struct.pack("<I", 3 << 30)
     if signature == b"PK\x01\x02": data[at + 24:at + 28] = struct.pack("<I", 3 << 30)
 open("claims.npz", "wb").write(bytes(data))
+
+# ---- Second contact (issue 24): a tiny csv-motion corpus to train a bundle on, and hostile corpora. ----
+import json, math, os, sys
+
+CHANNELS = [f"{s}_{a}" for s in ("UL", "LL", "LC", "RC") for a in "xyz"]
+LAYOUT = {"channels": CHANNELS, "articulators": [{"name": "MH", "plus": "UL_z", "minus": "LL_z"},
+                                                 {"name": "MW", "plus": "LC_y", "minus": "RC_y"}]}
+
+
+def tiny_corpus():
+    os.makedirs("tiny", exist_ok=True)
+    utterances = []
+    for u in range(6):
+        seconds, rate = 1.2, 16000
+        n = int(seconds * rate)
+        # A voiced buzz whose pitch and loudness wander, and lips that follow the loudness.
+        samples = [int(6000 * (0.6 + 0.4 * math.sin(2 * math.pi * (0.7 + 0.1 * u) * t / rate)) *
+                       math.sin(2 * math.pi * (110 + 20 * u + 15 * math.sin(3 * t / rate)) * t / rate)) for t in range(n)]
+        wav(f"tiny/u{u}.wav", rate, samples)
+        with open(f"tiny/u{u}.csv", "w") as f:
+            f.write(",".join(CHANNELS) + "\n")
+            for k in range(int(seconds * 60)):
+                t = k / 60.0
+                opening = 8 + 4 * math.sin(2 * math.pi * (0.7 + 0.1 * u) * t)
+                f.write(",".join(f"{v:.4f}" for v in [0, 0, opening / 2, 0, 0, -opening / 2, 0, 25 + opening / 4, 0, 0, -25 - opening / 4, 0]) + "\n")
+        utterances.append({"id": f"u{u}", "audio": f"tiny/u{u}.wav", "motion": f"tiny/u{u}.csv", "speaker": "S1",
+                           "split": "train" if u < 4 else ("validation" if u == 4 else "test")})
+    manifest = {"name": "tiny", "motion_format": "csv", "motion_rate": 60, "layout": LAYOUT, "utterances": utterances}
+    json.dump(manifest, open("tiny.json", "w"))
+    for name, bad in [("dotdot", "../X"), ("absolute", "/abs/X"), ("nul", "a\u0000b"), ("formula", "=cmd|x")]:
+        m = dict(manifest, utterances=[dict(utterances[0], id=bad)] + utterances[1:])
+        json.dump(m, open(f"id_{name}.json", "w"))
+    m = dict(manifest, utterances=[dict(utterances[0], id="summary")] + utterances[1:])
+    json.dump(m, open("id_summary.json", "w"))
+    m = dict(manifest, utterances=[dict(utterances[0], speaker="A+B")] + utterances[1:])
+    json.dump(m, open("speaker_plus.json", "w"))
+    m = dict(manifest, utterances=[dict(utterances[0], audio="tiny")] + utterances[1:])
+    json.dump(m, open("audio_dir.json", "w"))
+    m = dict(manifest, utterances=[dict(utterances[0], motion="fifo.csv")] + utterances[1:])
+    json.dump(m, open("motion_fifo.json", "w"))
+    # No validation split: a default sweep scores on test alone.
+    m = dict(manifest, utterances=[dict(u, split="train" if u["split"] != "test" else "test") for u in utterances])
+    json.dump(m, open("no_validation.json", "w"))
+    open("lengths_max.npy", "wb").write(npy("<i8", "(1,)", i8([2**63 - 1])))
+
+
+def npy_bytes(text):
+    data = text.encode()
+    return npy(f"|S{len(data)}", "()", data)
+
+
+def tamper(model):
+    """Bundles made from `model` with one member changed each."""
+    with zipfile.ZipFile(model) as z:
+        members = {i.filename: z.read(i) for i in z.infolist()}
+
+    def meta_of(image):
+        header = struct.unpack("<H", image[8:10])[0]
+        return json.loads(image[10 + header:].rstrip(b"\0").decode())
+
+    def array_of(image):
+        header = struct.unpack("<H", image[8:10])[0]
+        return image[:10 + header], list(struct.unpack("<%dd" % ((len(image) - 10 - header) // 8), image[10 + header:]))
+
+    def write(name, changes):
+        with zipfile.ZipFile(name, "w") as z:
+            for member, image in members.items():
+                z.writestr(member, changes.get(member, image))
+
+    head, values = array_of(members["visual/pca_components.npy"])
+    values[3] = float("nan")
+    write("nan_pca.npz", {"visual/pca_components.npy": head + f8(values)})
+    head, values = array_of(members["visual/pca_mean.npy"])
+    values[0] = float("inf")
+    write("inf_mean.npz", {"visual/pca_mean.npy": head + f8(values)})
+    meta = meta_of(members["meta.npy"])
+    for name, key, value in [("rate_1e12", "sample_rate", 1e12), ("frame_1e-9", "frame_rate", 1e-9), ("context_2p32", "context", 2**32 + 3)]:
+        m = json.loads(json.dumps(meta))
+        m["front_end"][key] = value
+        write(f"{name}.npz", {"meta.npy": npy_bytes(json.dumps(m))})
+    joint = meta_of(members["mapper/joint/meta.npy"])
+    write("states_2p32.npz", {"mapper/joint/meta.npy": npy_bytes(json.dumps(dict(joint, states=2**32 + 4)))})
+    # What train writes when a manifest has 12,000 unusable utterances: a header of about 1.5 MB, which must stay readable.
+    m = dict(meta, skipped=[{"id": f"x{i:05d}", "reason": "audio x.wav lasts 2.000 s but motion x.csv lasts 1.000 s"} for i in range(12000)])
+    write("big_meta.npz", {"meta.npy": npy_bytes(json.dumps(m))})
+    # A header that claims a 300 MB string.
+    write("huge_string.npz", {"meta.npy": npy("|S300000000", "()", b"{}")})
+
+
+if len(sys.argv) > 2 and sys.argv[1] == "tamper":
+    tamper(sys.argv[2])
+else:
+    tiny_corpus()

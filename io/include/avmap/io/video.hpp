@@ -35,6 +35,7 @@ struct VideoOptions {
   VideoFormat format = VideoFormat::mp4;
   std::filesystem::path audio;  // WAV muxed into an mp4 (ignored otherwise); empty: no sound
   std::string filters;          // an ffmpeg filter chain applied to the frames (-vf), e.g. drawtext captions
+  std::string name;             // what messages call the video (the final name of a temporary file); default: the path
 };
 
 // Starts ffmpeg writing `path` (the caller's temporary file: the format comes
@@ -61,6 +62,7 @@ class VideoWriter {
   std::string stop();
 
   std::filesystem::path path_, log_;
+  std::string name_;
   VideoOptions options_;
   int input_ = -1;  // ffmpeg's standard input
   int pid_ = -1;

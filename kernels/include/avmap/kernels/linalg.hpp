@@ -1,6 +1,15 @@
 // Array conventions shared by the whole library.
 #pragma once
 
+// GCC 12 reports -Wuninitialized inside its own AVX-512 intrinsics (_mm512_undefined_pd, GCC bug 105593,
+// fixed in GCC 13) when Eigen's vectorised log is inlined; the intrinsic headers are first included here,
+// through Eigen, so the false positive is silenced for them alone and a warning still means ours.
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#include <immintrin.h>
+#pragma GCC diagnostic pop
+#endif
 #include <Eigen/Core>
 
 #include <array>
