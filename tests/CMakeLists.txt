@@ -64,6 +64,9 @@ endif()
 
 add_test(NAME cli_hostile COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_hostile.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_hostile)
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli)
+add_test(NAME cli_newcomer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_newcomer.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_newcomer)
+# `cmake --install` puts the CLI in <prefix>/bin (component cli), and it runs from there.
+add_test(NAME cli_install COMMAND bash -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/tmp/prefix' && '${CMAKE_COMMAND}' --install '${CMAKE_BINARY_DIR}' --component cli --prefix '${CMAKE_CURRENT_BINARY_DIR}/tmp/prefix' > /dev/null && '${CMAKE_CURRENT_BINARY_DIR}/tmp/prefix/${CMAKE_INSTALL_BINDIR}/avmap' --version | grep -qx 'avmap ${PROJECT_VERSION}'")
 
 # The Python package (issue 11): pytest on build/python, against the CLI built beside it.
 if(AVMAP_PYTHON)

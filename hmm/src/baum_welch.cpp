@@ -680,9 +680,10 @@ struct BaumWelch::State {
       int idle = 0;
       for (int r = 0; r < ranks; ++r) idle += first_block_of[std::size_t(r)] == first_block_of[std::size_t(r + 1)];
       if (idle > 0)
-        events.push_back(fmt::format("{} of the {} ranks hold no statistics block and wait: the {} frames make {} block{} of at least {} "
+        events.push_back(fmt::format("{} of the {} ranks {} no statistics block and {}: the {} frames make {} block{} of at least {} "
                                      "frames, one rank's work at least",
-                                     idle, ranks, d.total_frames(), layouts.size(), layouts.size() == 1 ? "" : "s", kStatisticsBlockFrames));
+                                     idle, ranks, idle == 1 ? "holds" : "hold", idle == 1 ? "waits" : "wait", d.total_frames(), layouts.size(),
+                                     layouts.size() == 1 ? "" : "s", kStatisticsBlockFrames));
     }
     moments = {2 + m.states * m.states + m.states, m.components(), m.dim,
                m.covariance == CovarianceType::full ? m.dim * (m.dim + 1) / 2 : m.dim, m.covariance == CovarianceType::full};

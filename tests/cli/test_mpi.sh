@@ -62,6 +62,39 @@ elif grep -q "avmap: rank 1 of 3: injected failure at the block exchange" fail.e
 else
   failed "error propagation"; cat fail.err; ls
 fi
+# Issue 24: ranks that would do different work fail at once, every one of them, with no output: two commands in one job
+# (MPMD, which deadlocked), and the same command on different data on each rank (which mixed them into one model).
+rm -f mixed.npz
+if timeout 60 mpirun --oversubscribe -np 1 "$avmap" -q hmm fit --data d14.npz -N 5 -o mixed.npz : -np 1 "$avmap" -q hmm score \
+     --model alone.npz --data d14.npz > mpmd.out 2> mpmd.err; then
+  failed "two commands in one job: exit status 0"
+elif [ $? -ne 124 ] && grep -q "the ranks disagree on the command line" mpmd.err && grep -q "rank 1: avmap -q hmm score" mpmd.err && [ ! -e mixed.npz ]; then
+  pass "two commands in one job: every rank refuses at once, naming both commands"
+else
+  failed "two commands in one job"; cat mpmd.err
+fi
+cp d14.npz data.npz
+if timeout 60 mpirun --oversubscribe -np 2 bash -c 'cd "rank$OMPI_COMM_WORLD_RANK" 2> /dev/null || mkdir -p "rank$OMPI_COMM_WORLD_RANK" && cd "rank$OMPI_COMM_WORLD_RANK" &&
+     cp ../d$(( OMPI_COMM_WORLD_RANK == 0 ? 14 : 40 )).npz data.npz && exec "$0" -q hmm fit --data data.npz -N 5 -o ../mixed.npz' "$avmap" \
+     > mixdata.out 2> mixdata.err; then
+  failed "different data on each rank: exit status 0"
+elif grep -q "the ranks disagree on the training data" mixdata.err && [ ! -e mixed.npz ]; then
+  pass "the same command on different data on each rank: refused before training, nothing written"
+else
+  failed "different data on each rank"; cat mixdata.err
+fi
+# Fewer statistics blocks than ranks: the idle ranks are reported; the summary says how many ranks ran.
+/usr/bin/python3 -c "
+import numpy as np
+np.savez('small.npz', X=np.random.default_rng(1).normal(size=(2000, 3)), lengths=np.full(10, 200))"
+if mpi 2 "$avmap" hmm fit --data small.npz -N 2 --iterations 2 -o small-model.npz > small.log 2>&1 &&
+   grep -q "note: 1 of the 2 ranks holds no statistics block and waits: the 2000 frames make 1 block" small.log &&
+   grep -q "fit: .*; on 2 ranks); log-likelihood" small.log; then
+  pass "2,000 frames on 2 ranks: the idle rank is reported, the summary says 2 ranks"
+else
+  failed "idle rank report"; cat small.log
+fi
+
 # A rank killed mid-run (SIGKILL from outside, as the OOM killer would): every rank ends, no output, no temporary left.
 rm -f killed.npz
 mpi 2 "$avmap" -q hmm fit --data d40.npz -N 48 -M 8 --iterations 200 --tol 0 --threads 1 -o killed.npz > kill.out 2> kill.err &
