@@ -43,44 +43,11 @@ struct CorpusOptions {
     fail("give --stem-e2va DIR or --manifest FILE");
   }
 
-  // The selected utterances of `split` (the option's when empty); unknown
-  // names get an error listing the valid ones.
-  // The speakers the --speaker values name ("A", "A+B", "all"; empty: every
-  // speaker), each checked against the corpus.
-  std::vector<std::string> speaker_filter(const pipeline::Corpus& c, std::string_view who) const {
-    const auto known = c.speakers();
-    std::vector<std::string> out;
-    for (const auto& value : speakers) {
-      if (value == "all") return {};
-      const auto named = pipeline::speakers_of(value);
-      if (named.empty()) fail("{}: an empty --speaker value (give a speaker, A+B or all)", who);
-      for (const auto& s : named) {
-        if (std::find(known.begin(), known.end(), s) == known.end())
-          fail("{}: no speaker '{}' in {} (speakers: {}; A+B pools speakers, all selects every one)", who, s, c.name, fmt::join(known, ", "));
-        if (std::find(out.begin(), out.end(), s) == out.end()) out.push_back(s);
-      }
-    }
-    return out;
-  }
-
+  // The selected utterances of `split` (the option's when empty): pipeline::select_utterances, whose
+  // errors list the valid names.
   std::vector<pipeline::Utterance> select(const pipeline::Corpus& c, std::string_view who, std::string chosen_split = {}) const {
     if (chosen_split.empty()) chosen_split = split;
-    const std::vector<std::string> chosen_speakers = speaker_filter(c, who);
-    const auto splits = c.splits();
-    if (!chosen_split.empty() && std::find(splits.begin(), splits.end(), chosen_split) == splits.end())
-      fail("{}: no split '{}' in {} (splits: {})", who, chosen_split, c.name, fmt::join(splits, ", "));
-    auto u = c.select(chosen_split, chosen_speakers);
-    if (!utterances.empty()) {
-      for (const auto& id : utterances)
-        if (std::none_of(c.utterances.begin(), c.utterances.end(), [&](const auto& x) { return x.id == id; }))
-          fail("{}: no utterance '{}' in {}", who, id, c.name);
-      std::erase_if(u, [&](const auto& x) { return std::find(utterances.begin(), utterances.end(), x.id) == utterances.end(); });
-    }
-    if (u.empty())
-      fail("{}: no utterances in split '{}'{}{} of {}", who, chosen_split,
-           chosen_speakers.empty() ? "" : fmt::format(" for speaker {}", fmt::join(chosen_speakers, "+")),
-           utterances.empty() ? "" : " among the given --utterance ids", c.name);
-    return u;
+    return pipeline::select_utterances(c, chosen_split, speakers, utterances, who);
   }
 
   // Loading options with a progress line ("<who> features: n/N …").

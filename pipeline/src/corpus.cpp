@@ -231,6 +231,39 @@ std::vector<std::string> speakers_of(const std::string& field) {
   return out;
 }
 
+std::vector<Utterance> select_utterances(const Corpus& c, std::string_view split, const std::vector<std::string>& selections,
+                                         const std::vector<std::string>& ids, std::string_view who) {
+  const auto known = c.speakers();
+  std::vector<std::string> speakers;
+  for (const auto& value : selections) {
+    if (value == "all") {
+      speakers.clear();
+      break;
+    }
+    const auto named = speakers_of(value);
+    if (named.empty()) fail("{}: an empty speaker selection (give a speaker, A+B or all)", who);
+    for (const auto& s : named) {
+      if (std::find(known.begin(), known.end(), s) == known.end())
+        fail("{}: no speaker '{}' in {} (speakers: {}; A+B pools speakers, all selects every one)", who, s, c.name, fmt::join(known, ", "));
+      if (std::find(speakers.begin(), speakers.end(), s) == speakers.end()) speakers.push_back(s);
+    }
+  }
+  const auto splits = c.splits();
+  if (!split.empty() && std::find(splits.begin(), splits.end(), split) == splits.end())
+    fail("{}: no split '{}' in {} (splits: {})", who, split, c.name, fmt::join(splits, ", "));
+  auto u = c.select(split, speakers);
+  if (!ids.empty()) {
+    for (const auto& id : ids)
+      if (std::none_of(c.utterances.begin(), c.utterances.end(), [&](const auto& x) { return x.id == id; }))
+        fail("{}: no utterance '{}' in {}", who, id, c.name);
+    std::erase_if(u, [&](const auto& x) { return std::find(ids.begin(), ids.end(), x.id) == ids.end(); });
+  }
+  if (u.empty())
+    fail("{}: no utterances in split '{}'{}{} of {}", who, split, speakers.empty() ? "" : fmt::format(" for speaker {}", fmt::join(speakers, "+")),
+         ids.empty() ? "" : " among the given utterance ids", c.name);
+  return u;
+}
+
 std::vector<std::string> Corpus::speakers() const {
   std::vector<std::string> out;
   for (const auto& u : utterances)

@@ -14,6 +14,7 @@
 #include "avmap/io/mapper_file.hpp"
 #include "avmap/pipeline/av_model.hpp"
 #include "avmap/pipeline/corpus.hpp"
+#include "avmap/pipeline/dataset.hpp"
 #include "avmap/pipeline/front_end.hpp"
 #include "avmap/io/model_file.hpp"
 #include "avmap/kernels/error.hpp"
@@ -471,31 +472,71 @@ PYBIND11_MODULE(_avmap, module) {
     return py::make_tuple(py::array_t<double>(py::ssize_t(a.samples.size()), a.samples.data()), a.sample_rate);
   });
 
-  // Corpora: a manifest or a STEM-E2VA folder, read into arrays.
+  // Corpora: a manifest or a STEM-E2VA folder, read into arrays: as recorded (audio samples, motion at its own
+  // rate), or frame-synchronous as the CLI trains on them (a feature set and the visual vectors at the front
+  // end's frame rate, through the corpus policy and the feature cache).
   module.def(
       "read_corpus",
       [](const std::string& manifest, const std::string& stem_e2va, const std::string& split, const std::vector<std::string>& speakers,
-         double tolerance) {
+         const std::vector<std::string>& ids, double tolerance, bool strict, const std::string& feature_set, bool context,
+         const std::string& front_end_json, const std::string& cache, int threads) {
         const pipeline::Corpus corpus = manifest.empty() ? pipeline::stem_e2va(stem_e2va) : pipeline::load_manifest(manifest);
-        py::list out;
-        for (const auto& u : corpus.select(split, speakers)) {
-          const pipeline::LoadedUtterance l = pipeline::load_utterance(corpus, u, 0.0, tolerance);
-          py::dict d;
+        const std::vector<pipeline::Utterance> chosen = pipeline::select_utterances(corpus, split, speakers, ids, "corpus.read");
+        py::list out, skipped, warnings;
+        auto common = [&](py::dict& d, const pipeline::Utterance& u) {
           d["id"] = u.id;
           d["speaker"] = u.speaker;
           d["split"] = u.split;
           d["text"] = u.text;
           d["take"] = u.take;
-          d["audio"] = py::array_t<double>(py::ssize_t(l.audio.samples.size()), l.audio.samples.data());
-          d["sample_rate"] = l.audio.sample_rate;
-          d["visual"] = to_array(pipeline::select_channels(l.motion, corpus.layout.channels, u.id));
           d["channels"] = corpus.layout.channels;
-          d["motion_rate"] = l.motion.rate;
+        };
+        if (feature_set.empty()) {
+          for (const auto& u : chosen) {
+            const pipeline::LoadedUtterance l = pipeline::load_utterance(corpus, u, 0.0, tolerance);
+            py::dict d;
+            common(d, u);
+            d["audio"] = py::array_t<double>(py::ssize_t(l.audio.samples.size()), l.audio.samples.data());
+            d["sample_rate"] = l.audio.sample_rate;
+            d["visual"] = to_array(pipeline::select_channels(l.motion, corpus.layout.channels, u.id));
+            d["motion_rate"] = l.motion.rate;
+            out.append(d);
+          }
+          return py::make_tuple(out, skipped, warnings);
+        }
+        if (feature_set == "lda") throw py::value_error("corpus.read: 'lda' is fitted on a training split; read 'comb' and fit features.lda");
+        const features::FeatureSet which = features::parse_feature_set(feature_set, "corpus.read");
+        pipeline::DatasetOptions o;
+        o.front_end = front_end_json.empty() ? pipeline::FrontEnd{} : pipeline::front_end_from_json(nlohmann::json::parse(front_end_json), "front_end");
+        pipeline::validate(o.front_end, "front_end");
+        o.policy.length_tolerance = tolerance;
+        o.policy.strict = strict;
+        o.cache = cache;
+        o.threads = threads;
+        pipeline::Dataset data;
+        {
+          py::gil_scoped_release release;
+          data = pipeline::load_dataset(corpus, chosen, o, "corpus.read");
+        }
+        const auto names = pipeline::articulator_names(corpus.layout);
+        for (const auto& streams : data.utterances) {
+          const auto u = std::find_if(chosen.begin(), chosen.end(), [&](const auto& x) { return x.id == streams.id; });
+          py::dict d;
+          common(d, *u);
+          d["audio"] = to_array(features::feature_matrix(streams.audio, which, context, o.front_end.audio.context));
+          d["visual"] = to_array(RowMatrix(streams.visual));
+          d["articulators"] = to_array(RowMatrix(streams.articulators));
+          d["articulator_names"] = names;
+          d["frame_rate"] = o.front_end.audio.framing.frame_rate;
+          d["features"] = feature_set;
           out.append(d);
         }
-        return out;
+        for (const auto& k : data.skipped) skipped.append(py::make_tuple(k.id, k.reason));
+        for (const auto& w : data.warnings) warnings.append(w);
+        return py::make_tuple(out, skipped, warnings);
       },
-      py::arg("manifest"), py::arg("stem_e2va"), py::arg("split"), py::arg("speakers"), py::arg("tolerance") = 0.05);
+      py::arg("manifest"), py::arg("stem_e2va"), py::arg("split"), py::arg("speakers"), py::arg("ids"), py::arg("tolerance"),
+      py::arg("strict"), py::arg("features"), py::arg("context"), py::arg("front_end"), py::arg("cache"), py::arg("threads"));
 
   module.def(
       "load_model",

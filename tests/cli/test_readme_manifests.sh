@@ -40,8 +40,8 @@ for name in "${examples[@]}"; do
 done
 # The README's `corpus manifest --folder` example for MOCHA.
 if "$avmap" corpus manifest --folder "$data/fixtures/mocha-timit" --motion-format mocha \
-     --speaker-pattern '^([a-z]+[0-9])_' --split-rule 'test=.*_4[0-9][0-9]' -o folder.json > folder.log 2>&1 &&
-   grep -q '"speaker": "fsew0"' folder.json; then
+     --speaker-pattern '^([a-z]+[0-9])_' --split-rule 'test=fsew0_0[0-9][0-9]' -o folder.json > folder.log 2>&1 &&
+   grep -q '"speaker": "fsew0"' folder.json && grep -q '"split": "test"' folder.json; then
   pass "README corpus manifest --folder example"
 else
   failed "README corpus manifest --folder example"; cat folder.log folder.json

@@ -75,6 +75,15 @@ else failed "render PNG"; ffprobe -v error -show_entries stream=width,height -of
 # Errors.
 expect_error "render without ffmpeg" "ffmpeg was not found" out/x.mp4 \
   env PATH=/nonexistent "$avmap" render --model hmmi.npz --audio "$stem/wavfiles/CXYFNE14.wav" -o out/x.mp4
+# A csv truth (the layout's channels in its header, its rate given) and a MOCHA truth for this STEM-E2VA model.
+if "$avmap" -q features --stem-e2va "$stem" --utterance CXYFNE14 --set visual -o truth.csv &&
+   "$avmap" -q render --model hmmi.npz --audio "$stem/wavfiles/CXYFNE14.wav" --truth truth.csv --truth-rate 60 --frames 4 -o out/csv.png &&
+   [ -s out/csv.png ]; then
+  pass "render --truth FILE.csv --truth-rate 60: the csv format from the name"
+else failed "render with a csv truth"; fi
+rm -f out/csv.png
+expect_error "render with a MOCHA truth for a STEM-E2VA model" "is mocha motion, whose visual vector (UL_x,UL_y,LL_x,LL_y,LI_x,LI_y,UI_x,UI_y) is not the model's" \
+  out/x.png "$avmap" render --model hmmi.npz --audio "$data/fixtures/mocha-timit/fsew0_001.wav" --truth "$data/fixtures/mocha-timit/fsew0_001.ema" -o out/x.png
 expect_error "render with a truth of another length" "CXYFNE01.mat" out/x.mp4 \
   "$avmap" render --model hmmi.npz --audio "$stem/wavfiles/CXYFNE14.wav" --truth "$stem/matfiles/CXYFNE01.mat" -o out/x.mp4
 /usr/bin/python3 - "$stem/wavfiles/CXYFNE14.wav" low.wav <<'PY'

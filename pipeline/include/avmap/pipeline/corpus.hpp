@@ -102,6 +102,14 @@ struct Corpus {
 // synth, …) the union of the selections they are given.
 std::vector<std::string> speakers_of(const std::string& selection);
 
+// The utterances of `split` (empty: every split) of the speakers the
+// selections name (speakers_of; empty: every speaker), restricted to
+// `ids` when given, in corpus order. Throws avmap::Error naming `who` on a
+// speaker, split or id the corpus does not have (listing the valid ones) and
+// when nothing is selected.
+std::vector<Utterance> select_utterances(const Corpus& corpus, std::string_view split, const std::vector<std::string>& speakers,
+                                         const std::vector<std::string>& ids, std::string_view who);
+
 // Throws avmap::Error naming the file on malformed JSON, unknown formats or
 // keys, missing fields, an invalid layout or duplicate ids.
 Corpus load_manifest(const std::filesystem::path& path);
