@@ -66,6 +66,8 @@ endif()
 
 add_test(NAME cli_hostile COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_hostile.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_hostile)
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli)
+# A result script writes where AVMAP_OUT says, and leaves the repository's results as they are (issue 24).
+add_test(NAME results_out COMMAND bash -c "before=$(cd '${PROJECT_SOURCE_DIR}/results/synthetic' && cat * | sha256sum) && rm -rf '${CMAKE_CURRENT_BINARY_DIR}/tmp/results_out' && AVMAP_BUILD='${CMAKE_BINARY_DIR}' AVMAP_OUT='${CMAKE_CURRENT_BINARY_DIR}/tmp/results_out' bash '${PROJECT_SOURCE_DIR}/results/synthetic/run.sh' > /dev/null && [ -s '${CMAKE_CURRENT_BINARY_DIR}/tmp/results_out/table.md' ] && [ \"$before\" = \"$(cd '${PROJECT_SOURCE_DIR}/results/synthetic' && cat * | sha256sum)\" ]")
 add_test(NAME cli_newcomer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_newcomer.sh $<TARGET_FILE:avmap> ${CMAKE_CURRENT_BINARY_DIR}/tmp/cli_newcomer)
 # `cmake --install` puts the CLI in <prefix>/bin (component cli), and it runs from there.
 add_test(NAME cli_install COMMAND bash -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/tmp/prefix' && '${CMAKE_COMMAND}' --install '${CMAKE_BINARY_DIR}' --component cli --prefix '${CMAKE_CURRENT_BINARY_DIR}/tmp/prefix' > /dev/null && '${CMAKE_CURRENT_BINARY_DIR}/tmp/prefix/${CMAKE_INSTALL_BINDIR}/avmap' --version | grep -qx 'avmap ${PROJECT_VERSION}'")

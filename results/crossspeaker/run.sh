@@ -15,12 +15,14 @@
 # Usage: results/crossspeaker/run.sh   (after scripts/build.sh native; AVMAP_DATA as results/common.sh)
 source "$(cd "$(dirname "$0")" && pwd)/../common.sh"
 here=$root/results/crossspeaker
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 fields=CXYF,DPM,CXYF:speaker,DPM:speaker
 for pair in CXYF:DPM DPM:CXYF; do
   a=${pair%:*} b=${pair#*:}
   fields+=",$a>$b,$a:speaker>$b,$a:speaker>$b@validation,CXYF+DPM>$b,CXYF+DPM:speaker>$b"
 done
 "$avmap" -q sweep --stem-e2va "$data/stem-e2va" --cache "$cache" --speaker "$fields" --method lms,lms-mlpg \
-  --features mfcc,pcbf,lsf,lda -N 5,8,12,16,24,36 --seed 0,1,2 -o "$here/sweep.csv"
-python3 "$here/make_table.py" "$here/sweep.csv" > "$here/tables.md"
-echo "wrote $here/tables.md"
+  --features mfcc,pcbf,lsf,lda -N 5,8,12,16,24,36 --seed 0,1,2 -o "$dest/sweep.csv"
+python3 "$here/make_table.py" "$dest/sweep.csv" > "$dest/tables.md"
+echo "wrote $dest/tables.md"

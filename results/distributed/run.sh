@@ -9,6 +9,8 @@
 # Usage: results/distributed/run.sh   (after scripts/build.sh native; ITERATIONS=11)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 build=${AVMAP_BUILD:-$here/../../build}
 avmap=$build/apps/avmap
 iterations=${ITERATIONS:-11}
@@ -46,5 +48,5 @@ for d in 14 40; do
   done
 done
 for prt in 1,1 1,2 2,1; do run comb48 154 48 1 "${prt%,*}" "${prt#*,}"; done
-cp "$out" "$here/runs.jsonl"
-/usr/bin/python3 "$here/model.py" "$here/runs.jsonl" "$here"
+cp "$out" "$dest/runs.jsonl"
+/usr/bin/python3 "$here/model.py" "$dest/runs.jsonl" "$dest"

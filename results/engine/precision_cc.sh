@@ -6,6 +6,8 @@
 # Usage: results/engine/precision_cc.sh DATA   (DATA: the shared data folder)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 root=$here/../..
 avmap=${AVMAP:-$root/build/apps/avmap}
 data=${1:?usage: precision_cc.sh DATA}
@@ -45,6 +47,6 @@ PY
       done
     done
   done
-} > "$here/precision_cc.md.new"
-mv "$here/precision_cc.md.new" "$here/precision_cc.md"
-echo "wrote $here/precision_cc.md"
+} > "$dest/precision_cc.md.new"
+mv "$dest/precision_cc.md.new" "$dest/precision_cc.md"
+echo "wrote $dest/precision_cc.md"

@@ -3,11 +3,13 @@
 # Usage: results/features/run.sh [DATA_DIR]   (after scripts/build.sh native)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 build=${AVMAP_BUILD:-$here/../../build}
 export AVMAP_DATA=$(cd "${1:-$here/../../../shared/data}" && pwd)
 "$build/bench/bench_features" --benchmark_repetitions=3 --benchmark_report_aggregates_only=true \
-  --benchmark_format=json > "$here/throughput.json"
-python3 - "$here/throughput.json" > "$here/README.md.new" <<'PY'
+  --benchmark_format=json > "$dest/throughput.json"
+python3 - "$dest/throughput.json" > "$dest/README.md.new" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
 print("# Feature-extraction throughput (STEM-E2VA)\n")
@@ -23,5 +25,5 @@ for b in d["benchmarks"]:
         t = b["run_name"].split(":")[-1].split("/")[0]
         print(f"| {t} | {b['real_time'] / 1e3:.2f} | {b['audio_seconds_per_second']:.0f} |")
 PY
-mv "$here/README.md.new" "$here/README.md"
-echo "wrote $here/README.md"
+mv "$dest/README.md.new" "$dest/README.md"
+echo "wrote $dest/README.md"

@@ -5,6 +5,8 @@
 # printed. Usage: results/hardening/run.sh   (after scripts/build.sh native)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 root=$(cd "$here/../.." && pwd)
 avmap=${AVMAP_BUILD:-$root/build}/apps/avmap
 [[ -x $avmap ]] || { echo "hardening: $avmap not built; run scripts/build.sh native" >&2; exit 1; }
@@ -30,6 +32,6 @@ cd "$work"
   sed -n '1,/^<!-- table -->$/p' "$here/README.md"
   cat table.md
   sed -n '/^<!-- end of table -->$/,$p' "$here/README.md"
-} > "$here/README.md.new"
-mv "$here/README.md.new" "$here/README.md"
-echo "hardening: wrote $here/README.md"
+} > "$dest/README.md.new"
+mv "$dest/README.md.new" "$dest/README.md"
+echo "hardening: wrote $dest/README.md"

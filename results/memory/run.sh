@@ -6,6 +6,8 @@
 # Usage: results/memory/run.sh   (after scripts/build.sh native; the 10⁶-frame run takes a minute)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 build=${AVMAP_BUILD:-$here/../../build}
 avmap=$build/apps/avmap
 [[ -x $avmap ]] || { echo "memory: $avmap not built; run scripts/build.sh native" >&2; exit 1; }
@@ -13,7 +15,7 @@ avmap=$build/apps/avmap
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 d=40
-echo "frames,dim,states,mixtures,components,peak_rss_mb,data_mb,wall_seconds" > "$here/memory.csv"
+echo "frames,dim,states,mixtures,components,peak_rss_mb,data_mb,wall_seconds" > "$dest/memory.csv"
 for frames in 1000 10000 100000 1000000; do
   /usr/bin/python3 - "$work/x.npz" "$frames" "$d" <<'PY'
 import sys
@@ -30,7 +32,7 @@ PY
     /usr/bin/time -v "$avmap" -q hmm fit --data "$work/x.npz" -N "$n" -M "$m" --iterations 2 -o "$work/m.npz" > /dev/null 2> "$work/time.log"
     rss=$(grep "Maximum resident set size" "$work/time.log" | grep -o '[0-9]*$')
     wall=$(grep "Elapsed (wall clock)" "$work/time.log" | awk '{print $NF}' | awk -F: '{print ($1 * 60) + $2}')
-    echo "$frames,$d,$n,$m,$((n * m)),$((rss / 1024)),$((frames * d * 8 / 1048576)),$wall" >> "$here/memory.csv"
+    echo "$frames,$d,$n,$m,$((n * m)),$((rss / 1024)),$((frames * d * 8 / 1048576)),$wall" >> "$dest/memory.csv"
   done
 done
-cat "$here/memory.csv"
+cat "$dest/memory.csv"

@@ -8,9 +8,11 @@
 # Usage: results/regularization/run.sh   (after scripts/build.sh native; AVMAP_DATA as results/common.sh)
 source "$(cd "$(dirname "$0")" && pwd)/../common.sh"
 here=$root/results/regularization
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 "$avmap" -q sweep --stem-e2va "$data/stem-e2va" --cache "$cache" --speaker CXYF,DPM --method lms,hmmi --features comb,lda \
   -N 5,12,24,48,64 \
   --cov full,full+additive:0.01,full+additive:0.1,full+eigen:0.01,full+eigen:0.05,full+shrink:0.001:100,full+shrink:0.001:1000 \
-  -o "$here/sweep.csv"
-python3 "$here/make_tables.py" "$here/sweep.csv" > "$here/tables.md"
-echo "wrote $here/tables.md"
+  -o "$dest/sweep.csv"
+python3 "$here/make_tables.py" "$dest/sweep.csv" > "$dest/tables.md"
+echo "wrote $dest/tables.md"

@@ -8,9 +8,11 @@
 # Usage: results/scaling/run.sh   (after scripts/build.sh native)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 build=${AVMAP_BUILD:-$here/../../build}
 bench=$build/bench/bench_scaling
 [[ -x $bench ]] || { echo "scaling: $bench not built; run scripts/build.sh native" >&2; exit 1; }
-"$bench" --benchmark_repetitions=3 --benchmark_report_aggregates_only=true --benchmark_format=json > "$here/scaling.json.tmp"
-mv "$here/scaling.json.tmp" "$here/scaling.json"
-/usr/bin/python3 "$here/make_figures.py" "$here/scaling.json" "$here"
+"$bench" --benchmark_repetitions=3 --benchmark_report_aggregates_only=true --benchmark_format=json > "$dest/scaling.json.tmp"
+mv "$dest/scaling.json.tmp" "$dest/scaling.json"
+/usr/bin/python3 "$here/make_figures.py" "$dest/scaling.json" "$dest"

@@ -8,6 +8,8 @@
 # Usage: results/stream/run.sh   (after scripts/build.sh native; AVMAP_DATA as results/common.sh)
 source "$(cd "$(dirname "$0")" && pwd)/../common.sh"
 here=$root/results/stream
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
 work=$build/stream-results
 mkdir -p "$work"
 rows=$work/cc.jsonl
@@ -25,7 +27,7 @@ for speaker in CXYF DPM; do
   done
 done
 "$build/bench/bench_stream" --benchmark_format=json --benchmark_repetitions=5 --benchmark_report_aggregates_only=true \
-  --benchmark_filter='D:10/N:24/M:1|D:36/N:24/M:4|D:10/N:48/M:8|front_end' > "$here/bench.json"
-python3 "$here/make_tables.py" "$rows" "$here/bench.json" > "$here/tables.md"
-cp "$rows" "$here/cc.jsonl"
-echo "wrote $here/tables.md"
+  --benchmark_filter='D:10/N:24/M:1|D:36/N:24/M:4|D:10/N:48/M:8|front_end' > "$dest/bench.json"
+python3 "$here/make_tables.py" "$rows" "$dest/bench.json" > "$dest/tables.md"
+cp "$rows" "$dest/cc.jsonl"
+echo "wrote $dest/tables.md"
