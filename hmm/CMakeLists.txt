@@ -9,6 +9,7 @@ add_library(avmap_hmm
   src/cross_modal.cpp
   src/streaming.cpp
   src/threads.cpp
+  src/chain_inference.cpp
 )
 target_include_directories(avmap_hmm PUBLIC include)
 target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)

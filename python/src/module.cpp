@@ -6,6 +6,7 @@
 #include "avmap/features/transforms.hpp"
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/hmm/cross_modal.hpp"
+#include "avmap/hmm/forward_backward.hpp"
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sequences.hpp"
 #include "avmap/hmm/threads.hpp"
@@ -122,6 +123,33 @@ py::array_t<double> component_covariances(bool full, const std::vector<Eigen::Ma
   return out;
 }
 
+// The package's layout of a model's parameters (the inverse of make_model).
+py::tuple model_parameters(const hmm::GmmHmm& m) {
+  const py::ssize_t n = m.states, mix = m.mixtures, d = m.dim;
+  py::array_t<double> start(n), trans({n, n}), weights({n, mix});
+  for (py::ssize_t i = 0; i < n; ++i) {
+    start.mutable_at(i) = std::exp(m.log_initial(i));
+    for (py::ssize_t j = 0; j < n; ++j) trans.mutable_at(i, j) = std::exp(m.log_transition(i, j));
+    for (py::ssize_t c = 0; c < mix; ++c) weights.mutable_at(i, c) = std::exp(m.log_weights(i, c));
+  }
+  return py::make_tuple(start, trans, weights, component_means(m.means, n, mix),
+                        component_covariances(m.covariance == hmm::CovarianceType::full, m.covariances, m.variances, n, mix, d),
+                        m.covariance == hmm::CovarianceType::full ? "full" : "diag");
+}
+
+// The Markov chain of startprob (N) and transmat (N×N).
+hmm::Chain make_chain(const Array& startprob, const Array& transmat) {
+  if (startprob.ndim() != 1) throw py::value_error("startprob must be 1-dimensional");
+  const auto n = startprob.shape(0);
+  require_shape(transmat, {n, n}, "transmat");
+  hmm::GmmHmm m = hmm::make_model(int(n), 1, 1, hmm::CovarianceType::diagonal, hmm::Topology::ergodic);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    m.log_initial(i) = log_or_minus_infinity(startprob.at(i));
+    for (py::ssize_t j = 0; j < n; ++j) m.log_transition(i, j) = log_or_minus_infinity(transmat.at(i, j));
+  }
+  return hmm::make_chain(m);
+}
+
 // X as the engine's T×d row-major frames: a C-contiguous float64 array is used
 // where it lies (the set holds a reference to it, released under the GIL); any
 // other layout is copied once.
@@ -181,11 +209,20 @@ PYBIND11_MODULE(_avmap, module) {
     }
   });
 
+  // A GMM-HMM from hmmlearn-style parameters, bound once: every engine call takes one.
+  py::class_<hmm::GmmHmm>(module, "GmmHmm")
+      .def(py::init(&make_model), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"), py::arg("covars"),
+           py::arg("covariance"))
+      .def_readonly("states", &hmm::GmmHmm::states)
+      .def_readonly("mixtures", &hmm::GmmHmm::mixtures)
+      .def_readonly("dim", &hmm::GmmHmm::dim)
+      .def_property_readonly("covariance",
+                             [](const hmm::GmmHmm& m) { return m.covariance == hmm::CovarianceType::full ? "full" : "diag"; })
+      .def("parameters", &model_parameters, "(startprob, transmat, weights, means, covars, 'full' | 'diag') in the package's layout.");
+
   module.def(
       "posteriors",
-      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
-         const Array& means, const Array& covars, const std::string& covariance, int threads) {
-        const hmm::GmmHmm model = make_model(startprob, transmat, weights, means, covars, covariance);
+      [](const Array& x, const std::vector<std::int64_t>& lengths, const hmm::GmmHmm& model, int threads) {
         const hmm::SequenceSet data = make_data(x, lengths, model.dim);
         hmm::Posteriors p;
         {
@@ -194,8 +231,7 @@ PYBIND11_MODULE(_avmap, module) {
         }
         return py::make_tuple(p.log_likelihoods, to_array(std::move(p.components)));
       },
-      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
-      py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0,
+      py::arg("X"), py::arg("lengths"), py::arg("model"), py::arg("threads") = 0,
       "Per-sequence log-likelihoods and component posteriors (T×N·M).");
 
   // Per-component statistics as arrays: occupancy N×M, means N×M×d, covariances N×M×d×d (full) or N×M×d.
@@ -215,11 +251,10 @@ PYBIND11_MODULE(_avmap, module) {
   };
 
   py::class_<Trainer>(module, "Trainer")
-      .def(py::init([](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat,
-                       const Array& weights, const Array& means, const Array& covars, const std::string& covariance,
-                       double posterior_threshold, int threads) {
+      .def(py::init([](const Array& x, const std::vector<std::int64_t>& lengths, const hmm::GmmHmm& model, double posterior_threshold,
+                       int threads) {
              auto t = std::make_unique<Trainer>();
-             t->model = make_model(startprob, transmat, weights, means, covars, covariance);
+             t->model = model;
              t->data = make_data(x, lengths, t->model.dim);
              hmm::TrainingOptions o;
              o.threads = threads;
@@ -229,16 +264,13 @@ PYBIND11_MODULE(_avmap, module) {
              t->engine = std::make_unique<hmm::BaumWelch>(t->model, t->data, o);
              return t;
            }),
-           py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
-           py::arg("covars"), py::arg("covariance"), py::arg("posterior_threshold") = 0.0, py::arg("threads") = 0)
+           py::arg("X"), py::arg("lengths"), py::arg("model"), py::arg("posterior_threshold") = 0.0, py::arg("threads") = 0)
       .def(
           "e_step",
-          [statistics_tuple](Trainer& t, const Array& startprob, const Array& transmat, const Array& weights, const Array& means,
-                             const Array& covars, const std::string& covariance) {
-            hmm::GmmHmm m = make_model(startprob, transmat, weights, means, covars, covariance);
+          [statistics_tuple](Trainer& t, const hmm::GmmHmm& m) {
             if (m.states != t.model.states || m.mixtures != t.model.mixtures || m.dim != t.model.dim || m.covariance != t.model.covariance)
               throw py::value_error("e_step: the model's sizes changed since the trainer was made");
-            t.model = std::move(m);  // the engine holds a reference to t.model
+            t.model = m;  // the engine holds a reference to t.model
             hmm::ExpectedStatistics e;
             {
               py::gil_scoped_release release;
@@ -247,52 +279,82 @@ PYBIND11_MODULE(_avmap, module) {
             }
             return statistics_tuple(t.model, {e.log_likelihood}, e.initial, e.transitions, e.components);
           },
-          py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"), py::arg("covars"), py::arg("covariance"),
-          "One E-step of these parameters on the trainer's data, as e_step().");
+          py::arg("model"), "One E-step of this model on the trainer's data.");
 
   module.def(
       "score",
-      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
-         const Array& means, const Array& covars, const std::string& covariance, int threads) {
-        const hmm::GmmHmm model = make_model(startprob, transmat, weights, means, covars, covariance);
+      [](const Array& x, const std::vector<std::int64_t>& lengths, const hmm::GmmHmm& model, int threads) {
         const hmm::SequenceSet data = make_data(x, lengths, model.dim);
         py::gil_scoped_release release;
         return hmm::score(model, data, threads);
       },
-      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
-      py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0, "Per-sequence log-likelihoods.");
+      py::arg("X"), py::arg("lengths"), py::arg("model"), py::arg("threads") = 0, "Per-sequence log-likelihoods.");
 
+  auto flat_states = [](const std::vector<hmm::ViterbiPath>& paths, std::int64_t frames) {
+    py::array_t<std::int64_t> states(frames);
+    double log_probability = 0.0;
+    std::int64_t at = 0;
+    for (const auto& path : paths) {
+      log_probability += path.log_probability;
+      for (auto q : path.states) states.mutable_at(at++) = q;
+    }
+    return py::make_tuple(log_probability, states);
+  };
   module.def(
       "viterbi",
-      [](const Array& x, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, const Array& weights,
-         const Array& means, const Array& covars, const std::string& covariance, int threads) {
-        const hmm::GmmHmm model = make_model(startprob, transmat, weights, means, covars, covariance);
+      [flat_states](const Array& x, const std::vector<std::int64_t>& lengths, const hmm::GmmHmm& model, int threads) {
         const hmm::SequenceSet data = make_data(x, lengths, model.dim);
         std::vector<hmm::ViterbiPath> paths;
         {
           py::gil_scoped_release release;
           paths = hmm::decode(model, data, threads);
         }
-        py::array_t<std::int64_t> states(data.total_frames());
-        double log_probability = 0.0;
-        std::int64_t at = 0;
-        for (const auto& path : paths) {
-          log_probability += path.log_probability;
-          for (auto q : path.states) states.mutable_at(at++) = q;
-        }
-        return py::make_tuple(log_probability, states);
+        return flat_states(paths, data.total_frames());
       },
-      py::arg("X"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"),
-      py::arg("covars"), py::arg("covariance"), py::arg("threads") = 0, "Best-path log-probability (sum over sequences) and the state of every frame.");
+      py::arg("X"), py::arg("lengths"), py::arg("model"), py::arg("threads") = 0,
+      "Best-path log-probability (sum over sequences) and the state of every frame.");
 
+  // The chain alone, on state log-likelihoods the caller computed (a subclass's own emissions).
   module.def(
-      "save_model",
-      [](const std::string& path, const Array& startprob, const Array& transmat, const Array& weights, const Array& means,
-         const Array& covars, const std::string& covariance) {
-        io::save_model(path, make_model(startprob, transmat, weights, means, covars, covariance));
+      "chain_posteriors",
+      [](const Array& log_frame, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat, int threads) {
+        const hmm::Chain chain = make_chain(startprob, transmat);
+        const RowMatrix frames = to_matrix(log_frame, "log-likelihoods");
+        const std::vector<Eigen::Index> l(lengths.begin(), lengths.end());
+        hmm::ChainStatistics c;
+        {
+          py::gil_scoped_release release;
+          c = hmm::chain_statistics(chain, l, frames, threads);
+        }
+        py::array_t<double> start(chain.states), trans({chain.states, chain.states});
+        for (int i = 0; i < chain.states; ++i) {
+          start.mutable_at(i) = c.initial(i);
+          for (int j = 0; j < chain.states; ++j) trans.mutable_at(i, j) = c.transitions(i, j);
+        }
+        return py::make_tuple(c.log_likelihoods, to_array(std::move(c.posteriors)), start, trans);
       },
-      py::arg("path"), py::arg("startprob"), py::arg("transmat"), py::arg("weights"), py::arg("means"), py::arg("covars"),
-      py::arg("covariance"), "Writes a model in avmap's model format (the CLI's --init and -o files).");
+      py::arg("log_frameprob"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("threads") = 0,
+      "Forward-backward on given state log-likelihoods: (log-likelihood per sequence, posteriors T×N, Σγ_0, Σξ).");
+  module.def(
+      "chain_viterbi",
+      [flat_states](const Array& log_frame, const std::vector<std::int64_t>& lengths, const Array& startprob, const Array& transmat,
+                    int threads) {
+        const hmm::Chain chain = make_chain(startprob, transmat);
+        const RowMatrix frames = to_matrix(log_frame, "log-likelihoods");
+        const std::vector<Eigen::Index> l(lengths.begin(), lengths.end());
+        std::vector<hmm::ViterbiPath> paths;
+        {
+          py::gil_scoped_release release;
+          paths = hmm::chain_viterbi(chain, l, frames, threads);
+        }
+        return flat_states(paths, frames.rows());
+      },
+      py::arg("log_frameprob"), py::arg("lengths"), py::arg("startprob"), py::arg("transmat"), py::arg("threads") = 0,
+      "Viterbi on given state log-likelihoods: (best-path log-probability, the state of every frame).");
+
+  module.def("save_model", [](const std::string& path, const hmm::GmmHmm& m) { io::save_model(path, m); }, py::arg("path"), py::arg("model"),
+             "Writes a model in avmap's model format (the CLI's --init and -o files).");
+  module.def("load_model", [](const std::string& path) { return io::load_model(path); }, py::arg("path"), "Reads a model file.");
 
   // The mappers (R-HMM, LMS-HMM, HMMI) on frame-synchronous audio and visual sequences.
   py::class_<hmm::CrossModalHmm>(module, "CrossModalHmm")
@@ -538,21 +600,4 @@ PYBIND11_MODULE(_avmap, module) {
       py::arg("manifest"), py::arg("stem_e2va"), py::arg("split"), py::arg("speakers"), py::arg("ids"), py::arg("tolerance"),
       py::arg("strict"), py::arg("features"), py::arg("context"), py::arg("front_end"), py::arg("cache"), py::arg("threads"));
 
-  module.def(
-      "load_model",
-      [](const std::string& path) {
-        const hmm::GmmHmm m = io::load_model(path);
-        const py::ssize_t n = m.states, mix = m.mixtures, d = m.dim;
-        py::array_t<double> start(n), trans({n, n}), weights({n, mix});
-        for (py::ssize_t i = 0; i < n; ++i) {
-          start.mutable_at(i) = std::exp(m.log_initial(i));
-          for (py::ssize_t j = 0; j < n; ++j) trans.mutable_at(i, j) = std::exp(m.log_transition(i, j));
-          for (py::ssize_t c = 0; c < mix; ++c) weights.mutable_at(i, c) = std::exp(m.log_weights(i, c));
-        }
-        const py::array_t<double> means = component_means(m.means, n, mix);
-        const py::array_t<double> covars =
-            component_covariances(m.covariance == hmm::CovarianceType::full, m.covariances, m.variances, n, mix, d);
-        return py::make_tuple(start, trans, weights, means, covars, m.covariance == hmm::CovarianceType::full ? "full" : "diag");
-      },
-      py::arg("path"), "Reads a model file: (startprob, transmat, weights, means, covars, 'full' | 'diag').");
 }

@@ -93,7 +93,7 @@ def test_several_sequences_are_scored_separately():
     X = np.random.RandomState(2).normal(size=(7, 2))
     parts = [brute_force(m, X[:3])[0], brute_force(m, X[3:])[0]]
     assert m.score(X, lengths=[3, 4]) == pytest.approx(sum(parts), rel=1e-12)
-    with pytest.raises(ValueError, match="lengths sum to 6, but X has 7 samples"):
+    with pytest.raises(ValueError, match="doesn.t sum to 7 samples"):
         m.score(X, lengths=[3, 3])
 
 
@@ -112,7 +112,8 @@ def test_covariance_shapes_and_semantics(covariance_type):
         np.testing.assert_array_equal(full[0], full[1])
     X, _ = m.sample(300, random_state=3)
     fitted = hmm.GaussianHMM(n_components=2, covariance_type=covariance_type, n_iter=5, random_state=0).fit(X)
-    assert fitted._covars_.shape == stored
+    # hmmlearn stores the fitted spherical variances as (N, d) with constant rows; set by hand, (N,) is kept as it is.
+    assert fitted._covars_.shape == ((2, 2) if covariance_type == "spherical" else stored)
     assert fitted.covars_.shape == (2, 2, 2)
     assert fitted.means_.shape == (2, 2) and fitted.transmat_.shape == (2, 2) and fitted.startprob_.shape == (2,)
     assert fitted.n_features == 2
@@ -125,7 +126,11 @@ def test_fit_recovers_a_known_model():
     truth.means_ = np.array([[0.0, 0.0], [5.0, 5.0], [-5.0, 5.0]])
     truth.covars_ = np.array([np.eye(2), [[1.0, 0.5], [0.5, 1.0]], [[2.0, -0.3], [-0.3, 0.5]]])
     X, states = truth.sample(6000, random_state=4)
-    model = hmm.GaussianHMM(n_components=3, covariance_type="full", n_iter=50, tol=1e-6, random_state=1).fit(X)
+    # hmmlearn draws the initial startprob_ and transmat_ from a Dirichlet(1/N), which can start EM far from
+    # a sticky chain; here they start uniform (set by hand, left out of init_params) and the means by k-means.
+    model = hmm.GaussianHMM(n_components=3, covariance_type="full", n_iter=50, tol=1e-6, random_state=1, init_params="mc")
+    model.startprob_, model.transmat_ = np.full(3, 1 / 3), np.full((3, 3), 1 / 3)
+    model.fit(X)
     order = [int(np.argmin(((model.means_ - mu) ** 2).sum(1))) for mu in truth.means_]
     assert sorted(order) == [0, 1, 2]
     np.testing.assert_allclose(model.means_[order], truth.means_, atol=0.1)
@@ -184,11 +189,14 @@ def test_params_and_init_params():
         np.testing.assert_array_equal(getattr(m, k), start[k])  # not in params: untouched
     assert not np.allclose(m.means_, start["means_"])
     # init_params without 'm': the means set by the user are the starting point
-    u = hmm.GaussianHMM(n_components=2, covariance_type="diag", init_params="stc", params="", n_iter=1)
+    u = hmm.GaussianHMM(n_components=2, covariance_type="diag", init_params="stc", params="", n_iter=1, random_state=3)
     u.means_ = np.array([[9.0, 9.0], [-9.0, -9.0]])
     u.fit(X)
     np.testing.assert_array_equal(u.means_, [[9.0, 9.0], [-9.0, -9.0]])
-    assert u.startprob_ == pytest.approx([0.5, 0.5])
+    # startprob_ and transmat_ as hmmlearn initialises them: Dirichlet(1/N) draws from the random_state, in that order.
+    rng = np.random.RandomState(3)
+    np.testing.assert_array_equal(u.startprob_, rng.dirichlet([0.5, 0.5]))
+    np.testing.assert_array_equal(u.transmat_, rng.dirichlet([0.5, 0.5], size=2))
 
 
 def test_sampling_follows_the_model():
@@ -391,14 +399,14 @@ def test_arrays_in_every_layout_give_the_same_fit_and_c_order_is_not_copied():
         assert history == fits[0][2]
     np.testing.assert_allclose(fits[4][0], fits[0][0], rtol=0, atol=0)  # a list of lists: converted
     m = tiny_model("diag")
-    args = m._model_args()
+    model = m._engine_model()
     before = sys.getrefcount(X)
-    trainer = _avmap.Trainer(X, [len(X)], **args)
+    trainer = _avmap.Trainer(X, [len(X)], model)
     assert sys.getrefcount(X) == before + 1  # held, not copied
     del trainer
     assert sys.getrefcount(X) == before
     F = np.asfortranarray(X)
     before = sys.getrefcount(F)
-    trainer = _avmap.Trainer(F, [len(F)], **args)
+    trainer = _avmap.Trainer(F, [len(F)], model)
     assert sys.getrefcount(F) == before  # copied into the engine's layout
     del trainer

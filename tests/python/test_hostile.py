@@ -56,7 +56,7 @@ def test_complex_frames_are_not_truncated_to_their_real_part():
         hmm.GaussianHMM(n_components=2).fit(GOOD + 0j)
 
 
-@pytest.mark.parametrize("lengths,message", [([30, -30, 60], "lengths"), ([30.5, 29.5], "whole numbers"), ([10, 10], "sum to 20"),
+@pytest.mark.parametrize("lengths,message", [([30, -30, 60], "lengths"), ([30.5, 29.5], "whole numbers"), ([10, 10], "doesn't sum to 60 samples"),
                                              ([np.nan, 60], "NaN")])
 def test_hmm_refuses_bad_lengths(lengths, message):
     with pytest.raises(ValueError, match=message):

@@ -89,6 +89,25 @@ class OnlineViterbi {
   std::vector<std::int32_t> back_;  // history × states, ring (frame t at t mod history)
 };
 
+// Inference over a set of sequences whose per-frame state log-likelihoods
+// log b_j(x_t) are given instead of computed from Gaussians (a caller with
+// emissions of its own, e.g. a Python subclass overriding
+// _compute_log_likelihood): `lengths` cut log_frame (T_total × N) into
+// sequences, which run in parallel on `threads` (0: all cores) with their
+// sums taken in sequence order, so the result does not depend on the thread
+// count. The scaled recursion falls back to the log-domain one where it
+// underflows.
+struct ChainStatistics {
+  std::vector<double> log_likelihoods;  // log p(X_s | λ), per sequence
+  RowMatrix posteriors;                 // T_total × N: γ_t(j)
+  Eigen::VectorXd initial;              // N: Σ_s γ_0(j)
+  Eigen::MatrixXd transitions;          // N × N: Σ_s Σ_t ξ_t(i, j)
+};
+ChainStatistics chain_statistics(const Chain& chain, std::span<const Eigen::Index> lengths, ConstRowMatrixRef log_frame, int threads = 0);
+// The Viterbi path of every sequence on given state log-likelihoods.
+std::vector<ViterbiPath> chain_viterbi(const Chain& chain, std::span<const Eigen::Index> lengths, ConstRowMatrixRef log_frame,
+                                       int threads = 0);
+
 namespace reference {
 // The same contract as hmm::forward_backward, computed entirely in the log
 // domain with log-sum-exp (Rabiner 1989 eqs. 19–27): the slow twin the
