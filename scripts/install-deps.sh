@@ -13,7 +13,7 @@ packages=(
   libzip-dev zlib1g-dev
   libsndfile1-dev libsoxr-dev libmatio-dev
   sptk pocketsphinx-testdata
-  python3 python3-numpy python3-matplotlib
+  python3 python3-numpy python3-matplotlib python3-sklearn
   python3-dev pybind11-dev python3-pytest
   ffmpeg fonts-dejavu-core
 )

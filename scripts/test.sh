@@ -3,7 +3,7 @@
 # configuration (GCC, -march=native) and the sanitize one (clang, portable,
 # ASan + UBSan, with the fuzz harnesses), and runs every test in both, the
 # fuzzers for a short time each. Fails when a test fails, when ctest finds no
-# tests, and, when DATA_DIR is given, when any test was skipped.
+# tests, and, when DATA_DIR is given, when any test but a peer comparison was skipped.
 # Usage: scripts/test.sh [DATA_DIR]   (DATA_DIR: the corpora, e.g. ../shared/data)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -30,21 +30,26 @@ for flavour in native sanitize; do
   echo "== $flavour tests"
   log=$dir/ctest.log
   status=0
-  # The sanitize flavour leaves out the three slowest command-line runs on the corpus (train, synth, eval,
-  # render and stream end to end, two minutes of sanitized CPU): the native flavour runs them, and their C++
-  # paths run sanitized in the unit tests (tests/pipeline) and the fuzzers.
+  # The sanitize flavour leaves out the slowest end-to-end runs on the corpus (cli_av, cli_render, cli_stream: train,
+  # synth, eval, render and stream, two minutes of sanitized CPU; readme: every README block, whose Python needs the
+  # package the sanitize build leaves out): the native flavour runs them, and their C++ paths run sanitized in the unit
+  # tests (tests/pipeline), cli_hostile, cli_newcomer and the fuzzers.
   exclude=()
-  [[ $flavour == sanitize ]] && exclude=(-E '^(cli_av|cli_render|cli_stream)$')
+  [[ $flavour == sanitize ]] && exclude=(-E '^(cli_av|cli_render|cli_stream|readme)$')
   (cd "$dir" && ctest --output-on-failure --no-tests=error -j "$(nproc)" "${exclude[@]}") 2>&1 | tee "$log" || status=$?
   [[ $status -eq 0 ]] || { echo "test: $flavour tests failed" >&2; exit 1; }
   total=$(grep -o 'tests passed, [0-9]* tests failed out of [0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
   skipped=$(grep -c '(Skipped)$' "$log" || true)
   [[ ${total:-0} -gt 0 ]] || { echo "test: $flavour: no tests ran" >&2; exit 1; }
   summary+=("$flavour: $total tests, $((total - skipped)) passed, $skipped skipped")
-  if [[ $strict -eq 1 && $skipped -gt 0 ]]; then
-    echo "test: $flavour: $skipped test(s) skipped although the data folder $data was given:" >&2
-    grep '(Skipped)$' "$log" >&2
+  # With the data folder every test must run, except those against peers (other toolkits, ../shared/peers), which
+  # skip where the peer is absent and are counted apart.
+  peers_skipped=$(grep '(Skipped)$' "$log" | grep -c ' peer_' || true)
+  if [[ $strict -eq 1 && $((skipped - peers_skipped)) -gt 0 ]]; then
+    echo "test: $flavour: $((skipped - peers_skipped)) test(s) skipped although the data folder $data was given:" >&2
+    grep '(Skipped)$' "$log" | grep -v ' peer_' >&2
     exit 1
   fi
+  if [[ $peers_skipped -gt 0 ]]; then echo "test: $flavour: $peers_skipped peer test(s) skipped (no peer toolkit at ../shared/peers)"; fi
 done
 printf 'test: %s\n' "${summary[@]}"

@@ -75,8 +75,19 @@ add_test(NAME cli_install COMMAND bash -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/t
 # The Python package (issue 11): pytest on build/python, against the CLI built beside it.
 if(AVMAP_PYTHON)
   add_test(NAME python COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python
-                           --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/corpus)
+                           --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/corpus --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/peer)
   set_tests_properties(python PROPERTIES ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;AVMAP_BINARY=$<TARGET_FILE:avmap>")
+endif()
+# avmap.hmm against hmmlearn 0.3.3 itself (issue 25): the peer's package from AVMAP_PEERS_DIR (default
+# ../shared/peers), with Debian's scikit-learn; Skipped where either is missing.
+if(AVMAP_PYTHON)
+  if(NOT AVMAP_PEERS_DIR)
+    get_filename_component(AVMAP_PEERS_DIR "${PROJECT_SOURCE_DIR}/../shared/peers" ABSOLUTE)
+  endif()
+  add_test(NAME peer_hmmlearn COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/peer/run_parity.sh ${Python_EXECUTABLE}
+                                      ${CMAKE_BINARY_DIR}/python ${AVMAP_PEERS_DIR}/hmmlearn-0.3.3 ${CMAKE_CURRENT_SOURCE_DIR}/python/peer
+                                      ${CMAKE_CURRENT_BINARY_DIR}/tmp/peer_hmmlearn)
+  set_tests_properties(peer_hmmlearn PROPERTIES SKIP_RETURN_CODE 77 LABELS peer)
 endif()
 if(AVMAP_PYTHON)
   add_test(NAME python_install COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/test_install.sh ${CMAKE_BINARY_DIR} ${Python_EXECUTABLE}
