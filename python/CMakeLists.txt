@@ -7,6 +7,7 @@
 pybind11_add_module(avmap_python MODULE NO_EXTRAS src/module.cpp)
 set_target_properties(avmap_python PROPERTIES OUTPUT_NAME _avmap LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/avmap)
 target_link_libraries(avmap_python PRIVATE avmap::pipeline avmap::hmm avmap::io avmap::features)
+target_compile_definitions(avmap_python PRIVATE AVMAP_VERSION="${PROJECT_VERSION}")
 
 file(GLOB AVMAP_PYTHON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/avmap/*.py)
 set(copied)

@@ -14,7 +14,7 @@ packages=(
   libsndfile1-dev libsoxr-dev libmatio-dev
   sptk pocketsphinx-testdata
   python3 python3-numpy python3-matplotlib python3-sklearn
-  python3-dev pybind11-dev python3-pytest
+  python3-dev pybind11-dev python3-pytest python3-venv python3-pip python3-setuptools python3-wheel
   ffmpeg fonts-dejavu-core
 )
 

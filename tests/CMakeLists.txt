@@ -90,6 +90,10 @@ if(AVMAP_PYTHON)
   set_tests_properties(peer_hmmlearn PROPERTIES SKIP_RETURN_CODE 77 LABELS peer)
 endif()
 if(AVMAP_PYTHON)
+  add_test(NAME python_venv COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/test_venv.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                                    ${Python_EXECUTABLE} ${PROJECT_VERSION} ${CMAKE_CURRENT_BINARY_DIR}/tmp/python_venv)
+endif()
+if(AVMAP_PYTHON)
   add_test(NAME python_install COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/test_install.sh ${CMAKE_BINARY_DIR} ${Python_EXECUTABLE}
                                        ${CMAKE_CURRENT_BINARY_DIR}/tmp/python_install)
 endif()

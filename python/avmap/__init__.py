@@ -8,10 +8,11 @@
 """
 from . import corpus, features, hmm, metrics
 from . import _avmap
+from ._avmap import __version__
 from ._checks import number, real_array
 from .mapper import Mapper, load_mapper
 
-__all__ = ["hmm", "metrics", "features", "corpus", "Mapper", "load_mapper", "load_model", "AvModel"]
+__all__ = ["hmm", "metrics", "features", "corpus", "Mapper", "load_mapper", "load_model", "AvModel", "__version__"]
 
 
 class AvModel:

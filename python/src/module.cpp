@@ -201,6 +201,7 @@ py::array_t<double> to_array(const RowMatrix& m) { return to_array(RowMatrix(m))
 
 PYBIND11_MODULE(_avmap, module) {
   module.doc() = "avmap's engine (used by the avmap package; not a public API)";
+  module.attr("__version__") = AVMAP_VERSION;
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
