@@ -188,15 +188,28 @@ def _fill_covars(covars, covariance_type, n_components, n_features):
     return np.eye(n_features)[None, :, :] * _spherical_values(covars)[:, None, None]
 
 
+def _factorable(cv):
+    """Whether the engine factors cv: Cholesky succeeds with every pivot above 1e-10 of its diagonal entry
+    (kernels::try_cholesky; NumPy's Cholesky alone accepts numerically singular matrices)."""
+    try:
+        lower = np.linalg.cholesky(cv)
+    except np.linalg.LinAlgError:
+        return False
+    return bool(np.all(np.diag(lower) ** 2 > 1e-10 * np.diag(cv)))
+
+
 def _engine_full(covars):
-    """Full matrices for the engine, each factored as hmmlearn's density does: where Cholesky fails, + 1e-7 I."""
+    """Full matrices for the engine's densities. As hmmlearn's density does, a matrix that cannot be factored gets
+    1e-7 on its diagonal (hmmlearn: where NumPy's Cholesky fails; here also where a pivot is below 1e-10 of its
+    diagonal entry, which the engine refuses), and more, tenfold at a time, while it still cannot; the stored
+    parameters are not changed."""
     out = np.array(covars, dtype=np.float64, copy=True)
     flat = out.reshape(-1, out.shape[-1], out.shape[-1])
     for i, cv in enumerate(flat):
-        try:
-            np.linalg.cholesky(cv)
-        except np.linalg.LinAlgError:
-            flat[i] = cv + 1e-7 * np.eye(len(cv))
+        jitter = 1e-7
+        while not _factorable(flat[i]) and jitter < 1e3 * max(1.0, float(np.abs(np.diag(cv)).max())):
+            flat[i] = cv + jitter * np.eye(len(cv))
+            jitter *= 10
     return out
 
 
