@@ -63,7 +63,7 @@ void forward_backward_frames(benchmark::State& state) {
   for (Eigen::Index i = 0; i < log_joint.size(); ++i) log_joint.data()[i] = -3.0 * std::abs(normal(rng));
   RowMatrix work(kLength, n), states(kLength, n);
   Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(n, n);
-  Workspace w;
+  ForwardBackwardScratch w;
   for (auto _ : state) {
     for (int s = 0; s < kSequences; ++s) {
       work = log_joint;

@@ -49,7 +49,7 @@ Problem make_problem(int d, int k) {
 
 template <class Cache>
 void run(benchmark::State& state, const Cache& cache, const Problem& p, double flops, double nominal) {
-  Workspace w;
+  kernels::GaussianScratch w;
   RowMatrix out(kFrames, p.means.cols());
   for (auto _ : state) {
     cache.log_densities(p.frames, out, w);

@@ -4,6 +4,12 @@ add_library(avmap_hmm
   src/emissions.cpp
   src/forward_backward.cpp
   src/initialize.cpp
+  src/accumulator.cpp
+  src/e_step.cpp
+  src/statistics.cpp
+  src/reduction.cpp
+  src/maximization.cpp
+  src/inference.cpp
   src/baum_welch.cpp
   src/sample.cpp
   src/cross_modal.cpp

@@ -3,6 +3,8 @@
 
 #include "skip.hpp"
 
+#include "avmap/hmm/emissions.hpp"
+#include "avmap/hmm/forward_backward.hpp"
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sample.hpp"
 #include "avmap/hmm/sequences.hpp"
@@ -15,6 +17,16 @@
 #include <string>
 
 namespace avmap::test {
+
+// The scratch a test hands to whichever kernel it calls (each algorithm names its own buffers).
+struct Scratch {
+  hmm::EmissionScratch emissions;
+  hmm::ForwardBackwardScratch forward_backward;
+  operator hmm::EmissionScratch&() { return emissions; }
+  operator hmm::ForwardBackwardScratch&() { return forward_backward; }
+  operator kernels::GaussianScratch&() { return emissions.gaussian; }
+};
+
 
 inline std::filesystem::path temp_dir(const std::string& name) {
   const auto dir = std::filesystem::path(AVMAP_TEST_TMPDIR) / name;

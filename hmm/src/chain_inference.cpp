@@ -37,11 +37,11 @@ ChainStatistics chain_statistics(const Chain& chain, std::span<const Eigen::Inde
   std::vector<Eigen::MatrixXd> transitions(count, Eigen::MatrixXd::Zero(n, n));
   tbb::task_arena(worker_threads(threads, "forward-backward")).execute([&] {
     tbb::parallel_for(std::size_t(0), count, [&](std::size_t s) {
-      Workspace workspace;
+      ForwardBackwardScratch scratch;
       auto block = out.posteriors.middleRows(offsets[s], lengths[s]);
       const RowMatrix given = block;
       RowMatrix states(lengths[s], n);
-      ForwardBackwardResult r = forward_backward(chain, 1, block, states, transitions[s], workspace);
+      ForwardBackwardResult r = forward_backward(chain, 1, block, states, transitions[s], scratch);
       if (r.underflow) {
         block = given;
         transitions[s].setZero();
@@ -67,8 +67,7 @@ std::vector<ViterbiPath> chain_viterbi(const Chain& chain, std::span<const Eigen
   std::vector<ViterbiPath> paths(lengths.size());
   tbb::task_arena(worker_threads(threads, "viterbi")).execute([&] {
     tbb::parallel_for(std::size_t(0), lengths.size(), [&](std::size_t s) {
-      Workspace workspace;
-      paths[s] = viterbi(chain, 1, log_frame.middleRows(offsets[s], lengths[s]), workspace);
+      paths[s] = viterbi(chain, 1, log_frame.middleRows(offsets[s], lengths[s]));
     });
   });
   return paths;

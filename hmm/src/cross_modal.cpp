@@ -173,7 +173,7 @@ RowMatrix conditional_mean(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef
   if (Eigen::Index(states.size()) != audio.rows()) fail("conditional_mean: {} states for {} frames", states.size(), audio.rows());
   const GmmHmm audio_model = marginal(joint, 0, audio_dim);
   RowMatrix log_joint(audio.rows(), audio_model.components());
-  Workspace w;
+  EmissionScratch w;
   Emissions(audio_model).log_joint(audio, log_joint, w);
   return LmsRegression(joint, audio_dim).conditional_mean(audio, states, log_joint);
 }
@@ -246,7 +246,7 @@ RowMatrix CrossModalHmm::synthesize(ConstRowMatrixRef audio_frames, SynthesisRep
 
 RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixRef audio_frames, SynthesisReport* report) const {
   check_audio(*this, audio_frames, "synthesize");
-  const Decoded d = decode_one(*cache.audio, cache.audio_chain, cache.audio_mixtures, audio_frames, cache.workspaces.local());
+  const Decoded d = decode_one(*cache.audio, cache.audio_chain, cache.audio_mixtures, audio_frames, cache.scratch.local());
   if (method == MappingMethod::rhmm) return smooth_trajectory(visual, detail::path_components(d.path, cache.audio_mixtures));
   HmmiResult refined;
   if (is_trajectory(method)) {
@@ -254,7 +254,7 @@ RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixR
     const std::vector<int> components = detail::path_components(d.path, cache.audio_mixtures);
     if (method == MappingMethod::lms_mlpg) return h.component_trajectory(h.cross_only(audio_frames), components);
     // hmmi-mlpg: the sentence's c_tk serve both the start and the EM.
-    const HmmiCache::Sentence s = h.sentence(audio_frames, d.log_joint, cache.workspaces.local());
+    const HmmiCache::Sentence s = h.sentence(audio_frames, d.log_joint, cache.scratch.local());
     refined = h.refine(s, h.component_trajectory(s, components), hmmi);
   } else {
     const std::vector<int> states(d.path.states.begin(), d.path.states.end());

@@ -88,13 +88,12 @@ void Emissions::build(const GmmHmm& model, std::span<const Eigen::MatrixXd> lowe
   form_ = DensityForm::cholesky;
 }
 
-// Each kernel writes its components into slot 11, from where they go to their columns.
-void Emissions::Mixed::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
-  constexpr std::size_t kMixedSlot = 11;
+// Each kernel writes its components into the mixed part, from where they go to their columns.
+void Emissions::Mixed::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, EmissionScratch& scratch) const {
   const Eigen::Index t = frames.rows();
   const auto scatter = [&](const auto& kernel, const std::vector<Eigen::Index>& columns) {
-    RowMap part(workspace.reserve(std::size_t(t) * columns.size(), kMixedSlot), t, Eigen::Index(columns.size()));
-    kernel.log_densities(frames, part, workspace);
+    RowMap part(scratch.mixed_part.reserve(std::size_t(t) * columns.size()), t, Eigen::Index(columns.size()));
+    kernel.log_densities(frames, part, scratch.gaussian);
     for (Eigen::Index r = 0; r < t; ++r) {
       const double* from = part.row(r).data();
       double* to = out.row(r).data();
@@ -105,20 +104,21 @@ void Emissions::Mixed::log_densities(ConstRowMatrixRef frames, RowMatrixRef out,
   scatter(cholesky, cholesky_columns);
 }
 
-void Emissions::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+void Emissions::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, EmissionScratch& scratch) const {
   if (frames.cols() != dim_) fail("Emissions: frames have {} dimensions, the model {}", frames.cols(), dim_);
   if (out.rows() != frames.rows() || out.cols() != log_weights_.size())
     fail("Emissions: the output is {}×{}, expected {}×{} (frames × components)", out.rows(), out.cols(), frames.rows(), log_weights_.size());
   std::visit(
       [&](const auto& cache) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(cache)>, std::monostate>)
-          cache.log_densities(frames, out, workspace);
+        using Kernel = std::decay_t<decltype(cache)>;
+        if constexpr (std::is_same_v<Kernel, Mixed>) cache.log_densities(frames, out, scratch);
+        else if constexpr (!std::is_same_v<Kernel, std::monostate>) cache.log_densities(frames, out, scratch.gaussian);
       },
       cache_);
 }
 
-void Emissions::log_joint(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
-  log_densities(frames, out, workspace);
+void Emissions::log_joint(ConstRowMatrixRef frames, RowMatrixRef out, EmissionScratch& scratch) const {
+  log_densities(frames, out, scratch);
   out.rowwise() += log_weights_;
 }
 

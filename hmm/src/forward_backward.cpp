@@ -13,9 +13,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Workspace slots used here (the Gaussian kernels use 0 and 1).
-enum RecursionSlot : std::size_t { kEmission = 2, kAlpha, kBeta, kNextMass, kScaledAlpha, kPredicted };
-
 struct Recursion {
   const Chain& chain;
   int mixtures;
@@ -23,19 +20,19 @@ struct Recursion {
   RowMap emission;  // T×N: e_t(j) = Σ_m exp(l_t(j, m) − m_t), clamped ≤ 1 per component
   RowMap alpha;     // T×N: α̂_t, each row summing to one
 
-  Recursion(const Chain& c, int m, Eigen::Index t, Workspace& w)
+  Recursion(const Chain& c, int m, Eigen::Index t, ForwardBackwardScratch& scratch)
       : chain(c),
         mixtures(m),
         frames(t),
-        emission(w.reserve(std::size_t(t * c.states), kEmission), t, c.states),
-        alpha(w.reserve(std::size_t(t * c.states), kAlpha), t, c.states) {}
+        emission(scratch.emission.reserve(std::size_t(t * c.states)), t, c.states),
+        alpha(scratch.alpha.reserve(std::size_t(t * c.states)), t, c.states) {}
 
   // The forward pass. On return log_joint holds exp(l_t(k) − m_t) (≤ 1).
-  ForwardBackwardResult forward(RowMatrixRef log_joint, Workspace& workspace) {
+  ForwardBackwardResult forward(RowMatrixRef log_joint, ForwardBackwardScratch& scratch) {
     const int n = chain.states;
     const int m = mixtures;
     const Eigen::Index k = Eigen::Index(n) * m;
-    Eigen::Map<Eigen::VectorXd> predicted(workspace.reserve(std::size_t(n), kPredicted), n);
+    Eigen::Map<Eigen::VectorXd> predicted(scratch.predicted.reserve(std::size_t(n)), n);
     ForwardBackwardResult result;
     for (Eigen::Index t = 0; t < frames; ++t) {
       double* l = log_joint.row(t).data();
@@ -94,19 +91,19 @@ Chain make_chain(const GmmHmm& model) {
 }
 
 ForwardBackwardResult forward_log_likelihood(const Chain& chain, int mixtures, RowMatrixRef log_joint,
-                                             Workspace& workspace) {
-  Recursion recursion(chain, mixtures, log_joint.rows(), workspace);
-  return recursion.forward(log_joint, workspace);
+                                             ForwardBackwardScratch& scratch) {
+  Recursion recursion(chain, mixtures, log_joint.rows(), scratch);
+  return recursion.forward(log_joint, scratch);
 }
 
 ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatrixRef log_joint,
                                        RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts,
-                                       Workspace& workspace) {
+                                       ForwardBackwardScratch& scratch) {
   const Eigen::Index t_count = log_joint.rows();
   const int n = chain.states;
   const int m = mixtures;
-  Recursion recursion(chain, mixtures, t_count, workspace);
-  ForwardBackwardResult result = recursion.forward(log_joint, workspace);
+  Recursion recursion(chain, mixtures, t_count, scratch);
+  ForwardBackwardResult result = recursion.forward(log_joint, scratch);
   if (result.underflow) return result;
   const RowMap& emission = recursion.emission;
   const RowMap& alpha = recursion.alpha;
@@ -115,12 +112,12 @@ ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatr
   // Backward pass, β̂_t normalised to sum one. next_mass row t holds
   // u_{t+1} = e_{t+1} ∘ β̂_{t+1}, scaled_alpha row t holds α̂_t / z_t, where
   // z_t = Σ_ij α̂_t(i) a_ij u_{t+1}(j) normalises ξ_t.
-  RowMap beta(workspace.reserve(std::size_t(t_count * n), kBeta), t_count, n);
-  RowMap next_mass(workspace.reserve(std::size_t(std::max<Eigen::Index>(t_count - 1, 1) * n), kNextMass),
+  RowMap beta(scratch.beta.reserve(std::size_t(t_count * n)), t_count, n);
+  RowMap next_mass(scratch.next_mass.reserve(std::size_t(std::max<Eigen::Index>(t_count - 1, 1) * n)),
                    std::max<Eigen::Index>(t_count - 1, 0), n);
-  RowMap scaled_alpha(workspace.reserve(std::size_t(std::max<Eigen::Index>(t_count - 1, 1) * n), kScaledAlpha),
+  RowMap scaled_alpha(scratch.scaled_alpha.reserve(std::size_t(std::max<Eigen::Index>(t_count - 1, 1) * n)),
                       std::max<Eigen::Index>(t_count - 1, 0), n);
-  Eigen::Map<Eigen::VectorXd> raw(workspace.reserve(std::size_t(n), kPredicted), n);
+  Eigen::Map<Eigen::VectorXd> raw(scratch.backward_product.reserve(std::size_t(n)), n);
   beta.row(t_count - 1).setConstant(1.0 / n);
   for (Eigen::Index t = t_count - 2; t >= 0; --t) {
     next_mass.row(t) = emission.row(t + 1).cwiseProduct(beta.row(t + 1));
@@ -205,7 +202,7 @@ int best_component(const double* log_joint, int state, int mixtures) noexcept {
   return best;
 }
 
-ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace&) {
+ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint) {
   const Eigen::Index t_count = log_joint.rows();
   OnlineViterbi online(chain, mixtures, t_count);
   for (Eigen::Index t = 0; t < t_count; ++t) online.push({log_joint.row(t).data(), std::size_t(log_joint.cols())});

@@ -45,7 +45,7 @@ struct StreamingSynthesizer::State {
   std::optional<OnlineViterbi> viterbi;
   std::vector<double> out;
   bool finished = false;
-  Workspace workspace;
+  EmissionScratch emission_scratch;
   // R-HMM and the MLPG mappers: the last decided frame.
   std::optional<Eigen::RowVectorXd> previous;
   // HMMI and hmmi-mlpg: log p(q_first | decided frames), the window's chain, the last window's estimates of its frames after the first.
@@ -66,7 +66,7 @@ struct StreamingSynthesizer::State {
 
   void add_log_joints(Eigen::Index from, Eigen::Index count) {
     RowMatrix lj(count, cache->audio->components());
-    cache->audio->log_joint(audio.view(from, count), lj, workspace);
+    cache->audio->log_joint(audio.view(from, count), lj, emission_scratch);
     for (Eigen::Index r = 0; r < count; ++r) {
       log_joint.push(lj.row(r).data());
       viterbi->push({lj.row(r).data(), std::size_t(lj.cols())});
@@ -118,7 +118,7 @@ struct StreamingSynthesizer::State {
       case MappingMethod::hmmi_mlpg: {
         const bool trajectory = mapper.method == MappingMethod::hmmi_mlpg;
         const detail::HmmiCache& h = *cache->hmmi;
-        const auto sentence = h.sentence(audio.view(0, window), log_joint.copy(0, window), workspace);
+        const auto sentence = h.sentence(audio.view(0, window), log_joint.copy(0, window), emission_scratch);
         const Eigen::Index carried = std::min<Eigen::Index>(estimates.rows(), window);
         // The start: the last window's estimates, LMS-HMM's (lms-mlpg's) for the frames new to this one.
         RowMatrix start(window, mapper.visual_dim);
@@ -150,7 +150,7 @@ struct StreamingSynthesizer::State {
     const Chain& chain = h.chain;
     const int n = chain.states, m = h.mixtures;
     if (log_prior.size() == 0) log_prior = chain.log_initial;
-    const auto s = h.sentence(audio.view(0, count), log_joint.copy(0, count), workspace);
+    const auto s = h.sentence(audio.view(0, count), log_joint.copy(0, count), emission_scratch);
     RowMatrix joint;
     h.log_joint(s, visual, joint);
     Eigen::VectorXd alpha(n), terms(n);

@@ -38,11 +38,11 @@ struct Decoded {
   ViterbiPath path;
 };
 
-inline Decoded decode_one(const Emissions& emissions, const Chain& chain, int mixtures, ConstRowMatrixRef frames, Workspace& w) {
+inline Decoded decode_one(const Emissions& emissions, const Chain& chain, int mixtures, ConstRowMatrixRef frames, EmissionScratch& w) {
   Decoded d;
   d.log_joint.resize(frames.rows(), emissions.components());
   emissions.log_joint(frames, d.log_joint, w);
-  d.path = viterbi(chain, mixtures, d.log_joint, w);
+  d.path = viterbi(chain, mixtures, d.log_joint);
   return d;
 }
 
@@ -268,7 +268,7 @@ struct HmmiCache {
   // A sentence with its c_tk only: what the M-steps and lms-mlpg's trajectory take (no E-step).
   Sentence cross_only(ConstRowMatrixRef audio) const { return {RowMatrix(), cross(audio)}; }
   // `marginal_log_joint`: log c_k + log N(a_t; μ^a_k, U^aa_k) where the caller has it (LMS-HMM's pass), else empty.
-  Sentence sentence(ConstRowMatrixRef audio, RowMatrix marginal_log_joint, Workspace& w) const {
+  Sentence sentence(ConstRowMatrixRef audio, RowMatrix marginal_log_joint, EmissionScratch& w) const {
     Sentence s;
     if (marginal_log_joint.rows() != audio.rows() || marginal_log_joint.cols() != components) {
       marginal_log_joint.resize(audio.rows(), components);
@@ -386,7 +386,7 @@ struct HmmiCache {
 
   // Buffers of one refine, kept across its iterations.
   struct Scratch {
-    Workspace workspace;
+    ForwardBackwardScratch forward_backward;
     RowMatrix states, matrices, features;
     Eigen::MatrixXd no_counts;  // 0×0: forward_backward skips the transition counts, which HMMI does not use
   };
@@ -398,7 +398,7 @@ struct HmmiCache {
     if (linear_ready) add_quadratic_part(visual, gamma, w.features);
     else log_joint(s, visual, gamma, w.features);
     w.states.resize(visual.rows(), markov.states);
-    ForwardBackwardResult r = forward_backward(markov, mixtures, gamma, w.states, w.no_counts, w.workspace);
+    ForwardBackwardResult r = forward_backward(markov, mixtures, gamma, w.states, w.no_counts, w.forward_backward);
     if (r.underflow) {
       log_joint(s, visual, gamma, w.features);
       r = reference::forward_backward(markov, mixtures, gamma, w.states, w.no_counts);
@@ -471,7 +471,7 @@ struct HmmiCache {
   HmmiResult refine(ConstRowMatrixRef audio, RowMatrix start, const HmmiOptions& options, RowMatrix marginal_log_joint = {},
                     const Chain* window_chain = nullptr, const Eigen::RowVectorXd* previous = nullptr) const {
     if (audio.cols() != audio_dim) fail("hmmi_refine: audio has {} dimensions, expected {}", audio.cols(), audio_dim);
-    Workspace w;
+    EmissionScratch w;
     return refine(sentence(audio, std::move(marginal_log_joint), w), std::move(start), options, window_chain, previous);
   }
 
@@ -548,7 +548,7 @@ struct SynthesisCache {
   std::optional<detail::HmmiCache> hmmi;
   // Scratch of the sentences synthesised with this cache, one per thread (kept between sentences: the
   // densities' buffers are not allocated and zeroed for each).
-  mutable tbb::enumerable_thread_specific<Workspace> workspaces;
+  mutable tbb::enumerable_thread_specific<EmissionScratch> scratch;
 
   explicit SynthesisCache(const CrossModalHmm& m) {
     if (m.audio.dim == m.audio_dim && m.audio.states > 0) {

@@ -95,13 +95,13 @@ CholeskyGaussians::CholeskyGaussians(const Eigen::MatrixXd& means, std::span<con
   }
 }
 
-void CholeskyGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+void CholeskyGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const {
   check_shapes("CholeskyGaussians::log_densities", frames, out, dim_, count_);
   const Eigen::Index d = dim_;
   const Eigen::Index group = std::max<Eigen::Index>(1, kCholeskyColumns / d);
   const Eigen::Index t_total = frames.rows();
-  double* centered_memory = workspace.reserve(std::size_t(kFrameBlock * d), 0);
-  double* product_memory = workspace.reserve(std::size_t(kFrameBlock * (group * d + 1)), 1);
+  double* centered_memory = scratch.centred.reserve(std::size_t(kFrameBlock * d));
+  double* product_memory = scratch.products.reserve(std::size_t(kFrameBlock * (group * d + 1)));
   for (Eigen::Index t0 = 0; t0 < t_total; t0 += kFrameBlock) {
     const Eigen::Index rows = std::min(kFrameBlock, t_total - t0);
     RowMap centered(centered_memory, rows, d);
@@ -194,15 +194,15 @@ NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const
                 packed_.data() + chunk.packed);
 }
 
-void NaturalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+void NaturalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const {
   check_shapes("NaturalGaussians::log_densities", frames, out, dim_, count_);
-  if (precision_ == Precision::single_precision) evaluate<float>(frames, out, workspace);
-  else evaluate<double>(frames, out, workspace);
+  if (precision_ == Precision::single_precision) evaluate<float>(frames, out, scratch);
+  else evaluate<double>(frames, out, scratch);
 }
 
 // Scalar: the features' and GEMM's arithmetic (float: into a float block, converted to double at the end).
 template <class Scalar>
-void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const {
   using Rows = Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>, Eigen::Aligned16>;
   constexpr bool single = std::is_same_v<Scalar, float>;
   const auto& weights = [this]() -> const auto& {
@@ -212,14 +212,14 @@ void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Work
   const Eigen::Index d = dim_;
   const Eigen::Index t_total = frames.rows();
   const Eigen::Index block = kNaturalFrameBlock;
-  double* scaled_memory = workspace.reserve(std::size_t(block * d), 0);
+  double* scaled_memory = scratch.scaled.reserve(std::size_t(block * d));
   Scalar* feature_memory = nullptr;
   Scalar* result_memory = nullptr;  // single: the float block of results, converted into `out`
   if constexpr (single) {
-    feature_memory = workspace.reserve_single(std::size_t(block * chunk_features_), 0);
-    result_memory = workspace.reserve_single(std::size_t(block * count_), 1);
+    feature_memory = scratch.single_features.reserve(std::size_t(block * chunk_features_));
+    result_memory = scratch.single_results.reserve(std::size_t(block * count_));
   } else {
-    feature_memory = workspace.reserve(std::size_t(block * chunk_features_), 1);
+    feature_memory = scratch.features.reserve(std::size_t(block * chunk_features_));
   }
   for (Eigen::Index t0 = 0; t0 < t_total; t0 += block) {
     const Eigen::Index rows = std::min(block, t_total - t0);
@@ -290,12 +290,12 @@ DiagonalGaussians::DiagonalGaussians(const Eigen::MatrixXd& means, const Eigen::
   pack_panels(weights.data(), std::size_t(count_), std::size_t(2 * d + 1), std::size_t(count_), packed_.data());
 }
 
-void DiagonalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const {
+void DiagonalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const {
   check_shapes("DiagonalGaussians::log_densities", frames, out, dim_, count_);
   const Eigen::Index d = dim_;
   const Eigen::Index t_total = frames.rows();
-  double* feature_memory = workspace.reserve(std::size_t(kFrameBlock * (2 * d + 1)), 1);
-  double* scaled_memory = workspace.reserve(std::size_t(kFrameBlock * d), 0);
+  double* feature_memory = scratch.features.reserve(std::size_t(kFrameBlock * (2 * d + 1)));
+  double* scaled_memory = scratch.scaled.reserve(std::size_t(kFrameBlock * d));
   for (Eigen::Index t0 = 0; t0 < t_total; t0 += kFrameBlock) {
     const Eigen::Index rows = std::min(kFrameBlock, t_total - t0);
     RowMap scaled(scaled_memory, rows, d);

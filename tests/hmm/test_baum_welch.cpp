@@ -355,7 +355,7 @@ TEST_CASE("wrongly sized outputs are refused in release builds too", "[hmm][emis
   std::mt19937_64 rng(33);
   const GmmHmm model = test::random_model(2, 2, 3, CovarianceType::full, rng);
   const Emissions e(model);
-  Workspace w;
+  test::Scratch w;
   const RowMatrix frames = RowMatrix::Random(7, 3);
   RowMatrix out(7, 4);
   CHECK_NOTHROW(e.log_joint(frames, out, w));
@@ -376,7 +376,7 @@ TEST_CASE("the density form is chosen per component: badly scaled components tak
   RowMatrix frames(50, 6);
   for (Eigen::Index t = 0; t < frames.rows(); ++t) frames.row(t) = model.means.col(t % 32).transpose() + 0.3 * RowMatrix::Random(1, 6);
   RowMatrix a(50, 32), c(50, 32), n(50, 32);
-  Workspace w;
+  test::Scratch w;
   automatic.log_joint(frames, a, w);
   cholesky.log_joint(frames, c, w);
   natural.log_joint(frames, n, w);

@@ -159,7 +159,7 @@ TEST_CASE("one HMMI M-step maximises the auxiliary function, and HMMI never lowe
   frames << audio, start;
   RowMatrix gamma(40, joint.components()), states(40, joint.states);
   Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(joint.states, joint.states);
-  Workspace w;
+  test::Scratch w;
   Emissions(joint).log_joint(frames, gamma, w);
   REQUIRE_FALSE(forward_backward(make_chain(joint), joint.mixtures, gamma, states, counts, w).underflow);
   const RowMatrix best = hmmi_m_step(joint, d, audio, gamma);
@@ -342,9 +342,9 @@ TEST_CASE("lms-mlpg is the trajectory of the audio Viterbi components, hmmi-mlpg
   const RowMatrix a = audio.sequence(0);
   // lms-mlpg against its building blocks.
   RowMatrix log_joint(a.rows(), m.audio.components());
-  Workspace w;
+  test::Scratch w;
   Emissions(m.audio).log_joint(a, log_joint, w);
-  const ViterbiPath path = viterbi(make_chain(m.audio), m.audio.mixtures, log_joint, w);
+  const ViterbiPath path = viterbi(make_chain(m.audio), m.audio.mixtures, log_joint);
   RowMatrix one_hot = RowMatrix::Zero(a.rows(), m.joint.components());
   for (Eigen::Index t = 0; t < a.rows(); ++t) one_hot(t, path.states[std::size_t(t)] * m.joint.mixtures + path.components[std::size_t(t)]) = 1.0;
   const RowMatrix lms_mlpg = m.synthesize(a);

@@ -84,7 +84,7 @@ void check_against_enumeration(const GmmHmm& model, const RowMatrix& frames) {
   const Chain chain = make_chain(model);
   const RowMatrix log_joint = direct_log_joint(model, frames);
   const Enumeration truth = enumerate(model, log_joint);
-  Workspace w;
+  test::Scratch w;
   for (bool scaled : {true, false}) {
     INFO((scaled ? "scaled recursion" : "log-domain reference"));
     RowMatrix posteriors = log_joint;
@@ -106,7 +106,7 @@ void check_against_enumeration(const GmmHmm& model, const RowMatrix& frames) {
               Approx(states(t, j)).margin(1e-13));
     }
   }
-  const ViterbiPath path = viterbi(chain, model.mixtures, log_joint, w);
+  const ViterbiPath path = viterbi(chain, model.mixtures, log_joint);
   CHECK(path.log_probability == Approx(truth.best_log_probability).epsilon(1e-12));
   CHECK(std::vector<int>(path.states.begin(), path.states.end()) == truth.best_path);
 }
@@ -136,7 +136,7 @@ TEST_CASE("a reachable state far from the frame's best state does not underflow"
   model.means << 0.0, 1.0, 100.0;
   RowMatrix frames = RowMatrix::Constant(8, 1, 100.0);
   const Chain chain = make_chain(model);
-  Workspace w;
+  test::Scratch w;
   Emissions emissions(model);
   RowMatrix log_joint(8, 3);
   emissions.log_joint(frames, log_joint, w);
@@ -158,7 +158,7 @@ TEST_CASE("an impossible sequence is flagged by the scaled pass and is -inf in t
   log_joint << 0.0, 0.0, -kInf, -kInf, 0.0, 0.0;
   RowMatrix a = log_joint, states(3, 2);
   Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(2, 2);
-  Workspace w;
+  test::Scratch w;
   CHECK(forward_backward(chain, 1, a, states, counts, w).underflow);
   a = log_joint;
   const auto ref = reference::forward_backward(chain, 1, a, states, counts);
@@ -169,7 +169,7 @@ TEST_CASE("forward-backward is stable on a 100,000-frame sequence", "[hmm][forwa
   std::mt19937_64 rng(13);
   const GmmHmm model = test::random_model(4, 2, 3, CovarianceType::full, rng, 2.0);
   const RowMatrix frames = hmm::sample(model, 100000, rng).frames;
-  Workspace w;
+  test::Scratch w;
   Emissions emissions(model);
   RowMatrix log_joint(frames.rows(), model.components());
   emissions.log_joint(frames, log_joint, w);
@@ -188,7 +188,7 @@ TEST_CASE("forward-backward is stable on a 100,000-frame sequence", "[hmm][forwa
   // only good to ~1e-7 (ulp of the logs times the walk length).
   CHECK((sa - sb).cwiseAbs().maxCoeff() < 1e-6);
   CHECK(ca.sum() == Approx(99999.0).epsilon(1e-12));
-  const ViterbiPath path = viterbi(chain, 2, log_joint, w);
+  const ViterbiPath path = viterbi(chain, 2, log_joint);
   CHECK(std::isfinite(path.log_probability));
   CHECK(path.log_probability <= scaled.log_likelihood);
 }

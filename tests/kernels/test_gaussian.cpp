@@ -47,7 +47,7 @@ double max_relative_error(const RowMatrix& got, const Case& c) {
 
 TEST_CASE("Cholesky and natural-parameter forms equal the direct log-density", "[kernels][gaussian]") {
   std::mt19937_64 rng(3);
-  Workspace w;
+  test::Scratch w;
   // d = 40 and 70: the natural form's features come in several chunks.
   for (int d : {1, 3, 14, 40, 70}) {
     for (int k : {1, 5, 24}) {
@@ -66,7 +66,7 @@ TEST_CASE("Cholesky and natural-parameter forms equal the direct log-density", "
 
 TEST_CASE("the natural form in single precision stays within float rounding of the direct log-density", "[kernels][gaussian]") {
   std::mt19937_64 rng(5);
-  Workspace w;
+  test::Scratch w;
   for (int d : {3, 14, 40}) {
     for (int k : {5, 24}) {
       INFO("d = " << d << ", K = " << k);
@@ -88,7 +88,7 @@ TEST_CASE("the natural form in single precision stays within float rounding of t
 
 TEST_CASE("diagonal Gaussians equal the full form with a diagonal covariance", "[kernels][gaussian]") {
   std::mt19937_64 rng(5);
-  Workspace w;
+  test::Scratch w;
   for (int d : {1, 7, 17}) {
     Case c = make_case(d, 6, 130, 10.0, rng);
     Eigen::MatrixXd variances(d, 6);
@@ -116,7 +116,7 @@ TEST_CASE("Gaussian caches refuse wrongly sized outputs in release builds too", 
   const std::vector<Eigen::MatrixXd> lower(2, Eigen::MatrixXd::Identity(3, 3));
   const RowMatrix frames = RowMatrix::Random(5, 3);
   RowMatrix out(5, 2), wrong(4, 2);
-  Workspace w;
+  test::Scratch w;
   const CholeskyGaussians cholesky(means, lower);
   const NaturalGaussians natural(means, lower);
   const DiagonalGaussians diagonal(means, Eigen::MatrixXd::Ones(3, 2));

@@ -79,10 +79,8 @@ std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data);
 // rank r owns blocks [first[r], first[r + 1]).
 std::vector<Eigen::Index> assign_blocks(const SequenceSet& data, const std::vector<Eigen::Index>& bounds, int ranks);
 
-// How processes share the statistics of their blocks. Every rank calls
-// allgather with the statistics of its own blocks (concatenated, in block
-// order) and receives every block's, in block order, the same on every rank.
-// How the processes of one training share statistics. Each rank computes
+// How the processes of one training share statistics (accumulator.hpp: a
+// block's, a tree node's and a message's layout are one). Each rank computes
 // its own blocks; the small per-block sums (log-likelihoods, transitions) are
 // gathered, and the component moments are merged up a binary tree over the
 // blocks that is fixed by the data alone: a node whose halves lie on two

@@ -30,6 +30,12 @@ inline constexpr double kNaturalFormMaxPrecisionTrace = 1e7;
 // d = 14…154, at K = 24 level or faster, at K ≥ 48 up to 1.6× faster).
 inline constexpr int kNaturalFormMinComponents = 20;
 
+// What Emissions uses between frames, one per thread.
+struct EmissionScratch {
+  kernels::GaussianScratch gaussian;  // the density kernels'
+  ScratchBuffer<double> mixed_part;   // mixed form: one kernel's components, before they go to their columns
+};
+
 class Emissions {
  public:
   // Factors the model's covariances; throws avmap::Error naming `who` if one
@@ -44,9 +50,9 @@ class Emissions {
             kernels::Precision precision = kernels::Precision::double_precision);
 
   // out(t, k) = log c_k + log N(x_t; μ_k, U_k), out T×K.
-  void log_joint(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+  void log_joint(ConstRowMatrixRef frames, RowMatrixRef out, EmissionScratch& scratch) const;
   // out(t, k) = log N(x_t; μ_k, U_k).
-  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, EmissionScratch& scratch) const;
 
   int dim() const noexcept { return dim_; }
   int components() const noexcept { return static_cast<int>(log_weights_.size()); }
@@ -63,7 +69,7 @@ class Emissions {
     kernels::NaturalGaussians natural;
     kernels::CholeskyGaussians cholesky;
     std::vector<Eigen::Index> natural_columns, cholesky_columns;
-    void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+    void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, EmissionScratch& scratch) const;
   };
 
   int dim_ = 0;

@@ -4,12 +4,10 @@
 
 #include "avmap/hmm/model.hpp"
 
-#include <cstdint>
-#include <span>
-#include <vector>
 #include "avmap/kernels/linalg.hpp"
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
 namespace avmap::hmm {
@@ -23,6 +21,17 @@ struct Chain {
   RowMatrix log_transition_rows;   // log A, row-major (row = from-state) for the max-plus kernel
 };
 Chain make_chain(const GmmHmm& model);
+
+// The recursions' scratch, one per thread: each buffer named for its one use.
+struct ForwardBackwardScratch {
+  ScratchBuffer<double> emission;          // T×N: the frames' shifted emissions
+  ScratchBuffer<double> alpha;             // T×N: the scaled forward messages
+  ScratchBuffer<double> predicted;         // N: the forward pass's prediction of the next frame's state
+  ScratchBuffer<double> beta;              // T×N: the normalised backward messages
+  ScratchBuffer<double> next_mass;         // (T−1)×N: e_{t+1} ∘ β̂_{t+1}
+  ScratchBuffer<double> scaled_alpha;      // (T−1)×N: α̂_t / z_t
+  ScratchBuffer<double> backward_product;  // N: A u_{t+1}
+};
 
 struct ForwardBackwardResult {
   double log_likelihood = 0.0;
@@ -42,12 +51,12 @@ struct ForwardBackwardResult {
 //      (0×0: the caller does not want them, and the backward pass skips them).
 ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatrixRef log_joint,
                                        RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts,
-                                       Workspace& workspace);
+                                       ForwardBackwardScratch& scratch);
 
 // log p(X | λ) alone: the forward pass of forward_backward. log_joint is
 // overwritten with scratch values.
 ForwardBackwardResult forward_log_likelihood(const Chain& chain, int mixtures, RowMatrixRef log_joint,
-                                             Workspace& workspace);
+                                             ForwardBackwardScratch& scratch);
 
 struct ViterbiPath {
   std::vector<std::int32_t> states;      // q_t, T
@@ -57,7 +66,7 @@ struct ViterbiPath {
 
 // Log-domain Viterbi (Rabiner 1989 eqs. 105a–105b) with the vectorized
 // max-plus step; ties go to the lowest state index.
-ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint, Workspace& workspace);
+ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint);
 
 // The best mixture of `state` among one frame's component log-joints
 // (states × mixtures values; ties go to the lowest), as viterbi() reports it.

@@ -41,7 +41,7 @@ class CholeskyGaussians {
   // lower[k] is the lower Cholesky factor L_k of U_k (d×d, positive diagonal).
   CholeskyGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower);
 
-  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const;
 
   int dim() const noexcept { return dim_; }
   int count() const noexcept { return count_; }
@@ -74,7 +74,7 @@ class NaturalGaussians {
   NaturalGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower,
                    Precision precision = Precision::double_precision);
 
-  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const;
 
   int dim() const noexcept { return dim_; }
   int count() const noexcept { return count_; }
@@ -106,7 +106,7 @@ class NaturalGaussians {
   Precision precision_ = Precision::double_precision;
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> weights_single_;  // weights_ in float (single precision only)
   template <class Scalar>
-  void evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+  void evaluate(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const;
   double max_precision_trace_ = 0.0;
   std::vector<double> precision_traces_;
 };
@@ -118,7 +118,7 @@ class DiagonalGaussians {
   // variances: d×K, all > 0.
   DiagonalGaussians(const Eigen::MatrixXd& means, const Eigen::MatrixXd& variances);
 
-  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, Workspace& workspace) const;
+  void log_densities(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const;
 
   int dim() const noexcept { return dim_; }
   int count() const noexcept { return count_; }

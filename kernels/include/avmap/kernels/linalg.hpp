@@ -55,36 +55,33 @@ inline RowMatrix multiply_rows(const Eigen::Ref<const RowMatrix>& a, const Eigen
   return out;
 }
 
-// Caller-owned scratch memory (one per thread): a fixed set of slots, each
-// growing only, so that a kernel called in a loop allocates on its first call
-// at most. Slots 0–1 belong to the Gaussian kernels, 2–7 to forward-backward,
-// 8–10 to their callers, 11 to hmm::Emissions (mixed density forms); the two
-// single-precision slots to the natural form in single precision.
-class Workspace {
+// A scratch buffer owned by its caller (an algorithm's named scratch struct,
+// one per thread): it only grows, so that a kernel called in a loop
+// allocates on its first call at most. Aligned for SIMD loads.
+template <class T>
+class ScratchBuffer {
  public:
-  static constexpr std::size_t kSlots = 12;
-  double* reserve(std::size_t count, std::size_t slot = 0) {
-    auto& buffer = slots_.at(slot);
-    if (buffer.size() < count) buffer.resize(count);
-    return buffer.data();
-  }
-  // Single-precision slots (0: features, 1: results).
-  static constexpr std::size_t kSingleSlots = 2;
-  float* reserve_single(std::size_t count, std::size_t slot = 0) {
-    auto& buffer = single_slots_.at(slot);
-    if (buffer.size() < count) buffer.resize(count);
-    return buffer.data();
-  }
-  // One slot of indices, for gathers.
-  Eigen::Index* reserve_indices(std::size_t count) {
-    if (indices_.size() < count) indices_.resize(count);
-    return indices_.data();
+  T* reserve(std::size_t count) {
+    if (values_.size() < count) values_.resize(count);
+    return values_.data();
   }
 
  private:
-  std::array<std::vector<double, Eigen::aligned_allocator<double>>, kSlots> slots_;
-  std::array<std::vector<float, Eigen::aligned_allocator<float>>, kSingleSlots> single_slots_;
-  std::vector<Eigen::Index> indices_;
+  std::vector<T, Eigen::aligned_allocator<T>> values_;
 };
+
+namespace kernels {
+// What the batched Gaussian log-densities (gaussian.hpp) use between frames:
+// each buffer named for its one use, so that no other algorithm's live data
+// can share it.
+struct GaussianScratch {
+  ScratchBuffer<double> centred;          // Cholesky form: a block of frames minus the centre
+  ScratchBuffer<double> products;         // Cholesky form: its product with the stacked inverse factors, and the norms
+  ScratchBuffer<double> scaled;           // natural and diagonal forms: a block of frames, centred and scaled
+  ScratchBuffer<double> features;         // natural (double) and diagonal forms: the block's feature vectors φ(x')
+  ScratchBuffer<float> single_features;   // natural form in single precision: φ(x') in float
+  ScratchBuffer<float> single_results;    // natural form in single precision: the float block of results
+};
+}  // namespace kernels
 
 }  // namespace avmap

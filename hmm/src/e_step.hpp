@@ -1,0 +1,65 @@
+// The E-step's first two phases (SPEC §5), shared by training and inference:
+// the component log-joints of a range of frames, in fixed tasks, and
+// forward-backward per sequence; the sequence ranges they work on and the
+// scratch each thread keeps between tasks.
+#pragma once
+
+#include "avmap/hmm/emissions.hpp"
+#include "avmap/hmm/forward_backward.hpp"
+#include "avmap/hmm/sequences.hpp"
+#include "avmap/hmm/threads.hpp"
+#include "statistics.hpp"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/task_arena.h>
+
+#include <string_view>
+#include <vector>
+
+namespace avmap::hmm::detail {
+
+// What one thread of the E-step keeps between its tasks: each phase's own scratch.
+struct EStepScratch {
+  EmissionScratch emissions;                // phase 1, and a fallback's recomputation of a sequence's log-joints
+  ForwardBackwardScratch forward_backward;  // phase 2
+  ScratchBuffer<double> state_posteriors;   // phase 2: one sequence's γ_t(j)
+  StatisticsScratch statistics;             // phase 3 (statistics.hpp)
+};
+using ThreadScratch = tbb::enumerable_thread_specific<EStepScratch>;
+
+template <class F>
+decltype(auto) in_arena(int threads, F&& body) {
+  tbb::task_arena arena(worker_threads(threads));
+  return arena.execute(std::forward<F>(body));
+}
+
+void check_data(const GmmHmm& model, const SequenceSet& data, std::string_view who);
+
+// Frames per log-density task of phase 1.
+inline constexpr Eigen::Index kFrameTask = 512;
+
+// Phase 1: log_joint(t − frame_begin, k) = log c_k + log N(x_t; k) for the
+// frames of `range`, in tasks of kFrameTask frames counted from each start in
+// `starts` (the statistics blocks' first frames, so that a frame is computed
+// in the same company whichever process does its block: GEMM rounding can
+// depend on a row's place in its panel). With `reuse`, a log_joint with
+// more rows is kept (rows beyond the range's are left as they are): the
+// waves of one iteration share one buffer.
+void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range,
+                       const std::vector<Eigen::Index>& starts, RowMatrix& log_joint, ThreadScratch& scratch, bool reuse = false);
+
+struct SequenceOutcome {
+  double log_likelihood = 0.0;
+  bool fell_back = false;  // the scaled recursion underflowed; the log-domain one was used
+};
+
+// Phase 2: forward-backward per sequence of `range`; log_joint rows become
+// component posteriors. transitions/initial, when given, receive each
+// sequence's expected transition counts and first-frame state posterior
+// (indexed by sequence number in `data`).
+std::vector<SequenceOutcome> run_forward_backward(const Chain& chain, int mixtures, const Emissions& emissions,
+                                                  const SequenceSet& data, const SequenceRange& range, RowMatrix& log_joint,
+                                                  std::vector<Eigen::MatrixXd>* transitions,
+                                                  std::vector<Eigen::VectorXd>* initial, ThreadScratch& scratch);
+
+}  // namespace avmap::hmm::detail

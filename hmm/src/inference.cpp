@@ -1,0 +1,109 @@
+// Inference with a trained model, in parallel over sequences: score, decode, posteriors, and the posterior-weighted
+// component statistics of given posteriors (baum_welch.hpp).
+#include "avmap/hmm/baum_welch.hpp"
+
+#include "avmap/hmm/accumulator.hpp"
+#include "avmap/kernels/error.hpp"
+#include "e_step.hpp"
+#include "reduction.hpp"
+#include "statistics.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace avmap::hmm {
+
+using detail::check_data;
+using detail::in_arena;
+
+std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
+  validate(model, "score");
+  check_data(model, data, "score");
+  const Emissions emissions(model, density, "score");
+  const Chain chain = make_chain(model);
+  std::vector<double> result(std::size_t(data.size()));
+  in_arena(threads, [&] {
+    detail::ThreadScratch scratch;
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+      detail::EStepScratch& w = scratch.local();
+      RowMatrix log_joint;
+      for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
+        log_joint.resize(data.length(s), model.components());
+        emissions.log_joint(data.sequence(s), log_joint, w.emissions);
+        ForwardBackwardResult r = forward_log_likelihood(chain, model.mixtures, log_joint, w.forward_backward);
+        if (r.underflow) {
+          emissions.log_joint(data.sequence(s), log_joint, w.emissions);
+          RowMatrix state_posteriors(log_joint.rows(), model.states);
+          Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(model.states, model.states);
+          r = reference::forward_backward(chain, model.mixtures, log_joint, state_posteriors, counts);
+        }
+        result[std::size_t(s)] = r.log_likelihood;
+      }
+    });
+  });
+  return result;
+}
+
+std::vector<ViterbiPath> decode(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
+  validate(model, "decode");
+  check_data(model, data, "decode");
+  const Emissions emissions(model, density, "decode");
+  const Chain chain = make_chain(model);
+  std::vector<ViterbiPath> result(std::size_t(data.size()));
+  in_arena(threads, [&] {
+    detail::ThreadScratch scratch;
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+      detail::EStepScratch& w = scratch.local();
+      RowMatrix log_joint;
+      for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
+        log_joint.resize(data.length(s), model.components());
+        emissions.log_joint(data.sequence(s), log_joint, w.emissions);
+        result[std::size_t(s)] = viterbi(chain, model.mixtures, log_joint);
+      }
+    });
+  });
+  return result;
+}
+
+ComponentStatistics component_statistics(const SequenceSet& data, const RowMatrix& posteriors, CovarianceType type,
+                                         double posterior_threshold, int threads) {
+  if (posteriors.rows() != data.total_frames())
+    fail("component_statistics: {} posterior rows for {} frames", posteriors.rows(), data.total_frames());
+  ComponentStatistics stats;
+  in_arena(threads, [&] {
+    detail::ThreadScratch scratch;
+    const std::vector<Eigen::Index> bounds = statistics_blocks(data);
+    const Eigen::Index blocks = Eigen::Index(bounds.size()) - 1;
+    // A chain-less accumulator per block (N = 0), merged up the fixed tree.
+    const AccumulatorShape shape{0, posteriors.cols(), data.dim(), type == CovarianceType::full};
+    std::vector<double> all(std::size_t(blocks * shape.size()), 0.0);
+    detail::accumulate_blocks(data, detail::whole(data), posteriors, shape, posterior_threshold, nullptr, bounds, 0, blocks, all.data(),
+                              [&]() -> detail::StatisticsScratch& { return scratch.local().statistics; });
+    const detail::Leaf leaf = [&](Eigen::Index b) {
+      OwnedAccumulator node(shape);
+      std::copy_n(all.data() + b * shape.size(), shape.size(), node.values.data());
+      return node;
+    };
+    OwnedAccumulator root = detail::local_node(0, blocks, leaf, shape, false);
+    stats = root.view().finish();
+  });
+  return stats;
+}
+
+Posteriors posteriors(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
+  validate(model, "posteriors");
+  check_data(model, data, "posteriors");
+  const Emissions emissions(model, density, "posteriors");
+  const Chain chain = make_chain(model);
+  Posteriors result;
+  in_arena(threads, [&] {
+    detail::ThreadScratch scratch;
+    detail::compute_log_joint(emissions, data, detail::whole(data), {0}, result.components, scratch);
+    const auto outcomes = detail::run_forward_backward(chain, model.mixtures, emissions, data, detail::whole(data), result.components,
+                                                       nullptr, nullptr, scratch);
+    for (const auto& o : outcomes) result.log_likelihoods.push_back(o.log_likelihood);
+  });
+  return result;
+}
+
+}  // namespace avmap::hmm
