@@ -34,9 +34,13 @@ struct Moments {
     Scores s;
     s.nmse = (sum_err / count / vt).matrix();
     s.correlation = (cov / (vp * vt).sqrt()).matrix();
+    // A variance within the rounding of its moments (recursive summation of n terms errs by at most about
+    // n ε of their sum, and the difference of the two moments by a few times that) is a constant series:
+    // a prediction that the rounding of a constant spreads by 1e-14 has no correlation to report.
+    const double tolerance = 4.0 * count * std::numeric_limits<double>::epsilon();
     for (Eigen::Index i = 0; i < s.nmse.size(); ++i) {
-      if (!(vt(i) > 0.0)) s.nmse(i) = kNaN, s.correlation(i) = kNaN;
-      if (!(vp(i) > 0.0)) s.correlation(i) = kNaN;
+      if (!(vt(i) > tolerance * sum_tt(i) / count)) s.nmse(i) = kNaN, s.correlation(i) = kNaN;
+      if (!(vp(i) > tolerance * sum_pp(i) / count)) s.correlation(i) = kNaN;
     }
     return s;
   }

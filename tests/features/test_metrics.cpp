@@ -21,6 +21,16 @@ TEST_CASE("NMSE and correlation of known predictions", "[features][metrics]") {
   const Scores flat = score(mean, truth);
   CHECK(flat.nmse(0) == Approx(1.0));
   CHECK(std::isnan(flat.correlation(0)));
+  // A constant that rounding spreads by a few ulps (as a mixture's output for one state does) is constant too.
+  RowMatrix long_truth(300, 1), noisy_constant(300, 1);
+  for (Eigen::Index t = 0; t < 300; ++t) {
+    long_truth(t, 0) = std::sin(0.1 * double(t));
+    noisy_constant(t, 0) = 1.7 + (t % 3 == 0 ? 1.4e-14 : 0.0);
+  }
+  CHECK(std::isnan(score(noisy_constant, long_truth).correlation(0)));
+  // … but a small real spread about a large offset (1e-5 of it, which the moments resolve) is not.
+  const RowMatrix small_spread = (long_truth.array() * 1e-3 + 68.375).matrix();
+  CHECK(score(small_spread, long_truth).correlation(0) == Approx(1.0));
   // An affine image has correlation ±1 whatever its scale.
   const RowMatrix flipped = (-3.0 * truth).array() + 7.0;
   CHECK(score(flipped, truth).correlation(0) == Approx(-1.0));

@@ -3,7 +3,10 @@
 //   correlation     ρ = (1/T) Σ_t (v_t − μ_v)(v̂_t − μ_v̂) / (σ_v σ_v̂),
 // with σ the population standard deviations, per sentence and pooled over
 // all frames of all sentences. A constant truth or prediction makes ρ (and
-// for the truth ε) undefined: NaN.
+// for the truth ε) undefined: NaN. Constant means a variance within the
+// rounding of the moments it is computed from (4 T ε of the mean square
+// about the truth mean): otherwise the rounding of a constant prediction
+// would decide whether its ρ is NaN or noise.
 #pragma once
 
 #include "avmap/kernels/linalg.hpp"
