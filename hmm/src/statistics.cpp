@@ -57,14 +57,12 @@ void sparse_statistics(const BlockTask& task, Eigen::Index k0, Eigen::Index ks, 
     const Eigen::Index n = count[j];
     stats.occupancy(k) = occupancy[j];
     stats.kept(k) = double(n);
-    Eigen::Map<Eigen::VectorXd> sum = stats.sum(k);
-    Eigen::Map<Eigen::VectorXd> second = stats.second(k);
     const Eigen::Map<const Eigen::VectorXd> weights(weight + j * total, n);
     const double mass = weights.sum();
     stats.mass(k) = mass;
     if (!(mass > 0.0)) {
-      sum.setZero();
-      second.setZero();
+      stats.sum(k).setZero();
+      stats.second(k).setZero();
       continue;
     }
     // Gather the kept frames; Σγx in frame order.
@@ -72,7 +70,7 @@ void sparse_statistics(const BlockTask& task, Eigen::Index k0, Eigen::Index ks, 
     const Eigen::Index* rows = index + j * total;
     for (Eigen::Index r = 0; r < n; ++r)
       std::memcpy(x.row(r).data(), frames + rows[r] * d, sizeof(double) * std::size_t(d));
-    sum = x.transpose() * weights;
+    const Eigen::VectorXd sum = x.transpose() * weights;
     const Eigen::RowVectorXd center =
         task.centers ? Eigen::RowVectorXd(task.centers->col(k).transpose()) : Eigen::RowVectorXd(sum.transpose() / mass);
     // Rows √γ_t (x_t − c): the second moment about the centre (two-pass within the block).
@@ -83,10 +81,15 @@ void sparse_statistics(const BlockTask& task, Eigen::Index k0, Eigen::Index ks, 
       Eigen::MatrixXd u = Eigen::MatrixXd::Zero(d, d);
       u.selfadjointView<Eigen::Lower>().rankUpdate(Eigen::Map<const Eigen::MatrixXd>(x.data(), d, n));
       Eigen::Index at = 0;
-      for (Eigen::Index col = 0; col < d; ++col, at += d - col + 1) second.segment(at, d - col) = u.col(col).tail(d - col);
+      for (Eigen::Index col = 0; col < d; ++col, at += d - col + 1) stats.second(k).segment(at, d - col) = u.col(col).tail(d - col);
     } else {
-      second = x.colwise().squaredNorm().transpose();
+      // Into an aligned vector first: Eigen peels a vectorised reduction to the destination's alignment, and
+      // its scalar and packet paths round differently, so writing into the accumulator (whose alignment
+      // follows the layout) would make the last bits depend on where the component sits.
+      const Eigen::VectorXd second = x.colwise().squaredNorm().transpose();
+      stats.second(k) = second;
     }
+    stats.sum(k) = sum;
   }
 }
 
@@ -192,15 +195,15 @@ void feature_statistics(const BlockTask& task, const Eigen::VectorXd& shift, Eig
     stats.occupancy(k) = occupancy(j);
     stats.kept(k) = double(kept[std::size_t(j)]);
     stats.mass(k) = mass;
-    Eigen::Map<Eigen::VectorXd> sum = stats.sum(k);
     Eigen::Map<Eigen::VectorXd> second = stats.second(k);
     if (!(mass > 0.0)) {
-      sum.setZero();
+      stats.sum(k).setZero();
       second.setZero();
       continue;
     }
     const Eigen::VectorXd shifted = moments.row(j).segment(1, d).transpose();  // Σγ(x − s)
-    sum = shifted + mass * shift;
+    const Eigen::VectorXd sum = shifted + mass * shift;  // aligned, as in the exact form
+    stats.sum(k) = sum;
     // The centre relative to the shift, b = c − s: M = Σγx'x'ᵀ − a bᵀ − b aᵀ + m b bᵀ, a = Σγx'.
     const Eigen::VectorXd offset = task.centers ? Eigen::VectorXd(task.centers->col(k) - shift) : Eigen::VectorXd(shifted / mass);
     const double* raw = moments.row(j).data() + 1 + d;

@@ -2,7 +2,8 @@
 # Distributed Baum-Welch (issue 12) on localhost: `mpirun --oversubscribe -np
 # 1|2|3 avmap hmm fit` gives models bit-identical to one process, for the
 # Table II sizes (240 sequences × 180 frames, d = 14 and d = 40; N, M =
-# 5,1 · 12,2 · 24,4 · 48,8; two iterations), whatever the thread count;
+# 5,1 · 12,2 · 24,4 · 48,8; two iterations; diagonal covariances at two of
+# them), whatever the thread count;
 # --json says how many ranks; an error on a non-zero rank ends every rank
 # with its message and leaves no output.
 # Usage: test_mpi.sh AVMAP_BINARY WORK_DIR
@@ -31,20 +32,22 @@ a, b = np.load(sys.argv[1]), np.load(sys.argv[2])
 sys.exit(0 if a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files) else 1)" "$1" "$2"
 }
 
-for d in 14 40; do
-  for nm in 5,1 12,2 24,4 48,8; do
-    n=${nm%,*} m=${nm#*,}
-    fit=(hmm fit --data "d$d.npz" -N "$n" -M "$m" --iterations 2 --tol 0 --seed 1)
-    "$avmap" -q "${fit[@]}" -o alone.npz > /dev/null || { failed "d=$d N=$n M=$m: one process"; continue; }
-    ok=1
-    for p in 1 2 3; do
-      threads=$(( p == 2 ? 2 : 1 ))
-      if ! mpi "$p" "$avmap" -q "${fit[@]}" --threads "$threads" -o "ranks$p.npz" > "ranks$p.log" 2>&1 || ! same_model alone.npz "ranks$p.npz"; then
-        ok=0; failed "d=$d N=$n M=$m: $p rank(s) differ from one process"; cat "ranks$p.log"
-      fi
-    done
-    [ $ok -eq 1 ] && pass "d=$d N=$n M=$m: 1, 2 and 3 ranks give the one-process model bit for bit"
+# Full covariances at the Table II sizes; diagonal ones (whose statistics once depended, in the last bits, on
+# where a component's sums sat in the block's buffer, and so on the rank count) at two of them.
+for cfg in 14,5,1,full 14,12,2,full 14,24,4,full 14,48,8,full 40,5,1,full 40,12,2,full 40,24,4,full 40,48,8,full \
+           14,12,2,diag 40,24,4,diag; do
+  IFS=, read -r d n m cov <<< "$cfg"
+  fit=(hmm fit --data "d$d.npz" -N "$n" -M "$m" --cov "$cov" --iterations 2 --tol 0 --seed 1)
+  what="d=$d N=$n M=$m $cov"
+  "$avmap" -q "${fit[@]}" -o alone.npz > /dev/null || { failed "$what: one process"; continue; }
+  ok=1
+  for p in 1 2 3; do
+    threads=$(( p == 2 ? 2 : 1 ))
+    if ! mpi "$p" "$avmap" -q "${fit[@]}" --threads "$threads" -o "ranks$p.npz" > "ranks$p.log" 2>&1 || ! same_model alone.npz "ranks$p.npz"; then
+      ok=0; failed "$what: $p rank(s) differ from one process"; cat "ranks$p.log"
+    fi
   done
+  [ $ok -eq 1 ] && pass "$what: 1, 2 and 3 ranks give the one-process model bit for bit"
 done
 
 if mpi 3 "$avmap" --json hmm fit --data d14.npz -N 5 --iterations 2 --tol 0 -o json.npz > json.log 2>&1 &&
