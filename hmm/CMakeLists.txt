@@ -12,6 +12,11 @@ add_library(avmap_hmm
   src/inference.cpp
   src/baum_welch.cpp
   src/sample.cpp
+  src/lms_regression.cpp
+  src/delta_trajectory.cpp
+  src/joint_precisions.cpp
+  src/hmmi_em.cpp
+  src/synthesis.cpp
   src/cross_modal.cpp
   src/streaming.cpp
   src/threads.cpp

@@ -4,7 +4,8 @@
 # into AVMAP_PYTHON_INSTALL_DIR (default: Debian's python3 site directory for
 # local packages, /usr/local/lib/python3.X/dist-packages).
 # NO_EXTRAS: no link-time optimisation (the engine is in the static libraries; GCC 12 LTO gives false -Wstringop-overflow here)
-pybind11_add_module(avmap_python MODULE NO_EXTRAS src/module.cpp)
+pybind11_add_module(avmap_python MODULE NO_EXTRAS src/module.cpp src/convert.cpp src/bind_hmm.cpp src/bind_mappers.cpp
+                    src/bind_features.cpp src/bind_pipeline.cpp)
 set_target_properties(avmap_python PROPERTIES OUTPUT_NAME _avmap LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/avmap)
 target_link_libraries(avmap_python PRIVATE avmap::pipeline avmap::hmm avmap::io avmap::features)
 target_compile_definitions(avmap_python PRIVATE AVMAP_VERSION="${PROJECT_VERSION}")

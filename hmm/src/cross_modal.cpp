@@ -1,5 +1,6 @@
 #include "avmap/hmm/cross_modal.hpp"
 
+#include "delta_trajectory.hpp"
 #include "synthesis.hpp"
 
 #include "avmap/hmm/emissions.hpp"
@@ -25,8 +26,10 @@ namespace avmap::hmm {
 using detail::check_audio;
 using detail::Decoded;
 using detail::decode_one;
-using detail::HmmiCache;
+using detail::HmmiEm;
+using detail::JointPrecisions;
 using detail::LmsRegression;
+using detail::MlpgEm;
 namespace {
 
 
@@ -179,36 +182,39 @@ RowMatrix conditional_mean(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef
 }
 
 RowMatrix hmmi_m_step(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, const RowMatrix& posteriors) {
-  const HmmiCache cache(joint, audio_dim);
-  HmmiCache::Scratch w;
-  return cache.m_step(posteriors, cache.cross_only(audio), w);
+  const JointPrecisions precisions(joint, audio_dim);
+  detail::JointScratch w;
+  return HmmiEm(precisions).m_step(posteriors, precisions.cross_only(audio), w);
 }
 
 HmmiResult hmmi_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start,
                        const HmmiOptions& options) {
   if (audio_dim < 1 || audio_dim >= joint.dim) fail("hmmi_refine: audio dimension {} for a joint model of {}", audio_dim, joint.dim);
-  return HmmiCache(joint, audio_dim).refine(audio, std::move(start), options);
+  const JointPrecisions precisions(joint, audio_dim);
+  return HmmiEm(precisions).refine(audio, std::move(start), options);
 }
 
 namespace {
-HmmiCache trajectory_cache(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, std::string_view who) {
+// The precisions of a joint model on [a; v; Δv], after checking its and the audio's dimensions.
+JointPrecisions trajectory_precisions(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, std::string_view who) {
   if (audio_dim < 1 || audio_dim >= joint.dim || (joint.dim - audio_dim) % 2 != 0)
     fail("{}: audio dimension {} for a joint model on [a; v; Δv] of {}", who, audio_dim, joint.dim);
   if (audio.cols() != audio_dim) fail("{}: audio has {} dimensions, expected {}", who, audio.cols(), audio_dim);
-  return HmmiCache(joint, audio_dim, true);
+  return JointPrecisions(joint, audio_dim);
 }
 }  // namespace
 
 RowMatrix mlpg_trajectory(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, const RowMatrix& posteriors) {
-  const HmmiCache cache = trajectory_cache(joint, audio_dim, audio, "mlpg_trajectory");
+  const JointPrecisions precisions = trajectory_precisions(joint, audio_dim, audio, "mlpg_trajectory");
   if (posteriors.rows() != audio.rows() || posteriors.cols() != joint.components())
     fail("mlpg_trajectory: posteriors are {}×{}, expected {}×{}", posteriors.rows(), posteriors.cols(), audio.rows(), joint.components());
-  HmmiCache::Scratch w;
-  return cache.trajectory_step(posteriors, cache.cross_only(audio), w, nullptr);
+  detail::JointScratch w;
+  return MlpgEm(precisions).trajectory_step(posteriors, precisions.cross_only(audio), w, nullptr);
 }
 
 HmmiResult mlpg_refine(const GmmHmm& joint, int audio_dim, ConstRowMatrixRef audio, RowMatrix start, const HmmiOptions& options) {
-  return trajectory_cache(joint, audio_dim, audio, "mlpg_refine").refine(audio, std::move(start), options);
+  const JointPrecisions precisions = trajectory_precisions(joint, audio_dim, audio, "mlpg_refine");
+  return MlpgEm(precisions).refine(audio, std::move(start), options);
 }
 
 void validate(const CrossModalHmm& m, std::string_view who) {
@@ -250,18 +256,18 @@ RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixR
   if (method == MappingMethod::rhmm) return smooth_trajectory(visual, detail::path_components(d.path, cache.audio_mixtures));
   HmmiResult refined;
   if (is_trajectory(method)) {
-    const detail::HmmiCache& h = *cache.hmmi;
+    const MlpgEm mlpg = cache.mlpg();
     const std::vector<int> components = detail::path_components(d.path, cache.audio_mixtures);
-    if (method == MappingMethod::lms_mlpg) return h.component_trajectory(h.cross_only(audio_frames), components);
+    if (method == MappingMethod::lms_mlpg) return mlpg.component_trajectory(cache.joint->cross_only(audio_frames), components);
     // hmmi-mlpg: the sentence's c_tk serve both the start and the EM.
-    const HmmiCache::Sentence s = h.sentence(audio_frames, d.log_joint, cache.scratch.local());
-    refined = h.refine(s, h.component_trajectory(s, components), hmmi);
+    const JointPrecisions::Sentence s = cache.joint->sentence(audio_frames, d.log_joint, cache.scratch.local());
+    refined = mlpg.refine(s, mlpg.component_trajectory(s, components), hmmi);
   } else {
     const std::vector<int> states(d.path.states.begin(), d.path.states.end());
     RowMatrix estimate = cache.lms->conditional_mean(audio_frames, states, d.log_joint);
     if (method == MappingMethod::lms) return estimate;
     // The audio model of LMS-HMM and HMMI is the joint's marginal: its log-joints are HMMI's audio part.
-    refined = cache.hmmi->refine(audio_frames, std::move(estimate), hmmi, d.log_joint);
+    refined = cache.hmmi().refine(audio_frames, std::move(estimate), hmmi, d.log_joint);
   }
   if (report) {
     report->hmmi_iterations = refined.iterations;
@@ -275,7 +281,9 @@ RowMatrix CrossModalHmm::synthesize(const SynthesisCache& cache, ConstRowMatrixR
 HmmiResult CrossModalHmm::fine_tune(ConstRowMatrixRef audio_frames, RowMatrix start) const {
   if (!is_joint(method)) fail("fine_tune: an R-HMM mapper has no joint model");
   check_audio(*this, audio_frames, "fine_tune");
-  return cache_for_synthesis()->hmmi->refine(audio_frames, std::move(start), hmmi);
+  const std::shared_ptr<const SynthesisCache> cache = cache_for_synthesis();
+  if (is_trajectory(method)) return cache->mlpg().refine(audio_frames, std::move(start), hmmi);
+  return cache->hmmi().refine(audio_frames, std::move(start), hmmi);
 }
 
 std::vector<RowMatrix> CrossModalHmm::synthesize(const SequenceSet& audio_set, int threads,

@@ -2,6 +2,7 @@
 
 #include "avmap/kernels/simd.hpp"
 
+#include "delta_trajectory.hpp"
 #include "synthesis.hpp"
 
 #include <algorithm>
@@ -89,9 +90,9 @@ struct StreamingSynthesizer::State {
   }
 
   // lms-mlpg's trajectory over the window [first, frames_in), after the last decided frame; `window`:
-  // the window's sentence (HmmiCache::cross_only suffices).
-  RowMatrix mlpg_start(std::span<const std::int32_t> states, const detail::HmmiCache::Sentence& window) const {
-    return cache->hmmi->component_trajectory(window, components_of(states), previous ? &*previous : nullptr);
+  // the window's sentence (JointPrecisions::cross_only suffices).
+  RowMatrix mlpg_start(std::span<const std::int32_t> states, const detail::JointPrecisions::Sentence& window) const {
+    return cache->mlpg().component_trajectory(window, components_of(states), previous ? &*previous : nullptr);
   }
 
   // Decides frames [first, first + count) of the window [first, frames_in).
@@ -111,14 +112,13 @@ struct StreamingSynthesizer::State {
         break;
       }
       case MappingMethod::lms_mlpg:
-        decided = mlpg_start(states, cache->hmmi->cross_only(audio.view(0, window)));
+        decided = mlpg_start(states, cache->joint->cross_only(audio.view(0, window)));
         previous = decided.row(count - 1);
         break;
       case MappingMethod::hmmi:
       case MappingMethod::hmmi_mlpg: {
         const bool trajectory = mapper.method == MappingMethod::hmmi_mlpg;
-        const detail::HmmiCache& h = *cache->hmmi;
-        const auto sentence = h.sentence(audio.view(0, window), log_joint.copy(0, window), emission_scratch);
+        const auto sentence = cache->joint->sentence(audio.view(0, window), log_joint.copy(0, window), emission_scratch);
         const Eigen::Index carried = std::min<Eigen::Index>(estimates.rows(), window);
         // The start: the last window's estimates, LMS-HMM's (lms-mlpg's) for the frames new to this one.
         RowMatrix start(window, mapper.visual_dim);
@@ -126,13 +126,14 @@ struct StreamingSynthesizer::State {
         if (carried < window && !trajectory)
           start.bottomRows(window - carried) = lms_estimates(carried, std::span(states).subspan(std::size_t(carried)));
         if (carried > 0) start.topRows(carried) = estimates.topRows(carried);
-        const Eigen::RowVectorXd* before = previous ? &*previous : nullptr;  // set for hmmi-mlpg only
-        HmmiResult r = h.refine(sentence, std::move(start), mapper.hmmi, first > 0 ? &window_chain : nullptr, before);
+        const detail::SynthesisWindow in_stream{first > 0 ? &window_chain : nullptr, previous ? &*previous : nullptr};  // previous: hmmi-mlpg only
+        HmmiResult r = trajectory ? cache->mlpg().refine(sentence, std::move(start), mapper.hmmi, in_stream)
+                                  : cache->hmmi().refine(sentence, std::move(start), mapper.hmmi, in_stream);
         hmmi_iterations += r.iterations;
         ++hmmi_windows;
         decided = std::move(r.visual);
         estimates = decided.bottomRows(window - count);
-        advance_prior(h.observed(decided.topRows(count), before), count);
+        advance_prior(trajectory ? detail::delta_frames(decided.topRows(count), in_stream.previous) : RowMatrix(decided.topRows(count)), count);
         if (trajectory) previous = decided.row(count - 1);
         break;
       }
@@ -146,9 +147,9 @@ struct StreamingSynthesizer::State {
   // HMMI: the forward message through the decided frames [first, first + count) at their estimates (for
   // hmmi-mlpg, their [v; Δv]).
   void advance_prior(const RowMatrix& visual, Eigen::Index count) {
-    const detail::HmmiCache& h = *cache->hmmi;
-    const Chain& chain = h.chain;
-    const int n = chain.states, m = h.mixtures;
+    const detail::JointPrecisions& h = *cache->joint;
+    const Chain& chain = h.chain();
+    const int n = chain.states, m = h.mixtures();
     if (log_prior.size() == 0) log_prior = chain.log_initial;
     const auto s = h.sentence(audio.view(0, count), log_joint.copy(0, count), emission_scratch);
     RowMatrix joint;

@@ -429,7 +429,8 @@ class _BaseHMM:
         """(statistics, log-likelihood) of one E-step: the engine's per-component sums, in hmmlearn's names and in the
         centred form the M-step uses ("mean": x̄, "centred": the covariance about it)."""
         if self._engine_emissions():
-            logprobs, start, trans, post, mean, centred = self._trainer.e_step(self._engine_model())
+            e = self._trainer.e_step(self._engine_model())  # _avmap.ExpectedStatistics
+            logprobs, start, trans, post, mean, centred = e.log_likelihood, e.start, e.trans, e.occupancy, e.means, e.covariances
         else:
             logprobs, gamma, start, trans = _avmap.chain_posteriors(self._compute_log_likelihood(X), lengths, self.startprob_,
                                                                     self.transmat_, threads=self.n_threads)
