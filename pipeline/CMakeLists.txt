@@ -5,6 +5,8 @@ add_library(avmap_pipeline
   src/feature_cache.cpp
   src/dataset.cpp
   src/av_model.cpp
+  src/sweep_grid.cpp
+  src/sweep_file.cpp
   src/sweep.cpp
   src/synthetic_experiment.cpp
   src/distributed.cpp

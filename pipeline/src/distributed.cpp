@@ -2,7 +2,11 @@
 
 #include "avmap/kernels/error.hpp"
 
+#include <atomic>
 #include <chrono>
+#include <deque>
+#include <exception>
+#include <mutex>
 #include <cstdlib>
 #include <thread>
 
@@ -258,6 +262,77 @@ std::string Processes::receive_from(int from, int tag) {
   (void)from, (void)tag;
   fail("receive: avmap was built without MPI");
 #endif
+}
+
+void run_work_queue(Processes& processes, std::size_t count, const std::function<std::string(std::size_t)>& compute,
+                    const std::function<void(const std::string&)>& report) {
+  constexpr int kRequest = 101, kAssign = 102, kResult = 103;
+  if (!processes.root()) {
+    for (;;) {
+      processes.send(0, kRequest, "");
+      const long i = std::stol(processes.receive_from(0, kAssign));
+      if (i < 0) return;
+      processes.send(0, kResult, compute(std::size_t(i)));
+    }
+  }
+  std::mutex queue;
+  std::size_t next = 0;
+  auto take = [&]() -> long {
+    std::lock_guard lock(queue);
+    return next < count ? long(next++) : -1;
+  };
+  // Rank 0's own share, computed on a worker thread and reported from this one.
+  std::deque<std::string> local;
+  std::mutex local_lock;
+  std::atomic<bool> local_done{false};
+  std::exception_ptr local_error;
+  std::thread worker([&] {
+    try {
+      for (long i; (i = take()) >= 0;) {
+        std::string out = compute(std::size_t(i));
+        std::lock_guard lock(local_lock);
+        local.push_back(std::move(out));
+      }
+    } catch (...) {
+      local_error = std::current_exception();
+    }
+    local_done = true;
+  });
+  auto drain = [&] {
+    for (;;) {
+      std::unique_lock lock(local_lock);
+      if (local.empty()) return;
+      std::string out = std::move(local.front());
+      local.pop_front();
+      lock.unlock();
+      report(out);
+    }
+  };
+  int active = processes.size() - 1;
+  try {
+    while (active > 0 || !local_done) {
+      drain();
+      if (auto m = processes.receive(kAnyTag, 20)) {
+        if (m->tag == kRequest) {
+          const long i = take();
+          processes.send(m->from, kAssign, std::to_string(i));
+          if (i < 0) --active;
+        } else if (m->tag == kResult) {
+          report(m->bytes);
+        }
+      }
+    }
+  } catch (...) {
+    {
+      std::lock_guard lock(queue);
+      next = count;  // the worker stops after its item
+    }
+    worker.join();
+    throw;
+  }
+  worker.join();
+  if (local_error) std::rethrow_exception(local_error);
+  drain();
 }
 
 }  // namespace avmap::pipeline

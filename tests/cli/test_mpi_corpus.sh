@@ -59,4 +59,22 @@ then
 else
   failed "sweep on 2 ranks"; cat sweep_ranks.log; diff alone.csv ranks.csv | head
 fi
+# Rows with undefined scores: DPM's LMS-HMM at N = 5 (diagonal, seeds 0 and 1) predicts one test sentence as a
+# constant, so its sentence-mean CCs are NaN. Every outcome travels as a message (rank 0's own too), which once
+# carried NaN as JSON null and aborted rank 0 on reading it.
+nan_sweep=(sweep --stem-e2va "$data/stem-e2va" --speaker DPM --method lms --features lda -N 5 --cov diag --seed 0,1)
+if "$avmap" -q "${nan_sweep[@]}" --cache cache -o nan_alone.csv > nan_alone.log 2>&1 &&
+   mpi 2 "$avmap" -q "${nan_sweep[@]}" --cache cache --threads 1 -o nan_ranks.csv > nan_ranks.log 2>&1 && /usr/bin/python3 - <<'PY'
+import csv, sys
+def rows(name):
+    with open(name) as f:
+        return [[v for i, v in enumerate(r) if i not in (11, 12)] for r in csv.reader(f)]
+a, b = rows("nan_alone.csv"), rows("nan_ranks.csv")
+sys.exit(0 if len(a) == 3 and a == b and any(v == "nan" for r in a[1:] for v in r) else 1)
+PY
+then
+  pass "sweep on 2 ranks: rows with NaN scores as one process writes them"
+else
+  failed "sweep on 2 ranks with NaN scores"; cat nan_alone.log nan_ranks.log; diff nan_alone.csv nan_ranks.csv | head
+fi
 finish

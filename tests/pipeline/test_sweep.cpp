@@ -7,7 +7,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <filesystem>
+#include <limits>
 #include <map>
 
 using namespace avmap;
@@ -76,6 +78,49 @@ TEST_CASE("sweep rows read back by configuration — other columns are refused",
                     Catch::Contains("sweep.csv: this sweep file has other columns"));
   io::write_file_atomically(path, header + "\n" + line + "\nCXYF,lms,lda,1,5\n");
   CHECK_THROWS_WITH(read_sweep_file(path, header), Catch::Contains("sweep.csv:3: row has 5 columns"));
+}
+
+TEST_CASE("a row read back from its exact form is the row, NaN and infinity included", "[pipeline][sweep]") {
+  const std::string header = sweep_header({"validation", "test"}, {"MH", "MW"});
+  SweepRow row;
+  row.config = SweepConfig{"CXYF:speaker>DPM@validation", hmm::MappingMethod::hmmi_mlpg, "comb", false, 24, 3,
+                           parse_covariance_spec("full+shrink:0.001:100", "test"), 18446744073709551615ull};
+  row.iterations = 41;
+  row.converged = false;
+  row.log_likelihood = -2.0 / 3.0;
+  row.train_seconds = 1e-9 + 1.0 / 7.0;
+  row.synth_seconds = 12345.678901234567;
+  row.hmmi_iterations = 0.1;
+  row.decreases = 2;
+  row.hmmi_cap_hits = 3;
+  row.hmmi_decreases = 4;
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  row.splits = {{{0.1, nan}, {1.0 / 3.0, inf}, {nan, -0.25}}, {{std::nextafter(0.5, 1.0), 0.3}, {0.9, 1.1}, {0.35, 0.25}}};
+  const std::string exact = format_sweep_row(row, true);
+  const SweepRow back = parse_sweep_row(exact, header, "row");
+  CHECK(back.config.key() == row.config.key());
+  CHECK(back.iterations == 41);
+  CHECK_FALSE(back.converged);
+  CHECK(back.log_likelihood == row.log_likelihood);
+  CHECK(back.train_seconds == row.train_seconds);
+  CHECK(back.synth_seconds == row.synth_seconds);
+  CHECK(back.hmmi_iterations == row.hmmi_iterations);
+  CHECK((back.decreases == 2 && back.hmmi_cap_hits == 3 && back.hmmi_decreases == 4));
+  REQUIRE(back.splits.size() == 2);
+  CHECK(std::isnan(back.splits[0].cc[1]));
+  CHECK(std::isnan(back.splits[0].cc_sentence[0]));
+  CHECK(back.splits[0].nmse[1] == inf);
+  CHECK(back.splits[1].cc[0] == std::nextafter(0.5, 1.0));
+  // The file's line of the row read back is the line of the row itself (what rank 0 writes of a rank's row).
+  CHECK(format_sweep_row(back) == format_sweep_row(row));
+  CHECK(format_sweep_row(back, true) == exact);
+  // Not rows: a failed configuration's, one of another width, an unreadable number.
+  CHECK_THROWS_WITH(parse_sweep_row(format_failed_sweep_row(row.config, "boom", header), header, "row"), Catch::Contains("failed (boom)"));
+  CHECK_THROWS_WITH(parse_sweep_row(exact.substr(0, exact.rfind(',', exact.size() - 2)) + ",", header, "row"),
+                    Catch::Contains("row: row has"));
+  std::string bad = exact;
+  bad.replace(bad.find(",41,"), 4, ",4x,");
+  CHECK_THROWS_WITH(parse_sweep_row(bad, header, "row"), Catch::Contains("iterations '4x' is not a whole number"));
 }
 
 TEST_CASE("a sweep file from before the event columns is read with those fields empty", "[pipeline][sweep]") {

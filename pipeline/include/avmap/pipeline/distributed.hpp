@@ -9,6 +9,7 @@
 #include "avmap/hmm/baum_welch.hpp"
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -69,5 +70,13 @@ class Processes {
   int rank_ = 0, size_ = 1;
   std::unique_ptr<hmm::BlockExchange> exchange_;
 };
+
+// A work queue over the ranks (the sweep's dynamic schedule): items [0, count) handed out in order by
+// rank 0 as ranks ask for them. `compute(i)` runs item i on the rank that took it and returns its outcome
+// as bytes; `report(bytes)` is called on rank 0 alone, serialised, for every item, as they finish. Rank 0
+// works through the queue too, on a thread of its own (only its main thread calls MPI). Every rank calls
+// it, with the same count; it returns on each when the queue is done (on rank 0, after every report).
+void run_work_queue(Processes& processes, std::size_t count, const std::function<std::string(std::size_t)>& compute,
+                    const std::function<void(const std::string&)>& report);
 
 }  // namespace avmap::pipeline
