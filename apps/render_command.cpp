@@ -6,7 +6,7 @@
 #include "avmap/io/files.hpp"
 #include "avmap/io/video.hpp"
 #include "avmap/kernels/error.hpp"
-#include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/av_model_file.hpp"
 #include "avmap/pipeline/render.hpp"
 
 #include <fmt/format.h>

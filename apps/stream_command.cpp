@@ -8,7 +8,7 @@
 #include "avmap/io/audio.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
-#include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/av_model_file.hpp"
 #include "avmap/pipeline/stream.hpp"
 
 #include <fmt/format.h>

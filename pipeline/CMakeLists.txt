@@ -5,6 +5,7 @@ add_library(avmap_pipeline
   src/feature_cache.cpp
   src/dataset.cpp
   src/av_model.cpp
+  src/av_model_file.cpp
   src/sweep_grid.cpp
   src/sweep_file.cpp
   src/sweep.cpp

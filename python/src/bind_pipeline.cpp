@@ -4,7 +4,7 @@
 
 #include "avmap/features/audio_features.hpp"
 #include "avmap/io/audio.hpp"
-#include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/av_model_file.hpp"
 #include "avmap/pipeline/corpus.hpp"
 #include "avmap/pipeline/dataset.hpp"
 #include "avmap/pipeline/front_end.hpp"

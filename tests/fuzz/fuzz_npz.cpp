@@ -4,7 +4,7 @@
 #include "avmap/io/model_file.hpp"
 #include "avmap/io/npy.hpp"
 #include "avmap/io/transform_file.hpp"
-#include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/av_model_file.hpp"
 #include "fuzz_support.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

@@ -1,7 +1,7 @@
 // The audio-visual bundle: save → load gives bit-identical predictions, with
 // default and with non-default front-end settings, and synthesis uses the
 // bundle's front end; the front end's JSON round trip; version 1 bundles.
-#include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/av_model_file.hpp"
 
 #include "avmap/io/npy.hpp"
 #include "avmap/kernels/error.hpp"

@@ -5,7 +5,7 @@
 // not, and says which; the statistics survive the file; pooled training; a
 // stream with a known target is offline prediction bit for bit; the sweep's
 // speaker fields.
-#include "avmap/pipeline/av_model.hpp"
+#include "avmap/pipeline/av_model_file.hpp"
 
 #include "avmap/features/metrics.hpp"
 #include "avmap/io/npy.hpp"

@@ -3,23 +3,7 @@
 // the training split (LDA, audio normalisation, visual PCA), the visual
 // layout, the cross-modal mapper trained on their output, and which
 // utterances it was trained on and which it skipped; saved as one versioned
-// .npz.
-//
-//   meta        |S scalar, JSON: {"format": "avmap-av-model", "version": 3,
-//               "features", "context", "lda_dims", "lda_codewords",
-//               "pca_components", "front_end": {…} (front_end.hpp),
-//               "motion_format", "layout": {"channels", "articulators"},
-//               "corpus", "trained_on": [ids], "skipped": [{"id", "reason"}],
-//               "normalization": "none" | "speaker" | "utterance",
-//               "speakers": [{"speaker", "frames"}]}
-//   mapper/*    the mapper (mapper_file.hpp)
-//   audio/*     normaliser and (LDA) the discriminant (transform_file.hpp)
-//   visual/*    the PCA
-//   speaker/<i>/audio/*, speaker/<i>/visual/*
-//               the i-th training speaker's statistics (normalised models)
-// Version 1 files (sample rate, frame rate and context offset only, every
-// other front-end setting at its default then) and version 2 files (no
-// normalisation) are read too.
+// .npz (av_model_file.hpp).
 #pragma once
 
 #include "avmap/features/metrics.hpp"
@@ -36,8 +20,6 @@
 #include <vector>
 
 namespace avmap::pipeline {
-
-inline constexpr int kAvModelFormatVersion = 3;
 
 struct AvModelOptions {
   std::string features = "lda";  // pp | lpc | lsf | mfcc | pcbf | comb | lda (LDA of COMB)
@@ -119,9 +101,6 @@ struct AvModel {
 // settings the data cannot carry.
 AvModel train_av_model(const Dataset& train, const Corpus& corpus, const DatasetOptions& data, const AvModelOptions& options,
                        const hmm::IterationCallback& on_iteration = {}, hmm::TrainingReport* report = nullptr);
-
-void save_av_model(const std::filesystem::path& path, const AvModel& model);
-AvModel load_av_model(const std::filesystem::path& path);
 
 // Throws naming `who` unless the corpus's visual vector is the model's
 // (same channels in the same order).

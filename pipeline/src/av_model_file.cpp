@@ -1,0 +1,175 @@
+// The bundle's file: writing, and reading every version (av_model_file.hpp).
+#include "avmap/pipeline/av_model_file.hpp"
+
+#include "avmap/io/json_fields.hpp"
+#include "avmap/io/mapper_file.hpp"
+#include "avmap/io/npy.hpp"
+#include "avmap/io/transform_file.hpp"
+#include "avmap/kernels/error.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <map>
+
+namespace avmap::pipeline {
+namespace {
+
+using nlohmann::json;
+
+bool lda_features(const std::string& f) { return f == "lda"; }
+
+}  // namespace
+
+void save_av_model(const std::filesystem::path& path, const AvModel& m) {
+  json articulators = json::array();
+  for (const auto& a : m.layout.articulators) articulators.push_back({{"name", a.name}, {"plus", a.plus}, {"minus", a.minus}});
+  json skipped = json::array();
+  for (const auto& s : m.skipped) skipped.push_back({{"id", s.id}, {"reason", s.reason}});
+  json speakers = json::array();
+  for (const auto& s : m.speakers) speakers.push_back({{"speaker", s.speaker}, {"frames", s.frames}});
+  const json meta = {{"format", "avmap-av-model"},
+                     {"version", kAvModelFormatVersion},
+                     {"features", m.features},
+                     {"context", m.context},
+                     {"lda_dims", m.lda_dims},
+                     {"lda_codewords", m.lda_codewords},
+                     {"pca_components", m.pca_components},
+                     {"front_end", to_json(m.front_end)},
+                     {"motion_format", m.motion_format},
+                     {"layout", {{"channels", m.layout.channels}, {"articulators", articulators}}},
+                     {"corpus", m.corpus},
+                     {"trained_on", m.trained_on},
+                     {"skipped", skipped},
+                     {"normalization", to_string(m.normalization)},
+                     {"speakers", speakers}};
+  io::NpzMembers members;
+  members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
+  io::NpzMembers mapper;
+  io::add_mapper_members(mapper, m.mapper);
+  for (auto& [name, image] : mapper) members.emplace_back("mapper/" + name, std::move(image));
+  io::add_members(members, m.audio_normalizer, "audio/");
+  if (m.lda) io::add_members(members, *m.lda, "audio/");
+  io::add_members(members, m.pca, "visual/");
+  for (std::size_t i = 0; i < m.speakers.size(); ++i) {
+    io::add_members(members, m.speakers[i].audio, fmt::format("speaker/{}/audio/", i));
+    io::add_members(members, m.speakers[i].visual, fmt::format("speaker/{}/visual/", i));
+  }
+  io::write_npz(path, members);
+}
+
+namespace {
+
+// Version 1's header: the sample rate, frame rate and context offset of the front end (every other setting
+// had its default then) and the layout as channel names and articulator column pairs.
+void read_version1(const json& meta, AvModel& m, const std::string& where) {
+  m.front_end.sample_rate = io::number_field(meta, "sample_rate", where);
+  m.front_end.audio.framing.frame_rate = io::number_field(meta, "frame_rate", where);
+  m.front_end.audio.context = io::int_field(meta, "context_offset", where, 1, 100);
+  validate(m.front_end, where);
+  m.layout.channels = meta.at("visual_channels").get<std::vector<std::string>>();
+  const auto names = meta.at("articulators").get<std::vector<std::string>>();
+  const auto columns = meta.at("articulator_columns").get<std::vector<std::pair<std::size_t, std::size_t>>>();
+  if (names.size() != columns.size()) fail("{}: {} articulator names but {} column pairs", where, names.size(), columns.size());
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (columns[i].first >= m.layout.channels.size() || columns[i].second >= m.layout.channels.size())
+      fail("{}: articulator {} refers to a channel outside the visual vector", where, names[i]);
+    m.layout.articulators.push_back({names[i], m.layout.channels[columns[i].first], m.layout.channels[columns[i].second]});
+  }
+}
+
+// Versions 2 and later: the transforms' sizes, the whole front end, the layout by channel names, and
+// what the model was trained on.
+void read_version2(const json& meta, AvModel& m, const std::string& where) {
+  m.lda_dims = io::int_field(meta, "lda_dims", where, 1, 1 << 20);
+  m.lda_codewords = io::int_field(meta, "lda_codewords", where, 1, 1 << 20);
+  m.pca_components = io::int_field(meta, "pca_components", where, 1, 1 << 20);
+  m.front_end = front_end_from_json(meta.at("front_end"), where);
+  const json& layout = meta.at("layout");
+  m.layout.channels = layout.at("channels").get<std::vector<std::string>>();
+  for (const auto& a : layout.at("articulators"))
+    m.layout.articulators.push_back({a.at("name").get<std::string>(), a.at("plus").get<std::string>(), a.at("minus").get<std::string>()});
+  m.corpus = meta.at("corpus").get<std::string>();
+  m.trained_on = meta.at("trained_on").get<std::vector<std::string>>();
+  for (const auto& s : meta.at("skipped")) m.skipped.push_back({s.at("id").get<std::string>(), s.at("reason").get<std::string>()});
+}
+
+// Version 3: speaker normalisation and the training speakers (their statistics are arrays).
+void read_version3(const json& meta, AvModel& m, const std::string& where) {
+  m.normalization = parse_normalization(meta.at("normalization").get<std::string>(), where);
+  for (const auto& s : meta.at("speakers"))
+    m.speakers.push_back({s.at("speaker").get<std::string>(), {}, {}, long(io::integer_field(s, "frames", where, 0, std::int64_t(1) << 53))});
+}
+
+// The header of any version, into m.
+void read_header(const io::NpyArray& member, AvModel& m, const std::string& where) {
+  try {
+    const json meta = json::parse(member.to_bytes_string(where));
+    if (meta.at("format").get<std::string>() != "avmap-av-model")
+      fail("{}: not an avmap audio-visual model (format '{}')", where, meta.at("format").get<std::string>());
+    const int version = io::int_field(meta, "version", where, 0, 1 << 30);
+    if (version < 1 || version > kAvModelFormatVersion)
+      fail("{}: model file format version {}; this avmap reads versions 1 to {}", where, version, kAvModelFormatVersion);
+    m.features = meta.at("features").get<std::string>();
+    check_feature_set_name(m.features, where);
+    m.context = meta.at("context").get<bool>();
+    m.motion_format = meta.at("motion_format").get<std::string>();
+    if (version == 1) read_version1(meta, m, where);
+    else read_version2(meta, m, where);
+    if (version >= 3) read_version3(meta, m, where);
+  } catch (const json::exception& e) {
+    fail("{}: model header is invalid: {}", where, e.what());
+  }
+}
+
+// That the parts read fit together: the LDA and the feature set, normalisation and speakers, the
+// dimensions of every statistic, transform and the mapper.
+void check_parts(const AvModel& m, const std::string& where) {
+  if (lda_features(m.features) != m.lda.has_value()) fail("{}: features '{}' {} an LDA", where, m.features, m.lda ? "but the file has" : "without");
+  if ((m.normalization == Normalization::none) != m.speakers.empty())
+    fail("{}: normalisation '{}' with statistics of {} speakers", where, to_string(m.normalization), m.speakers.size());
+  for (const auto& s : m.speakers) {
+    const int raw_dims = feature_dims(m.front_end, lda_features(m.features) ? "comb" : m.features, m.context, 0);
+    if (s.audio.mean.size() != raw_dims || s.visual.mean.size() != Eigen::Index(m.layout.channels.size()))
+      fail("{}: speaker {}'s statistics are over {} audio and {} visual dimensions, the model's features have {} and {}", where, s.speaker,
+           s.audio.mean.size(), s.visual.mean.size(), raw_dims, m.layout.channels.size());
+  }
+  if (m.pca.components.cols() != m.mapper.visual_dim)
+    fail("{}: PCA has {} components, the mapper {}", where, m.pca.components.cols(), m.mapper.visual_dim);
+  if (m.pca.components.rows() != Eigen::Index(m.layout.channels.size()))
+    fail("{}: PCA is over {} channels, the visual layout has {}", where, m.pca.components.rows(), m.layout.channels.size());
+  const int audio_dims = m.lda ? int(m.lda->projection.cols()) : feature_dims(m.front_end, m.features, m.context, m.lda_dims);
+  if (m.lda && m.lda->projection.rows() != feature_dims(m.front_end, "comb", m.context, 0))
+    fail("{}: the LDA projects {} dimensions, COMB under this front end has {}", where, m.lda->projection.rows(),
+         feature_dims(m.front_end, "comb", m.context, 0));
+  if (m.audio_normalizer.mean.size() != audio_dims || m.mapper.audio_dim != audio_dims)
+    fail("{}: the audio features are {}-dimensional, but the normaliser has {} and the mapper {}", where, audio_dims,
+         m.audio_normalizer.mean.size(), m.mapper.audio_dim);
+}
+
+}  // namespace
+
+AvModel load_av_model(const std::filesystem::path& path) {
+  const std::string where = path.string();
+  const auto arrays = io::read_npz(path);
+  const auto it = arrays.find("meta");
+  if (it == arrays.end()) fail("{}: not an avmap audio-visual model (no 'meta')", where);
+  AvModel m;
+  read_header(it->second, m, where);
+  validate(m.layout, where);
+  std::map<std::string, io::NpyArray> mapper;
+  for (const auto& [name, array] : arrays)
+    if (name.rfind("mapper/", 0) == 0) mapper.emplace(name.substr(7), array);
+  m.mapper = io::mapper_from_members(mapper, where);
+  m.audio_normalizer = io::normalizer_from(arrays, "audio/", where);
+  if (arrays.count("audio/lda_mean")) m.lda = io::lda_from(arrays, "audio/", where);
+  m.pca = io::pca_from(arrays, "visual/", where);
+  for (std::size_t i = 0; i < m.speakers.size(); ++i) {
+    m.speakers[i].audio = io::normalizer_from(arrays, fmt::format("speaker/{}/audio/", i), where);
+    m.speakers[i].visual = io::normalizer_from(arrays, fmt::format("speaker/{}/visual/", i), where);
+  }
+  check_parts(m, where);
+  return m;
+}
+
+}  // namespace avmap::pipeline
