@@ -122,20 +122,35 @@ std::vector<ScoreGroup> score_groups(const pipeline::AvModel& model, const pipel
           {"components", "PCA components", components, &e.components}};
 }
 
-void run_eval(const EvalOptions& o, const Output& output) {
+// What eval's options allow, before anything is read (and, with the model, what it allows of them).
+void check_eval_options(const EvalOptions& o) {
+  if (!o.target_split.empty() && o.unknown_target) fail("eval: give --target-split or --unknown-target, not both");
+  if (o.stream_lag < 0 && o.pitch_lookahead >= 0) fail("eval: --pitch-lookahead is for --stream-lag");
+}
+void check_eval_options(const EvalOptions& o, const pipeline::AvModel& model) {
+  if (model.normalization == pipeline::Normalization::none && (!o.target_split.empty() || o.unknown_target))
+    fail("eval: --target-split and --unknown-target are for a speaker-normalised model (train --normalize speaker); {} is not", o.model);
+}
+
+// One evaluation: the model, its scores on the selected utterances, and (a normalised model) what was
+// known of each evaluated speaker.
+struct EvalRun {
+  pipeline::AvModel model;
+  pipeline::AvEvaluation scores;
+  std::map<std::string, std::string> target_notes;  // speaker → its statistics, in words
+};
+
+EvalRun compute_eval(const EvalOptions& o, const Output& output) {
   const char* who = "eval";
-  io::refuse_output_over_input(who, o.out, o.model, "model");
-  io::refuse_output_over_input(who, o.out, o.corpus.manifest, "manifest");
-  const pipeline::AvModel model = pipeline::load_av_model(o.model);
+  EvalRun run{pipeline::load_av_model(o.model), {}, {}};
+  const pipeline::AvModel& model = run.model;
+  check_eval_options(o, model);
   const pipeline::Corpus corpus = o.corpus.corpus();
   pipeline::check_compatible(model, corpus, who);
   const auto utterances = o.corpus.select(corpus, who);
   const pipeline::Dataset data = pipeline::load_dataset(corpus, utterances, o.corpus.dataset(model.front_end, output, who), who);
   report_dataset(data, who);
   // A normalised model: what is known of each evaluated speaker.
-  if (model.normalization == pipeline::Normalization::none && (!o.target_split.empty() || o.unknown_target))
-    fail("eval: --target-split and --unknown-target are for a speaker-normalised model (train --normalize speaker); {} is not", o.model);
-  if (!o.target_split.empty() && o.unknown_target) fail("eval: give --target-split or --unknown-target, not both");
   const std::vector<std::string> evaluated = data.speakers();
   std::optional<pipeline::Dataset> recordings;
   if (!o.target_split.empty()) {
@@ -148,22 +163,22 @@ void run_eval(const EvalOptions& o, const Output& output) {
   const pipeline::TargetMap targets =
       o.unknown_target ? pipeline::TargetMap{}
                        : pipeline::evaluation_targets(model, evaluated, recordings ? &*recordings : nullptr, o.target_split + " split");
-  std::map<std::string, std::string> target_notes;
   if (model.normalization != pipeline::Normalization::none)
     for (const auto& speaker : evaluated) {
       const auto t = targets.find(speaker);
-      target_notes[speaker] = model.describe(t == targets.end() ? pipeline::TargetStatistics{} : t->second);
+      run.target_notes[speaker] = model.describe(t == targets.end() ? pipeline::TargetStatistics{} : t->second);
     }
   pipeline::StreamOptions stream;
   stream.lag = o.stream_lag;
   stream.pitch_lookahead = o.pitch_lookahead;
-  if (o.stream_lag < 0 && o.pitch_lookahead >= 0) fail("eval: --pitch-lookahead is for --stream-lag");
-  const pipeline::AvEvaluation e =
-      o.stream_lag >= 0 ? pipeline::evaluate_streamed(model, corpus, data, stream, o.mean_filter, o.corpus.threads, targets)
-                        : pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads, {}, targets);
-  const auto groups = score_groups(model, e);
+  run.scores = o.stream_lag >= 0 ? pipeline::evaluate_streamed(model, corpus, data, stream, o.mean_filter, o.corpus.threads, targets)
+                                 : pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads, {}, targets);
+  return run;
+}
 
-  // CSV: one row per utterance, then pooled and the sentence mean; CC and NMSE of every dimension of every group.
+// The CSV: one row per utterance, then pooled and the sentence mean; CC and NMSE of every dimension of every group.
+std::string eval_csv(const EvalRun& run) {
+  const auto groups = score_groups(run.model, run.scores);
   std::string csv = "utterance";
   for (const auto& g : groups)
     for (const auto& n : g.names) csv += fmt::format(",cc_{0},nmse_{0}", n);
@@ -176,36 +191,44 @@ void run_eval(const EvalOptions& o, const Output& output) {
     }
     return line + "\n";
   };
+  const pipeline::AvEvaluation& e = run.scores;
   for (std::size_t i = 0; i < e.ids.size(); ++i) csv += row(e.ids[i], [&](const features::Evaluation& v) -> const features::Scores& { return v.per_sentence[i]; });
   csv += row("pooled", [](const features::Evaluation& v) -> const features::Scores& { return v.pooled; });
   csv += row("sentence_mean", [](const features::Evaluation& v) -> const features::Scores& { return v.sentence_mean; });
-  if (!o.out.empty()) io::write_file_atomically(o.out, csv);
+  return csv;
+}
 
-  if (output.json) {
-    json j = {{"model", o.model}, {"split", o.corpus.split}, {"utterances", e.ids.size()}, {"mean_filter", o.mean_filter},
-              {"skipped", skipped_json(e.skipped)}};
-    if (o.stream_lag >= 0) j["stream"] = {{"lag_frames", o.stream_lag}, {"pitch_lookahead_frames", o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead}};
-    if (!target_notes.empty()) j["normalization"] = {{"mode", pipeline::to_string(model.normalization)}, {"targets", target_notes}};
-    for (const auto& g : groups)
-      for (std::size_t i = 0; i < g.names.size(); ++i) {
-        const auto k = Eigen::Index(i);
-        j[g.key][g.names[i]] = {{"cc", g.evaluation->pooled.correlation(k)}, {"nmse", g.evaluation->pooled.nmse(k)},
-                                {"cc_sentence_mean", g.evaluation->sentence_mean.correlation(k)},
-                                {"nmse_sentence_mean", g.evaluation->sentence_mean.nmse(k)}};
-        if (g.evaluation == &e.articulators) j[g.key][g.names[i]]["roughness"] = e.roughness(k);
-      }
-    if (!o.out.empty()) j["output"] = o.out;
-    print_json(j);
-    return;
-  }
+// --json: the pooled and sentence-mean scores of every group, and what the run was.
+json eval_json(const EvalOptions& o, const EvalRun& run) {
+  const pipeline::AvEvaluation& e = run.scores;
+  json j = {{"model", o.model}, {"split", o.corpus.split}, {"utterances", e.ids.size()}, {"mean_filter", o.mean_filter},
+            {"skipped", skipped_json(e.skipped)}};
+  if (o.stream_lag >= 0) j["stream"] = {{"lag_frames", o.stream_lag}, {"pitch_lookahead_frames", o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead}};
+  if (!run.target_notes.empty()) j["normalization"] = {{"mode", pipeline::to_string(run.model.normalization)}, {"targets", run.target_notes}};
+  for (const auto& g : score_groups(run.model, e))
+    for (std::size_t i = 0; i < g.names.size(); ++i) {
+      const auto k = Eigen::Index(i);
+      j[g.key][g.names[i]] = {{"cc", g.evaluation->pooled.correlation(k)}, {"nmse", g.evaluation->pooled.nmse(k)},
+                              {"cc_sentence_mean", g.evaluation->sentence_mean.correlation(k)},
+                              {"nmse_sentence_mean", g.evaluation->sentence_mean.nmse(k)}};
+      if (g.evaluation == &e.articulators) j[g.key][g.names[i]]["roughness"] = e.roughness(k);
+    }
+  if (!o.out.empty()) j["output"] = o.out;
+  return j;
+}
+
+// The tables on standard output.
+void print_eval(const EvalOptions& o, const EvalRun& run) {
+  const pipeline::AvEvaluation& e = run.scores;
   print_line(fmt::format("eval: {} (split {}{}){}", count_of(e.ids.size(), "utterance"), o.corpus.split,
                          e.skipped.empty() ? "" : fmt::format(", {} skipped", e.skipped.size()),
                          o.mean_filter ? ", 3-frame mean filter" : "")
                          + (o.stream_lag >= 0 ? fmt::format(", streamed with a lag of {} frames and a pitch look-ahead of {}", o.stream_lag,
                                                             o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead)
                                               : ""));
-  for (const auto& [speaker, note] : target_notes)
-    print_line(fmt::format("eval: {} normalisation, speaker {}: {}", pipeline::to_string(model.normalization), speaker, note));
+  for (const auto& [speaker, note] : run.target_notes)
+    print_line(fmt::format("eval: {} normalisation, speaker {}: {}", pipeline::to_string(run.model.normalization), speaker, note));
+  const auto groups = score_groups(run.model, e);
   for (const auto& g : groups) {
     print_line(fmt::format("\n{}\n{:<16} {:>10} {:>10} {:>12} {:>12}", g.title, "", "CC", "NMSE", "CC sent.", "NMSE sent."));
     for (std::size_t i = 0; i < g.names.size(); ++i) {
@@ -219,6 +242,16 @@ void run_eval(const EvalOptions& o, const Output& output) {
   print_line(fmt::format("\nroughness (predicted over measured mean squared second difference):{}", rough));
   print_line("\n(CC, NMSE: pooled over the split's frames; sent.: mean over its sentences)");
   if (!o.out.empty()) print_line(fmt::format("eval: wrote {}", o.out));
+}
+
+void run_eval(const EvalOptions& o, const Output& output) {
+  io::refuse_output_over_input("eval", o.out, o.model, "model");
+  io::refuse_output_over_input("eval", o.out, o.corpus.manifest, "manifest");
+  check_eval_options(o);
+  const EvalRun run = compute_eval(o, output);
+  if (!o.out.empty()) io::write_file_atomically(o.out, eval_csv(run));
+  if (output.json) print_json(eval_json(o, run));
+  else print_eval(o, run);
 }
 
 // ---- synth ----
