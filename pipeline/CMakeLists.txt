@@ -1,6 +1,8 @@
 add_library(avmap_pipeline
   src/front_end.cpp
+  src/visual_layout.cpp
   src/corpus.cpp
+  src/utterance.cpp
   src/corpus_check.cpp
   src/feature_cache.cpp
   src/dataset.cpp

@@ -17,13 +17,6 @@ namespace {
 
 using nlohmann::json;
 
-std::vector<std::string> sensor_axes(std::initializer_list<const char*> sensors, std::initializer_list<const char*> axes) {
-  std::vector<std::string> names;
-  for (const char* s : sensors)
-    for (const char* a : axes) names.push_back(std::string(s) + "_" + a);
-  return names;
-}
-
 // Refuses keys outside `allowed`, naming the first and listing the valid ones.
 void check_keys(const json& object, const std::set<std::string>& allowed, std::string_view where, std::string_view what) {
   if (!object.is_object()) fail("{}: {} must be a JSON object", where, what);
@@ -64,12 +57,6 @@ json layout_to_json(const VisualLayout& l) {
 }
 
 bool has_builtin_layout(std::string_view format) { return format != "csv"; }
-
-// MVIEW files carry their audio; an utterance without an audio path (or
-// naming the motion file itself) uses it.
-bool uses_embedded_audio(const Corpus& c, const Utterance& u) {
-  return c.motion_format == "mview" && (u.audio.empty() || u.audio == u.motion);
-}
 
 void check_format(const std::string& format, std::string_view where) {
   const auto& formats = motion_formats();
@@ -140,66 +127,6 @@ std::string motion_extension(std::string_view format) {
 }
 
 }  // namespace
-
-// ---- Layouts ----
-
-VisualLayout builtin_layout(std::string_view format) {
-  VisualLayout l;
-  if (format == "stem-e2va") {
-    l.channels = sensor_axes({"UL", "LL", "LC", "RC"}, {"x", "y", "z"});
-    l.articulators = {{"MH", "UL_z", "LL_z"}, {"MW", "LC_y", "RC_y"}};
-  } else if (format == "mocha") {
-    l.channels = sensor_axes({"UL", "LL", "LI", "UI"}, {"x", "y"});
-    l.articulators = {{"MH", "UL_y", "LL_y"}, {"CH", "UI_y", "LI_y"}};
-  } else if (format == "xrmb") {
-    l.channels = sensor_axes({"UL", "LL", "MNI"}, {"x", "y"});
-    l.articulators = {{"MH", "UL_y", "LL_y"}};
-  } else if (format == "mview") {
-    l.channels = sensor_axes({"UL", "LL", "ML", "JAW"}, {"x", "y", "z"});
-    l.articulators = {{"MH", "UL_z", "LL_z"}, {"CH", "UL_z", "JAW_z"}};
-  } else {
-    fail("no built-in visual layout for motion format '{}' (a manifest gives one in \"layout\")", format);
-  }
-  return l;
-}
-
-void validate(const VisualLayout& l, std::string_view where) {
-  if (l.channels.empty()) fail("{}: the visual layout has no channels", where);
-  std::set<std::string> channels, names;
-  for (const auto& c : l.channels) {
-    if (c.empty()) fail("{}: the visual layout has an empty channel name", where);
-    if (!channels.insert(c).second) fail("{}: the visual layout repeats channel '{}'", where, c);
-  }
-  for (const auto& a : l.articulators) {
-    if (a.name.empty()) fail("{}: a layout articulator has no name", where);
-    if (!names.insert(a.name).second) fail("{}: the visual layout repeats articulator '{}'", where, a.name);
-    for (const auto& c : {a.plus, a.minus})
-      if (!channels.count(c))
-        fail("{}: articulator {} uses channel '{}', which is not in the visual vector ({}): truth and prediction could not "
-             "measure it the same way",
-             where, a.name, c, fmt::join(l.channels, ", "));
-  }
-}
-
-std::vector<features::ArticulatorDefinition> articulator_definitions(const VisualLayout& l) {
-  auto column = [&](const std::string& name) {
-    return Eigen::Index(std::find(l.channels.begin(), l.channels.end(), name) - l.channels.begin());
-  };
-  std::vector<features::ArticulatorDefinition> out;
-  for (const auto& a : l.articulators) out.push_back({a.name, column(a.plus), column(a.minus)});
-  return out;
-}
-
-std::vector<std::string> articulator_names(const VisualLayout& l) {
-  std::vector<std::string> out;
-  for (const auto& a : l.articulators) out.push_back(a.name);
-  return out;
-}
-
-const std::vector<std::string>& motion_formats() {
-  static const std::vector<std::string> formats = {"stem-e2va", "mview", "mocha", "xrmb", "csv"};
-  return formats;
-}
 
 // ---- Corpora ----
 
@@ -474,64 +401,6 @@ Corpus folder_corpus(const FolderManifestOptions& o) {
     fail("{}: no {} motion files{} found (searched recursively)", where, motion_ext, needs_audio ? " with audio beside them" : "");
   finish_corpus(c, where);
   return c;
-}
-
-// ---- One utterance ----
-
-io::Motion read_motion(const Corpus& corpus, const Utterance& u, io::Audio* embedded_audio) {
-  const std::string& f = corpus.motion_format;
-  if (f == "stem-e2va") return io::read_stem_e2va(u.motion);
-  if (f == "mview") return io::read_mview(u.motion, embedded_audio);
-  if (f == "mocha") return io::read_mocha_ema(u.motion);
-  if (f == "xrmb") return io::read_xrmb(u.motion);
-  if (f == "csv") return io::read_marker_csv(u.motion, corpus.motion_rate);
-  fail("{}: unknown motion format '{}'", u.id, f);
-}
-
-io::Audio read_utterance_audio(const Corpus& corpus, const Utterance& u) {
-  if (!uses_embedded_audio(corpus, u)) return io::read_audio(u.audio);
-  io::Audio embedded;
-  io::read_mview(u.motion, &embedded);
-  if (embedded.samples.empty()) fail("{}: the MVIEW file holds no AUDIO signal", u.motion.string());
-  return embedded;
-}
-
-std::optional<std::string> duration_mismatch(const Utterance& u, double a, double m, double tolerance) {
-  if (std::abs(a - m) <= tolerance) return std::nullopt;
-  return fmt::format("audio {} lasts {:.3f} s but motion {} lasts {:.3f} s (difference {:.3f} s, tolerance {:.3f} s)",
-                     u.audio.empty() ? u.motion.string() : u.audio.string(), a, u.motion.string(), m, std::abs(a - m), tolerance);
-}
-
-LoadedUtterance load_utterance(const Corpus& corpus, const Utterance& u, double audio_rate, double tolerance) {
-  LoadedUtterance out;
-  io::Audio embedded;
-  out.motion = read_motion(corpus, u, corpus.motion_format == "mview" ? &embedded : nullptr);
-  if (uses_embedded_audio(corpus, u)) {
-    if (embedded.samples.empty()) fail("{}: no audio (the MVIEW file {} holds no AUDIO signal)", u.id, u.motion.string());
-    out.audio = std::move(embedded);
-  } else {
-    out.audio = io::read_audio(u.audio);
-  }
-  out.source_rate = out.audio.sample_rate;
-  if (audio_rate > 0.0 && out.audio.sample_rate != audio_rate) {
-    out.audio.samples = io::resample(out.audio.samples, out.audio.sample_rate, audio_rate);
-    out.audio.sample_rate = audio_rate;
-  }
-  out.audio_seconds = out.audio.seconds();
-  out.motion_seconds = out.motion.seconds();
-  if (auto mismatch = duration_mismatch(u, out.audio_seconds, out.motion_seconds, tolerance)) fail("{}: {}", u.id, *mismatch);
-  // Align deterministically: both start at 0 and are cut to the shorter.
-  const double seconds = std::min(out.audio_seconds, out.motion_seconds);
-  out.audio.samples.resize(std::size_t(std::llround(seconds * out.audio.sample_rate)));
-  const auto motion_frames = std::min<Eigen::Index>(out.motion.samples.rows(), Eigen::Index(std::llround(seconds * out.motion.rate)));
-  out.motion.samples.conservativeResize(std::max<Eigen::Index>(motion_frames, 1), Eigen::NoChange);
-  return out;
-}
-
-RowMatrix select_channels(const io::Motion& motion, const std::vector<std::string>& names, std::string_view where) {
-  RowMatrix out(motion.samples.rows(), Eigen::Index(names.size()));
-  for (std::size_t i = 0; i < names.size(); ++i) out.col(Eigen::Index(i)) = motion.samples.col(motion.channel(names[i], where));
-  return out;
 }
 
 }  // namespace avmap::pipeline
