@@ -11,7 +11,6 @@ visual vectors as classes; ``pca(visual, dims)`` the visual PCA. Both return obj
 """
 import json
 
-import numpy as np
 
 from . import _avmap
 from ._checks import count, real_array, sequences

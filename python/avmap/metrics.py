@@ -5,7 +5,6 @@ Per output dimension: the normalised mean squared error
 statistics), per sentence, pooled over all frames and as the mean over
 sentences. A constant truth or prediction makes ρ NaN.
 """
-import numpy as np
 
 from . import _avmap
 from ._checks import real_array, sequences
