@@ -21,6 +21,7 @@ add_library(avmap_hmm
   src/streaming.cpp
   src/threads.cpp
   src/chain_inference.cpp
+  src/cmllr.cpp
 )
 target_include_directories(avmap_hmm PUBLIC include)
 target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)
