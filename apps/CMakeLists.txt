@@ -1,5 +1,5 @@
 find_package(CLI11 REQUIRED)
-add_executable(avmap avmap.cpp hmm_commands.cpp synthetic_command.cpp features_command.cpp av_commands.cpp sweep_command.cpp corpus_command.cpp render_command.cpp stream_command.cpp)
+add_executable(avmap avmap.cpp hmm_commands.cpp synthetic_command.cpp features_command.cpp av_commands.cpp sweep_command.cpp corpus_command.cpp render_command.cpp stream_command.cpp adapt_command.cpp)
 target_link_libraries(avmap PRIVATE avmap::pipeline avmap::io avmap::features avmap::hmm CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(avmap PRIVATE AVMAP_VERSION="${PROJECT_VERSION}")
 # One translation unit for all the command files: each includes CLI11, nlohmann-json and Eigen, whose parsing

@@ -1,4 +1,5 @@
 // avmap train | synth | eval: the audio-to-visual mappers on real corpora.
+#include "adaptation_options.hpp"
 #include "commands.hpp"
 #include "corpus_options.hpp"
 #include "output.hpp"
@@ -104,6 +105,8 @@ struct EvalOptions {
   int pitch_lookahead = -1;
   std::string target_split;     // a normalised model: each speaker's statistics from its utterances of this split
   bool unknown_target = false;  // a normalised model: use nothing the model knows of the speakers
+  std::string adapt_split;      // adapt to the evaluated speaker on its audio of this split, then score
+  AdaptationFlags adaptation;
 };
 
 // The three groups a model is scored on, with their dimension names.
@@ -126,6 +129,7 @@ std::vector<ScoreGroup> score_groups(const pipeline::AvModel& model, const pipel
 void check_eval_options(const EvalOptions& o) {
   if (!o.target_split.empty() && o.unknown_target) fail("eval: give --target-split or --unknown-target, not both");
   if (o.stream_lag < 0 && o.pitch_lookahead >= 0) fail("eval: --pitch-lookahead is for --stream-lag");
+  if (!o.adapt_split.empty()) o.adaptation.resolve("eval");
 }
 void check_eval_options(const EvalOptions& o, const pipeline::AvModel& model) {
   if (model.normalization == pipeline::Normalization::none && (!o.target_split.empty() || o.unknown_target))
@@ -168,6 +172,34 @@ EvalRun compute_eval(const EvalOptions& o, const Output& output) {
       const auto t = targets.find(speaker);
       run.target_notes[speaker] = model.describe(t == targets.end() ? pipeline::TargetStatistics{} : t->second);
     }
+  if (!o.adapt_split.empty()) {
+    // The evaluated speaker's audio of the adaptation split (its motion is not read), then the transform.
+    if (evaluated.size() != 1)
+      fail("eval: --adapt-split adapts to one speaker; the selection holds {} ({}): evaluate them one at a time", evaluated.size(),
+           fmt::join(evaluated, ", "));
+    CorpusOptions own = o.corpus;
+    own.utterances.clear();
+    own.speakers = evaluated;
+    std::vector<pipeline::Recording> recordings_of_split;
+    for (const auto& u : own.select(corpus, who, o.adapt_split))
+      recordings_of_split.push_back({u.id, u.audio.empty() ? u.motion.string() : u.audio.string(),
+                                     [&corpus, u] { return pipeline::read_utterance_audio(corpus, u); }});
+    pipeline::AdaptationOptions options = o.adaptation.resolve(who);
+    options.threads = o.corpus.threads;
+    std::vector<std::string> warnings;
+    const auto audio = pipeline::adaptation_audio(model, recordings_of_split, options.seconds, &warnings);
+    for (const auto& w : warnings) warn(who, w);
+    std::vector<const features::AudioFeatures*> parts;
+    long frames = 0;
+    for (const auto& a : audio) parts.push_back(&a), frames += long(a.pp.rows());
+    const double seconds_read = double(frames) / model.front_end.audio.framing.frame_rate;
+    const auto t = targets.find(evaluated.front());
+    run.model.adaptation = pipeline::estimate_adaptation(
+        model, parts, options,
+        adaptation_source(fmt::format("{} {} split", evaluated.front(), o.adapt_split), audio.size(),
+                          options.seconds > 0.0 ? std::min(options.seconds, seconds_read) : seconds_read),
+        t == targets.end() ? pipeline::TargetStatistics{} : t->second);
+  }
   pipeline::StreamOptions stream;
   stream.lag = o.stream_lag;
   stream.pitch_lookahead = o.pitch_lookahead;
@@ -205,6 +237,10 @@ json eval_json(const EvalOptions& o, const EvalRun& run) {
             {"skipped", skipped_json(e.skipped)}};
   if (o.stream_lag >= 0) j["stream"] = {{"lag_frames", o.stream_lag}, {"pitch_lookahead_frames", o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead}};
   if (!run.target_notes.empty()) j["normalization"] = {{"mode", pipeline::to_string(run.model.normalization)}, {"targets", run.target_notes}};
+  if (const auto& a = run.model.adaptation)
+    j["adaptation"] = {{"method", "cmllr"}, {"form", hmm::to_string(a->form)}, {"source", a->source}, {"frames", a->frames},
+                       {"iterations", a->iterations}, {"converged", a->converged}, {"decreases", a->decreases},
+                       {"log_likelihood_per_frame", {{"before", a->log_likelihood_before}, {"after", a->log_likelihood_after}}}};
   for (const auto& g : score_groups(run.model, e))
     for (std::size_t i = 0; i < g.names.size(); ++i) {
       const auto k = Eigen::Index(i);
@@ -228,6 +264,9 @@ void print_eval(const EvalOptions& o, const EvalRun& run) {
                                               : ""));
   for (const auto& [speaker, note] : run.target_notes)
     print_line(fmt::format("eval: {} normalisation, speaker {}: {}", pipeline::to_string(run.model.normalization), speaker, note));
+  if (const auto& a = run.model.adaptation)
+    print_line(fmt::format("eval: adapted by CMLLR ({}) on {}: log-likelihood per frame {:.4f} → {:.4f}", hmm::to_string(a->form), a->source,
+                           a->log_likelihood_before, a->log_likelihood_after));
   const auto groups = score_groups(run.model, e);
   for (const auto& g : groups) {
     print_line(fmt::format("\n{}\n{:<16} {:>10} {:>10} {:>12} {:>12}", g.title, "", "CC", "NMSE", "CC sent.", "NMSE sent."));
@@ -414,6 +453,9 @@ void add_av_commands(CLI::App& app, const Output& output) {
                    "recording); default: the model's own of a training speaker");
   eval->add_flag("--unknown-target", e->unknown_target,
                  "A speaker-normalised model: treat every speaker as unknown (audio per utterance, the training speakers' average visual frame)");
+  eval->add_option("--adapt-split", e->adapt_split,
+                   "Adapt the model to the evaluated speaker on its audio of this split (CMLLR; its motion is not read), then score");
+  add_adaptation_options(eval, e->adaptation);
   eval->add_option("-o,--output", e->out, "CSV of per-utterance, pooled and sentence-mean scores");
   eval->callback(on_root([e, &output] { run_eval(*e, output); }));
 

@@ -92,7 +92,7 @@ std::string unexpected_arguments(const std::string& message, const CLI::App* com
 }
 
 // The first word that is not a global flag must be a command; CLI11 alone
-// would print the main help (exit 0) for `avmap adapt --help`.
+// would print the main help (exit 0) for `avmap adjust --help`.
 std::string unknown_command(int argc, char** argv, const CLI::App& app) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -133,6 +133,7 @@ int main(int argc, char** argv) {
   avmap::apps::add_corpus_command(app, output);
   avmap::apps::add_render_command(app, output);
   avmap::apps::add_stream_command(app, output);
+  avmap::apps::add_adapt_command(app, output);
   using avmap::pipeline::Processes;
   // Under mpirun: every rank parses and runs the command; rank 0 alone prints
   // (the others' standard output goes nowhere) and writes; an error on any

@@ -56,5 +56,6 @@ void add_sweep_command(CLI::App& app, const Output& output);
 void add_corpus_command(CLI::App& app, const Output& output);
 void add_render_command(CLI::App& app, const Output& output);
 void add_stream_command(CLI::App& app, const Output& output);
+void add_adapt_command(CLI::App& app, const Output& output);
 
 }  // namespace avmap::apps

@@ -8,6 +8,7 @@ add_library(avmap_pipeline
   src/dataset.cpp
   src/av_model.cpp
   src/av_model_file.cpp
+  src/adaptation.cpp
   src/sweep_grid.cpp
   src/sweep_file.cpp
   src/sweep.cpp

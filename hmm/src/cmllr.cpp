@@ -109,7 +109,7 @@ FeatureTransform FeatureTransform::identity(Eigen::Index dim) {
 
 RowMatrix FeatureTransform::apply(ConstRowMatrixRef frames) const {
   if (frames.cols() != dim()) fail("feature transform: {}-dimensional frames for a {}-dimensional transform", frames.cols(), dim());
-  RowMatrix out = frames * matrix.transpose();
+  RowMatrix out = multiply_rows(frames, matrix.transpose());  // a row's bits do not depend on the others (a stream's frame)
   out.rowwise() += offset.transpose();
   return out;
 }

@@ -35,6 +35,20 @@ void add_members(NpzMembers& members, const features::LinearDiscriminant& lda, s
   add(members, prefix, "lda_eigenvalues", lda.eigenvalues.transpose());
 }
 
+void add_members(NpzMembers& members, const hmm::FeatureTransform& t, std::string_view prefix) {
+  add(members, prefix, "transform_matrix", t.matrix);
+  add(members, prefix, "transform_offset", t.offset.transpose());
+}
+
+hmm::FeatureTransform feature_transform_from(const std::map<std::string, NpyArray>& arrays, std::string_view prefix, Eigen::Index dim,
+                                             std::string_view where) {
+  hmm::FeatureTransform t;
+  t.matrix = get(arrays, prefix, "transform_matrix", where, dim);
+  t.offset = get(arrays, prefix, "transform_offset", where, 1).transpose();
+  hmm::validate(t, dim, where);
+  return t;
+}
+
 void add_members(NpzMembers& members, const features::PrincipalComponents& pca, std::string_view prefix) {
   add(members, prefix, "pca_mean", pca.mean);
   add(members, prefix, "pca_components", pca.components);

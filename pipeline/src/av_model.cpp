@@ -108,7 +108,8 @@ RowMatrix AvModel::raw_audio_vectors(const features::AudioFeatures& audio, int c
 }
 
 RowMatrix AvModel::project_audio(ConstRowMatrixRef raw) const {
-  return audio_normalizer.apply(lda ? lda->apply(raw) : RowMatrix(raw));
+  RowMatrix x = audio_normalizer.apply(lda ? lda->apply(raw) : RowMatrix(raw));
+  return adaptation ? adaptation->transform.apply(x) : x;
 }
 
 RowMatrix AvModel::visual_components(ConstRowMatrixRef visual, const TargetStatistics& target) const {

@@ -28,7 +28,7 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
   for (const auto& s : m.skipped) skipped.push_back({{"id", s.id}, {"reason", s.reason}});
   json speakers = json::array();
   for (const auto& s : m.speakers) speakers.push_back({{"speaker", s.speaker}, {"frames", s.frames}});
-  const json meta = {{"format", "avmap-av-model"},
+  json meta = {{"format", "avmap-av-model"},
                      {"version", kAvModelFormatVersion},
                      {"features", m.features},
                      {"context", m.context},
@@ -43,6 +43,12 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
                      {"skipped", skipped},
                      {"normalization", to_string(m.normalization)},
                      {"speakers", speakers}};
+  if (m.adaptation) {
+    const AudioAdaptation& a = *m.adaptation;
+    meta["adaptation"] = {{"method", "cmllr"}, {"form", hmm::to_string(a.form)}, {"source", a.source}, {"frames", a.frames},
+                          {"iterations", a.iterations}, {"converged", a.converged}, {"decreases", a.decreases},
+                          {"log_likelihood_before", a.log_likelihood_before}, {"log_likelihood_after", a.log_likelihood_after}};
+  }
   io::NpzMembers members;
   members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
   io::NpzMembers mapper;
@@ -55,6 +61,7 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
     io::add_members(members, m.speakers[i].audio, fmt::format("speaker/{}/audio/", i));
     io::add_members(members, m.speakers[i].visual, fmt::format("speaker/{}/visual/", i));
   }
+  if (m.adaptation) io::add_members(members, m.adaptation->transform, "adaptation/");
   io::write_npz(path, members);
 }
 
@@ -101,6 +108,24 @@ void read_version3(const json& meta, AvModel& m, const std::string& where) {
     m.speakers.push_back({s.at("speaker").get<std::string>(), {}, {}, long(io::integer_field(s, "frames", where, 0, std::int64_t(1) << 53))});
 }
 
+// Version 4: the adaptation, when there is one (its transform is arrays).
+void read_version4(const json& meta, AvModel& m, const std::string& where) {
+  const auto it = meta.find("adaptation");
+  if (it == meta.end()) return;
+  const json& a = *it;
+  if (a.at("method").get<std::string>() != "cmllr") fail("{}: unknown adaptation method '{}'", where, a.at("method").get<std::string>());
+  AudioAdaptation r;
+  r.form = hmm::parse_transform_form(a.at("form").get<std::string>(), where);
+  r.source = a.at("source").get<std::string>();
+  r.frames = long(io::integer_field(a, "frames", where, 0, std::int64_t(1) << 53));
+  r.iterations = io::int_field(a, "iterations", where, 0, 1 << 30);
+  r.converged = a.at("converged").get<bool>();
+  r.decreases = io::int_field(a, "decreases", where, 0, 1 << 30);
+  r.log_likelihood_before = io::number_field(a, "log_likelihood_before", where);
+  r.log_likelihood_after = io::number_field(a, "log_likelihood_after", where);
+  m.adaptation = std::move(r);
+}
+
 // The header of any version, into m.
 void read_header(const io::NpyArray& member, AvModel& m, const std::string& where) {
   try {
@@ -117,6 +142,7 @@ void read_header(const io::NpyArray& member, AvModel& m, const std::string& wher
     if (version == 1) read_version1(meta, m, where);
     else read_version2(meta, m, where);
     if (version >= 3) read_version3(meta, m, where);
+    if (version >= 4) read_version4(meta, m, where);
   } catch (const json::exception& e) {
     fail("{}: model header is invalid: {}", where, e.what());
   }
@@ -168,6 +194,8 @@ AvModel load_av_model(const std::filesystem::path& path) {
     m.speakers[i].audio = io::normalizer_from(arrays, fmt::format("speaker/{}/audio/", i), where);
     m.speakers[i].visual = io::normalizer_from(arrays, fmt::format("speaker/{}/visual/", i), where);
   }
+  if (m.adaptation) m.adaptation->transform = io::feature_transform_from(arrays, "adaptation/", m.mapper.audio_dim, where);
+  else if (arrays.count("adaptation/transform_matrix")) fail("{}: an adaptation transform without its description in the header", where);
   check_parts(m, where);
   return m;
 }

@@ -134,6 +134,54 @@ else
   failed "corpus manifest"; cat manifest.log; head -20 news.json
 fi
 
+# adapt: a new voice from its audio alone. The voice: DPM's neutral takes, whose motion files are
+# replaced by garbage (adaptation must never read them).
+mkdir -p voice/wavfiles voice/matfiles
+for take in NE01 NE02 NE03 NE04; do
+  ln -s "$stem/wavfiles/DPM$take.wav" "voice/wavfiles/DPM$take.wav"
+  echo "not a MATLAB file" > "voice/matfiles/DPM$take.mat"
+done
+if "$avmap" adapt --model news.npz --stem-e2va voice --split validation --adapt-seconds 6 -o voice.npz --json > adapt.json 2> adapt.err &&
+   /usr/bin/python3 - adapt.json <<'PY'
+import json, sys
+j = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+ll = j["log_likelihood_per_frame"]
+assert j["frames"] == 360 and j["decreases"] == 0 and ll["after"] > ll["before"], j
+assert j["form"] == "full" and j["source"].startswith("DPM validation split"), j
+PY
+then
+  pass "adapt on a corpus split's audio (its motion files are garbage and never read): 6 s, likelihood up, no decreases"
+else
+  failed "adapt on a corpus split"; cat adapt.json adapt.err
+fi
+# The same adaptation from the audio files, and from eval --adapt-split: the same transform, the same scores.
+wavs=$(ls voice/wavfiles/DPMNE0[1-4].wav | paste -sd, -)
+if "$avmap" -q adapt --model news.npz --audio "$wavs" --adapt-seconds 6 -o voice_files.npz > /dev/null 2>&1 &&
+   "$avmap" -q eval --model voice.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 -o adapted.csv > /dev/null 2>&1 &&
+   "$avmap" -q eval --model voice_files.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 -o adapted_files.csv > /dev/null 2>&1 &&
+   "$avmap" -q eval --model news.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 \
+     --adapt-split validation --adapt-seconds 6 -o adapted_split.csv > /dev/null 2>&1 &&
+   "$avmap" -q eval --model news.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 -o plain.csv > /dev/null 2>&1 &&
+   cmp -s adapted.csv adapted_files.csv && cmp -s adapted.csv adapted_split.csv && ! cmp -s adapted.csv plain.csv; then
+  pass "adapt --audio, adapt on a split and eval --adapt-split give the same adapted scores (and not the unadapted ones)"
+else
+  failed "adapt: files, split and eval --adapt-split disagree"; head -3 adapted.csv adapted_files.csv adapted_split.csv plain.csv
+fi
+if "$avmap" synth --model voice.npz --audio "$stem/wavfiles/DPMIA13.wav" -o voice.csv > /dev/null 2>&1 &&
+   "$avmap" synth --model news.npz --audio "$stem/wavfiles/DPMIA13.wav" -o plain_synth.csv > /dev/null 2>&1 && ! cmp -s voice.csv plain_synth.csv &&
+   "$avmap" stream --model voice.npz --input "$stem/wavfiles/DPMIA13.wav" --lag 100000 -o voice_stream.csv > /dev/null 2>&1 &&
+   cmp -s voice.csv voice_stream.csv; then
+  pass "synth and stream use an adapted bundle's transform (stream = synth at a full lag)"
+else
+  failed "synth/stream with an adapted bundle"
+fi
+expect_error "adapt: an unknown form" "unknown transform form 'affine' (forms: full, block, diagonal, bias)" x.npz \
+  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-form affine -o x.npz
+expect_error "adapt: audio and a corpus" "give --audio FILE… or a corpus" x.npz \
+  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --stem-e2va voice -o x.npz
+expect_error "eval --adapt-split: two speakers" "--adapt-split adapts to one speaker; the selection holds 2 (CXYF, DPM)" x.csv \
+  "$avmap" eval --model news.npz --stem-e2va "$stem" --speaker CXYF,DPM --utterance CXYFIA13,DPMIA13 --adapt-split validation -o x.csv
+
 expect_error "N < 1" "--states must be at least 1" out.npz "$avmap" train --stem-e2va news --states 0 -o out.npz
 expect_error "unknown feature" "unknown feature set 'plp' (expected one of pp, lpc, lsf, mfcc, pcbf, comb, lda)" out.npz \
   "$avmap" train --stem-e2va news --features plp -o out.npz

@@ -4,6 +4,7 @@
 #include "avmap/pipeline/av_model_file.hpp"
 
 #include "avmap/io/npy.hpp"
+#include "avmap/pipeline/adaptation.hpp"
 #include "avmap/kernels/error.hpp"
 #include "test_support.hpp"
 #include "tiny_corpus.hpp"
@@ -116,6 +117,42 @@ TEST_CASE("a bundle predicts bit-identically after save and load, for every meth
     CHECK(t.model.trained_on.size() == 4);
     check_round_trip(t, name);
   }
+}
+
+TEST_CASE("an adapted bundle applies its transform and round-trips bit for bit", "[pipeline][av_model][adaptation]") {
+  Trained t = train(FrontEnd{}, "lpc", hmm::MappingMethod::lms, "bundle_adapted");
+  std::vector<const features::AudioFeatures*> audio;
+  for (const auto& u : t.test.utterances) audio.push_back(&u.audio);
+  AdaptationOptions o;
+  o.max_iterations = 5;
+  const AudioAdaptation a = estimate_adaptation(t.model, audio, o, "the test split");
+  CHECK(a.iterations >= 1);
+  CHECK(a.decreases == 0);
+  CHECK(a.log_likelihood_after >= a.log_likelihood_before);
+  CHECK(a.frames == t.test.frames());
+  // At most `seconds` of audio: the recordings in order, the last one cut.
+  o.seconds = 0.5;
+  CHECK(estimate_adaptation(t.model, audio, o, "half a second").frames == long(std::ceil(0.5 * t.model.front_end.audio.framing.frame_rate)));
+  const AvModel plain = t.model;
+  t.model.adaptation = a;
+  const auto& u = t.test.utterances.front();
+  // The mapper synthesises from the transformed input vectors.
+  const RowMatrix x = plain.audio_vectors(u.audio);
+  CHECK(t.model.predict(u.audio).components == t.model.mapper.synthesize(a.transform.apply(x)));
+  CHECK_FALSE(t.model.predict(u.audio).components == plain.predict(u.audio).components);
+  check_round_trip(t, "bundle_adapted");
+  const auto path = test::temp_dir("bundle_adapted") / "model.npz";
+  const AvModel back = load_av_model(path);
+  REQUIRE(back.adaptation.has_value());
+  CHECK(back.adaptation->transform.matrix == a.transform.matrix);
+  CHECK(back.adaptation->transform.offset == a.transform.offset);
+  CHECK(back.adaptation->source == "the test split");
+  CHECK(back.adaptation->log_likelihood_after == a.log_likelihood_after);
+  CHECK(back.adaptation->iterations == a.iterations);
+  // Adapting an adapted bundle starts from its unadapted input.
+  CHECK(estimate_adaptation(t.model, audio, {}, "again").transform.matrix == estimate_adaptation(plain, audio, {}, "again").transform.matrix);
+  o.seconds = -1.0;
+  CHECK_THROWS_WITH(estimate_adaptation(plain, audio, o, "x"), Catch::Contains("seconds must be ≥ 0"));
 }
 
 TEST_CASE("a bundle with non-default front-end settings predicts the same after a round trip", "[pipeline][av_model]") {

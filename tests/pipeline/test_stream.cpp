@@ -4,6 +4,8 @@
 // any size give the same output; latency is reported; bad input is refused.
 #include "avmap/pipeline/stream.hpp"
 
+#include "avmap/pipeline/adaptation.hpp"
+
 #include "avmap/kernels/error.hpp"
 #include "test_support.hpp"
 #include "tiny_corpus.hpp"
@@ -96,4 +98,17 @@ TEST_CASE("a stream reports its latency and refuses bad input", "[pipeline][stre
   o.lag = -1;
   CHECK_THROWS_WITH(AudioStream(model, 16000.0, o), Catch::Contains("at least 0"));
   CHECK_THROWS_WITH(AudioStream(model, 10.0, StreamOptions{}), Catch::Contains("outside"));
+}
+
+TEST_CASE("a stream with an adapted bundle is offline synthesis with its transform", "[pipeline][stream][adaptation]") {
+  const io::Audio audio = test_audio("stream_adapted_audio");
+  AvModel model = train("lpc", hmm::MappingMethod::lms, "stream_adapted");
+  const AvModel::Prediction plain = model.predict(audio, "test");
+  const features::AudioFeatures f = extract_audio_features(model.front_end, audio, "test");
+  model.adaptation = estimate_adaptation(model, {&f}, {}, "the test recording");
+  const AvModel::Prediction offline = model.predict(audio, "test");
+  CHECK_FALSE(offline.components == plain.components);  // the transform is applied
+  StreamOptions o;
+  o.lag = int(offline.components.rows());
+  check_same(stream_recording(model, audio, o, 1000), offline);
 }

@@ -52,7 +52,7 @@ struct FeatureTransform {
 
   static FeatureTransform identity(Eigen::Index dim);
   Eigen::Index dim() const noexcept { return offset.size(); }
-  RowMatrix apply(ConstRowMatrixRef frames) const;  // row t: (A x_t + b)ᵀ
+  RowMatrix apply(ConstRowMatrixRef frames) const;  // row t: (A x_t + b)ᵀ, the same bits whatever the other rows
   SequenceSet apply(const SequenceSet& data) const;
   double log_abs_determinant() const;  // log|det A|
 };

@@ -8,6 +8,7 @@
 
 #include "avmap/features/metrics.hpp"
 #include "avmap/features/transforms.hpp"
+#include "avmap/hmm/cmllr.hpp"
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/pipeline/dataset.hpp"
 #include "avmap/pipeline/speaker_normalization.hpp"
@@ -37,6 +38,22 @@ struct AvModelOptions {
       visual_model;
 };
 
+// A bundle adapted to a new voice (adaptation.hpp): a constrained-MLLR transform x ↦ A x + b of the
+// mapper's audio input, estimated on the target speaker's audio alone (never its motion) by
+// maximising that audio's likelihood under the mapper's audio HMM. The HMMs are not changed: every
+// method synthesises from the transformed vectors, so R-HMM's audio Viterbi, LMS-HMM's regression
+// E[v | a] and HMMI's and MLPG's EM all see audio that looks like the training speaker's.
+struct AudioAdaptation {
+  hmm::TransformForm form = hmm::TransformForm::full;
+  hmm::FeatureTransform transform;
+  std::string source;      // what it was estimated on, in words
+  long frames = 0;         // of audio it was estimated on
+  int iterations = 0;      // EM iterations
+  bool converged = false;
+  int decreases = 0;
+  double log_likelihood_before = 0.0, log_likelihood_after = 0.0;  // per frame: identity, result
+};
+
 struct AvModel {
   std::string features = "lda";
   bool context = true;
@@ -54,6 +71,8 @@ struct AvModel {
   // Speaker normalisation: how, and each training speaker's statistics (empty when none).
   Normalization normalization = Normalization::none;
   std::vector<SpeakerStatistics> speakers;
+  // Adaptation to a new voice, applied to the mapper's audio input by project_audio (empty: none).
+  std::optional<AudioAdaptation> adaptation;
 
   // A training speaker's statistics, or null.
   const SpeakerStatistics* statistics_of(std::string_view speaker) const;
@@ -76,7 +95,8 @@ struct AvModel {
   // audio statistics or the utterance's own).
   RowMatrix audio_vectors(const features::AudioFeatures& audio, const TargetStatistics& target = {}) const;
   // Its two steps: the feature set's vectors, with the context at `context_offset` frames (a stream's
-  // three-row window uses 1), and the fitted LDA and normalisation of such vectors, row by row.
+  // three-row window uses 1), and the fitted LDA and normalisation of such vectors, row by row (and
+  // the adaptation's transform, when the bundle has one).
   RowMatrix raw_audio_vectors(const features::AudioFeatures& audio, int context_offset) const;
   RowMatrix project_audio(ConstRowMatrixRef raw) const;
 

@@ -6,15 +6,20 @@
 //               "motion_format", "layout": {"channels", "articulators"},
 //               "corpus", "trained_on": [ids], "skipped": [{"id", "reason"}],
 //               "normalization": "none" | "speaker" | "utterance",
-//               "speakers": [{"speaker", "frames"}]}
+//               "speakers": [{"speaker", "frames"}],
+//               "adaptation" (when adapted): {"method": "cmllr", "form", "source",
+//               "frames", "iterations", "converged", "decreases",
+//               "log_likelihood_before", "log_likelihood_after"}}
 //   mapper/*    the mapper (mapper_file.hpp)
 //   audio/*     normaliser and (LDA) the discriminant (transform_file.hpp)
 //   visual/*    the PCA
 //   speaker/<i>/audio/*, speaker/<i>/visual/*
 //               the i-th training speaker's statistics (normalised models)
+//   adaptation/transform_matrix, adaptation/transform_offset
+//               the adaptation's transform (adapted bundles)
 // Version 1 files (sample rate, frame rate and context offset only, every
-// other front-end setting at its default then) and version 2 files (no
-// normalisation) are read too.
+// other front-end setting at its default then), version 2 files (no
+// normalisation) and version 3 files (no adaptation) are read too.
 #pragma once
 
 #include "avmap/pipeline/av_model.hpp"
@@ -23,7 +28,7 @@
 
 namespace avmap::pipeline {
 
-inline constexpr int kAvModelFormatVersion = 3;
+inline constexpr int kAvModelFormatVersion = 4;
 
 void save_av_model(const std::filesystem::path& path, const AvModel& model);
 // Throws avmap::Error naming the file on anything it cannot read or whose parts do not fit together

@@ -1,0 +1,93 @@
+// avmap adapt: a bundle adapted to a new voice from that voice's audio alone
+// (pipeline/adaptation.hpp): audio files or a corpus selection in, the bundle
+// with its constrained-MLLR transform out.
+#include "adaptation_options.hpp"
+#include "commands.hpp"
+#include "corpus_options.hpp"
+#include "output.hpp"
+#include "target_options.hpp"
+
+#include "avmap/io/audio.hpp"
+#include "avmap/io/files.hpp"
+#include "avmap/kernels/error.hpp"
+#include "avmap/pipeline/adaptation.hpp"
+#include "avmap/pipeline/av_model_file.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+namespace avmap::apps {
+namespace {
+
+struct AdaptCommandOptions {
+  CorpusOptions corpus;
+  std::string model, out;
+  std::vector<std::string> audio;
+  std::string target_speaker;
+  AdaptationFlags adaptation;
+};
+
+void run_adapt(const AdaptCommandOptions& o, const Output& output) {
+  const char* who = "adapt";
+  if (o.audio.empty() == !o.corpus.given())
+    fail("adapt: give --audio FILE… or a corpus (--stem-e2va DIR or --manifest FILE, with --speaker/--split/--utterance), not both");
+  const pipeline::AdaptationOptions options = o.adaptation.resolve(who);
+  io::refuse_output_over_input(who, o.out, o.model, "model");
+  for (const auto& a : o.audio) io::refuse_output_over_input(who, o.out, a, "audio");
+  pipeline::AvModel model = pipeline::load_av_model(o.model);
+  const pipeline::TargetStatistics target = resolve_target(model, o.target_speaker, who);
+  std::vector<pipeline::Recording> recordings;
+  std::string what;
+  std::optional<pipeline::Corpus> corpus;
+  if (o.corpus.given()) {
+    corpus = o.corpus.corpus();
+    const auto utterances = o.corpus.select(*corpus, who);
+    for (const auto& u : utterances)
+      recordings.push_back({u.id, u.audio.empty() ? u.motion.string() : u.audio.string(),
+                            [&corpus, u] { return pipeline::read_utterance_audio(*corpus, u); }});
+    const auto speakers = speakers_in(utterances);
+    what = fmt::format("{} {} split", fmt::join(speakers, "+"), o.corpus.split);
+  } else {
+    for (const auto& a : o.audio) recordings.push_back({a, a, [a] { return io::read_audio(a); }});
+    what = o.audio.size() == 1 ? o.audio.front() : fmt::format("{} … ({} audio files)", o.audio.front(), o.audio.size());
+  }
+  std::vector<std::string> warnings;
+  const auto audio = pipeline::adaptation_audio(model, recordings, options.seconds, &warnings);
+  for (const auto& w : warnings) warn(who, w);
+  std::vector<const features::AudioFeatures*> parts;
+  long frames = 0;
+  for (const auto& a : audio) parts.push_back(&a), frames += long(a.pp.rows());
+  const double rate = model.front_end.audio.framing.frame_rate;
+  const double seconds = options.seconds > 0.0 ? std::min(options.seconds, double(frames) / rate) : double(frames) / rate;
+  pipeline::AdaptationOptions run = options;
+  run.threads = o.corpus.threads;
+  model.adaptation = pipeline::estimate_adaptation(model, parts, run, adaptation_source(what, audio.size(), seconds), target);
+  pipeline::save_av_model(o.out, model);
+  const pipeline::AudioAdaptation& a = *model.adaptation;
+  if (output.json) {
+    print_json({{"model", o.model}, {"output", o.out}, {"method", "cmllr"}, {"form", hmm::to_string(a.form)}, {"source", a.source},
+                {"frames", a.frames}, {"seconds", double(a.frames) / rate}, {"iterations", a.iterations}, {"converged", a.converged},
+                {"decreases", a.decreases}, {"log_likelihood_per_frame", {{"before", a.log_likelihood_before}, {"after", a.log_likelihood_after}}}});
+  } else if (!output.quiet) {
+    print_line(fmt::format("adapt: CMLLR ({}) on {}: log-likelihood per frame {:.4f} → {:.4f} in {} {}{}{}", hmm::to_string(a.form),
+                           a.source, a.log_likelihood_before, a.log_likelihood_after, a.iterations, a.iterations == 1 ? "iteration" : "iterations",
+                           a.converged ? "" : " (iteration cap)", a.decreases ? fmt::format(", {} decreases", a.decreases) : ""));
+    print_line(fmt::format("adapt: wrote {}", o.out));
+  }
+}
+
+}  // namespace
+
+void add_adapt_command(CLI::App& app, const Output& output) {
+  auto o = std::make_shared<AdaptCommandOptions>();
+  CLI::App* adapt = app.add_subcommand("adapt", "Adapt a model to a new voice from its audio alone (CMLLR of the mapper's audio input)");
+  adapt->add_option("--model", o->model, "Model file")->required();
+  adapt->add_option("--audio", o->audio, "The new voice's audio files (comma-separated, or the option repeated)")->delimiter(',');
+  add_corpus_options(adapt, o->corpus, {"validation", true, true, false, false});
+  add_target_option(adapt, o->target_speaker);
+  add_adaptation_options(adapt, o->adaptation);
+  adapt->add_option("-o,--output", o->out, "The adapted model (.npz)")->required();
+  adapt->callback(on_root([o, &output] { run_adapt(*o, output); }));
+}
+
+}  // namespace avmap::apps

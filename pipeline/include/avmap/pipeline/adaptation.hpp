@@ -1,0 +1,41 @@
+// Adapting a bundle to a voice it has never heard, from that voice's audio
+// alone (av_model.hpp's AudioAdaptation): the mapper's audio input vectors of
+// the target's recordings (the first `seconds` of them), and the
+// constrained-MLLR transform that maximises their likelihood under the
+// mapper's audio HMM (hmm/cmllr.hpp). Nothing of the target's motion is read.
+#pragma once
+
+#include "avmap/pipeline/av_model.hpp"
+
+#include <string>
+#include <vector>
+
+namespace avmap::pipeline {
+
+struct AdaptationOptions {
+  hmm::TransformForm form = hmm::TransformForm::full;
+  double seconds = 0.0;  // use at most this much audio (the recordings in order, the last one cut); 0: all of it
+  int max_iterations = 20;
+  double tolerance = 1e-6;
+  int threads = 0;
+};
+// Throws naming `who` on a negative or non-finite `seconds` or bad EM settings.
+void validate(const AdaptationOptions& options, std::string_view who);
+
+// The block form's blocks: the mapper's audio input by feature stream (COMB: PP, LPC, LSF, MFCC and
+// PCBF, each with its context; any other feature set, LDA included, is one stream).
+std::vector<int> audio_streams(const AvModel& model);
+
+// The adaptation of `model` (its own adaptation, if any, is ignored: estimated from the unadapted
+// input) to the speaker of these recordings' audio features; `source` says what they are.
+// `target`: a speaker-normalised model's audio statistics of the speaker, as predict uses them.
+AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<const features::AudioFeatures*>& audio,
+                                    const AdaptationOptions& options, std::string source, const TargetStatistics& target = {});
+
+// The audio features of recordings, read in order until `seconds` of audio are there (0: all), each
+// resampled to the model's rate; a recording that cannot be read or is too short for the context
+// fails naming it. `warnings` receives the low-rate warnings.
+std::vector<features::AudioFeatures> adaptation_audio(const AvModel& model, const std::vector<Recording>& recordings, double seconds,
+                                                      std::vector<std::string>* warnings = nullptr);
+
+}  // namespace avmap::pipeline

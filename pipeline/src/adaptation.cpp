@@ -1,0 +1,83 @@
+// Adaptation of a bundle to a new voice (adaptation.hpp).
+#include "avmap/pipeline/adaptation.hpp"
+
+#include "avmap/kernels/error.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+namespace avmap::pipeline {
+
+void validate(const AdaptationOptions& o, std::string_view who) {
+  if (!std::isfinite(o.seconds) || o.seconds < 0.0) fail("{}: the adaptation's seconds must be ≥ 0 (0: all), got {}", who, o.seconds);
+  hmm::CmllrOptions c;
+  c.max_iterations = o.max_iterations;
+  c.tolerance = o.tolerance;
+  hmm::validate(c, 1, who);
+}
+
+std::vector<int> audio_streams(const AvModel& m) {
+  if (m.features != "comb") return {m.mapper.audio_dim};
+  std::vector<int> streams;
+  for (const char* set : {"pp", "lpc", "lsf", "mfcc", "pcbf"}) streams.push_back(feature_dims(m.front_end, set, m.context, m.lda_dims));
+  return streams;
+}
+
+AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<const features::AudioFeatures*>& audio,
+                                    const AdaptationOptions& options, std::string source, const TargetStatistics& target) {
+  validate(options, "adapt");
+  if (audio.empty()) fail("adapt: no audio to adapt on");
+  AvModel plain = model;
+  plain.adaptation.reset();
+  const long wanted = options.seconds > 0.0 ? long(std::ceil(options.seconds * model.front_end.audio.framing.frame_rate)) : 0;
+  std::vector<RowMatrix> vectors;
+  long frames = 0;
+  for (const auto* a : audio) {
+    RowMatrix x = plain.audio_vectors(*a, target);
+    if (wanted > 0 && frames + x.rows() > wanted) x = RowMatrix(x.topRows(wanted - frames));
+    frames += x.rows();
+    if (x.rows() > 0) vectors.push_back(std::move(x));
+    if (wanted > 0 && frames >= wanted) break;
+  }
+  hmm::CmllrOptions c;
+  c.form = options.form;
+  if (options.form == hmm::TransformForm::block) c.blocks = audio_streams(model);
+  c.max_iterations = options.max_iterations;
+  c.tolerance = options.tolerance;
+  c.threads = options.threads;
+  const hmm::CmllrResult r = hmm::estimate_cmllr(model.mapper.audio, hmm::SequenceSet::concatenate(vectors, "adapt"), c);
+  AudioAdaptation a;
+  a.form = options.form;
+  a.transform = r.transform;
+  a.source = std::move(source);
+  a.frames = frames;
+  a.iterations = r.iterations;
+  a.converged = r.converged;
+  a.decreases = r.decreases;
+  a.log_likelihood_before = r.log_likelihoods.front() / double(frames);
+  a.log_likelihood_after = r.log_likelihoods.back() / double(frames);
+  return a;
+}
+
+std::vector<features::AudioFeatures> adaptation_audio(const AvModel& model, const std::vector<Recording>& recordings, double seconds,
+                                                      std::vector<std::string>* warnings) {
+  std::vector<features::AudioFeatures> out;
+  const double rate = model.front_end.audio.framing.frame_rate;
+  double have = 0.0;
+  for (const Recording& r : recordings) {
+    const io::Audio audio = r.read();
+    if (warnings) {
+      std::string w = low_rate_warning(model.front_end, audio.sample_rate, r.source);
+      if (!w.empty()) warnings->push_back(std::move(w));
+    }
+    features::AudioFeatures f = extract_audio_features(model.front_end, audio, r.source);
+    if (auto reason = too_short(model.front_end, f.pp.rows())) fail("{}: {}", r.source, *reason);
+    have += double(f.pp.rows()) / rate;
+    out.push_back(std::move(f));
+    if (seconds > 0.0 && have >= seconds) break;
+  }
+  return out;
+}
+
+}  // namespace avmap::pipeline

@@ -1,0 +1,54 @@
+#!/usr/bin/python3
+"""Tables of results/adaptation/ from its runs CSV (stdout: tables.md).
+
+Per direction and setting: the test mean CC (MH and MW, pooled over the test frames) averaged over
+every model of the grid (4 feature sets × 3 N × 3 seeds), the best model's, and the best feature set
+and N chosen on the *unadapted* seed means (so that the choice does not peek at adapted scores).
+"""
+import collections
+import csv
+import statistics
+import sys
+
+rows = [r for r in csv.DictReader(open(sys.argv[1]))]
+SAME = {"CXYF": 0.570, "DPM": 0.736}  # results/crossspeaker/tables.md, same-speaker LMS-MLPG (validation-chosen)
+
+
+def label(r):
+    if r["form"] == "none":
+        return "unadapted"
+    amount = "whole split" if r["adapt_seconds"] == "0" else f"{r['adapt_seconds']} s"
+    return f"CMLLR {r['form']}, {r['adapt_split']} audio, {amount}"
+
+
+def cc(r):
+    return (float(r["cc_MH"]) + float(r["cc_MW"])) / 2
+
+
+print("# A mapper adapted to a new voice from its audio alone (STEM-E2VA, cross-speaker)\n")
+print("LMS-MLPG trained on one speaker's training split, tested on the other's test split; mean of the")
+print("pooled test CC of MH and MW. `grid mean`: over all 36 models (MFCC, PCBF, LSF, LDA × N 5, 8, 24 ×")
+print("seeds 0–2); `chosen`: the feature set and N with the best unadapted seed-mean test CC, seed mean;")
+print("`best`: the best single model. Regenerate: `results/adaptation/run.sh`.\n")
+for src, tgt in (("CXYF", "DPM"), ("DPM", "CXYF")):
+    mine = [r for r in rows if r["source"] == src and r["target"] == tgt]
+    if not mine:
+        continue
+    by_setting = collections.defaultdict(list)
+    for r in mine:
+        by_setting[label(r)].append(r)
+    base = collections.defaultdict(list)
+    for r in by_setting["unadapted"]:
+        base[(r["features"], r["states"])].append(cc(r))
+    chosen = max(base, key=lambda k: statistics.fmean(base[k]))
+    print(f"## {src} → {tgt} (same-speaker {tgt}: {SAME[tgt]:.3f})\n")
+    print(f"| setting | grid mean | Δ | chosen ({chosen[0].upper()}, N = {chosen[1]}) | Δ | best | MH (grid) | MW (grid) |")
+    print("|---|---|---|---|---|---|---|---|")
+    ref = statistics.fmean(cc(r) for r in by_setting["unadapted"])
+    ref_chosen = statistics.fmean(base[chosen])
+    for name, rs in by_setting.items():
+        g = statistics.fmean(cc(r) for r in rs)
+        c = statistics.fmean(cc(r) for r in rs if (r["features"], r["states"]) == chosen)
+        print(f"| {name} | {g:.3f} | {g - ref:+.3f} | {c:.3f} | {c - ref_chosen:+.3f} | {max(cc(r) for r in rs):.3f} | "
+              f"{statistics.fmean(float(r['cc_MH']) for r in rs):.3f} | {statistics.fmean(float(r['cc_MW']) for r in rs):.3f} |")
+    print()
