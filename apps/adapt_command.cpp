@@ -65,12 +65,13 @@ void run_adapt(const AdaptCommandOptions& o, const Output& output) {
   pipeline::save_av_model(o.out, model);
   const pipeline::AudioAdaptation& a = *model.adaptation;
   if (output.json) {
-    print_json({{"model", o.model}, {"output", o.out}, {"method", "cmllr"}, {"form", hmm::to_string(a.form)}, {"source", a.source},
-                {"frames", a.frames}, {"seconds", double(a.frames) / rate}, {"iterations", a.iterations}, {"converged", a.converged},
-                {"decreases", a.decreases}, {"log_likelihood_per_frame", {{"before", a.log_likelihood_before}, {"after", a.log_likelihood_after}}}});
+    nlohmann::json j = adaptation_json(a, rate);
+    j["model"] = o.model;
+    j["output"] = o.out;
+    print_json(j);
   } else if (!output.quiet) {
-    print_line(fmt::format("adapt: CMLLR ({}) on {}: log-likelihood per frame {:.4f} → {:.4f} in {} {}{}{}", hmm::to_string(a.form),
-                           a.source, a.log_likelihood_before, a.log_likelihood_after, a.iterations, a.iterations == 1 ? "iteration" : "iterations",
+    print_line(fmt::format("adapt: {} on {}: log-likelihood per frame {:.4f} → {:.4f} in {} {}{}{}", describe(a), a.source,
+                           a.log_likelihood_before, a.log_likelihood_after, a.iterations, a.iterations == 1 ? "iteration" : "iterations",
                            a.converged ? "" : " (iteration cap)", a.decreases ? fmt::format(", {} decreases", a.decreases) : ""));
     print_line(fmt::format("adapt: wrote {}", o.out));
   }
@@ -80,7 +81,7 @@ void run_adapt(const AdaptCommandOptions& o, const Output& output) {
 
 void add_adapt_command(CLI::App& app, const Output& output) {
   auto o = std::make_shared<AdaptCommandOptions>();
-  CLI::App* adapt = app.add_subcommand("adapt", "Adapt a model to a new voice from its audio alone (CMLLR of the mapper's audio input)");
+  CLI::App* adapt = app.add_subcommand("adapt", "Adapt a model to a new voice from its audio alone (CMLLR of the audio input, MAP of the audio means)");
   adapt->add_option("--model", o->model, "Model file")->required();
   adapt->add_option("--audio", o->audio, "The new voice's audio files (comma-separated, or the option repeated)")->delimiter(',');
   add_corpus_options(adapt, o->corpus, {"validation", true, true, false, false});

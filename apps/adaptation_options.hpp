@@ -5,17 +5,21 @@
 #include "avmap/pipeline/adaptation.hpp"
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <string>
 
 namespace avmap::apps {
 
 struct AdaptationFlags {
+  std::string method = "cmllr";
   std::string form = "full";
   pipeline::AdaptationOptions options;
 
   pipeline::AdaptationOptions resolve(std::string_view who) const {
     pipeline::AdaptationOptions o = options;
+    o.method = pipeline::parse_adaptation_method(method, std::string(who) + " --adapt-method");
     o.form = hmm::parse_transform_form(form, std::string(who) + " --adapt-form");
     pipeline::validate(o, who);
     return o;
@@ -23,12 +27,35 @@ struct AdaptationFlags {
 };
 
 inline void add_adaptation_options(CLI::App* c, AdaptationFlags& f) {
+  c->add_option("--adapt-method", f.method,
+                "cmllr (a transform of the audio input) | map (MAP of the audio means) | cmllr+map (the transform, then MAP)");
   c->add_option("--adapt-form", f.form,
                 "CMLLR transform: full | block (by feature stream: COMB's five; any other set is one) | diagonal | bias");
+  c->add_option("--adapt-prior", f.options.prior_weight, "MAP's prior weight τ (frames): larger keeps the trained means")
+      ->check(CLI::NonNegativeNumber);
   c->add_option("--adapt-seconds", f.options.seconds, "Adapt on at most this much of the audio, in order (0: all of it)")
       ->check(CLI::NonNegativeNumber);
   c->add_option("--adapt-iterations", f.options.max_iterations, "CMLLR EM iteration cap")->check(CLI::PositiveNumber);
   c->add_option("--adapt-tol", f.options.tolerance, "Relative log-likelihood increase that counts as converged")->check(CLI::NonNegativeNumber);
+}
+
+// An adaptation in words: "CMLLR (full)", "MAP (τ = 10)", "CMLLR (full) + MAP (τ = 10)".
+inline std::string describe(const pipeline::AudioAdaptation& a) {
+  const std::string cmllr = fmt::format("CMLLR ({})", hmm::to_string(a.form)), map = fmt::format("MAP (τ = {:g})", a.prior_weight);
+  switch (a.method) {
+    case pipeline::AdaptationMethod::cmllr: return cmllr;
+    case pipeline::AdaptationMethod::map: return map;
+    case pipeline::AdaptationMethod::cmllr_map: return cmllr + " + " + map;
+  }
+  return cmllr;
+}
+
+// The adaptation as JSON (adapt's and eval's output).
+inline nlohmann::json adaptation_json(const pipeline::AudioAdaptation& a, double frame_rate) {
+  return {{"method", pipeline::to_string(a.method)}, {"form", hmm::to_string(a.form)}, {"prior_weight", a.prior_weight},
+          {"source", a.source}, {"frames", a.frames}, {"seconds", double(a.frames) / frame_rate}, {"iterations", a.iterations},
+          {"converged", a.converged}, {"decreases", a.decreases},
+          {"log_likelihood_per_frame", {{"before", a.log_likelihood_before}, {"after", a.log_likelihood_after}}}};
 }
 
 // "…, 12 utterances, 60.0 s": what an adaptation was estimated on.

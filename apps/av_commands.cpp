@@ -237,10 +237,7 @@ json eval_json(const EvalOptions& o, const EvalRun& run) {
             {"skipped", skipped_json(e.skipped)}};
   if (o.stream_lag >= 0) j["stream"] = {{"lag_frames", o.stream_lag}, {"pitch_lookahead_frames", o.pitch_lookahead < 0 ? o.stream_lag : o.pitch_lookahead}};
   if (!run.target_notes.empty()) j["normalization"] = {{"mode", pipeline::to_string(run.model.normalization)}, {"targets", run.target_notes}};
-  if (const auto& a = run.model.adaptation)
-    j["adaptation"] = {{"method", "cmllr"}, {"form", hmm::to_string(a->form)}, {"source", a->source}, {"frames", a->frames},
-                       {"iterations", a->iterations}, {"converged", a->converged}, {"decreases", a->decreases},
-                       {"log_likelihood_per_frame", {{"before", a->log_likelihood_before}, {"after", a->log_likelihood_after}}}};
+  if (const auto& a = run.model.adaptation) j["adaptation"] = adaptation_json(*a, run.model.front_end.audio.framing.frame_rate);
   for (const auto& g : score_groups(run.model, e))
     for (std::size_t i = 0; i < g.names.size(); ++i) {
       const auto k = Eigen::Index(i);
@@ -265,7 +262,7 @@ void print_eval(const EvalOptions& o, const EvalRun& run) {
   for (const auto& [speaker, note] : run.target_notes)
     print_line(fmt::format("eval: {} normalisation, speaker {}: {}", pipeline::to_string(run.model.normalization), speaker, note));
   if (const auto& a = run.model.adaptation)
-    print_line(fmt::format("eval: adapted by CMLLR ({}) on {}: log-likelihood per frame {:.4f} → {:.4f}", hmm::to_string(a->form), a->source,
+    print_line(fmt::format("eval: adapted by {} on {}: log-likelihood per frame {:.4f} → {:.4f}", describe(*a), a->source,
                            a->log_likelihood_before, a->log_likelihood_after));
   const auto groups = score_groups(run.model, e);
   for (const auto& g : groups) {

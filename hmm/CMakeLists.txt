@@ -22,6 +22,7 @@ add_library(avmap_hmm
   src/threads.cpp
   src/chain_inference.cpp
   src/cmllr.cpp
+  src/map_adaptation.cpp
 )
 target_include_directories(avmap_hmm PUBLIC include)
 target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)

@@ -1,6 +1,7 @@
 // Adaptation of a bundle to a new voice (adaptation.hpp).
 #include "avmap/pipeline/adaptation.hpp"
 
+#include "avmap/hmm/map_adaptation.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <fmt/format.h>
@@ -15,6 +16,11 @@ void validate(const AdaptationOptions& o, std::string_view who) {
   c.max_iterations = o.max_iterations;
   c.tolerance = o.tolerance;
   hmm::validate(c, 1, who);
+  hmm::MapOptions m;
+  m.prior_weight = o.prior_weight;
+  m.max_iterations = o.max_iterations;
+  m.tolerance = o.tolerance;
+  hmm::validate(m, who);
 }
 
 std::vector<int> audio_streams(const AvModel& m) {
@@ -40,23 +46,45 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
     if (x.rows() > 0) vectors.push_back(std::move(x));
     if (wanted > 0 && frames >= wanted) break;
   }
-  hmm::CmllrOptions c;
-  c.form = options.form;
-  if (options.form == hmm::TransformForm::block) c.blocks = audio_streams(model);
-  c.max_iterations = options.max_iterations;
-  c.tolerance = options.tolerance;
-  c.threads = options.threads;
-  const hmm::CmllrResult r = hmm::estimate_cmllr(model.mapper.audio, hmm::SequenceSet::concatenate(vectors, "adapt"), c);
+  const hmm::SequenceSet data = hmm::SequenceSet::concatenate(vectors, "adapt");
+  const hmm::GmmHmm& audio_model = model.mapper.audio;
   AudioAdaptation a;
+  a.method = options.method;
   a.form = options.form;
-  a.transform = r.transform;
+  a.transform = hmm::FeatureTransform::identity(model.mapper.audio_dim);
   a.source = std::move(source);
   a.frames = frames;
-  a.iterations = r.iterations;
-  a.converged = r.converged;
-  a.decreases = r.decreases;
-  a.log_likelihood_before = r.log_likelihoods.front() / double(frames);
-  a.log_likelihood_after = r.log_likelihoods.back() / double(frames);
+  a.converged = true;
+  if (options.method != AdaptationMethod::map) {
+    hmm::CmllrOptions c;
+    c.form = options.form;
+    if (options.form == hmm::TransformForm::block) c.blocks = audio_streams(model);
+    c.max_iterations = options.max_iterations;
+    c.tolerance = options.tolerance;
+    c.threads = options.threads;
+    const hmm::CmllrResult r = hmm::estimate_cmllr(audio_model, data, c);
+    a.transform = r.transform;
+    a.iterations += r.iterations;
+    a.converged = a.converged && r.converged;
+    a.decreases += r.decreases;
+  }
+  if (options.method != AdaptationMethod::cmllr) {
+    hmm::MapOptions m;
+    m.prior_weight = options.prior_weight;
+    m.max_iterations = options.max_iterations;
+    m.tolerance = options.tolerance;
+    m.threads = options.threads;
+    const hmm::MapResult r = hmm::map_means(audio_model, a.transform.apply(data), m);
+    a.prior_weight = options.prior_weight;
+    a.audio_means = r.means;
+    a.mapper = hmm::with_audio_means(model.mapper, r.means);
+    a.iterations += r.iterations;
+    a.converged = a.converged && r.converged;
+    a.decreases += r.decreases;
+  }
+  const double n = double(frames);
+  a.log_likelihood_before = hmm::adapted_log_likelihood(audio_model, data, hmm::FeatureTransform::identity(data.dim()), options.threads) / n;
+  a.log_likelihood_after = hmm::adapted_log_likelihood(a.adapts_means() ? a.mapper.audio : audio_model, data, a.transform, options.threads) / n;
   return a;
 }
 

@@ -34,6 +34,21 @@ Normalization parse_normalization(std::string_view text, std::string_view who) {
   fail("{}: unknown normalisation '{}' (expected none, speaker or utterance)", who, text);
 }
 
+std::string_view to_string(AdaptationMethod m) noexcept {
+  switch (m) {
+    case AdaptationMethod::cmllr: return "cmllr";
+    case AdaptationMethod::map: return "map";
+    case AdaptationMethod::cmllr_map: return "cmllr+map";
+  }
+  return "cmllr";
+}
+
+AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view who) {
+  for (auto m : {AdaptationMethod::cmllr, AdaptationMethod::map, AdaptationMethod::cmllr_map})
+    if (text == to_string(m)) return m;
+  fail("{}: unknown adaptation method '{}' (methods: cmllr, map, cmllr+map)", who, text);
+}
+
 const SpeakerStatistics* AvModel::statistics_of(std::string_view speaker) const {
   for (const auto& s : speakers)
     if (s.speaker == speaker) return &s;
@@ -118,7 +133,7 @@ RowMatrix AvModel::visual_components(ConstRowMatrixRef visual, const TargetStati
 
 AvModel::Prediction AvModel::predict(const features::AudioFeatures& audio, hmm::SynthesisReport* report, const TargetStatistics& target) const {
   Prediction p;
-  p.components = mapper.synthesize(audio_vectors(audio, target), report);
+  p.components = synthesis_mapper().synthesize(audio_vectors(audio, target), report);
   p.positions = pca.back_project(p.components);
   if (normalization != Normalization::none) p.positions = visual_statistics(target).invert(p.positions);
   p.articulators = features::articulators(p.positions, articulator_definitions(layout));

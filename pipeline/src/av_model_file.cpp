@@ -1,6 +1,7 @@
 // The bundle's file: writing, and reading every version (av_model_file.hpp).
 #include "avmap/pipeline/av_model_file.hpp"
 
+#include "avmap/hmm/map_adaptation.hpp"
 #include "avmap/io/json_fields.hpp"
 #include "avmap/io/mapper_file.hpp"
 #include "avmap/io/npy.hpp"
@@ -45,7 +46,8 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
                      {"speakers", speakers}};
   if (m.adaptation) {
     const AudioAdaptation& a = *m.adaptation;
-    meta["adaptation"] = {{"method", "cmllr"}, {"form", hmm::to_string(a.form)}, {"source", a.source}, {"frames", a.frames},
+    meta["adaptation"] = {{"method", to_string(a.method)}, {"form", hmm::to_string(a.form)}, {"prior_weight", a.prior_weight},
+                          {"source", a.source}, {"frames", a.frames},
                           {"iterations", a.iterations}, {"converged", a.converged}, {"decreases", a.decreases},
                           {"log_likelihood_before", a.log_likelihood_before}, {"log_likelihood_after", a.log_likelihood_after}};
   }
@@ -61,7 +63,13 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
     io::add_members(members, m.speakers[i].audio, fmt::format("speaker/{}/audio/", i));
     io::add_members(members, m.speakers[i].visual, fmt::format("speaker/{}/visual/", i));
   }
-  if (m.adaptation) io::add_members(members, m.adaptation->transform, "adaptation/");
+  if (m.adaptation) {
+    io::add_members(members, m.adaptation->transform, "adaptation/");
+    if (m.adaptation->adapts_means()) {
+      const RowMatrix means = m.adaptation->audio_means;
+      members.emplace_back("adaptation/audio_means", io::format_npy(means.data(), {means.rows(), means.cols()}));
+    }
+  }
   io::write_npz(path, members);
 }
 
@@ -113,8 +121,9 @@ void read_version4(const json& meta, AvModel& m, const std::string& where) {
   const auto it = meta.find("adaptation");
   if (it == meta.end()) return;
   const json& a = *it;
-  if (a.at("method").get<std::string>() != "cmllr") fail("{}: unknown adaptation method '{}'", where, a.at("method").get<std::string>());
   AudioAdaptation r;
+  r.method = parse_adaptation_method(a.at("method").get<std::string>(), where);
+  r.prior_weight = io::number_field(a, "prior_weight", where);
   r.form = hmm::parse_transform_form(a.at("form").get<std::string>(), where);
   r.source = a.at("source").get<std::string>();
   r.frames = long(io::integer_field(a, "frames", where, 0, std::int64_t(1) << 53));
@@ -194,8 +203,24 @@ AvModel load_av_model(const std::filesystem::path& path) {
     m.speakers[i].audio = io::normalizer_from(arrays, fmt::format("speaker/{}/audio/", i), where);
     m.speakers[i].visual = io::normalizer_from(arrays, fmt::format("speaker/{}/visual/", i), where);
   }
-  if (m.adaptation) m.adaptation->transform = io::feature_transform_from(arrays, "adaptation/", m.mapper.audio_dim, where);
-  else if (arrays.count("adaptation/transform_matrix")) fail("{}: an adaptation transform without its description in the header", where);
+  if (m.adaptation) {
+    AudioAdaptation& a = *m.adaptation;
+    a.transform = io::feature_transform_from(arrays, "adaptation/", m.mapper.audio_dim, where);
+    const auto means = arrays.find("adaptation/audio_means");
+    if ((means != arrays.end()) != (a.method != AdaptationMethod::cmllr))
+      fail("{}: adaptation '{}' {} adapted audio means", where, to_string(a.method), means != arrays.end() ? "with" : "without");
+    if (means != arrays.end()) {
+      const io::NpyArray& array = means->second;
+      if (array.shape.size() != 2 || array.shape[0] != m.mapper.audio_dim || array.shape[1] != m.mapper.audio.components())
+        fail("{}: adaptation/audio_means is not {}×{} (the mapper's audio dimensions × components)", where, m.mapper.audio_dim,
+             m.mapper.audio.components());
+      const std::vector<double> v = array.to_doubles(where);
+      a.audio_means = Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]);
+      a.mapper = hmm::with_audio_means(m.mapper, a.audio_means);
+    }
+  } else if (arrays.count("adaptation/transform_matrix")) {
+    fail("{}: an adaptation transform without its description in the header", where);
+  }
   check_parts(m, where);
   return m;
 }

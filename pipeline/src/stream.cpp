@@ -63,7 +63,7 @@ struct AudioStream::State {
   State(const AvModel& m, double in_rate, const StreamOptions& o)
       : model(m), input_rate(in_rate), rate(m.front_end.sample_rate), frame_rate(m.front_end.audio.framing.frame_rate), options(o),
         pitch_lookahead(o.pitch_lookahead < 0 ? o.lag : o.pitch_lookahead), offset(m.front_end.audio.context),
-        analyzer(m.front_end.sample_rate, m.front_end.audio), synthesizer(m.mapper, o.lag), articulators(articulator_definitions(m.layout)) {
+        analyzer(m.front_end.sample_rate, m.front_end.audio), synthesizer(m.synthesis_mapper(), o.lag), articulators(articulator_definitions(m.layout)) {
     if (!(in_rate >= io::kMinSampleRate && in_rate <= io::kMaxSampleRate))
       fail("stream: input sample rate {} Hz is outside {} Hz … {} Hz", in_rate, io::kMinSampleRate, io::kMaxSampleRate);
     if (input_rate != rate) resampler.emplace(input_rate, rate);

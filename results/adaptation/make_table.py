@@ -15,10 +15,14 @@ SAME = {"CXYF": 0.570, "DPM": 0.736}  # results/crossspeaker/tables.md, same-spe
 
 
 def label(r):
-    if r["form"] == "none":
+    if r["method"] == "none":
         return "unadapted"
-    amount = "whole split" if r["adapt_seconds"] == "0" else f"{r['adapt_seconds']} s"
-    return f"CMLLR {r['form']}, {r['adapt_split']} audio, {amount}"
+    amount = "all 45 s" if r["adapt_seconds"] == "0" and r["adapt_split"] == "validation" else \
+        "its own 102 s" if r["adapt_split"] == "test" else f"{r['adapt_seconds']} s"
+    what = {"cmllr": f"CMLLR {r['form']}", "map": f"MAP τ = {r['prior']}",
+            "cmllr+map": f"CMLLR {r['form']} + MAP τ = {r['prior']}"}[r["method"]]
+    where = "test audio" if r["adapt_split"] == "test" else "validation audio"
+    return f"{what}, {where}, {amount}"
 
 
 def cc(r):

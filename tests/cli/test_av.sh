@@ -175,8 +175,24 @@ if "$avmap" synth --model voice.npz --audio "$stem/wavfiles/DPMIA13.wav" -o voic
 else
   failed "synth/stream with an adapted bundle"
 fi
+# MAP of the audio means after a diagonal transform: the bundle, eval --adapt-split and stream agree.
+if "$avmap" -q adapt --model news.npz --stem-e2va voice --split validation --adapt-method cmllr+map --adapt-form diagonal \
+     --adapt-prior 5 --adapt-seconds 6 -o voice_map.npz > /dev/null 2>&1 &&
+   "$avmap" -q eval --model voice_map.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 -o map.csv > /dev/null 2>&1 &&
+   "$avmap" -q eval --model news.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 --adapt-split validation \
+     --adapt-method cmllr+map --adapt-form diagonal --adapt-prior 5 --adapt-seconds 6 -o map_split.csv > /dev/null 2>&1 &&
+   cmp -s map.csv map_split.csv && ! cmp -s map.csv adapted.csv &&
+   "$avmap" synth --model voice_map.npz --audio "$stem/wavfiles/DPMIA13.wav" -o map_synth.csv > /dev/null 2>&1 &&
+   "$avmap" stream --model voice_map.npz --input "$stem/wavfiles/DPMIA13.wav" --lag 100000 -o map_stream.csv > /dev/null 2>&1 &&
+   cmp -s map_synth.csv map_stream.csv; then
+  pass "adapt --adapt-method cmllr+map: the bundle, eval --adapt-split and stream agree"
+else
+  failed "adapt cmllr+map"
+fi
 expect_error "adapt: an unknown form" "unknown transform form 'affine' (forms: full, block, diagonal, bias)" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-form affine -o x.npz
+expect_error "adapt: an unknown method" "unknown adaptation method 'mllr' (methods: cmllr, map, cmllr+map)" x.npz \
+  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method mllr -o x.npz
 expect_error "adapt: audio and a corpus" "give --audio FILE… or a corpus" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --stem-e2va voice -o x.npz
 expect_error "eval --adapt-split: two speakers" "--adapt-split adapts to one speaker; the selection holds 2 (CXYF, DPM)" x.csv \

@@ -153,6 +153,25 @@ TEST_CASE("an adapted bundle applies its transform and round-trips bit for bit",
   CHECK(estimate_adaptation(t.model, audio, {}, "again").transform.matrix == estimate_adaptation(plain, audio, {}, "again").transform.matrix);
   o.seconds = -1.0;
   CHECK_THROWS_WITH(estimate_adaptation(plain, audio, o, "x"), Catch::Contains("seconds must be ≥ 0"));
+  // MAP, and the transform then MAP: the adapted means travel with the bundle and synthesis uses them.
+  for (const AdaptationMethod method : {AdaptationMethod::map, AdaptationMethod::cmllr_map}) {
+    CAPTURE(to_string(method));
+    AdaptationOptions m;
+    m.method = method;
+    m.form = hmm::TransformForm::diagonal;
+    m.max_iterations = 5;
+    t.model.adaptation = estimate_adaptation(plain, audio, m, "the test split");
+    REQUIRE(t.model.adaptation->adapts_means());
+    CHECK(t.model.adaptation->decreases == 0);
+    CHECK(t.model.adaptation->log_likelihood_after > t.model.adaptation->log_likelihood_before);
+    CHECK(t.model.predict(u.audio).components ==
+          t.model.adaptation->mapper.synthesize(t.model.adaptation->transform.apply(plain.audio_vectors(u.audio))));
+    check_round_trip(t, "bundle_adapted_map");
+    const AvModel again = load_av_model(test::temp_dir("bundle_adapted_map") / "model.npz");
+    CHECK(again.adaptation->audio_means == t.model.adaptation->audio_means);
+    CHECK(again.adaptation->method == method);
+    CHECK(again.mapper.audio.means == plain.mapper.audio.means);  // the bundle keeps the trained mapper
+  }
 }
 
 TEST_CASE("a bundle with non-default front-end settings predicts the same after a round trip", "[pipeline][av_model]") {

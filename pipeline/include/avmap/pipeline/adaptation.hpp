@@ -2,7 +2,8 @@
 // alone (av_model.hpp's AudioAdaptation): the mapper's audio input vectors of
 // the target's recordings (the first `seconds` of them), and the
 // constrained-MLLR transform that maximises their likelihood under the
-// mapper's audio HMM (hmm/cmllr.hpp). Nothing of the target's motion is read.
+// mapper's audio HMM (hmm/cmllr.hpp), the MAP means (hmm/map_adaptation.hpp),
+// or both. Nothing of the target's motion is read.
 #pragma once
 
 #include "avmap/pipeline/av_model.hpp"
@@ -13,7 +14,9 @@
 namespace avmap::pipeline {
 
 struct AdaptationOptions {
-  hmm::TransformForm form = hmm::TransformForm::full;
+  AdaptationMethod method = AdaptationMethod::cmllr;
+  hmm::TransformForm form = hmm::TransformForm::full;  // CMLLR's
+  double prior_weight = 10.0;                          // MAP's τ (frames)
   double seconds = 0.0;  // use at most this much audio (the recordings in order, the last one cut); 0: all of it
   int max_iterations = 20;
   double tolerance = 1e-6;
@@ -27,7 +30,7 @@ void validate(const AdaptationOptions& options, std::string_view who);
 std::vector<int> audio_streams(const AvModel& model);
 
 // The adaptation of `model` (its own adaptation, if any, is ignored: estimated from the unadapted
-// input) to the speaker of these recordings' audio features; `source` says what they are.
+// input and mapper) to the speaker of these recordings' audio features; `source` says what they are.
 // `target`: a speaker-normalised model's audio statistics of the speaker, as predict uses them.
 AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<const features::AudioFeatures*>& audio,
                                     const AdaptationOptions& options, std::string source, const TargetStatistics& target = {});

@@ -38,20 +38,34 @@ struct AvModelOptions {
       visual_model;
 };
 
-// A bundle adapted to a new voice (adaptation.hpp): a constrained-MLLR transform x ↦ A x + b of the
-// mapper's audio input, estimated on the target speaker's audio alone (never its motion) by
-// maximising that audio's likelihood under the mapper's audio HMM. The HMMs are not changed: every
-// method synthesises from the transformed vectors, so R-HMM's audio Viterbi, LMS-HMM's regression
-// E[v | a] and HMMI's and MLPG's EM all see audio that looks like the training speaker's.
+// A bundle adapted to a new voice (adaptation.hpp), from the target speaker's audio alone (never its
+// motion), by one of
+//   cmllr      a constrained-MLLR transform x ↦ A x + b of the mapper's audio input that maximises
+//              that audio's likelihood under the mapper's audio HMM (hmm/cmllr.hpp). The HMMs are not
+//              changed: every method synthesises from the transformed vectors, so R-HMM's audio
+//              Viterbi, LMS-HMM's regression E[v | a] and HMMI's and MLPG's EM all see audio that
+//              looks like the training speaker's;
+//   map        MAP adaptation of the audio means (hmm/map_adaptation.hpp; the joint model's audio
+//              means follow, its covariances and so its regressions are kept);
+//   cmllr+map  the transform, then MAP on the transformed audio.
+enum class AdaptationMethod { cmllr, map, cmllr_map };
+std::string_view to_string(AdaptationMethod method) noexcept;  // "cmllr", "map", "cmllr+map"
+AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view who);
+
 struct AudioAdaptation {
+  AdaptationMethod method = AdaptationMethod::cmllr;
   hmm::TransformForm form = hmm::TransformForm::full;
-  hmm::FeatureTransform transform;
+  hmm::FeatureTransform transform;  // the identity for map
+  double prior_weight = 0.0;        // τ (map, cmllr+map)
+  Eigen::MatrixXd audio_means;      // d×K adapted audio means (map, cmllr+map); empty for cmllr
+  hmm::CrossModalHmm mapper;        // the bundle's mapper with audio_means, prepared (map, cmllr+map; rebuilt on load)
   std::string source;      // what it was estimated on, in words
   long frames = 0;         // of audio it was estimated on
-  int iterations = 0;      // EM iterations
+  int iterations = 0;      // EM iterations (CMLLR's and MAP's)
   bool converged = false;
   int decreases = 0;
-  double log_likelihood_before = 0.0, log_likelihood_after = 0.0;  // per frame: identity, result
+  double log_likelihood_before = 0.0, log_likelihood_after = 0.0;  // per frame: unadapted, adapted
+  bool adapts_means() const noexcept { return audio_means.size() > 0; }
 };
 
 struct AvModel {
@@ -71,8 +85,13 @@ struct AvModel {
   // Speaker normalisation: how, and each training speaker's statistics (empty when none).
   Normalization normalization = Normalization::none;
   std::vector<SpeakerStatistics> speakers;
-  // Adaptation to a new voice, applied to the mapper's audio input by project_audio (empty: none).
+  // Adaptation to a new voice (empty: none): its transform is applied to the mapper's audio input by
+  // project_audio, and synthesis uses synthesis_mapper().
   std::optional<AudioAdaptation> adaptation;
+  // The mapper synthesis uses: the adaptation's when it adapts the means, else `mapper`.
+  const hmm::CrossModalHmm& synthesis_mapper() const noexcept {
+    return adaptation && adaptation->adapts_means() ? adaptation->mapper : mapper;
+  }
 
   // A training speaker's statistics, or null.
   const SpeakerStatistics* statistics_of(std::string_view speaker) const;

@@ -7,7 +7,8 @@
 //               "corpus", "trained_on": [ids], "skipped": [{"id", "reason"}],
 //               "normalization": "none" | "speaker" | "utterance",
 //               "speakers": [{"speaker", "frames"}],
-//               "adaptation" (when adapted): {"method": "cmllr", "form", "source",
+//               "adaptation" (when adapted): {"method": "cmllr" | "map" | "cmllr+map",
+//               "form", "prior_weight", "source",
 //               "frames", "iterations", "converged", "decreases",
 //               "log_likelihood_before", "log_likelihood_after"}}
 //   mapper/*    the mapper (mapper_file.hpp)
@@ -16,7 +17,9 @@
 //   speaker/<i>/audio/*, speaker/<i>/visual/*
 //               the i-th training speaker's statistics (normalised models)
 //   adaptation/transform_matrix, adaptation/transform_offset
-//               the adaptation's transform (adapted bundles)
+//               the adaptation's transform (adapted bundles; the identity for map)
+//   adaptation/audio_means
+//               d×K adapted audio means (map, cmllr+map)
 // Version 1 files (sample rate, frame rate and context offset only, every
 // other front-end setting at its default then), version 2 files (no
 // normalisation) and version 3 files (no adaptation) are read too.
