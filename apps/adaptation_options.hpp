@@ -14,7 +14,7 @@ namespace avmap::apps {
 
 struct AdaptationFlags {
   std::string method = "cmllr";
-  std::string form = "full";
+  std::string form = "diagonal";
   pipeline::AdaptationOptions options;
 
   pipeline::AdaptationOptions resolve(std::string_view who) const {

@@ -34,6 +34,20 @@ class AvModel:
         """Mono samples (full scale ±1) at ``sample_rate`` Hz (100 Hz … 1 MHz), resampled to the model's rate."""
         return self._bundle.predict_audio(real_array(samples, "samples", ndim=1), number(sample_rate, "sample_rate", 100.0, 1e6))
 
+    def adapt(self, wavs, method="cmllr", form="diagonal", prior=10.0, seconds=0.0, iterations=20, tol=1e-6, threads=0):
+        """A copy adapted to the voice of these recordings, from their audio alone (``avmap adapt``):
+        ``method`` "cmllr" | "map" | "cmllr+map", CMLLR's ``form`` "full" | "block" | "diagonal" | "bias", MAP's
+        ``prior`` τ (frames), at most ``seconds`` of audio (0: all). ``adaptation`` describes the result."""
+        if isinstance(wavs, (str, bytes)) or hasattr(wavs, "__fspath__"):
+            wavs = [wavs]
+        return AvModel(self._bundle.adapted([str(w) for w in wavs], str(method), str(form), number(prior, "prior", 0.0, 1e12),
+                                            number(seconds, "seconds", 0.0, 1e9), int(iterations), number(tol, "tol", 0.0, 1.0),
+                                            int(threads)))
+
+    def save(self, path):
+        """Writes the bundle (``avmap-av-model`` .npz), its adaptation included."""
+        self._bundle.save(str(path))
+
 
 def load_model(path):
     """The audio-visual bundle of ``avmap train`` (an :class:`AvModel`)."""

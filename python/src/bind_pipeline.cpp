@@ -4,6 +4,7 @@
 
 #include "avmap/features/audio_features.hpp"
 #include "avmap/io/audio.hpp"
+#include "avmap/pipeline/adaptation.hpp"
 #include "avmap/pipeline/av_model_file.hpp"
 #include "avmap/pipeline/corpus.hpp"
 #include "avmap/pipeline/dataset.hpp"
@@ -59,7 +60,56 @@ void bind_pipeline(py::module_& module) {
             }
             return prediction(m, p);
           },
-          py::arg("samples"), py::arg("sample_rate"));
+          py::arg("samples"), py::arg("sample_rate"))
+      // A copy adapted to the voice of these recordings (adaptation.hpp; their audio only).
+      .def(
+          "adapted",
+          [](const pipeline::AvModel& m, const std::vector<std::string>& paths, const std::string& method, const std::string& form,
+             double prior, double seconds, int iterations, double tolerance, int threads) {
+            pipeline::AdaptationOptions o;
+            o.method = pipeline::parse_adaptation_method(method, "adapt: method");
+            o.form = hmm::parse_transform_form(form, "adapt: form");
+            o.prior_weight = prior;
+            o.seconds = seconds;
+            o.max_iterations = iterations;
+            o.tolerance = tolerance;
+            o.threads = threads;
+            pipeline::validate(o, "adapt");
+            if (paths.empty()) throw py::value_error("adapt: give at least one audio file");
+            pipeline::AvModel out = m;
+            {
+              py::gil_scoped_release release;
+              std::vector<pipeline::Recording> recordings;
+              for (const auto& p : paths) recordings.push_back({p, p, [p] { return io::read_audio(p); }});
+              const auto audio = pipeline::adaptation_audio(m, recordings, seconds);
+              std::vector<const features::AudioFeatures*> parts;
+              for (const auto& a : audio) parts.push_back(&a);
+              out.adaptation = pipeline::estimate_adaptation(m, parts, o, paths.size() == 1 ? paths.front() : paths.front() + " …");
+            }
+            return out;
+          },
+          py::arg("paths"), py::arg("method"), py::arg("form"), py::arg("prior"), py::arg("seconds"), py::arg("iterations"),
+          py::arg("tolerance"), py::arg("threads"))
+      .def_property_readonly("adaptation",
+                             [](const pipeline::AvModel& m) -> py::object {
+                               if (!m.adaptation) return py::none();
+                               const pipeline::AudioAdaptation& a = *m.adaptation;
+                               py::dict d;
+                               d["method"] = std::string(pipeline::to_string(a.method));
+                               d["form"] = std::string(hmm::to_string(a.form));
+                               d["prior"] = a.prior_weight;
+                               d["source"] = a.source;
+                               d["frames"] = a.frames;
+                               d["iterations"] = a.iterations;
+                               d["converged"] = a.converged;
+                               d["decreases"] = a.decreases;
+                               d["log_likelihood_before"] = a.log_likelihood_before;
+                               d["log_likelihood_after"] = a.log_likelihood_after;
+                               d["matrix"] = to_array(Eigen::MatrixXd(a.transform.matrix));
+                               d["offset"] = to_array(Eigen::MatrixXd(a.transform.offset.transpose()));
+                               return d;
+                             })
+      .def("save", [](const pipeline::AvModel& m, const std::string& path) { pipeline::save_av_model(path, m); }, py::arg("path"));
   module.def("load_av_model", [](const std::string& path) { return pipeline::load_av_model(path); }, py::arg("path"));
 
   // The front end: one feature set of a recording.

@@ -29,11 +29,20 @@ def cc(r):
     return (float(r["cc_MH"]) + float(r["cc_MW"])) / 2
 
 
+def grid_mean(rs, value=cc):
+    """The mean over configurations (feature set, N) of each configuration's seed mean."""
+    per = collections.defaultdict(list)
+    for r in rs:
+        per[(r["features"], r["states"])].append(value(r))
+    return statistics.fmean(statistics.fmean(v) for v in per.values())
+
+
 print("# A mapper adapted to a new voice from its audio alone (STEM-E2VA, cross-speaker)\n")
 print("LMS-MLPG trained on one speaker's training split, tested on the other's test split; mean of the")
-print("pooled test CC of MH and MW. `grid mean`: over all 36 models (MFCC, PCBF, LSF, LDA × N 5, 8, 24 ×")
-print("seeds 0–2); `chosen`: the feature set and N with the best unadapted seed-mean test CC, seed mean;")
-print("`best`: the best single model. Regenerate: `results/adaptation/run.sh`.\n")
+print("pooled test CC of MH and MW. `grid mean`: over the 12 configurations (MFCC, PCBF, LSF, LDA × N 5, 8,")
+print("24) of each one's seed mean (MFCC: seeds 0–2, the rest seed 0); `chosen`: the configuration with the")
+print("best unadapted test CC (the same model in every row, so the rows compare adaptation alone); `best`:")
+print("the best single model. Regenerate: `results/adaptation/run.sh`.\n")
 for src, tgt in (("CXYF", "DPM"), ("DPM", "CXYF")):
     mine = [r for r in rows if r["source"] == src and r["target"] == tgt]
     if not mine:
@@ -48,11 +57,11 @@ for src, tgt in (("CXYF", "DPM"), ("DPM", "CXYF")):
     print(f"## {src} → {tgt} (same-speaker {tgt}: {SAME[tgt]:.3f})\n")
     print(f"| setting | grid mean | Δ | chosen ({chosen[0].upper()}, N = {chosen[1]}) | Δ | best | MH (grid) | MW (grid) |")
     print("|---|---|---|---|---|---|---|---|")
-    ref = statistics.fmean(cc(r) for r in by_setting["unadapted"])
+    ref = grid_mean(by_setting["unadapted"])
     ref_chosen = statistics.fmean(base[chosen])
     for name, rs in by_setting.items():
-        g = statistics.fmean(cc(r) for r in rs)
+        g = grid_mean(rs)
         c = statistics.fmean(cc(r) for r in rs if (r["features"], r["states"]) == chosen)
         print(f"| {name} | {g:.3f} | {g - ref:+.3f} | {c:.3f} | {c - ref_chosen:+.3f} | {max(cc(r) for r in rs):.3f} | "
-              f"{statistics.fmean(float(r['cc_MH']) for r in rs):.3f} | {statistics.fmean(float(r['cc_MW']) for r in rs):.3f} |")
+              f"{grid_mean(rs, lambda r: float(r['cc_MH'])):.3f} | {grid_mean(rs, lambda r: float(r['cc_MW'])):.3f} |")
     print()

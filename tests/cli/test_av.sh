@@ -147,7 +147,7 @@ import json, sys
 j = json.loads(open(sys.argv[1]).read().splitlines()[-1])
 ll = j["log_likelihood_per_frame"]
 assert j["frames"] == 360 and j["decreases"] == 0 and ll["after"] > ll["before"], j
-assert j["form"] == "full" and j["source"].startswith("DPM validation split"), j
+assert j["form"] == "diagonal" and j["source"].startswith("DPM validation split"), j
 PY
 then
   pass "adapt on a corpus split's audio (its motion files are garbage and never read): 6 s, likelihood up, no decreases"

@@ -66,3 +66,27 @@ def test_a_bundle_predicts_as_avmap_synth(tmp_path):
     assert q["components"].shape[1] == 4
     with pytest.raises(ValueError, match="missing.wav"):
         model.predict_wav(os.path.join(DATA, "missing.wav"))
+
+
+def test_model_adapt_is_avmap_adapt(tmp_path):
+    bundle = tmp_path / "bundle.npz"
+    subprocess.run([BINARY, "-q", "train", "--stem-e2va", DATA, "--speaker", "CXYF", "--features", "lpc", "-N", "3",
+                    "--iterations", "3", "--method", "lms", "-o", str(bundle)], check=True, capture_output=True)
+    voice = [os.path.join(DATA, "wavfiles", f"DPMNE0{i}.wav") for i in (1, 2, 3)]
+    subprocess.run([BINARY, "-q", "adapt", "--model", str(bundle), "--audio", ",".join(voice), "--adapt-method", "cmllr+map",
+                    "--adapt-seconds", "8", "-o", str(tmp_path / "cli.npz")], check=True, capture_output=True)
+    model = avmap.load_model(bundle)
+    assert model.adaptation is None
+    adapted = model.adapt(voice, method="cmllr+map", seconds=8)
+    a = adapted.adaptation
+    assert a["method"] == "cmllr+map" and a["form"] == "diagonal" and a["decreases"] == 0
+    assert a["log_likelihood_after"] > a["log_likelihood_before"]
+    assert np.count_nonzero(a["matrix"] - np.diag(np.diag(a["matrix"]))) == 0  # diagonal
+    target = os.path.join(DATA, "wavfiles", "DPMIA13.wav")
+    cli = avmap.load_model(tmp_path / "cli.npz")
+    np.testing.assert_array_equal(adapted.predict_wav(target)["components"], cli.predict_wav(target)["components"])
+    assert not np.array_equal(adapted.predict_wav(target)["components"], model.predict_wav(target)["components"])
+    adapted.save(tmp_path / "py.npz")
+    np.testing.assert_array_equal(avmap.load_model(tmp_path / "py.npz").adaptation["matrix"], a["matrix"])
+    with pytest.raises(ValueError, match="unknown adaptation method 'mllr'"):
+        model.adapt(voice, method="mllr")

@@ -15,7 +15,7 @@ namespace avmap::pipeline {
 
 struct AdaptationOptions {
   AdaptationMethod method = AdaptationMethod::cmllr;
-  hmm::TransformForm form = hmm::TransformForm::full;  // CMLLR's
+  hmm::TransformForm form = hmm::TransformForm::diagonal;  // CMLLR's (diagonal: results/adaptation/)
   double prior_weight = 10.0;                          // MAP's τ (frames)
   double seconds = 0.0;  // use at most this much audio (the recordings in order, the last one cut); 0: all of it
   int max_iterations = 20;
