@@ -40,7 +40,7 @@ def grid_mean(rs, value=cc):
 print("# A mapper adapted to a new voice from its audio alone (STEM-E2VA, cross-speaker)\n")
 print("LMS-MLPG trained on one speaker's training split, tested on the other's test split; mean of the")
 print("pooled test CC of MH and MW. `grid mean`: over the 12 configurations (MFCC, PCBF, LSF, LDA × N 5, 8,")
-print("24) of each one's seed mean (MFCC: seeds 0–2, the rest seed 0); `chosen`: the configuration with the")
+print("24) of each one's mean over seeds 0–2; `chosen`: the configuration with the")
 print("best unadapted test CC (the same model in every row, so the rows compare adaptation alone); `best`:")
 print("the best single model. Regenerate: `results/adaptation/run.sh`.\n")
 for src, tgt in (("CXYF", "DPM"), ("DPM", "CXYF")):

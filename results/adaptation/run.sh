@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # A mapper adapted to a voice it never heard, from that voice's audio alone (issue 26): STEM-E2VA's two
 # speakers, trained on one (train split) and tested on the other (test split), in both directions.
-# Each model (LMS-MLPG; MFCC, PCBF, LSF, LDA; N = 5, 8, 24; seed 0, or $SEEDS) is scored unadapted and
+# Each model (LMS-MLPG; MFCC, PCBF, LSF, LDA; N = 5, 8, 24; seeds 0-2) is scored unadapted and
 # adapted by CMLLR (full; diagonal), MAP of the audio means (τ = 10) and diagonal CMLLR + MAP,
 # each estimated on the target's validation audio (its neutral takes, 45 s in all) cut to 5, 15
 # and 30 s or whole, and on its test audio itself (unsupervised adaptation on the recordings
 # being animated, 102 s). The target's motion is read only to score. Writes runs.csv (resumable:
-# rows already there are kept) and tables.md. About 30 minutes on 2 cores (seed 0).
+# rows already there are kept) and tables.md. About 75 minutes on 2 cores (25 with SEEDS=0).
 # Usage: results/adaptation/run.sh   (after scripts/build.sh native; AVMAP_DATA as results/common.sh)
 source "$(cd "$(dirname "$0")" && pwd)/../common.sh"
 here=$root/results/adaptation
@@ -22,7 +22,7 @@ score() {  # model target method form prior split seconds → frames,cc_MH,cc_MW
     python3 -c 'import json, sys; j = json.load(sys.stdin); a = j["articulators"]
 print("%d,%.6f,%.6f" % (j.get("adaptation", {}).get("frames", 0), a["MH"]["cc"], a["MW"]["cc"]))'
 }
-seeds=${SEEDS:-0}   # SEEDS="0 1 2": more seeds (the table averages a configuration's seeds first)
+seeds=${SEEDS:-0 1 2}   # SEEDS=0: one seed (the table averages each configuration's seeds first)
 settings=(none:-:0:-:0)
 for method in cmllr:full:0 cmllr:diagonal:0 map:full:10 cmllr+map:diagonal:10; do
   for amount in validation:5 validation:15 validation:30 validation:0 test:0; do settings+=("$method:$amount"); done
@@ -38,7 +38,8 @@ for pair in CXYF:DPM DPM:CXYF; do
       grep -q -F "$row," "$runs" && continue
       [[ -f $model ]] || "$avmap" -q train --stem-e2va "$data/stem-e2va" --cache "$cache" --speaker "$src" --method lms-mlpg \
         --features "$features" -N "$n" --seed "$seed" -o "$model" > /dev/null
-      echo "$row,$(score "$model" "$tgt" "$method" "$form" "$prior" "$split" "$seconds")" >> "$runs"
+      result=$(score "$model" "$tgt" "$method" "$form" "$prior" "$split" "$seconds")  # a failure ends the run (set -e)
+      echo "$row,$result" >> "$runs"
     done
   done; done; done
 done
