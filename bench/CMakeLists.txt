@@ -1,5 +1,5 @@
 find_package(benchmark REQUIRED)
-add_library(avmap_bench_common STATIC gemm_reference.cpp random_model.cpp mapper_setup.cpp training_setup.cpp)
+add_library(avmap_bench_common STATIC gemm_reference.cpp fma_peak.cpp random_model.cpp mapper_setup.cpp training_setup.cpp)
 target_link_libraries(avmap_bench_common PUBLIC avmap::hmm benchmark::benchmark TBB::tbb)
 target_include_directories(avmap_bench_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 

@@ -1,5 +1,7 @@
 #include "gemm_reference.hpp"
 
+#include "fma_peak.hpp"
+
 #include <Eigen/Core>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -53,6 +55,7 @@ void set_rate_counters(benchmark::State& state, double flops_per_iteration, int 
   // of_gemm = (flops / time) / gemm: an iteration-invariant rate scaled by 1/gemm.
   state.counters["of_gemm"] = Counter(flops_per_iteration / gemm, Counter::kIsIterationInvariantRate);
   state.counters["gemm_GFLOPS"] = gemm * 1e-9;
+  set_peak_counters(state, flops_per_iteration, threads);  // of_peak beside of_gemm
   if (nominal_flops_per_iteration > 0.0) {
     state.counters["nominal_GFLOPS"] = Counter(nominal_flops_per_iteration * 1e-9, Counter::kIsIterationInvariantRate);
     state.counters["nominal_of_gemm"] = Counter(nominal_flops_per_iteration / gemm, Counter::kIsIterationInvariantRate);
@@ -65,8 +68,10 @@ void register_gemm_benchmarks(int max_threads) {
       for (auto _ : state) benchmark::DoNotOptimize(gemm_rate(t));
       state.counters["GFLOPS"] = gemm_rate(t) * 1e-9;
       state.counters["of_gemm"] = 1.0;
+      state.counters["of_peak"] = gemm_rate(t) / fma_peak(t);
     })->Iterations(1);
   }
+  register_peak_benchmarks(max_threads);
 }
 
 }  // namespace avmap::bench

@@ -2,6 +2,7 @@
 
 #include "avmap/hmm/initialize.hpp"
 #include "avmap/hmm/sample.hpp"
+#include "fma_peak.hpp"
 #include "gemm_reference.hpp"
 #include "random_model.hpp"
 
@@ -60,6 +61,22 @@ void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads
   state.counters["s_forward_backward"] = phases.forward_backward / count;
   state.counters["s_statistics"] = phases.statistics / count;
   state.counters["s_maximization"] = phases.maximization / count;
+  // Executed flops per phase over the same run's FMA peak (fma_peak.hpp), beside of_gemm's nominal count:
+  //   densities         natural 2·T·K·(1 + d + d(d+1)/2), Cholesky 2·T·K·d² (the stacked GEMM);
+  //   forward-backward  6·T·N² (the N×N products forward, backward and for the transition counts);
+  //   statistics        the kept (frame, component) pairs' 2d + d(d+1) (Σγx and the upper triangle of Σγxxᵀ);
+  //   M-step            K·(4/3)·d³ (a Cholesky factorisation and the inverse per component).
+  const double n = s.start.states, k = double(s.start.states) * s.start.mixtures, d = s.start.dim;
+  const double densities = last.density == hmm::DensityForm::cholesky ? 2.0 * frames * k * d * d
+                                                                       : 2.0 * frames * k * (1.0 + d + d * (d + 1.0) / 2.0);
+  const double forward_backward = 6.0 * frames * n * n;
+  const double statistics = last.statistics_fraction * frames * k * (2.0 * d + d * (d + 1.0));
+  const double maximization = k * 4.0 / 3.0 * d * d * d;
+  set_phase_peak(state, "densities", densities, phases.densities / count, threads);
+  set_phase_peak(state, "forward_backward", forward_backward, phases.forward_backward / count, threads);
+  set_phase_peak(state, "statistics", statistics, phases.statistics / count, threads);
+  set_phase_peak(state, "maximization", maximization, phases.maximization / count, threads);
+  set_peak_counters(state, densities + forward_backward + statistics + maximization, threads, "iteration");
   state.SetLabel(std::string(hmm::to_string(last.density)) + (precision == kernels::Precision::single_precision ? "/single" : ""));
 }
 

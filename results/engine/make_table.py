@@ -26,31 +26,41 @@ def main(kernels_path, hmm_path):
     print("# Engine speed\n")
     print("Regenerate with `results/engine/run.sh` (after `scripts/build.sh native`). Every figure is the")
     print("median of 5 repetitions; `of_gemm` is the rate over the same run's Eigen double GEMM rate with")
-    print("the same number of threads (each thread multiplying its own 1024×1024 pair).\n")
+    print("the same number of threads (each thread multiplying its own 1024×1024 pair); `of_peak` the same")
+    print("flops over the same run's FMA peak with as many threads (the machine's ceiling, not Eigen's).\n")
     print(f"Machine: {context.get('host_name', '?')}, {context.get('num_cpus')} CPUs at "
           f"{context.get('mhz_per_cpu')} MHz, {context.get('date', '')}; build type "
           f"{context.get('library_build_type', '?')} of Google Benchmark.")
-    print(f"GEMM: **{gemm1:.1f} GFLOP/s** on 1 thread, **{gemm2:.1f} GFLOP/s** on 2 threads.\n")
+    print(f"GEMM: **{gemm1:.1f} GFLOP/s** on 1 thread, **{gemm2:.1f} GFLOP/s** on 2 threads.")
+    peaks = {n: b for n, b in {**kernels, **hmm}.items() if n.startswith("FMA_peak/") and b.get("active") == 1}
+    peak = {int(args(n)["threads"]): b["GFLOPS"] for n, b in peaks.items()}
+    target = next((n.split("/")[1] for n in peaks), "?")
+    if peak:
+        print(f"FMA peak ({target}, `bench/fma_peak.hpp`: 12 independent FMA chains per thread): "
+              + ", ".join(f"**{g:.1f} GFLOP/s** on {t} thread{'s' if t > 1 else ''}" for t, g in sorted(peak.items()))
+              + f"; GEMM is {gemm1 / peak.get(1, float('nan')):.2f} of it on 1 thread, {gemm2 / peak.get(2, float('nan')):.2f} on 2.")
+    print()
 
     print("## Batched full-covariance log-density kernel (1 thread, 2048 frames)\n")
     print("GFLOPS counts the flops each form executes: Cholesky 2·T·K·d², natural 2·T·K·(1 + d + d(d+1)/2).")
     print("`speed vs Cholesky` compares wall time. The engine's automatic choice takes the natural form")
     print("for K ≥ 20 components.\n")
-    print("| d | K | Cholesky GFLOPS | of_gemm | natural GFLOPS | of_gemm | natural speed vs Cholesky |")
-    print("|---|---|---|---|---|---|---|")
+    print("| d | K | Cholesky GFLOPS | of_gemm | of_peak | natural GFLOPS | of_gemm | of_peak | natural speed vs Cholesky |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name, b in kernels.items():
         if not name.startswith("log_density_cholesky"):
             continue
         a = args(name)
         n = kernels.get(name.replace("cholesky", "natural"))
-        print(f"| {a['d']} | {a['K']} | {b['GFLOPS']:.1f} | {b['of_gemm']:.2f} | {n['GFLOPS']:.1f} | "
-              f"{n['of_gemm']:.2f} | {b['real_time'] / n['real_time']:.2f}× |")
+        print(f"| {a['d']} | {a['K']} | {b['GFLOPS']:.1f} | {b['of_gemm']:.2f} | {b.get('of_peak', float('nan')):.2f} | "
+              f"{n['GFLOPS']:.1f} | {n['of_gemm']:.2f} | {n.get('of_peak', float('nan')):.2f} | {b['real_time'] / n['real_time']:.2f}× |")
     print("\n## Forward-backward (1 thread, 240 × 180 frames, from precomputed log-densities)\n")
-    print("| N | frames/s | GFLOPS (6·T·N²) | of_gemm |")
-    print("|---|---|---|---|")
+    print("| N | frames/s | GFLOPS (6·T·N²) | of_gemm | of_peak |")
+    print("|---|---|---|---|---|")
     for name, b in hmm.items():
         if name.startswith("forward_backward_frames"):
-            print(f"| {args(name)['N']} | {b['frames_per_second'] / 1e6:.2f} M | {b['GFLOPS']:.1f} | {b['of_gemm']:.3f} |")
+            print(f"| {args(name)['N']} | {b['frames_per_second'] / 1e6:.2f} M | {b['GFLOPS']:.1f} | {b['of_gemm']:.3f} | "
+                  f"{b.get('of_peak', float('nan')):.3f} |")
     print("\n## One Baum-Welch iteration, 240 sequences × 180 frames (43,200 frames), full covariance\n")
     print("Steady-state iteration of a trainer (E-step, M-step, re-factorisation). GFLOPS and of_gemm")
     print("count the nominal 3·T·N·M·d² flops of the Cholesky formulation (SPEC §5), so of_gemm > 1 means")
@@ -69,6 +79,18 @@ def main(kernels_path, hmm_path):
         phases = " / ".join(f"{1e3 * b[k]:.1f}" for k in ("s_densities", "s_forward_backward", "s_statistics", "s_maximization"))
         print(f"| {a['d']} | {a['N']} | {a['M']} | {a['threads']} | {b['real_time'] / 1e3:.4f} | {b['GFLOPS']:.1f} | "
               f"{b['of_gemm']:.2f} | {speedup} | {b.get('label', '')} | {100 * b['statistics_fraction']:.1f}% | {phases} |")
+
+    if any("of_peak_iteration" in b for _, _, b in rows):
+        print("\n## The same iterations against the FMA peak (executed flops)\n")
+        print("Executed flops per phase over the same run's FMA peak with as many threads (`bench/training_setup.cpp`):")
+        print("densities natural 2·T·K·(1 + d + d(d+1)/2) or Cholesky 2·T·K·d²; forward-backward 6·T·N²; statistics")
+        print("the kept pairs' 2d + d(d+1); M-step K·(4/3)·d³. `iteration` is their sum over the iteration's time.\n")
+        print("| d | N | M | threads | iteration of_peak | densities | forward-backward | statistics | M-step | GFLOP densities / fb / stats |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for a, name, b in rows:
+            gflop = " / ".join(f"{b['GFLOP_' + k]:.2f}" for k in ("densities", "forward_backward", "statistics"))
+            print(f"| {a['d']} | {a['N']} | {a['M']} | {a['threads']} | {b['of_peak_iteration']:.3f} | {b['of_peak_densities']:.3f} | "
+                  f"{b['of_peak_forward_backward']:.3f} | {b['of_peak_statistics']:.3f} | {b['of_peak_maximization']:.3f} | {gflop} |")
 
     single = [(args(n), b) for n, b in hmm.items() if n.startswith("baum_welch_iteration_single/")]
     if single:
