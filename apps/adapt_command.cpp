@@ -42,26 +42,19 @@ void run_adapt(const AdaptCommandOptions& o, const Output& output) {
   if (o.corpus.given()) {
     corpus = o.corpus.corpus();
     const auto utterances = o.corpus.select(*corpus, who);
-    for (const auto& u : utterances)
-      recordings.push_back({u.id, u.audio.empty() ? u.motion.string() : u.audio.string(),
-                            [&corpus, u] { return pipeline::read_utterance_audio(*corpus, u); }});
+    for (const auto& u : utterances) recordings.push_back(pipeline::utterance_recording(*corpus, u));
     const auto speakers = speakers_in(utterances);
     what = fmt::format("{} {} split", fmt::join(speakers, "+"), o.corpus.split);
   } else {
-    for (const auto& a : o.audio) recordings.push_back({a, a, [a] { return io::read_audio(a); }});
-    what = o.audio.size() == 1 ? o.audio.front() : fmt::format("{} … ({} audio files)", o.audio.front(), o.audio.size());
+    for (const auto& a : o.audio) recordings.push_back(pipeline::file_recording(a, a));
+    what = audio_files_in_words(o.audio);
   }
-  std::vector<std::string> warnings;
-  const auto audio = pipeline::adaptation_audio(model, recordings, options.seconds, &warnings);
-  for (const auto& w : warnings) warn(who, w);
-  std::vector<const features::AudioFeatures*> parts;
-  long frames = 0;
-  for (const auto& a : audio) parts.push_back(&a), frames += long(a.pp.rows());
-  const double rate = model.front_end.audio.framing.frame_rate;
-  const double seconds = options.seconds > 0.0 ? std::min(options.seconds, double(frames) / rate) : double(frames) / rate;
   pipeline::AdaptationOptions run = options;
   run.threads = o.corpus.threads;
-  model.adaptation = pipeline::estimate_adaptation(model, parts, run, adaptation_source(what, audio.size(), seconds), target);
+  std::vector<std::string> warnings;
+  model.adaptation = pipeline::adapt_to_recordings(model, recordings, run, what, target, &warnings);
+  for (const auto& w : warnings) warn(who, w);
+  const double rate = model.front_end.audio.framing.frame_rate;
   pipeline::save_av_model(o.out, model);
   const pipeline::AudioAdaptation& a = *model.adaptation;
   if (output.json) {

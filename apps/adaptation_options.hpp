@@ -58,9 +58,9 @@ inline nlohmann::json adaptation_json(const pipeline::AudioAdaptation& a, double
           {"log_likelihood_per_frame", {{"before", a.log_likelihood_before}, {"after", a.log_likelihood_after}}}};
 }
 
-// "…, 12 utterances, 60.0 s": what an adaptation was estimated on.
-inline std::string adaptation_source(std::string what, std::size_t recordings, double seconds) {
-  return fmt::format("{}, {} {}, {:.1f} s", what, recordings, recordings == 1 ? "recording" : "recordings", seconds);
+// Audio files an adaptation is estimated on, in words: "a.wav", or "a.wav … (3 audio files)".
+inline std::string audio_files_in_words(const std::vector<std::string>& files) {
+  return files.size() == 1 ? files.front() : fmt::format("{} … ({} audio files)", files.front(), files.size());
 }
 
 }  // namespace avmap::apps

@@ -181,24 +181,15 @@ EvalRun compute_eval(const EvalOptions& o, const Output& output) {
     own.utterances.clear();
     own.speakers = evaluated;
     std::vector<pipeline::Recording> recordings_of_split;
-    for (const auto& u : own.select(corpus, who, o.adapt_split))
-      recordings_of_split.push_back({u.id, u.audio.empty() ? u.motion.string() : u.audio.string(),
-                                     [&corpus, u] { return pipeline::read_utterance_audio(corpus, u); }});
+    for (const auto& u : own.select(corpus, who, o.adapt_split)) recordings_of_split.push_back(pipeline::utterance_recording(corpus, u));
     pipeline::AdaptationOptions options = o.adaptation.resolve(who);
     options.threads = o.corpus.threads;
-    std::vector<std::string> warnings;
-    const auto audio = pipeline::adaptation_audio(model, recordings_of_split, options.seconds, &warnings);
-    for (const auto& w : warnings) warn(who, w);
-    std::vector<const features::AudioFeatures*> parts;
-    long frames = 0;
-    for (const auto& a : audio) parts.push_back(&a), frames += long(a.pp.rows());
-    const double seconds_read = double(frames) / model.front_end.audio.framing.frame_rate;
     const auto t = targets.find(evaluated.front());
-    run.model.adaptation = pipeline::estimate_adaptation(
-        model, parts, options,
-        adaptation_source(fmt::format("{} {} split", evaluated.front(), o.adapt_split), audio.size(),
-                          options.seconds > 0.0 ? std::min(options.seconds, seconds_read) : seconds_read),
-        t == targets.end() ? pipeline::TargetStatistics{} : t->second);
+    std::vector<std::string> warnings;
+    run.model.adaptation =
+        pipeline::adapt_to_recordings(model, recordings_of_split, options, fmt::format("{} {} split", evaluated.front(), o.adapt_split),
+                                      t == targets.end() ? pipeline::TargetStatistics{} : t->second, &warnings);
+    for (const auto& w : warnings) warn(who, w);
   }
   pipeline::StreamOptions stream;
   stream.lag = o.stream_lag;
@@ -318,15 +309,13 @@ void run_synth(const SynthOptions& o, const Output& output) {
   std::optional<pipeline::Corpus> corpus;
   if (from_corpus) {
     corpus = o.corpus.corpus();
-    for (const auto& u : o.corpus.select(*corpus, who))
-      recordings.push_back({u.id, u.audio.empty() ? u.motion.string() : u.audio.string(),
-                            [&corpus, u] { return pipeline::read_utterance_audio(*corpus, u); }});
+    for (const auto& u : o.corpus.select(*corpus, who)) recordings.push_back(pipeline::utterance_recording(*corpus, u));
   } else {
     std::set<std::string> ids;
     for (const auto& a : o.audio) {
       const std::string id = std::filesystem::path(a).stem().string();
       if (!ids.insert(id).second) fail("synth: two audio files named '{}' would write the same {}.csv", id, id);
-      recordings.push_back({id, a, [a] { return io::read_audio(a); }});
+      recordings.push_back(pipeline::file_recording(id, a));
     }
   }
   const bool one_file = recordings.size() == 1 && !from_corpus && o.out_dir.empty();

@@ -16,12 +16,17 @@ namespace avmap::hmm {
 using detail::check_data;
 using detail::in_arena;
 
-std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
-  validate(model, "score");
-  check_data(model, data, "score");
-  const Emissions emissions(model, density, "score");
+namespace {
+
+// The checks, the emissions and the chain of `model` for `data`, then body(s, log_joint, scratch) for every
+// sequence s in parallel, with its T×K log p(x_t, m | q_t) in log_joint (score and decode).
+template <class Body>
+void each_sequence_log_joint(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density, const char* who,
+                             const Body& body) {
+  validate(model, who);
+  check_data(model, data, who);
+  const Emissions emissions(model, density, who);
   const Chain chain = make_chain(model);
-  std::vector<double> result(std::size_t(data.size()));
   in_arena(threads, [&] {
     detail::ThreadScratch scratch;
     tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
@@ -30,38 +35,36 @@ std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int thre
       for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
         log_joint.resize(data.length(s), model.components());
         emissions.log_joint(data.sequence(s), log_joint, w.emissions);
-        ForwardBackwardResult r = forward_log_likelihood(chain, model.mixtures, log_joint, w.forward_backward);
-        if (r.underflow) {
-          emissions.log_joint(data.sequence(s), log_joint, w.emissions);
-          RowMatrix state_posteriors(log_joint.rows(), model.states);
-          Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(model.states, model.states);
-          r = reference::forward_backward(chain, model.mixtures, log_joint, state_posteriors, counts);
-        }
-        result[std::size_t(s)] = r.log_likelihood;
+        body(s, emissions, chain, log_joint, w);
       }
     });
   });
+}
+
+}  // namespace
+
+std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
+  std::vector<double> result(std::size_t(data.size()));
+  each_sequence_log_joint(model, data, threads, density, "score",
+                          [&](Eigen::Index s, const Emissions& emissions, const Chain& chain, RowMatrix& log_joint, detail::EStepScratch& w) {
+                            ForwardBackwardResult r = forward_log_likelihood(chain, model.mixtures, log_joint, w.forward_backward);
+                            if (r.underflow) {  // the scaled recursion overwrote log_joint: again, in the log domain
+                              emissions.log_joint(data.sequence(s), log_joint, w.emissions);
+                              RowMatrix state_posteriors(log_joint.rows(), model.states);
+                              Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(model.states, model.states);
+                              r = reference::forward_backward(chain, model.mixtures, log_joint, state_posteriors, counts);
+                            }
+                            result[std::size_t(s)] = r.log_likelihood;
+                          });
   return result;
 }
 
 std::vector<ViterbiPath> decode(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
-  validate(model, "decode");
-  check_data(model, data, "decode");
-  const Emissions emissions(model, density, "decode");
-  const Chain chain = make_chain(model);
   std::vector<ViterbiPath> result(std::size_t(data.size()));
-  in_arena(threads, [&] {
-    detail::ThreadScratch scratch;
-    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
-      detail::EStepScratch& w = scratch.local();
-      RowMatrix log_joint;
-      for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
-        log_joint.resize(data.length(s), model.components());
-        emissions.log_joint(data.sequence(s), log_joint, w.emissions);
-        result[std::size_t(s)] = viterbi(chain, model.mixtures, log_joint);
-      }
-    });
-  });
+  each_sequence_log_joint(model, data, threads, density, "decode",
+                          [&](Eigen::Index s, const Emissions&, const Chain& chain, RowMatrix& log_joint, detail::EStepScratch&) {
+                            result[std::size_t(s)] = viterbi(chain, model.mixtures, log_joint);
+                          });
   return result;
 }
 

@@ -6,7 +6,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
+#include <optional>
 
 namespace avmap::pipeline {
 
@@ -55,6 +57,10 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
   a.source = std::move(source);
   a.frames = frames;
   a.converged = true;
+  const double n = double(frames);
+  // Per frame, unadapted: the first E-step's L (CMLLR's at the identity, or MAP's objective at the trained
+  // means, where the prior term is 0); adapted: CMLLR's last, or with adapted means, a scoring pass.
+  std::optional<double> before, after;
   if (options.method != AdaptationMethod::map) {
     hmm::CmllrOptions c;
     c.form = options.form;
@@ -63,6 +69,8 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
     c.tolerance = options.tolerance;
     c.threads = options.threads;
     const hmm::CmllrResult r = hmm::estimate_cmllr(audio_model, data, c);
+    before = r.log_likelihoods.front();
+    after = r.log_likelihoods.back();
     a.transform = r.transform;
     a.iterations += r.iterations;
     a.converged = a.converged && r.converged;
@@ -75,16 +83,17 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
     m.tolerance = options.tolerance;
     m.threads = options.threads;
     const hmm::MapResult r = hmm::map_means(audio_model, a.transform.apply(data), m);
+    if (!before) before = r.objectives.front();
     a.prior_weight = options.prior_weight;
     a.audio_means = r.means;
     a.mapper = hmm::with_audio_means(model.mapper, r.means);
     a.iterations += r.iterations;
     a.converged = a.converged && r.converged;
     a.decreases += r.decreases;
+    after = hmm::adapted_log_likelihood(a.mapper.audio, data, a.transform, options.threads);
   }
-  const double n = double(frames);
-  a.log_likelihood_before = hmm::adapted_log_likelihood(audio_model, data, hmm::FeatureTransform::identity(data.dim()), options.threads) / n;
-  a.log_likelihood_after = hmm::adapted_log_likelihood(a.adapts_means() ? a.mapper.audio : audio_model, data, a.transform, options.threads) / n;
+  a.log_likelihood_before = *before / n;
+  a.log_likelihood_after = *after / n;
   return a;
 }
 
@@ -106,6 +115,20 @@ std::vector<features::AudioFeatures> adaptation_audio(const AvModel& model, cons
     if (seconds > 0.0 && have >= seconds) break;
   }
   return out;
+}
+
+AudioAdaptation adapt_to_recordings(const AvModel& model, const std::vector<Recording>& recordings, const AdaptationOptions& options,
+                                    std::string_view what, const TargetStatistics& target, std::vector<std::string>* warnings) {
+  validate(options, "adapt");
+  const std::vector<features::AudioFeatures> audio = adaptation_audio(model, recordings, options.seconds, warnings);
+  std::vector<const features::AudioFeatures*> parts;
+  long frames = 0;
+  for (const auto& a : audio) parts.push_back(&a), frames += long(a.pp.rows());
+  const double read = double(frames) / model.front_end.audio.framing.frame_rate;
+  const double seconds = options.seconds > 0.0 ? std::min(options.seconds, read) : read;
+  const std::string source =
+      fmt::format("{}, {} {}, {:.1f} s", what, audio.size(), audio.size() == 1 ? "recording" : "recordings", seconds);
+  return estimate_adaptation(model, parts, options, source, target);
 }
 
 }  // namespace avmap::pipeline

@@ -228,6 +228,14 @@ void check_compatible(const AvModel& model, const Corpus& corpus, std::string_vi
          fmt::join(corpus.layout.channels, ", "));
 }
 
+Recording file_recording(std::string id, const std::string& path) {
+  return {std::move(id), path, [path] { return io::read_audio(path); }};
+}
+
+Recording utterance_recording(const Corpus& corpus, const Utterance& u) {
+  return {u.id, u.audio.empty() ? u.motion.string() : u.audio.string(), [&corpus, u] { return read_utterance_audio(corpus, u); }};
+}
+
 std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const std::vector<Recording>& recordings, bool mean_filter,
                                                    int threads, const TargetStatistics& target) {
   std::vector<SynthesisResult> out(recordings.size());

@@ -10,6 +10,7 @@
 #include "avmap/pipeline/dataset.hpp"
 #include "avmap/pipeline/front_end.hpp"
 
+#include <fmt/format.h>
 #include <pybind11/stl.h>
 
 #include <algorithm>
@@ -80,11 +81,10 @@ void bind_pipeline(py::module_& module) {
             {
               py::gil_scoped_release release;
               std::vector<pipeline::Recording> recordings;
-              for (const auto& p : paths) recordings.push_back({p, p, [p] { return io::read_audio(p); }});
-              const auto audio = pipeline::adaptation_audio(m, recordings, seconds);
-              std::vector<const features::AudioFeatures*> parts;
-              for (const auto& a : audio) parts.push_back(&a);
-              out.adaptation = pipeline::estimate_adaptation(m, parts, o, paths.size() == 1 ? paths.front() : paths.front() + " …");
+              for (const auto& p : paths) recordings.push_back(pipeline::file_recording(p, p));
+              const std::string what =
+                  paths.size() == 1 ? paths.front() : fmt::format("{} … ({} audio files)", paths.front(), paths.size());
+              out.adaptation = pipeline::adapt_to_recordings(m, recordings, o, what);
             }
             return out;
           },

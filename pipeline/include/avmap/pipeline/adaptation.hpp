@@ -41,4 +41,10 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
 std::vector<features::AudioFeatures> adaptation_audio(const AvModel& model, const std::vector<Recording>& recordings, double seconds,
                                                       std::vector<std::string>* warnings = nullptr);
 
+// The two steps above for `avmap adapt`, `eval --adapt-split` and Python: the recordings' audio (at most
+// options.seconds of it), then the adaptation, its source "<what>, N recordings, S s".
+AudioAdaptation adapt_to_recordings(const AvModel& model, const std::vector<Recording>& recordings, const AdaptationOptions& options,
+                                    std::string_view what, const TargetStatistics& target = {},
+                                    std::vector<std::string>* warnings = nullptr);
+
 }  // namespace avmap::pipeline

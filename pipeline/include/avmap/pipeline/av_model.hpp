@@ -153,6 +153,10 @@ struct Recording {
   std::string source;  // what `read` reads, for messages
   std::function<io::Audio()> read;
 };
+// An audio file (source: its path), and a corpus utterance's audio (source: its audio file, or its motion
+// file when the audio comes from there); `corpus` must outlive the recording.
+Recording file_recording(std::string id, const std::string& path);
+Recording utterance_recording(const Corpus& corpus, const Utterance& utterance);
 struct SynthesisResult {
   std::string id, source;
   std::optional<AvModel::Prediction> prediction;  // empty on error
