@@ -15,6 +15,9 @@
 #include <filesystem>
 #include <random>
 #include <string>
+#include <vector>
+
+#include <unistd.h>
 
 namespace avmap::test {
 
@@ -28,9 +31,20 @@ struct Scratch {
 };
 
 
+// ctest runs every TEST_CASE as its own process, several at once: the
+// folder carries the process id so that two cases asking for the same name
+// never write each other's files, and it is removed when the process ends.
 inline std::filesystem::path temp_dir(const std::string& name) {
-  const auto dir = std::filesystem::path(AVMAP_TEST_TMPDIR) / name;
-  std::filesystem::create_directories(dir);
+  struct Folders {
+    std::vector<std::filesystem::path> made;
+    ~Folders() {
+      std::error_code ignored;
+      for (const auto& dir : made) std::filesystem::remove_all(dir, ignored);
+    }
+  };
+  static Folders folders;
+  const auto dir = std::filesystem::path(AVMAP_TEST_TMPDIR) / (name + "." + std::to_string(::getpid()));
+  if (std::filesystem::create_directories(dir)) folders.made.push_back(dir);
   return dir;
 }
 
