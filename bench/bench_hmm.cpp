@@ -51,23 +51,33 @@ void baum_welch_sizes(benchmark::internal::Benchmark* b) {
 }
 
 // Forward-backward over 240 × 180 frames on one thread, from precomputed
-// log-joints (restored before each sequence). Flops counted: 6·T·N² (two
-// N×N products per frame and the transition-count GEMM).
+// log-joints (restored before each group), G sequences in lock-step (G = 1:
+// one at a time). Flops counted: 6·T·N² (two N×N products per frame and the
+// transition counts).
 void forward_backward_frames(benchmark::State& state) {
   const int n = int(state.range(0));
+  const int group_size = int(state.range(1));
   std::mt19937_64 rng(5);
   const GmmHmm model = bench::random_model(n, 1, 1, 2.0, rng);
   const Chain chain = make_chain(model);
   std::normal_distribution<double> normal;
   RowMatrix log_joint(kLength, n);
   for (Eigen::Index i = 0; i < log_joint.size(); ++i) log_joint.data()[i] = -3.0 * std::abs(normal(rng));
-  RowMatrix work(kLength, n), states(kLength, n);
-  Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(n, n);
+  const auto lanes = static_cast<std::size_t>(group_size);
+  std::vector<RowMatrix> work(lanes, RowMatrix(kLength, n));
+  std::vector<Eigen::MatrixXd> counts(lanes, Eigen::MatrixXd::Zero(n, n));
+  std::vector<Eigen::VectorXd> initial(lanes, Eigen::VectorXd(n));
+  std::vector<GroupSequence> group(lanes);
   ForwardBackwardScratch w;
   for (auto _ : state) {
-    for (int s = 0; s < kSequences; ++s) {
-      work = log_joint;
-      benchmark::DoNotOptimize(forward_backward(chain, 1, work, states, counts, w).log_likelihood);
+    for (int s = 0; s < kSequences; s += group_size) {
+      for (int g = 0; g < group_size; ++g) {
+        RowMatrix& rows = work[std::size_t(g)];
+        rows = log_joint;
+        group[std::size_t(g)] = {rows.data(), n, kLength, nullptr, 0, initial[std::size_t(g)].data(), counts[std::size_t(g)].data(), {}};
+      }
+      forward_backward(chain, 1, std::span<GroupSequence>(group), w);
+      benchmark::DoNotOptimize(group[0].result.log_likelihood);
     }
   }
   const double frames = double(kSequences) * kLength;
@@ -76,7 +86,7 @@ void forward_backward_frames(benchmark::State& state) {
 }
 }  // namespace
 
-BENCHMARK(forward_backward_frames)->ArgName("N")->Arg(5)->Arg(24)->Arg(48)->Arg(64)->Unit(benchmark::kMillisecond);
+BENCHMARK(forward_backward_frames)->ArgNames({"N", "G"})->ArgsProduct({{5, 24, 48, 64}, {1, 8}})->Unit(benchmark::kMillisecond);
 BENCHMARK(baum_welch_iteration)->Apply(baum_welch_sizes);
 BENCHMARK(baum_welch_iteration_single)->Apply(baum_welch_single_sizes);
 

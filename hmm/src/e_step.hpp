@@ -13,6 +13,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/task_arena.h>
 
+#include <span>
 #include <string_view>
 #include <vector>
 
@@ -35,6 +36,11 @@ decltype(auto) in_arena(int threads, F&& body) {
 
 void check_data(const GmmHmm& model, const SequenceSet& data, std::string_view who);
 
+struct SequenceOutcome {
+  double log_likelihood = 0.0;
+  bool fell_back = false;  // the scaled recursion underflowed; the log-domain one was used
+};
+
 // Frames per log-density task of phase 1.
 inline constexpr Eigen::Index kFrameTask = 512;
 
@@ -48,12 +54,19 @@ inline constexpr Eigen::Index kFrameTask = 512;
 void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range,
                        const std::vector<Eigen::Index>& starts, RowMatrix& log_joint, ThreadScratch& scratch, bool reuse = false);
 
-struct SequenceOutcome {
-  double log_likelihood = 0.0;
-  bool fell_back = false;  // the scaled recursion underflowed; the log-domain one was used
-};
+// Phase 2's groups: the sequences [first, last) by length, longest first, in groups of up to
+// kLockstepSequences, which forward_backward runs in lock-step (a sequence's results do not depend on
+// its group).
+std::vector<std::vector<Eigen::Index>> lockstep_groups(const SequenceSet& data, Eigen::Index first, Eigen::Index last);
 
-// Phase 2: forward-backward per sequence of `range`; log_joint rows become
+// Phase 2 for one group of sequences of `range` (log_joint holds the range's frames), on the calling
+// thread; outcomes indexed by sequence − range.first. An underflowing sequence takes the log-domain
+// recursion on its recomputed log-joints.
+void forward_backward_group(const Chain& chain, int mixtures, const Emissions& emissions, const SequenceSet& data, const SequenceRange& range,
+                            std::span<const Eigen::Index> sequences, RowMatrix& log_joint, std::vector<Eigen::MatrixXd>* transitions,
+                            std::vector<Eigen::VectorXd>* initial, std::span<SequenceOutcome> outcomes, EStepScratch& w);
+
+// Phase 2: forward-backward per sequence of `range`, in lock-step groups; log_joint rows become
 // component posteriors. transitions/initial, when given, receive each
 // sequence's expected transition counts and first-frame state posterior
 // (indexed by sequence number in `data`).

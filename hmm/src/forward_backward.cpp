@@ -5,6 +5,7 @@
 #include "avmap/kernels/simd.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -13,70 +14,222 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-struct Recursion {
+// The scaled recursion of a group of sequences in lock-step (forward_backward.hpp). Lanes are the
+// group's sequences sorted by length, longest first, so that at every frame the sequences still
+// running are a prefix and each frame's N × N step of all of them is one product with the packed
+// transition matrix (kernels::multiply_packed). Every other operation is a sequence's own, on its own
+// rows, in the same order whatever the group: a sequence's results do not depend on its company.
+struct LockstepRecursion {
   const Chain& chain;
   int mixtures;
-  Eigen::Index frames;
-  RowMap emission;  // T×N: e_t(j) = Σ_m exp(l_t(j, m) − m_t), clamped ≤ 1 per component
-  RowMap alpha;     // T×N: α̂_t, each row summing to one
+  Eigen::Index n, k;
+  std::span<GroupSequence> group;
+  int lanes = 0;
+  std::array<int, kLockstepSequences> order{};      // lane → index in the group
+  std::array<Eigen::Index, kLockstepSequences> frames{};
+  std::array<bool, kLockstepSequences> failed{};
+  std::array<double, kLockstepSequences> log_likelihood{};
+  Eigen::Index longest = 0;
+  double* emission;  // longest × lanes × N: e_t(j) = Σ_m min(exp(l_t(j, m) − m_t), 1), row (t, lane)
+  double* alpha;     // longest × lanes × N: α̂_t, each row summing to one
+  ForwardBackwardScratch& scratch;
 
-  Recursion(const Chain& c, int m, Eigen::Index t, ForwardBackwardScratch& scratch)
-      : chain(c),
-        mixtures(m),
-        frames(t),
-        emission(scratch.emission.reserve(std::size_t(t * c.states)), t, c.states),
-        alpha(scratch.alpha.reserve(std::size_t(t * c.states)), t, c.states) {}
+  LockstepRecursion(const Chain& c, int m, std::span<GroupSequence> g, ForwardBackwardScratch& w)
+      : chain(c), mixtures(m), n(c.states), k(Eigen::Index(c.states) * m), group(g), lanes(int(g.size())), scratch(w) {
+    if (g.size() > std::size_t(kLockstepSequences)) fail("forward_backward: {} sequences in a lock-step group, at most {}", g.size(), kLockstepSequences);
+    for (int b = 0; b < lanes; ++b) order[std::size_t(b)] = b;
+    std::stable_sort(order.begin(), order.begin() + lanes, [&](int x, int y) { return g[std::size_t(x)].frames > g[std::size_t(y)].frames; });
+    for (int b = 0; b < lanes; ++b) frames[std::size_t(b)] = sequence(b).frames;
+    longest = lanes > 0 ? frames[0] : 0;
+    const std::size_t size = std::size_t(std::max<Eigen::Index>(longest, 1) * lanes * n);
+    emission = w.emission.reserve(size);
+    alpha = w.alpha.reserve(size);
+  }
 
-  // The forward pass. On return log_joint holds exp(l_t(k) − m_t) (≤ 1).
-  ForwardBackwardResult forward(RowMatrixRef log_joint, ForwardBackwardScratch& scratch) {
-    const int n = chain.states;
-    const int m = mixtures;
-    const Eigen::Index k = Eigen::Index(n) * m;
-    Eigen::Map<Eigen::VectorXd> predicted(scratch.predicted.reserve(std::size_t(n)), n);
-    ForwardBackwardResult result;
-    for (Eigen::Index t = 0; t < frames; ++t) {
-      double* l = log_joint.row(t).data();
+  GroupSequence& sequence(int lane) const { return group[std::size_t(order[std::size_t(lane)])]; }
+  // The lanes whose sequences have more than t frames: [0, running(t)).
+  int running(Eigen::Index t) const {
+    int r = 0;
+    while (r < lanes && frames[std::size_t(r)] > t) ++r;
+    return r;
+  }
+  double* row(double* base, Eigen::Index t, int lane) const { return base + (t * lanes + lane) * n; }
+  double* log_joint(int lane, Eigen::Index t) const {
+    const GroupSequence& s = sequence(lane);
+    return s.log_joint + t * s.log_joint_stride;
+  }
+
+  // The forward pass. On return each log_joint row holds exp(l_t(k) − m_t) (≤ 1).
+  void forward() {
+    double* predicted = scratch.predicted.reserve(std::size_t(lanes * n));
+    for (Eigen::Index t = 0; t < longest; ++t) {
+      const int active = running(t);
       if (t == 0)
-        predicted = chain.initial;
+        for (int b = 0; b < active; ++b) std::copy(chain.initial.data(), chain.initial.data() + n, predicted + b * n);
       else
-        predicted.noalias() = chain.transition.transpose() * alpha.row(t - 1).transpose();
-      // Shift by the largest log-joint among the states reachable at t, so
-      // that a reachable state always keeps a representable emission.
-      bool all_reachable = true;
-      for (int j = 0; j < n; ++j) all_reachable = all_reachable && predicted(j) > 0.0;
-      double shift = -kInf;
-      if (all_reachable) {
-        shift = kernels::max({l, std::size_t(k)});
-      } else {
-        for (int j = 0; j < n; ++j) {
-          if (!(predicted(j) > 0.0)) continue;
-          const double best = m == 1 ? l[j] : kernels::max({l + j * m, std::size_t(m)});
-          shift = std::max(shift, best);
+        kernels::multiply_packed(row(alpha, t - 1, 0), std::size_t(n), std::size_t(active), std::size_t(n), chain.packed_transition.data(),
+                                 std::size_t(n), predicted, std::size_t(n), false);
+      std::array<double, kLockstepSequences> shift{};
+      for (int b = 0; b < active; ++b) {
+        if (failed[std::size_t(b)]) continue;
+        const double* p = predicted + b * n;
+        double* l = log_joint(b, t);
+        // Shift by the largest log-joint among the states reachable at t, so that a reachable state
+        // always keeps a representable emission.
+        bool all_reachable = true;
+        for (Eigen::Index j = 0; j < n; ++j) all_reachable &= p[j] > 0.0;
+        double m_t = -kInf;
+        if (all_reachable) {
+          m_t = kernels::max({l, std::size_t(k)});
+        } else {
+          for (Eigen::Index j = 0; j < n; ++j) {
+            if (!(p[j] > 0.0)) continue;
+            const double best = mixtures == 1 ? l[j] : kernels::max({l + j * mixtures, std::size_t(mixtures)});
+            m_t = std::max(m_t, best);
+          }
+        }
+        if (!std::isfinite(m_t)) {
+          failed[std::size_t(b)] = true;
+          continue;
+        }
+        shift[std::size_t(b)] = m_t;
+        // Unreachable states may exceed the shift; their mass is multiplied by zero below, and clamping
+        // at one keeps the backward pass finite.
+        double* e = row(emission, t, b);
+        if (mixtures == 1) {
+          kernels::exp_shifted({l, std::size_t(k)}, m_t, {l, std::size_t(k)});
+          for (Eigen::Index c = 0; c < k; ++c) e[c] = l[c] = std::min(l[c], 1.0);
+        } else {
+          kernels::clamped_exp_sums({l, std::size_t(k)}, m_t, std::size_t(mixtures), {l, std::size_t(k)}, {e, std::size_t(n)});
         }
       }
-      if (!std::isfinite(shift)) return {-kInf, true};
-      // Unreachable states may exceed the shift; their mass is multiplied by
-      // zero below, and clamping at one keeps the backward pass finite.
-      double* e = emission.row(t).data();
-      if (m == 1) {
-        kernels::exp_shifted({l, std::size_t(k)}, shift, {l, std::size_t(k)});
-        for (Eigen::Index c = 0; c < k; ++c) e[c] = l[c] = std::min(l[c], 1.0);
-      } else {
-        kernels::clamped_exp_sums({l, std::size_t(k)}, shift, std::size_t(m), {l, std::size_t(k)}, {e, std::size_t(n)});
+      // α_t = predicted ∘ e_t, normalised (a failed lane's rows are computed and ignored).
+      double* a = row(alpha, t, 0);
+      const double* e = row(emission, t, 0);
+      for (Eigen::Index i = 0; i < active * n; ++i) a[i] = predicted[i] * e[i];
+      for (int b = 0; b < active; ++b) {
+        if (failed[std::size_t(b)]) continue;
+        const double sum = kernels::sum({a + b * n, std::size_t(n)});
+        if (!(sum > 0.0) || !std::isfinite(sum)) {
+          failed[std::size_t(b)] = true;
+          continue;
+        }
+        const double inverse = 1.0 / sum;
+        for (Eigen::Index j = 0; j < n; ++j) a[b * n + j] *= inverse;
+        log_likelihood[std::size_t(b)] += shift[std::size_t(b)] + std::log(sum);
       }
-      double total = 0.0;
-      for (int j = 0; j < n; ++j) {
-        const double a = predicted(j) * e[j];
-        alpha(t, j) = a;
-        total += a;
-      }
-      if (!(total > 0.0) || !std::isfinite(total)) return {-kInf, true};
-      alpha.row(t) /= total;
-      result.log_likelihood += shift + std::log(total);
     }
-    return result;
+  }
+
+  // The backward pass and the posteriors (after forward()).
+  void backward() {
+    const bool counting = std::any_of(group.begin(), group.end(), [](const GroupSequence& s) { return s.transition_counts != nullptr; });
+    const std::size_t size = std::size_t(std::max<Eigen::Index>(longest, 1) * lanes * n);
+    // Row (t, lane) of next_mass: u_{t+1} = e_{t+1} ∘ β̂_{t+1}; of scaled_alpha: α̂_t / z_t, where
+    // z_t = Σ_ij α̂_t(i) a_ij u_{t+1}(j) normalises ξ_t.
+    double* next_mass = scratch.next_mass.reserve(size);
+    double* scaled_alpha = counting ? scratch.scaled_alpha.reserve(size) : nullptr;
+    double* beta = scratch.beta.reserve(std::size_t(lanes * n));  // β̂_{t+1}, then β̂_t, per lane
+    double* raw = scratch.backward_product.reserve(std::size_t(lanes * n));
+    double* gamma = scratch.gamma.reserve(std::size_t(lanes * n));
+    for (Eigen::Index t = longest - 1; t >= 0; --t) {
+      const int recursing = running(t + 1), active = running(t);
+      // The lanes' rows side by side: row (t, b) of alpha, next_mass and scaled_alpha at b·N from row (t, 0).
+      const double* a = row(alpha, t, 0);
+      double* u = row(next_mass, t, 0);
+      const double* e_next = row(emission, t + 1, 0);
+      for (Eigen::Index i = 0; i < recursing * n; ++i) u[i] = e_next[i] * beta[i];
+      if (recursing > 0)
+        kernels::multiply_packed(u, std::size_t(n), std::size_t(recursing), std::size_t(n), chain.packed_transition_transposed.data(),
+                                 std::size_t(n), raw, std::size_t(n), false);
+      for (int b = 0; b < recursing; ++b) {
+        if (failed[std::size_t(b)]) continue;
+        const double z = kernels::dot({a + b * n, std::size_t(n)}, {raw + b * n, std::size_t(n)});
+        const double r_sum = kernels::sum({raw + b * n, std::size_t(n)});
+        if (!(z > 0.0) || !(r_sum > 0.0) || !std::isfinite(z)) {
+          failed[std::size_t(b)] = true;
+          continue;
+        }
+        if (counting) {
+          const double inverse = 1.0 / z;
+          double* sa = row(scaled_alpha, t, b);
+          for (Eigen::Index i = 0; i < n; ++i) sa[i] = a[b * n + i] * inverse;
+        }
+        const double inverse = 1.0 / r_sum;
+        for (Eigen::Index i = 0; i < n; ++i) beta[b * n + i] = raw[b * n + i] * inverse;
+      }
+      std::fill(beta + recursing * n, beta + active * n, 1.0 / double(n));
+      // Posteriors: γ_t(j) ∝ α̂_t(j) β̂_t(j); γ_t(j, m) = γ_t(j) e_t(j, m) / e_t(j).
+      for (Eigen::Index i = 0; i < active * n; ++i) gamma[i] = a[i] * beta[i];
+      for (int b = 0; b < active; ++b) {
+        if (failed[std::size_t(b)]) continue;
+        double* g = gamma + b * n;
+        const double total = kernels::sum({g, std::size_t(n)});
+        if (!(total > 0.0)) {
+          failed[std::size_t(b)] = true;
+          continue;
+        }
+        const double inverse = 1.0 / total;
+        for (Eigen::Index j = 0; j < n; ++j) g[j] *= inverse;
+        GroupSequence& s = sequence(b);
+        if (s.state_posteriors) std::copy(g, g + n, s.state_posteriors + t * s.state_posteriors_stride);
+        if (s.initial && t == 0) std::copy(g, g + n, s.initial);
+        double* l = log_joint(b, t);
+        if (mixtures == 1) {
+          std::copy(g, g + n, l);
+          continue;
+        }
+        const double* e = row(emission, t, b);
+        for (Eigen::Index j = 0; j < n; ++j) {
+          const double scale = e[j] > 0.0 ? g[j] / e[j] : 0.0;
+          for (int c = 0; c < mixtures; ++c) l[j * mixtures + c] *= scale;
+        }
+      }
+    }
+    if (counting) count_transitions(next_mass, scaled_alpha);
+  }
+
+  // Σ_t ξ_t(i, j) = a_ij Σ_t (α̂_t(i) / z_t) u_{t+1}(j), per sequence one product over its frames in order.
+  void count_transitions(const double* next_mass, const double* scaled_alpha) {
+    double* product = scratch.counts.reserve(std::size_t(n * n));
+    for (int b = 0; b < lanes; ++b) {
+      GroupSequence& s = sequence(b);
+      const Eigen::Index steps = frames[std::size_t(b)] - 1;
+      if (failed[std::size_t(b)] || s.transition_counts == nullptr || steps < 1) continue;
+      const std::size_t stride = std::size_t(lanes * n);
+      double* packed = scratch.packed_next_mass.reserve(kernels::packed_size(std::size_t(steps), std::size_t(n)));
+      kernels::pack_panels(next_mass + b * n, stride, std::size_t(steps), std::size_t(n), packed);
+      std::uint32_t* frames_in_order = scratch.frame_order.reserve(std::size_t(steps));
+      for (Eigen::Index t = 0; t < steps; ++t) frames_in_order[t] = std::uint32_t(t);
+      kernels::multiply_packed_selected(scaled_alpha + b * n, stride, std::size_t(n), {frames_in_order, std::size_t(steps)}, packed,
+                                        std::size_t(steps), std::size_t(n), product, std::size_t(n), false);
+      Eigen::Map<Eigen::MatrixXd> counts(s.transition_counts, n, n);
+      for (Eigen::Index i = 0; i < n; ++i)
+        for (Eigen::Index j = 0; j < n; ++j) counts(i, j) += chain.transition(i, j) * product[i * n + j];
+    }
+  }
+
+  void report() {
+    for (int b = 0; b < lanes; ++b)
+      sequence(b).result = failed[std::size_t(b)] ? ForwardBackwardResult{-kInf, true} : ForwardBackwardResult{log_likelihood[std::size_t(b)], false};
   }
 };
+
+GroupSequence one_sequence(RowMatrixRef log_joint, RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts) {
+  GroupSequence s;
+  s.log_joint = log_joint.data();
+  s.log_joint_stride = log_joint.outerStride();
+  s.frames = log_joint.rows();
+  if (state_posteriors.size() > 0) {
+    s.state_posteriors = state_posteriors.data();
+    s.state_posteriors_stride = state_posteriors.outerStride();
+  }
+  if (transition_counts.size() > 0) {
+    if (transition_counts.outerStride() != transition_counts.rows()) fail("forward_backward: transition counts with a gap between columns");
+    s.transition_counts = transition_counts.data();
+  }
+  return s;
+}
 
 }  // namespace
 
@@ -87,69 +240,44 @@ Chain make_chain(const GmmHmm& model) {
   c.initial = exp_exact(model.log_initial);
   c.transition = exp_exact(model.log_transition);
   c.log_transition_rows = model.log_transition;
+  const RowMatrix rows = c.transition, columns = c.transition.transpose();
+  const std::size_t n = std::size_t(c.states);
+  c.packed_transition.resize(kernels::packed_size(n, n));
+  c.packed_transition_transposed.resize(kernels::packed_size(n, n));
+  kernels::pack_panels(rows.data(), n, n, n, c.packed_transition.data());
+  kernels::pack_panels(columns.data(), n, n, n, c.packed_transition_transposed.data());
   return c;
+}
+
+void forward_backward(const Chain& chain, int mixtures, std::span<GroupSequence> group, ForwardBackwardScratch& scratch) {
+  LockstepRecursion recursion(chain, mixtures, group, scratch);
+  recursion.forward();
+  recursion.backward();
+  recursion.report();
+}
+
+void forward_log_likelihood(const Chain& chain, int mixtures, std::span<GroupSequence> group, ForwardBackwardScratch& scratch) {
+  LockstepRecursion recursion(chain, mixtures, group, scratch);
+  recursion.forward();
+  recursion.report();
 }
 
 ForwardBackwardResult forward_log_likelihood(const Chain& chain, int mixtures, RowMatrixRef log_joint,
                                              ForwardBackwardScratch& scratch) {
-  Recursion recursion(chain, mixtures, log_joint.rows(), scratch);
-  return recursion.forward(log_joint, scratch);
+  GroupSequence s;
+  s.log_joint = log_joint.data();
+  s.log_joint_stride = log_joint.outerStride();
+  s.frames = log_joint.rows();
+  forward_log_likelihood(chain, mixtures, std::span<GroupSequence>(&s, 1), scratch);
+  return s.result;
 }
 
 ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatrixRef log_joint,
                                        RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts,
                                        ForwardBackwardScratch& scratch) {
-  const Eigen::Index t_count = log_joint.rows();
-  const int n = chain.states;
-  const int m = mixtures;
-  Recursion recursion(chain, mixtures, t_count, scratch);
-  ForwardBackwardResult result = recursion.forward(log_joint, scratch);
-  if (result.underflow) return result;
-  const RowMap& emission = recursion.emission;
-  const RowMap& alpha = recursion.alpha;
-  const bool counting = transition_counts.size() > 0;  // an empty transition_counts: not wanted
-
-  // Backward pass, β̂_t normalised to sum one. next_mass row t holds
-  // u_{t+1} = e_{t+1} ∘ β̂_{t+1}, scaled_alpha row t holds α̂_t / z_t, where
-  // z_t = Σ_ij α̂_t(i) a_ij u_{t+1}(j) normalises ξ_t.
-  RowMap beta(scratch.beta.reserve(std::size_t(t_count * n)), t_count, n);
-  RowMap next_mass(scratch.next_mass.reserve(std::size_t(std::max<Eigen::Index>(t_count - 1, 1) * n)),
-                   std::max<Eigen::Index>(t_count - 1, 0), n);
-  RowMap scaled_alpha(scratch.scaled_alpha.reserve(std::size_t(std::max<Eigen::Index>(t_count - 1, 1) * n)),
-                      std::max<Eigen::Index>(t_count - 1, 0), n);
-  Eigen::Map<Eigen::VectorXd> raw(scratch.backward_product.reserve(std::size_t(n)), n);
-  beta.row(t_count - 1).setConstant(1.0 / n);
-  for (Eigen::Index t = t_count - 2; t >= 0; --t) {
-    next_mass.row(t) = emission.row(t + 1).cwiseProduct(beta.row(t + 1));
-    raw.noalias() = chain.transition * next_mass.row(t).transpose();
-    const double z = alpha.row(t).dot(raw);
-    const double r = raw.sum();
-    if (!(z > 0.0) || !(r > 0.0) || !std::isfinite(z)) return {-kInf, true};
-    if (counting) scaled_alpha.row(t) = alpha.row(t) / z;
-    beta.row(t) = raw.transpose() / r;
-  }
-  if (counting && t_count > 1)
-    transition_counts.array() += chain.transition.array() * (scaled_alpha.transpose() * next_mass).array();
-
-  // Posteriors: γ_t(j) ∝ α̂_t(j) β̂_t(j); γ_t(j, m) = γ_t(j) e_t(j, m) / e_t(j).
-  for (Eigen::Index t = 0; t < t_count; ++t) {
-    auto gamma = state_posteriors.row(t);
-    gamma = alpha.row(t).cwiseProduct(beta.row(t));
-    const double total = gamma.sum();
-    if (!(total > 0.0)) return {-kInf, true};
-    gamma /= total;
-    double* l = log_joint.row(t).data();
-    if (m == 1) {
-      std::copy(gamma.data(), gamma.data() + n, l);
-      continue;
-    }
-    for (int j = 0; j < n; ++j) {
-      const double e = emission(t, j);
-      const double scale = e > 0.0 ? gamma(j) / e : 0.0;
-      for (int c = 0; c < m; ++c) l[j * m + c] *= scale;
-    }
-  }
-  return result;
+  GroupSequence s = one_sequence(log_joint, state_posteriors, transition_counts);
+  forward_backward(chain, mixtures, std::span<GroupSequence>(&s, 1), scratch);
+  return s.result;
 }
 
 OnlineViterbi::OnlineViterbi(const Chain& chain, int mixtures, Eigen::Index history)

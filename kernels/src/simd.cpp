@@ -76,6 +76,8 @@ const KernelTable& kernel_table(SimdTarget target) noexcept {
 double log_sum_exp(std::span<const double> x) noexcept { return active().log_sum_exp(x.data(), x.size()); }
 double max(std::span<const double> x) noexcept { return active().max(x.data(), x.size()); }
 double sum(std::span<const double> x) noexcept { return active().sum(x.data(), x.size()); }
+
+double dot(std::span<const double> x, std::span<const double> y) noexcept { return active().dot(x.data(), y.data(), x.size()); }
 void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept {
   active().exp_shifted(x.data(), x.size(), shift, y.data());
 }
@@ -129,6 +131,12 @@ double max(std::span<const double> x) noexcept {
 double sum(std::span<const double> x) noexcept {
   double s = 0.0;
   for (double v : x) s += v;
+  return s;
+}
+
+double dot(std::span<const double> x, std::span<const double> y) noexcept {
+  double s = 0.0;
+  for (std::size_t i = 0; i < x.size(); ++i) s += x[i] * y[i];
   return s;
 }
 

@@ -63,6 +63,14 @@ struct Simd {
     return xsimd::hadd(acc);
   }
 
+  static double dot(const double* x, const double* y, std::size_t n) noexcept {
+    Batch acc(0.0);
+    std::size_t i = 0;
+    for (; i + kWidth <= n; i += kWidth) acc = fused(Batch::load_unaligned(x + i), Batch::load_unaligned(y + i), acc);
+    if (i < n) acc = fused(load_tail(x + i, n - i, 0.0), load_tail(y + i, n - i, 0.0), acc);
+    return xsimd::hadd(acc);
+  }
+
   // log_sum_exp's two parts. Where max m is ±inf (all −inf, or a +inf present) the result is m, or a NaN
   // of x (a NaN anywhere still wins); else it is m + log Σ exp(x − m), the sum from exp_sum.
   static double infinite_result(const double* x, std::size_t n, double m) noexcept {
@@ -172,6 +180,7 @@ struct Simd {
   static constexpr std::size_t kPanelBatches = kPanelWidth / kWidth;
   static constexpr std::size_t kTileRows = kWidth == 8 ? 8 : kWidth == 4 ? 6 : 2;
   static constexpr std::size_t kTilePanels = kWidth == 8 ? 3 : 1;
+  static constexpr std::size_t kWideTilePanels = 8 / kPanelBatches;  // a one-row tile: eight accumulators
   static_assert(kPanelWidth % kWidth == 0);
 
   // One R × P-panel tile of C: acc = C (or 0), then acc += a_ip · B_p for p in order, one fused
@@ -254,6 +263,16 @@ struct Simd {
     }
     const std::size_t panels = (cols + kPanelWidth - 1) / kPanelWidth;
     const std::size_t panel_stride = packed_depth * kPanelWidth;
+    if (rows == 1) {  // one row (a single sequence's recursion step): more panels per tile, for independent sums
+      static constexpr auto wide = tile_row<1>(std::make_index_sequence<kWideTilePanels>{});
+      for (std::size_t q0 = 0; q0 < panels; q0 += kWideTilePanels) {
+        const std::size_t p = panels - q0 < kWideTilePanels ? panels - q0 : kWideTilePanels;
+        const std::size_t col = q0 * kPanelWidth;
+        const std::size_t width = cols - col < p * kPanelWidth ? cols - col : p * kPanelWidth;
+        wide[p - 1](a, a_row, a_column, depth, selected, packed + q0 * panel_stride, panel_stride, c + col, ldc, accumulate, width);
+      }
+      return;
+    }
     for (std::size_t i0 = 0; i0 < rows; i0 += kTileRows) {
       const std::size_t r = rows - i0 < kTileRows ? rows - i0 : kTileRows;
       for (std::size_t q0 = 0; q0 < panels; q0 += kTilePanels) {
@@ -267,7 +286,7 @@ struct Simd {
   }
 
   static KernelTable table() noexcept {
-    return KernelTable{&log_sum_exp, &max, &sum, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments,
+    return KernelTable{&log_sum_exp, &max, &sum, &dot, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments,
                        &multiply_packed, &multiply_packed_selected};
   }
 };

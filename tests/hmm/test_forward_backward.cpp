@@ -9,8 +9,11 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
+#include <span>
 
 using namespace avmap;
 using namespace avmap::hmm;
@@ -191,4 +194,89 @@ TEST_CASE("forward-backward is stable on a 100,000-frame sequence", "[hmm][forwa
   const ViterbiPath path = viterbi(chain, 2, log_joint);
   CHECK(std::isfinite(path.log_probability));
   CHECK(path.log_probability <= scaled.log_likelihood);
+}
+
+TEST_CASE("sequences in lock-step groups get bit for bit what each gets alone, whatever the company", "[hmm][forward_backward]") {
+  std::mt19937_64 rng(14);
+  for (int m : {1, 3}) {
+    for (Topology topology : {Topology::ergodic, Topology::left_to_right}) {
+      INFO("M = " << m << ", topology " << int(topology));
+      const GmmHmm model = test::random_model(5, m, 3, CovarianceType::full, rng, 1.5, topology);
+      const Chain chain = make_chain(model);
+      Emissions emissions(model);
+      test::Scratch w;
+      // Lengths with ties, a single frame and ragged ends; one sequence the model cannot produce
+      // (−inf everywhere at its second frame) underflows in any company.
+      const std::vector<Eigen::Index> lengths = {37, 1, 12, 37, 5, 64, 2, 19, 3, 11};
+      std::vector<RowMatrix> given;
+      for (Eigen::Index length : lengths) {
+        RowMatrix lj(length, model.components());
+        emissions.log_joint(hmm::sample(model, length, rng).frames, lj, w);
+        given.push_back(lj);
+      }
+      given[8].row(1).setConstant(-kInf);
+      struct Alone {
+        RowMatrix posteriors, states;
+        Eigen::MatrixXd counts;
+        ForwardBackwardResult result;
+      };
+      std::vector<Alone> alone;
+      for (const RowMatrix& lj : given) {
+        Alone a{lj, RowMatrix(lj.rows(), model.states), Eigen::MatrixXd::Zero(model.states, model.states), {}};
+        a.result = forward_backward(chain, m, a.posteriors, a.states, a.counts, w);
+        alone.push_back(std::move(a));
+      }
+      REQUIRE(alone[8].result.underflow);
+      // Groups of every size, in shuffled orders.
+      for (std::size_t size : {std::size_t(2), std::size_t(3), std::size_t(8)}) {
+        std::vector<std::size_t> order(given.size());
+        std::iota(order.begin(), order.end(), std::size_t(0));
+        std::shuffle(order.begin(), order.end(), rng);
+        for (std::size_t g0 = 0; g0 < order.size(); g0 += size) {
+          const std::size_t count = std::min(size, order.size() - g0);
+          std::vector<Alone> mine;
+          std::vector<GroupSequence> group(count);
+          std::vector<Eigen::VectorXd> first(count, Eigen::VectorXd(model.states));
+          for (std::size_t i = 0; i < count; ++i) {
+            const RowMatrix& lj = given[order[g0 + i]];
+            mine.push_back({lj, RowMatrix(lj.rows(), model.states), Eigen::MatrixXd::Zero(model.states, model.states), {}});
+          }
+          for (std::size_t i = 0; i < count; ++i) {
+            group[i].log_joint = mine[i].posteriors.data();
+            group[i].log_joint_stride = mine[i].posteriors.cols();
+            group[i].frames = mine[i].posteriors.rows();
+            group[i].state_posteriors = mine[i].states.data();
+            group[i].state_posteriors_stride = model.states;
+            group[i].initial = first[i].data();
+            group[i].transition_counts = mine[i].counts.data();
+          }
+          forward_backward(chain, m, std::span<GroupSequence>(group), w);
+          for (std::size_t i = 0; i < count; ++i) {
+            const Alone& a = alone[order[g0 + i]];
+            INFO("group size " << size << ", sequence " << order[g0 + i]);
+            REQUIRE(group[i].result.underflow == a.result.underflow);
+            if (a.result.underflow) continue;
+            CHECK(group[i].result.log_likelihood == a.result.log_likelihood);
+            CHECK(mine[i].posteriors == a.posteriors);
+            CHECK(mine[i].states == a.states);
+            CHECK(mine[i].counts == a.counts);
+            CHECK(first[i] == a.states.row(0).transpose());
+          }
+        }
+      }
+      // The forward pass alone gives the same log-likelihoods.
+      std::vector<RowMatrix> scratch_rows = given;
+      std::vector<GroupSequence> group(8);
+      for (std::size_t i = 0; i < 8; ++i) {
+        group[i].log_joint = scratch_rows[i].data();
+        group[i].log_joint_stride = scratch_rows[i].cols();
+        group[i].frames = scratch_rows[i].rows();
+      }
+      forward_log_likelihood(chain, m, std::span<GroupSequence>(group), w);
+      for (std::size_t i = 0; i < 8; ++i) {
+        CHECK(group[i].result.underflow == alone[i].result.underflow);
+        if (!alone[i].result.underflow) CHECK(group[i].result.log_likelihood == alone[i].result.log_likelihood);
+      }
+    }
+  }
 }

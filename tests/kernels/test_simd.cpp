@@ -69,6 +69,16 @@ void check_span_kernels(SimdTarget target) {
           double scale = 0.0;
           for (double v : x) scale += std::abs(v);
           CHECK(std::abs(k.sum(x.data(), n) - reference::sum(x)) <= 1e-13 * (1.0 + scale));
+          // dot: against the reference, and where the spans lie does not change a bit.
+          const auto w = random_values(n, rng, false);
+          double product_scale = 0.0;
+          for (std::size_t i = 0; i < n; ++i) product_scale += std::abs(x[i] * w[i]);
+          const double d = k.dot(x.data(), w.data(), n);
+          CHECK(std::abs(d - reference::dot(x, w)) <= 1e-13 * (1.0 + product_scale));
+          std::vector<double> shifted_x(n + 3), shifted_w(n + 1);
+          std::copy(x.begin(), x.end(), shifted_x.begin() + 3);
+          std::copy(w.begin(), w.end(), shifted_w.begin() + 1);
+          CHECK(k.dot(shifted_x.data() + 3, shifted_w.data() + 1, n) == d);
         }
         std::vector<double> y(n), y_ref(n);
         const double top = reference::max(x);

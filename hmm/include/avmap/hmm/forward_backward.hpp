@@ -19,18 +19,26 @@ struct Chain {
   Eigen::MatrixXd transition;      // A (linear), (i, j) = P(j | i)
   Eigen::VectorXd log_initial;     // log π
   RowMatrix log_transition_rows;   // log A, row-major (row = from-state) for the max-plus kernel
+  // A and Aᵀ packed for kernels::multiply_packed: a frame's step of a group of sequences is
+  // (rows of α̂) · A forward and (rows of u) · Aᵀ backward.
+  std::vector<double> packed_transition, packed_transition_transposed;
 };
 Chain make_chain(const GmmHmm& model);
 
-// The recursions' scratch, one per thread: each buffer named for its one use.
+// The recursions' scratch, one per thread: each buffer named for its one use (G sequences in a
+// group, T the longest's frames; a row (t, g) holds sequence g's N values at frame t).
 struct ForwardBackwardScratch {
-  ScratchBuffer<double> emission;          // T×N: the frames' shifted emissions
-  ScratchBuffer<double> alpha;             // T×N: the scaled forward messages
-  ScratchBuffer<double> predicted;         // N: the forward pass's prediction of the next frame's state
-  ScratchBuffer<double> beta;              // T×N: the normalised backward messages
-  ScratchBuffer<double> next_mass;         // (T−1)×N: e_{t+1} ∘ β̂_{t+1}
-  ScratchBuffer<double> scaled_alpha;      // (T−1)×N: α̂_t / z_t
-  ScratchBuffer<double> backward_product;  // N: A u_{t+1}
+  ScratchBuffer<double> emission;          // T×G×N: the frames' shifted emissions
+  ScratchBuffer<double> alpha;             // T×G×N: the scaled forward messages
+  ScratchBuffer<double> predicted;         // G×N: the forward pass's prediction of the next frame's state
+  ScratchBuffer<double> beta;              // G×N: the normalised backward messages of one frame
+  ScratchBuffer<double> next_mass;         // T×G×N: e_{t+1} ∘ β̂_{t+1}
+  ScratchBuffer<double> scaled_alpha;      // T×G×N: α̂_t / z_t
+  ScratchBuffer<double> backward_product;  // G×N: u_{t+1} Aᵀ
+  ScratchBuffer<double> gamma;             // G×N: one frame's state posteriors
+  ScratchBuffer<double> counts;            // N×N: one sequence's Σ_t (α̂_t / z_t) u_{t+1}ᵀ
+  ScratchBuffer<double> packed_next_mass;  // one sequence's u rows packed for the product
+  ScratchBuffer<std::uint32_t> frame_order;  // 0, 1, …, T − 2: the product's frames in order
 };
 
 struct ForwardBackwardResult {
@@ -57,6 +65,26 @@ ForwardBackwardResult forward_backward(const Chain& chain, int mixtures, RowMatr
 // overwritten with scratch values.
 ForwardBackwardResult forward_log_likelihood(const Chain& chain, int mixtures, RowMatrixRef log_joint,
                                              ForwardBackwardScratch& scratch);
+
+// The same recursions for up to kLockstepSequences sequences in lock-step: each frame's N × N
+// step of all of them is one matrix product, the rest is each sequence's own in a fixed order, so a
+// sequence's results are bit for bit those of forward_backward on it alone, whatever its company.
+// Each GroupSequence names its rows (strides in doubles) and, where not null, where its state
+// posteriors (frames × N), first-frame posterior γ_0 (N) and transition counts (N × N column-major,
+// added to) go; result receives its log-likelihood or underflow.
+inline constexpr int kLockstepSequences = 8;
+struct GroupSequence {
+  double* log_joint = nullptr;  // frames × K: in l_t(k), out γ_t(j, m)
+  Eigen::Index log_joint_stride = 0;
+  Eigen::Index frames = 0;
+  double* state_posteriors = nullptr;
+  Eigen::Index state_posteriors_stride = 0;
+  double* initial = nullptr;
+  double* transition_counts = nullptr;
+  ForwardBackwardResult result;
+};
+void forward_backward(const Chain& chain, int mixtures, std::span<GroupSequence> group, ForwardBackwardScratch& scratch);
+void forward_log_likelihood(const Chain& chain, int mixtures, std::span<GroupSequence> group, ForwardBackwardScratch& scratch);
 
 struct ViterbiPath {
   std::vector<std::int32_t> states;      // q_t, T

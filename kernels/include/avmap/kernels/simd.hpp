@@ -30,6 +30,10 @@ double max(std::span<const double> x) noexcept;
 // Σ_i x_i.
 double sum(std::span<const double> x) noexcept;
 
+// Σ_i x_i y_i (y.size() == x.size()), in the same partial sums as sum() (the order depends on the
+// target and the length, not on where the spans lie).
+double dot(std::span<const double> x, std::span<const double> y) noexcept;
+
 // y_i = exp(x_i − shift). y may alias x; y.size() == x.size().
 void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept;
 
@@ -82,6 +86,7 @@ struct KernelTable {
   double (*log_sum_exp)(const double* x, std::size_t n) noexcept;
   double (*max)(const double* x, std::size_t n) noexcept;
   double (*sum)(const double* x, std::size_t n) noexcept;
+  double (*dot)(const double* x, const double* y, std::size_t n) noexcept;
   void (*exp_shifted)(const double* x, std::size_t n, double shift, double* y) noexcept;
   void (*max_plus)(const double* delta, const double* log_a, std::size_t n, double* out,
                    std::int32_t* argmax) noexcept;
@@ -100,6 +105,7 @@ namespace reference {
 double log_sum_exp(std::span<const double> x) noexcept;
 double max(std::span<const double> x) noexcept;
 double sum(std::span<const double> x) noexcept;
+double dot(std::span<const double> x, std::span<const double> y) noexcept;
 void exp_shifted(std::span<const double> x, double shift, std::span<double> y) noexcept;
 void max_plus(std::span<const double> delta, const double* log_a, std::span<double> out,
               std::span<std::int32_t> argmax) noexcept;
