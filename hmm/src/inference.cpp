@@ -11,6 +11,8 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <array>
+
 namespace avmap::hmm {
 
 using detail::check_data;
@@ -19,7 +21,7 @@ using detail::in_arena;
 namespace {
 
 // The checks, the emissions and the chain of `model` for `data`, then body(s, log_joint, scratch) for every
-// sequence s in parallel, with its T×K log p(x_t, m | q_t) in log_joint (score and decode).
+// sequence s in parallel, with its T×K log p(x_t, m | q_t) in log_joint (decode).
 template <class Body>
 void each_sequence_log_joint(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density, const char* who,
                              const Body& body) {
@@ -44,18 +46,45 @@ void each_sequence_log_joint(const GmmHmm& model, const SequenceSet& data, int t
 }  // namespace
 
 std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
+  validate(model, "score");
+  check_data(model, data, "score");
+  const Emissions emissions(model, density, "score");
+  const Chain chain = make_chain(model);
   std::vector<double> result(std::size_t(data.size()));
-  each_sequence_log_joint(model, data, threads, density, "score",
-                          [&](Eigen::Index s, const Emissions& emissions, const Chain& chain, RowMatrix& log_joint, detail::EStepScratch& w) {
-                            ForwardBackwardResult r = forward_log_likelihood(chain, model.mixtures, log_joint, w.forward_backward);
-                            if (r.underflow) {  // the scaled recursion overwrote log_joint: again, in the log domain
-                              emissions.log_joint(data.sequence(s), log_joint, w.emissions);
-                              RowMatrix state_posteriors(log_joint.rows(), model.states);
-                              Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(model.states, model.states);
-                              r = reference::forward_backward(chain, model.mixtures, log_joint, state_posteriors, counts);
-                            }
-                            result[std::size_t(s)] = r.log_likelihood;
-                          });
+  // The forward pass of lock-step groups (a sequence's log-likelihood does not depend on its group).
+  const auto groups = detail::lockstep_groups(data, 0, data.size());
+  in_arena(threads, [&] {
+    detail::ThreadScratch scratch;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, groups.size(), 1), [&](const tbb::blocked_range<std::size_t>& range) {
+      detail::EStepScratch& w = scratch.local();
+      std::array<RowMatrix, kLockstepSequences> log_joint;
+      std::array<GroupSequence, kLockstepSequences> group;
+      for (std::size_t g = range.begin(); g < range.end(); ++g) {
+        const std::vector<Eigen::Index>& sequences = groups[g];
+        for (std::size_t i = 0; i < sequences.size(); ++i) {
+          const Eigen::Index s = sequences[i];
+          log_joint[i].resize(data.length(s), model.components());
+          emissions.log_joint(data.sequence(s), log_joint[i], w.emissions);
+          group[i] = GroupSequence{};
+          group[i].log_joint = log_joint[i].data();
+          group[i].log_joint_stride = log_joint[i].cols();
+          group[i].frames = log_joint[i].rows();
+        }
+        forward_log_likelihood(chain, model.mixtures, std::span<GroupSequence>(group.data(), sequences.size()), w.forward_backward);
+        for (std::size_t i = 0; i < sequences.size(); ++i) {
+          const Eigen::Index s = sequences[i];
+          ForwardBackwardResult r = group[i].result;
+          if (r.underflow) {  // the scaled recursion overwrote the log-joints: again, in the log domain
+            emissions.log_joint(data.sequence(s), log_joint[i], w.emissions);
+            RowMatrix state_posteriors(log_joint[i].rows(), model.states);
+            Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(model.states, model.states);
+            r = reference::forward_backward(chain, model.mixtures, log_joint[i], state_posteriors, counts);
+          }
+          result[std::size_t(s)] = r.log_likelihood;
+        }
+      }
+    });
+  });
   return result;
 }
 
