@@ -54,10 +54,7 @@ void forward_backward_group(const Chain& chain, int mixtures, const Emissions& e
   for (std::size_t g = 0; g < count; ++g) {
     const Eigen::Index s = sequences[g];
     GroupSequence& q = group[g];
-    q = GroupSequence{};
-    q.log_joint = log_joint.row(data.offset(s) - range.frame_begin).data();
-    q.log_joint_stride = log_joint.cols();
-    q.frames = data.length(s);
+    q = GroupSequence::of(log_joint.middleRows(data.offset(s) - range.frame_begin, data.length(s)));
     first[g].resize(n);
     q.initial = first[g].data();
     if (transitions) {

@@ -216,10 +216,7 @@ struct LockstepRecursion {
 };
 
 GroupSequence one_sequence(RowMatrixRef log_joint, RowMatrixRef state_posteriors, Eigen::Ref<Eigen::MatrixXd> transition_counts) {
-  GroupSequence s;
-  s.log_joint = log_joint.data();
-  s.log_joint_stride = log_joint.outerStride();
-  s.frames = log_joint.rows();
+  GroupSequence s = GroupSequence::of(log_joint);
   if (state_posteriors.size() > 0) {
     s.state_posteriors = state_posteriors.data();
     s.state_posteriors_stride = state_posteriors.outerStride();
@@ -264,10 +261,7 @@ void forward_log_likelihood(const Chain& chain, int mixtures, std::span<GroupSeq
 
 ForwardBackwardResult forward_log_likelihood(const Chain& chain, int mixtures, RowMatrixRef log_joint,
                                              ForwardBackwardScratch& scratch) {
-  GroupSequence s;
-  s.log_joint = log_joint.data();
-  s.log_joint_stride = log_joint.outerStride();
-  s.frames = log_joint.rows();
+  GroupSequence s = GroupSequence::of(log_joint);
   forward_log_likelihood(chain, mixtures, std::span<GroupSequence>(&s, 1), scratch);
   return s.result;
 }

@@ -12,6 +12,7 @@
 #include <tbb/parallel_for.h>
 
 #include <array>
+#include <span>
 
 namespace avmap::hmm {
 
@@ -20,24 +21,29 @@ using detail::in_arena;
 
 namespace {
 
-// The checks, the emissions and the chain of `model` for `data`, then body(s, log_joint, scratch) for every
-// sequence s in parallel, with its T×K log p(x_t, m | q_t) in log_joint (decode).
+// The checks, the emissions and the chain of `model` for `data`, then body(sequences, log_joint, emissions, chain,
+// scratch) for every lock-step group of sequences (detail::lockstep_groups) in parallel, with sequence
+// sequences[i]'s T×K log p(x_t, m | q_t) in log_joint[i] (score and decode).
 template <class Body>
-void each_sequence_log_joint(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density, const char* who,
-                             const Body& body) {
+void each_group_log_joint(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density, const char* who,
+                          const Body& body) {
   validate(model, who);
   check_data(model, data, who);
   const Emissions emissions(model, density, who);
   const Chain chain = make_chain(model);
+  const auto groups = detail::lockstep_groups(data, 0, data.size());
   in_arena(threads, [&] {
     detail::ThreadScratch scratch;
-    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, data.size(), 1), [&](const tbb::blocked_range<Eigen::Index>& range) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, groups.size(), 1), [&](const tbb::blocked_range<std::size_t>& range) {
       detail::EStepScratch& w = scratch.local();
-      RowMatrix log_joint;
-      for (Eigen::Index s = range.begin(); s < range.end(); ++s) {
-        log_joint.resize(data.length(s), model.components());
-        emissions.log_joint(data.sequence(s), log_joint, w.emissions);
-        body(s, emissions, chain, log_joint, w);
+      std::array<RowMatrix, kLockstepSequences> log_joint;
+      for (std::size_t g = range.begin(); g < range.end(); ++g) {
+        const std::vector<Eigen::Index>& sequences = groups[g];
+        for (std::size_t i = 0; i < sequences.size(); ++i) {
+          log_joint[i].resize(data.length(sequences[i]), model.components());
+          emissions.log_joint(data.sequence(sequences[i]), log_joint[i], w.emissions);
+        }
+        body(std::span<const Eigen::Index>(sequences), std::span<RowMatrix>(log_joint.data(), sequences.size()), emissions, chain, w);
       }
     });
   });
@@ -46,54 +52,38 @@ void each_sequence_log_joint(const GmmHmm& model, const SequenceSet& data, int t
 }  // namespace
 
 std::vector<double> score(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
-  validate(model, "score");
-  check_data(model, data, "score");
-  const Emissions emissions(model, density, "score");
-  const Chain chain = make_chain(model);
   std::vector<double> result(std::size_t(data.size()));
   // The forward pass of lock-step groups (a sequence's log-likelihood does not depend on its group).
-  const auto groups = detail::lockstep_groups(data, 0, data.size());
-  in_arena(threads, [&] {
-    detail::ThreadScratch scratch;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, groups.size(), 1), [&](const tbb::blocked_range<std::size_t>& range) {
-      detail::EStepScratch& w = scratch.local();
-      std::array<RowMatrix, kLockstepSequences> log_joint;
-      std::array<GroupSequence, kLockstepSequences> group;
-      for (std::size_t g = range.begin(); g < range.end(); ++g) {
-        const std::vector<Eigen::Index>& sequences = groups[g];
-        for (std::size_t i = 0; i < sequences.size(); ++i) {
-          const Eigen::Index s = sequences[i];
-          log_joint[i].resize(data.length(s), model.components());
-          emissions.log_joint(data.sequence(s), log_joint[i], w.emissions);
-          group[i] = GroupSequence{};
-          group[i].log_joint = log_joint[i].data();
-          group[i].log_joint_stride = log_joint[i].cols();
-          group[i].frames = log_joint[i].rows();
-        }
-        forward_log_likelihood(chain, model.mixtures, std::span<GroupSequence>(group.data(), sequences.size()), w.forward_backward);
-        for (std::size_t i = 0; i < sequences.size(); ++i) {
-          const Eigen::Index s = sequences[i];
-          ForwardBackwardResult r = group[i].result;
-          if (r.underflow) {  // the scaled recursion overwrote the log-joints: again, in the log domain
-            emissions.log_joint(data.sequence(s), log_joint[i], w.emissions);
-            RowMatrix state_posteriors(log_joint[i].rows(), model.states);
-            Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(model.states, model.states);
-            r = reference::forward_backward(chain, model.mixtures, log_joint[i], state_posteriors, counts);
-          }
-          result[std::size_t(s)] = r.log_likelihood;
-        }
-      }
-    });
-  });
+  each_group_log_joint(model, data, threads, density, "score",
+                       [&](std::span<const Eigen::Index> sequences, std::span<RowMatrix> log_joint, const Emissions& emissions,
+                           const Chain& chain, detail::EStepScratch& w) {
+                         std::array<GroupSequence, kLockstepSequences> group;
+                         for (std::size_t i = 0; i < sequences.size(); ++i) group[i] = GroupSequence::of(log_joint[i]);
+                         forward_log_likelihood(chain, model.mixtures, std::span<GroupSequence>(group.data(), sequences.size()),
+                                                w.forward_backward);
+                         for (std::size_t i = 0; i < sequences.size(); ++i) {
+                           const Eigen::Index s = sequences[i];
+                           ForwardBackwardResult r = group[i].result;
+                           if (r.underflow) {  // the scaled recursion overwrote the log-joints: again, in the log domain
+                             emissions.log_joint(data.sequence(s), log_joint[i], w.emissions);
+                             RowMatrix state_posteriors(log_joint[i].rows(), model.states);
+                             Eigen::MatrixXd counts = Eigen::MatrixXd::Zero(model.states, model.states);
+                             r = reference::forward_backward(chain, model.mixtures, log_joint[i], state_posteriors, counts);
+                           }
+                           result[std::size_t(s)] = r.log_likelihood;
+                         }
+                       });
   return result;
 }
 
 std::vector<ViterbiPath> decode(const GmmHmm& model, const SequenceSet& data, int threads, DensityForm density) {
   std::vector<ViterbiPath> result(std::size_t(data.size()));
-  each_sequence_log_joint(model, data, threads, density, "decode",
-                          [&](Eigen::Index s, const Emissions&, const Chain& chain, RowMatrix& log_joint, detail::EStepScratch&) {
-                            result[std::size_t(s)] = viterbi(chain, model.mixtures, log_joint);
-                          });
+  each_group_log_joint(model, data, threads, density, "decode",
+                       [&](std::span<const Eigen::Index> sequences, std::span<RowMatrix> log_joint, const Emissions&, const Chain& chain,
+                           detail::EStepScratch&) {
+                         for (std::size_t i = 0; i < sequences.size(); ++i)
+                           result[std::size_t(sequences[i])] = viterbi(chain, model.mixtures, log_joint[i]);
+                       });
   return result;
 }
 

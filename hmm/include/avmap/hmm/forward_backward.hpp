@@ -82,6 +82,14 @@ struct GroupSequence {
   double* initial = nullptr;
   double* transition_counts = nullptr;
   ForwardBackwardResult result;
+  // A sequence of these log-joint rows, nothing else wanted.
+  static GroupSequence of(RowMatrixRef log_joint) {
+    GroupSequence s;
+    s.log_joint = log_joint.data();
+    s.log_joint_stride = log_joint.outerStride();
+    s.frames = log_joint.rows();
+    return s;
+  }
 };
 void forward_backward(const Chain& chain, int mixtures, std::span<GroupSequence> group, ForwardBackwardScratch& scratch);
 void forward_log_likelihood(const Chain& chain, int mixtures, std::span<GroupSequence> group, ForwardBackwardScratch& scratch);
