@@ -74,7 +74,10 @@ void forward_backward_frames(benchmark::State& state) {
       for (int g = 0; g < group_size; ++g) {
         RowMatrix& rows = work[std::size_t(g)];
         rows = log_joint;
-        group[std::size_t(g)] = {rows.data(), n, kLength, nullptr, 0, initial[std::size_t(g)].data(), counts[std::size_t(g)].data(), {}};
+        GroupSequence& sequence = group[std::size_t(g)];
+        sequence = GroupSequence::of(rows);
+        sequence.initial = initial[std::size_t(g)].data();
+        sequence.transition_counts = counts[std::size_t(g)].data();
       }
       forward_backward(chain, 1, std::span<GroupSequence>(group), w);
       benchmark::DoNotOptimize(group[0].result.log_likelihood);

@@ -242,9 +242,7 @@ TEST_CASE("sequences in lock-step groups get bit for bit what each gets alone, w
             mine.push_back({lj, RowMatrix(lj.rows(), model.states), Eigen::MatrixXd::Zero(model.states, model.states), {}});
           }
           for (std::size_t i = 0; i < count; ++i) {
-            group[i].log_joint = mine[i].posteriors.data();
-            group[i].log_joint_stride = mine[i].posteriors.cols();
-            group[i].frames = mine[i].posteriors.rows();
+            group[i] = GroupSequence::of(mine[i].posteriors);
             group[i].state_posteriors = mine[i].states.data();
             group[i].state_posteriors_stride = model.states;
             group[i].initial = first[i].data();
@@ -268,9 +266,7 @@ TEST_CASE("sequences in lock-step groups get bit for bit what each gets alone, w
       std::vector<RowMatrix> scratch_rows = given;
       std::vector<GroupSequence> group(8);
       for (std::size_t i = 0; i < 8; ++i) {
-        group[i].log_joint = scratch_rows[i].data();
-        group[i].log_joint_stride = scratch_rows[i].cols();
-        group[i].frames = scratch_rows[i].rows();
+        group[i] = GroupSequence::of(scratch_rows[i]);
       }
       forward_log_likelihood(chain, m, std::span<GroupSequence>(group), w);
       for (std::size_t i = 0; i < 8; ++i) {
