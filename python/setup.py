@@ -52,6 +52,7 @@ setup(
                 "hmmlearn's GaussianHMM and GMMHMM on avmap's engine",
     packages=["avmap"],
     package_dir={"avmap": "avmap"},
+    package_data={"avmap": ["web/*.html", "web/*.js", "web/*.css"]},
     ext_modules=[Extension("avmap._avmap", sources=[])],
     cmdclass={"build_ext": CMakeBuild},
     python_requires=">=3.9",

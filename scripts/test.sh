@@ -15,7 +15,7 @@ if [[ $# -ge 1 && -n "$1" ]]; then
   strict=1
 fi
 [[ -d $data ]] && data=$(cd "$data" && pwd)
-bash "$root/scripts/install-deps.sh"
+bash "$root/scripts/install-deps.sh" --tests
 # Sanitizer reports end the test that triggers them, with a stack.
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0

@@ -102,3 +102,11 @@ if(AVMAP_PYTHON)
   set_tests_properties(python_corpus PROPERTIES SKIP_RETURN_CODE 77
                        ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;AVMAP_BINARY=$<TARGET_FILE:avmap>;AVMAP_DATA_DIR=${AVMAP_DATA_DIR}")
 endif()
+# The live page (issue 29): python3 -m avmap.serve and its page in Debian's chromium, driven by playwright-core, with a
+# fake microphone; serial, so that the fake capture keeps real time on a loaded machine. Skipped (77) where chromium, node
+# or playwright-core is missing (scripts/install-deps.sh --tests installs them) or without the corpora.
+if(AVMAP_PYTHON)
+  add_test(NAME serve_browser COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_live_page.sh $<TARGET_FILE:avmap>
+                                      ${CMAKE_CURRENT_BINARY_DIR}/tmp/serve_browser ${AVMAP_DATA_DIR} ${CMAKE_BINARY_DIR}/python)
+  set_tests_properties(serve_browser PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 300)
+endif()

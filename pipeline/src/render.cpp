@@ -78,54 +78,47 @@ std::string axis_of(const std::string& channel) {
   return at == std::string::npos ? std::string() : channel.substr(at + 1);
 }
 
-// Points of one frame in the geometry's axes (lateral, vertical, depth).
-struct Point3 {
-  double a[3] = {0, 0, 0};
-};
-
-struct Lips {
-  Point3 upper, lower, left, right;  // corners synthesised where absent
-  std::optional<Point3> jaw;
-  bool measured_corners = false, measured_width = false;
-};
-
-Point3 sensor_point(const LipGeometry::Sensor& s, const RowMatrix& positions, Eigen::Index t) {
-  Point3 p;
-  for (std::size_t k = 0; k < 3; ++k) p.a[k] = s[k] >= 0 ? positions(t, s[k]) : 0.0;
+LipPoints::Point sensor_point(const LipGeometry::Sensor& s, const RowMatrix& positions, Eigen::Index t) {
+  LipPoints::Point p{};
+  for (std::size_t k = 0; k < 3; ++k) p[k] = s[k] >= 0 ? positions(t, s[k]) : 0.0;
   return p;
 }
 
-Lips lips_at(const LipGeometry& g, const RowMatrix& positions, Eigen::Index t) {
-  Lips l;
+}  // namespace
+
+LipPoints lip_points(const LipGeometry& g, const RowMatrix& positions, Eigen::Index t) {
+  LipPoints l;
   l.upper = sensor_point(g.upper, positions, t);
   l.lower = sensor_point(g.lower, positions, t);
   const bool left = g.has(g.left, LipGeometry::vertical), right = g.has(g.right, LipGeometry::vertical);
   l.measured_width = g.has(g.upper, LipGeometry::lateral);
   l.measured_corners = left || right;
-  const double mid_lateral = 0.5 * (l.upper.a[0] + l.lower.a[0]);
+  const double mid_lateral = 0.5 * (l.upper[0] + l.lower[0]);
   if (left) l.left = sensor_point(g.left, positions, t);
   if (right) l.right = sensor_point(g.right, positions, t);
   if (left && !right) {
     l.right = l.left;
-    l.right.a[0] = 2 * mid_lateral - l.left.a[0];
+    l.right[0] = 2 * mid_lateral - l.left[0];
   } else if (right && !left) {
     l.left = l.right;
-    l.left.a[0] = 2 * mid_lateral - l.right.a[0];
+    l.left[0] = 2 * mid_lateral - l.right[0];
   } else if (!left && !right) {
-    for (Point3* c : {&l.left, &l.right}) {
-      c->a[1] = 0.5 * (l.upper.a[1] + l.lower.a[1]);
-      c->a[2] = 0.5 * (l.upper.a[2] + l.lower.a[2]) - 8.0;  // a little behind the lips
+    for (LipPoints::Point* c : {&l.left, &l.right}) {
+      (*c)[1] = 0.5 * (l.upper[1] + l.lower[1]);
+      (*c)[2] = 0.5 * (l.upper[2] + l.lower[2]) - 8.0;  // a little behind the lips
     }
-    l.left.a[0] = mid_lateral + kNominalHalfWidth;
-    l.right.a[0] = mid_lateral - kNominalHalfWidth;
+    l.left[0] = mid_lateral + kNominalHalfWidth;
+    l.right[0] = mid_lateral - kNominalHalfWidth;
   }
   if (!l.measured_width) {  // no lateral axis: corners at the nominal width
-    l.left.a[0] = mid_lateral + kNominalHalfWidth;
-    l.right.a[0] = mid_lateral - kNominalHalfWidth;
+    l.left[0] = mid_lateral + kNominalHalfWidth;
+    l.right[0] = mid_lateral - kNominalHalfWidth;
   }
   if (g.has(g.jaw, LipGeometry::vertical)) l.jaw = sensor_point(g.jaw, positions, t);
   return l;
 }
+
+namespace {
 
 // The quadratic Bézier from a to b through m at its middle, as a polyline.
 std::vector<std::array<double, 2>> arc_through(std::array<double, 2> a, std::array<double, 2> m, std::array<double, 2> b) {
@@ -238,11 +231,11 @@ void LipRenderer::fit_view(View& v) const {
   double lo[2] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()}, hi[2] = {-lo[0], -lo[1]};
   for (const auto& track : scene_.tracks)
     for (Eigen::Index t = 0; t < frames_; ++t) {
-      const Lips l = lips_at(lips_, track.positions, t);
-      std::vector<Point3> points = {l.upper, l.lower, l.left, l.right};
+      const LipPoints l = lip_points(lips_, track.positions, t);
+      std::vector<LipPoints::Point> points = {l.upper, l.lower, l.left, l.right};
       if (l.jaw) points.push_back(*l.jaw);
       for (const auto& p : points) {
-        const double q[2] = {p.a[v.horizontal], p.a[v.vertical]};
+        const double q[2] = {p[std::size_t(v.horizontal)], p[std::size_t(v.vertical)]};
         for (int k = 0; k < 2; ++k) lo[k] = std::min(lo[k], q[k]), hi[k] = std::max(hi[k], q[k]);
       }
     }
@@ -261,24 +254,24 @@ void LipRenderer::draw(Eigen::Index t, std::vector<std::uint8_t>& rgb) const {
   // The views: every track's lips, the first track last (on top).
   for (std::size_t i = scene_.tracks.size(); i-- > 0;) {
     const RenderTrack& track = scene_.tracks[i];
-    const Lips l = lips_at(lips_, track.positions, t);
+    const LipPoints l = lip_points(lips_, track.positions, t);
     for (std::size_t k = 0; k < views_.size(); ++k) {
       const View& v = views_[k];
-      const auto px = [&](const Point3& p) -> std::array<double, 2> {
-        return {0.5 * (v.x0 + v.x1) + v.scale * (p.a[v.horizontal] - v.centre_h),
-                0.5 * (v.y0 + v.y1 + 20) - v.scale * (p.a[v.vertical] - v.centre_v)};
+      const auto px = [&](const LipPoints::Point& p) -> std::array<double, 2> {
+        return {0.5 * (v.x0 + v.x1) + v.scale * (p[std::size_t(v.horizontal)] - v.centre_h),
+                0.5 * (v.y0 + v.y1 + 20) - v.scale * (p[std::size_t(v.vertical)] - v.centre_v)};
       };
       const auto stroke = [&](const std::vector<std::array<double, 2>>& line, double width) {
         for (std::size_t s = 1; s < line.size(); ++s)
           canvas.segment(line[s - 1][0], line[s - 1][1], line[s][0], line[s][1], width, track.colour, v.x0 + 4, v.y0 + 4, v.x1 - 4, v.y1 - 4);
       };
-      const auto dot = [&](const Point3& p, double diameter) { stroke({px(p), px(p)}, diameter); };
+      const auto dot = [&](const LipPoints::Point& p, double diameter) { stroke({px(p), px(p)}, diameter); };
       if (k == 0) {  // front: upper lip corner → UL → corner, lower lip the same through LL
         stroke(arc_through(px(l.right), px(l.upper), px(l.left)), track.width);
         stroke(arc_through(px(l.right), px(l.lower), px(l.left)), track.width);
       } else {  // profile: each lip from its sensor back to the corners
-        Point3 corner = l.left;
-        for (int a = 0; a < 3; ++a) corner.a[a] = 0.5 * (l.left.a[a] + l.right.a[a]);
+        LipPoints::Point corner{};
+        for (std::size_t a = 0; a < 3; ++a) corner[a] = 0.5 * (l.left[a] + l.right[a]);
         stroke({px(l.upper), px(corner), px(l.lower)}, track.width);
       }
       dot(l.upper, track.width + 5);

@@ -46,5 +46,6 @@ void bind_hmm(py::module_& module);
 void bind_mappers(py::module_& module);
 void bind_features(py::module_& module);
 void bind_pipeline(py::module_& module);
+void bind_stream(py::module_& module);
 
 }  // namespace avmap::python

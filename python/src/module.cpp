@@ -1,6 +1,6 @@
 // avmap._avmap: the engine calls behind the Python package (python/avmap),
 // one bind_… file per layer (bind_hmm, bind_mappers, bind_features,
-// bind_pipeline) over the conversions of convert.hpp. Arrays come in as
+// bind_pipeline, bind_stream) over the conversions of convert.hpp. Arrays come in as
 // float64 (C or F order; anything else is converted once by pybind11), the
 // GIL is released while the engine runs, and avmap::Error is raised as
 // ValueError with its message.
@@ -26,4 +26,5 @@ PYBIND11_MODULE(_avmap, module) {
   avmap::python::bind_mappers(module);
   avmap::python::bind_features(module);
   avmap::python::bind_pipeline(module);
+  avmap::python::bind_stream(module);
 }

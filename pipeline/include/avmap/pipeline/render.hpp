@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -28,6 +29,20 @@ struct LipGeometry {
 };
 // Throws naming `where` when the layout has no UL and LL with an MH articulator.
 LipGeometry lip_geometry(const VisualLayout& layout, std::string_view where);
+
+// The points `avmap render` draws for one frame, in the geometry's axes
+// (lateral, vertical, depth; mm): the lips' sensors, and the corners
+// measured or synthesised (mirrored from one corner, or at a nominal half
+// width of 25 mm where the layout has none or no lateral axis). The front
+// view draws each lip as the quadratic Bézier from corner to corner through
+// its sensor; the profile view each lip from its sensor to the corners' middle.
+struct LipPoints {
+  using Point = std::array<double, 3>;
+  Point upper{}, lower{}, left{}, right{};
+  std::optional<Point> jaw;
+  bool measured_corners = false, measured_width = false;
+};
+LipPoints lip_points(const LipGeometry& geometry, const RowMatrix& positions, Eigen::Index t);
 
 struct Rgb {
   std::uint8_t r = 0, g = 0, b = 0;
