@@ -62,6 +62,20 @@ try {
                                             drawn: window.avmap.drawn, errors: window.avmap.errors, rtt: window.avmap.roundTripMs }));
   const secondLog = await second.evaluate(() => ({ frames: window.avmap.lips.length, state: window.avmap.state }));
   await page.screenshot({ path: `${out}/live.png` });
+  // Record: a second of the microphone, then its WAV and CSV offered as downloads.
+  await page.click("#record");
+  await new Promise((r) => setTimeout(r, 1000));
+  await page.click("#record");
+  const recorded = await page.evaluate(async () => {
+    const links = [...document.querySelectorAll("#downloads a")];
+    const get = async (name) => { const a = links.find((l) => l.download === name); return a ? (await fetch(a.href)).arrayBuffer() : null; };
+    const wav = await get("recording.wav"), csv = await get("recording.csv");
+    return { names: links.map((l) => l.download), wavBytes: wav ? wav.byteLength : 0,
+             csvLines: csv ? new TextDecoder().decode(csv).trim().split("\n").length : 0, rate: window.avmap.started.rate };
+  });
+  summary.recorded = recorded;
+  check(recorded.wavBytes > 44 + 2 * 0.8 * recorded.rate && recorded.csvLines > 1 + 0.8 * 60,
+        `Record offers the last second as recording.wav (${recorded.wavBytes} bytes) and recording.csv (${recorded.csvLines} lines)`);
   await page.click("#mic");
   writeFileSync(`${out}/live.json`, JSON.stringify({ rate: live.rate, audio: [].concat(...live.audio), lips: live.lips }));
 

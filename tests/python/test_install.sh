@@ -13,4 +13,6 @@ cd / && PYTHONPATH=$(dirname "$site") "$python" -c "
 from avmap import hmm
 import numpy as np
 m = hmm.GaussianHMM(n_components=2, n_iter=3, random_state=0).fit(np.random.RandomState(0).normal(size=(50, 2)))
-print('ok: installed into', '$site', '- fitted', m.means_.shape)" || { echo "FAIL: the installed package does not import"; exit 1; }
+from avmap import serve
+assert all((serve.WEB / name).is_file() for name, _ in serve.ASSETS.values()), 'the live page is not installed'
+print('ok: installed into', '$site', '- fitted', m.means_.shape, '- the live page beside it')" || { echo "FAIL: the installed package does not import"; exit 1; }

@@ -195,6 +195,22 @@ def test_a_bad_message_closes_that_connection_with_a_reason(tiny, first, then, c
         assert len(rows) > 0 and p.poll() is None
 
 
+def test_a_stream_is_capped_in_length(tiny):
+    async def run(url):
+        s, ws, _ = await session(url)
+        await ws.send_json({"type": "start", "model": "model", "rate": 16000})
+        await ws.receive_json()
+        for _ in range(3):  # 1.5 s, paced within the burst
+            await ws.send_bytes(pcm(0.5).tobytes())
+        got = await closed_with(ws)
+        await s.close()
+        return got
+
+    with server(tiny / "model.npz", "--max-seconds", "1") as (url, _, _lines):
+        code, reason = asyncio.run(run(url))
+        assert code == 1008 and "at most 1 s" in reason, (code, reason)
+
+
 def test_connections_are_capped(tiny):
     async def run(url):
         held = [await session(url) for _ in range(2)]

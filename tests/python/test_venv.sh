@@ -16,6 +16,8 @@ from avmap import hmm
 assert avmap.__version__ == '$version', avmap.__version__
 assert avmap.__file__.startswith(sys.prefix), avmap.__file__
 m = hmm.GaussianHMM(n_components=2, n_iter=3, random_state=0).fit(np.random.RandomState(0).normal(size=(50, 2)))
+from avmap import serve
+assert all((serve.WEB / name).is_file() for name, _ in serve.ASSETS.values()), 'the live page is not in the wheel'
 print('avmap', avmap.__version__, 'from', avmap.__file__, '- fitted', m.means_.shape)")
 }
 export AVMAP_BUILD_DIR=$build PIP_NO_INDEX=1 PIP_DISABLE_PIP_VERSION_CHECK=1

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Regenerates results/serve/load.json (the figures of README.md): python3 -m
+# avmap.serve with the HMMI mapper on LDA, N = 24 (Table II's size), trained
+# on the STEM-E2VA training split, and bench/serve_load.py against it on
+# loopback: 1 to 64 clients, each streaming CXYFNE14.wav (looped) in real
+# time for 10 s, 20 ms a message, lag 6 (100 ms).
+# Usage: results/serve/run.sh   (after scripts/build.sh native with the Python package; AVMAP_DATA as results/common.sh)
+source "$(cd "$(dirname "$0")" && pwd)/../common.sh"
+here=$root/results/serve
+dest=${AVMAP_OUT:-$here}   # AVMAP_OUT=DIR: write the results there instead of into the repository
+mkdir -p "$dest"
+work=$build/serve-results
+mkdir -p "$work"
+model=$work/lda24.npz
+"$avmap" -q train --stem-e2va "$data/stem-e2va" --cache "$cache" --split train --features lda -N 24 --method hmmi -o "$model" > /dev/null
+port=$(/usr/bin/python3 -c "import socket; s=socket.socket(); s.bind(('127.0.0.1', 0)); print(s.getsockname()[1])")
+PYTHONPATH=$build/python /usr/bin/python3 -m avmap.serve --model "$model" --port "$port" --max-clients 128 > "$work/serve.log" 2>&1 &
+server=$!
+trap 'kill $server 2> /dev/null' EXIT
+for _ in $(seq 100); do grep -q "at http" "$work/serve.log" 2> /dev/null && break; sleep 0.1; done
+/usr/bin/python3 "$root/bench/serve_load.py" "http://127.0.0.1:$port/" "$data/stem-e2va/wavfiles/CXYFNE14.wav" \
+  --clients 1,4,8,16,32,48,56,64 --seconds 10 --lag 6 --server-pid "$server" --json "$dest/load.json"
