@@ -33,6 +33,11 @@ pace (``--max-speed`` × real time after a burst of 2 s), a stream's length
 page names models by the names listed in ``hello`` and assets by fixed routes:
 no request names a file. A bad message closes that connection with a reason
 (1003, 1008 or 1009); the server goes on.
+
+With ``--stem-e2va DIR`` or ``--manifest FILE`` the page also lists the
+corpus's sentences: it fetches one's recording (``/api/utterance/audio?id=``)
+and plays it as a dropped file, with the measured lips beside the predicted
+ones (``/api/utterance/measured?id=&model=``). Sentences are named by id.
 """
 import argparse
 import asyncio
@@ -81,7 +86,7 @@ class Server:
     """The models served (name → bundle), the limits, and the aiohttp application."""
 
     def __init__(self, models, host="127.0.0.1", port=8765, max_clients=16, max_message=1 << 16, max_speed=32.0,
-                 max_seconds=600.0, allow_origins=(), threads=None):
+                 max_seconds=600.0, allow_origins=(), threads=None, corpus=None):
         from aiohttp import web  # imported here: the rest of the package does not need aiohttp
 
         self.web = web
@@ -96,6 +101,15 @@ class Server:
             self.app.router.add_get(route, self.asset)
         self.app.router.add_get("/ws", self.socket)
         self.app.router.add_get("/api/models", self.list_models)
+        self.app.router.add_get("/api/utterances", self.list_utterances)
+        self.app.router.add_get("/api/utterance/audio", self.utterance_audio)
+        self.app.router.add_get("/api/utterance/measured", self.utterance_measured)
+        # A corpus (manifest or STEM-E2VA folder): its sentences by id, their audio and measured lips.
+        self.corpus = corpus  # {"manifest"|"stem_e2va": path} or None
+        self.utterances = {}
+        if corpus:
+            _, self.corpus_channels, listed = _avmap.corpus_utterances(corpus.get("manifest", ""), corpus.get("stem_e2va", ""))
+            self.utterances = {u["id"]: u for u in listed}
         self.described = {}
         for name, bundle in models.items():
             stream = _avmap.AudioStream(bundle, 16000.0, 6, -1)
@@ -123,6 +137,67 @@ class Server:
 
     async def list_models(self, request):
         return self.web.json_response({"models": list(self.described.values()), "limits": self.limits()})
+
+    async def list_utterances(self, request):
+        return self.web.json_response({"utterances": list(self.utterances.values())})
+
+    def utterance(self, request):
+        """The corpus utterance a request names by id (404 for any other)."""
+        u = self.utterances.get(request.query.get("id", ""))
+        if u is None:
+            raise self.web.HTTPNotFound(text="no such utterance in the served corpus\n")
+        return u["id"]
+
+    def read(self, uid, **options):
+        from . import corpus
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got = corpus.read(utterances=[uid], strict=True, **self.corpus, **options)
+        return got[0]
+
+    async def utterance_audio(self, request):
+        """An utterance's recording as a 16-bit WAV (the page plays it and streams it as a dropped file)."""
+        uid = self.utterance(request)
+
+        def wav():
+            import io
+            import wave
+            u = self.read(uid)
+            pcm = np.clip(np.round(np.asarray(u["audio"]) * 32768.0), -32768, 32767).astype("<i2")
+            b = io.BytesIO()
+            with wave.open(b, "wb") as w:
+                w.setnchannels(1)
+                w.setsampwidth(2)
+                w.setframerate(int(round(u["sample_rate"])))
+                w.writeframes(pcm.tobytes())
+            return b.getvalue()
+
+        try:
+            body = await self.compute(wav)
+        except ValueError as e:
+            raise self.web.HTTPUnprocessableEntity(text=f"{uid}: {e}\n") from None
+        return self.web.Response(body=body, content_type="audio/wav")
+
+    async def utterance_measured(self, request):
+        """An utterance's measured lips at a model's frame rate: the lip points and articulators of its visual vectors."""
+        uid = self.utterance(request)
+        name = request.query.get("model", "")
+        if name not in self.models:
+            raise self.web.HTTPNotFound(text="no such model\n")
+        model = self.models[name]
+        if list(model.channels) != list(self.corpus_channels):
+            raise self.web.HTTPUnprocessableEntity(text=f"the corpus's visual channels are not model {name}'s\n")
+
+        def measured():
+            u = self.read(uid, features="pp", context=False, front_end=json.loads(model.front_end))
+            return {"id": uid, "frame_rate": u["frame_rate"], "articulators": _rows(u["articulators"]),
+                    "lips": _rows(_avmap.lip_points(model, u["visual"]), 3)}
+
+        try:
+            return self.web.json_response(await self.compute(measured))
+        except ValueError as e:
+            raise self.web.HTTPUnprocessableEntity(text=f"{uid}: {e}\n") from None
 
     async def socket(self, request):
         web = self.web
@@ -285,6 +360,9 @@ def main(argv=None):
     parser.add_argument("--max-seconds", type=float, default=600.0, help="seconds of audio in one stream (default 600)")
     parser.add_argument("--allow-origin", action="append", default=[], help="another page origin allowed (e.g. http://host:port)")
     parser.add_argument("--threads", type=int, default=0, help="threads computing the streams (default: one per core)")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--stem-e2va", help="a STEM-E2VA folder: its sentences on the page, with their measured lips")
+    source.add_argument("--manifest", help="a corpus manifest (avmap corpus manifest), likewise")
     a = parser.parse_args(argv)
     if not 0 <= a.port <= 65535:
         parser.error(f"--port takes 0 to 65535, got {a.port}")
@@ -304,6 +382,12 @@ def main(argv=None):
             _avmap.AudioStream(models[name], 16000.0, 6, -1)  # a layout without lips fails here, naming the file
         except ValueError as e:
             sys.exit(f"serve: {path}: {e}" if str(path) not in str(e) else f"serve: {e}")
+    corpus = {"stem_e2va": a.stem_e2va} if a.stem_e2va else {"manifest": a.manifest} if a.manifest else None
+    if corpus:
+        try:
+            _avmap.corpus_utterances(corpus.get("manifest", ""), corpus.get("stem_e2va", ""))
+        except ValueError as e:
+            sys.exit(f"serve: {e}")
     port = a.port
     if port == 0:  # a free port, found first so that the page's origin is known
         import socket
@@ -312,7 +396,7 @@ def main(argv=None):
             port = s.getsockname()[1]
     try:
         Server(models, a.host, port, a.max_clients, a.max_message, a.max_speed, a.max_seconds, a.allow_origin,
-               a.threads or None).serve()
+               a.threads or None, corpus).serve()
     except OSError as e:
         sys.exit(f"serve: cannot listen on {a.host}:{port}: {e.strerror or e}")
 

@@ -38,6 +38,7 @@ void bind_pipeline(py::module_& module) {
       .def_readonly("trained_on", &pipeline::AvModel::trained_on)
       .def_property_readonly("method", [](const pipeline::AvModel& m) { return std::string(hmm::to_string(m.mapper.method)); })
       .def_property_readonly("front_end", [](const pipeline::AvModel& m) { return pipeline::to_json(m.front_end).dump(); })
+      .def_property_readonly("channels", [](const pipeline::AvModel& m) { return m.layout.channels; })
       .def(
           "predict_wav",
           [prediction](const pipeline::AvModel& m, const std::string& path) {
@@ -141,6 +142,23 @@ void bind_pipeline(py::module_& module) {
   // Corpora: a manifest or a STEM-E2VA folder, read into arrays: as recorded (audio samples, motion at its own
   // rate), or frame-synchronous as the CLI trains on them (a feature set and the visual vectors at the front
   // end's frame rate, through the corpus policy and the feature cache).
+  // A corpus's utterances, listed without reading a recording (avmap.serve's corpus sentences).
+  module.def(
+      "corpus_utterances",
+      [](const std::string& manifest, const std::string& stem_e2va) {
+        const pipeline::Corpus corpus = manifest.empty() ? pipeline::stem_e2va(stem_e2va) : pipeline::load_manifest(manifest);
+        py::list out;
+        for (const auto& u : corpus.utterances) {
+          py::dict d;
+          d["id"] = u.id;
+          d["speaker"] = u.speaker;
+          d["split"] = u.split;
+          d["text"] = u.text;
+          out.append(d);
+        }
+        return py::make_tuple(corpus.name, corpus.layout.channels, out);
+      },
+      py::arg("manifest"), py::arg("stem_e2va"));
   module.def(
       "read_corpus",
       [](const std::string& manifest, const std::string& stem_e2va, const std::string& split, const std::vector<std::string>& speakers,

@@ -11,7 +11,10 @@
    then streamed; > 0.98 required. The unaligned figure is printed too.
 3. The dropped file, frame for frame against the WAV's stream: > 0.98.
 
-Usage: check_live.py AVMAP_BINARY MODEL WAV LAG OUT_DIR. Exit 1 on a failed check.
+4. With STEM_E2VA and ID: the measured lips the page drew for that corpus sentence are the corpus's (their opening is
+   its MH as avmap.corpus reads it, to the 3 decimals sent).
+
+Usage: check_live.py AVMAP_BINARY MODEL WAV LAG OUT_DIR [STEM_E2VA ID]. Exit 1 on a failed check.
 """
 import csv
 import io
@@ -85,6 +88,19 @@ dropped = opening(json.load(open(f"{out}/file_lips.json")))
 r_file, n = corr(dropped, stream_mh(wav, wav_rate))
 summary["file_vs_wav"] = r_file
 check(r_file > 0.98, f"the dropped file's lip opening correlates {r_file:.5f} with avmap stream's MH, frame for frame ({n} frames)")
+
+# 4. The measured lips of a corpus sentence.
+if len(sys.argv) > 7:
+    import avmap
+    from avmap import corpus
+    stem, uid = sys.argv[6], sys.argv[7]
+    front_end = json.loads(avmap.load_model(model).front_end)
+    truth = corpus.read(stem_e2va=stem, utterances=[uid], features="pp", context=False, front_end=front_end)[0]
+    mh = truth["articulators"][:, truth["articulator_names"].index("MH")]
+    page = opening(json.load(open(f"{out}/measured.json"))["lips"])
+    worst = float(np.max(np.abs(page - mh))) if len(page) == len(mh) else float("inf")
+    summary["measured_max_difference_mm"] = worst
+    check(worst < 2e-3, f"{uid}'s measured lips drawn are the corpus's: {len(page)} frames, MH within {worst:.4f} mm")
 
 json.dump(summary, open(f"{out}/check.json", "w"), indent=2)
 print(json.dumps(summary))

@@ -6,6 +6,8 @@
 // page logged (the audio it sent, the lip points of every frame it drew from)
 // to OUT_DIR/live.json and file_lips.json for check_live.py, which compares
 // them with avmap stream; and screenshots, live.png and file.png.
+// With SENTENCE=ID in the environment (a server given the corpus) it also plays
+// that corpus sentence with its measured lips (OUT_DIR/measured.json, sentence.png).
 // Usage: node live_page.mjs URL WAV REFERENCE_CSV OUT_DIR
 // (REFERENCE_CSV: avmap stream --input WAV --lag 6 as CSV, for its frame count). Exit 1 on a failed check.
 import { chromium } from "playwright-core";
@@ -47,7 +49,8 @@ try {
   const second = await context.newPage();
   await second.goto(url);
   await second.waitForFunction(() => window.avmap && window.avmap.state === "idle", null, { timeout: 15000 });
-  await second.click("#mic");
+  // The second client streams the file (one fake microphone at a time keeps Chromium's capture from glitching on 2 cores).
+  await second.setInputFiles("#file", wav);
   const malformed = await second.evaluate(() => new Promise((resolve) => {
     const ws = new WebSocket(`ws://${location.host}/ws`);
     ws.onmessage = (e) => { if (JSON.parse(e.data).type === "hello") ws.send("{not json"); };
@@ -60,7 +63,7 @@ try {
   await new Promise((r) => setTimeout(r, Math.max(0, 1000 * wavSeconds + 1500 - (Date.now() - listening))));
   const live = await page.evaluate(() => ({ audio: window.avmap.audio, rate: window.avmap.started.rate, lips: window.avmap.lips, receipts: window.avmap.receipts, started: window.avmap.started,
                                             drawn: window.avmap.drawn, errors: window.avmap.errors, rtt: window.avmap.roundTripMs }));
-  const secondLog = await second.evaluate(() => ({ frames: window.avmap.lips.length, state: window.avmap.state }));
+  const secondLog = await second.evaluate(() => ({ frames: window.avmap.lips.length, state: window.avmap.state, done: window.avmap.done }));
   await page.screenshot({ path: `${out}/live.png` });
   // Record: a second of the microphone, then its WAV and CSV offered as downloads.
   await page.click("#record");
@@ -87,7 +90,7 @@ try {
                    latency_ms: live.started.latency_ms, median_round_trip_ms: live.rtt.sort((a, b) => a - b)[Math.floor(live.rtt.length / 2)] };
   check(Math.abs(rate - live.started.frame_rate) < 0.15 * live.started.frame_rate, `frames arrive at the model's rate (${rate.toFixed(1)}/s, model ${live.started.frame_rate}/s)`);
   check(live.drawn > 10, `the page drew (${live.drawn} frames drawn)`);
-  check(secondLog.frames > 30, `the second client received frames too (${secondLog.frames})`);
+  check(secondLog.done !== null && secondLog.frames === reference.length, `the second client, streaming the file meanwhile, received its ${secondLog.frames} frames`);
   check(live.errors.length === 0, `no error shown on the first page (${live.errors.join("; ")})`);
 
   // Drop a file: the page predicts it (sent at 8x real time), then plays it with the lips.
@@ -101,6 +104,20 @@ try {
   summary.file = { frames: dropped.lips.length, reference_frames: reference.length };
   check(Math.abs(dropped.lips.length - reference.length) <= 1, `the dropped file gives its ${reference.length} frames (${dropped.lips.length})`);
   writeFileSync(`${out}/file_lips.json`, JSON.stringify(dropped.lips));
+
+  // A corpus sentence: its recording played with the measured lips beside the predicted ones.
+  const sentence = process.env.SENTENCE;
+  if (sentence) {
+    await page.selectOption("#sentence", sentence);
+    await page.waitForFunction(() => window.avmap.mode === "file" && window.avmap.done !== null && window.avmap.measured, null, { timeout: 30000 });
+    const got = await page.evaluate(() => ({ lips: window.avmap.lips.length, measured: window.avmap.measured }));
+    await page.waitForFunction(() => window.avmap.state === "playing", null, { timeout: 10000 });
+    await new Promise((r) => setTimeout(r, 1200));
+    await page.screenshot({ path: `${out}/sentence.png` });
+    writeFileSync(`${out}/measured.json`, JSON.stringify(got.measured));
+    summary.sentence = { id: sentence, predicted_frames: got.lips, measured_frames: got.measured.lips.length };
+    check(Math.abs(got.measured.lips.length - got.lips) <= 2, `corpus sentence ${sentence}: ${got.lips} predicted and ${got.measured.lips.length} measured frames`);
+  }
 
   // The server went on: it still lists its models.
   const models = await page.evaluate(async () => (await (await fetch("/api/models")).json()).models.length);

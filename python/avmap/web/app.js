@@ -5,7 +5,7 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const PREDICTED = "rgb(236,64,52)", PANEL = "rgb(36,38,44)", BACKGROUND = "rgb(28,29,34)", GRID = "rgb(70,72,80)";
+const PREDICTED = "rgb(236,64,52)", MEASURED = "rgb(70,205,100)", PANEL = "rgb(36,38,44)", BACKGROUND = "rgb(28,29,34)", GRID = "rgb(70,72,80)";
 const NOMINAL = 10.0; // mm: the smallest range a view or trace spans (render's)
 const TRACE_SECONDS = 3.0;
 
@@ -15,6 +15,7 @@ const log = {
   lips: [],          // per frame: 15 numbers (upper, lower, left, right, jaw × lateral, vertical, depth; null: none)
   articulators: [],  // per frame: one value per articulator (mm)
   receipts: [],      // [performance.now() ms, frames in the message] per frames message
+  measured: null,    // a corpus sentence's measured lips: { lips, articulators } per frame, as the predicted ones
   sentSeconds: 0, computeMs: 0, roundTripMs: [], drawn: 0, mode: null, errors: [],
 };
 window.avmap = log;
@@ -28,7 +29,8 @@ class Session {
     // The log shows the newest session; an older one's last messages (its end's frames) stay its own.
     this.lips = []; this.articulators = []; this.receipts = []; this.roundTripMs = [];
     Object.assign(log, { lips: this.lips, articulators: this.articulators, receipts: this.receipts, roundTripMs: this.roundTripMs,
-                         sentSeconds: 0, computeMs: 0, started: null, done: null, closed: null, mode });
+                         sentSeconds: 0, computeMs: 0, started: null, done: null, closed: null, mode, measured: null });
+    bounds = null; traceRanges = []; widened = 0;
     const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
     ws.binaryType = "arraybuffer";
     this.ws = ws;
@@ -164,7 +166,7 @@ function stopAll() {
 }
 
 // A WAV (any rate the browser decodes): its prediction first, sent at up to 8× real time, then played with it.
-async function playFile(file) {
+async function playFile(file, measured = null) {
   stopAll();
   show("");
   setState(`reading ${file.name}`);
@@ -179,6 +181,10 @@ async function playFile(file) {
   const { model, lag } = chosen();
   const session = new Session(model, lag, buffer.sampleRate, "file");
   current = session;
+  if (measured) {
+    log.measured = measured;
+    measured.lips.forEach((row, t) => widen(row, measured.articulators[t]));
+  }
   setState("connecting");
   const chunk = Math.round(buffer.sampleRate / 20); // 50 ms a message
   const pace = 1000 / 20 / 8;                        // ms between messages: 8× real time
@@ -197,6 +203,18 @@ async function playFile(file) {
   playback = { source, start: ctx.currentTime, frames: log.articulators.length };
   source.onended = () => { if (playback && playback.source === source) { playback = null; setState("idle"); } };
   source.start();
+}
+
+// A corpus sentence: its recording played as a dropped file, its measured lips beside the predicted ones.
+async function playSentence(id) {
+  const { model } = chosen();
+  const q = `id=${encodeURIComponent(id)}`;
+  const [audio, measured] = await Promise.all([fetch(`/api/utterance/audio?${q}`), fetch(`/api/utterance/measured?${q}&model=${encodeURIComponent(model)}`)]);
+  if (!audio.ok) { show(`${id}: ${await audio.text()}`); return; }
+  const m = measured.ok ? await measured.json() : null;
+  if (!measured.ok) show(`${id}: no measured lips: ${await measured.text()}`);
+  $("file").value = "";
+  await playFile(new File([await audio.blob()], `${id}.wav`), m);
 }
 
 // Recording: the microphone's audio and the predicted frames, offered as a WAV and a CSV when it stops.
@@ -302,15 +320,18 @@ function drawTraces(t, fps, centred) {
     const yOf = (x) => s1 - 4 - (x - lo) / (hi - lo) * (s1 - s0 - 8);
     g.strokeStyle = GRID; g.lineWidth = 1; g.beginPath(); g.moveTo(4, yOf(0.5 * (lo + hi))); g.lineTo(W - 4, yOf(0.5 * (lo + hi))); g.stroke();
     g.save(); g.beginPath(); g.rect(4, s0, W - 8, s1 - s0); g.clip();
-    g.strokeStyle = PREDICTED; g.lineWidth = 2; g.beginPath();
-    let started = false;
-    for (let f = f0; f <= f1; ++f) {
-      const row = log.articulators[f];
-      if (!row) { started = false; continue; }
-      if (started) g.lineTo(xOf(f), yOf(row[k])); else g.moveTo(xOf(f), yOf(row[k]));
-      started = true;
+    const tracks = log.measured ? [[log.measured.articulators, MEASURED], [log.articulators, PREDICTED]] : [[log.articulators, PREDICTED]];
+    for (const [rows, colour] of tracks) {
+      g.strokeStyle = colour; g.lineWidth = 2; g.beginPath();
+      let started = false;
+      for (let f = f0; f <= Math.min(f1, rows.length - 1); ++f) {
+        const row = rows[f];
+        if (!row) { started = false; continue; }
+        if (started) g.lineTo(xOf(f), yOf(row[k])); else g.moveTo(xOf(f), yOf(row[k]));
+        started = true;
+      }
+      g.stroke();
     }
-    g.stroke();
     if (centred) { g.strokeStyle = "rgb(235,235,235)"; g.lineWidth = 1.5; g.beginPath(); g.moveTo(W / 2, s0); g.lineTo(W / 2, s1); g.stroke(); }
     g.restore();
     g.fillStyle = "rgb(200,200,205)"; g.font = "12px sans-serif";
@@ -326,12 +347,15 @@ function frame() {
   for (const v of views) { g.fillStyle = PANEL; g.fillRect(v.x0 + 4, v.y0 + 4, v.x1 - v.x0 - 8, v.y1 - v.y0 - 8); }
   g.fillStyle = "rgb(170,170,175)"; g.font = "13px sans-serif";
   g.fillText("front", 12, TOP + 22); g.fillText("profile", W / 2 + 12, TOP + 22);
+  g.fillStyle = PREDICTED; g.fillText("predicted", W / 2 + 12, VIEWS_BOTTOM - 36);
+  if (log.measured) { g.fillStyle = MEASURED; g.fillText("measured", W / 2 + 12, VIEWS_BOTTOM - 18); }
   g.fillStyle = "rgb(235,235,235)"; g.font = "16px sans-serif";
   g.fillText(log.started ? `${log.started.model} (${log.started.method}), lag ${log.started.lag_frames} frames` : "avmap live", 12, TOP - 10);
   const fps = log.started ? log.started.frame_rate : 60;
   let t = log.lips.length - 1;
   if (playback) t = Math.min(log.lips.length - 1, Math.floor((context.currentTime - playback.start) * fps));
   if (t >= 0 && log.lips[t] && bounds) {
+    if (log.measured && log.measured.lips[t]) drawLips(log.measured.lips[t], MEASURED, 3);
     drawLips(log.lips[t], PREDICTED, 3);
     drawTraces(t, fps, !!playback);
     log.drawn += 1;
@@ -353,7 +377,7 @@ function frame() {
 async function init() {
   $("mic").onclick = () => (microphone ? stopMicrophone() : startMicrophone());
   $("record").onclick = () => (recording ? stopRecording() : startRecording());
-  $("file").onchange = (e) => e.target.files[0] && playFile(e.target.files[0]);
+  $("file").onchange = (e) => { $("sentence").value = ""; if (e.target.files[0]) playFile(e.target.files[0]); };
   const drop = $("drop");
   document.addEventListener("dragover", (e) => { e.preventDefault(); drop.classList.add("over"); });
   document.addEventListener("dragleave", () => drop.classList.remove("over"));
@@ -370,6 +394,14 @@ async function init() {
       o.value = m.name; o.textContent = `${m.name} (${m.method}, ${m.frame_rate} frames/s)`;
       $("model").appendChild(o);
     }
+    const u = await (await fetch("/api/utterances")).json();
+    for (const x of u.utterances) {
+      const o = document.createElement("option");
+      o.value = x.id; o.textContent = `${x.id} (${x.speaker}, ${x.split})${x.text ? ": " + x.text.slice(0, 40) : ""}`;
+      $("sentence").appendChild(o);
+    }
+    $("sentences").hidden = u.utterances.length === 0;
+    $("sentence").onchange = (e) => e.target.value && playSentence(e.target.value);
     setState("idle");
   } catch (e) { show(`the server does not answer: ${e.message}`); }
   requestAnimationFrame(frame);
