@@ -16,11 +16,12 @@ and the engine releases the GIL while it computes.
 The protocol (one connection, any number of streams one after the other)::
 
     server → {"type": "hello", "models": [...], "limits": {...}}
-    client → {"type": "start", "model": NAME, "lag": FRAMES, "rate": HZ}
-    server → {"type": "started", "frame_rate": …, "latency_ms": …, …}
+    client → {"type": "start", "model": NAME, "lag": FRAMES, "rate": HZ, "positions": false}
+    server → {"type": "started", "frame_rate": …, "latency_ms": …, "lag_frames": …, "channels": […], …}
     client → binary: int16 little-endian mono PCM      (any number)
     server → {"type": "frames", "seq": k, "first": f, "articulators": [[…]],
-              "lips": [[15 numbers]], "compute_ms": …}  (one per binary message)
+              "lips": [[15 numbers]], "compute_ms": …}  (one per binary message;
+              with "positions": true in start, also "positions": [[mm per channel]])
     client → {"type": "end"}
     server → the last frames, then {"type": "done", "frames": …, "audio_seconds": …,
               "compute_seconds": …}
@@ -287,10 +288,14 @@ class Connection:
             self.stream = await s.compute(_avmap.AudioStream, s.models[name], float(rate), lag, -1)
         except ValueError as e:
             raise ClientError(1008, f"start: {e}") from None
+        positions = m.get("positions", False)
+        if not isinstance(positions, bool):
+            raise ClientError(1008, "positions: true or false")
+        self.positions = positions
         self.rate, self.samples, self.seq, self.compute_seconds = float(rate), 0, 0, 0.0
         self.started = time.monotonic()
         d = self.stream.describe()
-        d.update({"type": "started", "model": name, "rate": self.rate})
+        d.update({"type": "started", "model": name, "rate": self.rate, "channels": list(s.models[name].channels)})
         await self.send(d)
 
     async def on_audio(self, data):
@@ -323,8 +328,11 @@ class Connection:
             raise ClientError(1008, str(e)) from None
         self.compute_seconds += spent
         self.seq += 1
-        return {"type": "frames", "seq": self.seq, "first": int(d["first"]), "articulators": _rows(d["articulators"]),
-                "lips": _rows(d["lips"], 3), "compute_ms": round(1000.0 * spent, 3)}
+        out = {"type": "frames", "seq": self.seq, "first": int(d["first"]), "articulators": _rows(d["articulators"]),
+               "lips": _rows(d["lips"], 3), "compute_ms": round(1000.0 * spent, 3)}
+        if self.positions:
+            out["positions"] = _rows(d["positions"], 3)
+        return out
 
     async def end(self):
         if self.stream is None:

@@ -65,10 +65,10 @@ async def closed_with(ws):
             return ws.close_code, (m.extra or "")
 
 
-async def stream_all(url, audio, rate=16000, lag=6, chunk=800, origin=None, pace=0.0):
+async def stream_all(url, audio, rate=16000, lag=6, chunk=800, origin=None, pace=0.0, positions=False):
     s, ws, _ = await session(url, origin)
     try:
-        await ws.send_json({"type": "start", "model": "model", "lag": lag, "rate": rate})
+        await ws.send_json({"type": "start", "model": "model", "lag": lag, "rate": rate, "positions": positions})
         started = await ws.receive_json()
         assert started["type"] == "started", started
         rows = []
@@ -77,6 +77,7 @@ async def stream_all(url, audio, rate=16000, lag=6, chunk=800, origin=None, pace
             m = await ws.receive_json(timeout=10)
             assert m["type"] == "frames" and m["first"] == len(rows), m
             rows += m["articulators"]
+            assert ("positions" in m) == positions and (not positions or len(m["positions"]) == len(m["articulators"]))
             if pace:
                 await asyncio.sleep(pace)
         await ws.send_json({"type": "end"})
@@ -96,6 +97,8 @@ def test_frames_are_the_engines_and_the_page_is_served(tiny):
     with server(model) as (url, _, lines):
         assert "127.0.0.1" in lines[0] and "not only this machine" not in "".join(lines)
         rows, started = asyncio.run(stream_all(url, audio))
+        with_positions, _ = asyncio.run(stream_all(url, audio, positions=True))
+        assert np.array_equal(rows, with_positions) and len(started["channels"]) == 12
         page = asyncio.run(fetch(url, "/"))
         assert page[0] == 200 and "avmap live" in page[1]
         for asset in ("/app.js", "/worklet.js", "/style.css"):
@@ -271,3 +274,27 @@ def test_another_host_is_said_and_bad_options_refused(tiny):
     r = subprocess.run([sys.executable, "-m", "avmap.serve", "--model", str(tiny / "model.npz"), "--max-clients", "0"],
                        capture_output=True, text=True)
     assert r.returncode != 0 and "--max-clients" in r.stderr
+
+
+def test_corpus_sentences_by_id_only(tiny):
+    with server(tiny / "model.npz", "--manifest", str(tiny / "tiny.json")) as (url, _, _lines):
+        status, text = asyncio.run(fetch(url, "/api/utterances"))
+        assert status == 200 and [u["id"] for u in json.loads(text)["utterances"]] == [f"u{k}" for k in range(5)]
+        for path in ("/api/utterance/audio?id=../tiny.json", "/api/utterance/audio?id=u0.wav", "/api/utterance/audio",
+                     f"/api/utterance/audio?id={tiny}/u0.wav", "/api/utterance/measured?id=u0&model=../model",
+                     "/api/utterance/measured?id=nope&model=model"):
+            assert asyncio.run(fetch(url, path))[0] == 404, path
+        import http.client
+        host, port = url.split("//")[1].rstrip("/").split(":")
+        c = http.client.HTTPConnection(host, int(port), timeout=10)
+        c.request("GET", "/api/utterance/audio?id=u1")
+        r = c.getresponse()
+        body = r.read()
+        assert r.status == 200 and r.getheader("Content-Type") == "audio/wav" and body[:4] == b"RIFF" and len(body) == 44 + 2 * 19200
+        status, text = asyncio.run(fetch(url, "/api/utterance/measured?id=u1&model=model"))
+        m = json.loads(text)
+        truth = 8 + 4 * np.sin(2 * np.pi * np.arange(len(m["lips"])) / 60)  # the fixture's opening, UL_z - LL_z
+        opening = np.array([row[1] - row[4] for row in m["lips"]])  # lip points: (lateral, vertical, depth) of UL, LL, …
+        assert status == 200 and m["frame_rate"] == 60 and len(m["lips"]) >= 70
+        assert np.max(np.abs(np.array(m["articulators"])[:, 0] - truth)) < 1e-3
+        assert np.max(np.abs(opening - truth)) < 2e-3
