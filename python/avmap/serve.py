@@ -222,13 +222,32 @@ class Server:
         return await asyncio.get_running_loop().run_in_executor(self.pool, f, *args)
 
     def serve(self):
-        loopback = self.host in ("127.0.0.1", "localhost", "::1")
-        where = f"http://{'[::1]' if self.host == '::1' else self.host}:{self.port}/"
-        print(f"serve: {len(self.models)} model{'s' if len(self.models) != 1 else ''} ({', '.join(self.models)}) at {where}", flush=True)
-        if not loopback:
-            print(f"serve: listening on {self.host}, not only this machine: anyone who can reach it can use the models "
-                  f"(pages from {', '.join(sorted(self.origins()))} only)", flush=True)
-        self.web.run_app(self.app, host=self.host, port=self.port, print=None, handle_signals=True)
+        """Listens (port 0: any free one), says where once it does, and serves until SIGINT or SIGTERM."""
+        asyncio.run(self._serve())
+
+    async def _serve(self):
+        import signal
+        runner = self.web.AppRunner(self.app, handle_signals=False)
+        await runner.setup()
+        site = self.web.TCPSite(runner, self.host, self.port)
+        try:
+            await site.start()
+            self.port = site._server.sockets[0].getsockname()[1]  # the port bound (aiohttp 3.8 has no public accessor)
+            loopback = self.host in ("127.0.0.1", "localhost", "::1")
+            where = f"http://{'[::1]' if self.host == '::1' else self.host}:{self.port}/"
+            print(f"serve: {len(self.models)} model{'s' if len(self.models) != 1 else ''} ({', '.join(self.models)}) at {where}",
+                  flush=True)
+            if not loopback:
+                print(f"serve: listening on {self.host}, not only this machine: anyone who can reach it can use the models "
+                      f"(pages from {', '.join(sorted(self.origins()))} only)", flush=True)
+            stop = asyncio.Event()
+            loop = asyncio.get_running_loop()
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.add_signal_handler(sig, stop.set)
+            await stop.wait()
+        finally:
+            await runner.cleanup()
+            self.pool.shutdown(wait=False, cancel_futures=True)
 
 
 class Connection:
@@ -396,17 +415,11 @@ def main(argv=None):
             _avmap.corpus_utterances(corpus.get("manifest", ""), corpus.get("stem_e2va", ""))
         except ValueError as e:
             sys.exit(f"serve: {e}")
-    port = a.port
-    if port == 0:  # a free port, found first so that the page's origin is known
-        import socket
-        with socket.socket(socket.AF_INET6 if ":" in a.host else socket.AF_INET) as s:
-            s.bind((a.host, 0))
-            port = s.getsockname()[1]
     try:
-        Server(models, a.host, port, a.max_clients, a.max_message, a.max_speed, a.max_seconds, a.allow_origin,
+        Server(models, a.host, a.port, a.max_clients, a.max_message, a.max_speed, a.max_seconds, a.allow_origin,
                a.threads or None, corpus).serve()
     except OSError as e:
-        sys.exit(f"serve: cannot listen on {a.host}:{port}: {e.strerror or e}")
+        sys.exit(f"serve: cannot listen on {a.host}:{a.port}: {e.strerror or e}")
 
 
 if __name__ == "__main__":

@@ -13,10 +13,11 @@ work=$build/serve-results
 mkdir -p "$work"
 model=$work/lda24.npz
 "$avmap" -q train --stem-e2va "$data/stem-e2va" --cache "$cache" --split train --features lda -N 24 --method hmmi -o "$model" > /dev/null
-port=$(/usr/bin/python3 -c "import socket; s=socket.socket(); s.bind(('127.0.0.1', 0)); print(s.getsockname()[1])")
-PYTHONPATH=$build/python /usr/bin/python3 -m avmap.serve --model "$model" --port "$port" --max-clients 128 > "$work/serve.log" 2>&1 &
+PYTHONPATH=$build/python /usr/bin/python3 -m avmap.serve --model "$model" --port 0 --max-clients 128 > "$work/serve.log" 2>&1 &
 server=$!
 trap 'kill $server 2> /dev/null' EXIT
-for _ in $(seq 100); do grep -q "at http" "$work/serve.log" 2> /dev/null && break; sleep 0.1; done
-/usr/bin/python3 "$root/bench/serve_load.py" "http://127.0.0.1:$port/" "$data/stem-e2va/wavfiles/CXYFNE14.wav" \
+url=
+for _ in $(seq 200); do url=$(grep -o 'http://127.0.0.1:[0-9]*/' "$work/serve.log" | head -1); [[ -n $url ]] && break; sleep 0.1; done
+[[ -n $url ]] || { echo "results/serve: the server did not start" >&2; cat "$work/serve.log" >&2; exit 1; }
+/usr/bin/python3 "$root/bench/serve_load.py" "$url" "$data/stem-e2va/wavfiles/CXYFNE14.wav" \
   --clients 1,4,8,16,32,48,56,64 --seconds 10 --lag 6 --server-pid "$server" --json "$dest/load.json"

@@ -169,7 +169,6 @@ def test_foreign_pages_are_refused(tiny):
     (b"\x00\x01", None, 1008, "before a start"),
     ('{"type": "start", "model": "model", "rate": 16000}', b"\x00\x01\x02", 1003, "even number of bytes"),
     ('{"type": "start", "model": "model", "rate": 16000}', "70000 bytes", 1009, ""),
-    ('{"type": "start", "model": "model", "rate": 16000}', "burst", 1008, "faster than"),
 ])
 def test_a_bad_message_closes_that_connection_with_a_reason(tiny, first, then, code, reason):
     async def run(url):
@@ -178,10 +177,7 @@ def test_a_bad_message_closes_that_connection_with_a_reason(tiny, first, then, c
             await (ws.send_bytes(first) if isinstance(first, bytes) else ws.send_str(first))
             if then is not None:
                 assert (await ws.receive_json(timeout=10))["type"] == "started"
-                if then == "burst":  # 3 s of audio at once: over the 2 s burst the pace allows
-                    for k in range(6):
-                        await ws.send_bytes(pcm(0.5).tobytes())
-                elif then == "70000 bytes":  # over the 65536-byte cap
+                if then == "70000 bytes":  # over the 65536-byte cap
                     await ws.send_bytes(b"\x00" * 70000)
                 else:
                     await ws.send_bytes(then)
@@ -196,6 +192,25 @@ def test_a_bad_message_closes_that_connection_with_a_reason(tiny, first, then, c
         # The server goes on: a good stream after it.
         rows, _ = asyncio.run(stream_all(url, pcm(0.8)))
         assert len(rows) > 0 and p.poll() is None
+
+
+def test_audio_faster_than_the_pace_allows_is_refused(tiny):
+    async def run(url):
+        s, ws, _ = await session(url)
+        await ws.send_json({"type": "start", "model": "model", "rate": 16000})
+        await ws.receive_json()
+        try:
+            for _ in range(10):  # 5 s of audio at once: past the 2 s burst at 1x real time, however slowly it goes out
+                await ws.send_bytes(pcm(0.5).tobytes())
+        except ConnectionResetError:
+            pass
+        got = await closed_with(ws)
+        await s.close()
+        return got
+
+    with server(tiny / "model.npz", "--max-speed", "1") as (url, _, _lines):
+        code, reason = asyncio.run(run(url))
+        assert code == 1008 and "faster than 1x real time" in reason, (code, reason)
 
 
 def test_a_stream_is_capped_in_length(tiny):
