@@ -75,13 +75,21 @@ page_at_wav_rate = resample_poly(page_pcm.astype(float), wav_rate // g, page_rat
 head = wav[: 2 * wav_rate].astype(float)
 c = correlate(page_at_wav_rate[: 3 * wav_rate], head, mode="full", method="fft")
 shift = int(np.argmax(c)) - (len(head) - 1)  # page sample 0 (at the WAV's rate) is WAV sample -shift
-aligned = np.concatenate([np.zeros(shift, np.int64), wav]) if shift > 0 else wav[-shift:]
+aligned = np.concatenate([np.zeros(shift, np.int64), wav]) if shift > 0 else wav[-shift:].copy()
+# Chromium's fake capture may begin with digital silence where the file has sound (20 ms of it seen): the WAV as the
+# microphone delivered it has that silence too. It matters: one model's MH over the whole sentence correlated 0.73
+# with and without those 20 ms.
+lead = int(np.argmax(page_pcm != 0)) if np.any(page_pcm != 0) else len(page_pcm)
+silent = min(len(aligned), int(round(lead * wav_rate / page_rate)))
+aligned[:silent] = 0
+summary["leading_silence_ms"] = 1000.0 * lead / page_rate
 reference = stream_mh(aligned, wav_rate)
 r, n = corr(drawn, reference)
 unaligned, _ = corr(drawn, stream_mh(wav, wav_rate))
 summary.update({"capture_offset_ms": -1000.0 * shift / wav_rate, "vs_wav_aligned": r, "vs_wav_unaligned": unaligned})
 check(r > 0.98, f"the lip opening drawn from the microphone correlates {r:.4f} with avmap stream's MH for the WAV at lag {lag} "
-                f"(the capture began {-1000.0 * shift / wav_rate:.1f} ms into the file; {n} frames; unaligned: {unaligned:.4f})")
+                f"(the capture began {-1000.0 * shift / wav_rate:.1f} ms into the file, silent for its first "
+                f"{summary['leading_silence_ms']:.1f} ms; {n} frames; unaligned: {unaligned:.4f})")
 
 # 3. The dropped file, frame for frame.
 dropped = opening(json.load(open(f"{out}/file_lips.json")))
