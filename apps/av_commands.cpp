@@ -33,6 +33,7 @@ struct TrainOptions {
   std::string method = "hmmi", covariance = "full", context = "on", normalize = "none", precision = "double", out;
   int iterations = 100;
   double tolerance = 1e-4;
+  long long block_frames = hmm::kStatisticsBlockFrames;
   RegularizationOptions regularization;
 };
 
@@ -51,6 +52,7 @@ void run_train(const TrainOptions& o, const Output& output) {
   m.mapper.training.tolerance = o.tolerance;
   m.mapper.training.threads = o.corpus.threads;
   m.mapper.training.precision = kernels::parse_precision(o.precision, who);
+  m.mapper.training.block_frames = Eigen::Index(o.block_frames);
   m.mapper.training.regularization = m.mapper.initialization.regularization = o.regularization.resolve(who);
   // Under mpirun: the features of each rank's share of the utterances, then Baum-Welch over shared blocks.
   pipeline::Processes& processes = pipeline::Processes::world();
@@ -415,6 +417,9 @@ void add_av_commands(CLI::App& app, const Output& output) {
   train->add_option("--precision", t->precision,
                     "Training's natural-form densities in double | single (float GEMM; statistics in double; synthesis stays double)");
   add_regularization_options(train, t->regularization);
+  train->add_option("--block-frames", t->block_frames,
+                    "Frames a statistics block holds at least (default 8192): the unit of work an MPI rank gets; the model's last "
+                    "bits change with it, not with the number of ranks");
   train->add_option("--normalize", t->normalize,
                     "none | speaker (audio and visual per speaker) | utterance (audio per utterance, visual per speaker)");
   train->add_option("--seed", t->model.mapper.initialization.seed, "k-means++ seed (also of LDA's codebook)");

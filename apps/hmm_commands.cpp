@@ -86,6 +86,7 @@ struct FitOptions {
   double diagonal_prior = 0.0;
   double posterior_threshold = 1e-10;
   std::string precision = "double";
+  long long block_frames = hmm::kStatisticsBlockFrames;
   std::string out;
 };
 
@@ -123,6 +124,7 @@ void run_fit(const FitOptions& o, const Output& output) {
   options.threads = o.data.threads;
   options.density = hmm::parse_density_form(o.data.density, "fit");
   options.precision = kernels::parse_precision(o.precision, "fit");
+  options.block_frames = Eigen::Index(o.block_frames);
   options.regularization = regularization;
   options.posterior_threshold = o.posterior_threshold;
   // Under mpirun every rank holds the data and trains on its share of the statistics blocks: the same data on every rank.
@@ -293,6 +295,9 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   fit->add_option("--posterior-threshold", fit_options->posterior_threshold, "Skip statistics where γ ≤ this (0: dense)");
   fit->add_option("--precision", fit_options->precision,
                   "Natural-form densities in double | single (float GEMM; statistics in double; results/engine/precision.md)");
+  fit->add_option("--block-frames", fit_options->block_frames,
+                  "Frames a statistics block holds at least (default 8192): the unit of work an MPI rank gets; the model's last bits "
+                  "change with it, not with the number of ranks");
   fit->add_option("-o,--output", fit_options->out, "Model file to write (.npz)")->required();
   fit->callback([fit_options, &output] { run_fit(*fit_options, output); });
 

@@ -39,12 +39,13 @@ struct Stopwatch {
 
 }  // namespace
 
-std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data) {
+std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data, Eigen::Index block_frames) {
+  if (block_frames < 1 || block_frames > kMaxBlockFrames) fail("statistics blocks: {} frames a block, not 1 to 2^40", block_frames);
   std::vector<Eigen::Index> bounds = {0};
   Eigen::Index frames = 0;
   for (Eigen::Index s = 0; s < data.size(); ++s) {
     frames += data.length(s);
-    if (frames >= kStatisticsBlockFrames) {
+    if (frames >= block_frames) {
       bounds.push_back(s + 1);
       frames = 0;
     }
@@ -135,7 +136,7 @@ struct BaumWelch::State {
         transitions(std::size_t(d.size())),
         initial(std::size_t(d.size())),
         fell_back(std::size_t(d.size()), 0),
-        bounds(statistics_blocks(d)),
+        bounds(statistics_blocks(d, o.block_frames)),
         shape(AccumulatorShape::of(m)) {
     const Eigen::Index blocks = Eigen::Index(bounds.size()) - 1;
     const int ranks = o.exchange ? o.exchange->ranks() : 1, rank = o.exchange ? o.exchange->rank() : 0;
@@ -147,7 +148,7 @@ struct BaumWelch::State {
         events.push_back(fmt::format("{} of the {} ranks {} no statistics block and {}: the {} frames make {} block{} of at least {} "
                                      "frames, one rank's work at least",
                                      idle, ranks, idle == 1 ? "holds" : "hold", idle == 1 ? "waits" : "wait", d.total_frames(), blocks,
-                                     blocks == 1 ? "" : "s", kStatisticsBlockFrames));
+                                     blocks == 1 ? "" : "s", o.block_frames));
     }
     tree = {blocks, first_block_of};
     first_block = first_block_of[std::size_t(rank)];
@@ -156,7 +157,7 @@ struct BaumWelch::State {
     for (Eigen::Index b = first_block; b < last_block; ++b) block_starts.push_back(detail::sequences_of_blocks(d, bounds, b, b + 1).frame_begin);
     // Waves: as many blocks as TrainingOptions::e_step_bytes holds, at least two per thread, of equal size.
     const Eigen::Index owned = last_block - first_block;
-    const double block_bytes = double(kStatisticsBlockFrames) * double(m.components()) * sizeof(double);
+    const double block_bytes = double(std::min<Eigen::Index>(o.block_frames, d.total_frames())) * double(m.components()) * sizeof(double);
     const Eigen::Index fit = Eigen::Index(std::min(double(std::max<Eigen::Index>(owned, 1)), double(o.e_step_bytes) / block_bytes));
     const Eigen::Index widest = std::max<Eigen::Index>({fit, 2 * Eigen::Index(arena.max_concurrency()), 1});
     const Eigen::Index waves = std::max<Eigen::Index>((owned + widest - 1) / widest, 1);
@@ -263,6 +264,8 @@ BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptio
   if (!(options.min_occupancy >= 0.0 && std::isfinite(options.min_occupancy)))
     fail("train: the minimum occupancy must be finite and ≥ 0, got {}", options.min_occupancy);
   if (options.max_iterations < 0) fail("train: max_iterations must be ≥ 0, got {}", options.max_iterations);
+  if (options.block_frames < 1 || options.block_frames > kMaxBlockFrames)
+    fail("train: --block-frames takes 1 to 2^40 frames, got {}", options.block_frames);
   if (!(options.tolerance >= 0.0 && std::isfinite(options.tolerance))) fail("train: tolerance must be finite and ≥ 0, got {}", options.tolerance);
   if (!(options.posterior_threshold >= 0.0 && options.posterior_threshold < 1.0))
     fail("train: posterior threshold must be in [0, 1), got {}", options.posterior_threshold);

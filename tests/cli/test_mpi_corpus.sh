@@ -31,6 +31,21 @@ for p in 2 3; do
   fi
 done
 
+# --block-frames 1000 (issue 28): CXYF's training frames make several blocks, so 3 ranks each hold some (at the default
+# 8,192 frames one rank would hold them all); the bundle is the same for 1, 2 and 3 ranks at that size, and another
+# bundle than the default's (the sums' order changes).
+"$avmap" -q "${train[@]}" --block-frames 1000 -o blocks1.npz > blocks1.log 2>&1 || { failed "train --block-frames 1000"; cat blocks1.log; }
+same=1
+for p in 2 3; do
+  mpi "$p" "$avmap" "${train[@]}" --block-frames 1000 --threads 1 -o "blocks$p.npz" > "blocks$p.log" 2>&1 && same_model blocks1.npz "blocks$p.npz" || same=0
+done
+if [ "$same" -eq 1 ] && ! same_model alone.npz blocks1.npz && ! grep -q "hold no statistics block\|holds no statistics block" blocks3.log &&
+   "$avmap" "${train[@]}" --block-frames 0 -o zero.npz 2>&1 | grep -q "block-frames takes 1 to 2^40" && [ ! -e zero.npz ]; then
+  pass "--block-frames 1000: one bundle for 1, 2 and 3 ranks (every rank holds blocks), not the default's; 0 is refused"
+else
+  failed "--block-frames"; cat blocks2.log blocks3.log
+fi
+
 # A feature cache shared by the ranks: filled by 2 ranks, read by 3; the bundles stay the one-process one.
 rm -rf cache
 if mpi 2 "$avmap" -q "${train[@]}" --cache cache --threads 1 -o cached2.npz > cached2.log 2>&1 && [ -n "$(find cache -type f)" ] &&

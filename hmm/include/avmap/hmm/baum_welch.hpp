@@ -29,6 +29,23 @@ namespace avmap::hmm {
 
 class BlockExchange;
 
+// Statistics blocks (SPEC §1.1, a fixed reduction order): consecutive
+// sequences of at least `block_frames` frames in all (default
+// kStatisticsBlockFrames; the last block may have fewer), a function of the
+// sequence lengths and that size only. Every sum of an
+// iteration (log-likelihood, transition and first-frame counts, occupancies,
+// component sums and second moments) is formed per block, and the blocks are
+// combined in block order, so a trained model is bit-identical however the
+// blocks are spread over threads or processes. Block b holds sequences
+// [bounds[b], bounds[b + 1]).
+inline constexpr Eigen::Index kStatisticsBlockFrames = 8192;
+inline constexpr Eigen::Index kMaxBlockFrames = Eigen::Index(1) << 40;
+// The size changes the order of the sums, so the trained model's last bits (a
+// relative 1e-12 or so, results/distributed/README.md); at a given size the
+// model is the same for any number of threads and processes. Smaller blocks
+// let more processes share a small corpus (a rank needs one block).
+std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data, Eigen::Index block_frames = kStatisticsBlockFrames);
+
 struct TrainingOptions {
   int max_iterations = 100;
   // Converged when 0 ≤ (L_i − L_{i−1}) / |L_{i−1}| < tolerance (0: never).
@@ -59,21 +76,14 @@ struct TrainingOptions {
   // blocks as fit in this many bytes (frames × components doubles), at least two per thread, the
   // waves of equal size. The trained model does not depend on it.
   std::size_t e_step_bytes = std::size_t(256) << 20;
+  // Frames in a statistics block at least (statistics_blocks); 1 … 2^40.
+  Eigen::Index block_frames = kStatisticsBlockFrames;
   // Several processes (MPI): each computes the E-step of its own statistics
   // blocks and this shares them; null: one process does every block.
   BlockExchange* exchange = nullptr;
 };
 
-// Statistics blocks (SPEC §1.1, a fixed reduction order): consecutive
-// sequences of at least kStatisticsBlockFrames frames in all (the last may
-// have fewer), a function of the sequence lengths only. Every sum of an
-// iteration (log-likelihood, transition and first-frame counts, occupancies,
-// component sums and second moments) is formed per block, and the blocks are
-// combined in block order, so a trained model is bit-identical however the
-// blocks are spread over threads or processes. Block b holds sequences
-// [bounds[b], bounds[b + 1]).
-inline constexpr Eigen::Index kStatisticsBlockFrames = 8192;
-std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data);
+
 
 // Contiguous ranges of blocks for `ranks` processes, balanced by frames:
 // rank r owns blocks [first[r], first[r + 1]).
