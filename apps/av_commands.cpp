@@ -154,7 +154,11 @@ EvalRun compute_eval(const EvalOptions& o, const Output& output) {
   const pipeline::Corpus corpus = o.corpus.corpus();
   pipeline::check_compatible(model, corpus, who);
   const auto utterances = o.corpus.select(corpus, who);
-  const pipeline::Dataset data = pipeline::load_dataset(corpus, utterances, o.corpus.dataset(model.front_end, output, who), who);
+  // Under mpirun: the features of each rank's share of the utterances, gathered; then each rank predicts its share.
+  pipeline::Processes& processes = pipeline::Processes::world();
+  pipeline::DatasetOptions data_options = o.corpus.dataset(model.front_end, output, who);
+  data_options.processes = &processes;
+  const pipeline::Dataset data = pipeline::load_dataset(corpus, utterances, data_options, who);
   report_dataset(data, who);
   // A normalised model: what is known of each evaluated speaker.
   const std::vector<std::string> evaluated = data.speakers();
@@ -196,8 +200,9 @@ EvalRun compute_eval(const EvalOptions& o, const Output& output) {
   pipeline::StreamOptions stream;
   stream.lag = o.stream_lag;
   stream.pitch_lookahead = o.pitch_lookahead;
-  run.scores = o.stream_lag >= 0 ? pipeline::evaluate_streamed(model, corpus, data, stream, o.mean_filter, o.corpus.threads, targets)
-                                 : pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads, {}, targets);
+  run.scores = o.stream_lag >= 0
+                   ? pipeline::evaluate_streamed(model, corpus, data, stream, o.mean_filter, o.corpus.threads, targets, &processes)
+                   : pipeline::evaluate_av_model(model, data, o.mean_filter, o.corpus.threads, {}, targets, &processes);
   return run;
 }
 
@@ -278,6 +283,7 @@ void run_eval(const EvalOptions& o, const Output& output) {
   io::refuse_output_over_input("eval", o.out, o.corpus.manifest, "manifest");
   check_eval_options(o);
   const EvalRun run = compute_eval(o, output);
+  if (!pipeline::Processes::world().root()) return;  // every rank scored; rank 0 writes
   if (!o.out.empty()) io::write_file_atomically(o.out, eval_csv(run));
   if (output.json) print_json(eval_json(o, run));
   else print_eval(o, run);
@@ -327,7 +333,11 @@ void run_synth(const SynthOptions& o, const Output& output) {
   const bool to_stdout = one_file && (o.out.empty() || o.out == "-");
 
   // Synthesis, in parallel; nothing is written unless every named file worked.
-  std::vector<pipeline::SynthesisResult> results = pipeline::synthesize_recordings(model, recordings, o.mean_filter, o.corpus.threads, target);
+  // Under mpirun the recordings are shared out over the ranks; rank 0 gets every result and writes.
+  pipeline::Processes& processes = pipeline::Processes::world();
+  std::vector<pipeline::SynthesisResult> results =
+      pipeline::synthesize_recordings(model, recordings, o.mean_filter, o.corpus.threads, target, &processes);
+  if (!processes.root()) return;
   std::vector<const pipeline::SynthesisResult*> done;
   for (const auto& r : results) {
     if (!r.warning.empty()) warn(who, r.warning);
@@ -448,7 +458,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
                    "Adapt the model to the evaluated speaker on its audio of this split (CMLLR; its motion is not read), then score");
   add_adaptation_options(eval, e->adaptation);
   eval->add_option("-o,--output", e->out, "CSV of per-utterance, pooled and sentence-mean scores");
-  eval->callback(on_root([e, &output] { run_eval(*e, output); }));
+  eval->callback([e, &output] { run_eval(*e, output); });  // every rank: the predictions are shared out
 
   auto s = std::make_shared<SynthOptions>();
   CLI::App* synth = app.add_subcommand("synth", "Predict visual trajectories for audio files or a corpus split");
@@ -459,7 +469,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
   add_target_option(synth, s->target_speaker);
   synth->add_option("-o,--output", s->out, "CSV file for one recording (default: standard output)");
   synth->add_option("--out-dir", s->out_dir, "Folder for one CSV per utterance and summary.csv");
-  synth->callback(on_root([s, &output] { run_synth(*s, output); }));
+  synth->callback([s, &output] { run_synth(*s, output); });  // every rank: the recordings are shared out
 }
 
 }  // namespace avmap::apps

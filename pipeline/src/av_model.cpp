@@ -1,5 +1,9 @@
 #include "avmap/pipeline/av_model.hpp"
 
+#include "rank_bytes.hpp"
+
+#include "avmap/pipeline/distributed.hpp"
+
 #include "avmap/kernels/error.hpp"
 #include "avmap/hmm/threads.hpp"
 
@@ -10,6 +14,29 @@
 
 namespace avmap::pipeline {
 namespace {
+
+// A synthesis report and a prediction as bytes, for the ranks that share synth and eval (rank_bytes.hpp).
+void put_report(std::string& out, const hmm::SynthesisReport& r) {
+  const std::int64_t ints[3] = {r.hmmi_iterations, r.hmmi_converged ? 1 : 0, r.hmmi_decreases};
+  detail::put(out, ints, sizeof ints);
+  detail::put_doubles(out, r.log_likelihoods);
+}
+hmm::SynthesisReport get_report(detail::ByteReader& in) {
+  std::int64_t ints[3];
+  in.get(ints, sizeof ints);
+  hmm::SynthesisReport r;
+  r.hmmi_iterations = int(ints[0]), r.hmmi_converged = ints[1] != 0, r.hmmi_decreases = int(ints[2]);
+  r.log_likelihoods = in.doubles();
+  return r;
+}
+void put_prediction(std::string& out, const AvModel::Prediction& p) {
+  for (const RowMatrix* m : {&p.components, &p.positions, &p.articulators}) detail::put_matrix(out, *m);
+}
+AvModel::Prediction get_prediction(detail::ByteReader& in) {
+  AvModel::Prediction p;
+  for (RowMatrix* m : {&p.components, &p.positions, &p.articulators}) *m = in.matrix();
+  return p;
+}
 
 bool is_lda(const std::string& f) { return f == "lda"; }
 
@@ -237,32 +264,55 @@ Recording utterance_recording(const Corpus& corpus, const Utterance& u) {
 }
 
 std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const std::vector<Recording>& recordings, bool mean_filter,
-                                                   int threads, const TargetStatistics& target) {
+                                                   int threads, const TargetStatistics& target, Processes* processes) {
   std::vector<SynthesisResult> out(recordings.size());
-  auto run = [&] {
-    tbb::parallel_for(std::size_t(0), recordings.size(), [&](std::size_t i) {
-      const Recording& r = recordings[i];
-      SynthesisResult& s = out[i];
-      s.id = r.id;
-      s.source = r.source;
-      try {
-        const io::Audio audio = r.read();
-        s.warning = low_rate_warning(model.front_end, audio.sample_rate, r.source);
-        AvModel::Prediction p = model.predict(audio, r.source, &s.report, target);
-        if (mean_filter)
-          for (RowMatrix* m : {&p.components, &p.positions, &p.articulators}) *m = features::mean_filter3(*m);
-        s.prediction = std::move(p);
-      } catch (const Error& e) {
-        s.error = e.what();
-      }
+  const auto compute = [&](std::size_t first, std::size_t last) {
+    tbb::task_arena(hmm::worker_threads(threads, "synth")).execute([&] {
+      tbb::parallel_for(first, last, [&](std::size_t i) {
+        const Recording& r = recordings[i];
+        SynthesisResult& s = out[i];
+        try {
+          const io::Audio audio = r.read();
+          s.warning = low_rate_warning(model.front_end, audio.sample_rate, r.source);
+          AvModel::Prediction p = model.predict(audio, r.source, &s.report, target);
+          if (mean_filter)
+            for (RowMatrix* m : {&p.components, &p.positions, &p.articulators}) *m = features::mean_filter3(*m);
+          s.prediction = std::move(p);
+        } catch (const Error& e) {
+          s.error = e.what();
+        }
+      });
     });
   };
-  tbb::task_arena(hmm::worker_threads(threads, "synth")).execute(run);
+  const auto pack = [&](std::size_t first, std::size_t last) {
+    std::string bytes;
+    for (std::size_t i = first; i < last; ++i) {
+      const SynthesisResult& s = out[i];
+      detail::put_string(bytes, s.warning), detail::put_string(bytes, s.error);
+      const char ok = s.prediction.has_value();
+      detail::put(bytes, &ok, 1);
+      if (ok) put_prediction(bytes, *s.prediction), put_report(bytes, s.report);
+    }
+    return bytes;
+  };
+  const auto unpack = [&](std::size_t first, std::size_t last, const std::string& bytes) {
+    detail::ByteReader in{bytes, "synth exchange"};
+    for (std::size_t i = first; i < last; ++i) {
+      SynthesisResult& s = out[i];
+      s.warning = in.string(), s.error = in.string();
+      char ok = 0;
+      in.get(&ok, 1);
+      if (ok) s.prediction = get_prediction(in), s.report = get_report(in);
+    }
+  };
+  for (std::size_t i = 0; i < recordings.size(); ++i) out[i].id = recordings[i].id, out[i].source = recordings[i].source;
+  // Recordings are not read before they are shared out: one each.
+  share_items(processes, std::vector<double>(recordings.size(), 1.0), compute, pack, unpack);
   return out;
 }
 
 AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads, const UtterancePredictor& predict,
-                               const TargetMap& targets) {
+                               const TargetMap& targets, Processes* processes) {
   const auto& utterances = data.utterances;
   if (utterances.empty()) fail("eval: no utterances");
   const auto definitions = articulator_definitions(model.layout);
@@ -272,25 +322,53 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
   for (int g = 0; g < 3; ++g) predicted[g].resize(n), truth[g].resize(n);
   e.reports.resize(n);
   const TargetStatistics unknown;
-  auto predict_all = [&] {
-    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
-      const auto& u = utterances[i];
-      if (u.visual.cols() != Eigen::Index(model.layout.channels.size()))
-        fail("eval: {} has {} visual channels, the model {}", u.id, u.visual.cols(), model.layout.channels.size());
-      const auto target = targets.find(u.speaker);
-      const TargetStatistics& t = target == targets.end() ? unknown : target->second;
-      AvModel::Prediction p = predict ? predict(i, &e.reports[i]) : model.predict(u.audio, &e.reports[i], t);
-      if (p.components.rows() != u.visual.rows())
-        fail("eval: {}: {} frames predicted, {} measured", u.id, p.components.rows(), u.visual.rows());
-      predicted[0][i] = std::move(p.articulators);
-      predicted[1][i] = std::move(p.positions);
-      predicted[2][i] = std::move(p.components);
-      truth[0][i] = features::articulators(u.visual, definitions);
-      truth[1][i] = u.visual;
-      truth[2][i] = model.visual_components(u.visual, t);
+  const auto target_of = [&](const UtteranceStreams& u) -> const TargetStatistics& {
+    const auto target = targets.find(u.speaker);
+    return target == targets.end() ? unknown : target->second;
+  };
+  // The predictions, shared out over the ranks by frames (each utterance's is the same on any rank), then known to all.
+  const auto compute = [&](std::size_t first, std::size_t last) {
+    tbb::task_arena(hmm::worker_threads(threads, "eval")).execute([&] {
+      tbb::parallel_for(first, last, [&](std::size_t i) {
+        const auto& u = utterances[i];
+        if (u.visual.cols() != Eigen::Index(model.layout.channels.size()))
+          fail("eval: {} has {} visual channels, the model {}", u.id, u.visual.cols(), model.layout.channels.size());
+        AvModel::Prediction p = predict ? predict(i, &e.reports[i]) : model.predict(u.audio, &e.reports[i], target_of(u));
+        if (p.components.rows() != u.visual.rows())
+          fail("eval: {}: {} frames predicted, {} measured", u.id, p.components.rows(), u.visual.rows());
+        predicted[0][i] = std::move(p.articulators);
+        predicted[1][i] = std::move(p.positions);
+        predicted[2][i] = std::move(p.components);
+      });
     });
   };
-  tbb::task_arena(hmm::worker_threads(threads, "eval")).execute(predict_all);
+  const auto pack = [&](std::size_t first, std::size_t last) {
+    std::string bytes;
+    for (std::size_t i = first; i < last; ++i) {
+      put_prediction(bytes, AvModel::Prediction{predicted[2][i], predicted[1][i], predicted[0][i]});
+      put_report(bytes, e.reports[i]);
+    }
+    return bytes;
+  };
+  const auto unpack = [&](std::size_t first, std::size_t last, const std::string& bytes) {
+    detail::ByteReader in{bytes, "eval exchange"};
+    for (std::size_t i = first; i < last; ++i) {
+      AvModel::Prediction p = get_prediction(in);
+      predicted[0][i] = std::move(p.articulators), predicted[1][i] = std::move(p.positions), predicted[2][i] = std::move(p.components);
+      e.reports[i] = get_report(in);
+    }
+  };
+  std::vector<double> frames(n);
+  for (std::size_t i = 0; i < n; ++i) frames[i] = double(utterances[i].visual.rows()) + 1.0;
+  share_items(processes, frames, compute, pack, unpack);
+  tbb::task_arena(hmm::worker_threads(threads, "eval")).execute([&] {
+    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
+      const auto& u = utterances[i];
+      truth[0][i] = features::articulators(u.visual, definitions);
+      truth[1][i] = u.visual;
+      truth[2][i] = model.visual_components(u.visual, target_of(u));
+    });
+  });
   e.ids = data.ids();
   e.roughness.resize(Eigen::Index(definitions.size()));
   for (Eigen::Index a = 0; a < e.roughness.size(); ++a) {

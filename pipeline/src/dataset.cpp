@@ -1,5 +1,7 @@
 #include "avmap/pipeline/dataset.hpp"
 
+#include "rank_bytes.hpp"
+
 #include "avmap/pipeline/distributed.hpp"
 #include "avmap/pipeline/feature_cache.hpp"
 #include "avmap/kernels/error.hpp"
@@ -56,66 +58,20 @@ Loaded compute(const Corpus& corpus, const Utterance& u, const FrontEnd& front_e
 // Contiguous shares of the utterances for `ranks` processes, balanced by the
 // sizes of their audio and motion files (a stand-in for their frames).
 std::vector<std::size_t> share_by_size(const std::vector<Utterance>& utterances, int ranks) {
-  std::vector<double> before(utterances.size() + 1, 0.0);
+  std::vector<double> bytes(utterances.size(), 1.0);
   for (std::size_t i = 0; i < utterances.size(); ++i) {
     std::error_code ec;
-    double bytes = 1.0;
     for (const auto& p : {utterances[i].audio, utterances[i].motion})
       if (!p.empty()) {
         const auto n = std::filesystem::file_size(p, ec);
-        if (!ec) bytes += double(n);
+        if (!ec) bytes[i] += double(n);
       }
-    before[i + 1] = before[i] + bytes;
   }
-  std::vector<std::size_t> share = {0};
-  for (int r = 1; r < ranks; ++r) {
-    const double target = before.back() * double(r) / double(ranks);
-    std::size_t best = share.back();
-    for (std::size_t i = share.back(); i <= utterances.size(); ++i)
-      if (std::abs(before[i] - target) < std::abs(before[best] - target)) best = i;
-    share.push_back(best);
-  }
-  share.push_back(utterances.size());
-  return share;
+  return balanced_shares(bytes, ranks);
 }
 
-// The results of utterances [first, last) as bytes, and back.
-void put(std::string& out, const void* data, std::size_t n) { out.append(static_cast<const char*>(data), n); }
-void put_size(std::string& out, std::uint64_t v) { put(out, &v, sizeof v); }
-void put_string(std::string& out, const std::string& s) { put_size(out, s.size()), out += s; }
-void put_matrix(std::string& out, const RowMatrix& m) {
-  put_size(out, std::uint64_t(m.rows())), put_size(out, std::uint64_t(m.cols()));
-  put(out, m.data(), sizeof(double) * std::size_t(m.size()));
-}
-
-struct Reader {
-  const std::string& in;
-  std::size_t at = 0;
-  void get(void* data, std::size_t n) {
-    if (n > in.size() - at) fail("dataset exchange: a message is shorter than it says");
-    std::memcpy(data, in.data() + at, n);
-    at += n;
-  }
-  std::uint64_t size() {
-    std::uint64_t v;
-    get(&v, sizeof v);
-    return v;
-  }
-  std::string string() {
-    const std::uint64_t n = size();
-    if (n > in.size() - at) fail("dataset exchange: a message is shorter than it says");
-    std::string s = in.substr(at, n);
-    at += n;
-    return s;
-  }
-  RowMatrix matrix() {
-    const std::uint64_t rows = size(), cols = size();
-    if (cols != 0 && rows > (in.size() - at) / 8 / cols) fail("dataset exchange: a message is shorter than it says");
-    RowMatrix m(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
-    get(m.data(), sizeof(double) * std::size_t(m.size()));
-    return m;
-  }
-};
+// The results of utterances [first, last) as bytes, and back (rank_bytes.hpp).
+using detail::put, detail::put_string, detail::put_matrix;
 
 std::string pack(const std::vector<std::optional<UtteranceStreams>>& streams, const std::vector<std::string>& reasons,
                  const std::vector<std::string>& warnings, const std::vector<char>& hits, std::size_t first, std::size_t last) {
@@ -137,7 +93,7 @@ std::string pack(const std::vector<std::optional<UtteranceStreams>>& streams, co
 
 void unpack(const std::string& in, std::vector<std::optional<UtteranceStreams>>& streams, std::vector<std::string>& reasons,
             std::vector<std::string>& warnings, std::vector<char>& hits, std::size_t first, std::size_t last) {
-  Reader r{in};
+  detail::ByteReader r{in, "dataset exchange"};
   for (std::size_t i = first; i < last; ++i) {
     reasons[i] = r.string();
     warnings[i] = r.string();

@@ -3,6 +3,7 @@
 #include "avmap/kernels/error.hpp"
 
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <deque>
 #include <exception>
@@ -333,6 +334,37 @@ void run_work_queue(Processes& processes, std::size_t count, const std::function
   worker.join();
   if (local_error) std::rethrow_exception(local_error);
   drain();
+}
+
+std::vector<std::size_t> balanced_shares(const std::vector<double>& weights, int ranks) {
+  if (ranks < 1) fail("balanced_shares: {} ranks", ranks);
+  std::vector<double> before(weights.size() + 1, 0.0);  // weight of items [0, i)
+  for (std::size_t i = 0; i < weights.size(); ++i) before[i + 1] = before[i] + weights[i];
+  std::vector<std::size_t> share = {0};
+  for (int r = 1; r < ranks; ++r) {
+    const double target = before.back() * double(r) / double(ranks);
+    std::size_t best = share.back();
+    for (std::size_t i = share.back(); i <= weights.size(); ++i)
+      if (std::abs(before[i] - target) < std::abs(before[best] - target)) best = i;
+    share.push_back(best);
+  }
+  share.push_back(weights.size());
+  return share;
+}
+
+void share_items(Processes* processes, const std::vector<double>& weights, const std::function<void(std::size_t, std::size_t)>& compute,
+                 const std::function<std::string(std::size_t, std::size_t)>& pack,
+                 const std::function<void(std::size_t, std::size_t, const std::string&)>& unpack) {
+  if (!processes || !processes->distributed()) {
+    compute(0, weights.size());
+    return;
+  }
+  const std::vector<std::size_t> share = balanced_shares(weights, processes->size());
+  const auto r = std::size_t(processes->rank());
+  compute(share[r], share[r + 1]);
+  const std::vector<std::string> parts = processes->allgather(pack(share[r], share[r + 1]));
+  for (std::size_t q = 0; q < parts.size(); ++q)
+    if (q != r) unpack(share[q], share[q + 1], parts[q]);
 }
 
 }  // namespace avmap::pipeline

@@ -283,7 +283,7 @@ AvModel::Prediction stream_recording(const AvModel& model, const io::Audio& audi
 }
 
 AvEvaluation evaluate_streamed(const AvModel& model, const Corpus& corpus, const Dataset& data, const StreamOptions& options,
-                               bool mean_filter, int threads, const TargetMap& targets) {
+                               bool mean_filter, int threads, const TargetMap& targets, Processes* processes) {
   std::map<std::string, const Utterance*> by_id;
   for (const auto& u : corpus.utterances) by_id[u.id] = &u;
   return evaluate_av_model(
@@ -297,7 +297,7 @@ AvEvaluation evaluate_streamed(const AvModel& model, const Corpus& corpus, const
         if (const auto t = targets.find(data.utterances[i].speaker); t != targets.end()) o.target = t->second;
         return stream_recording(model, audio, o);
       },
-      targets);
+      targets, processes);
 }
 
 }  // namespace avmap::pipeline

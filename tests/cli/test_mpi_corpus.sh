@@ -46,6 +46,32 @@ else
   failed "--block-frames"; cat blocks2.log blocks3.log
 fi
 
+# eval and synth over a split (issue 28, bullet 3): the utterances shared out over the ranks, the results gathered to
+# rank 0, which writes what one process writes, byte for byte (the streamed eval too).
+test_split=(--stem-e2va "$data/stem-e2va" --speaker CXYF --split test)
+"$avmap" -q eval --model alone.npz "${test_split[@]}" -o eval1.csv > eval1.out 2>&1 &&
+  "$avmap" -q eval --model alone.npz "${test_split[@]}" --stream-lag 6 -o stream1.csv > stream1.out 2>&1 &&
+  "$avmap" -q synth --model alone.npz "${test_split[@]}" --out-dir synth1 > synth1.out 2>&1 || { failed "eval/synth, one process"; cat eval1.out synth1.out; }
+same=1
+for p in 2 3; do
+  mpi "$p" "$avmap" -q eval --model alone.npz "${test_split[@]}" --threads 1 -o "eval$p.csv" > "eval$p.out" 2>&1 && cmp -s eval1.csv "eval$p.csv" || { same=0; echo "eval on $p ranks differs"; cat "eval$p.out"; }
+  mpi "$p" "$avmap" -q eval --model alone.npz "${test_split[@]}" --stream-lag 6 --threads 1 -o "stream$p.csv" > "stream$p.out" 2>&1 &&
+    cmp -s stream1.csv "stream$p.csv" || { same=0; echo "eval --stream-lag on $p ranks differs"; cat "stream$p.out"; }
+  rm -rf "synth$p"
+  if mpi "$p" "$avmap" -q synth --model alone.npz "${test_split[@]}" --threads 1 --out-dir "synth$p" > "synth$p.out" 2>&1; then
+    for f in synth1/*.csv; do
+      b=$(basename "$f")
+      if [ "$b" = summary.csv ]; then cmp -s <(sed 's#,synth1/#,D/#' "$f") <(sed "s#,synth$p/#,D/#" "synth$p/$b") || { same=0; echo "summary.csv on $p ranks differs"; }
+      else cmp -s "$f" "synth$p/$b" || { same=0; echo "synth $b on $p ranks differs"; }; fi
+    done
+  else same=0; cat "synth$p.out"; fi
+done
+if [ "$same" -eq 1 ] && [ "$(ls synth1 | wc -l)" -gt 5 ]; then
+  pass "eval (offline and --stream-lag 6) and synth --out-dir on 2 and 3 ranks write one process's files byte for byte"
+else
+  failed "distributed eval/synth"
+fi
+
 # A feature cache shared by the ranks: filled by 2 ranks, read by 3; the bundles stay the one-process one.
 rm -rf cache
 if mpi 2 "$avmap" -q "${train[@]}" --cache cache --threads 1 -o cached2.npz > cached2.log 2>&1 && [ -n "$(find cache -type f)" ] &&

@@ -165,9 +165,12 @@ struct SynthesisResult {
   std::string warning;  // low_rate_warning, when the audio is below the model's rate
 };
 // With mean_filter, every predicted trajectory is smoothed by the paper's
-// 3-frame mean filter (features::mean_filter3).
+// 3-frame mean filter (features::mean_filter3). With `processes` (mpirun),
+// the recordings are shared out over the ranks and every rank gets every
+// result (each recording's is the same on any rank).
+class Processes;
 std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const std::vector<Recording>& recordings, bool mean_filter,
-                                                   int threads = 0, const TargetStatistics& target = {});
+                                                   int threads = 0, const TargetStatistics& target = {}, Processes* processes = nullptr);
 
 struct AvEvaluation {
   std::vector<std::string> ids;
@@ -188,8 +191,10 @@ struct AvEvaluation {
 // A normalised model predicts each utterance for its speaker's entry of
 // `targets` (a speaker not there is unknown).
 using UtterancePredictor = std::function<AvModel::Prediction(std::size_t utterance, hmm::SynthesisReport* report)>;
+// With `processes` (mpirun) the predictions are shared out over the ranks by
+// frames and every rank scores them all: the same evaluation for any number of ranks.
 AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool mean_filter, int threads = 0,
-                               const UtterancePredictor& predict = {}, const TargetMap& targets = {});
+                               const UtterancePredictor& predict = {}, const TargetMap& targets = {}, Processes* processes = nullptr);
 
 // The targets of an evaluation of these speakers: each speaker's statistics from its utterances in
 // `recordings` where it has any there (source: `what`, e.g. "validation split"), else what the model

@@ -71,6 +71,18 @@ class Processes {
   std::unique_ptr<hmm::BlockExchange> exchange_;
 };
 
+// Contiguous runs of items [0, weights.size()) for `ranks` processes, balanced by the items' weights:
+// rank r gets [bounds[r], bounds[r + 1]).
+std::vector<std::size_t> balanced_shares(const std::vector<double>& weights, int ranks);
+
+// Items [0, weights.size()) computed once over the ranks and known to every rank: each rank computes its
+// balanced run (`compute(first, last)`), packs it (`pack(first, last)`, bytes), and unpacks every other
+// rank's (`unpack(first, last, bytes)`). Without `processes` (or alone) compute(0, n) and nothing else.
+// Every rank calls it with the same weights.
+void share_items(Processes* processes, const std::vector<double>& weights, const std::function<void(std::size_t, std::size_t)>& compute,
+                 const std::function<std::string(std::size_t, std::size_t)>& pack,
+                 const std::function<void(std::size_t, std::size_t, const std::string&)>& unpack);
+
 // A work queue over the ranks (the sweep's dynamic schedule): items [0, count) handed out in order by
 // rank 0 as ranks ask for them. `compute(i)` runs item i on the rank that took it and returns its outcome
 // as bytes; `report(bytes)` is called on rank 0 alone, serialised, for every item, as they finish. Rank 0

@@ -81,6 +81,6 @@ AvModel::Prediction stream_recording(const AvModel& model, const io::Audio& audi
 // again from the corpus: the dataset holds features, a stream takes samples).
 // A normalised model streams each utterance for its speaker's entry of `targets`.
 AvEvaluation evaluate_streamed(const AvModel& model, const Corpus& corpus, const Dataset& data, const StreamOptions& options,
-                               bool mean_filter, int threads = 0, const TargetMap& targets = {});
+                               bool mean_filter, int threads = 0, const TargetMap& targets = {}, Processes* processes = nullptr);
 
 }  // namespace avmap::pipeline
