@@ -9,6 +9,7 @@
 #include "avmap/io/files.hpp"
 #include "avmap/io/model_file.hpp"
 #include "avmap/io/sequences_file.hpp"
+#include "avmap/pipeline/distributed.hpp"
 #include "avmap/pipeline/feature_cache.hpp"
 #include "avmap/kernels/error.hpp"
 
@@ -19,6 +20,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <numeric>
 #include <optional>
@@ -159,10 +161,33 @@ void run_fit(const FitOptions& o, const Output& output) {
   }
 }
 
+// A sequence's weight in the ranks' shares: its frames.
+std::vector<double> sequence_weights(const hmm::SequenceSet& data) {
+  std::vector<double> w(std::size_t(data.size()));
+  for (Eigen::Index s = 0; s < data.size(); ++s) w[std::size_t(s)] = double(data.length(s));
+  return w;
+}
+
 void run_score(const std::string& model_path, const DataOptions& o, const Output& output) {
   const hmm::GmmHmm model = io::load_model(model_path);
   const hmm::SequenceSet data = o.load();
-  const auto scores = hmm::score(model, data, o.threads, hmm::parse_density_form(o.density, "score"));
+  const hmm::DensityForm form = hmm::parse_density_form(o.density, "score");
+  // Under mpirun each rank scores its share of the sequences (a sequence's score does not depend on its company).
+  std::vector<double> scores(std::size_t(data.size()));
+  pipeline::Processes& processes = pipeline::Processes::world();
+  pipeline::share_items(
+      &processes, sequence_weights(data),
+      [&](std::size_t first, std::size_t last) {
+        if (first == last) return;
+        const auto mine = hmm::score(model, data.slice(Eigen::Index(first), Eigen::Index(last)), o.threads, form);
+        std::copy(mine.begin(), mine.end(), scores.begin() + std::ptrdiff_t(first));
+      },
+      [&](std::size_t first, std::size_t last) { return std::string(reinterpret_cast<const char*>(scores.data() + first), 8 * (last - first)); },
+      [&](std::size_t first, std::size_t last, const std::string& bytes) {
+        if (bytes.size() != 8 * (last - first)) fail("score: rank exchange: {} bytes for {} sequences", bytes.size(), last - first);
+        std::memcpy(scores.data() + first, bytes.data(), bytes.size());
+      });
+  if (!processes.root()) return;
   const double total = std::accumulate(scores.begin(), scores.end(), 0.0);
   if (output.json) {
     std::printf("%s\n", nlohmann::json({{"log_likelihoods", scores},
@@ -184,7 +209,41 @@ void run_decode(const std::string& model_path, const DataOptions& o, const std::
   io::refuse_output_over_input("decode", out, o.data, "data");
   const hmm::GmmHmm model = io::load_model(model_path);
   const hmm::SequenceSet data = o.load();
-  const auto paths = hmm::decode(model, data, o.threads, hmm::parse_density_form(o.density, "decode"));
+  const hmm::DensityForm form = hmm::parse_density_form(o.density, "decode");
+  // Under mpirun each rank decodes its share of the sequences; rank 0 writes them all.
+  std::vector<hmm::ViterbiPath> paths(std::size_t(data.size()));
+  pipeline::Processes& processes = pipeline::Processes::world();
+  pipeline::share_items(
+      &processes, sequence_weights(data),
+      [&](std::size_t first, std::size_t last) {
+        if (first == last) return;
+        auto mine = hmm::decode(model, data.slice(Eigen::Index(first), Eigen::Index(last)), o.threads, form);
+        std::move(mine.begin(), mine.end(), paths.begin() + std::ptrdiff_t(first));
+      },
+      [&](std::size_t first, std::size_t last) {
+        std::string bytes;
+        for (std::size_t s = first; s < last; ++s) {
+          const auto& p = paths[s];
+          bytes.append(reinterpret_cast<const char*>(&p.log_probability), 8);
+          bytes.append(reinterpret_cast<const char*>(p.states.data()), 4 * p.states.size());
+          bytes.append(reinterpret_cast<const char*>(p.components.data()), 4 * p.components.size());
+        }
+        return bytes;
+      },
+      [&](std::size_t first, std::size_t last, const std::string& bytes) {
+        std::size_t at = 0;
+        for (std::size_t s = first; s < last; ++s) {
+          const auto t = std::size_t(data.length(Eigen::Index(s)));
+          if (bytes.size() - at < 8 + 8 * t) fail("decode: rank exchange: a message is shorter than it says");
+          auto& p = paths[s];
+          std::memcpy(&p.log_probability, bytes.data() + at, 8);
+          p.states.resize(t), p.components.resize(t);
+          std::memcpy(p.states.data(), bytes.data() + at + 8, 4 * t);
+          std::memcpy(p.components.data(), bytes.data() + at + 8 + 4 * t, 4 * t);
+          at += 8 + 8 * t;
+        }
+      });
+  if (!processes.root()) return;
   std::string csv = "sequence,frame,state,component\n";
   for (std::size_t s = 0; s < paths.size(); ++s)
     for (std::size_t t = 0; t < paths[s].states.size(); ++t)
@@ -306,7 +365,7 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   CLI::App* score = hmm->add_subcommand("score", "Log-likelihood of each sequence");
   score->add_option("--model", *score_model, "Model file")->required();
   add_data_options(score, *score_data);
-  score->callback(on_root([=, &output] { run_score(*score_model, *score_data, output); }));
+  score->callback([=, &output] { run_score(*score_model, *score_data, output); });  // every rank: the sequences are shared out
 
   auto decode_data = std::make_shared<DataOptions>();
   auto decode_model = std::make_shared<std::string>();
@@ -315,7 +374,7 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   decode->add_option("--model", *decode_model, "Model file")->required();
   add_data_options(decode, *decode_data);
   decode->add_option("-o,--output", *decode_out, "CSV file to write (default: standard output)");
-  decode->callback(on_root([=, &output] { run_decode(*decode_model, *decode_data, *decode_out, output); }));
+  decode->callback([=, &output] { run_decode(*decode_model, *decode_data, *decode_out, output); });  // every rank, as score
 }
 
 void add_demo_command(CLI::App& app, const Output& output) {

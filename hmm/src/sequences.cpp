@@ -22,6 +22,13 @@ SequenceSet::SequenceSet(std::shared_ptr<const void> owner, const double* frames
   check(who);
 }
 
+SequenceSet SequenceSet::slice(Eigen::Index first, Eigen::Index last) const {
+  if (first < 0 || last > size() || first >= last) fail("SequenceSet: sequences [{}, {}) of {}", first, last, size());
+  const Eigen::Index begin = offset(first), end = last == size() ? rows_ : offset(last);
+  return SequenceSet(owner_, data_ + begin * cols_, end - begin, cols_,
+                     std::vector<Eigen::Index>(lengths_.begin() + first, lengths_.begin() + last), "SequenceSet");
+}
+
 void SequenceSet::check(std::string_view who) {
   const ConstRowMap x = frames();
   if (lengths_.empty()) fail("{}: no sequences", who);

@@ -86,6 +86,23 @@ elif grep -q "the ranks disagree on the training data" mixdata.err && [ ! -e mix
 else
   failed "different data on each rank"; cat mixdata.err
 fi
+# hmm score and decode on 2 and 3 ranks (issue 28): the sequences shared out, rank 0 writes one process's output byte
+# for byte (text, --json, a CSV file and standard output).
+"$avmap" -q hmm fit --data d14.npz -N 5 --iterations 2 -o scored.npz &&
+  "$avmap" hmm score --model scored.npz --data d14.npz > score1.txt && "$avmap" --json hmm score --model scored.npz --data d14.npz > score1.json &&
+  "$avmap" hmm decode --model scored.npz --data d14.npz > decode1.csv || failed "score/decode, one process"
+same=1
+for p in 2 3; do
+  mpi "$p" "$avmap" hmm score --model scored.npz --data d14.npz > "score$p.txt" && cmp -s score1.txt "score$p.txt" || same=0
+  mpi "$p" "$avmap" --json hmm score --model scored.npz --data d14.npz > "score$p.json" && cmp -s score1.json "score$p.json" || same=0
+  mpi "$p" "$avmap" hmm decode --model scored.npz --data d14.npz > "decode$p.csv" && cmp -s decode1.csv "decode$p.csv" || same=0
+  mpi "$p" "$avmap" -q hmm decode --model scored.npz --data d14.npz -o "decode$p-file.csv" && cmp -s decode1.csv "decode$p-file.csv" || same=0
+done
+if [ "$same" -eq 1 ] && [ "$(wc -l < score1.txt)" -eq 241 ]; then
+  pass "hmm score (text and --json) and decode (standard output and -o) on 2 and 3 ranks: one process's output byte for byte"
+else
+  failed "distributed score/decode"
+fi
 # Fewer statistics blocks than ranks: the idle ranks are reported; the summary says how many ranks ran.
 /usr/bin/python3 -c "
 import numpy as np

@@ -13,6 +13,8 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <random>
+#include <utility>
 #include <span>
 
 using namespace avmap;
@@ -275,4 +277,33 @@ TEST_CASE("sequences in lock-step groups get bit for bit what each gets alone, w
       }
     }
   }
+}
+
+TEST_CASE("a slice of a sequence set is its sequences, and scores and decodes as they do in the whole", "[hmm][sequences]") {
+  std::mt19937_64 rng(29);
+  const GmmHmm model = test::random_model(3, 2, 2, CovarianceType::full, rng, 1.0);
+  std::vector<Eigen::Index> lengths = {5, 17, 1, 40, 9, 23};
+  RowMatrix frames(std::accumulate(lengths.begin(), lengths.end(), Eigen::Index(0)), 2);
+  std::normal_distribution<double> normal;
+  for (Eigen::Index i = 0; i < frames.size(); ++i) frames.data()[i] = normal(rng);
+  const SequenceSet all(frames, lengths);
+  const auto whole_scores = score(model, all, 1);
+  const auto whole_paths = decode(model, all, 1);
+  for (const auto& [first, last] : std::vector<std::pair<Eigen::Index, Eigen::Index>>{{0, 6}, {0, 1}, {2, 5}, {5, 6}, {1, 4}}) {
+    const SequenceSet part = all.slice(first, last);
+    REQUIRE(part.size() == last - first);
+    const auto scores = score(model, part, 1);
+    const auto paths = decode(model, part, 1);
+    for (Eigen::Index s = first; s < last; ++s) {
+      const Eigen::Index k = s - first;
+      REQUIRE(part.length(k) == all.length(s));
+      CHECK(RowMatrix(part.sequence(k)) == RowMatrix(all.sequence(s)));
+      CHECK(scores[std::size_t(k)] == whole_scores[std::size_t(s)]);
+      CHECK(paths[std::size_t(k)].states == whole_paths[std::size_t(s)].states);
+      CHECK(paths[std::size_t(k)].log_probability == whole_paths[std::size_t(s)].log_probability);
+    }
+  }
+  CHECK_THROWS_WITH(all.slice(3, 3), Catch::Contains("sequences [3, 3) of 6"));
+  CHECK_THROWS_WITH(all.slice(-1, 2), Catch::Contains("of 6"));
+  CHECK_THROWS_WITH(all.slice(4, 7), Catch::Contains("of 6"));
 }

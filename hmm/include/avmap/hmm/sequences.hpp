@@ -27,6 +27,9 @@ class SequenceSet {
   // The sequences one after the other (all of the same width).
   static SequenceSet concatenate(const std::vector<RowMatrix>& sequences, std::string_view who = "SequenceSet");
 
+  // Sequences [first, last) over the same frames (no copy); first < last.
+  SequenceSet slice(Eigen::Index first, Eigen::Index last) const;
+
   Eigen::Index size() const noexcept { return static_cast<Eigen::Index>(lengths_.size()); }
   Eigen::Index dim() const noexcept { return cols_; }
   Eigen::Index total_frames() const noexcept { return rows_; }
