@@ -108,14 +108,10 @@ void bind_stream(py::module_& module) {
   // The lip points of marker positions (frames × channels of the model's layout), as take() gives them.
   module.def(
       "lip_points",
-      [](const pipeline::AvModel& model, const py::array_t<double, py::array::forcecast>& positions) {
+      [](const pipeline::AvModel& model, const Array& positions) {
         if (positions.ndim() != 2 || positions.shape(1) != py::ssize_t(model.layout.channels.size()))
           throw py::value_error("positions must be frames × the model's channels");
-        const pipeline::LipGeometry g = pipeline::lip_geometry(model.layout, "lip_points");
-        RowMatrix p(positions.shape(0), positions.shape(1));
-        for (py::ssize_t t = 0; t < positions.shape(0); ++t)
-          for (py::ssize_t c = 0; c < positions.shape(1); ++c) p(t, c) = positions.at(t, c);
-        return to_array(lip_rows(g, p));
+        return to_array(lip_rows(pipeline::lip_geometry(model.layout, "lip_points"), to_matrix(positions, "positions")));
       },
       py::arg("model"), py::arg("positions"));
 }
