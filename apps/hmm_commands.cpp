@@ -11,6 +11,7 @@
 #include "avmap/io/sequences_file.hpp"
 #include "avmap/pipeline/distributed.hpp"
 #include "avmap/pipeline/feature_cache.hpp"
+#include "avmap/pipeline/rank_bytes.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <fmt/format.h>
@@ -20,7 +21,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <memory>
 #include <numeric>
 #include <optional>
@@ -182,10 +182,16 @@ void run_score(const std::string& model_path, const DataOptions& o, const Output
         const auto mine = hmm::score(model, data.slice(Eigen::Index(first), Eigen::Index(last)), o.threads, form);
         std::copy(mine.begin(), mine.end(), scores.begin() + std::ptrdiff_t(first));
       },
-      [&](std::size_t first, std::size_t last) { return std::string(reinterpret_cast<const char*>(scores.data() + first), 8 * (last - first)); },
+      [&](std::size_t first, std::size_t last) {
+        std::string bytes;
+        pipeline::detail::put_values<double>(bytes, std::span(scores).subspan(first, last - first));
+        return bytes;
+      },
       [&](std::size_t first, std::size_t last, const std::string& bytes) {
-        if (bytes.size() != 8 * (last - first)) fail("score: rank exchange: {} bytes for {} sequences", bytes.size(), last - first);
-        std::memcpy(scores.data() + first, bytes.data(), bytes.size());
+        pipeline::detail::ByteReader in{bytes, "score: rank exchange"};
+        const auto theirs = in.values<double>();
+        if (theirs.size() != last - first) fail("score: rank exchange: {} scores for {} sequences", theirs.size(), last - first);
+        std::copy(theirs.begin(), theirs.end(), scores.begin() + std::ptrdiff_t(first));
       });
   if (!processes.root()) return;
   const double total = std::accumulate(scores.begin(), scores.end(), 0.0);
@@ -224,23 +230,22 @@ void run_decode(const std::string& model_path, const DataOptions& o, const std::
         std::string bytes;
         for (std::size_t s = first; s < last; ++s) {
           const auto& p = paths[s];
-          bytes.append(reinterpret_cast<const char*>(&p.log_probability), 8);
-          bytes.append(reinterpret_cast<const char*>(p.states.data()), 4 * p.states.size());
-          bytes.append(reinterpret_cast<const char*>(p.components.data()), 4 * p.components.size());
+          pipeline::detail::put(bytes, &p.log_probability, sizeof p.log_probability);
+          pipeline::detail::put_values<std::int32_t>(bytes, p.states);
+          pipeline::detail::put_values<std::int32_t>(bytes, p.components);
         }
         return bytes;
       },
       [&](std::size_t first, std::size_t last, const std::string& bytes) {
-        std::size_t at = 0;
+        pipeline::detail::ByteReader in{bytes, "decode: rank exchange"};
         for (std::size_t s = first; s < last; ++s) {
-          const auto t = std::size_t(data.length(Eigen::Index(s)));
-          if (bytes.size() - at < 8 + 8 * t) fail("decode: rank exchange: a message is shorter than it says");
           auto& p = paths[s];
-          std::memcpy(&p.log_probability, bytes.data() + at, 8);
-          p.states.resize(t), p.components.resize(t);
-          std::memcpy(p.states.data(), bytes.data() + at + 8, 4 * t);
-          std::memcpy(p.components.data(), bytes.data() + at + 8 + 4 * t, 4 * t);
-          at += 8 + 8 * t;
+          in.get(&p.log_probability, sizeof p.log_probability);
+          p.states = in.values<std::int32_t>();
+          p.components = in.values<std::int32_t>();
+          const auto t = std::size_t(data.length(Eigen::Index(s)));
+          if (p.states.size() != t || p.components.size() != t)
+            fail("decode: rank exchange: sequence {} has {} frames, the message {} states", s, t, p.states.size());
         }
       });
   if (!processes.root()) return;

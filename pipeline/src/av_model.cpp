@@ -1,8 +1,7 @@
 #include "avmap/pipeline/av_model.hpp"
 
-#include "rank_bytes.hpp"
-
 #include "avmap/pipeline/distributed.hpp"
+#include "avmap/pipeline/rank_bytes.hpp"
 
 #include "avmap/kernels/error.hpp"
 #include "avmap/hmm/threads.hpp"
@@ -19,18 +18,18 @@ namespace {
 void put_report(std::string& out, const hmm::SynthesisReport& r) {
   const std::int64_t ints[3] = {r.hmmi_iterations, r.hmmi_converged ? 1 : 0, r.hmmi_decreases};
   detail::put(out, ints, sizeof ints);
-  detail::put_doubles(out, r.log_likelihoods);
+  detail::put_values<double>(out, r.log_likelihoods);
 }
 hmm::SynthesisReport get_report(detail::ByteReader& in) {
   std::int64_t ints[3];
   in.get(ints, sizeof ints);
   hmm::SynthesisReport r;
   r.hmmi_iterations = int(ints[0]), r.hmmi_converged = ints[1] != 0, r.hmmi_decreases = int(ints[2]);
-  r.log_likelihoods = in.doubles();
+  r.log_likelihoods = in.values<double>();
   return r;
 }
-void put_prediction(std::string& out, const AvModel::Prediction& p) {
-  for (const RowMatrix* m : {&p.components, &p.positions, &p.articulators}) detail::put_matrix(out, *m);
+void put_prediction(std::string& out, const RowMatrix& components, const RowMatrix& positions, const RowMatrix& articulators) {
+  for (const RowMatrix* m : {&components, &positions, &articulators}) detail::put_matrix(out, *m);
 }
 AvModel::Prediction get_prediction(detail::ByteReader& in) {
   AvModel::Prediction p;
@@ -291,7 +290,7 @@ std::vector<SynthesisResult> synthesize_recordings(const AvModel& model, const s
       detail::put_string(bytes, s.warning), detail::put_string(bytes, s.error);
       const char ok = s.prediction.has_value();
       detail::put(bytes, &ok, 1);
-      if (ok) put_prediction(bytes, *s.prediction), put_report(bytes, s.report);
+      if (ok) put_prediction(bytes, s.prediction->components, s.prediction->positions, s.prediction->articulators), put_report(bytes, s.report);
     }
     return bytes;
   };
@@ -345,7 +344,7 @@ AvEvaluation evaluate_av_model(const AvModel& model, const Dataset& data, bool m
   const auto pack = [&](std::size_t first, std::size_t last) {
     std::string bytes;
     for (std::size_t i = first; i < last; ++i) {
-      put_prediction(bytes, AvModel::Prediction{predicted[2][i], predicted[1][i], predicted[0][i]});
+      put_prediction(bytes, predicted[2][i], predicted[1][i], predicted[0][i]);
       put_report(bytes, e.reports[i]);
     }
     return bytes;

@@ -1,8 +1,7 @@
 #include "avmap/pipeline/dataset.hpp"
 
-#include "rank_bytes.hpp"
-
 #include "avmap/pipeline/distributed.hpp"
+#include "avmap/pipeline/rank_bytes.hpp"
 #include "avmap/pipeline/feature_cache.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/hmm/threads.hpp"

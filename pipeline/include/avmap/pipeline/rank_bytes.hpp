@@ -1,4 +1,5 @@
-// Results moved between the ranks of an MPI job as bytes (Processes::allgather):
+// Results moved between the ranks of an MPI job as bytes (Processes::allgather,
+// share_items):
 // sizes, strings and matrices appended to a string, and read back with every
 // length checked against what the message holds.
 #pragma once
@@ -8,7 +9,9 @@
 
 #include <cstdint>
 #include <cstring>
+#include <span>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace avmap::pipeline::detail {
@@ -20,9 +23,12 @@ inline void put_matrix(std::string& out, const RowMatrix& m) {
   put_size(out, std::uint64_t(m.rows())), put_size(out, std::uint64_t(m.cols()));
   put(out, m.data(), sizeof(double) * std::size_t(m.size()));
 }
-inline void put_doubles(std::string& out, const std::vector<double>& v) {
+// A run of plain values (doubles, int32 states …): its count, then the values.
+template <class T>
+void put_values(std::string& out, std::span<const T> v) {
+  static_assert(std::is_trivially_copyable_v<T>);
   put_size(out, v.size());
-  put(out, v.data(), sizeof(double) * v.size());
+  put(out, v.data(), sizeof(T) * v.size());
 }
 
 // `what` names the exchange in the error a short message gives ("dataset exchange: …").
@@ -55,11 +61,12 @@ struct ByteReader {
     get(m.data(), sizeof(double) * std::size_t(m.size()));
     return m;
   }
-  std::vector<double> doubles() {
+  template <class T>
+  std::vector<T> values() {
     const std::uint64_t n = size();
-    if (n > (in.size() - at) / 8) short_message();
-    std::vector<double> v(n);
-    get(v.data(), sizeof(double) * v.size());
+    if (n > (in.size() - at) / sizeof(T)) short_message();
+    std::vector<T> v(n);
+    get(v.data(), sizeof(T) * v.size());
     return v;
   }
 };
