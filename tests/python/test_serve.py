@@ -194,38 +194,31 @@ def test_a_bad_message_closes_that_connection_with_a_reason(tiny, first, then, c
         assert len(rows) > 0 and p.poll() is None
 
 
-def test_audio_faster_than_the_pace_allows_is_refused(tiny):
-    async def run(url):
-        s, ws, _ = await session(url)
-        await ws.send_json({"type": "start", "model": "model", "rate": 16000})
-        await ws.receive_json()
-        try:
-            for _ in range(10):  # 5 s of audio at once: past the 2 s burst at 1x real time, however slowly it goes out
-                await ws.send_bytes(pcm(0.5).tobytes())
-        except ConnectionResetError:
-            pass
-        got = await closed_with(ws)
-        await s.close()
-        return got
+async def close_after_audio(url, halves):
+    """Starts a 16 kHz stream, sends `halves` half-seconds of audio at once and returns how the server closed it."""
+    s, ws, _ = await session(url)
+    await ws.send_json({"type": "start", "model": "model", "rate": 16000})
+    await ws.receive_json()
+    try:
+        for _ in range(halves):
+            await ws.send_bytes(pcm(0.5).tobytes())
+    except ConnectionResetError:  # the server may close before the last is out
+        pass
+    got = await closed_with(ws)
+    await s.close()
+    return got
 
+
+def test_audio_faster_than_the_pace_allows_is_refused(tiny):
     with server(tiny / "model.npz", "--max-speed", "1") as (url, _, _lines):
-        code, reason = asyncio.run(run(url))
+        # 5 s of audio at once: past the 2 s burst at 1x real time, however slowly it goes out
+        code, reason = asyncio.run(close_after_audio(url, 10))
         assert code == 1008 and "faster than 1x real time" in reason, (code, reason)
 
 
 def test_a_stream_is_capped_in_length(tiny):
-    async def run(url):
-        s, ws, _ = await session(url)
-        await ws.send_json({"type": "start", "model": "model", "rate": 16000})
-        await ws.receive_json()
-        for _ in range(3):  # 1.5 s, paced within the burst
-            await ws.send_bytes(pcm(0.5).tobytes())
-        got = await closed_with(ws)
-        await s.close()
-        return got
-
     with server(tiny / "model.npz", "--max-seconds", "1") as (url, _, _lines):
-        code, reason = asyncio.run(run(url))
+        code, reason = asyncio.run(close_after_audio(url, 3))  # 1.5 s, paced within the burst
         assert code == 1008 and "at most 1 s" in reason, (code, reason)
 
 
