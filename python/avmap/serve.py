@@ -410,14 +410,13 @@ def main(argv=None):
         except ValueError as e:
             sys.exit(f"serve: {path}: {e}" if str(path) not in str(e) else f"serve: {e}")
     corpus = {"stem_e2va": a.stem_e2va} if a.stem_e2va else {"manifest": a.manifest} if a.manifest else None
-    if corpus:
-        try:
-            _avmap.corpus_utterances(corpus.get("manifest", ""), corpus.get("stem_e2va", ""))
-        except ValueError as e:
-            sys.exit(f"serve: {e}")
     try:
-        Server(models, a.host, a.port, a.max_clients, a.max_message, a.max_speed, a.max_seconds, a.allow_origin,
-               a.threads or None, corpus).serve()
+        server = Server(models, a.host, a.port, a.max_clients, a.max_message, a.max_speed, a.max_seconds, a.allow_origin,
+                        a.threads or None, corpus)
+    except ValueError as e:  # the corpus: a folder or manifest it cannot list
+        sys.exit(f"serve: {e}")
+    try:
+        server.serve()
     except OSError as e:
         sys.exit(f"serve: cannot listen on {a.host}:{a.port}: {e.strerror or e}")
 
