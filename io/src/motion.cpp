@@ -54,17 +54,18 @@ class MatChecker {
     std::size_t pos = 128;
     while (pos < bytes.size()) {
       const Element e = element(bytes, pos, "the file");
+      if (e.small || (e.type != kMiMatrix && e.type != kMiCompressed))
+        fail("{}: the data element at byte {} is of type {}, not an array or a compressed array", name_, pos, e.type);
       if (e.type == kMiCompressed) {
         const std::string inflated = inflate(e.data, pos);
         std::size_t inner = 0;
         while (inner < inflated.size()) {
           const Element v = element(inflated, inner, "a compressed variable");
-          if (v.type != kMiMatrix) fail("{}: a compressed variable at byte {} holds a data element of type {}, not an array", name_, pos, v.type);
-          check_matrix(v.data, 0);
+          check_variable(v, "a compressed variable");
           inner = v.next;
         }
-      } else if (e.type == kMiMatrix) {
-        check_matrix(e.data, 0);
+      } else {
+        check_variable(e, "the file");
       }
       pos = e.next;
     }
@@ -73,6 +74,7 @@ class MatChecker {
  private:
   struct Element {
     std::uint32_t type = 0;
+    bool small = false;  // tag and data in 8 bytes
     std::string_view data;
     std::size_t next = 0;  // where the next element starts
   };
@@ -91,6 +93,7 @@ class MatChecker {
       const std::size_t length = tag >> 16;
       if (length > 4) fail("{}: a small data element in {} claims {} bytes (at most 4)", name_, where, length);
       e.type = tag & 0xffff;
+      e.small = true;
       e.data = b.substr(pos + 4, length);
       e.next = pos + 8;
       return e;
@@ -137,6 +140,22 @@ class MatChecker {
     return out;
   }
 
+  // A variable (at the top level or inflated): one array, not empty.
+  void check_variable(const Element& v, std::string_view where) const {
+    if (v.type != kMiMatrix) fail("{}: {} holds a data element of type {}, not an array", name_, where, v.type);
+    if (v.data.empty()) fail("{}: {} is an empty array element", name_, where);
+    check_array(v, 0);
+  }
+
+  // An array (miMATRIX) element. matio steps from one array to the next by
+  // its exact length, where the format (and this walk) pads to 8 bytes: an
+  // array whose length is not a multiple of 8 would be read at another place
+  // by each, so it is refused (MATLAB writes none).
+  void check_array(const Element& a, int depth) const {
+    if (a.data.size() % 8 != 0) fail("{}: an array element of {} bytes (not a multiple of 8)", name_, a.data.size());
+    check_matrix(a.data, depth);
+  }
+
   // The subelements of an array (miMATRIX) element's data.
   void check_matrix(std::string_view b, int depth) const {
     if (depth > kMaxDepth) fail("{}: arrays nested more than {} deep", name_, kMaxDepth);
@@ -176,19 +195,23 @@ class MatChecker {
         for (std::uint64_t i = 0; i < count; ++i) {
           const Element cell = element(b, pos, "a cell array");
           if (cell.type != kMiMatrix) fail("{}: a cell holds a data element of type {}, not an array", name_, cell.type);
-          check_matrix(cell.data, depth + 1);
+          check_array(cell, depth + 1);
           pos = cell.next;
         }
         break;
       }
       case 2: {  // struct: field-name length, names, then count × fields arrays
+        // matio reads the field-name length only from a small element and
+        // the names only from a full one (as MATLAB writes them); read in
+        // the other form, matio would take other bytes for the field count.
         const Element length = element(b, pos, "a struct");
-        if (length.type != kMiInt32 || length.data.size() != 4) fail("{}: a struct has a malformed field-name length", name_);
+        if (length.type != kMiInt32 || !length.small || length.data.size() != 4)
+          fail("{}: a struct has a malformed field-name length", name_);
         std::int32_t width;
         std::memcpy(&width, length.data.data(), 4);
         pos = length.next;
         const Element names = element(b, pos, "a struct");
-        if (names.type != kMiInt8 || width <= 0 || names.data.size() % std::size_t(width) != 0)
+        if (names.type != kMiInt8 || names.small || width <= 0 || names.data.size() % std::size_t(width) != 0)
           fail("{}: a struct has malformed field names", name_);
         const std::uint64_t fields = names.data.size() / std::size_t(width);
         pos = names.next;
@@ -196,7 +219,7 @@ class MatChecker {
         for (std::uint64_t i = 0; i < count * fields; ++i) {
           const Element field = element(b, pos, "a struct");
           if (field.type != kMiMatrix) fail("{}: a struct field holds a data element of type {}, not an array", name_, field.type);
-          check_matrix(field.data, depth + 1);
+          check_array(field, depth + 1);
           pos = field.next;
         }
         break;

@@ -134,7 +134,7 @@ Processes& Processes::world() {
 }
 
 void Processes::start(int& argc, char**& argv) {
-  Processes& p = world();
+  [[maybe_unused]] Processes& p = world();
   const int launched = launched_size();
 #ifdef AVMAP_HAVE_MPI
   if (launched > 1 || std::getenv("OMPI_COMM_WORLD_RANK") || std::getenv("PMIX_RANK")) {

@@ -136,6 +136,67 @@ TEST_CASE("D3, D4: a MAT file with a corrupt or cut zlib stream, or dims beyond 
   }
 }
 
+namespace {
+
+// A MAT v5 file of the header and `elements` as given.
+std::string mat_of(const std::string& elements) {
+  std::string file(116, ' ');
+  std::memcpy(file.data(), "MATLAB 5.0 MAT-file, crafted by avmap's tests", 45);
+  file.append(8, '\0');
+  file += char(0), file += char(1), file += "IM";
+  return file + elements;
+}
+
+std::string array_element(const std::string& body) {
+  std::string e;
+  put32(e, 14), put32(e, std::uint32_t(body.size()));
+  return e + body;
+}
+
+}  // namespace
+
+TEST_CASE("D3b: MAT elements that matio would read at other bytes than avmap's check are refused", "[io][hostile]") {
+  const auto dir = test::temp_dir("hostile");
+  // A 1 × 1 struct `s` with one field `a` holding the double 1. MATLAB writes
+  // the field-name length as a small element: matio reads it only so.
+  auto struct_file = [](bool small_length, std::uint32_t after_width) {
+    std::string field;
+    put32(field, 6), put32(field, 8), put32(field, 6), put32(field, 0);
+    put32(field, 5), put32(field, 8), put32(field, 1), put32(field, 1);
+    put32(field, 1), put32(field, 0);
+    put32(field, 9), put32(field, 8);
+    const double one = 1.0;
+    field.append(reinterpret_cast<const char*>(&one), 8);
+    std::string body;
+    put32(body, 6), put32(body, 8), put32(body, 2), put32(body, 0);
+    put32(body, 5), put32(body, 8), put32(body, 1), put32(body, 1);
+    put32(body, 0x00010001), body += "s", body.append(3, '\0');
+    if (small_length) put32(body, 0x00040005), put32(body, 1);
+    else put32(body, 5), put32(body, 4), put32(body, 1), put32(body, after_width);
+    put32(body, 1), put32(body, 1), body += "a", body.append(7, '\0');
+    return mat_of(array_element(body + array_element(field)));
+  };
+  io::write_file_atomically(dir / "struct.mat", struct_file(true, 0));
+  CHECK_THROWS_WITH(io::read_stem_e2va(dir / "struct.mat"), Catch::Contains("struct.mat: variable 's' is not a double matrix"));
+  // The length in a full element: matio would take its padding word for the
+  // length of the names (and 3 × 2^30 fields from it), the fuzzer's finding.
+  io::write_file_atomically(dir / "length.mat", struct_file(false, 0xC000000C));
+  CHECK_THROWS_WITH(io::read_stem_e2va(dir / "length.mat"), Catch::Contains("length.mat: a struct has a malformed field-name length"));
+  // An empty array at the top level, then a data element that is no array.
+  std::string flags;
+  put32(flags, 6), put32(flags, 8), put32(flags, 6), put32(flags, 0);
+  io::write_file_atomically(dir / "empty.mat", mat_of(array_element("") + flags));
+  CHECK_THROWS_WITH(io::read_stem_e2va(dir / "empty.mat"), Catch::Contains("empty.mat: the file is an empty array element"));
+  io::write_file_atomically(dir / "loose.mat", mat_of(flags));
+  CHECK_THROWS_WITH(io::read_stem_e2va(dir / "loose.mat"),
+                    Catch::Contains("loose.mat: the data element at byte 128 is of type 6, not an array or a compressed array"));
+  // An array whose length is not a multiple of 8 (matio steps by it unpadded).
+  std::string body = struct_file(true, 0).substr(136);
+  body.append(4, '\0');
+  io::write_file_atomically(dir / "unpadded.mat", mat_of(array_element(body)));
+  CHECK_THROWS_WITH(io::read_stem_e2va(dir / "unpadded.mat"), Catch::Contains("unpadded.mat: an array element of"));
+}
+
 TEST_CASE("D5: .npz members that claim more than the file holds, and zip bombs, are refused before allocating", "[io][hostile]") {
   const auto dir = test::temp_dir("hostile");
   // A stored member whose size fields claim 3 GiB.
