@@ -18,9 +18,11 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <numeric>
 #include <optional>
@@ -89,37 +91,87 @@ struct FitOptions {
   double posterior_threshold = 1e-10;
   std::string precision = "double";
   long long block_frames = hmm::kStatisticsBlockFrames;
+  double init_sample_mb = double(hmm::kInitializationSampleBytes) / 1e6;
   std::string out;
 };
+
+// The initialisation sample's sequences (hmm::initialization_sample), from every rank's share, on every rank, in
+// sequence order.
+hmm::SequenceSet gather_sample(pipeline::Processes& processes, const hmm::SequenceShard& shard, const std::vector<Eigen::Index>& pick) {
+  const Eigen::Index held_end = shard.first + shard.held.size();
+  if (!processes.distributed() && pick.size() == shard.lengths.size()) return shard.held;  // every sequence, held already
+  std::vector<RowMatrix> parts;
+  if (!processes.distributed()) {
+    for (Eigen::Index s : pick) parts.emplace_back(shard.held.sequence(s - shard.first));
+  } else {
+    std::string mine;
+    for (Eigen::Index s : pick)
+      if (s >= shard.first && s < held_end) pipeline::detail::put_matrix(mine, shard.held.sequence(s - shard.first));
+    for (const std::string& bytes : processes.allgather(mine)) {
+      pipeline::detail::ByteReader in{bytes, "fit: the initialisation sample's exchange"};
+      while (in.at < bytes.size()) parts.push_back(in.matrix());
+    }
+  }
+  if (parts.size() != pick.size()) fail("fit: the initialisation sample: {} of its {} sequences arrived", parts.size(), pick.size());
+  return hmm::SequenceSet::concatenate(parts, "fit: the initialisation sample");
+}
 
 void run_fit(const FitOptions& o, const Output& output) {
   io::refuse_output_over_input("fit", o.out, o.data.data, "data");
   io::refuse_output_over_input("fit", o.out, o.data.lengths, "lengths");
   io::refuse_output_over_input("fit", o.out, o.init, "initial model");
-  const hmm::SequenceSet data = o.data.load();
+  if (o.block_frames < 1 || o.block_frames > hmm::kMaxBlockFrames) fail("train: --block-frames takes 1 to 2^40 frames, got {}", o.block_frames);
+  // Under mpirun each rank reads the lengths, then the frames of its own statistics blocks' sequences only (by a
+  // seek, from a .npy or an .npz stored as np.savez writes it: io::SequencesFile); nothing gathers them.
+  pipeline::Processes& processes = pipeline::Processes::world();
+  std::optional<std::filesystem::path> lengths_file;
+  if (!o.data.lengths.empty()) lengths_file = o.data.lengths;
+  const io::SequencesFile file(o.data.data, lengths_file);
+  const auto [first, last] = hmm::shard_sequences(file.lengths(), Eigen::Index(o.block_frames), processes.rank(), processes.size());
+  const hmm::SequenceShard data = file.shard(first, last);
+  if (processes.distributed()) {
+    // Every rank must train on the same set: its lengths, width and file size agree (the frames are each rank's own).
+    std::uint64_t digest = pipeline::fnv1a(
+        std::string_view(reinterpret_cast<const char*>(file.lengths().data()), file.lengths().size() * sizeof(Eigen::Index)));
+    const std::array<std::uint64_t, 2> shape = {std::uint64_t(file.dim()), std::filesystem::file_size(o.data.data)};
+    digest = pipeline::fnv1a(std::string_view(reinterpret_cast<const char*>(shape.data()), sizeof shape), digest);
+    processes.agree("the training data", digest,
+                    fmt::format("{}: {} frames × {} in {}", o.data.data, file.total_frames(), file.dim(), count_of(std::size_t(file.size()), "sequence")));
+  }
   kernels::CovarianceRegularization regularization = o.regularization.resolve("fit");
   regularization.diagonal_prior = o.diagonal_prior;
   hmm::GmmHmm model;
+  std::string init_note;
   if (!o.init.empty()) {
     model = io::load_model(o.init);
-    if (model.dim != data.dim())
-      fail("fit: initial model {} has dimension {}, the data {}", o.init, model.dim, data.dim());
+    if (model.dim != file.dim())
+      fail("fit: initial model {} has dimension {}, the data {}", o.init, model.dim, file.dim());
     if (o.sizes_given && (o.states != model.states || o.mixtures != model.mixtures))
       fail("fit: --states {} --mixtures {} differ from the initial model {} (N = {}, M = {}); leave them out with --init", o.states,
            o.mixtures, o.init, model.states, model.mixtures);
+    init_note = ", init " + o.init;
   } else {
     if (o.states < 1) fail("fit: --states must be at least 1");
     hmm::InitializationOptions init;
     init.seed = o.seed;
     init.regularization = regularization;
-    model = hmm::initialize_model(data, o.states, o.mixtures, hmm::parse_covariance_type(o.covariance, "fit"),
+    // k-means on every sequence, or on every k-th of a set beyond kInitializationSampleBytes (the same sample for any
+    // number of ranks).
+    const std::vector<Eigen::Index> pick =
+        hmm::initialization_sample(file.lengths(), file.dim(), 10 * std::int64_t(o.states) * std::int64_t(o.mixtures),
+                                   std::size_t(std::min(o.init_sample_mb * 1e6, 1e18)));
+    const hmm::SequenceSet sample = gather_sample(processes, data, pick);
+    model = hmm::initialize_model(sample, o.states, o.mixtures, hmm::parse_covariance_type(o.covariance, "fit"),
                                   hmm::parse_topology(o.topology, "fit"), init);
+    init_note = pick.size() == file.lengths().size()
+                    ? fmt::format(", k-means init (seed {})", o.seed)
+                    : fmt::format(", k-means init (seed {}) on {} of the sequences ({} frames)", o.seed, pick.size(), sample.total_frames());
   }
   if (!output.quiet && !output.json)
-    std::printf("fit: %lld sequences, %lld frames, d=%d; N=%d, M=%d, %s covariance, %s%s\n", (long long)data.size(),
-                (long long)data.total_frames(), model.dim, model.states, model.mixtures,
+    std::printf("fit: %lld sequences, %lld frames, d=%d; N=%d, M=%d, %s covariance, %s%s\n", (long long)file.size(),
+                (long long)file.total_frames(), model.dim, model.states, model.mixtures,
                 std::string(hmm::to_string(model.covariance)).c_str(), std::string(hmm::to_string(model.topology)).c_str(),
-                o.init.empty() ? fmt::format(", k-means init (seed {})", o.seed).c_str() : (", init " + o.init).c_str());
+                init_note.c_str());
   hmm::TrainingOptions options;
   options.max_iterations = o.iterations;
   options.tolerance = o.tolerance;
@@ -129,35 +181,32 @@ void run_fit(const FitOptions& o, const Output& output) {
   options.block_frames = Eigen::Index(o.block_frames);
   options.regularization = regularization;
   options.posterior_threshold = o.posterior_threshold;
-  // Under mpirun every rank holds the data and trains on its share of the statistics blocks: the same data on every rank.
-  pipeline::Processes& processes = pipeline::Processes::world();
   options.exchange = processes.exchange();
-  if (processes.distributed()) {
-    std::uint64_t digest = pipeline::fnv1a(std::string_view(reinterpret_cast<const char*>(data.frames().data()),
-                                                            std::size_t(data.frames().size()) * sizeof(double)));
-    digest = pipeline::fnv1a(std::string_view(reinterpret_cast<const char*>(data.lengths().data()), data.lengths().size() * sizeof(Eigen::Index)),
-                             digest);
-    processes.agree("the training data", digest,
-                    fmt::format("{}: {} frames × {} in {}", o.data.data, data.total_frames(), data.dim(), count_of(std::size_t(data.size()), "sequence")));
-  }
   const hmm::TrainingReport report =
       hmm::train(model, data, options, [&](const hmm::IterationRecord& r) { print_iteration(r, output); });
+  // The frames each rank held (the whole set alone).
+  std::vector<Eigen::Index> held = {data.held.total_frames()};
+  if (processes.distributed()) {
+    held.clear();
+    for (const std::string& bytes : processes.allgather(std::to_string(data.held.total_frames()))) held.push_back(std::stoll(bytes));
+  }
   if (processes.root()) io::save_model(o.out, model);
-  const double last = report.iterations.empty() ? 0.0 : report.iterations.back().log_likelihood;
+  const double final_likelihood = report.iterations.empty() ? 0.0 : report.iterations.back().log_likelihood;
   if (output.json) {
     std::printf("%s\n", nlohmann::json({{"model", o.out},
                                         {"iterations", report.iterations.size()},
                                         {"converged", report.converged},
-                                        {"log_likelihood", last},
+                                        {"log_likelihood", final_likelihood},
                                         {"decreases", report.decreases},
                                         {"ranks", processes.size()},
+                                        {"held_frames", held},
                                         {"seconds", report.seconds}})
                             .dump()
                             .c_str());
   } else {
     print_line(fmt::format("fit: {} after {} ({:.3f} s{}{}); log-likelihood {:.10e}; wrote {}",
                            report.converged ? "converged" : "stopped at the iteration cap", count_of(report.iterations.size(), "iteration"),
-                           report.seconds, decreases_note(report.decreases, regularization), ranks_note(processes), last, o.out));
+                           report.seconds, decreases_note(report.decreases, regularization), ranks_note(processes), final_likelihood, o.out));
   }
 }
 
@@ -354,6 +403,10 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   fit->add_option("--tol", fit_options->tolerance, "Relative log-likelihood change that counts as converged");
   fit->add_option("--seed", fit_options->seed, "Seed of the k-means++ initialisation");
   fit->add_option("--init", fit_options->init, "Start from this model file instead of k-means");
+  fit->add_option("--init-sample-mb", fit_options->init_sample_mb,
+                  "k-means starts from every k-th sequence of a set larger than this many MB of frames (default 64; "
+                  "the same sample for any number of MPI ranks)")
+      ->check(CLI::PositiveNumber);
   add_regularization_options(fit, fit_options->regularization);
   fit->add_option("--diagonal-prior", fit_options->diagonal_prior, "Added to every covariance diagonal (hmmlearn min_covar)");
   fit->add_option("--posterior-threshold", fit_options->posterior_threshold, "Skip statistics where γ ≤ this (0: dense)");

@@ -11,6 +11,7 @@
 #include "reduction.hpp"
 #include "statistics.hpp"
 
+#include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -39,28 +40,36 @@ struct Stopwatch {
 
 }  // namespace
 
-std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data, Eigen::Index block_frames) {
+std::vector<Eigen::Index> statistics_blocks(const std::vector<Eigen::Index>& lengths, Eigen::Index block_frames) {
   if (block_frames < 1 || block_frames > kMaxBlockFrames) fail("statistics blocks: {} frames a block, not 1 to 2^40", block_frames);
+  const Eigen::Index sequences = Eigen::Index(lengths.size());
   std::vector<Eigen::Index> bounds = {0};
   Eigen::Index frames = 0;
-  for (Eigen::Index s = 0; s < data.size(); ++s) {
-    frames += data.length(s);
+  for (Eigen::Index s = 0; s < sequences; ++s) {
+    frames += lengths[std::size_t(s)];
     if (frames >= block_frames) {
       bounds.push_back(s + 1);
       frames = 0;
     }
   }
-  if (bounds.back() != data.size()) bounds.push_back(data.size());
+  if (bounds.back() != sequences) bounds.push_back(sequences);
   return bounds;
 }
 
-std::vector<Eigen::Index> assign_blocks(const SequenceSet& data, const std::vector<Eigen::Index>& bounds, int ranks) {
+std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data, Eigen::Index block_frames) {
+  return statistics_blocks(data.lengths(), block_frames);
+}
+
+std::vector<Eigen::Index> assign_blocks(const std::vector<Eigen::Index>& lengths, const std::vector<Eigen::Index>& bounds, int ranks) {
   if (ranks < 1) fail("assign_blocks: {} ranks", ranks);
   const Eigen::Index blocks = Eigen::Index(bounds.size()) - 1;
   // before[b]: frames in blocks [0, b).
   std::vector<double> before(bounds.size(), 0.0);
-  for (Eigen::Index b = 0; b < blocks; ++b)
-    before[std::size_t(b + 1)] = double(detail::sequences_of_blocks(data, bounds, 0, b + 1).frame_end);
+  for (Eigen::Index b = 0; b < blocks; ++b) {
+    Eigen::Index frames = 0;
+    for (Eigen::Index s = bounds[std::size_t(b)]; s < bounds[std::size_t(b + 1)]; ++s) frames += lengths[std::size_t(s)];
+    before[std::size_t(b + 1)] = before[std::size_t(b)] + double(frames);
+  }
   std::vector<Eigen::Index> first = {0};
   for (int r = 1; r < ranks; ++r) {
     // The block boundary nearest to r/ranks of the frames, never before the previous rank's.
@@ -74,20 +83,41 @@ std::vector<Eigen::Index> assign_blocks(const SequenceSet& data, const std::vect
   return first;
 }
 
-void check_trainable(std::int64_t states, std::int64_t mixtures, const SequenceSet& data, std::string_view who) {
+std::vector<Eigen::Index> assign_blocks(const SequenceSet& data, const std::vector<Eigen::Index>& bounds, int ranks) {
+  return assign_blocks(data.lengths(), bounds, ranks);
+}
+
+std::pair<Eigen::Index, Eigen::Index> shard_sequences(const std::vector<Eigen::Index>& lengths, Eigen::Index block_frames, int rank,
+                                                      int ranks) {
+  if (rank < 0 || rank >= ranks) fail("shard_sequences: rank {} of {}", rank, ranks);
+  const std::vector<Eigen::Index> bounds = statistics_blocks(lengths, block_frames);
+  const std::vector<Eigen::Index> first = assign_blocks(lengths, bounds, ranks);
+  return {bounds[std::size_t(first[std::size_t(rank)])], bounds[std::size_t(first[std::size_t(rank + 1)])]};
+}
+
+namespace {
+
+// check_trainable on counts: every frame for the component count, the frames this process holds for its memory.
+void check_trainable(std::int64_t states, std::int64_t mixtures, std::int64_t frames, std::int64_t held_sequences, std::int64_t held_frames,
+                     std::int64_t dim, std::string_view who) {
   if (states < 1) fail("{}: the number of states must be at least 1, got {}", who, states);
   if (mixtures < 1) fail("{}: the number of mixtures must be at least 1, got {}", who, mixtures);
-  const std::int64_t frames = data.total_frames();
   if (states > frames || mixtures > frames || states * mixtures > frames)
     fail("{}: N = {} states × M = {} mixtures is more components than the {} training frames (at most one component per frame: "
          "N·M ≤ {})",
          who, states, mixtures, frames, frames);
-  const double k = double(states * mixtures), d = double(data.dim()), n = double(states);
-  const double bytes = 8.0 * (double(data.size() + 2) * n * n + double(frames) * k + 3.0 * k * d * d + k * d);
+  const double k = double(states * mixtures), d = double(dim), n = double(states);
+  const double bytes = 8.0 * (double(held_sequences + 2) * n * n + double(held_frames) * k + 3.0 * k * d * d + k * d);
   const double memory = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGE_SIZE));
   if (memory > 0 && bytes > memory)
     fail("{}: training N = {}, M = {} on {} frames in {} sequences of {} dimensions needs about {:.1f} GB, more than this machine's {:.1f} GB",
-         who, states, mixtures, frames, data.size(), data.dim(), bytes / 1e9, memory / 1e9);
+         who, states, mixtures, held_frames, held_sequences, dim, bytes / 1e9, memory / 1e9);
+}
+
+}  // namespace
+
+void check_trainable(std::int64_t states, std::int64_t mixtures, const SequenceSet& data, std::string_view who) {
+  check_trainable(states, mixtures, data.total_frames(), data.size(), data.total_frames(), data.dim(), who);
 }
 
 void validate(const kernels::CovarianceRegularization& r, std::string_view who) {
@@ -102,9 +132,11 @@ void validate(const kernels::CovarianceRegularization& r, std::string_view who) 
 // What the trainer keeps between iterations.
 struct BaumWelch::State {
   GmmHmm& model;
-  const SequenceSet& data;
+  SequenceShard shard;
+  const SequenceSet& data;  // shard.held: sequence s here is the set's shard.first + s
   TrainingOptions options;
-  Eigen::VectorXd variance;  // global, per dimension: the floors' reference
+  Eigen::Index total_frames = 0;  // of the whole set
+  Eigen::VectorXd variance;  // global, per dimension: the floors' reference (block_variance)
   tbb::task_arena arena;
   detail::ThreadScratch scratch;
   RowMatrix log_joint;  // the frames of one wave of statistics blocks (SPEC §5: O(wave × K), not O(T × K))
@@ -117,7 +149,8 @@ struct BaumWelch::State {
   int iteration = 0;
   double previous = 0.0;
   // Statistics blocks and this process's share: its blocks' accumulators, one after the other.
-  std::vector<Eigen::Index> bounds;
+  std::vector<Eigen::Index> bounds;           // in the set's sequence numbers
+  std::vector<Eigen::Index> local_bounds;     // the same in data's (bounds − shard.first; meaningful for this process's blocks)
   std::vector<Eigen::Index> first_block_of;  // per rank
   AccumulatorShape shape;
   detail::ReductionTree tree;
@@ -127,42 +160,82 @@ struct BaumWelch::State {
   ExpectedStatistics* expectation = nullptr;  // set by expectation(): iterate() stops before the M-step
   std::vector<double> mine;  // this process's block accumulators (kept: it is large, e.g. 4.6 MB a block for d = 154, K = 48)
 
-  State(GmmHmm& m, const SequenceSet& d, const TrainingOptions& o)
+  State(GmmHmm& m, SequenceShard s, const TrainingOptions& o)
       : model(m),
-        data(d),
+        shard(std::move(s)),
+        data(shard.held),
         options(o),
-        variance(global_variance(d)),
+        total_frames(shard.total_frames()),
         arena(worker_threads(o.threads, "train")),
-        transitions(std::size_t(d.size())),
-        initial(std::size_t(d.size())),
-        fell_back(std::size_t(d.size()), 0),
-        bounds(statistics_blocks(d, o.block_frames)),
+        transitions(std::size_t(data.size())),
+        initial(std::size_t(data.size())),
+        fell_back(std::size_t(data.size()), 0),
+        bounds(statistics_blocks(shard.lengths, o.block_frames)),
         shape(AccumulatorShape::of(m)) {
+    const SequenceSet& d = data;
     const Eigen::Index blocks = Eigen::Index(bounds.size()) - 1;
     const int ranks = o.exchange ? o.exchange->ranks() : 1, rank = o.exchange ? o.exchange->rank() : 0;
-    first_block_of = assign_blocks(d, bounds, ranks);
+    first_block_of = assign_blocks(shard.lengths, bounds, ranks);
     if (ranks > 1) {
       int idle = 0;
       for (int r = 0; r < ranks; ++r) idle += first_block_of[std::size_t(r)] == first_block_of[std::size_t(r + 1)];
       if (idle > 0)
         events.push_back(fmt::format("{} of the {} ranks {} no statistics block and {}: the {} frames make {} block{} of at least {} "
                                      "frames, one rank's work at least",
-                                     idle, ranks, idle == 1 ? "holds" : "hold", idle == 1 ? "waits" : "wait", d.total_frames(), blocks,
+                                     idle, ranks, idle == 1 ? "holds" : "hold", idle == 1 ? "waits" : "wait", total_frames, blocks,
                                      blocks == 1 ? "" : "s", o.block_frames));
     }
     tree = {blocks, first_block_of};
     first_block = first_block_of[std::size_t(rank)];
     last_block = first_block_of[std::size_t(rank + 1)];
-    range = detail::sequences_of_blocks(d, bounds, first_block, last_block);
-    for (Eigen::Index b = first_block; b < last_block; ++b) block_starts.push_back(detail::sequences_of_blocks(d, bounds, b, b + 1).frame_begin);
+    const Eigen::Index need_first = bounds[std::size_t(first_block)], need_last = bounds[std::size_t(last_block)];
+    if (need_first < need_last && (need_first < shard.first || need_last > shard.first + d.size()))
+      fail("train: this process holds sequences [{}, {}) of {}, but its statistics blocks {} to {} are sequences [{}, {})", shard.first,
+           shard.first + d.size(), shard.lengths.size(), first_block, last_block - 1, need_first, need_last);
+    local_bounds.resize(bounds.size());
+    for (std::size_t b = 0; b < bounds.size(); ++b) local_bounds[b] = bounds[b] - shard.first;
+    range = first_block < last_block ? detail::sequences_of_blocks(d, local_bounds, first_block, last_block) : detail::SequenceRange{};
+    for (Eigen::Index b = first_block; b < last_block; ++b)
+      block_starts.push_back(detail::sequences_of_blocks(d, local_bounds, b, b + 1).frame_begin);
     // Waves: as many blocks as TrainingOptions::e_step_bytes holds, at least two per thread, of equal size.
     const Eigen::Index owned = last_block - first_block;
-    const double block_bytes = double(std::min<Eigen::Index>(o.block_frames, d.total_frames())) * double(m.components()) * sizeof(double);
+    const double block_bytes = double(std::min<Eigen::Index>(o.block_frames, total_frames)) * double(m.components()) * sizeof(double);
     const Eigen::Index fit = Eigen::Index(std::min(double(std::max<Eigen::Index>(owned, 1)), double(o.e_step_bytes) / block_bytes));
     const Eigen::Index widest = std::max<Eigen::Index>({fit, 2 * Eigen::Index(arena.max_concurrency()), 1});
     const Eigen::Index waves = std::max<Eigen::Index>((owned + widest - 1) / widest, 1);
     wave_blocks = std::max<Eigen::Index>((owned + waves - 1) / waves, 1);
     mine.resize(std::size_t(owned * shape.size()));
+    variance = block_variance();
+  }
+
+  // The floors' reference: the per-dimension population variance of every frame of the set, two-pass (the
+  // mean, then the centred squares), each pass summed per statistics block in frame order and the blocks'
+  // sums added in block order on every process, so it is the same bits for any number of processes.
+  Eigen::VectorXd block_variance() {
+    const Eigen::Index dim = model.dim, owned = last_block - first_block, blocks = Eigen::Index(bounds.size()) - 1;
+    auto over_blocks = [&](const auto& add_frame) {
+      std::vector<double> mine_sums(std::size_t(owned * dim), 0.0);
+      arena.execute([&] {
+        tbb::parallel_for(Eigen::Index(0), owned, [&](Eigen::Index i) {
+          const detail::SequenceRange r = detail::sequences_of_blocks(data, local_bounds, first_block + i, first_block + i + 1);
+          Eigen::Map<Eigen::RowVectorXd> sum(mine_sums.data() + i * dim, dim);
+          for (Eigen::Index t = r.frame_begin; t < r.frame_end; ++t) add_frame(sum, data.frames().row(t));
+        });
+      });
+      std::vector<double> all = mine_sums;
+      if (options.exchange) {
+        std::vector<std::size_t> counts;
+        for (std::size_t r = 0; r + 1 < first_block_of.size(); ++r)
+          counts.push_back(std::size_t((first_block_of[r + 1] - first_block_of[r]) * dim));
+        all = options.exchange->allgather(mine_sums, counts);
+      }
+      Eigen::RowVectorXd total = Eigen::RowVectorXd::Zero(dim);
+      for (Eigen::Index b = 0; b < blocks; ++b) total += Eigen::Map<const Eigen::RowVectorXd>(all.data() + b * dim, dim);
+      return total;
+    };
+    const Eigen::RowVectorXd mean = over_blocks([](auto& sum, const auto& x) { sum += x; }) / double(total_frames);
+    const Eigen::RowVectorXd squares = over_blocks([&](auto& sum, const auto& x) { sum += (x - mean).array().square().matrix(); });
+    return (squares / double(total_frames)).transpose();
   }
 
   // Block b's accumulator in `mine` (b one of this process's blocks).
@@ -174,7 +247,7 @@ struct BaumWelch::State {
   // are independent.
   void expect_wave(Eigen::Index w0, Eigen::Index w1, const Emissions& emissions, const Chain& chain, IterationRecord& record,
                    Stopwatch& watch) {
-    const detail::SequenceRange wave = detail::sequences_of_blocks(data, bounds, w0, w1);
+    const detail::SequenceRange wave = detail::sequences_of_blocks(data, local_bounds, w0, w1);
     const std::vector<Eigen::Index> starts(block_starts.begin() + (w0 - first_block), block_starts.begin() + (w1 - first_block));
     detail::compute_log_joint(emissions, data, wave, starts, log_joint, scratch, true);
     record.phase_seconds.densities += watch.lap();
@@ -183,9 +256,9 @@ struct BaumWelch::State {
     for (Eigen::Index b = w0; b < w1; ++b) {
       const Accumulator stats = block(b);
       std::fill(stats.chain_part().begin(), stats.chain_part().end(), 0.0);  // the sums below; phase 3 writes all the rest
-      for (Eigen::Index s = bounds[std::size_t(b)]; s < bounds[std::size_t(b + 1)]; ++s) {
+      for (Eigen::Index s = local_bounds[std::size_t(b)]; s < local_bounds[std::size_t(b + 1)]; ++s) {
         const detail::SequenceOutcome& o = outcomes[std::size_t(s - wave.first)];
-        if (!std::isfinite(o.log_likelihood)) fail("train: sequence {} has zero likelihood under the model", s);
+        if (!std::isfinite(o.log_likelihood)) fail("train: sequence {} has zero likelihood under the model", shard.first + s);
         stats.log_likelihood() += o.log_likelihood;
         fell_back[std::size_t(s)] = o.fell_back ? 1 : 0;
         stats.fallback_count() += o.fell_back ? 1.0 : 0.0;
@@ -195,7 +268,7 @@ struct BaumWelch::State {
     }
     record.phase_seconds.forward_backward += watch.lap();
     detail::accumulate_blocks(data, wave, log_joint, shape, options.posterior_threshold, options.update_means ? nullptr : &model.means,
-                              bounds, w0, w1, mine.data() + (w0 - first_block) * shape.size(),
+                              local_bounds, w0, w1, mine.data() + (w0 - first_block) * shape.size(),
                               [this]() -> detail::StatisticsScratch& { return scratch.local().statistics; });
     record.phase_seconds.statistics += watch.lap();
   }
@@ -213,7 +286,7 @@ struct BaumWelch::State {
     const bool centred = !options.update_means;
     std::vector<double> fallen;
     for (Eigen::Index s = range.first; s < range.last; ++s)
-      if (fell_back[std::size_t(s)]) fallen.push_back(double(s));
+      if (fell_back[std::size_t(s)]) fallen.push_back(double(shard.first + s));
     OwnedAccumulator root;
     if (exchange) {
       const std::size_t ranks = std::size_t(exchange->ranks());
@@ -251,15 +324,19 @@ struct BaumWelch::State {
       record.events.push_back(fmt::format("log-likelihood decreased by {:.6g} (relative {:.3g}) from the previous iteration",
                                           previous - log_likelihood, -record.relative_change));
     }
-    record.statistics_fraction = double(stats.kept_pairs) / (double(data.total_frames()) * double(model.components()));
+    record.statistics_fraction = double(stats.kept_pairs) / (double(total_frames) * double(model.components()));
     previous = log_likelihood;
   }
 };
 
-BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options) {
+BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options)
+    : BaumWelch(model, SequenceShard::whole(data), options) {}
+
+BaumWelch::BaumWelch(GmmHmm& model, SequenceShard data, const TrainingOptions& options) {
   validate(model, "train");
-  detail::check_data(model, data, "train");
-  check_trainable(model.states, model.mixtures, data, "train");
+  data.check("train");
+  if (data.held.size() > 0) detail::check_data(model, data.held, "train");
+  check_trainable(model.states, model.mixtures, data.total_frames(), data.held.size(), data.held.total_frames(), model.dim, "train");
   validate(options.regularization, "train");
   if (!(options.min_occupancy >= 0.0 && std::isfinite(options.min_occupancy)))
     fail("train: the minimum occupancy must be finite and ≥ 0, got {}", options.min_occupancy);
@@ -269,7 +346,7 @@ BaumWelch::BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptio
   if (!(options.tolerance >= 0.0 && std::isfinite(options.tolerance))) fail("train: tolerance must be finite and ≥ 0, got {}", options.tolerance);
   if (!(options.posterior_threshold >= 0.0 && options.posterior_threshold < 1.0))
     fail("train: posterior threshold must be in [0, 1), got {}", options.posterior_threshold);
-  state_ = std::make_unique<State>(model, data, options);
+  state_ = std::make_unique<State>(model, std::move(data), options);
   state_->lower = detail::factor_all(model, state_->events);
 }
 
@@ -290,7 +367,7 @@ ExpectedStatistics BaumWelch::expectation() {
 
 void BaumWelch::model_changed() {
   validate(state_->model, "train");
-  detail::check_data(state_->model, state_->data, "train");
+  if (state_->data.size() > 0) detail::check_data(state_->model, state_->data, "train");
   state_->lower = detail::factor_all(state_->model, state_->events);
 }
 
@@ -332,8 +409,12 @@ IterationRecord BaumWelch::iterate() {
 
 TrainingReport train(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options,
                      const IterationCallback& on_iteration) {
+  return train(model, SequenceShard::whole(data), options, on_iteration);
+}
+
+TrainingReport train(GmmHmm& model, SequenceShard data, const TrainingOptions& options, const IterationCallback& on_iteration) {
   const auto start = std::chrono::steady_clock::now();
-  BaumWelch trainer(model, data, options);
+  BaumWelch trainer(model, std::move(data), options);
   TrainingReport report;
   for (int iteration = 1; iteration <= options.max_iterations; ++iteration) {
     report.iterations.push_back(trainer.iterate());

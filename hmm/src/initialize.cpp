@@ -101,4 +101,23 @@ GmmHmm initialize_model(const SequenceSet& data, int states, int mixtures, Covar
   return model;
 }
 
+std::vector<Eigen::Index> initialization_sample(const std::vector<Eigen::Index>& lengths, Eigen::Index dim, Eigen::Index min_frames,
+                                                std::size_t bytes) {
+  double frames = 0.0;
+  for (Eigen::Index l : lengths) frames += double(l);
+  const double wanted = std::max(1.0, double(bytes) / (8.0 * double(std::max<Eigen::Index>(dim, 1))));
+  auto every = [&](Eigen::Index k, double* held) {
+    std::vector<Eigen::Index> pick;
+    *held = 0.0;
+    for (std::size_t s = 0; s < lengths.size(); s += std::size_t(k)) pick.push_back(Eigen::Index(s)), *held += double(lengths[s]);
+    return pick;
+  };
+  Eigen::Index k = std::max<Eigen::Index>(1, Eigen::Index(std::ceil(frames / wanted)));
+  k = std::min<Eigen::Index>(k, std::max<Eigen::Index>(1, Eigen::Index(lengths.size())));
+  double held = 0.0;
+  std::vector<Eigen::Index> pick = every(k, &held);
+  while (k > 1 && held < double(min_frames)) pick = every(k = std::max<Eigen::Index>(1, k / 2), &held);
+  return pick;
+}
+
 }  // namespace avmap::hmm

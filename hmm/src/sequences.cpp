@@ -74,4 +74,22 @@ SequenceSet SequenceSet::concatenate(const std::vector<RowMatrix>& sequences, st
   return SequenceSet(std::move(frames), std::move(lengths), who);
 }
 
+Eigen::Index SequenceShard::total_frames() const noexcept {
+  Eigen::Index frames = 0;
+  for (Eigen::Index l : lengths) frames += l;
+  return frames;
+}
+
+void SequenceShard::check(std::string_view who) const {
+  if (lengths.empty()) fail("{}: no sequences", who);
+  for (std::size_t s = 0; s < lengths.size(); ++s)
+    if (lengths[s] < 1) fail("{}: sequence {} is empty (length {})", who, s, lengths[s]);
+  if (first < 0 || held.size() > Eigen::Index(lengths.size()) - first)
+    fail("{}: a shard of {} sequences from sequence {}, of {} in all", who, held.size(), first, lengths.size());
+  for (Eigen::Index s = 0; s < held.size(); ++s)
+    if (held.length(s) != lengths[std::size_t(first + s)])
+      fail("{}: the shard's sequence {} (sequence {} of the set) has {} frames, the set's lengths say {}", who, s, first + s,
+           held.length(s), lengths[std::size_t(first + s)]);
+}
+
 }  // namespace avmap::hmm

@@ -4,12 +4,16 @@
 #include "avmap/kernels/error.hpp"
 
 #include <zip.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <bit>
 #include <charconv>
 #include <optional>
+#include <cerrno>
+#include <cstdio>
 #include <cstring>
+#include <memory>
 #include <numeric>
 
 namespace avmap::io {
@@ -180,7 +184,16 @@ std::string NpyArray::to_bytes_string(std::string_view where) const {
   return s;
 }
 
-NpyArray parse_npy(std::string_view bytes, std::string_view where) {
+namespace {
+
+// A .npy image's header: the array without its elements, where they start and how many bytes they take.
+struct Header {
+  NpyArray array;  // data empty
+  std::size_t start = 0;
+  std::size_t bytes = 0;
+};
+
+Header parse_header(std::string_view bytes, std::string_view where) {
   if (bytes.size() < 10 || bytes.substr(0, kMagic.size()) != kMagic) fail("{}: not a .npy array (bad magic)", where);
   const auto major = static_cast<unsigned char>(bytes[6]);
   std::size_t header_length = 0;
@@ -222,18 +235,28 @@ NpyArray parse_npy(std::string_view bytes, std::string_view where) {
     p = std::size_t(end - shape.data());
   }
   const ElementType t = element_type(a.descr, where);
-  // Sizes from the header are checked against the bytes there are before anything is allocated.
-  const std::string_view payload = bytes.substr(start + header_length);
   const std::optional<std::int64_t> count = checked_count(a.shape);
   std::int64_t expected_bytes = 0;
   if (!count || __builtin_mul_overflow(*count, std::int64_t(t.size), &expected_bytes))
     fail("{}: shape {} of '{}' claims more elements than can be addressed", where, shape_text(a.shape), a.descr);
-  const auto expected = std::size_t(expected_bytes);
-  if (payload.size() < expected)
-    fail("{}: truncated: {} bytes of data for shape {} of '{}', expected {}", where, payload.size(), shape_text(a.shape),
-         a.descr, expected);
-  a.data = std::string(payload.substr(0, expected));
-  return a;
+  return {std::move(a), start + header_length, std::size_t(expected_bytes)};
+}
+
+// Sizes from the header are checked against the bytes there are before anything is allocated.
+void check_holds(const Header& h, std::uint64_t image_bytes, std::string_view where) {
+  const std::uint64_t payload = image_bytes - std::min<std::uint64_t>(image_bytes, h.start);
+  if (payload < h.bytes)
+    fail("{}: truncated: {} bytes of data for shape {} of '{}', expected {}", where, payload, shape_text(h.array.shape), h.array.descr,
+         h.bytes);
+}
+
+}  // namespace
+
+NpyArray parse_npy(std::string_view bytes, std::string_view where) {
+  Header h = parse_header(bytes, where);
+  check_holds(h, bytes.size(), where);
+  h.array.data = std::string(bytes.substr(h.start, h.bytes));
+  return std::move(h.array);
 }
 
 std::string format_npy(const double* values, const std::vector<std::int64_t>& shape) {
@@ -253,66 +276,101 @@ NpyArray read_npy(const std::filesystem::path& path) { return parse_npy(read_fil
 
 void write_npy(const std::filesystem::path& path, const std::string& image) { write_file_atomically(path, image); }
 
+namespace {
+
+std::uint64_t file_size_of(const std::filesystem::path& path) {
+  std::error_code ec;
+  const auto size = std::uint64_t(std::filesystem::file_size(path, ec));
+  if (ec) fail("{}: cannot read its size: {}", path.string(), ec.message());
+  return size;
+}
+
+// An .npz archive, open for reading (discarded when done).
+struct Archive {
+  zip_t* zip = nullptr;
+  explicit Archive(const std::string& name) {
+    int code = 0;
+    zip = zip_open(name.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
+    if (!zip) {
+      zip_error_t error;
+      zip_error_init_with_code(&error, code);
+      zip_failure(name, "not a readable .npz archive (truncated or corrupt?)", &error);
+    }
+  }
+  ~Archive() { zip_discard(zip); }
+  Archive(const Archive&) = delete;
+  Archive& operator=(const Archive&) = delete;
+};
+
+// Entry i's statistics, with what it claims checked before anything is allocated: a stored member holds its bytes
+// in the file; a compressed one may inflate to at most kMaxInflationRatio times its compressed size (and
+// kMaxMemberBytes), which a zip bomb exceeds.
+zip_stat_t member_stat(zip_t* archive, zip_uint64_t i, const std::string& name, std::uint64_t file_size) {
+  zip_stat_t stat;
+  if (zip_stat_index(archive, i, 0, &stat) != 0) zip_failure(name, "cannot read entry", zip_get_error(archive));
+  const auto needed = ZIP_STAT_NAME | ZIP_STAT_SIZE | ZIP_STAT_COMP_SIZE | ZIP_STAT_COMP_METHOD | ZIP_STAT_CRC;
+  if ((stat.valid & needed) != needed) fail("{}: entry {} has no name, size, CRC or compression method", name, i);
+  const std::uint64_t cap = stat.comp_method == ZIP_CM_STORE
+                                ? std::min<std::uint64_t>(stat.comp_size, file_size)
+                                : std::min<std::uint64_t>(kMaxMemberBytes, std::max<std::uint64_t>(16 << 20, kMaxInflationRatio * stat.comp_size));
+  if (stat.size > cap)
+    fail("{}: member '{}' claims {} bytes, more than {} can hold ({} bytes {} in a {}-byte file)", name, stat.name, stat.size,
+         stat.comp_method == ZIP_CM_STORE ? "its stored data" : "a sound compressed member", stat.comp_size,
+         stat.comp_method == ZIP_CM_STORE ? "stored" : "compressed", file_size);
+  return stat;
+}
+
+// A member read whole (libzip checking its CRC) and parsed.
+NpyArray read_member(zip_t* archive, zip_uint64_t i, const zip_stat_t& stat, const std::string& name) {
+  std::string member = stat.name;
+  zip_file_t* file = zip_fopen_index(archive, i, 0);
+  if (!file) zip_failure(name, fmt::format("cannot open member '{}'", member), zip_get_error(archive));
+  std::string bytes(std::size_t(stat.size), '\0');
+  zip_int64_t got = bytes.empty() ? 0 : zip_fread(file, bytes.data(), bytes.size());
+  // Read past the end once more so that libzip verifies the CRC.
+  char probe;
+  const zip_int64_t extra = got < 0 ? -1 : zip_fread(file, &probe, 1);
+  if (got < 0 || extra != 0 || zip_uint64_t(got) != stat.size) {
+    const std::string message = got < 0 || extra < 0 ? zip_file_strerror(file)
+                                : extra > 0           ? "it holds more than its declared size"
+                                                      : fmt::format("{} of its {} bytes could be read", got, stat.size);
+    zip_fclose(file);
+    fail("{}: member '{}' is corrupt: {}", name, member, message);
+  }
+  zip_fclose(file);
+  if (member.size() > 4 && member.ends_with(".npy")) member.resize(member.size() - 4);
+  return parse_npy(bytes, fmt::format("{} [{}]", name, member));
+}
+
+}  // namespace
+
 std::map<std::string, NpyArray> read_npz(const std::filesystem::path& path) {
   const std::string name = path.string();
   require_regular_file(path);
-  std::error_code ec;
-  const auto file_size = std::uint64_t(std::filesystem::file_size(path, ec));
-  if (ec) fail("{}: cannot read its size: {}", name, ec.message());
-  int code = 0;
-  zip_t* archive = zip_open(name.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
-  if (!archive) {
-    zip_error_t error;
-    zip_error_init_with_code(&error, code);
-    zip_failure(name, "not a readable .npz archive (truncated or corrupt?)", &error);
-  }
+  const std::uint64_t file_size = file_size_of(path);
+  const Archive archive(name);
   std::map<std::string, NpyArray> arrays;
-  try {
-    const zip_int64_t entries = zip_get_num_entries(archive, 0);
-    std::uint64_t total = 0;
-    for (zip_int64_t i = 0; i < entries; ++i) {
-      zip_stat_t stat;
-      if (zip_stat_index(archive, zip_uint64_t(i), 0, &stat) != 0) zip_failure(name, "cannot read entry", zip_get_error(archive));
-      const auto needed = ZIP_STAT_NAME | ZIP_STAT_SIZE | ZIP_STAT_COMP_SIZE | ZIP_STAT_COMP_METHOD;
-      if ((stat.valid & needed) != needed) fail("{}: entry {} has no name, size or compression method", name, i);
-      std::string member = stat.name;
-      // What a member claims is checked before anything is allocated: a stored
-      // member holds its bytes in the file; a compressed one may inflate to
-      // at most kMaxInflationRatio times its compressed size (and
-      // kMaxMemberBytes), which a zip bomb exceeds.
-      const std::uint64_t cap = stat.comp_method == ZIP_CM_STORE
-                                    ? std::min<std::uint64_t>(stat.comp_size, file_size)
-                                    : std::min<std::uint64_t>(kMaxMemberBytes, std::max<std::uint64_t>(16 << 20, kMaxInflationRatio * stat.comp_size));
-      if (stat.size > cap)
-        fail("{}: member '{}' claims {} bytes, more than {} can hold ({} bytes {} in a {}-byte file)", name, member, stat.size,
-             stat.comp_method == ZIP_CM_STORE ? "its stored data" : "a sound compressed member", stat.comp_size,
-             stat.comp_method == ZIP_CM_STORE ? "stored" : "compressed", file_size);
-      total += stat.size;
-      if (total > kMaxMemberBytes) fail("{}: the members claim more than {} bytes in all", name, kMaxMemberBytes);
-      zip_file_t* file = zip_fopen_index(archive, zip_uint64_t(i), 0);
-      if (!file) zip_failure(name, fmt::format("cannot open member '{}'", member), zip_get_error(archive));
-      std::string bytes(std::size_t(stat.size), '\0');
-      zip_int64_t got = bytes.empty() ? 0 : zip_fread(file, bytes.data(), bytes.size());
-      // Read past the end once more so that libzip verifies the CRC.
-      char probe;
-      const zip_int64_t extra = got < 0 ? -1 : zip_fread(file, &probe, 1);
-      if (got < 0 || extra != 0 || zip_uint64_t(got) != stat.size) {
-        const std::string message = got < 0 || extra < 0 ? zip_file_strerror(file)
-                                    : extra > 0           ? "it holds more than its declared size"
-                                                          : fmt::format("{} of its {} bytes could be read", got, stat.size);
-        zip_fclose(file);
-        fail("{}: member '{}' is corrupt: {}", name, member, message);
-      }
-      zip_fclose(file);
-      if (member.size() > 4 && member.ends_with(".npy")) member.resize(member.size() - 4);
-      arrays.emplace(member, parse_npy(bytes, fmt::format("{} [{}]", name, member)));
-    }
-  } catch (...) {
-    zip_discard(archive);
-    throw;
+  const zip_int64_t entries = zip_get_num_entries(archive.zip, 0);
+  std::uint64_t total = 0;
+  for (zip_int64_t i = 0; i < entries; ++i) {
+    const zip_stat_t stat = member_stat(archive.zip, zip_uint64_t(i), name, file_size);
+    total += stat.size;
+    if (total > kMaxMemberBytes) fail("{}: the members claim more than {} bytes in all", name, kMaxMemberBytes);
+    std::string member = stat.name;
+    if (member.size() > 4 && member.ends_with(".npy")) member.resize(member.size() - 4);
+    arrays.emplace(member, read_member(archive.zip, zip_uint64_t(i), stat, name));
   }
-  zip_discard(archive);
   return arrays;
+}
+
+std::optional<NpyArray> read_npz_member(const std::filesystem::path& path, std::string_view member) {
+  const std::string name = path.string();
+  require_regular_file(path);
+  const std::uint64_t file_size = file_size_of(path);
+  const Archive archive(name);
+  const zip_int64_t index = zip_name_locate(archive.zip, (std::string(member) + ".npy").c_str(), 0);
+  if (index < 0) return std::nullopt;
+  return read_member(archive.zip, zip_uint64_t(index), member_stat(archive.zip, zip_uint64_t(index), name, file_size), name);
 }
 
 void write_npz(const std::filesystem::path& path, const std::vector<std::pair<std::string, std::string>>& members) {
@@ -343,6 +401,155 @@ void write_npz(const std::filesystem::path& path, const std::vector<std::pair<st
       fail("{}: cannot write archive: {}", name, message);
     }
   });
+}
+
+// ---- NpyRows ----
+
+// Where NpyRows reads from: a plain file, or a stored member of a zip archive.
+struct NpyRows::Source {
+  std::string where;
+  std::uint64_t bytes = 0;  // the image's
+  std::uint32_t crc = 0;    // a member's, of all its bytes
+  std::FILE* file = nullptr;
+  zip_t* archive = nullptr;
+  zip_file_t* member = nullptr;
+  ~Source() {
+    if (member) zip_fclose(member);
+    if (archive) zip_discard(archive);
+    if (file) std::fclose(file);
+  }
+  // Exactly n bytes at `offset`.
+  void read(std::uint64_t offset, std::size_t n, char* out) const {
+    if (n == 0) return;
+    if (file) {
+      if (fseeko(file, off_t(offset), SEEK_SET) != 0 || std::fread(out, 1, n, file) != n)
+        fail("{}: cannot read {} bytes at byte {} (truncated?)", where, n, offset);
+      return;
+    }
+    if (zip_fseek(member, zip_int64_t(offset), SEEK_SET) != 0) fail("{}: cannot seek to byte {}: {}", where, offset, zip_file_strerror(member));
+    std::size_t done = 0;
+    while (done < n) {
+      const zip_int64_t got = zip_fread(member, out + done, n - done);
+      if (got <= 0) fail("{}: cannot read {} bytes at byte {}: {}", where, n, offset, got < 0 ? zip_file_strerror(member) : "the member ends");
+      done += std::size_t(got);
+    }
+  }
+};
+
+NpyRows::NpyRows() = default;
+NpyRows::~NpyRows() = default;
+NpyRows::NpyRows(NpyRows&&) noexcept = default;
+NpyRows& NpyRows::operator=(NpyRows&&) noexcept = default;
+
+std::optional<NpyRows> NpyRows::open(const std::filesystem::path& path, std::string_view member) {
+  const std::string name = path.string();
+  require_regular_file(path);
+  const std::uint64_t file_size = file_size_of(path);
+  auto source = std::make_unique<Source>();
+  std::uint64_t image_bytes = file_size;
+  if (member.empty()) {
+    source->where = name;
+    source->file = std::fopen(name.c_str(), "rb");
+    if (!source->file) fail("{}: cannot open: {}", name, std::strerror(errno));
+  } else {
+    source->where = fmt::format("{} [{}]", name, member);
+    int code = 0;
+    source->archive = zip_open(name.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
+    if (!source->archive) {
+      zip_error_t error;
+      zip_error_init_with_code(&error, code);
+      zip_failure(name, "not a readable .npz archive (truncated or corrupt?)", &error);
+    }
+    const zip_int64_t index = zip_name_locate(source->archive, (std::string(member) + ".npy").c_str(), 0);
+    if (index < 0) return std::nullopt;
+    const zip_stat_t stat = member_stat(source->archive, zip_uint64_t(index), name, file_size);
+    if (stat.comp_method != ZIP_CM_STORE) return std::nullopt;  // compressed: read it whole
+    source->crc = stat.crc;
+    image_bytes = stat.size;
+    source->member = zip_fopen_index(source->archive, zip_uint64_t(index), 0);
+    if (!source->member) zip_failure(name, fmt::format("cannot open member '{}'", member), zip_get_error(source->archive));
+  }
+  // The header: its fixed part says how long the rest is (at most kMaxRowHeader).
+  constexpr std::size_t kMaxRowHeader = std::size_t(1) << 20;
+  std::string head(std::size_t(std::min<std::uint64_t>(image_bytes, 12)), '\0');
+  source->read(0, head.size(), head.data());
+  std::size_t header_bytes = head.size();
+  if (head.size() >= 10 && head.substr(0, kMagic.size()) == kMagic) {
+    const auto major = static_cast<unsigned char>(head[6]);
+    if (major == 1) header_bytes = 10 + (std::size_t(static_cast<unsigned char>(head[8])) | std::size_t(static_cast<unsigned char>(head[9])) << 8);
+    else if ((major == 2 || major == 3) && head.size() >= 12) {
+      std::size_t length = 0;
+      for (int i = 0; i < 4; ++i) length |= std::size_t(static_cast<unsigned char>(head[8 + i])) << (8 * i);
+      if (length > kMaxRowHeader) fail("{}: a .npy header of {} bytes (at most {})", source->where, length, kMaxRowHeader);
+      header_bytes = 12 + length;
+    }
+  }
+  source->bytes = image_bytes;
+  header_bytes = std::size_t(std::min<std::uint64_t>(header_bytes, image_bytes));
+  head.resize(header_bytes);
+  source->read(0, header_bytes, head.data());
+  Header h = parse_header(head, source->where);
+  check_holds(h, image_bytes, source->where);
+  if (h.array.shape.size() != 1 && h.array.shape.size() != 2)
+    fail("{}: expected a 2-D (frames, dims) array, found {} dimensions", source->where, h.array.shape.size());
+  if (h.array.fortran_order && h.array.shape.size() == 2 && h.array.shape[1] > 1) return std::nullopt;  // columns, not rows: read it whole
+  const ElementType t = element_type(h.array.descr, source->where);
+  if (t.kind == 'S') fail("{}: dtype '{}' is not numeric", source->where, h.array.descr);
+  NpyRows rows;
+  rows.source_ = std::move(source);
+  rows.descr_ = h.array.descr;
+  rows.start_ = h.start;
+  rows.element_bytes_ = t.size;
+  rows.rows_ = h.array.shape[0];
+  rows.cols_ = h.array.shape.size() == 2 ? h.array.shape[1] : 1;
+  return rows;
+}
+
+void NpyRows::read_rows(std::int64_t first, std::int64_t last, double* out) const {
+  if (first < 0 || last > rows_ || first > last) fail("{}: rows [{}, {}) of {}", source_->where, first, last, rows_);
+  const ElementType t = element_type(descr_, source_->where);
+  const std::uint64_t row_bytes = std::uint64_t(cols_) * element_bytes_;
+  const std::uint64_t offset = start_ + std::uint64_t(first) * row_bytes;
+  const std::size_t count = std::size_t(last - first) * std::size_t(cols_);
+  // Every row of a member: its CRC is checked, over the header, the rows and anything after them.
+  const bool check_crc = source_->member && first == 0 && last == rows_;
+  uLong crc = crc32(0L, Z_NULL, 0);
+  auto add_crc = [&](const char* p, std::size_t n) {
+    for (std::size_t done = 0; check_crc && done < n;) {
+      const std::size_t step = std::min<std::size_t>(n - done, std::size_t(1) << 30);
+      crc = crc32(crc, reinterpret_cast<const Bytef*>(p + done), uInt(step));
+      done += step;
+    }
+  };
+  if (check_crc) {
+    std::string head(start_, '\0');
+    source_->read(0, head.size(), head.data());
+    add_crc(head.data(), head.size());
+  }
+  constexpr std::size_t kChunk = std::size_t(1) << 20;
+  if (descr_ == "<f8" || descr_ == "=f8") {
+    source_->read(offset, count * 8, reinterpret_cast<char*>(out));
+    add_crc(reinterpret_cast<const char*>(out), count * 8);
+  } else {  // other dtypes a chunk of rows at a time through a small buffer
+    std::string buffer;
+    for (std::size_t done = 0; done < count;) {
+      const std::size_t n = std::min(count - done, std::max<std::size_t>(1, kChunk / element_bytes_));
+      buffer.resize(n * element_bytes_);
+      source_->read(offset + done * element_bytes_, buffer.size(), buffer.data());
+      add_crc(buffer.data(), buffer.size());
+      for (std::size_t i = 0; i < n; ++i) out[done + i] = convert_element<double>(buffer.data() + i * element_bytes_, t, descr_, source_->where);
+      done += n;
+    }
+  }
+  if (!check_crc) return;
+  std::string tail;
+  for (std::uint64_t at = offset + count * element_bytes_; at < source_->bytes;) {
+    tail.resize(std::size_t(std::min<std::uint64_t>(kChunk, source_->bytes - at)));
+    source_->read(at, tail.size(), tail.data());
+    add_crc(tail.data(), tail.size());
+    at += tail.size();
+  }
+  if (std::uint32_t(crc) != source_->crc) fail("{}: the member is corrupt: its CRC does not match its bytes", source_->where);
 }
 
 }  // namespace avmap::io

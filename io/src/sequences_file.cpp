@@ -124,11 +124,15 @@ RowMatrix frames_from_npy(const NpyArray& a, std::string_view where) {
   return Eigen::Map<const RowMatrix>(v.data(), rows, cols);
 }
 
-}  // namespace
+// The lengths a data file's own lengths (`found`, possibly none: one sequence) and a lengths file give.
+std::vector<Eigen::Index> resolve_lengths(std::vector<Eigen::Index> found, const std::optional<std::filesystem::path>& lengths, Eigen::Index rows) {
+  if (lengths) found = read_lengths(*lengths);
+  if (found.empty()) found.push_back(rows);
+  return found;
+}
 
-hmm::SequenceSet load_sequences(const std::filesystem::path& data, const std::optional<std::filesystem::path>& lengths) {
+hmm::SequenceSet read_whole(const std::filesystem::path& data, const std::optional<std::filesystem::path>& lengths) {
   const std::string name = data.string();
-  require_regular_file(data);
   RowMatrix frames;
   std::vector<Eigen::Index> found;
   const auto extension = data.extension();
@@ -146,9 +150,71 @@ hmm::SequenceSet load_sequences(const std::filesystem::path& data, const std::op
     frames = std::move(text.frames);
     found = std::move(text.blocks);
   }
-  if (lengths) found = read_lengths(*lengths);
-  if (found.empty()) found.push_back(frames.rows());
+  found = resolve_lengths(std::move(found), lengths, frames.rows());
   return hmm::SequenceSet(std::move(frames), std::move(found), name);
+}
+
+}  // namespace
+
+hmm::SequenceSet load_sequences(const std::filesystem::path& data, const std::optional<std::filesystem::path>& lengths) {
+  const SequencesFile file(data, lengths);
+  return file.read(0, file.size());
+}
+
+SequencesFile::SequencesFile(const std::filesystem::path& data, const std::optional<std::filesystem::path>& lengths) : name_(data.string()) {
+  require_regular_file(data);
+  const auto extension = data.extension();
+  std::optional<NpyRows> rows;
+  std::vector<Eigen::Index> found;
+  if (extension == ".npy") {
+    rows = NpyRows::open(data);
+  } else if (extension == ".npz") {
+    rows = NpyRows::open(data, "X");
+    if (rows) {
+      // The lengths member alone (read_npz would read X too).
+      const std::string where = name_ + " [lengths]";
+      if (const std::optional<NpyArray> l = read_npz_member(data, "lengths"))
+        for (auto v : l->to_int64(where)) found.push_back(checked_length(v, where));
+    }
+  }
+  if (!rows) {
+    whole_ = read_whole(data, lengths);
+    lengths_ = whole_.lengths();
+    dim_ = whole_.dim();
+    frames_ = whole_.total_frames();
+  } else {
+    if (rows->rows() == 0 || rows->cols() == 0) fail("{}: the array is empty", name_ + (extension == ".npz" ? " [X]" : ""));
+    lengths_ = resolve_lengths(std::move(found), lengths, rows->rows());
+    dim_ = rows->cols();
+    for (std::size_t s = 0; s < lengths_.size(); ++s) {
+      if (lengths_[s] < 1) fail("{}: sequence {} is empty (length {})", name_, s, lengths_[s]);
+      if (lengths_[s] > rows->rows() - frames_)
+        fail("{}: sequence {} has length {}, but only {} of the data's {} frames are left for it", name_, s, lengths_[s],
+             rows->rows() - frames_, rows->rows());
+      frames_ += lengths_[s];
+    }
+    if (frames_ != rows->rows()) fail("{}: sequence lengths sum to {} frames but the data has {}", name_, frames_, rows->rows());
+    rows_ = std::make_unique<NpyRows>(std::move(*rows));
+  }
+  offsets_.resize(lengths_.size() + 1, 0);
+  for (std::size_t s = 0; s < lengths_.size(); ++s) offsets_[s + 1] = offsets_[s] + lengths_[s];
+}
+
+SequencesFile::SequencesFile(SequencesFile&&) noexcept = default;
+SequencesFile::~SequencesFile() = default;
+
+hmm::SequenceSet SequencesFile::read(Eigen::Index first, Eigen::Index last) const {
+  if (first < 0 || last > size() || first >= last) fail("{}: sequences [{}, {}) of {}", name_, first, last, size());
+  if (!rows_) return first == 0 && last == size() ? whole_ : whole_.slice(first, last);
+  const Eigen::Index begin = offsets_[std::size_t(first)], end = offsets_[std::size_t(last)];
+  RowMatrix frames(end - begin, dim_);
+  rows_->read_rows(begin, end, frames.data());
+  return hmm::SequenceSet(std::move(frames), std::vector<Eigen::Index>(lengths_.begin() + first, lengths_.begin() + last), name_);
+}
+
+hmm::SequenceShard SequencesFile::shard(Eigen::Index first, Eigen::Index last) const {
+  if (first == last) return {hmm::SequenceSet(), lengths_, first};
+  return {read(first, last), lengths_, first};
 }
 
 void save_sequences(const std::filesystem::path& path, const hmm::SequenceSet& data) {

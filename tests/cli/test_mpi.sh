@@ -65,6 +65,37 @@ elif grep -q "avmap: rank 1 of 3: injected failure at the block exchange" fail.e
 else
   failed "error propagation"; cat fail.err; ls
 fi
+# Issue 28: each rank reads only its statistics blocks' sequences (a seek into the .npy or stored .npz), and says so:
+# held_frames, one entry per rank, each under the 43,200 frames, summing to them.
+if mpi 3 "$avmap" --json hmm fit --data d14.npz -N 5 --iterations 1 -o held.npz > held.log 2>&1 &&
+   tail -1 held.log | /usr/bin/python3 -c "
+import json, sys
+held = json.loads(sys.stdin.read())['held_frames']
+sys.exit(0 if len(held) == 3 and all(0 < h < 43200 for h in held) and sum(held) == 43200 else 1)"; then
+  pass "3 ranks each hold only their share of the frames (held_frames $(tail -1 held.log | grep -o '"held_frames":\[[0-9,]*\]'))"
+else
+  failed "held_frames under mpirun"; cat held.log
+fi
+# The k-means initialisation from a sample (every k-th sequence beyond --init-sample-mb) is the same for any rank
+# count; so are a compressed .npz (read whole, then shared) and a .npy with a lengths file.
+/usr/bin/python3 - <<'PY'
+import numpy as np
+d = np.load("d40.npz")
+np.savez_compressed("d40z.npz", X=d["X"], lengths=d["lengths"])
+np.save("d40.npy", d["X"].astype(np.float32))
+np.save("l40.npy", d["lengths"])
+PY
+for variant in "--data d40.npz --init-sample-mb 1" "--data d40z.npz" "--data d40.npy --lengths l40.npy"; do
+  read -r -a args <<< "$variant"
+  fit=(hmm fit "${args[@]}" -N 5 --iterations 2 --tol 0)
+  "$avmap" "${fit[@]}" -o v1.npz > v1.log 2>&1 || { failed "$variant: one process"; cat v1.log; continue; }
+  ok=1
+  for p in 2 3; do
+    mpi "$p" "$avmap" -q "${fit[@]}" -o "v$p.npz" > "v$p.log" 2>&1 && same_model v1.npz "v$p.npz" || { ok=0; cat "v$p.log"; }
+  done
+  [[ $variant != *init-sample* ]] || grep -q "k-means init (seed 0) on 18 of the sequences (3240 frames)" v1.log || { ok=0; cat v1.log; }
+  [ $ok -eq 1 ] && pass "$variant: 2 and 3 ranks give the one-process model bit for bit" || failed "$variant: ranks differ"
+done
 # Issue 24: ranks that would do different work fail at once, every one of them, with no output: two commands in one job
 # (MPMD, which deadlocked), and the same command on different data on each rank (which mixed them into one model).
 rm -f mixed.npz

@@ -490,3 +490,74 @@ TEST_CASE("a model trained by 1, 2, 3, 4 or 6 ranks (more than its 4 blocks) mer
     }
   }
 }
+
+TEST_CASE("ranks that each hold only their statistics blocks' sequences train the model of the whole set, bit for bit", "[hmm][baum_welch][blocks][shard]") {
+  std::mt19937_64 rng(47);
+  const GmmHmm truth = test::random_model(3, 2, 3, CovarianceType::full, rng, 2.0);
+  const SequenceSet data = test::sample_set(truth, 40, 700, rng);  // 4 blocks
+  const GmmHmm start = initialize_model(data, 3, 2, CovarianceType::full, Topology::ergodic, {.seed = 5});
+  TrainingOptions o;
+  o.max_iterations = 4;
+  o.tolerance = 0.0;
+  o.threads = 1;
+  o.regularization.relative_floor = 0.5;  // floors that bind: the global variance from the ranks' block sums matters
+  GmmHmm alone = start;
+  const TrainingReport reference = train(alone, data, o);
+  TrainingOptions unfloored = o;
+  unfloored.regularization.relative_floor = 0.0;
+  GmmHmm free = start;
+  train(free, data, unfloored);
+  REQUIRE_FALSE(identical(free, alone));  // the floors bind
+  for (int ranks : {1, 2, 3, 6}) {
+    INFO(ranks << " ranks");
+    ThreadExchange exchange(ranks);
+    std::vector<GmmHmm> models{std::size_t(ranks), start};
+    std::vector<TrainingReport> reports{std::size_t(ranks)};
+    std::vector<Eigen::Index> held(std::size_t(ranks), 0);
+    std::vector<std::thread> threads;
+    for (int r = 0; r < ranks; ++r)
+      threads.emplace_back([&, r] {
+        ThreadExchange::Rank rank(exchange, r);
+        TrainingOptions mine = o;
+        mine.exchange = &rank;
+        const auto [first, last] = shard_sequences(data.lengths(), o.block_frames, r, ranks);
+        SequenceShard shard{first < last ? data.slice(first, last) : SequenceSet(), data.lengths(), first};
+        held[std::size_t(r)] = shard.held.total_frames();
+        reports[std::size_t(r)] = train(models[std::size_t(r)], std::move(shard), mine);
+      });
+    for (auto& t : threads) t.join();
+    Eigen::Index total = 0;
+    for (int r = 0; r < ranks; ++r) {
+      CHECK(identical(models[std::size_t(r)], alone));
+      CHECK(reports[std::size_t(r)].iterations.back().log_likelihood == reference.iterations.back().log_likelihood);
+      if (ranks > 1) CHECK(held[std::size_t(r)] < data.total_frames());
+      total += held[std::size_t(r)];
+    }
+    CHECK(total == data.total_frames());
+  }
+  // A shard that lacks its blocks' sequences is refused, naming both ranges.
+  ThreadExchange two(2);
+  std::string message;
+  std::thread other([&] {
+    ThreadExchange::Rank rank(two, 1);
+    TrainingOptions mine = o;
+    mine.exchange = &rank;
+    try {
+      GmmHmm m = start;
+      train(m, SequenceShard{data.slice(0, 20), data.lengths(), 0}, mine);
+    } catch (const Error& e) {
+      message = e.what();
+    }
+  });
+  other.join();
+  CHECK_THAT(message, Catch::Contains("this process holds sequences [0, 20) of 40, but its statistics blocks 2 to 3 are sequences [24, 40)"));
+}
+
+TEST_CASE("the initialisation sample: every sequence of a small set, every k-th of a large one, never under its floor", "[hmm][initialize]") {
+  const std::vector<Eigen::Index> lengths(100, 1000);  // 10^5 frames
+  CHECK(initialization_sample(lengths, 10, 0).size() == 100);  // 8 MB < 64 MB
+  const auto sample = initialization_sample(lengths, 10, 0, 800000);  // 10^4 frames' worth: every 10th
+  CHECK(sample == std::vector<Eigen::Index>{0, 10, 20, 30, 40, 50, 60, 70, 80, 90});
+  CHECK(initialization_sample(lengths, 10, 30000, 800000).size() >= 30);  // the floor halves k until it holds
+  CHECK(initialization_sample(lengths, 10, 0, 1).size() == 1);
+}

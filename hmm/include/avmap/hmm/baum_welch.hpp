@@ -23,6 +23,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace avmap::hmm {
@@ -44,6 +45,7 @@ inline constexpr Eigen::Index kMaxBlockFrames = Eigen::Index(1) << 40;
 // relative 1e-12 or so, results/distributed/README.md); at a given size the
 // model is the same for any number of threads and processes. Smaller blocks
 // let more processes share a small corpus (a rank needs one block).
+std::vector<Eigen::Index> statistics_blocks(const std::vector<Eigen::Index>& lengths, Eigen::Index block_frames = kStatisticsBlockFrames);
 std::vector<Eigen::Index> statistics_blocks(const SequenceSet& data, Eigen::Index block_frames = kStatisticsBlockFrames);
 
 struct TrainingOptions {
@@ -87,7 +89,13 @@ struct TrainingOptions {
 
 // Contiguous ranges of blocks for `ranks` processes, balanced by frames:
 // rank r owns blocks [first[r], first[r + 1]).
+std::vector<Eigen::Index> assign_blocks(const std::vector<Eigen::Index>& lengths, const std::vector<Eigen::Index>& bounds, int ranks);
 std::vector<Eigen::Index> assign_blocks(const SequenceSet& data, const std::vector<Eigen::Index>& bounds, int ranks);
+// The sequences [first, last) that rank `rank` of `ranks` needs the frames of
+// to train on `lengths` (its statistics blocks'; first == last: none), what a
+// SequenceShard of that rank holds at least.
+std::pair<Eigen::Index, Eigen::Index> shard_sequences(const std::vector<Eigen::Index>& lengths, Eigen::Index block_frames, int rank,
+                                                      int ranks);
 
 // How the processes of one training share statistics (accumulator.hpp: a
 // block's, a tree node's and a message's layout are one). Each rank computes
@@ -164,6 +172,10 @@ class BaumWelch {
   // Validates model, data and options; `model` is updated in place by
   // iterate() and must outlive this object, as must `data`.
   BaumWelch(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options = {});
+  // Training on a set spread over processes: this one holds `data.held`,
+  // which must include its statistics blocks' sequences (shard_sequences);
+  // the model is the one the whole set held everywhere gives, bit for bit.
+  BaumWelch(GmmHmm& model, SequenceShard data, const TrainingOptions& options = {});
   ~BaumWelch();
   BaumWelch(const BaumWelch&) = delete;
   BaumWelch& operator=(const BaumWelch&) = delete;
@@ -186,6 +198,8 @@ class BaumWelch {
 // avmap::Error if the data do not match the model or a sequence has zero
 // likelihood under it.
 TrainingReport train(GmmHmm& model, const SequenceSet& data, const TrainingOptions& options = {},
+                     const IterationCallback& on_iteration = {});
+TrainingReport train(GmmHmm& model, SequenceShard data, const TrainingOptions& options = {},
                      const IterationCallback& on_iteration = {});
 
 // log p(X_s | λ) of every sequence, in parallel.

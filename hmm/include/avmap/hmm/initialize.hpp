@@ -35,4 +35,14 @@ struct InitializationOptions {
 GmmHmm initialize_model(const SequenceSet& data, int states, int mixtures, CovarianceType covariance,
                         Topology topology, const InitializationOptions& options = {});
 
+// The sequences the initial model is built from when the set is large (the
+// E-step then sees every frame): every k-th sequence (0, k, 2k, …), k the
+// least that keeps the sample within `bytes` of frames, but never so few that
+// it holds under `min_frames` (k = 1: the whole set, as for any set within
+// the bytes). A function of the lengths alone, so every process count draws
+// the same sample.
+inline constexpr std::size_t kInitializationSampleBytes = 64000000;  // 64 MB
+std::vector<Eigen::Index> initialization_sample(const std::vector<Eigen::Index>& lengths, Eigen::Index dim, Eigen::Index min_frames,
+                                                std::size_t bytes = kInitializationSampleBytes);
+
 }  // namespace avmap::hmm

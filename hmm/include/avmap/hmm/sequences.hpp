@@ -49,4 +49,20 @@ class SequenceSet {
   std::vector<Eigen::Index> offsets_;
 };
 
+// One process's part of a sequence set spread over processes (MPI
+// training on a corpus no node holds whole): every sequence's length, and
+// the frames of sequences [first, first + held.size()) only; an empty
+// `held` (no sequences) when the process holds none.
+struct SequenceShard {
+  SequenceSet held;
+  std::vector<Eigen::Index> lengths;  // of every sequence of the set
+  Eigen::Index first = 0;             // the set's index of held's sequence 0
+
+  // The whole set, held (copies share its frames).
+  static SequenceShard whole(const SequenceSet& data) { return {data, data.lengths(), 0}; }
+  Eigen::Index total_frames() const noexcept;
+  // Throws naming `who` unless `held` is sequences [first, first + held.size()) of `lengths`.
+  void check(std::string_view who) const;
+};
+
 }  // namespace avmap::hmm

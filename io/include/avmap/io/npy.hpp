@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -49,6 +51,40 @@ void write_npy(const std::filesystem::path& path, const std::string& image);
 inline constexpr std::uint64_t kMaxMemberBytes = std::uint64_t(16) << 30;
 inline constexpr std::uint64_t kMaxInflationRatio = 64;
 std::map<std::string, NpyArray> read_npz(const std::filesystem::path& path);
+// One member (its name without ".npy"), read and checked as read_npz does; nothing if the archive has none.
+std::optional<NpyArray> read_npz_member(const std::filesystem::path& path, std::string_view member);
+
+// A 2-D (or 1-D: one column) numeric array of a .npy file, or of a stored
+// member of an .npz, read a range of rows at a time: open() reads the header
+// and checks it against the bytes the file holds, read_rows() seeks to the
+// rows asked for and reads only them, as doubles. So a process holds only
+// its rows of a file larger than its memory. Only C-order arrays are read
+// by rows: open() gives nothing for a Fortran-order array, a compressed
+// member or an absent one (read those whole). A member's CRC covers all of
+// it, so it is checked only when every row is read (a part is checked
+// where it is used, e.g. finite in a SequenceSet).
+class NpyRows {
+ public:
+  // `member`: the .npz member's name without ".npy"; empty for a .npy file.
+  static std::optional<NpyRows> open(const std::filesystem::path& path, std::string_view member = {});
+  NpyRows(NpyRows&&) noexcept;
+  NpyRows& operator=(NpyRows&&) noexcept;
+  ~NpyRows();
+
+  std::int64_t rows() const noexcept { return rows_; }
+  std::int64_t cols() const noexcept { return cols_; }
+  // Rows [first, last) in C order into out: (last − first) × cols doubles.
+  void read_rows(std::int64_t first, std::int64_t last, double* out) const;
+
+ private:
+  NpyRows();
+  struct Source;
+  std::unique_ptr<Source> source_;
+  std::string descr_;
+  std::uint64_t start_ = 0;
+  std::size_t element_bytes_ = 0;
+  std::int64_t rows_ = 0, cols_ = 0;
+};
 void write_npz(const std::filesystem::path& path, const std::vector<std::pair<std::string, std::string>>& members);
 
 }  // namespace avmap::io
