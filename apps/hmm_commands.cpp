@@ -26,7 +26,10 @@
 #include <memory>
 #include <numeric>
 #include <optional>
+#include <random>
 #include <string>
+
+#include <unistd.h>
 
 namespace avmap::apps {
 namespace {
@@ -385,6 +388,42 @@ void run_demo(const DemoOptions& o, const Output& output) {
   std::printf("demo: Viterbi states agree with the true states on %.2f%% of frames\n", 100.0 * accuracy);
 }
 
+struct SampleOptions {
+  std::string model;
+  long long sequences = 100;
+  long long length = 500;
+  std::uint64_t seed = 0;
+  std::string out;
+};
+
+// A corpus that needs no recordings (scale tests, results/distributed/memory.sh's kind): sequences drawn from a
+// model file, written as X and lengths.
+void run_sample(const SampleOptions& o, const Output& output) {
+  io::refuse_output_over_input("sample", o.out, o.model, "model");
+  const hmm::GmmHmm model = io::load_model(o.model);
+  if (o.sequences < 1 || o.length < 1) fail("sample: --sequences and --length must be at least 1, got {} and {}", o.sequences, o.length);
+  const double frames = double(o.sequences) * double(o.length);
+  // The frames, then their .npz image: twice their bytes, which must fit in this machine's memory.
+  const double bytes = 2.0 * 8.0 * frames * double(model.dim);
+  const double memory = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGE_SIZE));
+  if (frames > double(hmm::kMaxBlockFrames) || (memory > 0 && bytes > memory))
+    fail("sample: {} × {} frames of {} dimensions need about {:.1f} GB to write, more than this machine's {:.1f} GB", o.sequences, o.length,
+         model.dim, bytes / 1e9, memory / 1e9);
+  std::mt19937_64 rng(o.seed);
+  RowMatrix frames_out(Eigen::Index(o.sequences * o.length), model.dim);
+  for (long long s = 0; s < o.sequences; ++s)
+    frames_out.middleRows(Eigen::Index(s * o.length), Eigen::Index(o.length)) = hmm::sample(model, Eigen::Index(o.length), rng).frames;
+  const hmm::SequenceSet set(std::move(frames_out), std::vector<Eigen::Index>(std::size_t(o.sequences), Eigen::Index(o.length)), "sample");
+  io::save_sequences(o.out, set);
+  if (output.json)
+    std::printf("%s\n", nlohmann::json({{"output", o.out}, {"sequences", o.sequences}, {"frames", set.total_frames()}, {"dim", set.dim()}})
+                            .dump()
+                            .c_str());
+  else
+    print_line(fmt::format("sample: {} of {} frames ({} frames × {}) from {}; wrote {}", count_of(std::size_t(o.sequences), "sequence"),
+                           o.length, set.total_frames(), set.dim(), o.model, o.out));
+}
+
 }  // namespace
 
 void add_hmm_commands(CLI::App& app, const Output& output) {
@@ -433,6 +472,15 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   add_data_options(decode, *decode_data);
   decode->add_option("-o,--output", *decode_out, "CSV file to write (default: standard output)");
   decode->callback([=, &output] { run_decode(*decode_model, *decode_data, *decode_out, output); });  // every rank, as score
+
+  auto sample_options = std::make_shared<SampleOptions>();
+  CLI::App* sample = hmm->add_subcommand("sample", "Draw sequences from a model file: a corpus for scale tests that needs no recordings");
+  sample->add_option("--model", sample_options->model, "Model file (hmm fit's)")->required();
+  sample->add_option("--sequences", sample_options->sequences, "Number of sequences (default 100)");
+  sample->add_option("--length", sample_options->length, "Frames per sequence (default 500)");
+  sample->add_option("--seed", sample_options->seed, "Random seed (the same seed, the same frames)");
+  sample->add_option("-o,--output", sample_options->out, "Sequences file to write (.npz: X, lengths)")->required();
+  sample->callback(on_root([sample_options, &output] { run_sample(*sample_options, output); }));
 }
 
 void add_demo_command(CLI::App& app, const Output& output) {

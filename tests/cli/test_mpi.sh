@@ -96,6 +96,19 @@ for variant in "--data d40.npz --init-sample-mb 1" "--data d40z.npz" "--data d40
   [[ $variant != *init-sample* ]] || grep -q "k-means init (seed 0) on 18 of the sequences (3240 frames)" v1.log || { ok=0; cat v1.log; }
   [ $ok -eq 1 ] && pass "$variant: 2 and 3 ranks give the one-process model bit for bit" || failed "$variant: ranks differ"
 done
+# A generated corpus (hmm sample: drawn from a model file, no recordings): the same seed gives the same frames, and
+# 1, 2 and 3 ranks train on it to the one-process model.
+"$avmap" -q hmm fit --data d14.npz -N 6 -M 2 --iterations 2 -o source.npz > /dev/null &&
+  "$avmap" -q hmm sample --model source.npz --sequences 90 --length 400 --seed 7 -o gen.npz &&
+  "$avmap" -q hmm sample --model source.npz --sequences 90 --length 400 --seed 7 -o gen2.npz || failed "hmm sample"
+ok=1
+same_model gen.npz gen2.npz || { ok=0; echo "hmm sample: the same seed gave other frames"; }
+"$avmap" -q hmm fit --data gen.npz -N 6 -M 2 --iterations 2 --tol 0 -o gen1.npz > /dev/null || ok=0
+for p in 2 3; do
+  mpi "$p" "$avmap" -q hmm fit --data gen.npz -N 6 -M 2 --iterations 2 --tol 0 -o "gen$p.npz" > /dev/null && same_model gen1.npz "gen$p.npz" || ok=0
+done
+[ $ok -eq 1 ] && pass "a corpus drawn by hmm sample (36,000 frames): 1, 2 and 3 ranks give the one-process model bit for bit" ||
+  failed "generated corpus under mpirun"
 # Issue 24: ranks that would do different work fail at once, every one of them, with no output: two commands in one job
 # (MPMD, which deadlocked), and the same command on different data on each rank (which mixed them into one model).
 rm -f mixed.npz
