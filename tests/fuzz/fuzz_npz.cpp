@@ -3,6 +3,7 @@
 #include "avmap/io/mapper_file.hpp"
 #include "avmap/io/model_file.hpp"
 #include "avmap/io/npy.hpp"
+#include "avmap/io/sequences_file.hpp"
 #include "avmap/io/transform_file.hpp"
 #include "avmap/pipeline/av_model_file.hpp"
 #include "fuzz_support.hpp"
@@ -20,5 +21,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     fuzz::refuse_only_with_error([&] { io::pca_from(arrays, "visual/", "fuzz.npz"); });
   });
   fuzz::refuse_only_with_error([&] { pipeline::load_av_model(path); });
+  // As a sequences file: X by rows (a seek into a stored member) or whole, the lengths member alone.
+  fuzz::refuse_only_with_error([&] { io::load_sequences(path); });
+  fuzz::refuse_only_with_error([&] {
+    const io::SequencesFile file(path);
+    file.read(file.size() - 1, file.size());
+  });
   return 0;
 }
