@@ -40,10 +40,11 @@ struct DataOptions {
   int threads = 0;
   std::string density = "auto";
 
-  hmm::SequenceSet load() const {
+  // The file opened for reading a part at a time (each rank reads only the sequences it works on).
+  io::SequencesFile open() const {
     std::optional<std::filesystem::path> l;
     if (!lengths.empty()) l = lengths;
-    return io::load_sequences(data, l);
+    return io::SequencesFile(data, l);
   }
 };
 
@@ -127,9 +128,7 @@ void run_fit(const FitOptions& o, const Output& output) {
   // Under mpirun each rank reads the lengths, then the frames of its own statistics blocks' sequences only (by a
   // seek, from a .npy or an .npz stored as np.savez writes it: io::SequencesFile); nothing gathers them.
   pipeline::Processes& processes = pipeline::Processes::world();
-  std::optional<std::filesystem::path> lengths_file;
-  if (!o.data.lengths.empty()) lengths_file = o.data.lengths;
-  const io::SequencesFile file(o.data.data, lengths_file);
+  const io::SequencesFile file = o.data.open();
   const auto [first, last] = hmm::shard_sequences(file.lengths(), Eigen::Index(o.block_frames), processes.rank(), processes.size());
   const hmm::SequenceShard data = file.shard(first, last);
   if (processes.distributed()) {
@@ -214,24 +213,21 @@ void run_fit(const FitOptions& o, const Output& output) {
 }
 
 // A sequence's weight in the ranks' shares: its frames.
-std::vector<double> sequence_weights(const hmm::SequenceSet& data) {
-  std::vector<double> w(std::size_t(data.size()));
-  for (Eigen::Index s = 0; s < data.size(); ++s) w[std::size_t(s)] = double(data.length(s));
-  return w;
-}
+std::vector<double> sequence_weights(const io::SequencesFile& file) { return {file.lengths().begin(), file.lengths().end()}; }
 
 void run_score(const std::string& model_path, const DataOptions& o, const Output& output) {
   const hmm::GmmHmm model = io::load_model(model_path);
-  const hmm::SequenceSet data = o.load();
+  const io::SequencesFile file = o.open();
   const hmm::DensityForm form = hmm::parse_density_form(o.density, "score");
-  // Under mpirun each rank scores its share of the sequences (a sequence's score does not depend on its company).
-  std::vector<double> scores(std::size_t(data.size()));
+  // Under mpirun each rank reads and scores its share of the sequences (a sequence's score does not depend on its
+  // company).
+  std::vector<double> scores(std::size_t(file.size()));
   pipeline::Processes& processes = pipeline::Processes::world();
   pipeline::share_items(
-      &processes, sequence_weights(data),
+      &processes, sequence_weights(file),
       [&](std::size_t first, std::size_t last) {
         if (first == last) return;
-        const auto mine = hmm::score(model, data.slice(Eigen::Index(first), Eigen::Index(last)), o.threads, form);
+        const auto mine = hmm::score(model, file.read(Eigen::Index(first), Eigen::Index(last)), o.threads, form);
         std::copy(mine.begin(), mine.end(), scores.begin() + std::ptrdiff_t(first));
       },
       [&](std::size_t first, std::size_t last) {
@@ -250,32 +246,32 @@ void run_score(const std::string& model_path, const DataOptions& o, const Output
   if (output.json) {
     std::printf("%s\n", nlohmann::json({{"log_likelihoods", scores},
                                         {"total", total},
-                                        {"per_frame", total / double(data.total_frames())}})
+                                        {"per_frame", total / double(file.total_frames())}})
                             .dump()
                             .c_str());
     return;
   }
   if (!output.quiet)
     for (std::size_t s = 0; s < scores.size(); ++s)
-      std::printf("sequence %zu  frames %lld  loglik %.10e\n", s, (long long)data.length(Eigen::Index(s)), scores[s]);
-  std::printf("total loglik %.10e over %lld frames (%.6f per frame)\n", total, (long long)data.total_frames(),
-              total / double(data.total_frames()));
+      std::printf("sequence %zu  frames %lld  loglik %.10e\n", s, (long long)file.lengths()[s], scores[s]);
+  std::printf("total loglik %.10e over %lld frames (%.6f per frame)\n", total, (long long)file.total_frames(),
+              total / double(file.total_frames()));
 }
 
 void run_decode(const std::string& model_path, const DataOptions& o, const std::string& out, const Output& output) {
   io::refuse_output_over_input("decode", out, model_path, "model");
   io::refuse_output_over_input("decode", out, o.data, "data");
   const hmm::GmmHmm model = io::load_model(model_path);
-  const hmm::SequenceSet data = o.load();
+  const io::SequencesFile file = o.open();
   const hmm::DensityForm form = hmm::parse_density_form(o.density, "decode");
-  // Under mpirun each rank decodes its share of the sequences; rank 0 writes them all.
-  std::vector<hmm::ViterbiPath> paths(std::size_t(data.size()));
+  // Under mpirun each rank reads and decodes its share of the sequences; rank 0 writes them all.
+  std::vector<hmm::ViterbiPath> paths(std::size_t(file.size()));
   pipeline::Processes& processes = pipeline::Processes::world();
   pipeline::share_items(
-      &processes, sequence_weights(data),
+      &processes, sequence_weights(file),
       [&](std::size_t first, std::size_t last) {
         if (first == last) return;
-        auto mine = hmm::decode(model, data.slice(Eigen::Index(first), Eigen::Index(last)), o.threads, form);
+        auto mine = hmm::decode(model, file.read(Eigen::Index(first), Eigen::Index(last)), o.threads, form);
         std::move(mine.begin(), mine.end(), paths.begin() + std::ptrdiff_t(first));
       },
       [&](std::size_t first, std::size_t last) {
@@ -295,7 +291,7 @@ void run_decode(const std::string& model_path, const DataOptions& o, const std::
           in.get(&p.log_probability, sizeof p.log_probability);
           p.states = in.values<std::int32_t>();
           p.components = in.values<std::int32_t>();
-          const auto t = std::size_t(data.length(Eigen::Index(s)));
+          const auto t = std::size_t(file.lengths()[s]);
           if (p.states.size() != t || p.components.size() != t)
             fail("decode: rank exchange: sequence {} has {} frames, the message {} states", s, t, p.states.size());
         }
