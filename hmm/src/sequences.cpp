@@ -29,23 +29,28 @@ SequenceSet SequenceSet::slice(Eigen::Index first, Eigen::Index last) const {
                      std::vector<Eigen::Index>(lengths_.begin() + first, lengths_.begin() + last), "SequenceSet");
 }
 
+std::vector<Eigen::Index> sequence_offsets(const std::vector<Eigen::Index>& lengths, Eigen::Index rows, std::string_view who) {
+  std::vector<Eigen::Index> offsets;
+  offsets.reserve(lengths.size() + 1);
+  Eigen::Index total = 0;
+  for (std::size_t i = 0; i < lengths.size(); ++i) {
+    if (lengths[i] < 1) fail("{}: sequence {} is empty (length {})", who, i, lengths[i]);
+    // Checked against what is left, so that the sum cannot overflow.
+    if (lengths[i] > rows - total)
+      fail("{}: sequence {} has length {}, but only {} of the data's {} frames are left for it", who, i, lengths[i], rows - total, rows);
+    offsets.push_back(total);
+    total += lengths[i];
+  }
+  if (total != rows) fail("{}: sequence lengths sum to {} frames but the data has {}", who, total, rows);
+  offsets.push_back(total);
+  return offsets;
+}
+
 void SequenceSet::check(std::string_view who) {
   const ConstRowMap x = frames();
   if (lengths_.empty()) fail("{}: no sequences", who);
   if (x.cols() < 1) fail("{}: frames have no dimensions", who);
-  offsets_.reserve(lengths_.size());
-  Eigen::Index total = 0;
-  for (std::size_t i = 0; i < lengths_.size(); ++i) {
-    if (lengths_[i] < 1) fail("{}: sequence {} is empty (length {})", who, i, lengths_[i]);
-    // Checked against what is left, so that the sum cannot overflow.
-    if (lengths_[i] > x.rows() - total)
-      fail("{}: sequence {} has length {}, but only {} of the data's {} frames are left for it", who, i, lengths_[i],
-           x.rows() - total, x.rows());
-    offsets_.push_back(total);
-    total += lengths_[i];
-  }
-  if (total != x.rows())
-    fail("{}: sequence lengths sum to {} frames but the data has {}", who, total, x.rows());
+  offsets_ = sequence_offsets(lengths_, x.rows(), who);
   if (!x.allFinite()) {
     for (std::size_t i = 0; i < lengths_.size(); ++i)
       for (Eigen::Index t = 0; t < lengths_[i]; ++t)

@@ -186,18 +186,10 @@ SequencesFile::SequencesFile(const std::filesystem::path& data, const std::optio
     if (rows->rows() == 0 || rows->cols() == 0) fail("{}: the array is empty", name_ + (extension == ".npz" ? " [X]" : ""));
     lengths_ = resolve_lengths(std::move(found), lengths, rows->rows());
     dim_ = rows->cols();
-    for (std::size_t s = 0; s < lengths_.size(); ++s) {
-      if (lengths_[s] < 1) fail("{}: sequence {} is empty (length {})", name_, s, lengths_[s]);
-      if (lengths_[s] > rows->rows() - frames_)
-        fail("{}: sequence {} has length {}, but only {} of the data's {} frames are left for it", name_, s, lengths_[s],
-             rows->rows() - frames_, rows->rows());
-      frames_ += lengths_[s];
-    }
-    if (frames_ != rows->rows()) fail("{}: sequence lengths sum to {} frames but the data has {}", name_, frames_, rows->rows());
+    frames_ = rows->rows();
     rows_ = std::make_unique<NpyRows>(std::move(*rows));
   }
-  offsets_.resize(lengths_.size() + 1, 0);
-  for (std::size_t s = 0; s < lengths_.size(); ++s) offsets_[s + 1] = offsets_[s] + lengths_[s];
+  offsets_ = hmm::sequence_offsets(lengths_, frames_, name_);
 }
 
 SequencesFile::SequencesFile(SequencesFile&&) noexcept = default;

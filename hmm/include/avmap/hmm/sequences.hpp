@@ -13,6 +13,10 @@
 
 namespace avmap::hmm {
 
+// The first frame of each of `lengths`' sequences and, last, their sum (lengths.size() + 1 entries), once every
+// length is ≥ 1 and they sum to `rows`; throws naming `who` otherwise (the sum is never overflowed).
+std::vector<Eigen::Index> sequence_offsets(const std::vector<Eigen::Index>& lengths, Eigen::Index rows, std::string_view who);
+
 class SequenceSet {
  public:
   SequenceSet() = default;
