@@ -193,21 +193,20 @@ struct Header {
   std::size_t bytes = 0;
 };
 
-Header parse_header(std::string_view bytes, std::string_view where) {
+// Where a .npy header's dict starts and how long it is, from the image's first 10 or 12 bytes.
+std::pair<std::size_t, std::size_t> header_extent(std::string_view bytes, std::string_view where) {
   if (bytes.size() < 10 || bytes.substr(0, kMagic.size()) != kMagic) fail("{}: not a .npy array (bad magic)", where);
   const auto major = static_cast<unsigned char>(bytes[6]);
   std::size_t header_length = 0;
-  std::size_t start = 0;
-  if (major == 1) {
-    header_length = std::size_t(static_cast<unsigned char>(bytes[8])) | std::size_t(static_cast<unsigned char>(bytes[9])) << 8;
-    start = 10;
-  } else if (major == 2 || major == 3) {
-    if (bytes.size() < 12) fail("{}: truncated .npy header", where);
-    for (int i = 0; i < 4; ++i) header_length |= std::size_t(static_cast<unsigned char>(bytes[8 + i])) << (8 * i);
-    start = 12;
-  } else {
-    fail("{}: unsupported .npy version {}", where, major);
-  }
+  if (major == 1) return {10, std::size_t(static_cast<unsigned char>(bytes[8])) | std::size_t(static_cast<unsigned char>(bytes[9])) << 8};
+  if (major != 2 && major != 3) fail("{}: unsupported .npy version {}", where, major);
+  if (bytes.size() < 12) fail("{}: truncated .npy header", where);
+  for (int i = 0; i < 4; ++i) header_length |= std::size_t(static_cast<unsigned char>(bytes[8 + i])) << (8 * i);
+  return {12, header_length};
+}
+
+Header parse_header(std::string_view bytes, std::string_view where) {
+  const auto [start, header_length] = header_extent(bytes, where);
   if (bytes.size() < start + header_length) fail("{}: truncated .npy header", where);
   const std::string_view dict = bytes.substr(start, header_length);
   NpyArray a;
@@ -411,11 +410,10 @@ struct NpyRows::Source {
   std::uint64_t bytes = 0;  // the image's
   std::uint32_t crc = 0;    // a member's, of all its bytes
   std::FILE* file = nullptr;
-  zip_t* archive = nullptr;
-  zip_file_t* member = nullptr;
+  std::unique_ptr<Archive> archive;
+  zip_file_t* member = nullptr;  // of archive
   ~Source() {
     if (member) zip_fclose(member);
-    if (archive) zip_discard(archive);
     if (file) std::fclose(file);
   }
   // Exactly n bytes at `offset`.
@@ -453,37 +451,24 @@ std::optional<NpyRows> NpyRows::open(const std::filesystem::path& path, std::str
     if (!source->file) fail("{}: cannot open: {}", name, std::strerror(errno));
   } else {
     source->where = fmt::format("{} [{}]", name, member);
-    int code = 0;
-    source->archive = zip_open(name.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
-    if (!source->archive) {
-      zip_error_t error;
-      zip_error_init_with_code(&error, code);
-      zip_failure(name, "not a readable .npz archive (truncated or corrupt?)", &error);
-    }
-    const zip_int64_t index = zip_name_locate(source->archive, (std::string(member) + ".npy").c_str(), 0);
+    source->archive = std::make_unique<Archive>(name);
+    zip_t* zip = source->archive->zip;
+    const zip_int64_t index = zip_name_locate(zip, (std::string(member) + ".npy").c_str(), 0);
     if (index < 0) return std::nullopt;
-    const zip_stat_t stat = member_stat(source->archive, zip_uint64_t(index), name, file_size);
+    const zip_stat_t stat = member_stat(zip, zip_uint64_t(index), name, file_size);
     if (stat.comp_method != ZIP_CM_STORE) return std::nullopt;  // compressed: read it whole
     source->crc = stat.crc;
     image_bytes = stat.size;
-    source->member = zip_fopen_index(source->archive, zip_uint64_t(index), 0);
-    if (!source->member) zip_failure(name, fmt::format("cannot open member '{}'", member), zip_get_error(source->archive));
+    source->member = zip_fopen_index(zip, zip_uint64_t(index), 0);
+    if (!source->member) zip_failure(name, fmt::format("cannot open member '{}'", member), zip_get_error(zip));
   }
   // The header: its fixed part says how long the rest is (at most kMaxRowHeader).
   constexpr std::size_t kMaxRowHeader = std::size_t(1) << 20;
   std::string head(std::size_t(std::min<std::uint64_t>(image_bytes, 12)), '\0');
   source->read(0, head.size(), head.data());
-  std::size_t header_bytes = head.size();
-  if (head.size() >= 10 && head.substr(0, kMagic.size()) == kMagic) {
-    const auto major = static_cast<unsigned char>(head[6]);
-    if (major == 1) header_bytes = 10 + (std::size_t(static_cast<unsigned char>(head[8])) | std::size_t(static_cast<unsigned char>(head[9])) << 8);
-    else if ((major == 2 || major == 3) && head.size() >= 12) {
-      std::size_t length = 0;
-      for (int i = 0; i < 4; ++i) length |= std::size_t(static_cast<unsigned char>(head[8 + i])) << (8 * i);
-      if (length > kMaxRowHeader) fail("{}: a .npy header of {} bytes (at most {})", source->where, length, kMaxRowHeader);
-      header_bytes = 12 + length;
-    }
-  }
+  const auto [start, length] = header_extent(head, source->where);
+  if (length > kMaxRowHeader) fail("{}: a .npy header of {} bytes (at most {})", source->where, length, kMaxRowHeader);
+  std::size_t header_bytes = start + length;
   source->bytes = image_bytes;
   header_bytes = std::size_t(std::min<std::uint64_t>(header_bytes, image_bytes));
   head.resize(header_bytes);
