@@ -124,7 +124,7 @@ void run_fit(const FitOptions& o, const Output& output) {
   io::refuse_output_over_input("fit", o.out, o.data.data, "data");
   io::refuse_output_over_input("fit", o.out, o.data.lengths, "lengths");
   io::refuse_output_over_input("fit", o.out, o.init, "initial model");
-  if (o.block_frames < 1 || o.block_frames > hmm::kMaxBlockFrames) fail("train: --block-frames takes 1 to 2^40 frames, got {}", o.block_frames);
+  hmm::validate_block_frames(o.block_frames);  // before the blocks are cut to shard the data
   // Under mpirun each rank reads the lengths, then the frames of its own statistics blocks' sequences only (by a
   // seek, from a .npy or an .npz stored as np.savez writes it: io::SequencesFile); nothing gathers them.
   pipeline::Processes& processes = pipeline::Processes::world();

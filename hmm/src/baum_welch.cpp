@@ -120,6 +120,10 @@ void check_trainable(std::int64_t states, std::int64_t mixtures, const SequenceS
   check_trainable(states, mixtures, data.total_frames(), data.size(), data.total_frames(), data.dim(), who);
 }
 
+void validate_block_frames(std::int64_t block_frames) {
+  if (block_frames < 1 || block_frames > kMaxBlockFrames) fail("train: --block-frames takes 1 to 2^40 frames, got {}", block_frames);
+}
+
 void validate(const kernels::CovarianceRegularization& r, std::string_view who) {
   if (!(std::isfinite(r.relative_floor) && r.relative_floor >= 0.0))
     fail("{}: the variance floor must be finite and ≥ 0 (a fraction of the global variance), got {}", who, r.relative_floor);
@@ -172,7 +176,6 @@ struct BaumWelch::State {
         fell_back(std::size_t(data.size()), 0),
         bounds(statistics_blocks(shard.lengths, o.block_frames)),
         shape(AccumulatorShape::of(m)) {
-    const SequenceSet& d = data;
     const Eigen::Index blocks = Eigen::Index(bounds.size()) - 1;
     const int ranks = o.exchange ? o.exchange->ranks() : 1, rank = o.exchange ? o.exchange->rank() : 0;
     first_block_of = assign_blocks(shard.lengths, bounds, ranks);
@@ -189,14 +192,14 @@ struct BaumWelch::State {
     first_block = first_block_of[std::size_t(rank)];
     last_block = first_block_of[std::size_t(rank + 1)];
     const Eigen::Index need_first = bounds[std::size_t(first_block)], need_last = bounds[std::size_t(last_block)];
-    if (need_first < need_last && (need_first < shard.first || need_last > shard.first + d.size()))
+    if (need_first < need_last && (need_first < shard.first || need_last > shard.first + data.size()))
       fail("train: this process holds sequences [{}, {}) of {}, but its statistics blocks {} to {} are sequences [{}, {})", shard.first,
-           shard.first + d.size(), shard.lengths.size(), first_block, last_block - 1, need_first, need_last);
+           shard.first + data.size(), shard.lengths.size(), first_block, last_block - 1, need_first, need_last);
     local_bounds.resize(bounds.size());
     for (std::size_t b = 0; b < bounds.size(); ++b) local_bounds[b] = bounds[b] - shard.first;
-    range = first_block < last_block ? detail::sequences_of_blocks(d, local_bounds, first_block, last_block) : detail::SequenceRange{};
+    range = first_block < last_block ? detail::sequences_of_blocks(data, local_bounds, first_block, last_block) : detail::SequenceRange{};
     for (Eigen::Index b = first_block; b < last_block; ++b)
-      block_starts.push_back(detail::sequences_of_blocks(d, local_bounds, b, b + 1).frame_begin);
+      block_starts.push_back(detail::sequences_of_blocks(data, local_bounds, b, b + 1).frame_begin);
     // Waves: as many blocks as TrainingOptions::e_step_bytes holds, at least two per thread, of equal size.
     const Eigen::Index owned = last_block - first_block;
     const double block_bytes = double(std::min<Eigen::Index>(o.block_frames, total_frames)) * double(m.components()) * sizeof(double);
@@ -341,8 +344,7 @@ BaumWelch::BaumWelch(GmmHmm& model, SequenceShard data, const TrainingOptions& o
   if (!(options.min_occupancy >= 0.0 && std::isfinite(options.min_occupancy)))
     fail("train: the minimum occupancy must be finite and ≥ 0, got {}", options.min_occupancy);
   if (options.max_iterations < 0) fail("train: max_iterations must be ≥ 0, got {}", options.max_iterations);
-  if (options.block_frames < 1 || options.block_frames > kMaxBlockFrames)
-    fail("train: --block-frames takes 1 to 2^40 frames, got {}", options.block_frames);
+  validate_block_frames(options.block_frames);
   if (!(options.tolerance >= 0.0 && std::isfinite(options.tolerance))) fail("train: tolerance must be finite and ≥ 0, got {}", options.tolerance);
   if (!(options.posterior_threshold >= 0.0 && options.posterior_threshold < 1.0))
     fail("train: posterior threshold must be in [0, 1), got {}", options.posterior_threshold);

@@ -157,6 +157,9 @@ using IterationCallback = std::function<void(const IterationRecord&)>;
 // sequences of T frames in all).
 void check_trainable(std::int64_t states, std::int64_t mixtures, const SequenceSet& data, std::string_view who);
 
+// Throws unless 1 ≤ block_frames ≤ kMaxBlockFrames (the message names --block-frames).
+void validate_block_frames(std::int64_t block_frames);
+
 // Throws naming `who` unless the floors are finite and non-negative.
 void validate(const kernels::CovarianceRegularization& regularization, std::string_view who);
 
