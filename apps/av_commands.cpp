@@ -51,7 +51,7 @@ void run_train(const TrainOptions& o, const Output& output) {
   m.mapper.training.max_iterations = o.iterations;
   m.mapper.training.tolerance = o.tolerance;
   m.mapper.training.threads = o.corpus.threads;
-  m.mapper.training.precision = kernels::parse_precision(o.precision, who);
+  hmm::parse_training_precision(o.precision, who, m.mapper.training);
   m.mapper.training.block_frames = Eigen::Index(o.block_frames);
   m.mapper.training.regularization = m.mapper.initialization.regularization = o.regularization.resolve(who);
   // Under mpirun: the features of each rank's share of the utterances, then Baum-Welch over shared blocks.
@@ -76,7 +76,8 @@ void run_train(const TrainOptions& o, const Output& output) {
   const pipeline::AvModel model = pipeline::train_av_model(train, corpus, data, m, [&](const hmm::IterationRecord& r) {
     if (output.json)
       print_json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", change_json(r.iteration, r.relative_change)},
-                  {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}, {"density", hmm::to_string(r.density)}});
+                  {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}, {"density", hmm::to_string(r.density)},
+                  {"precision", kernels::to_string(r.precision)}});
     else if (!output.quiet) {
       elapsed += r.seconds;
       const double eta = elapsed / r.iteration * (m.mapper.training.max_iterations - r.iteration);
@@ -425,7 +426,8 @@ void add_av_commands(CLI::App& app, const Output& output) {
   train->add_option("--iterations", t->iterations, "Baum-Welch iteration cap");
   train->add_option("--tol", t->tolerance, "Relative log-likelihood change that counts as converged");
   train->add_option("--precision", t->precision,
-                    "Training's natural-form densities in double | single (float GEMM; statistics in double; synthesis stays double)");
+                    "Training's natural-form densities in double | single (float products; statistics in double) | mixed "
+                    "(single until converged, then double until converged again); synthesis stays double");
   add_regularization_options(train, t->regularization);
   train->add_option("--block-frames", t->block_frames,
                     "Frames a statistics block holds at least (default 8192): the unit of work an MPI rank gets; the model's last "

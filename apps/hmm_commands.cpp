@@ -60,6 +60,7 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
     nlohmann::json j = {{"iteration", r.iteration},          {"log_likelihood", r.log_likelihood},
                         {"relative_change", change_json(r.iteration, r.relative_change)}, {"seconds", r.seconds},
                         {"statistics_fraction", r.statistics_fraction}, {"density", hmm::to_string(r.density)},
+                        {"precision", kernels::to_string(r.precision)},
                         {"phase_seconds", {{"densities", r.phase_seconds.densities},
                                            {"forward_backward", r.phase_seconds.forward_backward},
                                            {"statistics", r.phase_seconds.statistics},
@@ -72,8 +73,9 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
     std::printf("%s\n", j.dump().c_str());
   } else if (!output.quiet) {
     const std::string change = change_text(r.iteration, r.relative_change);
-    std::printf("iter %4d  loglik %.10e  change %s  %8.3f s  stats %5.1f%% of pairs\n", r.iteration, r.log_likelihood,
-                change.c_str(), r.seconds, 100.0 * r.statistics_fraction);
+    std::printf("iter %4d  loglik %.10e  change %s  %8.3f s  stats %5.1f%% of pairs%s\n", r.iteration, r.log_likelihood,
+                change.c_str(), r.seconds, 100.0 * r.statistics_fraction,
+                r.precision == kernels::Precision::single_precision ? "  (single)" : "");
     for (const auto& e : r.events) std::printf("           note: %s\n", e.c_str());
   }
   std::fflush(stdout);
@@ -179,7 +181,7 @@ void run_fit(const FitOptions& o, const Output& output) {
   options.tolerance = o.tolerance;
   options.threads = o.data.threads;
   options.density = hmm::parse_density_form(o.data.density, "fit");
-  options.precision = kernels::parse_precision(o.precision, "fit");
+  hmm::parse_training_precision(o.precision, "fit", options);
   options.block_frames = Eigen::Index(o.block_frames);
   options.regularization = regularization;
   options.posterior_threshold = o.posterior_threshold;
@@ -446,7 +448,8 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   fit->add_option("--diagonal-prior", fit_options->diagonal_prior, "Added to every covariance diagonal (hmmlearn min_covar)");
   fit->add_option("--posterior-threshold", fit_options->posterior_threshold, "Skip statistics where γ ≤ this (0: dense)");
   fit->add_option("--precision", fit_options->precision,
-                  "Natural-form densities in double | single (float GEMM; statistics in double; results/engine/precision.md)");
+                  "Natural-form densities in double | single (float products; statistics in double) | mixed (single until "
+                  "converged, then double until converged again); results/engine/precision.md");
   fit->add_option("--block-frames", fit_options->block_frames,
                   "Frames a statistics block holds at least (default 8192): the unit of work an MPI rank gets; the model's last bits "
                   "change with it, not with the number of ranks");

@@ -4,6 +4,7 @@
 //   bench_kernels --benchmark_format=json
 #include "avmap/kernels/gaussian.hpp"
 #include "avmap/kernels/simd.hpp"
+#include "fma_peak.hpp"
 #include "gemm_reference.hpp"
 
 #include <Eigen/Cholesky>
@@ -70,11 +71,15 @@ void log_density_cholesky(benchmark::State& state) {
   run(state, CholeskyGaussians(p.means, p.lower), p, nominal, nominal);
 }
 
-void log_density_natural(benchmark::State& state) {
+void log_density_natural(benchmark::State& state, Precision precision) {
   const int d = int(state.range(0)), k = int(state.range(1));
   const Problem p = make_problem(d, k);
-  run(state, NaturalGaussians(p.means, p.lower), p, 2.0 * kFrames * k * double(NaturalGaussians::feature_count(d)),
-      2.0 * kFrames * k * double(d) * d);
+  const double flops = 2.0 * kFrames * k * double(NaturalGaussians::feature_count(d));
+  run(state, NaturalGaussians(p.means, p.lower, precision), p, flops, 2.0 * kFrames * k * double(d) * d);
+  // Single precision against its own ceiling: the float FMA rate (twice the lanes).
+  if (precision == Precision::single_precision)
+    state.counters["of_single_peak"] =
+        benchmark::Counter(flops / bench::fma_peak_single(1), benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void log_density_diagonal(benchmark::State& state) {
@@ -142,7 +147,8 @@ void product_sizes(benchmark::internal::Benchmark* b) {
 BENCHMARK_CAPTURE(product, packed, true)->Apply(product_sizes);
 BENCHMARK_CAPTURE(product, eigen, false)->Apply(product_sizes);
 BENCHMARK(log_density_cholesky)->Apply(sizes);
-BENCHMARK(log_density_natural)->Apply(sizes);
+BENCHMARK_CAPTURE(log_density_natural, double, Precision::double_precision)->Apply(sizes);
+BENCHMARK_CAPTURE(log_density_natural, single, Precision::single_precision)->Apply(sizes);
 BENCHMARK(log_density_diagonal)->Apply(sizes);
 BENCHMARK_CAPTURE(span_kernel, log_sum_exp, 0)->Arg(8)->Arg(48)->Arg(1024);
 BENCHMARK_CAPTURE(span_kernel, exp_shifted, 1)->Arg(8)->Arg(48)->Arg(1024);

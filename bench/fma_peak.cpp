@@ -9,6 +9,7 @@
 #include <map>
 #include <mutex>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -62,23 +63,70 @@ double chains_sse2(long steps, double* sink) {
   return 2.0 * 2 * 12 * double(steps);
 }
 
-double chains(kernels::SimdTarget target, long steps, double* sink) {
-  switch (target) {
-    case kernels::SimdTarget::avx512: return chains_avx512(steps, sink);
-    case kernels::SimdTarget::avx2: return chains_avx2(steps, sink);
-    case kernels::SimdTarget::sse2: break;
-  }
-  return chains_sse2(steps, sink);
+// The same chains in single precision: twice the lanes per register.
+__attribute__((target("avx512f"))) double chains_avx512_single(long steps, double* sink) {
+  __m512 c[12];
+  for (int i = 0; i < 12; ++i) c[i] = _mm512_set1_ps(1.0f + 1e-3f * float(i));
+  const __m512 a = _mm512_set1_ps(0.9999f), b = _mm512_set1_ps(1e-4f);
+  for (long s = 0; s < steps; ++s)
+    for (int i = 0; i < 12; ++i) c[i] = _mm512_fmadd_ps(c[i], a, b);
+  __m512 total = c[0];
+  for (int i = 1; i < 12; ++i) total = _mm512_add_ps(total, c[i]);
+  alignas(64) float lanes[16];
+  _mm512_store_ps(lanes, total);
+  double sum = 0.0;
+  for (float v : lanes) sum += double(v);
+  *sink = sum;
+  return 2.0 * 16 * 12 * double(steps);
 }
 
-double measure(int threads, kernels::SimdTarget target) {
+__attribute__((target("avx2,fma"))) double chains_avx2_single(long steps, double* sink) {
+  __m256 c[12];
+  for (int i = 0; i < 12; ++i) c[i] = _mm256_set1_ps(1.0f + 1e-3f * float(i));
+  const __m256 a = _mm256_set1_ps(0.9999f), b = _mm256_set1_ps(1e-4f);
+  for (long s = 0; s < steps; ++s)
+    for (int i = 0; i < 12; ++i) c[i] = _mm256_fmadd_ps(c[i], a, b);
+  __m256 total = c[0];
+  for (int i = 1; i < 12; ++i) total = _mm256_add_ps(total, c[i]);
+  alignas(32) float lanes[8];
+  _mm256_store_ps(lanes, total);
+  double sum = 0.0;
+  for (float v : lanes) sum += double(v);
+  *sink = sum;
+  return 2.0 * 8 * 12 * double(steps);
+}
+
+double chains_sse2_single(long steps, double* sink) {
+  __m128 c[12];
+  for (int i = 0; i < 12; ++i) c[i] = _mm_set1_ps(1.0f + 1e-3f * float(i));
+  const __m128 a = _mm_set1_ps(0.9999f), b = _mm_set1_ps(1e-4f);
+  for (long s = 0; s < steps; ++s)
+    for (int i = 0; i < 12; ++i) c[i] = _mm_add_ps(_mm_mul_ps(c[i], a), b);
+  __m128 total = c[0];
+  for (int i = 1; i < 12; ++i) total = _mm_add_ps(total, c[i]);
+  alignas(16) float lanes[4];
+  _mm_store_ps(lanes, total);
+  *sink = double(lanes[0]) + lanes[1] + lanes[2] + lanes[3];
+  return 2.0 * 4 * 12 * double(steps);
+}
+
+double chains(kernels::SimdTarget target, bool single, long steps, double* sink) {
+  switch (target) {
+    case kernels::SimdTarget::avx512: return single ? chains_avx512_single(steps, sink) : chains_avx512(steps, sink);
+    case kernels::SimdTarget::avx2: return single ? chains_avx2_single(steps, sink) : chains_avx2(steps, sink);
+    case kernels::SimdTarget::sse2: break;
+  }
+  return single ? chains_sse2_single(steps, sink) : chains_sse2(steps, sink);
+}
+
+double measure(int threads, kernels::SimdTarget target, bool single) {
   tbb::task_arena arena(threads);
   std::vector<double> sinks(std::size_t(threads) * 8, 0.0), rates;
   for (int r = 0; r < kRepetitions + 1; ++r) {
     std::vector<double> flops(std::size_t(threads), 0.0);
     const auto start = std::chrono::steady_clock::now();
     arena.execute([&] {
-      tbb::parallel_for(0, threads, [&](int i) { flops[std::size_t(i)] = chains(target, kSteps, &sinks[std::size_t(i) * 8]); },
+      tbb::parallel_for(0, threads, [&](int i) { flops[std::size_t(i)] = chains(target, single, kSteps, &sinks[std::size_t(i) * 8]); },
                         tbb::simple_partitioner());
     });
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -93,16 +141,18 @@ double measure(int threads, kernels::SimdTarget target) {
 
 }  // namespace
 
-double fma_peak(int threads, kernels::SimdTarget target) {
+double fma_peak(int threads, kernels::SimdTarget target, bool single) {
   static std::mutex mutex;
-  static std::map<std::pair<int, kernels::SimdTarget>, double> cache;
+  static std::map<std::tuple<int, kernels::SimdTarget, bool>, double> cache;
   std::lock_guard<std::mutex> lock(mutex);
-  auto it = cache.find({threads, target});
-  if (it == cache.end()) it = cache.emplace(std::pair{threads, target}, measure(threads, target)).first;
+  const std::tuple key{threads, target, single};
+  auto it = cache.find(key);
+  if (it == cache.end()) it = cache.emplace(key, measure(threads, target, single)).first;
   return it->second;
 }
 
 double fma_peak(int threads) { return fma_peak(threads, kernels::active_target()); }
+double fma_peak_single(int threads) { return fma_peak(threads, kernels::active_target(), true); }
 
 void set_peak_counters(benchmark::State& state, double flops_per_iteration, int threads, const char* name) {
   using benchmark::Counter;
@@ -125,6 +175,7 @@ void register_peak_benchmarks(int max_threads) {
       benchmark::RegisterBenchmark(name.c_str(), [t, target](benchmark::State& state) {
         for (auto _ : state) benchmark::DoNotOptimize(fma_peak(t, target));
         state.counters["GFLOPS"] = fma_peak(t, target) * 1e-9;
+        state.counters["single_GFLOPS"] = fma_peak(t, target, true) * 1e-9;
         state.counters["active"] = target == kernels::active_target() ? 1.0 : 0.0;
       })->Iterations(1);
     }

@@ -3,7 +3,8 @@
 // Eigen's GEMM, which runs at a fraction of it). Each thread runs its own loop
 // of 12 independent fused multiply-add chains on registers (AVX-512: 8 lanes,
 // AVX2: 4; SSE2 has no FMA: a multiply and an add, 2 lanes), all threads at
-// once, median of 7 repetitions.
+// once, median of 7 repetitions. The single-precision peak (float lanes, twice
+// as many) is measured the same way, for the single-precision kernels.
 #pragma once
 
 #include "avmap/kernels/simd.hpp"
@@ -12,10 +13,12 @@
 
 namespace avmap::bench {
 
-// flop/s of `threads` threads on `target` (which must be available); cached per (threads, target).
-double fma_peak(int threads, kernels::SimdTarget target);
-// On the target the engine's kernels dispatch to.
+// flop/s of `threads` threads on `target` (which must be available), in double or (single) float
+// arithmetic; cached per (threads, target, precision).
+double fma_peak(int threads, kernels::SimdTarget target, bool single = false);
+// On the target the engine's kernels dispatch to, in double and in single precision.
 double fma_peak(int threads);
+double fma_peak_single(int threads);
 
 // Sets of_peak (flops over time over fma_peak(threads)) and peak_GFLOPS for `flops_per_iteration`
 // executed flops; `name` prefixes the counter (of_peak_<name>) when given.

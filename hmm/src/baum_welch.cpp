@@ -152,6 +152,7 @@ struct BaumWelch::State {
   std::vector<Eigen::MatrixXd> lower;
   int iteration = 0;
   double previous = 0.0;
+  bool precision_changed = false;  // since the last iteration (set_precision): not judged for a decrease
   // Statistics blocks and this process's share: its blocks' accumulators, one after the other.
   std::vector<Eigen::Index> bounds;           // in the set's sequence numbers
   std::vector<Eigen::Index> local_bounds;     // the same in data's (bounds − shard.first; meaningful for this process's blocks)
@@ -322,13 +323,18 @@ struct BaumWelch::State {
   void judge(double log_likelihood, const ComponentStatistics& stats, IterationRecord& record) {
     record.log_likelihood = log_likelihood;
     record.relative_change = record.iteration == 1 ? 0.0 : (log_likelihood - previous) / std::abs(previous);
-    if (record.relative_change < -kLikelihoodSlack) {
+    if (precision_changed && record.iteration > 1) {
+      record.events.push_back(fmt::format("densities now in {} precision: the change from the previous iteration ({:.3g} relative) "
+                                          "mixes precisions and is not judged",
+                                          kernels::to_string(options.precision), record.relative_change));
+    } else if (record.relative_change < -kLikelihoodSlack) {
       record.decreased = true;
       record.events.push_back(fmt::format("log-likelihood decreased by {:.6g} (relative {:.3g}) from the previous iteration",
                                           previous - log_likelihood, -record.relative_change));
     }
     record.statistics_fraction = double(stats.kept_pairs) / (double(total_frames) * double(model.components()));
     previous = log_likelihood;
+    precision_changed = false;
   }
 };
 
@@ -373,6 +379,21 @@ void BaumWelch::model_changed() {
   state_->lower = detail::factor_all(state_->model, state_->events);
 }
 
+void parse_training_precision(std::string_view text, std::string_view who, TrainingOptions& options) {
+  options.finish_in_double = text == "mixed";
+  options.precision = options.finish_in_double ? kernels::Precision::single_precision : kernels::Precision::double_precision;
+  if (!options.finish_in_double && text != "double") {
+    if (text != "single") fail("{}: unknown precision '{}' (expected double, single or mixed)", who, text);
+    options.precision = kernels::Precision::single_precision;
+  }
+}
+
+void BaumWelch::set_precision(kernels::Precision precision) {
+  if (precision == state_->options.precision) return;
+  state_->options.precision = precision;
+  state_->precision_changed = true;
+}
+
 IterationRecord BaumWelch::iterate() {
   State& st = *state_;
   GmmHmm& model = st.model;
@@ -386,6 +407,7 @@ IterationRecord BaumWelch::iterate() {
     const Emissions emissions(model, st.lower, st.options.density, st.options.precision);
     const Chain chain = make_chain(model);
     record.density = emissions.form();
+    record.precision = st.options.precision;
     for (Eigen::Index w0 = st.first_block; w0 < st.last_block; w0 += st.wave_blocks)
       st.expect_wave(w0, std::min(st.last_block, w0 + st.wave_blocks), emissions, chain, record, watch);
     // The blocks reduced up the tree; the iteration judged on the root.
@@ -418,12 +440,26 @@ TrainingReport train(GmmHmm& model, SequenceShard data, const TrainingOptions& o
   const auto start = std::chrono::steady_clock::now();
   BaumWelch trainer(model, std::move(data), options);
   TrainingReport report;
+  // finish_in_double: single until the tolerance is met, the likelihood falls (single precision's rounding
+  // has reached the change) or two iterations are left; then double, converged only on a double iteration
+  // judged against a double one.
+  const bool mixed = options.finish_in_double && options.precision == kernels::Precision::single_precision;
+  int double_iterations = 0;
   for (int iteration = 1; iteration <= options.max_iterations; ++iteration) {
+    if (mixed && double_iterations == 0 && iteration >= options.max_iterations - 1)
+      trainer.set_precision(kernels::Precision::double_precision);
     report.iterations.push_back(trainer.iterate());
     const IterationRecord& record = report.iterations.back();
     if (on_iteration) on_iteration(record);
     report.decreases += record.decreased;
-    if (iteration > 1 && !record.decreased && record.relative_change < options.tolerance) {
+    const bool in_double = record.precision == kernels::Precision::double_precision;
+    double_iterations += mixed && in_double;
+    const bool met = iteration > 1 && !record.decreased && record.relative_change < options.tolerance;
+    if (mixed && !in_double) {
+      if (met || record.decreased) trainer.set_precision(kernels::Precision::double_precision);
+      continue;
+    }
+    if (met && (!mixed || double_iterations >= 2)) {
       report.converged = true;
       break;
     }

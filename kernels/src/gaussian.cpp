@@ -179,14 +179,21 @@ NaturalGaussians::NaturalGaussians(const Eigen::MatrixXd& means, std::span<const
     chunk_features_ = std::max(chunk_features_, chunk.features);
     chunks_.push_back(chunk);
   }
-  if (precision_ == Precision::single_precision) {
-    weights_single_ = weights_.cast<float>();
-    return;
-  }
+  // The weights a chunk at a time, packed once: in double, or rounded to float for single precision.
+  const bool single = precision_ == Precision::single_precision;
   std::size_t size = 0;
   for (FeatureChunk& chunk : chunks_) {
     chunk.packed = size;
-    size += packed_size(std::size_t(chunk.features), std::size_t(count_));
+    size += single ? packed_size<float>(std::size_t(chunk.features), std::size_t(count_))
+                   : packed_size<double>(std::size_t(chunk.features), std::size_t(count_));
+  }
+  if (single) {
+    const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rounded = weights_.cast<float>();
+    packed_single_.resize(size);
+    for (const FeatureChunk& chunk : chunks_)
+      pack_panels(rounded.row(chunk.offset).data(), std::size_t(count_), std::size_t(chunk.features), std::size_t(count_),
+                  packed_single_.data() + chunk.packed);
+    return;
   }
   packed_.resize(size);
   for (const FeatureChunk& chunk : chunks_)
@@ -200,23 +207,22 @@ void NaturalGaussians::log_densities(ConstRowMatrixRef frames, RowMatrixRef out,
   else evaluate<double>(frames, out, scratch);
 }
 
-// Scalar: the features' and GEMM's arithmetic (float: into a float block, converted to double at the end).
+// Scalar: the features' and the product's arithmetic. Single precision builds φ(x') from x' rounded to float,
+// multiplies each chunk in float (kernels::multiply_packed over float panels) and adds the chunks' results in
+// double, so that the rounding of a log-density is that of one chunk's float sum, not of all of them.
 template <class Scalar>
 void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const {
-  using Rows = Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>, Eigen::Aligned16>;
   constexpr bool single = std::is_same_v<Scalar, float>;
-  const auto& weights = [this]() -> const auto& {
-    if constexpr (single) return weights_single_;
-    else return weights_;
-  }();
   const Eigen::Index d = dim_;
   const Eigen::Index t_total = frames.rows();
   const Eigen::Index block = kNaturalFrameBlock;
   double* scaled_memory = scratch.scaled.reserve(std::size_t(block * d));
   Scalar* feature_memory = nullptr;
-  Scalar* result_memory = nullptr;  // single: the float block of results, converted into `out`
+  float* result_memory = nullptr;  // single: a chunk's float results, added into `out`
+  float* rounded_memory = nullptr; // single: x' in float
   if constexpr (single) {
-    feature_memory = scratch.single_features.reserve(std::size_t(block * chunk_features_));
+    feature_memory = scratch.single_features.reserve(std::size_t(block * (chunk_features_ + d)));
+    rounded_memory = feature_memory + block * chunk_features_;
     result_memory = scratch.single_results.reserve(std::size_t(block * count_));
   } else {
     feature_memory = scratch.features.reserve(std::size_t(block * chunk_features_));
@@ -225,41 +231,42 @@ void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Gaus
     const Eigen::Index rows = std::min(block, t_total - t0);
     RowMap scaled(scaled_memory, rows, d);
     scale_block(frames, t0, rows, center_, inverse_scale_, scaled);
-    const auto accumulate = [&](auto&& result) {
-      // φ(x') = [1, x', x'_i x'_j for i ≤ j] in the order of weights_, built a
-      // chunk of rows i at a time so that the chunk stays in cache for its GEMM.
-      for (std::size_t c = 0; c < chunks_.size(); ++c) {
-        const FeatureChunk& chunk = chunks_[c];
-        Rows phi(feature_memory, rows, chunk.features);
-        for (Eigen::Index t = 0; t < rows; ++t) {
-          const double* x = scaled_memory + t * d;
-          Scalar* p = feature_memory + t * chunk.features;
-          if (c == 0) {
-            *p++ = Scalar(1);
-            for (Eigen::Index i = 0; i < d; ++i) *p++ = Scalar(x[i]);
-          }
-          for (Eigen::Index i = chunk.first_row; i < chunk.last_row; ++i) {
-            const double xi = x[i];
-            for (Eigen::Index j = i; j < d; ++j) *p++ = Scalar(xi * x[j]);
-          }
+    const Scalar* frame_rows = nullptr;
+    if constexpr (single) {
+      for (Eigen::Index i = 0; i < rows * d; ++i) rounded_memory[i] = float(scaled_memory[i]);
+      frame_rows = rounded_memory;
+    } else {
+      frame_rows = scaled_memory;
+    }
+    auto result = out.middleRows(t0, rows);
+    // φ(x') = [1, x', x'_i x'_j for i ≤ j] in the order of weights_, built a
+    // chunk of rows i at a time so that the chunk stays in cache for its product.
+    for (std::size_t c = 0; c < chunks_.size(); ++c) {
+      const FeatureChunk& chunk = chunks_[c];
+      for (Eigen::Index t = 0; t < rows; ++t) {
+        const Scalar* x = frame_rows + t * d;
+        Scalar* p = feature_memory + t * chunk.features;
+        if (c == 0) {
+          *p++ = Scalar(1);
+          for (Eigen::Index i = 0; i < d; ++i) *p++ = x[i];
         }
-        if constexpr (single) {
-          const auto w = weights.middleRows(chunk.offset, chunk.features);
-          if (c == 0) result.noalias() = phi * w;
-          else result.noalias() += phi * w;
-        } else {
-          multiply_packed(feature_memory, std::size_t(chunk.features), std::size_t(rows), std::size_t(chunk.features),
-                          packed_.data() + chunk.packed, std::size_t(count_), result.data(), std::size_t(result.outerStride()),
-                          c > 0);
+        for (Eigen::Index i = chunk.first_row; i < chunk.last_row; ++i) {
+          const Scalar xi = x[i];
+          for (Eigen::Index j = i; j < d; ++j) *p++ = xi * x[j];
         }
       }
-    };
-    if constexpr (single) {
-      Rows result(result_memory, rows, count_);
-      accumulate(result);
-      out.middleRows(t0, rows) = result.template cast<double>();
-    } else {
-      accumulate(out.middleRows(t0, rows));
+      if constexpr (single) {
+        multiply_packed(feature_memory, std::size_t(chunk.features), std::size_t(rows), std::size_t(chunk.features),
+                        packed_single_.data() + chunk.packed, std::size_t(count_), result_memory, std::size_t(count_), false);
+        const Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> part(result_memory, rows,
+                                                                                                           count_);
+        if (c == 0) result = part.cast<double>();
+        else result += part.cast<double>();
+      } else {
+        multiply_packed(feature_memory, std::size_t(chunk.features), std::size_t(rows), std::size_t(chunk.features),
+                        packed_.data() + chunk.packed, std::size_t(count_), result.data(), std::size_t(result.outerStride()),
+                        c > 0);
+      }
     }
   }
 }

@@ -95,22 +95,35 @@ void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::spa
   active().log_sum_exp_segments(x.data(), out.size(), width, out.data());
 }
 
-std::size_t packed_size(std::size_t depth, std::size_t cols) noexcept {
-  return (cols + kPanelWidth - 1) / kPanelWidth * depth * kPanelWidth;
+std::size_t packed_size(std::size_t depth, std::size_t cols) noexcept { return packed_size<double>(depth, cols); }
+
+namespace {
+template <class T>
+void pack(const T* b, std::size_t ldb, std::size_t depth, std::size_t cols, T* packed) noexcept {
+  constexpr std::size_t w = panel_width<T>;
+  for (std::size_t q = 0; q * w < cols; ++q)
+    for (std::size_t p = 0; p < depth; ++p)
+      for (std::size_t l = 0; l < w; ++l) {
+        const std::size_t j = q * w + l;
+        *packed++ = j < cols ? b[p * ldb + j] : T(0);
+      }
 }
+}  // namespace
 
 void pack_panels(const double* b, std::size_t ldb, std::size_t depth, std::size_t cols, double* packed) noexcept {
-  for (std::size_t q = 0; q * kPanelWidth < cols; ++q)
-    for (std::size_t p = 0; p < depth; ++p)
-      for (std::size_t l = 0; l < kPanelWidth; ++l) {
-        const std::size_t j = q * kPanelWidth + l;
-        *packed++ = j < cols ? b[p * ldb + j] : 0.0;
-      }
+  pack(b, ldb, depth, cols, packed);
+}
+void pack_panels(const float* b, std::size_t ldb, std::size_t depth, std::size_t cols, float* packed) noexcept {
+  pack(b, ldb, depth, cols, packed);
 }
 
 void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                      std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
   active().multiply_packed(a, lda, rows, depth, packed, cols, c, ldc, accumulate);
+}
+void multiply_packed(const float* a, std::size_t lda, std::size_t rows, std::size_t depth, const float* packed,
+                     std::size_t cols, float* c, std::size_t ldc, bool accumulate) noexcept {
+  active().multiply_packed_single(a, lda, rows, depth, packed, cols, c, ldc, accumulate);
 }
 
 void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t rows, std::span<const std::uint32_t> selected,
@@ -190,17 +203,17 @@ void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::spa
 
 namespace {
 // c_ij (+)= Σ_p a_ip b_{row(p), j} by std::fma in the order of p, a_ip at a[i·a_row + p·a_column].
-template <class Row>
-void packed_product(const double* a, std::size_t a_row, std::size_t a_column, std::size_t rows, std::size_t depth, Row row,
-                    const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
+template <class T, class Row>
+void packed_product(const T* a, std::size_t a_row, std::size_t a_column, std::size_t rows, std::size_t depth, Row row,
+                    const T* packed, std::size_t packed_depth, std::size_t cols, T* c, std::size_t ldc,
                     bool accumulate) noexcept {
+  constexpr std::size_t w = panel_width<T>;
   for (std::size_t i = 0; i < rows; ++i)
     for (std::size_t j = 0; j < cols; ++j) {
       // Indices, not pointers: with depth 0 the operands may be empty (null).
-      const std::size_t b = j / kPanelWidth * packed_depth * kPanelWidth + j % kPanelWidth;
-      double sum = accumulate ? c[i * ldc + j] : 0.0;
-      for (std::size_t p = 0; p < depth; ++p)
-        sum = std::fma(a[i * a_row + p * a_column], packed[b + row(p) * kPanelWidth], sum);
+      const std::size_t b = j / w * packed_depth * w + j % w;
+      T sum = accumulate ? c[i * ldc + j] : T(0);
+      for (std::size_t p = 0; p < depth; ++p) sum = std::fma(a[i * a_row + p * a_column], packed[b + row(p) * w], sum);
       c[i * ldc + j] = sum;
     }
 }
@@ -208,6 +221,11 @@ void packed_product(const double* a, std::size_t a_row, std::size_t a_column, st
 
 void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                      std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
+  packed_product(a, lda, 1, rows, depth, [](std::size_t p) { return p; }, packed, depth, cols, c, ldc, accumulate);
+}
+
+void multiply_packed(const float* a, std::size_t lda, std::size_t rows, std::size_t depth, const float* packed,
+                     std::size_t cols, float* c, std::size_t ldc, bool accumulate) noexcept {
   packed_product(a, lda, 1, rows, depth, [](std::size_t p) { return p; }, packed, depth, cols, c, ldc, accumulate);
 }
 

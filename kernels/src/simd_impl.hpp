@@ -66,8 +66,8 @@ struct Simd {
   static double dot(const double* x, const double* y, std::size_t n) noexcept {
     Batch acc(0.0);
     std::size_t i = 0;
-    for (; i + kWidth <= n; i += kWidth) acc = fused(Batch::load_unaligned(x + i), Batch::load_unaligned(y + i), acc);
-    if (i < n) acc = fused(load_tail(x + i, n - i, 0.0), load_tail(y + i, n - i, 0.0), acc);
+    for (; i + kWidth <= n; i += kWidth) acc = fused<double>(Batch::load_unaligned(x + i), Batch::load_unaligned(y + i), acc);
+    if (i < n) acc = fused<double>(load_tail(x + i, n - i, 0.0), load_tail(y + i, n - i, 0.0), acc);
     return xsimd::hadd(acc);
   }
 
@@ -167,127 +167,153 @@ struct Simd {
 
   // x·y + z rounded once. xsimd 8 has no AVX-512 fma (its generic one is x * y + z, which GCC contracts
   // into an FMA and clang does not), so that target takes the intrinsic.
-  static Batch fused(const Batch& x, const Batch& y, const Batch& z) noexcept {
+  template <class T>
+  static xsimd::batch<T, Arch> fused(const xsimd::batch<T, Arch>& x, const xsimd::batch<T, Arch>& y,
+                                     const xsimd::batch<T, Arch>& z) noexcept {
 #if defined(__AVX512F__)
-    if constexpr (std::is_same_v<Arch, xsimd::avx512f>) return Batch(_mm512_fmadd_pd(x, y, z));
+    if constexpr (std::is_same_v<Arch, xsimd::avx512f> && std::is_same_v<T, double>)
+      return xsimd::batch<T, Arch>(_mm512_fmadd_pd(x, y, z));
+    if constexpr (std::is_same_v<Arch, xsimd::avx512f> && std::is_same_v<T, float>)
+      return xsimd::batch<T, Arch>(_mm512_fmadd_ps(x, y, z));
 #endif
     return xsimd::fma(x, y, z);
   }
 
-  // multiply_packed's register tile: kTileRows rows of A by kTilePanels panels of B (8 columns each), as many
-  // accumulators as the target's registers hold beside a panel row and a broadcast (AVX-512: 8 × 3 zmm of 32;
-  // AVX2: 6 × 2 ymm of 16; SSE2: 2 × 4 xmm of 16).
-  static constexpr std::size_t kPanelBatches = kPanelWidth / kWidth;
-  static constexpr std::size_t kTileRows = kWidth == 8 ? 8 : kWidth == 4 ? 6 : 2;
-  static constexpr std::size_t kTilePanels = kWidth == 8 ? 3 : 1;
-  static constexpr std::size_t kWideTilePanels = 8 / kPanelBatches;  // a one-row tile: eight accumulators
-  static_assert(kPanelWidth % kWidth == 0);
+  // multiply_packed over elements T (double, float): panels of kPanelBytes (8 doubles, 16 floats), so that a
+  // panel row is the same registers in either type and the tile is the same shape.
+  template <class T>
+  struct Product {
+    using B = xsimd::batch<T, Arch>;
+    static constexpr std::size_t kLanes = B::size;
+    static constexpr std::size_t kPanel = panel_width<T>;
 
-  // One R × P-panel tile of C: acc = C (or 0), then acc += a_ip · B_p for p in order, one fused
-  // multiply-add per product (SSE2 has none: a multiply and an add, unless the compiler contracts them). `width` ≤ P · 8 columns of C are valid.
-  // A's entry (r, p) at a[r·a_row + p·a_column]. With `selected`, product p takes B's row selected[p]
-  // (multiply_packed_selected).
-  template <std::size_t R, std::size_t P>
-  static void tile(const double* a, std::size_t a_row, std::size_t a_column, std::size_t depth, const std::uint32_t* selected,
-                   const double* packed, std::size_t panel_stride, double* c, std::size_t ldc, bool accumulate,
-                   std::size_t width) noexcept {
-    constexpr std::size_t V = P * kPanelBatches;
-    Batch acc[R][V];
-    for (std::size_t r = 0; r < R; ++r)
-      for (std::size_t v = 0; v < V; ++v) {
-        const std::size_t col = v * kWidth;
-        const double* source = c + r * ldc + col;
-        if (!accumulate) acc[r][v] = Batch(0.0);
-        else if (col + kWidth <= width) acc[r][v] = Batch::load_unaligned(source);
-        else acc[r][v] = load_tail(source, col < width ? width - col : 0, 0.0);
+    static B load_tail(const T* x, std::size_t n) noexcept {
+      alignas(64) T buffer[kLanes];
+      for (std::size_t i = 0; i < kLanes; ++i) buffer[i] = i < n ? x[i] : T(0);
+      return B::load_aligned(buffer);
+    }
+
+    // The register tile: kTileRows rows of A by kTilePanels panels of B, as many accumulators as the target's
+    // registers hold beside a panel row and a broadcast (AVX-512: 8 × 3 zmm of 32; AVX2: 6 × 2 ymm of 16; SSE2:
+    // 2 × 4 xmm of 16).
+    static constexpr std::size_t kPanelBatches = kPanel / kLanes;
+    static constexpr std::size_t kTileRows = kPanelBatches == 1 ? 8 : kPanelBatches == 2 ? 6 : 2;
+    static constexpr std::size_t kTilePanels = kPanelBatches == 1 ? 3 : 1;
+    static constexpr std::size_t kWideTilePanels = 8 / kPanelBatches;  // a one-row tile: eight accumulators
+    static_assert(kPanel % kLanes == 0);
+
+    // One R × P-panel tile of C: acc = C (or 0), then acc += a_ip · B_p for p in order, one fused
+    // multiply-add per product (SSE2 has none: a multiply and an add, unless the compiler contracts them).
+    // `width` ≤ P · kPanel columns of C are valid. A's entry (r, p) at a[r·a_row + p·a_column]. With
+    // `selected`, product p takes B's row selected[p] (multiply_packed_selected).
+    template <std::size_t R, std::size_t P>
+    static void tile(const T* a, std::size_t a_row, std::size_t a_column, std::size_t depth, const std::uint32_t* selected,
+                     const T* packed, std::size_t panel_stride, T* c, std::size_t ldc, bool accumulate,
+                     std::size_t width) noexcept {
+      constexpr std::size_t V = P * kPanelBatches;
+      B acc[R][V];
+      for (std::size_t r = 0; r < R; ++r)
+        for (std::size_t v = 0; v < V; ++v) {
+          const std::size_t col = v * kLanes;
+          const T* source = c + r * ldc + col;
+          if (!accumulate) acc[r][v] = B(T(0));
+          else if (col + kLanes <= width) acc[r][v] = B::load_unaligned(source);
+          else acc[r][v] = load_tail(source, col < width ? width - col : 0);
+        }
+      const auto step = [&](std::size_t p, std::size_t row) {
+        B b[V];
+        for (std::size_t q = 0; q < P; ++q)
+          for (std::size_t l = 0; l < kPanelBatches; ++l)
+            b[q * kPanelBatches + l] = B::load_unaligned(packed + q * panel_stride + row * kPanel + l * kLanes);
+        for (std::size_t r = 0; r < R; ++r) {
+          const B x(a[r * a_row + p * a_column]);
+          for (std::size_t v = 0; v < V; ++v) acc[r][v] = fused<T>(x, b[v], acc[r][v]);
+        }
+      };
+      if (selected == nullptr)
+        for (std::size_t p = 0; p < depth; ++p) step(p, p);
+      else
+        for (std::size_t p = 0; p < depth; ++p) step(p, selected[p]);
+      for (std::size_t r = 0; r < R; ++r)
+        for (std::size_t v = 0; v < V; ++v) {
+          const std::size_t col = v * kLanes;
+          T* target = c + r * ldc + col;
+          if (col + kLanes <= width) {
+            acc[r][v].store_unaligned(target);
+          } else if (col < width) {
+            alignas(64) T lanes[kLanes];
+            acc[r][v].store_aligned(lanes);
+            for (std::size_t k = 0; col + k < width; ++k) target[k] = lanes[k];
+          }
+        }
+    }
+
+    using TileFunction = void (*)(const T*, std::size_t, std::size_t, std::size_t, const std::uint32_t*, const T*, std::size_t,
+                                  T*, std::size_t, bool, std::size_t) noexcept;
+    // tile<r + 1, p + 1> at [r][p]: the full tile, and the narrower ones of the last rows and panels.
+    template <std::size_t... Rs, std::size_t... Ps>
+    static constexpr auto tile_table(std::index_sequence<Rs...>, std::index_sequence<Ps...> ps) noexcept {
+      return std::array<std::array<TileFunction, sizeof...(Ps)>, sizeof...(Rs)>{tile_row<Rs + 1>(ps)...};
+    }
+    template <std::size_t R, std::size_t... Ps>
+    static constexpr std::array<TileFunction, sizeof...(Ps)> tile_row(std::index_sequence<Ps...>) noexcept {
+      return {&tile<R, Ps + 1>...};
+    }
+
+    // C = (or +=) A · B, B packed by pack_panels: rows of A a tile at a time (kept in L1 while every column tile
+    // passes), B's panels streamed.
+    static void multiply(const T* a, std::size_t a_row, std::size_t a_column, std::size_t rows, std::size_t depth,
+                         const std::uint32_t* selected, const T* packed, std::size_t packed_depth, std::size_t cols, T* c,
+                         std::size_t ldc, bool accumulate) noexcept {
+      static constexpr auto tiles = tile_table(std::make_index_sequence<kTileRows>{}, std::make_index_sequence<kTilePanels>{});
+      if (depth == 0) {  // no products (A and B may be empty, null): C = 0, or C unchanged
+        if (!accumulate)
+          for (std::size_t i = 0; i < rows; ++i) std::fill(c + i * ldc, c + i * ldc + cols, T(0));
+        return;
       }
-    const auto step = [&](std::size_t p, std::size_t row) {
-      Batch b[V];
-      for (std::size_t q = 0; q < P; ++q)
-        for (std::size_t l = 0; l < kPanelBatches; ++l)
-          b[q * kPanelBatches + l] = Batch::load_unaligned(packed + q * panel_stride + row * kPanelWidth + l * kWidth);
-      for (std::size_t r = 0; r < R; ++r) {
-        const Batch x(a[r * a_row + p * a_column]);
-        for (std::size_t v = 0; v < V; ++v) acc[r][v] = fused(x, b[v], acc[r][v]);
+      const std::size_t panels = (cols + kPanel - 1) / kPanel;
+      const std::size_t panel_stride = packed_depth * kPanel;
+      if (rows == 1) {  // one row (a single sequence's recursion step): more panels per tile, for independent sums
+        static constexpr auto wide = tile_row<1>(std::make_index_sequence<kWideTilePanels>{});
+        for (std::size_t q0 = 0; q0 < panels; q0 += kWideTilePanels) {
+          const std::size_t p = panels - q0 < kWideTilePanels ? panels - q0 : kWideTilePanels;
+          const std::size_t col = q0 * kPanel;
+          const std::size_t width = cols - col < p * kPanel ? cols - col : p * kPanel;
+          wide[p - 1](a, a_row, a_column, depth, selected, packed + q0 * panel_stride, panel_stride, c + col, ldc, accumulate,
+                      width);
+        }
+        return;
       }
-    };
-    if (selected == nullptr)
-      for (std::size_t p = 0; p < depth; ++p) step(p, p);
-    else
-      for (std::size_t p = 0; p < depth; ++p) step(p, selected[p]);
-    for (std::size_t r = 0; r < R; ++r)
-      for (std::size_t v = 0; v < V; ++v) {
-        const std::size_t col = v * kWidth;
-        double* target = c + r * ldc + col;
-        if (col + kWidth <= width) {
-          acc[r][v].store_unaligned(target);
-        } else if (col < width) {
-          alignas(64) double lanes[kWidth];
-          acc[r][v].store_aligned(lanes);
-          for (std::size_t k = 0; col + k < width; ++k) target[k] = lanes[k];
+      for (std::size_t i0 = 0; i0 < rows; i0 += kTileRows) {
+        const std::size_t r = rows - i0 < kTileRows ? rows - i0 : kTileRows;
+        for (std::size_t q0 = 0; q0 < panels; q0 += kTilePanels) {
+          const std::size_t p = panels - q0 < kTilePanels ? panels - q0 : kTilePanels;
+          const std::size_t col = q0 * kPanel;
+          const std::size_t width = cols - col < p * kPanel ? cols - col : p * kPanel;
+          tiles[r - 1][p - 1](a + i0 * a_row, a_row, a_column, depth, selected, packed + q0 * panel_stride, panel_stride,
+                              c + i0 * ldc + col, ldc, accumulate, width);
         }
       }
-  }
+    }
+  };
 
-  using TileFunction = void (*)(const double*, std::size_t, std::size_t, std::size_t, const std::uint32_t*, const double*,
-                                std::size_t, double*, std::size_t, bool, std::size_t) noexcept;
-  // tile<r + 1, p + 1> at [r][p]: the full tile, and the narrower ones of the last rows and panels.
-  template <std::size_t... Rs, std::size_t... Ps>
-  static constexpr auto tile_table(std::index_sequence<Rs...>, std::index_sequence<Ps...> ps) noexcept {
-    return std::array<std::array<TileFunction, sizeof...(Ps)>, sizeof...(Rs)>{tile_row<Rs + 1>(ps)...};
-  }
-  template <std::size_t R, std::size_t... Ps>
-  static constexpr std::array<TileFunction, sizeof...(Ps)> tile_row(std::index_sequence<Ps...>) noexcept {
-    return {&tile<R, Ps + 1>...};
-  }
-
-  // C = (or +=) A · B, B packed by pack_panels: rows of A a tile at a time (kept in L1 while every column tile
-  // passes), B's panels streamed.
   static void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                               std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept {
-    multiply(a, lda, 1, rows, depth, nullptr, packed, depth, cols, c, ldc, accumulate);
+    Product<double>::multiply(a, lda, 1, rows, depth, nullptr, packed, depth, cols, c, ldc, accumulate);
+  }
+  static void multiply_packed_single(const float* a, std::size_t lda, std::size_t rows, std::size_t depth, const float* packed,
+                                     std::size_t cols, float* c, std::size_t ldc, bool accumulate) noexcept {
+    Product<float>::multiply(a, lda, 1, rows, depth, nullptr, packed, depth, cols, c, ldc, accumulate);
   }
   static void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t rows, const std::uint32_t* selected,
                                        std::size_t count, const double* packed, std::size_t packed_depth, std::size_t cols,
                                        double* c, std::size_t ldc, bool accumulate) noexcept {
-    multiply(at, 1, ldat, rows, count, selected, packed, packed_depth, cols, c, ldc, accumulate);
-  }
-  static void multiply(const double* a, std::size_t a_row, std::size_t a_column, std::size_t rows, std::size_t depth,
-                       const std::uint32_t* selected, const double* packed, std::size_t packed_depth, std::size_t cols,
-                       double* c, std::size_t ldc, bool accumulate) noexcept {
-    static constexpr auto tiles = tile_table(std::make_index_sequence<kTileRows>{}, std::make_index_sequence<kTilePanels>{});
-    if (depth == 0) {  // no products (A and B may be empty, null): C = 0, or C unchanged
-      if (!accumulate)
-        for (std::size_t i = 0; i < rows; ++i) std::fill(c + i * ldc, c + i * ldc + cols, 0.0);
-      return;
-    }
-    const std::size_t panels = (cols + kPanelWidth - 1) / kPanelWidth;
-    const std::size_t panel_stride = packed_depth * kPanelWidth;
-    if (rows == 1) {  // one row (a single sequence's recursion step): more panels per tile, for independent sums
-      static constexpr auto wide = tile_row<1>(std::make_index_sequence<kWideTilePanels>{});
-      for (std::size_t q0 = 0; q0 < panels; q0 += kWideTilePanels) {
-        const std::size_t p = panels - q0 < kWideTilePanels ? panels - q0 : kWideTilePanels;
-        const std::size_t col = q0 * kPanelWidth;
-        const std::size_t width = cols - col < p * kPanelWidth ? cols - col : p * kPanelWidth;
-        wide[p - 1](a, a_row, a_column, depth, selected, packed + q0 * panel_stride, panel_stride, c + col, ldc, accumulate, width);
-      }
-      return;
-    }
-    for (std::size_t i0 = 0; i0 < rows; i0 += kTileRows) {
-      const std::size_t r = rows - i0 < kTileRows ? rows - i0 : kTileRows;
-      for (std::size_t q0 = 0; q0 < panels; q0 += kTilePanels) {
-        const std::size_t p = panels - q0 < kTilePanels ? panels - q0 : kTilePanels;
-        const std::size_t col = q0 * kPanelWidth;
-        const std::size_t width = cols - col < p * kPanelWidth ? cols - col : p * kPanelWidth;
-        tiles[r - 1][p - 1](a + i0 * a_row, a_row, a_column, depth, selected, packed + q0 * panel_stride, panel_stride,
-                            c + i0 * ldc + col, ldc, accumulate, width);
-      }
-    }
+    Product<double>::multiply(at, 1, ldat, rows, count, selected, packed, packed_depth, cols, c, ldc, accumulate);
   }
 
   static KernelTable table() noexcept {
     return KernelTable{&log_sum_exp, &max, &sum, &dot, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments,
-                       &multiply_packed, &multiply_packed_selected};
+                       &multiply_packed, &multiply_packed_selected, &multiply_packed_single};
   }
 };
 

@@ -49,7 +49,15 @@ expect_error "NaN in data" "nan.csv: sequence 0, frame 1, dimension 1 is nan" ou
 printf 'not a model' > junk.npz
 expect_error "corrupt model" "junk.npz: " out.npz "$avmap" hmm score --model junk.npz --data frames.csv
 expect_error "unknown covariance" "unknown covariance type 'bogus'" out.npz "$avmap" hmm fit --data frames.csv --states 2 --cov bogus -o out.npz
-expect_error "unknown precision" "unknown precision 'half' (expected double or single)" out.npz "$avmap" hmm fit --data frames.csv --states 2 --precision half -o out.npz
+# --precision mixed: single first, the last iterations in double (each JSON record names its precision).
+if "$avmap" --json hmm fit --data frames.csv --states 2 --cov full --density natural --precision mixed --iterations 6 --tol 0 \
+     --seed 1 -o mixed.npz > mixed.log 2>&1 &&
+   [ "$(grep -o '"precision":"[a-z]*"' mixed.log | tr '\n' ' ')" = '"precision":"single" "precision":"single" "precision":"single" "precision":"single" "precision":"double" "precision":"double" ' ]; then
+  pass "fit --precision mixed: single, then the last two iterations in double"
+else
+  failed "fit --precision mixed"; cat mixed.log
+fi
+expect_error "unknown precision" "unknown precision 'half' (expected double, single or mixed)" out.npz "$avmap" hmm fit --data frames.csv --states 2 --precision half -o out.npz
 printf '1,2,3\n' > three.csv
 expect_error "dimension mismatch" "data have 3 dimensions, the model 2" out.npz "$avmap" hmm score --model model.npz --data three.csv
 

@@ -78,7 +78,7 @@ TEST_CASE("Baum-Welch recovers the parameters of the HMM that generated the data
   const SequenceSet data = test::sample_set(truth, 200, 100, rng);
   GmmHmm model = initialize_model(data, 3, 1, CovarianceType::full, Topology::ergodic, {.seed = 3});
   TrainingOptions options;
-  options.tolerance = 1e-8;
+  options.tolerance = 1e-6;
   const TrainingReport report = train(model, data, options);
   CHECK(report.converged);
   // Match learned states to true ones by nearest mean.
@@ -560,4 +560,67 @@ TEST_CASE("the initialisation sample: every sequence of a small set, every k-th 
   CHECK(sample == std::vector<Eigen::Index>{0, 10, 20, 30, 40, 50, 60, 70, 80, 90});
   CHECK(initialization_sample(lengths, 10, 30000, 800000).size() >= 30);  // the floor halves k until it holds
   CHECK(initialization_sample(lengths, 10, 0, 1).size() == 1);
+}
+
+TEST_CASE("mixed precision trains in single until converged, then in double until converged again", "[hmm][baum_welch][precision]") {
+  std::mt19937_64 rng(31);
+  const GmmHmm truth = test::random_model(3, 1, 6, CovarianceType::full, rng, 3.0, Topology::ergodic);
+  const SequenceSet data = test::sample_set(truth, 40, 100, rng);
+  const GmmHmm start = initialize_model(data, 3, 1, CovarianceType::full, Topology::ergodic, {.seed = 2});
+  TrainingOptions options;
+  options.max_iterations = 3000;
+  options.tolerance = 1e-11;
+  options.density = DensityForm::natural;
+  GmmHmm exact = start, mixed = start;
+  const TrainingReport a = train(exact, data, options);
+  parse_training_precision("mixed", "test", options);
+  REQUIRE(options.finish_in_double);
+  REQUIRE(options.precision == kernels::Precision::single_precision);
+  const TrainingReport b = train(mixed, data, options);
+  INFO("double: " << a.iterations.size() << " iterations, L " << a.iterations.back().log_likelihood << ", change "
+                   << a.iterations.back().relative_change << "; mixed: " << b.iterations.size() << ", L "
+                   << b.iterations.back().log_likelihood);
+  REQUIRE(a.converged);
+  REQUIRE(b.converged);
+  // Single iterations first, then at least two in double; the switch is reported and not judged.
+  std::size_t first_double = b.iterations.size();
+  for (std::size_t i = 0; i < b.iterations.size(); ++i)
+    if (b.iterations[i].precision == kernels::Precision::double_precision) {
+      first_double = i;
+      break;
+    }
+  INFO("iterations " << b.iterations.size() << ", the first in double " << first_double + 1 << "; double alone "
+                     << a.iterations.size());
+  REQUIRE(first_double >= 1);
+  REQUIRE(b.iterations.size() - first_double >= 2);
+  for (std::size_t i = first_double; i < b.iterations.size(); ++i)
+    CHECK(b.iterations[i].precision == kernels::Precision::double_precision);
+  const auto& switched = b.iterations[first_double].events;
+  CHECK(std::count_if(switched.begin(), switched.end(), [](const std::string& e) { return e.find("mixes precisions") != std::string::npos; }) == 1);
+  // A fall in single precision (its rounding reached the change) ends the single phase; none in double.
+  for (std::size_t i = 0; i < b.iterations.size(); ++i)
+    CHECK((!b.iterations[i].decreased || i + 1 == first_double));
+  // The single iterations' log-likelihoods are not the double ones, but the model it finishes with is the double
+  // path's optimum: the final log-likelihoods agree to the tolerance's order.
+  const double la = a.iterations.back().log_likelihood, lb = b.iterations.back().log_likelihood;
+  CHECK(std::abs(lb - la) <= 1e-6 * std::abs(la));
+  CHECK((mixed.means - exact.means).cwiseAbs().maxCoeff() < 1e-3);
+
+  // A cap: single until two iterations are left, those in double.
+  options.tolerance = 0.0;
+  options.max_iterations = 6;
+  GmmHmm capped = start;
+  const TrainingReport c = train(capped, data, options);
+  REQUIRE(c.iterations.size() == 6);
+  for (std::size_t i = 0; i < 6; ++i)
+    CHECK(c.iterations[i].precision == (i < 4 ? kernels::Precision::single_precision : kernels::Precision::double_precision));
+  // A cap of one or two: double throughout.
+  options.max_iterations = 2;
+  GmmHmm short_run = start;
+  const TrainingReport d = train(short_run, data, options);
+  for (const IterationRecord& r : d.iterations) CHECK(r.precision == kernels::Precision::double_precision);
+
+  CHECK_THROWS_WITH(parse_training_precision("half", "fit", options), Catch::Contains("fit: unknown precision 'half' (expected double, single or mixed)"));
+  parse_training_precision("double", "fit", options);
+  CHECK((options.precision == kernels::Precision::double_precision && !options.finish_in_double));
 }

@@ -276,9 +276,57 @@ void check_multiply_packed(SimdTarget target) {
           CHECK(padding_touched_selected == 0);
         }
 }
+
+// The single-precision product against its float twin (std::fma in float), over the float tile's remainders
+// (16-column panels; tiles of 3 panels, a one-row tile of up to 8): the same sums to the bit on the FMA
+// targets, within a bound on SSE2; padding columns of C untouched.
+void check_multiply_packed_single(SimdTarget target) {
+  std::mt19937_64 rng(19);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  const KernelTable& k = kernel_table(target);
+  const bool fused = target != SimdTarget::sse2;
+  for (std::size_t rows : {0, 1, 2, 7, 8, 9, 17})
+    for (std::size_t depth : {0, 1, 3, 64})
+      for (std::size_t cols : {1, 5, 16, 17, 31, 48, 49, 97, 128, 130})
+        for (bool accumulate : {false, true}) {
+          INFO("target " << target_name(target) << ", " << rows << " × " << depth << " by " << depth << " × " << cols
+                         << (accumulate ? ", accumulating" : ""));
+          const std::size_t lda = depth + 3, ldb = cols + 2, ldc = cols + 5;
+          std::vector<float> a(rows * lda), b(depth * ldb), c(rows * ldc);
+          for (auto& v : a) v = u(rng);
+          for (auto& v : b) v = u(rng);
+          for (auto& v : c) v = u(rng);
+          std::vector<float> packed(packed_size<float>(depth, cols), std::nanf(""));
+          pack_panels(b.data(), ldb, depth, cols, packed.data());
+          auto out = c, expected = c;
+          k.multiply_packed_single(a.data(), lda, rows, depth, packed.data(), cols, out.data(), ldc, accumulate);
+          reference::multiply_packed(a.data(), lda, rows, depth, packed.data(), cols, expected.data(), ldc, accumulate);
+          std::size_t wrong = 0, padding_touched = 0;
+          for (std::size_t i = 0; i < rows; ++i)
+            for (std::size_t j = 0; j < ldc; ++j) {
+              const float got = out[i * ldc + j], want = expected[i * ldc + j];
+              if (j >= cols) {
+                padding_touched += got != c[i * ldc + j];
+                continue;
+              }
+              float direct = accumulate ? c[i * ldc + j] : 0.0f;
+              double scale = std::abs(direct);
+              for (std::size_t p = 0; p < depth; ++p) {
+                direct = std::fma(a[i * lda + p], b[p * ldb + j], direct);
+                scale += std::abs(double(a[i * lda + p]) * b[p * ldb + j]);
+              }
+              if (direct != want) ++wrong;
+              if (fused ? got != want : !(std::abs(double(got) - want) <= 2.4e-7 * double(depth + 1) * scale)) ++wrong;
+            }
+          CHECK(wrong == 0);
+          CHECK(padding_touched == 0);
+        }
+}
 }  // namespace
 
 AVMAP_FOR_EACH_TARGET("SIMD multiply with a packed right-hand side equals its reference", check_multiply_packed)
+AVMAP_FOR_EACH_TARGET("SIMD single-precision multiply with a packed right-hand side equals its reference",
+                      check_multiply_packed_single)
 AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp, max, sum and exp equal their references over awkward sizes", check_span_kernels)
 AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp of consecutive segments equals its reference", check_log_sum_exp_segments)
 AVMAP_FOR_EACH_TARGET("SIMD clamped exp with segment sums equals its reference", check_clamped_exp_sums)

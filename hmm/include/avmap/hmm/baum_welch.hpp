@@ -60,6 +60,16 @@ struct TrainingOptions {
   // statistics still accumulated in double; see results/engine/precision.md
   // for what it changes).
   kernels::Precision precision = kernels::Precision::double_precision;
+  // With single precision: finish in double. train() iterates in single until
+  // the tolerance is met, or the log-likelihood falls (the change is down to
+  // single precision's rounding; the fall is counted), or max_iterations − 2
+  // are done; then in double until the tolerance is met between two double
+  // iterations (within max_iterations), so that
+  // the model it returns is a double iteration's and its convergence is judged
+  // in double (results/engine/precision.md: how close to the double model).
+  // The iteration that switches compares a double log-likelihood with a single
+  // one: it is not judged for a decrease, and says so in its events.
+  bool finish_in_double = false;
   kernels::CovarianceRegularization regularization;
   // Frames whose posterior for a component is at most this (of the frame's
   // unit mass) are left out of that component's mean and covariance
@@ -86,6 +96,10 @@ struct TrainingOptions {
 };
 
 
+
+// A command line's training precision: double, single, or mixed (single, finishing in double): sets
+// options.precision and options.finish_in_double; anything else is an avmap::Error naming `who`.
+void parse_training_precision(std::string_view text, std::string_view who, TrainingOptions& options);
 
 // Contiguous ranges of blocks for `ranks` processes, balanced by frames:
 // rank r owns blocks [first[r], first[r + 1]).
@@ -134,6 +148,7 @@ struct IterationRecord {
   double reduced_bytes = 0.0;       // the size of one iteration's reduced statistics (0 alone)
   double statistics_fraction = 1.0;  // fraction of (frame, component) pairs kept by the threshold
   DensityForm density = DensityForm::cholesky;  // the kernel the E-step used
+  kernels::Precision precision = kernels::Precision::double_precision;  // the natural form's arithmetic this iteration
   std::vector<std::string> events;  // what the M-step repaired, re-seeded or kept; a decrease
   bool decreased = false;           // L_i < L_{i−1} beyond kLikelihoodSlack (EM must not do that)
 };
@@ -188,6 +203,9 @@ class BaumWelch {
   // Call after changing the model from outside (e.g. tying or resetting
   // parameters) between iterations: re-validates and re-factors it.
   void model_changed();
+  // The natural-form densities' arithmetic from the next iteration on (TrainingOptions::precision). After a
+  // change the next iteration's log-likelihood is not compared with the previous one for a decrease.
+  void set_precision(kernels::Precision precision);
   // One E-step of the current model and no M-step, for a caller that does
   // its own (e.g. the Python package's MAP updates); the model is unchanged.
   ExpectedStatistics expectation();

@@ -58,13 +58,13 @@ class CholeskyGaussians {
 // Full covariances in the natural-parameter form (Kaldi's full-GMM form):
 //   log N(x') = g − ½ x'ᵀ P' x' + x'ᵀ P' μ',  g = −½ (d log 2π + log|U'| + μ'ᵀ P' μ'),
 // evaluated as [1, x', vech(x' x'ᵀ)] · W, one GEMM of T × (1 + d + d(d+1)/2)
-// by (1 + d + d(d+1)/2) × K: half the flops of the Cholesky form. In double
-// precision the product is kernels::multiply_packed over weights packed at
-// construction (1.5× Eigen's GEMM here, bench_kernels); single precision keeps
-// Eigen's float GEMM.
+// by (1 + d + d(d+1)/2) × K: half the flops of the Cholesky form. The product
+// is kernels::multiply_packed over weights packed at construction, in double
+// or in float (single precision).
 // The arithmetic of the natural form's features and GEMM: double, or single
-// (float features, weights and GEMM, about twice the rate; the log-densities
-// are returned in double). The weights are always computed in double.
+// (float features, weights and product, about twice the rate; each chunk's
+// float sums are added in double and the log-densities returned in double).
+// The weights are always computed in double.
 enum class Precision { double_precision, single_precision };
 std::string_view to_string(Precision precision) noexcept;
 Precision parse_precision(std::string_view text, std::string_view who);
@@ -100,11 +100,11 @@ class NaturalGaussians {
     Eigen::Index first_row, last_row, offset, features;
     std::size_t packed = 0;
   };
-  std::vector<double> packed_;  // double precision: the weights a chunk at a time, packed once
+  std::vector<double> packed_;         // double precision: the weights a chunk at a time, packed once
+  std::vector<float> packed_single_;   // single precision: the same in float
   std::vector<FeatureChunk> chunks_;
   Eigen::Index chunk_features_ = 0;
   Precision precision_ = Precision::double_precision;
-  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> weights_single_;  // weights_ in float (single precision only)
   template <class Scalar>
   void evaluate(ConstRowMatrixRef frames, RowMatrixRef out, GaussianScratch& scratch) const;
   double max_precision_trace_ = 0.0;

@@ -55,15 +55,26 @@ void max_plus(std::span<const double> delta, const double* log_a, std::span<doub
 // the order p = 0, 1, …, depth − 1, by fused multiply-adds (SSE2, which has none: a multiply and an add, unless
 // the compiler contracts them), so the result does not
 // depend on the target beyond that, nor on the blocking. A and B are read as they lie: the caller keeps depth
-// to what fits in cache (a few hundred).
-inline constexpr std::size_t kPanelWidth = 8;
-// Doubles that pack_panels writes for a depth × cols matrix: ⌈cols/8⌉ panels of depth × 8.
-std::size_t packed_size(std::size_t depth, std::size_t cols) noexcept;
-// B (depth × cols, row-major, row stride ldb) into panels of 8 columns, each depth × 8 row-major, the last
+// to what fits in cache (a few hundred). In double or in single precision (float A, B and C: twice the
+// elements per register, so about twice the rate; the same order of sums, in float).
+// Panels are 64 bytes wide: 8 doubles or 16 floats.
+template <class T>
+inline constexpr std::size_t panel_width = 64 / sizeof(T);
+inline constexpr std::size_t kPanelWidth = panel_width<double>;
+// Elements that pack_panels writes for a depth × cols matrix: ⌈cols/w⌉ panels of depth × w, w = panel_width<T>.
+template <class T>
+constexpr std::size_t packed_size(std::size_t depth, std::size_t cols) noexcept {
+  return (cols + panel_width<T> - 1) / panel_width<T> * depth * panel_width<T>;
+}
+std::size_t packed_size(std::size_t depth, std::size_t cols) noexcept;  // packed_size<double>
+// B (depth × cols, row-major, row stride ldb) into panels of w columns, each depth × w row-major, the last
 // padded with zeros.
 void pack_panels(const double* b, std::size_t ldb, std::size_t depth, std::size_t cols, double* packed) noexcept;
+void pack_panels(const float* b, std::size_t ldb, std::size_t depth, std::size_t cols, float* packed) noexcept;
 void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                      std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept;
+void multiply_packed(const float* a, std::size_t lda, std::size_t rows, std::size_t depth, const float* packed,
+                     std::size_t cols, float* c, std::size_t ldc, bool accumulate) noexcept;
 // The same over some rows of B, with A given transposed: C (+)= Atᵀ · B[selected, :], At selected.size() × rows
 // (row-major, row stride ldat: its row p multiplies B's row selected[p]), B packed_depth × cols packed by
 // pack_panels, selected[p] < packed_depth: a product whose A has zero columns skips them (the sums take their
@@ -98,6 +109,8 @@ struct KernelTable {
   void (*multiply_packed_selected)(const double* at, std::size_t ldat, std::size_t rows, const std::uint32_t* selected,
                                    std::size_t count, const double* packed, std::size_t packed_depth, std::size_t cols,
                                    double* c, std::size_t ldc, bool accumulate) noexcept;
+  void (*multiply_packed_single)(const float* a, std::size_t lda, std::size_t rows, std::size_t depth, const float* packed,
+                                 std::size_t cols, float* c, std::size_t ldc, bool accumulate) noexcept;
 };
 const KernelTable& kernel_table(SimdTarget target) noexcept;
 
@@ -115,6 +128,9 @@ void log_sum_exp_segments(std::span<const double> x, std::size_t width, std::spa
 // The same sums as multiply_packed's, each by std::fma in order (the SSE2 target rounds its products apart).
 void multiply_packed(const double* a, std::size_t lda, std::size_t rows, std::size_t depth, const double* packed,
                      std::size_t cols, double* c, std::size_t ldc, bool accumulate) noexcept;
+// By std::fma in float (one rounding per product, as the FMA targets).
+void multiply_packed(const float* a, std::size_t lda, std::size_t rows, std::size_t depth, const float* packed,
+                     std::size_t cols, float* c, std::size_t ldc, bool accumulate) noexcept;
 void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t rows, std::span<const std::uint32_t> selected,
                               const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
                               bool accumulate) noexcept;
