@@ -116,10 +116,17 @@ def main(kernels_path, hmm_path):
     if comb:
         print(f"| COMB-48 (d = 154, N = 48, M = 1) on 2 threads: ≤ 0.5 s, nominal of_gemm ≥ 2.5 | {comb['real_time'] / 1e3:.3f} s, "
               f"of_gemm {comb['of_gemm']:.2f} |")
-    natural = [(args(n), b) for n, b in kernels.items() if n.startswith("log_density_natural/d:154/")]
+    natural = {a["K"]: b for a, b in ((args(n), b) for n, b in kernels.items() if n.startswith("log_density_natural/double/d:154/"))}
+    natural_single = {a["K"]: b for a, b in ((args(n), b) for n, b in kernels.items() if n.startswith("log_density_natural/single/d:154/"))}
     if natural:
-        cells = ", ".join(f"K = {a['K']}: {b['of_gemm']:.2f}" for a, b in sorted(natural, key=lambda r: r[0]["K"]) if a["K"] >= 24)
+        cells = ", ".join(f"K = {k}: {b['of_gemm']:.2f}" for k, b in sorted(natural.items()) if k >= 24)
         print(f"| natural-form density kernel at d = 154, K ≥ 24: ≥ 0.9 of GEMM (1 thread) | {cells} |")
+        cells = ", ".join(f"K = {k}: {b['of_peak']:.2f}" for k, b in sorted(natural.items()) if k >= 24)
+        print(f"| the same kernel in double: ≥ 0.9 of the FMA peak (issue 27) | {cells} |")
+    if natural and natural_single:
+        cells = ", ".join(f"K = {k}: {natural[k]['real_time'] / b['real_time']:.2f}× ({b['of_single_peak']:.2f} of the float peak)"
+                          for k, b in sorted(natural_single.items()) if k >= 24 and k in natural)
+        print(f"| the same kernel in single: ≥ 1.8× double (issue 27) | {cells} |")
     if small:
         total = sum(small[k] for k in ("s_densities", "s_forward_backward", "s_statistics", "s_maximization"))
         print(f"| d = 14, N = 48, M = 8, 1 thread: statistics ≤ 1/3 of the iteration | {1e3 * small['s_statistics']:.1f} of "
@@ -142,6 +149,19 @@ def precision_table(path):
     for r in runs:
         print(f"| {r['d']} | {r['N']} | {r['M']} | {r['density']} | {r['max_relative_log_likelihood']:.2e} | "
               f"{r['max_mean_deviation_in_sd']:.2e} | {r['max_relative_covariance_deviation']:.2e} |")
+    if "converged" in runs[0]:
+        print(f"\n## To convergence: double, single, and mixed (single, finishing in double)\n")
+        print(f"Each trained from the same start until the relative change is below {runs[0]['tolerance']:g} (at most "
+              f"{runs[0]['cap']} iterations; `--precision double|single|mixed`). Mixed runs single until that holds or the")
+        print("log-likelihood falls, then double until it holds between two double iterations. The distances are from")
+        print("the converged double model, in the units above.\n")
+        print("| d | N | M | mode | iterations (single) | converged | seconds | log-likelihood − double's (relative) | mean distance (sd) | covariance distance |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for r in runs:
+            for c in r["converged"]:
+                print(f"| {r['d']} | {r['N']} | {r['M']} | {c['mode']} | {c['iterations']} ({c['single_iterations']}) | "
+                      f"{'yes' if c['converged'] else 'no'} | {c['seconds']:.2f} | {c['relative_to_double']:.2e} | "
+                      f"{c['mean_deviation_in_sd']:.2e} | {c['relative_covariance_deviation']:.2e} |")
     print("\nPer iteration:\n")
     print("| d | N | M | " + " | ".join(str(i + 1) for i in range(len(runs[0]["iterations"]))) + " |")
     print("|---|---|---|" + "---|" * len(runs[0]["iterations"]))
