@@ -243,18 +243,8 @@ void NaturalGaussians::evaluate(ConstRowMatrixRef frames, RowMatrixRef out, Gaus
     // chunk of rows i at a time so that the chunk stays in cache for its product.
     for (std::size_t c = 0; c < chunks_.size(); ++c) {
       const FeatureChunk& chunk = chunks_[c];
-      for (Eigen::Index t = 0; t < rows; ++t) {
-        const Scalar* x = frame_rows + t * d;
-        Scalar* p = feature_memory + t * chunk.features;
-        if (c == 0) {
-          *p++ = Scalar(1);
-          for (Eigen::Index i = 0; i < d; ++i) *p++ = x[i];
-        }
-        for (Eigen::Index i = chunk.first_row; i < chunk.last_row; ++i) {
-          const Scalar xi = x[i];
-          for (Eigen::Index j = i; j < d; ++j) *p++ = xi * x[j];
-        }
-      }
+      upper_products(frame_rows, std::size_t(d), std::size_t(rows), std::size_t(d), std::size_t(chunk.first_row),
+                     std::size_t(chunk.last_row), c == 0, feature_memory, std::size_t(chunk.features));
       if constexpr (single) {
         multiply_packed(feature_memory, std::size_t(chunk.features), std::size_t(rows), std::size_t(chunk.features),
                         packed_single_.data() + chunk.packed, std::size_t(count_), result_memory, std::size_t(count_), false);

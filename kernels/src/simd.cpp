@@ -133,6 +133,15 @@ void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t ro
                                     accumulate);
 }
 
+void upper_products(const double* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                    std::size_t last_row, bool leading, double* out, std::size_t ldo) noexcept {
+  active().upper_products(x, ldx, rows, d, first_row, last_row, leading, out, ldo);
+}
+void upper_products(const float* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                    std::size_t last_row, bool leading, float* out, std::size_t ldo) noexcept {
+  active().upper_products_single(x, ldx, rows, d, first_row, last_row, leading, out, ldo);
+}
+
 namespace reference {
 
 double max(std::span<const double> x) noexcept {

@@ -311,9 +311,43 @@ struct Simd {
     Product<double>::multiply(at, 1, ldat, rows, count, selected, packed, packed_depth, cols, c, ldc, accumulate);
   }
 
+  // The natural form's quadratic features of `rows` frames (row stride ldx, d values each) for the upper
+  // triangle's rows [first_row, last_row): out row t (stride ldo) = [1, x (with `leading`)], then x_i·x_j for
+  // i in the range and j = i … d − 1, each product rounded once, as the scalar loop rounds it.
+  template <class T>
+  static void upper_products(const T* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                             std::size_t last_row, bool leading, T* out, std::size_t ldo) noexcept {
+    using B = xsimd::batch<T, Arch>;
+    constexpr std::size_t lanes = B::size;
+    for (std::size_t t = 0; t < rows; ++t) {
+      const T* row = x + t * ldx;
+      T* p = out + t * ldo;
+      if (leading) {
+        *p++ = T(1);
+        std::copy(row, row + d, p);
+        p += d;
+      }
+      for (std::size_t i = first_row; i < last_row; ++i) {
+        const B xi(row[i]);
+        std::size_t j = i;
+        for (; j + lanes <= d; j += lanes, p += lanes) (xi * B::load_unaligned(row + j)).store_unaligned(p);
+        for (; j < d; ++j) *p++ = row[i] * row[j];
+      }
+    }
+  }
+  static void upper_products_double(const double* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                                    std::size_t last_row, bool leading, double* out, std::size_t ldo) noexcept {
+    upper_products<double>(x, ldx, rows, d, first_row, last_row, leading, out, ldo);
+  }
+  static void upper_products_single(const float* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                                    std::size_t last_row, bool leading, float* out, std::size_t ldo) noexcept {
+    upper_products<float>(x, ldx, rows, d, first_row, last_row, leading, out, ldo);
+  }
+
   static KernelTable table() noexcept {
-    return KernelTable{&log_sum_exp, &max, &sum, &dot, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments,
-                       &multiply_packed, &multiply_packed_selected, &multiply_packed_single};
+    return KernelTable{&log_sum_exp,          &max, &sum, &dot, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments,
+                       &multiply_packed,      &multiply_packed_selected, &multiply_packed_single, &upper_products_double,
+                       &upper_products_single};
   }
 };
 

@@ -11,6 +11,7 @@
 #include <limits>
 #include <random>
 #include <utility>
+#include <type_traits>
 #include <vector>
 
 using namespace avmap::kernels;
@@ -322,9 +323,48 @@ void check_multiply_packed_single(SimdTarget target) {
           CHECK(padding_touched == 0);
         }
 }
+
+// The natural form's quadratic features: every target writes the scalar loop's products to the bit, in both
+// precisions, for every range of rows and tail length, and nothing beyond each row's features.
+template <class T>
+void check_upper_products_in(SimdTarget target) {
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<T> u(T(-2), T(2));
+  const KernelTable& k = kernel_table(target);
+  for (std::size_t d : {1, 2, 7, 16, 17, 33})
+    for (std::size_t first = 0; first < d; first += 3)
+      for (std::size_t last : {first + 1, d})
+        for (bool leading : {false, true}) {
+          INFO("target " << target_name(target) << ", d " << d << ", rows " << first << " … " << last << (leading ? ", leading" : ""));
+          const std::size_t rows = 5, ldx = d + 2;
+          std::size_t features = leading ? 1 + d : 0;
+          for (std::size_t i = first; i < last; ++i) features += d - i;
+          const std::size_t ldo = features + 3;
+          std::vector<T> x(rows * ldx);
+          for (auto& v : x) v = u(rng);
+          std::vector<T> out(rows * ldo, T(7)), expected(rows * ldo, T(7));
+          for (std::size_t t = 0; t < rows; ++t) {
+            T* p = expected.data() + t * ldo;
+            if (leading) {
+              *p++ = T(1);
+              for (std::size_t i = 0; i < d; ++i) *p++ = x[t * ldx + i];
+            }
+            for (std::size_t i = first; i < last; ++i)
+              for (std::size_t j = i; j < d; ++j) *p++ = x[t * ldx + i] * x[t * ldx + j];
+          }
+          if constexpr (std::is_same_v<T, double>) k.upper_products(x.data(), ldx, rows, d, first, last, leading, out.data(), ldo);
+          else k.upper_products_single(x.data(), ldx, rows, d, first, last, leading, out.data(), ldo);
+          CHECK(out == expected);
+        }
+}
+void check_upper_products(SimdTarget target) {
+  check_upper_products_in<double>(target);
+  check_upper_products_in<float>(target);
+}
 }  // namespace
 
 AVMAP_FOR_EACH_TARGET("SIMD multiply with a packed right-hand side equals its reference", check_multiply_packed)
+AVMAP_FOR_EACH_TARGET("SIMD quadratic features of the natural form equal the scalar products", check_upper_products)
 AVMAP_FOR_EACH_TARGET("SIMD single-precision multiply with a packed right-hand side equals its reference",
                       check_multiply_packed_single)
 AVMAP_FOR_EACH_TARGET("SIMD log-sum-exp, max, sum and exp equal their references over awkward sizes", check_span_kernels)

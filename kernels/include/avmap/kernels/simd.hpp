@@ -83,6 +83,15 @@ void multiply_packed_selected(const double* at, std::size_t ldat, std::size_t ro
                               const double* packed, std::size_t packed_depth, std::size_t cols, double* c, std::size_t ldc,
                               bool accumulate) noexcept;
 
+// The natural-form densities' features of `rows` frames x (row stride ldx, d values each) for the rows
+// [first_row, last_row) of the upper triangle: out's row t (stride ldo) is [1, x_t] when `leading`, then
+// x_ti · x_tj for i in the range and j = i, …, d − 1 in that order (each product rounded once: the same bits
+// on every target).
+void upper_products(const double* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                    std::size_t last_row, bool leading, double* out, std::size_t ldo) noexcept;
+void upper_products(const float* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                    std::size_t last_row, bool leading, float* out, std::size_t ldo) noexcept;
+
 // The instruction sets the kernels are compiled for.
 enum class SimdTarget { sse2, avx2, avx512 };
 
@@ -111,6 +120,10 @@ struct KernelTable {
                                    double* c, std::size_t ldc, bool accumulate) noexcept;
   void (*multiply_packed_single)(const float* a, std::size_t lda, std::size_t rows, std::size_t depth, const float* packed,
                                  std::size_t cols, float* c, std::size_t ldc, bool accumulate) noexcept;
+  void (*upper_products)(const double* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                         std::size_t last_row, bool leading, double* out, std::size_t ldo) noexcept;
+  void (*upper_products_single)(const float* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
+                                std::size_t last_row, bool leading, float* out, std::size_t ldo) noexcept;
 };
 const KernelTable& kernel_table(SimdTarget target) noexcept;
 
