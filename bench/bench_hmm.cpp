@@ -87,8 +87,32 @@ void forward_backward_frames(benchmark::State& state) {
   bench::set_rate_counters(state, 6.0 * frames * n * double(n), 1);
   state.counters["frames_per_second"] = benchmark::Counter(frames, benchmark::Counter::kIsIterationInvariantRate);
 }
+
+// Viterbi over 240 × 180 frames on one thread from precomputed log-joints, G sequences in lock-step
+// (hmm::viterbi_group; G = 1: hmm::viterbi, one at a time, what decode ran before). Operations counted: 2·T·N² (an add and a compare per
+// transition per frame), as flops.
+void viterbi_frames(benchmark::State& state) {
+  const int n = int(state.range(0));
+  const auto group_size = static_cast<std::size_t>(state.range(1));
+  std::mt19937_64 rng(6);
+  const GmmHmm model = bench::random_model(n, 1, 1, 2.0, rng);
+  const Chain chain = make_chain(model);
+  std::normal_distribution<double> normal;
+  std::vector<RowMatrix> log_joints(group_size, RowMatrix(kLength, n));
+  for (RowMatrix& l : log_joints)
+    for (Eigen::Index i = 0; i < l.size(); ++i) l.data()[i] = -3.0 * std::abs(normal(rng));
+  for (auto _ : state)
+    for (int s = 0; s < kSequences; s += int(group_size)) {
+      if (group_size == 1) benchmark::DoNotOptimize(viterbi(chain, 1, log_joints[0]));
+      else benchmark::DoNotOptimize(viterbi_group(chain, 1, log_joints));
+    }
+  const double frames = double(kSequences) * kLength;
+  bench::set_rate_counters(state, 2.0 * frames * n * double(n), 1);
+  state.counters["frames_per_second"] = benchmark::Counter(frames, benchmark::Counter::kIsIterationInvariantRate);
+}
 }  // namespace
 
+BENCHMARK(viterbi_frames)->ArgNames({"N", "G"})->ArgsProduct({{5, 24, 48, 64}, {1, 8}})->Unit(benchmark::kMillisecond);
 BENCHMARK(forward_backward_frames)->ArgNames({"N", "G"})->ArgsProduct({{5, 24, 48, 64}, {1, 8}})->Unit(benchmark::kMillisecond);
 BENCHMARK(baum_welch_iteration)->Apply(baum_welch_sizes);
 BENCHMARK(baum_welch_iteration_single)->Apply(baum_welch_single_sizes);

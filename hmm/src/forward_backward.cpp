@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <numeric>
 
 namespace avmap::hmm {
 namespace {
@@ -336,6 +337,63 @@ ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_join
   for (Eigen::Index t = 0; t < t_count; ++t)
     path.components[std::size_t(t)] = best_component(log_joint.row(t).data(), path.states[std::size_t(t)], mixtures);
   return path;
+}
+
+std::vector<ViterbiPath> viterbi_group(const Chain& chain, int mixtures, std::span<const RowMatrix> log_joints) {
+  const int n = chain.states;
+  const std::size_t count = log_joints.size();
+  for (const RowMatrix& l : log_joints)
+    if (l.cols() != Eigen::Index(n) * mixtures)
+      fail("viterbi: {} log-joints per frame for {} states of {} mixtures", l.cols(), n, mixtures);
+  // Longest first, so that the sequences still running at a frame are a prefix (ties in the given order).
+  std::vector<std::size_t> order(count);
+  std::iota(order.begin(), order.end(), std::size_t(0));
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return log_joints[a].rows() > log_joints[b].rows(); });
+  RowMatrix delta(Eigen::Index(count), n), next(Eigen::Index(count), n), state_log(Eigen::Index(count), n);
+  std::vector<std::vector<std::int32_t>> back(count);
+  std::vector<std::int32_t> step(count * std::size_t(n));
+  for (std::size_t b = 0; b < count; ++b) back[b].resize(std::size_t(log_joints[order[b]].rows()) * std::size_t(n));
+  const Eigen::Index longest = count > 0 ? log_joints[order[0]].rows() : 0;
+  std::size_t active = count;
+  for (Eigen::Index t = 0; t < longest; ++t) {
+    while (active > 0 && log_joints[order[active - 1]].rows() <= t) --active;
+    for (std::size_t b = 0; b < active; ++b) {
+      const double* row = log_joints[order[b]].row(t).data();
+      if (mixtures == 1) std::copy(row, row + n, state_log.row(Eigen::Index(b)).data());
+      else kernels::log_sum_exp_segments({row, std::size_t(n) * std::size_t(mixtures)}, std::size_t(mixtures),
+                                         {state_log.row(Eigen::Index(b)).data(), std::size_t(n)});
+    }
+    const auto rows = Eigen::Index(active);
+    if (t == 0) {
+      delta.topRows(rows) = state_log.topRows(rows).rowwise() + chain.log_initial.transpose();
+      continue;
+    }
+    kernels::max_plus_rows(delta.data(), std::size_t(n), active, chain.log_transition_rows.data(), std::size_t(n), next.data(),
+                           step.data(), std::size_t(n));
+    for (std::size_t b = 0; b < active; ++b)
+      std::copy_n(step.data() + b * std::size_t(n), n, back[b].data() + std::size_t(t) * std::size_t(n));
+    delta.topRows(rows) = next.topRows(rows) + state_log.topRows(rows);
+  }
+  std::vector<ViterbiPath> paths(count);
+  for (std::size_t b = 0; b < count; ++b) {
+    const RowMatrix& log_joint = log_joints[order[b]];
+    const Eigen::Index t_count = log_joint.rows();
+    ViterbiPath& path = paths[order[b]];
+    path.states.resize(std::size_t(t_count));
+    path.components.resize(std::size_t(t_count));
+    if (t_count == 0) continue;
+    int best = 0;
+    for (int j = 1; j < n; ++j)
+      if (delta(Eigen::Index(b), j) > delta(Eigen::Index(b), best)) best = j;
+    path.log_probability = delta(Eigen::Index(b), best);
+    for (Eigen::Index t = t_count - 1; t >= 0; --t) {
+      path.states[std::size_t(t)] = best;
+      if (t > 0) best = back[b][std::size_t(t) * std::size_t(n) + std::size_t(best)];
+    }
+    for (Eigen::Index t = 0; t < t_count; ++t)
+      path.components[std::size_t(t)] = best_component(log_joint.row(t).data(), path.states[std::size_t(t)], mixtures);
+  }
+  return paths;
 }
 
 namespace reference {

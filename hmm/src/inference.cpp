@@ -81,8 +81,8 @@ std::vector<ViterbiPath> decode(const GmmHmm& model, const SequenceSet& data, in
   each_group_log_joint(model, data, threads, density, "decode",
                        [&](std::span<const Eigen::Index> sequences, std::span<RowMatrix> log_joint, const Emissions&, const Chain& chain,
                            detail::EStepScratch&) {
-                         for (std::size_t i = 0; i < sequences.size(); ++i)
-                           result[std::size_t(sequences[i])] = viterbi(chain, model.mixtures, log_joint[i]);
+                         std::vector<ViterbiPath> paths = viterbi_group(chain, model.mixtures, log_joint);
+                         for (std::size_t i = 0; i < sequences.size(); ++i) result[std::size_t(sequences[i])] = std::move(paths[i]);
                        });
   return result;
 }

@@ -85,6 +85,10 @@ void max_plus(std::span<const double> delta, const double* log_a, std::span<doub
               std::span<std::int32_t> argmax) noexcept {
   active().max_plus(delta.data(), log_a, delta.size(), out.data(), argmax.data());
 }
+void max_plus_rows(const double* delta, std::size_t ldd, std::size_t rows, const double* log_a, std::size_t n, double* out,
+                   std::int32_t* argmax, std::size_t ldo) noexcept {
+  active().max_plus_rows(delta, ldd, rows, log_a, n, out, argmax, ldo);
+}
 
 void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width, std::span<double> y,
                       std::span<double> sums) noexcept {

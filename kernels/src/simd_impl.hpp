@@ -165,6 +165,44 @@ struct Simd {
     }
   }
 
+  // max_plus for `rows` vectors delta (row stride ldd) at once: out row r (stride ldo) and argmax row r
+  // (stride ldo) are max_plus of delta row r, each lane's comparisons the same as max_plus's (a strict >, i in
+  // order), so the results are those of one row at a time. Each transition row's lanes are loaded once for a
+  // tile of up to kMaxPlusRows rows.
+  static constexpr std::size_t kMaxPlusRows = 4;
+  static void max_plus_rows(const double* delta, std::size_t ldd, std::size_t rows, const double* log_a, std::size_t n,
+                            double* out, std::int32_t* argmax, std::size_t ldo) noexcept {
+    alignas(64) double lanes[kWidth];
+    alignas(64) double index_lanes[kWidth];
+    for (std::size_t r0 = 0; r0 < rows; r0 += kMaxPlusRows) {
+      const std::size_t tile = rows - r0 < kMaxPlusRows ? rows - r0 : kMaxPlusRows;
+      for (std::size_t j = 0; j < n; j += kWidth) {
+        const std::size_t width = n - j < kWidth ? n - j : kWidth;
+        Batch best[kMaxPlusRows], best_index[kMaxPlusRows];
+        for (std::size_t r = 0; r < kMaxPlusRows; ++r) best[r] = Batch(-kInf), best_index[r] = Batch(0.0);
+        for (std::size_t i = 0; i < n; ++i) {
+          const double* row = log_a + i * n + j;
+          const Batch a = width == kWidth ? Batch::load_unaligned(row) : load_tail(row, width, -kInf);
+          const Batch index(static_cast<double>(i));
+          for (std::size_t r = 0; r < tile; ++r) {
+            const Batch candidate = Batch(delta[(r0 + r) * ldd + i]) + a;
+            const auto better = candidate > best[r];
+            best[r] = xsimd::select(better, candidate, best[r]);
+            best_index[r] = xsimd::select(better, index, best_index[r]);
+          }
+        }
+        for (std::size_t r = 0; r < tile; ++r) {
+          best[r].store_aligned(lanes);
+          best_index[r].store_aligned(index_lanes);
+          for (std::size_t k = 0; k < width; ++k) {
+            out[(r0 + r) * ldo + j + k] = lanes[k];
+            argmax[(r0 + r) * ldo + j + k] = static_cast<std::int32_t>(index_lanes[k]);
+          }
+        }
+      }
+    }
+  }
+
   // x·y + z rounded once. xsimd 8 has no AVX-512 fma (its generic one is x * y + z, which GCC contracts
   // into an FMA and clang does not), so that target takes the intrinsic.
   template <class T>
@@ -347,7 +385,7 @@ struct Simd {
   static KernelTable table() noexcept {
     return KernelTable{&log_sum_exp,          &max, &sum, &dot, &exp_shifted, &max_plus, &clamped_exp_sums, &log_sum_exp_segments,
                        &multiply_packed,      &multiply_packed_selected, &multiply_packed_single, &upper_products_double,
-                       &upper_products_single};
+                       &upper_products_single, &max_plus_rows};
   }
 };
 

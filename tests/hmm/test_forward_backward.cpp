@@ -307,3 +307,48 @@ TEST_CASE("a slice of a sequence set is its sequences, and scores and decodes as
   CHECK_THROWS_WITH(all.slice(-1, 2), Catch::Contains("of 6"));
   CHECK_THROWS_WITH(all.slice(4, 7), Catch::Contains("of 6"));
 }
+
+TEST_CASE("Viterbi in lock-step groups finds bit for bit each sequence's path alone, whatever the company", "[hmm][viterbi]") {
+  std::mt19937_64 rng(15);
+  for (int m : {1, 3}) {
+    for (Topology topology : {Topology::ergodic, Topology::left_to_right}) {
+      for (int n : {5, 24}) {
+        INFO("M = " << m << ", N = " << n << ", topology " << int(topology));
+        const GmmHmm model = test::random_model(n, m, 3, CovarianceType::full, rng, 1.5, topology);
+        const Chain chain = make_chain(model);
+        Emissions emissions(model);
+        test::Scratch w;
+        const std::vector<Eigen::Index> lengths = {37, 1, 12, 37, 5, 64, 2, 19, 3, 11};
+        std::vector<RowMatrix> given;
+        for (Eigen::Index length : lengths) {
+          RowMatrix lj(length, model.components());
+          emissions.log_joint(hmm::sample(model, length, rng).frames, lj, w);
+          // Rounded log-joints: ties between paths, which must go the same way in any group.
+          if (length == 12) lj = lj.array().round().matrix();
+          given.push_back(lj);
+        }
+        given[8].row(1).setConstant(-kInf);  // no path: every δ −inf
+        std::vector<ViterbiPath> alone;
+        for (const RowMatrix& lj : given) alone.push_back(viterbi(chain, m, lj));
+        for (std::size_t size : {std::size_t(1), std::size_t(2), std::size_t(5), std::size_t(8), given.size()}) {
+          std::vector<std::size_t> order(given.size());
+          std::iota(order.begin(), order.end(), std::size_t(0));
+          std::shuffle(order.begin(), order.end(), rng);
+          for (std::size_t g0 = 0; g0 < order.size(); g0 += size) {
+            std::vector<RowMatrix> group;
+            for (std::size_t i = g0; i < std::min(order.size(), g0 + size); ++i) group.push_back(given[order[i]]);
+            const std::vector<ViterbiPath> paths = viterbi_group(chain, m, group);
+            REQUIRE(paths.size() == group.size());
+            for (std::size_t i = 0; i < group.size(); ++i) {
+              const ViterbiPath& a = alone[order[g0 + i]];
+              INFO("group size " << size << ", sequence " << order[g0 + i]);
+              CHECK(paths[i].states == a.states);
+              CHECK(paths[i].components == a.components);
+              CHECK(paths[i].log_probability == a.log_probability);  // −inf for the sequence with no path
+            }
+          }
+        }
+      }
+    }
+  }
+}

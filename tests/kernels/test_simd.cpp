@@ -145,6 +145,25 @@ void check_max_plus(SimdTarget target) {
       CHECK(out[j] == (j == 4 ? -kInf : -1.0));
     }
   }
+  // Several rows at once (tiles of 4 and their remainders, strided): each row exactly max_plus's, ties included.
+  const KernelTable& k = kernel_table(target);
+  for (std::size_t n : {1, 3, 8, 9, 24, 48}) {
+    std::vector<double> log_a(n * n);
+    for (std::size_t i = 0; i < n * n; ++i) log_a[i] = (i % 7 == 3) ? -kInf : std::round(u(rng));  // rounded: ties
+    for (std::size_t rows : {1, 3, 4, 5, 8, 9}) {
+      INFO("target " << target_name(target) << ", n = " << n << ", " << rows << " rows");
+      const std::size_t ldd = n + 1, ldo = n + 3;
+      std::vector<double> delta(rows * ldd);
+      for (auto& v : delta) v = std::round(u(rng));
+      std::vector<double> out(rows * ldo, 5.0), out_ref(rows * ldo, 5.0);
+      std::vector<std::int32_t> arg(rows * ldo, -7), arg_ref(rows * ldo, -7);
+      k.max_plus_rows(delta.data(), ldd, rows, log_a.data(), n, out.data(), arg.data(), ldo);
+      for (std::size_t r = 0; r < rows; ++r)
+        k.max_plus(delta.data() + r * ldd, log_a.data(), n, out_ref.data() + r * ldo, arg_ref.data() + r * ldo);
+      CHECK(out == out_ref);
+      CHECK(arg == arg_ref);
+    }
+  }
 }
 
 void check_clamped_exp_sums(SimdTarget target) {

@@ -103,6 +103,11 @@ struct ViterbiPath {
 // Log-domain Viterbi (Rabiner 1989 eqs. 105a–105b) with the vectorized
 // max-plus step; ties go to the lowest state index.
 ViterbiPath viterbi(const Chain& chain, int mixtures, ConstRowMatrixRef log_joint);
+// The same for a group of sequences in lock-step (any number; kLockstepSequences is what decode runs): at
+// each frame the max-plus step of every sequence still running is one kernels::max_plus_rows call, which
+// loads each transition row once for several sequences. A max has no rounding, so each path is bit for bit
+// what viterbi() gives that sequence alone, whatever the group.
+std::vector<ViterbiPath> viterbi_group(const Chain& chain, int mixtures, std::span<const RowMatrix> log_joints);
 
 // The best mixture of `state` among one frame's component log-joints
 // (states × mixtures values; ties go to the lowest), as viterbi() reports it.

@@ -48,6 +48,10 @@ void clamped_exp_sums(std::span<const double> x, double shift, std::size_t width
 // with log_a the n×n row-major log transition matrix (row = from-state).
 void max_plus(std::span<const double> delta, const double* log_a, std::span<double> out,
               std::span<std::int32_t> argmax) noexcept;
+// The same step for `rows` sequences in lock-step: delta's row r (row stride ldd, n values) into out's and
+// argmax's row r (row stride ldo), each exactly what max_plus gives that row alone.
+void max_plus_rows(const double* delta, std::size_t ldd, std::size_t rows, const double* log_a, std::size_t n, double* out,
+                   std::int32_t* argmax, std::size_t ldo) noexcept;
 
 // A matrix product with a right-hand side packed once and reused (the natural-form densities' weights):
 //   C = A · B  (accumulate: C += A · B),  C rows × cols with row stride ldc, A rows × depth with row stride lda,
@@ -124,6 +128,8 @@ struct KernelTable {
                          std::size_t last_row, bool leading, double* out, std::size_t ldo) noexcept;
   void (*upper_products_single)(const float* x, std::size_t ldx, std::size_t rows, std::size_t d, std::size_t first_row,
                                 std::size_t last_row, bool leading, float* out, std::size_t ldo) noexcept;
+  void (*max_plus_rows)(const double* delta, std::size_t ldd, std::size_t rows, const double* log_a, std::size_t n, double* out,
+                        std::int32_t* argmax, std::size_t ldo) noexcept;
 };
 const KernelTable& kernel_table(SimdTarget target) noexcept;
 
