@@ -18,7 +18,7 @@ endfunction()
 
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 avmap_test(test_kernels kernels/test_simd.cpp kernels/test_gaussian.cpp kernels/test_regularize.cpp kernels/test_block_tridiagonal.cpp)
-avmap_test(test_hmm hmm/test_forward_backward.cpp hmm/test_baum_welch.cpp hmm/test_cross_modal.cpp hmm/test_streaming.cpp hmm/test_cmllr.cpp hmm/test_map_adaptation.cpp)
+avmap_test(test_hmm hmm/test_forward_backward.cpp hmm/test_baum_welch.cpp hmm/test_cross_modal.cpp hmm/test_streaming.cpp hmm/test_cmllr.cpp hmm/test_map_adaptation.cpp hmm/test_mllr.cpp)
 avmap_test(test_features features/test_metrics.cpp features/test_audio_features.cpp features/test_transforms.cpp)
 avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file.cpp io/test_mapper_file.cpp io/test_audio.cpp io/test_hostile_files.cpp)
 target_link_libraries(test_io PRIVATE PkgConfig::LIBZIP ZLIB::ZLIB)

@@ -24,21 +24,10 @@ struct Precisions {
 
 Precisions precisions_of(const GmmHmm& model) {
   Precisions p;
-  const int d = model.dim;
   p.diagonal = model.covariance == CovarianceType::diagonal;
-  p.weighted_means.resize(d, model.components());
-  for (int k = 0; k < model.components(); ++k) {
-    Eigen::MatrixXd precision;
-    if (p.diagonal) {
-      precision = model.variances.col(k).cwiseInverse().asDiagonal();
-    } else {
-      const auto llt = kernels::cholesky(model.covariances[std::size_t(k)], fmt::format("CMLLR: covariance of component {}", k));
-      precision = llt.solve(Eigen::MatrixXd::Identity(d, d));
-      precision = 0.5 * (precision + precision.transpose()).eval();
-    }
-    p.weighted_means.col(k) = precision * model.means.col(k);
-    p.precision.push_back(std::move(precision));
-  }
+  p.precision = model.component_precisions("CMLLR");
+  p.weighted_means.resize(model.dim, model.components());
+  for (int k = 0; k < model.components(); ++k) p.weighted_means.col(k) = p.precision[std::size_t(k)] * model.means.col(k);
   return p;
 }
 

@@ -41,6 +41,20 @@ Eigen::MatrixXd GmmHmm::component_variances() const {
   return v;
 }
 
+std::vector<Eigen::MatrixXd> GmmHmm::component_precisions(std::string_view who) const {
+  std::vector<Eigen::MatrixXd> p;
+  for (int k = 0; k < components(); ++k) {
+    if (covariance == CovarianceType::diagonal) {
+      p.emplace_back(variances.col(k).cwiseInverse().asDiagonal());
+    } else {
+      const auto llt = kernels::cholesky(covariances[std::size_t(k)], fmt::format("{}: covariance of component {}", who, k));
+      const Eigen::MatrixXd precision = llt.solve(Eigen::MatrixXd::Identity(dim, dim));
+      p.push_back(0.5 * (precision + precision.transpose()));
+    }
+  }
+  return p;
+}
+
 GmmHmm make_model(int states, int mixtures, int dim, CovarianceType covariance, Topology topology) {
   if (states < 1) fail("make_model: states must be at least 1, got {}", states);
   if (mixtures < 1) fail("make_model: mixtures must be at least 1, got {}", mixtures);

@@ -42,6 +42,9 @@ struct GmmHmm {
   Eigen::MatrixXd covariance_of(int k) const;
   // diag(U_k) for every k, d×K.
   Eigen::MatrixXd component_variances() const;
+  // P_k = U_k⁻¹ for every k (full: by Cholesky, symmetrised; diagonal: the inverse variances on the
+  // diagonal); a covariance that is not positive definite fails naming `who` and k.
+  std::vector<Eigen::MatrixXd> component_precisions(std::string_view who) const;
 };
 
 // A model of the given shape with uniform probabilities, zero means and

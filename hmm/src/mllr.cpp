@@ -1,0 +1,118 @@
+// MLLR of the means (mllr.hpp).
+#include "avmap/hmm/mllr.hpp"
+
+#include "avmap/hmm/baum_welch.hpp"
+#include "avmap/kernels/error.hpp"
+#include "avmap/kernels/linalg.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <numeric>
+
+namespace avmap::hmm {
+namespace {
+
+constexpr double kRidge = 1e-8;   // of a row's normal matrix's trace, toward the identity transform
+constexpr int kMaxSweeps = 50;    // full covariances: row sweeps per M-step at most
+constexpr double kSweepTolerance = 1e-12;
+
+// Q(W) of the M-step (mllr.hpp), up to terms free of W.
+double auxiliary(const Eigen::MatrixXd& w, const Eigen::MatrixXd& xi, const Eigen::VectorXd& n, const Eigen::MatrixXd& ps,
+                 const std::vector<Eigen::MatrixXd>& p) {
+  double q = 0.0;
+  for (Eigen::Index k = 0; k < xi.cols(); ++k) {
+    const Eigen::VectorXd m = w * xi.col(k);
+    q += m.dot(ps.col(k)) - 0.5 * n(k) * m.dot(p[std::size_t(k)] * m);
+  }
+  return q;
+}
+
+// The M-step: W maximising Q by row updates from `w` (see mllr.hpp).
+Eigen::MatrixXd maximize(Eigen::MatrixXd w, const Eigen::MatrixXd& xi, const Eigen::VectorXd& n, const Eigen::MatrixXd& ps,
+                         const std::vector<Eigen::MatrixXd>& p, bool diagonal) {
+  const Eigen::Index d = w.rows(), e = w.cols(), count = xi.cols();
+  Eigen::MatrixXd m = w * xi;  // current adapted means, d × K
+  double q = auxiliary(w, xi, n, ps, p);
+  for (int sweep = 0; sweep < (diagonal ? 1 : kMaxSweeps); ++sweep) {
+    for (Eigen::Index i = 0; i < d; ++i) {
+      Eigen::MatrixXd g = Eigen::MatrixXd::Zero(e, e);
+      Eigen::VectorXd z = Eigen::VectorXd::Zero(e);
+      for (Eigen::Index k = 0; k < count; ++k) {
+        if (n(k) <= 0.0) continue;
+        const Eigen::MatrixXd& pk = p[std::size_t(k)];
+        const double pii = pk(i, i);
+        g.noalias() += (n(k) * pii) * xi.col(k) * xi.col(k).transpose();
+        // (P_k s_k)_i − n_k Σ_{j≠i} (P_k)_ij m_jk, with m_ik's own term taken out.
+        const double coupling = diagonal ? 0.0 : pk.row(i).dot(m.col(k)) - pii * m(i, k);
+        z += (ps(i, k) - n(k) * coupling) * xi.col(k);
+      }
+      Eigen::VectorXd identity_row = Eigen::VectorXd::Zero(e);
+      identity_row(i) = 1.0;
+      const double ridge = kRidge * std::max(g.trace(), 1e-300) / double(e);
+      g.diagonal().array() += ridge;
+      z += ridge * identity_row;
+      w.row(i) = kernels::cholesky(g, fmt::format("MLLR: the normal equations of row {}", i)).solve(z).transpose();
+      m.row(i) = w.row(i) * xi;
+    }
+    const double next = auxiliary(w, xi, n, ps, p);
+    const double gain = next - q;
+    q = next;
+    if (gain <= kSweepTolerance * std::abs(q)) break;
+  }
+  return w;
+}
+
+}  // namespace
+
+void validate(const MllrOptions& o, std::string_view who) {
+  if (o.max_iterations < 1) fail("{}: MLLR needs at least one iteration, got {}", who, o.max_iterations);
+  if (!(o.tolerance >= 0.0)) fail("{}: MLLR tolerance must be ≥ 0, got {}", who, o.tolerance);
+  if (!(o.posterior_threshold >= 0.0 && o.posterior_threshold < 1.0))
+    fail("{}: MLLR posterior threshold must be in [0, 1), got {}", who, o.posterior_threshold);
+}
+
+MllrResult mllr_means(const GmmHmm& model, const SequenceSet& data, const MllrOptions& options) {
+  validate(model, "MLLR");
+  if (data.dim() != model.dim) fail("MLLR: {}-dimensional features for a {}-dimensional model", data.dim(), model.dim);
+  validate(options, "MLLR");
+  const Eigen::Index d = model.dim, count = model.components();
+  const std::vector<Eigen::MatrixXd> p = model.component_precisions("MLLR");
+  Eigen::MatrixXd xi(d + 1, count);  // ξ_k = [μ_k; 1], the trained means
+  xi.topRows(d) = model.means;
+  xi.row(d).setOnes();
+  MllrResult r;
+  r.transform = Eigen::MatrixXd::Zero(d, d + 1);
+  r.transform.leftCols(d).setIdentity();
+  GmmHmm current = model;
+  for (;;) {
+    const Posteriors post = posteriors(current, data, options.threads);
+    const double l = std::accumulate(post.log_likelihoods.begin(), post.log_likelihoods.end(), 0.0);
+    if (!std::isfinite(l)) fail("MLLR: the log-likelihood is not finite after {} iterations", r.iterations);
+    r.log_likelihoods.push_back(l);
+    if (r.log_likelihoods.size() > 1) {
+      const double previous = r.log_likelihoods[r.log_likelihoods.size() - 2], change = l - previous;
+      if (change < -kLikelihoodSlack * std::abs(previous)) ++r.decreases;
+      else if (change <= options.tolerance * std::abs(previous)) {
+        r.converged = true;
+        break;
+      }
+    }
+    if (r.iterations == options.max_iterations) break;
+    const ComponentStatistics s =
+        component_statistics(data, post.components, CovarianceType::diagonal, options.posterior_threshold, options.threads);
+    Eigen::VectorXd n(count);
+    Eigen::MatrixXd ps(d, count);  // P_k s_k
+    for (Eigen::Index k = 0; k < count; ++k) {
+      n(k) = s.occupancy(int(k));
+      ps.col(k) = n(k) > 0.0 ? Eigen::VectorXd(p[std::size_t(k)] * (n(k) * s.means.col(k))) : Eigen::VectorXd::Zero(d);
+    }
+    r.transform = maximize(r.transform, xi, n, ps, p, model.covariance == CovarianceType::diagonal);
+    current.means = r.transform * xi;
+    ++r.iterations;
+  }
+  r.means = current.means;
+  return r;
+}
+
+}  // namespace avmap::hmm
