@@ -28,14 +28,15 @@ struct AdaptationFlags {
 
 inline void add_adaptation_options(CLI::App* c, AdaptationFlags& f) {
   c->add_option("--adapt-method", f.method,
-                "cmllr (a transform of the audio input) | map (MAP of the audio means) | cmllr+map (the transform, then MAP)");
+                "cmllr (a transform of the audio input) | map (MAP of the audio means) | cmllr+map (the transform, then MAP) | "
+                "mllr (one affine transform of the audio means)");
   c->add_option("--adapt-form", f.form,
                 "CMLLR transform: full | block (by feature stream: COMB's five; any other set is one) | diagonal | bias");
   c->add_option("--adapt-prior", f.options.prior_weight, "MAP's prior weight τ (frames): larger keeps the trained means")
       ->check(CLI::NonNegativeNumber);
   c->add_option("--adapt-seconds", f.options.seconds, "Adapt on at most this much of the audio, in order (0: all of it)")
       ->check(CLI::NonNegativeNumber);
-  c->add_option("--adapt-iterations", f.options.max_iterations, "CMLLR EM iteration cap")->check(CLI::PositiveNumber);
+  c->add_option("--adapt-iterations", f.options.max_iterations, "EM iteration cap (CMLLR, MAP, MLLR)")->check(CLI::PositiveNumber);
   c->add_option("--adapt-tol", f.options.tolerance, "Relative log-likelihood increase that counts as converged")->check(CLI::NonNegativeNumber);
 }
 
@@ -46,6 +47,7 @@ inline std::string describe(const pipeline::AudioAdaptation& a) {
     case pipeline::AdaptationMethod::cmllr: return cmllr;
     case pipeline::AdaptationMethod::map: return map;
     case pipeline::AdaptationMethod::cmllr_map: return cmllr + " + " + map;
+    case pipeline::AdaptationMethod::mllr: return "MLLR (means, one global transform)";
   }
   return cmllr;
 }

@@ -2,6 +2,7 @@
 #include "avmap/pipeline/adaptation.hpp"
 
 #include "avmap/hmm/map_adaptation.hpp"
+#include "avmap/hmm/mllr.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <fmt/format.h>
@@ -23,6 +24,10 @@ void validate(const AdaptationOptions& o, std::string_view who) {
   m.max_iterations = o.max_iterations;
   m.tolerance = o.tolerance;
   hmm::validate(m, who);
+  hmm::MllrOptions l;
+  l.max_iterations = o.max_iterations;
+  l.tolerance = o.tolerance;
+  hmm::validate(l, who);
 }
 
 std::vector<int> audio_streams(const AvModel& m) {
@@ -61,6 +66,22 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
   // Per frame, unadapted: the first E-step's L (CMLLR's at the identity, or MAP's objective at the trained
   // means, where the prior term is 0); adapted: CMLLR's last, or with adapted means, a scoring pass.
   std::optional<double> before, after;
+  if (options.method == AdaptationMethod::mllr) {
+    hmm::MllrOptions l;
+    l.max_iterations = options.max_iterations;
+    l.tolerance = options.tolerance;
+    l.threads = options.threads;
+    const hmm::MllrResult r = hmm::mllr_means(audio_model, data, l);
+    a.mean_transform = r.transform;
+    a.audio_means = r.means;
+    a.mapper = hmm::with_audio_means(model.mapper, r.means);
+    a.iterations = r.iterations;
+    a.converged = r.converged;
+    a.decreases = r.decreases;
+    a.log_likelihood_before = r.log_likelihoods.front() / n;
+    a.log_likelihood_after = r.log_likelihoods.back() / n;
+    return a;
+  }
   if (options.method != AdaptationMethod::map) {
     hmm::CmllrOptions c;
     c.form = options.form;

@@ -65,14 +65,15 @@ std::string_view to_string(AdaptationMethod m) noexcept {
     case AdaptationMethod::cmllr: return "cmllr";
     case AdaptationMethod::map: return "map";
     case AdaptationMethod::cmllr_map: return "cmllr+map";
+    case AdaptationMethod::mllr: return "mllr";
   }
   return "cmllr";
 }
 
 AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view who) {
-  for (auto m : {AdaptationMethod::cmllr, AdaptationMethod::map, AdaptationMethod::cmllr_map})
+  for (auto m : {AdaptationMethod::cmllr, AdaptationMethod::map, AdaptationMethod::cmllr_map, AdaptationMethod::mllr})
     if (text == to_string(m)) return m;
-  fail("{}: unknown adaptation method '{}' (methods: cmllr, map, cmllr+map)", who, text);
+  fail("{}: unknown adaptation method '{}' (methods: cmllr, map, cmllr+map, mllr)", who, text);
 }
 
 const SpeakerStatistics* AvModel::statistics_of(std::string_view speaker) const {

@@ -65,6 +65,10 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
   }
   if (m.adaptation) {
     io::add_members(members, m.adaptation->transform, "adaptation/");
+    if (m.adaptation->mean_transform.size() > 0) {
+      const RowMatrix w = m.adaptation->mean_transform;
+      members.emplace_back("adaptation/mllr_transform", io::format_npy(w.data(), {w.rows(), w.cols()}));
+    }
     if (m.adaptation->adapts_means()) {
       const RowMatrix means = m.adaptation->audio_means;
       members.emplace_back("adaptation/audio_means", io::format_npy(means.data(), {means.rows(), means.cols()}));
@@ -217,6 +221,17 @@ AvModel load_av_model(const std::filesystem::path& path) {
       const std::vector<double> v = array.to_doubles(where);
       a.audio_means = Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]);
       a.mapper = hmm::with_audio_means(m.mapper, a.audio_means);
+    }
+    const auto w = arrays.find("adaptation/mllr_transform");
+    if ((w != arrays.end()) != (a.method == AdaptationMethod::mllr))
+      fail("{}: adaptation '{}' {} an MLLR transform", where, to_string(a.method), w != arrays.end() ? "with" : "without");
+    if (w != arrays.end()) {
+      const io::NpyArray& array = w->second;
+      const auto d = std::int64_t(m.mapper.audio_dim);
+      if (array.shape.size() != 2 || array.shape[0] != d || array.shape[1] != d + 1)
+        fail("{}: adaptation/mllr_transform is not {}×{} (the mapper's audio dimensions × one more)", where, d, d + 1);
+      const std::vector<double> v = array.to_doubles(where);
+      a.mean_transform = Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]);
     }
   } else if (arrays.count("adaptation/transform_matrix")) {
     fail("{}: an adaptation transform without its description in the header", where);

@@ -189,10 +189,21 @@ if "$avmap" -q adapt --model news.npz --stem-e2va voice --split validation --ada
 else
   failed "adapt cmllr+map"
 fi
+# MLLR of the audio means: the bundle (which records the transform) and eval --adapt-split agree, and differ from unadapted.
+if "$avmap" --json adapt --model news.npz --stem-e2va voice --split validation --adapt-method mllr --adapt-seconds 6 \
+     -o voice_mllr.npz > mllr.json 2>&1 && grep -q '"method":"mllr"' mllr.json &&
+   "$avmap" -q eval --model voice_mllr.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 -o mllr.csv > /dev/null 2>&1 &&
+   "$avmap" -q eval --model news.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 --adapt-split validation \
+     --adapt-method mllr --adapt-seconds 6 -o mllr_split.csv > /dev/null 2>&1 &&
+   cmp -s mllr.csv mllr_split.csv && ! cmp -s mllr.csv plain.csv; then
+  pass "adapt --adapt-method mllr: the bundle and eval --adapt-split agree, and differ from the unadapted model"
+else
+  failed "adapt mllr"; cat mllr.json
+fi
 expect_error "adapt: an unknown form" "unknown transform form 'affine' (forms: full, block, diagonal, bias)" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-form affine -o x.npz
-expect_error "adapt: an unknown method" "unknown adaptation method 'mllr' (methods: cmllr, map, cmllr+map)" x.npz \
-  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method mllr -o x.npz
+expect_error "adapt: an unknown method" "unknown adaptation method 'vtln' (methods: cmllr, map, cmllr+map, mllr)" x.npz \
+  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method vtln -o x.npz
 expect_error "adapt: audio and a corpus" "give --audio FILE… or a corpus" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --stem-e2va voice -o x.npz
 expect_error "eval --adapt-split: two speakers" "--adapt-split adapts to one speaker; the selection holds 2 (CXYF, DPM)" x.csv \

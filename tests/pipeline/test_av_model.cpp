@@ -153,8 +153,9 @@ TEST_CASE("an adapted bundle applies its transform and round-trips bit for bit",
   CHECK(estimate_adaptation(t.model, audio, {}, "again").transform.matrix == estimate_adaptation(plain, audio, {}, "again").transform.matrix);
   o.seconds = -1.0;
   CHECK_THROWS_WITH(estimate_adaptation(plain, audio, o, "x"), Catch::Contains("seconds must be ≥ 0"));
-  // MAP, and the transform then MAP: the adapted means travel with the bundle and synthesis uses them.
-  for (const AdaptationMethod method : {AdaptationMethod::map, AdaptationMethod::cmllr_map}) {
+  // MAP, the transform then MAP, and MLLR: the adapted means (and MLLR's transform) travel with the bundle and
+  // synthesis uses them.
+  for (const AdaptationMethod method : {AdaptationMethod::map, AdaptationMethod::cmllr_map, AdaptationMethod::mllr}) {
     CAPTURE(to_string(method));
     AdaptationOptions m;
     m.method = method;
@@ -170,6 +171,8 @@ TEST_CASE("an adapted bundle applies its transform and round-trips bit for bit",
     const AvModel again = load_av_model(test::temp_dir("bundle_adapted_map") / "model.npz");
     CHECK(again.adaptation->audio_means == t.model.adaptation->audio_means);
     CHECK(again.adaptation->method == method);
+    CHECK(again.adaptation->mean_transform == t.model.adaptation->mean_transform);
+    CHECK((method == AdaptationMethod::mllr) == (again.adaptation->mean_transform.size() > 0));
     CHECK(again.mapper.audio.means == plain.mapper.audio.means);  // the bundle keeps the trained mapper
   }
 }

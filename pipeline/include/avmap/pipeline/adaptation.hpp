@@ -3,7 +3,7 @@
 // the target's recordings (the first `seconds` of them), and the
 // constrained-MLLR transform that maximises their likelihood under the
 // mapper's audio HMM (hmm/cmllr.hpp), the MAP means (hmm/map_adaptation.hpp),
-// or both. Nothing of the target's motion is read.
+// both, or the MLLR means (hmm/mllr.hpp). Nothing of the target's motion is read.
 #pragma once
 
 #include "avmap/pipeline/av_model.hpp"

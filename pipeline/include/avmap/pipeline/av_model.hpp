@@ -48,8 +48,8 @@ struct AvModelOptions {
 //   map        MAP adaptation of the audio means (hmm/map_adaptation.hpp; the joint model's audio
 //              means follow, its covariances and so its regressions are kept);
 //   cmllr+map  the transform, then MAP on the transformed audio.
-enum class AdaptationMethod { cmllr, map, cmllr_map };
-std::string_view to_string(AdaptationMethod method) noexcept;  // "cmllr", "map", "cmllr+map"
+enum class AdaptationMethod { cmllr, map, cmllr_map, mllr };
+std::string_view to_string(AdaptationMethod method) noexcept;  // "cmllr", "map", "cmllr+map", "mllr"
 AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view who);
 
 struct AudioAdaptation {
@@ -57,8 +57,9 @@ struct AudioAdaptation {
   hmm::TransformForm form = hmm::TransformForm::full;
   hmm::FeatureTransform transform;  // the identity for map
   double prior_weight = 0.0;        // τ (map, cmllr+map)
-  Eigen::MatrixXd audio_means;      // d×K adapted audio means (map, cmllr+map); empty for cmllr
-  hmm::CrossModalHmm mapper;        // the bundle's mapper with audio_means, prepared (map, cmllr+map; rebuilt on load)
+  Eigen::MatrixXd mean_transform;   // MLLR's W = [A b], d × (d + 1): audio_means = A μ + b (mllr; empty otherwise)
+  Eigen::MatrixXd audio_means;      // d×K adapted audio means (map, cmllr+map, mllr); empty for cmllr
+  hmm::CrossModalHmm mapper;        // the bundle's mapper with audio_means, prepared (map, cmllr+map, mllr; rebuilt on load)
   std::string source;      // what it was estimated on, in words
   long frames = 0;         // of audio it was estimated on
   int iterations = 0;      // EM iterations (CMLLR's and MAP's)
