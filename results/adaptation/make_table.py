@@ -20,7 +20,7 @@ def label(r):
     amount = "all 45 s" if r["adapt_seconds"] == "0" and r["adapt_split"] == "validation" else \
         "its own 102 s" if r["adapt_split"] == "test" else f"{r['adapt_seconds']} s"
     what = {"cmllr": f"CMLLR {r['form']}", "map": f"MAP τ = {r['prior']}",
-            "cmllr+map": f"CMLLR {r['form']} + MAP τ = {r['prior']}"}[r["method"]]
+            "cmllr+map": f"CMLLR {r['form']} + MAP τ = {r['prior']}", "mllr": "MLLR means"}[r["method"]]
     where = "test audio" if r["adapt_split"] == "test" else "validation audio"
     return f"{what}, {where}, {amount}"
 
@@ -57,11 +57,21 @@ for src, tgt in (("CXYF", "DPM"), ("DPM", "CXYF")):
     print(f"## {src} → {tgt} (same-speaker {tgt}: {SAME[tgt]:.3f})\n")
     print(f"| setting | grid mean | Δ | chosen ({chosen[0].upper()}, N = {chosen[1]}) | Δ | best | MH (grid) | MW (grid) |")
     print("|---|---|---|---|---|---|---|---|")
-    ref = grid_mean(by_setting["unadapted"])
-    ref_chosen = statistics.fmean(base[chosen])
+    fewer = False
     for name, rs in by_setting.items():
+        # Δ against the unadapted models of the same seeds (a setting run with fewer seeds, e.g. SEEDS=0, is
+        # compared with those seeds' unadapted scores; marked *).
+        seeds = {r["seed"] for r in rs}
+        unadapted = [r for r in by_setting["unadapted"] if r["seed"] in seeds]
+        ref = grid_mean(unadapted)
+        ref_chosen = statistics.fmean(cc(r) for r in unadapted if (r["features"], r["states"]) == chosen)
+        mark = "*" if len(seeds) < len({r["seed"] for r in by_setting["unadapted"]}) else ""
+        fewer = fewer or bool(mark)
         g = grid_mean(rs)
         c = statistics.fmean(cc(r) for r in rs if (r["features"], r["states"]) == chosen)
-        print(f"| {name} | {g:.3f} | {g - ref:+.3f} | {c:.3f} | {c - ref_chosen:+.3f} | {max(cc(r) for r in rs):.3f} | "
+        print(f"| {name}{mark} | {g:.3f} | {g - ref:+.3f} | {c:.3f} | {c - ref_chosen:+.3f} | {max(cc(r) for r in rs):.3f} | "
               f"{grid_mean(rs, lambda r: float(r['cc_MH'])):.3f} | {grid_mean(rs, lambda r: float(r['cc_MW'])):.3f} |")
+    if fewer:
+        print("\n\\* seed 0 only; its Δ is against the unadapted seed-0 models (grid mean "
+              f"{grid_mean([r for r in by_setting['unadapted'] if r['seed'] == '0']):.3f}).")
     print()
