@@ -1,5 +1,6 @@
 // avmap stream: lips from audio as it arrives (a file read in chunks, or
 // 16-bit PCM on standard input), each frame written as soon as it is decided.
+#include "adaptation_options.hpp"
 #include "commands.hpp"
 #include "output.hpp"
 #include "target_options.hpp"
@@ -8,6 +9,7 @@
 #include "avmap/io/audio.hpp"
 #include "avmap/io/files.hpp"
 #include "avmap/kernels/error.hpp"
+#include "avmap/pipeline/adaptation.hpp"
 #include "avmap/pipeline/av_model_file.hpp"
 #include "avmap/pipeline/stream.hpp"
 
@@ -35,6 +37,7 @@ struct StreamCommandOptions {
   int pitch_lookahead = -1;
   int chunk = 1024;
   std::string target_speaker;
+  AdaptationFlags adaptation;  // --adapt-seconds S > 0: adapt to the stream's own first S seconds
 };
 
 // Where the frames go: standard output, flushed after every batch, or a file that appears whole at the end.
@@ -75,7 +78,9 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
   io::refuse_output_over_input("stream", o.out, o.model, "model");
   if (!from_stdin) io::refuse_output_over_input("stream", o.out, o.input, "audio");
   if (!from_stdin && o.rate_given) fail("stream: --rate is for raw PCM on standard input; {} has its own header", o.input);
-  const pipeline::AvModel model = pipeline::load_av_model(o.model);
+  pipeline::AvModel model = pipeline::load_av_model(o.model);
+  const bool self_adapting = o.adaptation.options.seconds > 0.0;
+  const pipeline::AdaptationOptions adaptation = o.adaptation.resolve("stream");
   io::AudioSource source = from_stdin ? (o.rate_given ? io::AudioSource::open_raw(0, "standard input", o.rate, o.channels)
                                                       : io::AudioSource::open_descriptor(0, "standard input"))
                                       : io::AudioSource::open_file(o.input);
@@ -83,6 +88,30 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
   so.lag = o.lag;
   so.pitch_lookahead = o.pitch_lookahead;
   so.target = resolve_target(model, o.target_speaker, "stream");
+  // Self-adaptation: the first S seconds are read and held, the adaptation estimated on them (as `adapt --audio`
+  // estimates it on a recording of those seconds), and the stream then starts from the first sample with it.
+  std::vector<double> held;
+  if (self_adapting) {
+    const auto wanted = std::size_t(std::floor(adaptation.seconds * source.sample_rate()));
+    held.resize(wanted);
+    std::size_t have = 0;
+    for (std::size_t n; have < wanted && (n = source.read(std::span(held).subspan(have))) > 0;) have += n;
+    held.resize(have);
+    try {
+      const io::Audio start{held, source.sample_rate()};
+      const features::AudioFeatures f = pipeline::extract_audio_features(model.front_end, start, source.name());
+      if (auto reason = pipeline::too_short(model.front_end, f.pp.rows())) fail("{}", *reason);
+      pipeline::AdaptationOptions all = adaptation;
+      all.seconds = 0.0;  // all of what was held
+      model.adaptation = pipeline::estimate_adaptation(
+          model, {&f}, all, fmt::format("the first {:.1f} s of {}", start.seconds(), source.name()), so.target);
+    } catch (const Error& e) {
+      fail("{}: adapting to its first {:g} s: {}", source.name(), adaptation.seconds, e.what());
+    }
+    if (!output.quiet && !output.json)
+      std::fprintf(stderr, "stream: adapted (%s) to %s: log-likelihood per frame %.3f → %.3f\n", describe(*model.adaptation).c_str(),
+                   model.adaptation->source.c_str(), model.adaptation->log_likelihood_before, model.adaptation->log_likelihood_after);
+  }
   pipeline::AudioStream stream(model, source.sample_rate(), so);
   if (const std::string low = pipeline::low_rate_warning(model.front_end, source.sample_rate(), source.name()); !low.empty())
     warn("stream", low);
@@ -103,6 +132,11 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
       sink.write(o.format == "csv" ? trajectory_csv_rows(model, p, first) : json_rows(model, p, first));
     };
     std::vector<double> buffer(std::size_t(o.chunk));
+    if (!held.empty()) {
+      samples += held.size();
+      stream.push(held);
+      drain();
+    }
     // The stream's own errors (a short recording, a bad sample) name the input.
     const auto step = [&](auto&& f) {
       try {
@@ -146,6 +180,7 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
     if (hmm::refines(model.mapper.method))
       j["hmmi"] = {{"windows", synth.hmmi_windows()}, {"iterations", synth.hmmi_iterations()}};
     if (!o.out.empty()) j["output"] = o.out;
+    if (self_adapting) j["adaptation"] = adaptation_json(*model.adaptation, model.front_end.audio.framing.frame_rate);
     std::fprintf(stderr, "%s\n", j.dump().c_str());
   } else {
     std::fprintf(stderr,
@@ -173,6 +208,7 @@ void add_stream_command(CLI::App& app, const Output& output) {
       ->check(CLI::Range(0, 100000000));
   c->add_option("--chunk", s->chunk, "Samples read at a time");
   add_target_option(c, s->target_speaker);
+  add_adaptation_options(c, s->adaptation);
   c->add_option("--format", s->format, "csv (as synth writes) or jsonl (full precision)");
   c->add_option("-o,--output", s->out, "File for the frames, complete at the end (default: standard output, as they come)");
   c->callback(on_root([s, &output] { run_stream(*s, output); }));

@@ -200,6 +200,25 @@ if "$avmap" --json adapt --model news.npz --stem-e2va voice --split validation -
 else
   failed "adapt mllr"; cat mllr.json
 fi
+# A stream adapting to its own first 2 s (of 3.5): the same as adapt --audio on a recording of those 2 s, then synth of the whole.
+/usr/bin/python3 - "$stem/wavfiles/DPMIA13.wav" first2.wav <<'PY'
+import sys, wave
+with wave.open(sys.argv[1]) as w:
+    params, frames = w.getparams(), w.readframes(int(2 * w.getframerate()))
+with wave.open(sys.argv[2], "wb") as out:
+    out.setparams(params)
+    out.writeframes(frames)
+PY
+if "$avmap" -q adapt --model news.npz --audio first2.wav -o self.npz > /dev/null 2>&1 &&
+   "$avmap" -q synth --model self.npz --audio "$stem/wavfiles/DPMIA13.wav" -o self_synth.csv > /dev/null 2>&1 &&
+   "$avmap" --json stream --model news.npz --input "$stem/wavfiles/DPMIA13.wav" --adapt-seconds 2 --lag 100000 -o self_stream.csv 2> self.json &&
+   cmp -s self_synth.csv self_stream.csv && ! cmp -s self_stream.csv plain_synth.csv && grep -q '"adaptation"' self.json; then
+  pass "stream --adapt-seconds 2 adapts to its own first 2 s: = adapt on those 2 s, then synth"
+else
+  failed "stream --adapt-seconds"; cat self.json
+fi
+expect_error "stream --adapt-seconds: too little audio" "adapting to its first" x.csv \
+  "$avmap" stream --model news.npz --input "$stem/wavfiles/DPMIA13.wav" --adapt-seconds 0.01 -o x.csv
 expect_error "adapt: an unknown form" "unknown transform form 'affine' (forms: full, block, diagonal, bias)" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-form affine -o x.npz
 expect_error "adapt: an unknown method" "unknown adaptation method 'vtln' (methods: cmllr, map, cmllr+map, mllr)" x.npz \
