@@ -44,23 +44,37 @@ def main(kernels_path, hmm_path):
     print("## Batched full-covariance log-density kernel (1 thread, 2048 frames)\n")
     print("GFLOPS counts the flops each form executes: Cholesky 2·T·K·d², natural 2·T·K·(1 + d + d(d+1)/2).")
     print("`speed vs Cholesky` compares wall time. The engine's automatic choice takes the natural form")
-    print("for K ≥ 20 components.\n")
-    print("| d | K | Cholesky GFLOPS | of_gemm | of_peak | natural GFLOPS | of_gemm | of_peak | natural speed vs Cholesky |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("for K ≥ 20 components. `single`: the natural form in single precision (`--precision single`), its")
+    print("speed over the double natural form and its rate over the same run's float FMA peak.\n")
+    print("| d | K | Cholesky GFLOPS | of_gemm | of_peak | natural GFLOPS | of_gemm | of_peak | natural speed vs Cholesky | single speed vs natural | single of float peak |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, b in kernels.items():
         if not name.startswith("log_density_cholesky"):
             continue
         a = args(name)
-        n = kernels.get(name.replace("cholesky", "natural"))
+        n = kernels.get(name.replace("cholesky", "natural/double"))
+        f = kernels.get(name.replace("cholesky", "natural/single"))
+        single = f"{n['real_time'] / f['real_time']:.2f}× | {f['of_single_peak']:.2f}" if f else " | "
         print(f"| {a['d']} | {a['K']} | {b['GFLOPS']:.1f} | {b['of_gemm']:.2f} | {b.get('of_peak', float('nan')):.2f} | "
-              f"{n['GFLOPS']:.1f} | {n['of_gemm']:.2f} | {n.get('of_peak', float('nan')):.2f} | {b['real_time'] / n['real_time']:.2f}× |")
-    print("\n## Forward-backward (1 thread, 240 × 180 frames, from precomputed log-densities)\n")
-    print("| N | frames/s | GFLOPS (6·T·N²) | of_gemm | of_peak |")
-    print("|---|---|---|---|---|")
-    for name, b in hmm.items():
-        if name.startswith("forward_backward_frames"):
-            print(f"| {args(name)['N']} | {b['frames_per_second'] / 1e6:.2f} M | {b['GFLOPS']:.1f} | {b['of_gemm']:.3f} | "
-                  f"{b.get('of_peak', float('nan')):.3f} |")
+              f"{n['GFLOPS']:.1f} | {n['of_gemm']:.2f} | {n.get('of_peak', float('nan')):.2f} | {b['real_time'] / n['real_time']:.2f}× | "
+              f"{single} |")
+    for bench, title, count, note in (
+            ("forward_backward_frames", "Forward-backward", "6·T·N²", ""),
+            ("viterbi_frames", "Viterbi", "2·T·N², an add and a compare",
+             " G = 1 is `hmm::viterbi`, one sequence at a time; G = 8 `hmm::viterbi_group`, what `decode` runs.")):
+        rows = [(args(name), b) for name, b in hmm.items() if name.startswith(bench)]
+        if not rows:
+            continue
+        print(f"\n## {title} (1 thread, 240 × 180 frames, from precomputed log-densities)\n")
+        print(f"G sequences in lock-step (G = 1: one at a time).{note} Speed-up: G = 8 over G = 1 of the same run.\n")
+        print(f"| N | G | frames/s | GFLOPS ({count}) | of_gemm | of_peak | speed-up |")
+        print("|---|---|---|---|---|---|---|")
+        alone = {a["N"]: b for a, b in rows if a.get("G") == 1}
+        for a, b in sorted(rows, key=lambda r: (r[0].get("G", 1), r[0]["N"])):
+            one = alone.get(a["N"])
+            speedup = f"{one['real_time'] / b['real_time']:.2f}×" if one is not None and a.get("G") != 1 else ""
+            print(f"| {a['N']} | {a.get('G', 1)} | {b['frames_per_second'] / 1e6:.2f} M | {b['GFLOPS']:.1f} | {b['of_gemm']:.3f} | "
+                  f"{b.get('of_peak', float('nan')):.3f} | {speedup} |")
     print("\n## One Baum-Welch iteration, 240 sequences × 180 frames (43,200 frames), full covariance\n")
     print("Steady-state iteration of a trainer (E-step, M-step, re-factorisation). GFLOPS and of_gemm")
     print("count the nominal 3·T·N·M·d² flops of the Cholesky formulation (SPEC §5), so of_gemm > 1 means")
@@ -95,8 +109,8 @@ def main(kernels_path, hmm_path):
     single = [(args(n), b) for n, b in hmm.items() if n.startswith("baum_welch_iteration_single/")]
     if single:
         print("\n## The same iteration with single-precision natural-form densities\n")
-        print("`TrainingOptions::precision` / `--precision single`: the natural form's features, weights and GEMM in")
-        print("float, log-densities returned and statistics accumulated in double. Speed-up over the double row")
+        print("`TrainingOptions::precision` / `--precision single`: the natural form's features, weights and packed product")
+        print("in float (each chunk's sums added in double), log-densities returned and statistics accumulated in double. Speed-up over the double row")
         print("above of the same run; what it changes: `precision.md`.\n")
         print("| d | N | M | threads | seconds | nominal of_gemm | speed-up over double | densities (ms) |")
         print("|---|---|---|---|---|---|---|---|")
