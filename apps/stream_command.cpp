@@ -16,12 +16,14 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <chrono>
 #include <cstring>
 #include <cstdio>
 #include <memory>
+#include <vector>
 
 #include <unistd.h>
 
@@ -92,11 +94,15 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
   // estimates it on a recording of those seconds), and the stream then starts from the first sample with it.
   std::vector<double> held;
   if (self_adapting) {
-    const auto wanted = std::size_t(std::floor(adaptation.seconds * source.sample_rate()));
-    held.resize(wanted);
-    std::size_t have = 0;
-    for (std::size_t n; have < wanted && (n = source.read(std::span(held).subspan(have))) > 0;) have += n;
-    held.resize(have);
+    // Read a chunk at a time (the held audio grows with what the input holds, never with S alone).
+    const double wanted = std::floor(adaptation.seconds * source.sample_rate());
+    std::vector<double> chunk(std::size_t(o.chunk));
+    while (double(held.size()) < wanted) {
+      const auto room = std::size_t(std::min(double(chunk.size()), wanted - double(held.size())));
+      const std::size_t n = source.read(std::span(chunk).first(room));
+      if (n == 0) break;
+      held.insert(held.end(), chunk.begin(), chunk.begin() + std::ptrdiff_t(n));
+    }
     try {
       const io::Audio start{held, source.sample_rate()};
       const features::AudioFeatures f = pipeline::extract_audio_features(model.front_end, start, source.name());
@@ -132,11 +138,6 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
       sink.write(o.format == "csv" ? trajectory_csv_rows(model, p, first) : json_rows(model, p, first));
     };
     std::vector<double> buffer(std::size_t(o.chunk));
-    if (!held.empty()) {
-      samples += held.size();
-      stream.push(held);
-      drain();
-    }
     // The stream's own errors (a short recording, a bad sample) name the input.
     const auto step = [&](auto&& f) {
       try {
@@ -145,6 +146,11 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
         fail("{}: {}", source.name(), e.what());
       }
     };
+    if (!held.empty()) {  // the audio the adaptation was estimated on, streamed first
+      samples += held.size();
+      step([&] { stream.push(held); });
+      drain();
+    }
     for (std::size_t n; (n = source.read(buffer)) > 0;) {
       samples += n;
       step([&] { stream.push(std::span(buffer).first(n)); });

@@ -380,12 +380,10 @@ void BaumWelch::model_changed() {
 }
 
 void parse_training_precision(std::string_view text, std::string_view who, TrainingOptions& options) {
+  if (text != "double" && text != "single" && text != "mixed")
+    fail("{}: unknown precision '{}' (expected double, single or mixed)", who, text);
+  options.precision = text == "double" ? kernels::Precision::double_precision : kernels::Precision::single_precision;
   options.finish_in_double = text == "mixed";
-  options.precision = options.finish_in_double ? kernels::Precision::single_precision : kernels::Precision::double_precision;
-  if (!options.finish_in_double && text != "double") {
-    if (text != "single") fail("{}: unknown precision '{}' (expected double, single or mixed)", who, text);
-    options.precision = kernels::Precision::single_precision;
-  }
 }
 
 void BaumWelch::set_precision(kernels::Precision precision) {
