@@ -36,8 +36,9 @@ class AvModel:
 
     def adapt(self, wavs, method="cmllr", form="diagonal", prior=10.0, seconds=0.0, iterations=20, tol=1e-6, threads=0):
         """A copy adapted to the voice of these recordings, from their audio alone (``avmap adapt``):
-        ``method`` "cmllr" | "map" | "cmllr+map", CMLLR's ``form`` "full" | "block" | "diagonal" | "bias", MAP's
-        ``prior`` τ (frames), at most ``seconds`` of audio (0: all). ``adaptation`` describes the result."""
+        ``method`` "cmllr" | "map" | "cmllr+map" | "mllr", CMLLR's ``form`` "full" | "block" | "diagonal" | "bias", MAP's
+        ``prior`` τ (frames), at most ``seconds`` of audio (0: all). ``adaptation`` describes the result (with
+        ``audio_means`` for the mean-adapting methods and MLLR's ``mean_transform`` [A b])."""
         if isinstance(wavs, (str, bytes)) or hasattr(wavs, "__fspath__"):
             wavs = [wavs]
         return AvModel(self._bundle.adapted([str(w) for w in wavs], str(method), str(form), number(prior, "prior", 0.0, 1e12),

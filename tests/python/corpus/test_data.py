@@ -88,5 +88,12 @@ def test_model_adapt_is_avmap_adapt(tmp_path):
     assert not np.array_equal(adapted.predict_wav(target)["components"], model.predict_wav(target)["components"])
     adapted.save(tmp_path / "py.npz")
     np.testing.assert_array_equal(avmap.load_model(tmp_path / "py.npz").adaptation["matrix"], a["matrix"])
-    with pytest.raises(ValueError, match="unknown adaptation method 'mllr'"):
-        model.adapt(voice, method="mllr")
+    # MLLR of the means: the transform and the adapted means are there, A ξ for every trained mean.
+    mllr = model.adapt(voice, method="mllr", seconds=6)
+    m = mllr.adaptation
+    assert m["method"] == "mllr" and m["decreases"] == 0 and m["log_likelihood_after"] > m["log_likelihood_before"]
+    w, means = m["mean_transform"], m["audio_means"]
+    assert w.shape == (means.shape[0], means.shape[0] + 1)
+    assert not np.array_equal(mllr.predict_wav(target)["components"], model.predict_wav(target)["components"])
+    with pytest.raises(ValueError, match="unknown adaptation method 'vtln'"):
+        model.adapt(voice, method="vtln")
