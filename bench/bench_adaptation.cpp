@@ -1,10 +1,11 @@
 // Adapting a mapper to a new voice from 60 s of its audio (issue 26's target: ≤ 2 s on 2 cores):
 // CMLLR (full and diagonal; 20 EM iterations at most), MAP of the audio means (τ = 10) and the
-// diagonal transform then MAP, on 6,000 frames (60 s at 100 frames/s) drawn from the LMS-HMM
+// diagonal transform then MAP, and MLLR of the means (20 at most), on 6,000 frames (60 s at 100 frames/s) drawn from the LMS-HMM
 // mapper's audio model of mapper_setup.hpp and distorted by a fixed affine map, for LDA-sized (10)
 // and LPC-with-context-sized (36) audio.
 //   bench_adaptation --benchmark_format=json
 #include "avmap/hmm/cmllr.hpp"
+#include "avmap/hmm/mllr.hpp"
 #include "avmap/hmm/map_adaptation.hpp"
 #include "avmap/hmm/sample.hpp"
 #include "mapper_setup.hpp"
@@ -26,7 +27,7 @@ SequenceSet new_voice(const GmmHmm& audio) {
   return SequenceSet::concatenate(parts);
 }
 
-enum class What { cmllr_full, cmllr_diagonal, map, cmllr_diagonal_map };
+enum class What { cmllr_full, cmllr_diagonal, map, cmllr_diagonal_map, mllr };
 
 void adaptation(benchmark::State& state, What what) {
   const int audio_dim = int(state.range(0)), n = int(state.range(1)), m = int(state.range(2)), threads = int(state.range(3));
@@ -37,9 +38,17 @@ void adaptation(benchmark::State& state, What what) {
   c.threads = threads;
   MapOptions p;
   p.threads = threads;
+  MllrOptions l;
+  l.threads = threads;
   int iterations = 0;
   for (auto _ : state) {
     iterations = 0;
+    if (what == What::mllr) {
+      const MllrResult r = mllr_means(mapper.audio, data, l);
+      benchmark::DoNotOptimize(with_audio_means(mapper, r.means));
+      iterations += r.iterations;
+      continue;
+    }
     FeatureTransform t = FeatureTransform::identity(audio_dim);
     if (what != What::map) {
       const CmllrResult r = estimate_cmllr(mapper.audio, data, c);
@@ -69,4 +78,5 @@ BENCHMARK_CAPTURE(adaptation, cmllr_full, What::cmllr_full)->Apply(sizes);
 BENCHMARK_CAPTURE(adaptation, cmllr_diagonal, What::cmllr_diagonal)->Apply(sizes);
 BENCHMARK_CAPTURE(adaptation, map, What::map)->Apply(sizes);
 BENCHMARK_CAPTURE(adaptation, cmllr_diagonal_map, What::cmllr_diagonal_map)->Apply(sizes);
+BENCHMARK_CAPTURE(adaptation, mllr, What::mllr)->Apply(sizes);
 BENCHMARK_MAIN();
