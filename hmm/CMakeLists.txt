@@ -24,6 +24,7 @@ add_library(avmap_hmm
   src/cmllr.cpp
   src/map_adaptation.cpp
   src/mllr.cpp
+  src/mean_em.cpp
 )
 target_include_directories(avmap_hmm PUBLIC include)
 target_link_libraries(avmap_hmm PUBLIC avmap::kernels TBB::tbb)

@@ -4,14 +4,17 @@
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/regularize.hpp"
+#include "mean_em.hpp"
 
 #include <Eigen/Cholesky>
 #include <fmt/format.h>
 
 #include <cmath>
-#include <numeric>
 
 namespace avmap::hmm {
+using detail::mean_em;
+using detail::MeanEmTrace;
+
 namespace {
 
 // Σ_k log N(μ̂_k; μ_k, U_k/τ) up to terms free of μ̂: −τ/2 Σ_k (μ̂_k − μ_k)ᵀ U_k⁻¹ (μ̂_k − μ_k).
@@ -43,33 +46,23 @@ MapResult map_means(const GmmHmm& model, const SequenceSet& data, const MapOptio
   if (data.dim() != model.dim) fail("MAP: {}-dimensional features for a {}-dimensional model", data.dim(), model.dim);
   validate(options, "MAP");
   const double tau = options.prior_weight;
-  MapResult r;
   GmmHmm current = model;
-  for (;;) {
-    const Posteriors post = posteriors(current, data, options.threads);
-    const double objective =
-        std::accumulate(post.log_likelihoods.begin(), post.log_likelihoods.end(), 0.0) + log_prior(model, current.means, tau);
-    if (!std::isfinite(objective)) fail("MAP: the objective is not finite after {} iterations", r.iterations);
-    r.objectives.push_back(objective);
-    if (r.objectives.size() > 1) {
-      const double previous = r.objectives[r.objectives.size() - 2], change = objective - previous;
-      if (change < -kLikelihoodSlack * std::abs(previous)) ++r.decreases;
-      else if (change <= options.tolerance * std::abs(previous)) {
-        r.converged = true;
-        break;
-      }
-    }
-    if (r.iterations == options.max_iterations) break;
-    const ComponentStatistics s =
-        component_statistics(data, post.components, CovarianceType::diagonal, options.posterior_threshold, options.threads);
-    for (int k = 0; k < model.components(); ++k) {
-      const double n = s.occupancy(k);
-      if (n + tau <= 0.0) continue;  // τ = 0 and no data: the trained mean
-      current.means.col(k) = (tau * model.means.col(k) + n * s.means.col(k)) / (tau + n);
-    }
-    ++r.iterations;
-  }
+  const MeanEmTrace t = mean_em(
+      current, data, {options.max_iterations, options.tolerance, options.posterior_threshold, options.threads}, "MAP: the objective",
+      [&](const GmmHmm& m) { return log_prior(model, m.means, tau); },
+      [&](const ComponentStatistics& s, GmmHmm& m) {
+        for (int k = 0; k < model.components(); ++k) {
+          const double n = s.occupancy(k);
+          if (n + tau <= 0.0) continue;  // τ = 0 and no data: the trained mean
+          m.means.col(k) = (tau * model.means.col(k) + n * s.means.col(k)) / (tau + n);
+        }
+      });
+  MapResult r;
   r.means = current.means;
+  r.objectives = t.objectives;
+  r.iterations = t.iterations;
+  r.converged = t.converged;
+  r.decreases = t.decreases;
   return r;
 }
 

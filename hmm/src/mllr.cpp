@@ -4,11 +4,11 @@
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/linalg.hpp"
+#include "mean_em.hpp"
 
 #include <fmt/format.h>
 
 #include <cmath>
-#include <numeric>
 
 namespace avmap::hmm {
 namespace {
@@ -85,33 +85,24 @@ MllrResult mllr_means(const GmmHmm& model, const SequenceSet& data, const MllrOp
   r.transform = Eigen::MatrixXd::Zero(d, d + 1);
   r.transform.leftCols(d).setIdentity();
   GmmHmm current = model;
-  for (;;) {
-    const Posteriors post = posteriors(current, data, options.threads);
-    const double l = std::accumulate(post.log_likelihoods.begin(), post.log_likelihoods.end(), 0.0);
-    if (!std::isfinite(l)) fail("MLLR: the log-likelihood is not finite after {} iterations", r.iterations);
-    r.log_likelihoods.push_back(l);
-    if (r.log_likelihoods.size() > 1) {
-      const double previous = r.log_likelihoods[r.log_likelihoods.size() - 2], change = l - previous;
-      if (change < -kLikelihoodSlack * std::abs(previous)) ++r.decreases;
-      else if (change <= options.tolerance * std::abs(previous)) {
-        r.converged = true;
-        break;
-      }
-    }
-    if (r.iterations == options.max_iterations) break;
-    const ComponentStatistics s =
-        component_statistics(data, post.components, CovarianceType::diagonal, options.posterior_threshold, options.threads);
-    Eigen::VectorXd n(count);
-    Eigen::MatrixXd ps(d, count);  // P_k s_k
-    for (Eigen::Index k = 0; k < count; ++k) {
-      n(k) = s.occupancy(int(k));
-      ps.col(k) = n(k) > 0.0 ? Eigen::VectorXd(p[std::size_t(k)] * (n(k) * s.means.col(k))) : Eigen::VectorXd::Zero(d);
-    }
-    r.transform = maximize(r.transform, xi, n, ps, p, model.covariance == CovarianceType::diagonal);
-    current.means = r.transform * xi;
-    ++r.iterations;
-  }
+  const detail::MeanEmTrace t = detail::mean_em(
+      current, data, {options.max_iterations, options.tolerance, options.posterior_threshold, options.threads},
+      "MLLR: the log-likelihood", [](const GmmHmm&) { return 0.0; },
+      [&](const ComponentStatistics& s, GmmHmm& m) {
+        Eigen::VectorXd n(count);
+        Eigen::MatrixXd ps(d, count);  // P_k s_k
+        for (Eigen::Index k = 0; k < count; ++k) {
+          n(k) = s.occupancy(int(k));
+          ps.col(k) = n(k) > 0.0 ? Eigen::VectorXd(p[std::size_t(k)] * (n(k) * s.means.col(k))) : Eigen::VectorXd::Zero(d);
+        }
+        r.transform = maximize(r.transform, xi, n, ps, p, model.covariance == CovarianceType::diagonal);
+        m.means = r.transform * xi;
+      });
   r.means = current.means;
+  r.log_likelihoods = t.objectives;
+  r.iterations = t.iterations;
+  r.converged = t.converged;
+  r.decreases = t.decreases;
   return r;
 }
 
