@@ -31,6 +31,12 @@ void baum_welch_iteration_single(benchmark::State& state) {
   bench::time_iteration(state, bench::training_setup(kSequences, kLength, d, n, m), threads, kernels::Precision::single_precision);
 }
 
+// The same iteration with bounded densities (density_bound.hpp): exact_fraction, bound_gap, deviation.
+void baum_welch_iteration_bounded(benchmark::State& state) {
+  const int d = int(state.range(0)), n = int(state.range(1)), m = int(state.range(2)), threads = int(state.range(3));
+  bench::time_bounded_iteration(state, bench::training_setup(kSequences, kLength, d, n, m), threads);
+}
+
 void baum_welch_single_sizes(benchmark::internal::Benchmark* b) {
   for (int threads : {1, 2}) {
     b->Args({14, 48, 8, threads});
@@ -116,6 +122,7 @@ BENCHMARK(viterbi_frames)->ArgNames({"N", "G"})->ArgsProduct({{5, 24, 48, 64}, {
 BENCHMARK(forward_backward_frames)->ArgNames({"N", "G"})->ArgsProduct({{5, 24, 48, 64}, {1, 8}})->Unit(benchmark::kMillisecond);
 BENCHMARK(baum_welch_iteration)->Apply(baum_welch_sizes);
 BENCHMARK(baum_welch_iteration_single)->Apply(baum_welch_single_sizes);
+BENCHMARK(baum_welch_iteration_bounded)->Apply(baum_welch_single_sizes);
 
 int main(int argc, char** argv) {
   avmap::bench::register_gemm_benchmarks(2);

@@ -6,6 +6,8 @@
 #include "gemm_reference.hpp"
 #include "random_model.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -30,10 +32,37 @@ const TrainingSetup& training_setup(int sequences, int length, int d, int n, int
   return *slot;
 }
 
+namespace {
+void time_with(benchmark::State& state, const TrainingSetup& s, int threads, const hmm::TrainingOptions& options);
+}
+
 void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads, kernels::Precision precision) {
   hmm::TrainingOptions options;
   options.threads = threads;
   options.precision = precision;
+  time_with(state, s, threads, options);
+}
+
+void time_bounded_iteration(benchmark::State& state, const TrainingSetup& s, int threads) {
+  hmm::TrainingOptions options;
+  options.threads = threads;
+  hmm::GmmHmm reference_model = s.start;
+  hmm::BaumWelch reference(reference_model, s.data, options);
+  reference.iterate();
+  const double exact = reference.iterate().log_likelihood;
+  options.bounded_densities = true;
+  time_with(state, s, threads, options);
+  const double lower = state.counters["log_likelihood"], upper = state.counters["log_likelihood_bound"];
+  state.counters.erase("log_likelihood");
+  state.counters.erase("log_likelihood_bound");
+  state.counters["bound_gap"] = (upper - lower) / std::abs(lower);
+  state.counters["deviation"] = std::abs(lower - exact) / std::abs(exact);
+  state.SetLabel("bounded");
+}
+
+namespace {
+void time_with(benchmark::State& state, const TrainingSetup& s, int threads, const hmm::TrainingOptions& options) {
+  const kernels::Precision precision = options.precision;
   hmm::GmmHmm model = s.start;
   hmm::BaumWelch trainer(model, s.data, options);
   trainer.iterate();
@@ -42,8 +71,11 @@ void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads
   hmm::IterationRecord::PhaseSeconds phases;
   for (auto _ : state) {
     state.PauseTiming();
-    model = snapshot;
+    // Bounded densities carry their bounds from the iteration before: it is run (untimed) from the start model,
+    // which leaves the snapshot's model.
+    model = options.bounded_densities ? s.start : snapshot;
     trainer.model_changed();
+    if (options.bounded_densities) trainer.iterate();
     state.ResumeTiming();
     last = trainer.iterate();
     phases.densities += last.phase_seconds.densities;
@@ -67,7 +99,10 @@ void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads
   //   statistics        the kept (frame, component) pairs' 2d + d(d+1) (Σγx and the upper triangle of Σγxxᵀ);
   //   M-step            K·(4/3)·d³ (a Cholesky factorisation and the inverse per component).
   const double n = s.start.states, k = double(s.start.states) * s.start.mixtures, d = s.start.dim;
-  const double densities = last.density == hmm::DensityForm::cholesky ? 2.0 * frames * k * d * d
+  //   bounded           the exact pairs' triangular whitening, d² + 3d each (the bounds' few flops per pair and
+  //                     the M-step's eigenvalues for them not counted).
+  const double densities = options.bounded_densities ? last.exact_fraction * frames * k * (d * d + 3.0 * d)
+                           : last.density == hmm::DensityForm::cholesky ? 2.0 * frames * k * d * d
                                                                        : 2.0 * frames * k * (1.0 + d + d * (d + 1.0) / 2.0);
   const double forward_backward = 6.0 * frames * n * n;
   const double statistics = last.statistics_fraction * frames * k * (2.0 * d + d * (d + 1.0));
@@ -78,6 +113,12 @@ void time_iteration(benchmark::State& state, const TrainingSetup& s, int threads
   set_phase_peak(state, "maximization", maximization, phases.maximization / count, threads);
   set_peak_counters(state, densities + forward_backward + statistics + maximization, threads, "iteration");
   state.SetLabel(std::string(hmm::to_string(last.density)) + (precision == kernels::Precision::single_precision ? "/single" : ""));
+  if (options.bounded_densities) {
+    state.counters["exact_fraction"] = last.exact_fraction;
+    state.counters["log_likelihood"] = last.log_likelihood;
+    state.counters["log_likelihood_bound"] = last.log_likelihood_bound;
+  }
 }
+}  // namespace
 
 }  // namespace avmap::bench

@@ -28,4 +28,10 @@ const TrainingSetup& training_setup(int sequences, int length, int d, int n, int
 void time_iteration(benchmark::State& state, const TrainingSetup& setup, int threads,
                     kernels::Precision precision = kernels::Precision::double_precision);
 
+// The same iteration with bounded densities (TrainingOptions::bounded_densities), label "bounded":
+// besides the phase times, exact_fraction (pairs computed), bound_gap (the reported upper bound's
+// distance from the log-likelihood, relative) and deviation (the log-likelihood's relative distance
+// from the exact iteration's on the same model, whose densities here are the natural form's).
+void time_bounded_iteration(benchmark::State& state, const TrainingSetup& setup, int threads);
+
 }  // namespace avmap::bench

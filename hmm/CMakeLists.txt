@@ -6,6 +6,7 @@ add_library(avmap_hmm
   src/initialize.cpp
   src/accumulator.cpp
   src/e_step.cpp
+  src/density_bound.cpp
   src/statistics.cpp
   src/reduction.cpp
   src/maximization.cpp

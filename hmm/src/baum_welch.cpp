@@ -17,6 +17,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
+#include <optional>
 
 #include <unistd.h>
 
@@ -144,6 +146,13 @@ struct BaumWelch::State {
   tbb::task_arena arena;
   detail::ThreadScratch scratch;
   RowMatrix log_joint;  // the frames of one wave of statistics blocks (SPEC §5: O(wave × K), not O(T × K))
+  RowMatrix upper_joint;  // bounded densities: the wave's upper log-joints (density_bound.hpp)
+  // Bounded densities: every held frame's distance bounds (frames × K floats), valid for the model in
+  // previous_means / previous_lower after an E-step, until model_changed().
+  DistanceMatrix distances;
+  bool distances_valid = false;
+  Eigen::MatrixXd previous_means;
+  std::vector<Eigen::MatrixXd> previous_lower;
   Eigen::Index wave_blocks = 1;  // statistics blocks per wave: enough frames for every thread
   std::vector<Eigen::MatrixXd> transitions;  // per sequence, phase 2
   std::vector<Eigen::VectorXd> initial;      // per sequence, phase 2
@@ -249,21 +258,37 @@ struct BaumWelch::State {
   // sequence and per block the chain's sums in sequence order; phase 3, per-block component statistics. Each
   // block's result is the same whatever the waves: tasks are counted from block starts, sequences and blocks
   // are independent.
-  void expect_wave(Eigen::Index w0, Eigen::Index w1, const Emissions& emissions, const Chain& chain, IterationRecord& record,
-                   Stopwatch& watch) {
+  void expect_wave(Eigen::Index w0, Eigen::Index w1, const Emissions& emissions, const DensityBound* bound, const Chain& chain,
+                   IterationRecord& record, Stopwatch& watch) {
     const detail::SequenceRange wave = detail::sequences_of_blocks(data, local_bounds, w0, w1);
     const std::vector<Eigen::Index> starts(block_starts.begin() + (w0 - first_block), block_starts.begin() + (w1 - first_block));
-    detail::compute_log_joint(emissions, data, wave, starts, log_joint, scratch, true);
-    record.phase_seconds.densities += watch.lap();
-    const std::vector<detail::SequenceOutcome> outcomes =
+    std::vector<Eigen::Index> exact_pairs;
+    std::vector<double> upper;
+    if (bound) {
+      if (distances.rows() != data.total_frames() || distances.cols() != model.components()) distances.resize(data.total_frames(), model.components());
+      exact_pairs = detail::compute_bounded_log_joint(*bound, emissions, data, wave, starts, distances, log_joint, upper_joint, scratch);
+      record.phase_seconds.densities += watch.lap();
+      upper = detail::upper_log_likelihoods(chain, model.mixtures, data, wave, upper_joint, scratch);
+    } else {
+      detail::compute_log_joint(emissions, data, wave, starts, log_joint, scratch, true);
+      record.phase_seconds.densities += watch.lap();
+    }
+    std::vector<detail::SequenceOutcome> outcomes =
         detail::run_forward_backward(chain, model.mixtures, emissions, data, wave, log_joint, &transitions, &initial, scratch);
+    if (bound) recompute_loose(wave, emissions, *bound, chain, upper, outcomes, exact_pairs, w0, record);
     for (Eigen::Index b = w0; b < w1; ++b) {
       const Accumulator stats = block(b);
       std::fill(stats.chain_part().begin(), stats.chain_part().end(), 0.0);  // the sums below; phase 3 writes all the rest
+      const detail::SequenceRange frames = detail::sequences_of_blocks(data, local_bounds, b, b + 1);
+      stats.exact_pairs() = bound ? double(exact_pairs[std::size_t(b - w0)]) : double(frames.frames()) * double(model.components());
       for (Eigen::Index s = local_bounds[std::size_t(b)]; s < local_bounds[std::size_t(b + 1)]; ++s) {
         const detail::SequenceOutcome& o = outcomes[std::size_t(s - wave.first)];
         if (!std::isfinite(o.log_likelihood)) fail("train: sequence {} has zero likelihood under the model", shard.first + s);
         stats.log_likelihood() += o.log_likelihood;
+        // A fallback recomputed the sequence's densities exactly: its likelihood is its bound. An upper pass
+        // that underflowed on its own leaves no bound (+∞).
+        const double u = bound ? upper[std::size_t(s - wave.first)] : o.log_likelihood;
+        stats.log_likelihood_bound() += o.fell_back ? o.log_likelihood : std::isnan(u) ? std::numeric_limits<double>::infinity() : u;
         fell_back[std::size_t(s)] = o.fell_back ? 1 : 0;
         stats.fallback_count() += o.fell_back ? 1.0 : 0.0;
         stats.transitions() += transitions[std::size_t(s)];
@@ -275,6 +300,39 @@ struct BaumWelch::State {
                               local_bounds, w0, w1, mine.data() + (w0 - first_block) * shape.size(),
                               [this]() -> detail::StatisticsScratch& { return scratch.local().statistics; });
     record.phase_seconds.statistics += watch.lap();
+  }
+
+  // Bounded densities: every pair of each sequence whose bounds differ by more than kBoundTolerance · (|lower| +
+  // frames) recomputed exactly (its distances recorded), and its forward-backward run again; its bound is then its
+  // likelihood.
+  void recompute_loose(const detail::SequenceRange& wave, const Emissions& emissions, const DensityBound& bound, const Chain& chain,
+                       std::vector<double>& upper, std::vector<detail::SequenceOutcome>& outcomes, std::vector<Eigen::Index>& exact_pairs,
+                       Eigen::Index w0, IterationRecord& record) {
+    std::vector<Eigen::Index> loose;
+    for (Eigen::Index s = wave.first; s < wave.last; ++s) {
+      const detail::SequenceOutcome& o = outcomes[std::size_t(s - wave.first)];
+      const double u = upper[std::size_t(s - wave.first)];
+      if (!o.fell_back && !(u - o.log_likelihood <= kBoundTolerance * (std::abs(o.log_likelihood) + double(data.length(s))))) loose.push_back(s);
+    }
+    if (loose.empty()) return;
+    tbb::parallel_for(std::size_t(0), loose.size(), [&](std::size_t i) {
+      const Eigen::Index s = loose[i];
+      detail::EStepScratch& w = scratch.local();
+      auto rows = log_joint.middleRows(data.offset(s) - wave.frame_begin, data.length(s));
+      emissions.log_joint(data.sequence(s), rows, w.emissions);
+      bound.record_exact(rows, distances.middleRows(data.offset(s), data.length(s)));
+      const Eigen::Index one[] = {s};
+      detail::forward_backward_group(chain, model.mixtures, emissions, data, wave, one, log_joint, &transitions, &initial, outcomes, w);
+      upper[std::size_t(s - wave.first)] = outcomes[std::size_t(s - wave.first)].log_likelihood;
+    });
+    for (Eigen::Index s : loose) {
+      Eigen::Index b = w0;
+      while (local_bounds[std::size_t(b + 1)] <= s) ++b;
+      exact_pairs[std::size_t(b - w0)] += data.length(s) * model.components();
+    }
+    record.events.push_back(fmt::format("bounded densities: {} recomputed exactly (the bounds on {} likelihood differed by more than {:g})",
+                                        loose.size() == 1 ? "1 sequence" : fmt::format("{} sequences", loose.size()),
+                                        loose.size() == 1 ? "its" : "their", kBoundTolerance));
   }
 
   // Every block's accumulator merged up the fixed tree (across processes: the root broadcast), and the
@@ -354,6 +412,12 @@ BaumWelch::BaumWelch(GmmHmm& model, SequenceShard data, const TrainingOptions& o
   if (!(options.tolerance >= 0.0 && std::isfinite(options.tolerance))) fail("train: tolerance must be finite and ≥ 0, got {}", options.tolerance);
   if (!(options.posterior_threshold >= 0.0 && options.posterior_threshold < 1.0))
     fail("train: posterior threshold must be in [0, 1), got {}", options.posterior_threshold);
+  if (options.bounded_densities) {
+    if (model.covariance != CovarianceType::full) fail("train: bounded densities need full covariances");
+    if (options.precision != kernels::Precision::double_precision) fail("train: bounded densities are computed in double precision only");
+    if (!(options.bound_margin > 0.0 && std::isfinite(options.bound_margin)))
+      fail("train: the bound's margin must be finite and > 0 nats, got {}", options.bound_margin);
+  }
   state_ = std::make_unique<State>(model, std::move(data), options);
   state_->lower = detail::factor_all(model, state_->events);
 }
@@ -374,6 +438,7 @@ ExpectedStatistics BaumWelch::expectation() {
 }
 
 void BaumWelch::model_changed() {
+  state_->distances_valid = false;
   validate(state_->model, "train");
   if (state_->data.size() > 0) detail::check_data(state_->model, state_->data, "train");
   state_->lower = detail::factor_all(state_->model, state_->events);
@@ -403,11 +468,19 @@ IterationRecord BaumWelch::iterate() {
     st.events.clear();
     // E-step, wave by wave of statistics blocks (the log-joints and posteriors held are those of one wave).
     const Emissions emissions(model, st.lower, st.options.density, st.options.precision);
+    std::optional<DensityBound> bound;
+    if (st.options.bounded_densities) {
+      bound.emplace(model, st.lower, st.previous_means, st.distances_valid ? std::span<const Eigen::MatrixXd>(st.previous_lower)
+                                                                           : std::span<const Eigen::MatrixXd>(), st.options.bound_margin);
+      st.previous_means = model.means;
+      st.previous_lower = st.lower;
+    }
     const Chain chain = make_chain(model);
     record.density = emissions.form();
     record.precision = st.options.precision;
     for (Eigen::Index w0 = st.first_block; w0 < st.last_block; w0 += st.wave_blocks)
-      st.expect_wave(w0, std::min(st.last_block, w0 + st.wave_blocks), emissions, chain, record, watch);
+      st.expect_wave(w0, std::min(st.last_block, w0 + st.wave_blocks), emissions, bound ? &*bound : nullptr, chain, record, watch);
+    st.distances_valid = bound.has_value();
     // The blocks reduced up the tree; the iteration judged on the root.
     OwnedAccumulator root_memory = st.reduce(record, watch);
     const Accumulator root = root_memory.view();
@@ -415,6 +488,8 @@ IterationRecord BaumWelch::iterate() {
     const Eigen::VectorXd initial_total = root.initial();
     const ComponentStatistics stats = root.finish();
     st.judge(root.log_likelihood(), stats, record);
+    record.exact_fraction = root.exact_pairs() / (double(st.total_frames) * double(model.components()));
+    record.log_likelihood_bound = root.log_likelihood_bound();
     if (st.expectation) {  // expectation(): the caller does the M-step
       *st.expectation = {root.log_likelihood(), initial_total, transition_total, stats};
       record.seconds = seconds_since(watch.start);

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <limits>
 
 namespace avmap::hmm::detail {
 
@@ -15,22 +16,82 @@ void check_data(const GmmHmm& model, const SequenceSet& data, std::string_view w
   if (data.dim() != model.dim) fail("{}: data have {} dimensions, the model {}", who, data.dim(), model.dim);
 }
 
-void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range,
-                       const std::vector<Eigen::Index>& starts, RowMatrix& log_joint, ThreadScratch& scratch, bool reuse) {
-  const Eigen::Index total = range.frames();
-  if (!reuse || log_joint.rows() < total || log_joint.cols() != emissions.components()) log_joint.resize(total, emissions.components());
-  std::vector<std::pair<Eigen::Index, Eigen::Index>> tasks;  // (first frame, rows), relative to the range
+namespace {
+
+// Phase 1's tasks: (first frame relative to the range, rows, start), kFrameTask frames counted from each start.
+struct FrameTask {
+  Eigen::Index begin, rows;
+  std::size_t start;
+};
+std::vector<FrameTask> frame_tasks(const SequenceRange& range, const std::vector<Eigen::Index>& starts) {
+  std::vector<FrameTask> tasks;
   for (std::size_t i = 0; i < starts.size(); ++i) {
     const Eigen::Index end = i + 1 < starts.size() ? starts[i + 1] : range.frame_end;
-    for (Eigen::Index t = starts[i]; t < end; t += kFrameTask) tasks.emplace_back(t - range.frame_begin, std::min(kFrameTask, end - t));
+    for (Eigen::Index t = starts[i]; t < end; t += kFrameTask) tasks.push_back({t - range.frame_begin, std::min(kFrameTask, end - t), i});
   }
+  return tasks;
+}
+
+void fit_rows(RowMatrix& matrix, const SequenceRange& range, Eigen::Index columns, bool reuse) {
+  if (!reuse || matrix.rows() < range.frames() || matrix.cols() != columns) matrix.resize(range.frames(), columns);
+}
+
+}  // namespace
+
+void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range,
+                       const std::vector<Eigen::Index>& starts, RowMatrix& log_joint, ThreadScratch& scratch, bool reuse) {
+  fit_rows(log_joint, range, emissions.components(), reuse);
+  const std::vector<FrameTask> tasks = frame_tasks(range, starts);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<std::size_t>& tasks_range) {
     EStepScratch& w = scratch.local();
     for (std::size_t b = tasks_range.begin(); b < tasks_range.end(); ++b) {
-      const auto [begin, rows] = tasks[b];
-      emissions.log_joint(data.frames().middleRows(range.frame_begin + begin, rows), log_joint.middleRows(begin, rows), w.emissions);
+      const FrameTask& task = tasks[b];
+      emissions.log_joint(data.frames().middleRows(range.frame_begin + task.begin, task.rows), log_joint.middleRows(task.begin, task.rows),
+                          w.emissions);
     }
   });
+}
+
+std::vector<Eigen::Index> compute_bounded_log_joint(const DensityBound& bound, const Emissions& exact, const SequenceSet& data,
+                                                    const SequenceRange& range, const std::vector<Eigen::Index>& starts,
+                                                    DistanceMatrix& distances, RowMatrix& log_joint, RowMatrix& upper,
+                                                    ThreadScratch& scratch) {
+  fit_rows(log_joint, range, bound.components(), true);
+  fit_rows(upper, range, bound.components(), true);
+  const std::vector<FrameTask> tasks = frame_tasks(range, starts);
+  std::vector<Eigen::Index> computed(tasks.size(), 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<std::size_t>& tasks_range) {
+    EStepScratch& w = scratch.local();
+    for (std::size_t b = tasks_range.begin(); b < tasks_range.end(); ++b) {
+      const FrameTask& task = tasks[b];
+      computed[b] = bound.log_joint(exact, data.frames().middleRows(range.frame_begin + task.begin, task.rows),
+                                    distances.middleRows(range.frame_begin + task.begin, task.rows), log_joint.middleRows(task.begin, task.rows),
+                                    upper.middleRows(task.begin, task.rows), w.bound);
+    }
+  });
+  std::vector<Eigen::Index> per_start(starts.size(), 0);
+  for (std::size_t b = 0; b < tasks.size(); ++b) per_start[tasks[b].start] += computed[b];
+  return per_start;
+}
+
+std::vector<double> upper_log_likelihoods(const Chain& chain, int mixtures, const SequenceSet& data, const SequenceRange& range,
+                                          RowMatrix& upper, ThreadScratch& scratch) {
+  std::vector<double> out(std::size_t(range.last - range.first));
+  const auto groups = lockstep_groups(data, range.first, range.last);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, groups.size(), 1), [&](const tbb::blocked_range<std::size_t>& chunk) {
+    EStepScratch& w = scratch.local();
+    for (std::size_t g = chunk.begin(); g < chunk.end(); ++g) {
+      std::array<GroupSequence, kLockstepSequences> group;
+      const std::vector<Eigen::Index>& members = groups[g];
+      for (std::size_t i = 0; i < members.size(); ++i)
+        group[i] = GroupSequence::of(upper.middleRows(data.offset(members[i]) - range.frame_begin, data.length(members[i])));
+      forward_log_likelihood(chain, mixtures, std::span<GroupSequence>(group.data(), members.size()), w.forward_backward);
+      for (std::size_t i = 0; i < members.size(); ++i)
+        out[std::size_t(members[i] - range.first)] =
+            group[i].result.underflow ? std::numeric_limits<double>::quiet_NaN() : group[i].result.log_likelihood;
+    }
+  });
+  return out;
 }
 
 std::vector<std::vector<Eigen::Index>> lockstep_groups(const SequenceSet& data, Eigen::Index first, Eigen::Index last) {

@@ -8,6 +8,7 @@
 #include "avmap/hmm/forward_backward.hpp"
 #include "avmap/hmm/sequences.hpp"
 #include "avmap/hmm/threads.hpp"
+#include "avmap/hmm/density_bound.hpp"
 #include "statistics.hpp"
 
 #include <tbb/enumerable_thread_specific.h>
@@ -25,6 +26,7 @@ struct EStepScratch {
   ForwardBackwardScratch forward_backward;  // phase 2
   ScratchBuffer<double> state_posteriors;   // phase 2: one sequence's γ_t(j)
   StatisticsScratch statistics;             // phase 3 (statistics.hpp)
+  BoundScratch bound;                       // phase 1 with bounded densities (density_bound.hpp)
 };
 using ThreadScratch = tbb::enumerable_thread_specific<EStepScratch>;
 
@@ -53,6 +55,20 @@ inline constexpr Eigen::Index kFrameTask = 512;
 // waves of one iteration share one buffer.
 void compute_log_joint(const Emissions& emissions, const SequenceSet& data, const SequenceRange& range,
                        const std::vector<Eigen::Index>& starts, RowMatrix& log_joint, ThreadScratch& scratch, bool reuse = false);
+
+// Phase 1 with bounded densities (density_bound.hpp), in the same tasks: log_joint as compute_log_joint
+// with skipped pairs at −∞, `upper` the upper log-joints, and `distances` (the held set's frames × K) the
+// distance bounds carried from one iteration to the next. Returns the pairs computed exactly per start
+// (statistics block).
+std::vector<Eigen::Index> compute_bounded_log_joint(const DensityBound& bound, const Emissions& exact, const SequenceSet& data,
+                                                    const SequenceRange& range, const std::vector<Eigen::Index>& starts,
+                                                    DistanceMatrix& distances, RowMatrix& log_joint, RowMatrix& upper,
+                                                    ThreadScratch& scratch);
+
+// Each sequence of `range`'s log-likelihood over the upper log-joints (the forward pass; `upper` is
+// overwritten), indexed by sequence − range.first; NaN where that recursion underflowed.
+std::vector<double> upper_log_likelihoods(const Chain& chain, int mixtures, const SequenceSet& data, const SequenceRange& range,
+                                          RowMatrix& upper, ThreadScratch& scratch);
 
 // Phase 2's groups: the sequences [first, last) by length, longest first, in groups of up to
 // kLockstepSequences, which forward_backward runs in lock-step (a sequence's results do not depend on

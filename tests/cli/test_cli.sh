@@ -57,6 +57,21 @@ if "$avmap" --json hmm fit --data frames.csv --states 2 --cov full --density nat
 else
   failed "fit --precision mixed"; cat mixed.log
 fi
+# --bounded-densities: each record has the pairs computed and a bound at or above its log-likelihood; the first
+# iteration computes every pair.
+if "$avmap" --json hmm fit --data frames.csv --states 2 --cov full --bounded-densities --iterations 5 --tol 0 --seed 1 -o bounded.npz \
+     > bounded.log 2>&1 &&
+   python3 -c '
+import json, sys
+rows = [r for r in map(json.loads, open(sys.argv[1])) if "iteration" in r]
+assert len(rows) >= 2 and rows[0]["exact_fraction"] == 1.0, rows
+assert all(r["log_likelihood_bound"] >= r["log_likelihood"] and 0 < r["exact_fraction"] <= 1 for r in rows), rows
+' bounded.log; then
+  pass "fit --bounded-densities: pairs computed and a likelihood bound per iteration"
+else
+  failed "fit --bounded-densities"; cat bounded.log
+fi
+expect_error "bounded diagonal" "bounded densities need full covariances" out.npz "$avmap" hmm fit --data frames.csv --states 2 --cov diag --bounded-densities -o out.npz
 expect_error "unknown precision" "unknown precision 'half' (expected double, single or mixed)" out.npz "$avmap" hmm fit --data frames.csv --states 2 --precision half -o out.npz
 printf '1,2,3\n' > three.csv
 expect_error "dimension mismatch" "data have 3 dimensions, the model 2" out.npz "$avmap" hmm score --model model.npz --data three.csv

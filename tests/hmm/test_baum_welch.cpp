@@ -2,6 +2,7 @@
 // independence, robustness to singular data, and its alternative kernels.
 #include "avmap/hmm/baum_welch.hpp"
 
+#include "avmap/hmm/density_bound.hpp"
 #include "avmap/hmm/initialize.hpp"
 #include "avmap/kernels/error.hpp"
 #include "test_support.hpp"
@@ -623,4 +624,120 @@ TEST_CASE("mixed precision trains in single until converged, then in double unti
   CHECK_THROWS_WITH(parse_training_precision("half", "fit", options), Catch::Contains("fit: unknown precision 'half' (expected double, single or mixed)"));
   parse_training_precision("double", "fit", options);
   CHECK((options.precision == kernels::Precision::double_precision && !options.finish_in_double));
+}
+
+TEST_CASE("the density bound carried from a previous model is never below the exact log-joint", "[hmm][bounded]") {
+  std::mt19937_64 rng(41);
+  const GmmHmm before = test::random_model(6, 2, 9, CovarianceType::full, rng, 1.5, Topology::ergodic);
+  const SequenceSet data = test::sample_set(before, 4, 150, rng);
+  const auto factors = [](const GmmHmm& m) {
+    std::vector<Eigen::MatrixXd> lower;
+    for (const Eigen::MatrixXd& u : m.covariances) lower.emplace_back(Eigen::LLT<Eigen::MatrixXd>(u).matrixL());
+    return lower;
+  };
+  const Eigen::Index t = data.total_frames(), k = before.components();
+  RowMatrix joint(t, k), upper(t, k), reference(t, k);
+  DistanceMatrix distances(t, k);
+  BoundScratch scratch;
+  EmissionScratch es;
+  // Without a previous model every pair is computed, and the distances recorded.
+  const std::vector<Eigen::MatrixXd> lower_before = factors(before);
+  const Emissions exact_before(before, lower_before, DensityForm::cholesky);
+  const DensityBound first(before, lower_before, Eigen::MatrixXd(), {}, 40.0);
+  CHECK_FALSE(first.has_previous());
+  CHECK(first.log_joint(exact_before, data.frames(), distances, joint, upper, scratch) == t * k);
+  exact_before.log_joint(data.frames(), reference, es);
+  CHECK(joint == reference);
+  for (double step : {0.0, 0.01, 0.1, 0.5}) {
+    // The next model: means moved and covariances stretched by `step`.
+    GmmHmm after = before;
+    std::normal_distribution<double> normal;
+    for (Eigen::Index i = 0; i < after.means.size(); ++i) after.means.data()[i] += step * normal(rng);
+    for (auto& u : after.covariances) {
+      Eigen::MatrixXd b = Eigen::MatrixXd::Identity(9, 9);
+      for (Eigen::Index i = 0; i < b.size(); ++i) b.data()[i] += 0.3 * step * normal(rng);
+      u = b * u * b.transpose();
+    }
+    const std::vector<Eigen::MatrixXd> lower_after = factors(after);
+    const Emissions exact_after(after, lower_after, DensityForm::cholesky);
+    exact_after.log_joint(data.frames(), reference, es);
+    const DensityBound bound(after, lower_after, before.means, lower_before, 10.0);
+    REQUIRE(bound.has_previous());
+    DistanceMatrix carried = distances;
+    const Eigen::Index computed = bound.log_joint(exact_after, data.frames(), carried, joint, upper, scratch);
+    Eigen::Index finite = 0;
+    for (Eigen::Index r = 0; r < t; ++r) {
+      const double best = reference.row(r).maxCoeff();
+      for (Eigen::Index c = 0; c < k; ++c) {
+        INFO("step " << step << ", frame " << r << ", component " << c << ": exact " << reference(r, c) << ", bound " << upper(r, c));
+        CHECK(upper(r, c) >= reference(r, c) - 1e-9 * std::abs(reference(r, c)));
+        if (std::isfinite(joint(r, c))) {
+          ++finite;
+          CHECK(joint(r, c) == Approx(reference(r, c)).epsilon(1e-12));
+          CHECK(upper(r, c) == joint(r, c));
+        } else {
+          CHECK(reference(r, c) < best - 10.0);  // a skipped pair is provably negligible
+        }
+      }
+    }
+    CHECK(finite == computed);
+    if (step <= 0.01) CHECK(computed < t * k / 2);  // near the previous model the bound excludes most pairs
+  }
+}
+
+TEST_CASE("bounded densities train within their reported bounds, close to exact, the same for any thread count", "[hmm][bounded]") {
+  std::mt19937_64 rng(43);
+  const GmmHmm truth = test::random_model(8, 2, 12, CovarianceType::full, rng, 2.0, Topology::ergodic);
+  const SequenceSet data = test::sample_set(truth, 30, 120, rng);
+  GmmHmm start = initialize_model(data, 8, 2, CovarianceType::full, Topology::ergodic, {.seed = 3});
+  TrainingOptions options;
+  options.max_iterations = 20;
+  options.tolerance = 0.0;
+  options.density = DensityForm::cholesky;
+  train(start, data, options);  // where the model moves little between iterations, as EM does most of its iterations
+  options.max_iterations = 8;
+  GmmHmm exact = start, bounded = start, bounded_one = start;
+  const TrainingReport a = train(exact, data, options);
+  options.bounded_densities = true;
+  const TrainingReport b = train(bounded, data, options);
+  options.threads = 1;
+  const TrainingReport c = train(bounded_one, data, options);
+  CHECK(identical(bounded, bounded_one));
+  REQUIRE(a.iterations.size() == b.iterations.size());
+  for (std::size_t i = 0; i < a.iterations.size(); ++i) {
+    const IterationRecord &x = a.iterations[i], &y = b.iterations[i];
+    INFO("iteration " << i + 1 << ": exact " << x.log_likelihood << ", bounded " << y.log_likelihood << " ≤ " << y.log_likelihood_bound
+                      << ", computed " << y.exact_fraction);
+    CHECK(x.exact_fraction == 1.0);
+    CHECK(x.log_likelihood_bound == x.log_likelihood);
+    CHECK(y.exact_fraction <= (i == 0 ? 1.0 : 0.3));
+    CHECK(y.log_likelihood <= y.log_likelihood_bound);
+    CHECK(y.log_likelihood_bound - y.log_likelihood <= 1e-9 * std::abs(y.log_likelihood));
+    CHECK(std::abs(y.log_likelihood - x.log_likelihood) <= 1e-9 * std::abs(x.log_likelihood));
+    CHECK(y.log_likelihood == c.iterations[i].log_likelihood);
+  }
+  CHECK((bounded.means - exact.means).cwiseAbs().maxCoeff() < 1e-6);
+  CHECK(b.iterations.front().exact_fraction == 1.0);  // nothing to carry into the first iteration
+  // A changed model drops what was carried: its next iteration computes every pair.
+  options.threads = 0;
+  GmmHmm again = start;
+  BaumWelch trainer(again, data, options);
+  trainer.iterate();
+  trainer.iterate();
+  CHECK(trainer.iterate().exact_fraction < 1.0);
+  again = start;
+  trainer.model_changed();
+  CHECK(trainer.iterate().exact_fraction == 1.0);
+
+  // What it cannot do.
+  options.threads = 0;
+  options.precision = kernels::Precision::single_precision;
+  GmmHmm m = start;
+  CHECK_THROWS_WITH(BaumWelch(m, data, options), Catch::Contains("bounded densities are computed in double precision only"));
+  options.precision = kernels::Precision::double_precision;
+  options.bound_margin = 0.0;
+  CHECK_THROWS_WITH(BaumWelch(m, data, options), Catch::Contains("margin must be finite and > 0"));
+  options.bound_margin = 40.0;
+  GmmHmm diagonal = initialize_model(data, 3, 1, CovarianceType::diagonal, Topology::ergodic, {.seed = 3});
+  CHECK_THROWS_WITH(BaumWelch(diagonal, data, options), Catch::Contains("bounded densities need full covariances"));
 }

@@ -6,7 +6,9 @@
 //
 //   [0]                      log-likelihood   Σ_s log p(X_s | λ)
 //   [1]                      fallback count   sequences whose scaled recursion underflowed
-//   [2, 2 + N²)              transitions      Σ_s Σ_t ξ_t(i, j), row-major (row = from-state)
+//   [2]                      likelihood bound Σ_s of an upper bound on log p(X_s | λ) (bounded densities; else [0])
+//   [3]                      exact pairs      (frame, component) pairs whose density was computed (bounded densities)
+//   [4, 4 + N²)              transitions      Σ_s Σ_t ξ_t(i, j), row-major (row = from-state)
 //   [.., + N)                initial          Σ_s γ_0(j)
 //   [.., + K)                occupancy        n_k = Σ_t γ_t(k), every frame
 //   [.., + K)                kept mass        Σ_t γ_t(k) over the frames kept by the posterior threshold
@@ -38,8 +40,8 @@ struct AccumulatorShape {
   }
   Eigen::Index moments() const { return full ? dim * (dim + 1) / 2 : dim; }
   // Offsets of the named parts.
-  Eigen::Index transitions() const { return 2; }
-  Eigen::Index initial() const { return 2 + states * states; }
+  Eigen::Index transitions() const { return 4; }
+  Eigen::Index initial() const { return 4 + states * states; }
   Eigen::Index occupancy() const { return initial() + states; }
   Eigen::Index mass() const { return occupancy() + components; }
   Eigen::Index kept() const { return mass() + components; }
@@ -60,6 +62,8 @@ class Accumulator {
 
   double& log_likelihood() const noexcept { return data_[0]; }
   double& fallback_count() const noexcept { return data_[1]; }
+  double& log_likelihood_bound() const noexcept { return data_[2]; }
+  double& exact_pairs() const noexcept { return data_[3]; }
   RowMap transitions() const noexcept { return {data_ + shape_.transitions(), shape_.states, shape_.states}; }
   Eigen::Map<Eigen::VectorXd> initial() const noexcept { return {data_ + shape_.initial(), shape_.states}; }
   double& occupancy(Eigen::Index k) const noexcept { return data_[shape_.occupancy() + k]; }

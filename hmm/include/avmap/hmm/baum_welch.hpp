@@ -70,6 +70,15 @@ struct TrainingOptions {
   // The iteration that switches compares a double log-likelihood with a single
   // one: it is not judged for a decrease, and says so in its events.
   bool finish_in_double = false;
+  // Bounded densities (full covariances, double precision): a pair's exact
+  // density is computed only where a bound carried from the previous
+  // iteration's distances cannot put it more than bound_margin nats below the
+  // frame's computed best; skipped pairs have posterior 0. Each iteration
+  // reports the fraction computed and an upper bound on the exact
+  // log-likelihood, which lies between the two (density_bound.hpp says what
+  // is guaranteed). Costs 4 bytes per held frame and component.
+  bool bounded_densities = false;
+  double bound_margin = 40.0;
   kernels::CovarianceRegularization regularization;
   // Frames whose posterior for a component is at most this (of the frame's
   // unit mass) are left out of that component's mean and covariance
@@ -147,6 +156,11 @@ struct IterationRecord {
   double exchanged_bytes = 0.0;     // statistics this process sent and received (collectives counted by their buffers; 0 alone)
   double reduced_bytes = 0.0;       // the size of one iteration's reduced statistics (0 alone)
   double statistics_fraction = 1.0;  // fraction of (frame, component) pairs kept by the threshold
+  // Bounded densities: the fraction of (frame, component) pairs computed exactly, and an upper bound on
+  // the exact log-likelihood (log_likelihood, with the skipped pairs at zero, is a lower bound on it).
+  // Without them: 1 and log_likelihood.
+  double exact_fraction = 1.0;
+  double log_likelihood_bound = 0.0;
   DensityForm density = DensityForm::cholesky;  // the kernel the E-step used
   kernels::Precision precision = kernels::Precision::double_precision;  // the natural form's arithmetic this iteration
   std::vector<std::string> events;  // what the M-step repaired, re-seeded or kept; a decrease
