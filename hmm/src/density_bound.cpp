@@ -106,6 +106,12 @@ Eigen::Index DensityBound::log_joint(const Emissions& exact, ConstRowMatrixRef f
     upper.row(t).maxCoeff(&best);
     scratch.best[std::size_t(t)] = int(best);
   }
+  // A pair can be skipped only if its bound is below its frame's best bound less the margin: when too few are, the
+  // task takes the dense kernel before computing anything.
+  Eigen::Index possible = 0;
+  for (Eigen::Index t = 0; t < t_count; ++t)
+    possible += (upper.row(t).array() >= upper(t, scratch.best[std::size_t(t)]) - margin_).count();
+  if (double(possible) > kDenseFraction * double(t_count * k_count)) return dense();
   // The best bound's pairs, exactly; then every pair that bound cannot exclude. Too many: all of the task.
   joint.setConstant(kNoPair);
   scratch.frames.resize(std::size_t(count_));
