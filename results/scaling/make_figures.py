@@ -44,9 +44,12 @@ def slope(xs, ys):
 def main():
     data = json.load(open(sys.argv[1]))
     out = sys.argv[2]
-    points, gemm = [], {}
+    points, gemm, peak = [], {}, {}
     for b in data["benchmarks"]:
         if b.get("aggregate_name") != "median":
+            continue
+        if b["name"].startswith("FMA_peak"):
+            peak[int(b["name"].split("threads:")[1].split("/")[0].split("_")[0])] = b.get("GFLOPS")
             continue
         if b["name"].startswith("GEMM"):
             gemm[int(b["name"].split("threads:")[1].split("/")[0].split("_")[0])] = b.get("GFLOPS", b.get("gemm_GFLOPS"))
@@ -57,6 +60,7 @@ def main():
         for ph in PHASES:
             p[ph] = b[ph]
         p["of_gemm"] = b["of_gemm"]
+        p["of_peak"] = b.get("of_peak_iteration", float("nan"))
         points.append(p)
 
     def series(var):
@@ -101,16 +105,18 @@ def main():
     fig.tight_layout()
     fig.savefig(os.path.join(out, "scaling.png"), dpi=90)
     lines += ["", "(In parentheses: the cost model's exponent; SPEC §5.)", "",
-              "## Per point", "", "| T | d | N | M | threads | seconds | densities | forward-backward | statistics | M-step | of GEMM |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "## Per point", "", "| T | d | N | M | threads | seconds | densities | forward-backward | statistics | M-step | of GEMM | of peak |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in sorted(points, key=lambda p: (p["threads"], p["T"], p["d"], p["N"], p["M"])):
         lines.append(f"| {p['T']} | {p['d']} | {p['N']} | {p['M']} | {p['threads']} | {p['total']:.4f} | " +
-                     " | ".join(f"{p[ph]:.4f}" for ph in PHASES) + f" | {p['of_gemm']:.2f} |")
+                     " | ".join(f"{p[ph]:.4f}" for ph in PHASES) + f" | {p['of_gemm']:.2f} | {p['of_peak']:.3f} |")
     if threads:
         lines += ["", "## Threads (d = 40, N = 24, M = 4)", "", "| threads | seconds | speed-up |", "|---|---|---|"]
         for p in threads:
             lines.append(f"| {p['threads']} | {p['total']:.4f} | {threads[0]['total'] / p['total']:.2f} |")
-    lines += ["", f"Same run's GEMM rate (GFLOPS by threads): {', '.join(f'{k}: {v:.1f}' for k, v in sorted(gemm.items()) if v)}.", "",
+    lines += ["", f"Same run's GEMM rate (GFLOPS by threads): {', '.join(f'{k}: {v:.1f}' for k, v in sorted(gemm.items()) if v)}; "
+              f"FMA peak: {', '.join(f'{k}: {v:.1f}' for k, v in sorted(peak.items()) if v)}. `of GEMM`: nominal flops (SPEC §5) over the "
+              "GEMM rate; `of peak`: the iteration's executed flops over the FMA peak (bench/training_setup.cpp says what is counted).", "",
               "![scaling](scaling.png)"]
     open(os.path.join(out, "tables.md"), "w").write("\n".join(lines) + "\n")
     print(f"wrote {out}/tables.md and {out}/scaling.png")
