@@ -35,6 +35,7 @@ struct TrainOptions {
   double tolerance = 1e-4;
   long long block_frames = hmm::kStatisticsBlockFrames;
   RegularizationOptions regularization;
+  hmm::TrainingOptions bounded;  // --bounded-densities, --bound-margin
 };
 
 void run_train(const TrainOptions& o, const Output& output) {
@@ -52,6 +53,8 @@ void run_train(const TrainOptions& o, const Output& output) {
   m.mapper.training.tolerance = o.tolerance;
   m.mapper.training.threads = o.corpus.threads;
   hmm::parse_training_precision(o.precision, who, m.mapper.training);
+  m.mapper.training.bounded_densities = o.bounded.bounded_densities;
+  m.mapper.training.bound_margin = o.bounded.bound_margin;
   m.mapper.training.block_frames = Eigen::Index(o.block_frames);
   m.mapper.training.regularization = m.mapper.initialization.regularization = o.regularization.resolve(who);
   // Under mpirun: the features of each rank's share of the utterances, then Baum-Welch over shared blocks.
@@ -74,15 +77,18 @@ void run_train(const TrainOptions& o, const Output& output) {
   hmm::TrainingReport report;
   double elapsed = 0.0;
   const pipeline::AvModel model = pipeline::train_av_model(train, corpus, data, m, [&](const hmm::IterationRecord& r) {
-    if (output.json)
-      print_json({{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", change_json(r.iteration, r.relative_change)},
-                  {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}, {"density", hmm::to_string(r.density)},
-                  {"precision", kernels::to_string(r.precision)}});
-    else if (!output.quiet) {
+    if (output.json) {
+      nlohmann::json j = {{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", change_json(r.iteration, r.relative_change)},
+                          {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}, {"density", hmm::to_string(r.density)},
+                          {"precision", kernels::to_string(r.precision)}};
+      add_bounded_json(j, r);
+      print_json(j);
+    } else if (!output.quiet) {
       elapsed += r.seconds;
       const double eta = elapsed / r.iteration * (m.mapper.training.max_iterations - r.iteration);
-      print_line(fmt::format("iter {:4}/{}  loglik {:.10e}  change {}  {:8.3f} s  (at most {:.0f} s more)", r.iteration,
-                             m.mapper.training.max_iterations, r.log_likelihood, change_text(r.iteration, r.relative_change), r.seconds, eta));
+      print_line(fmt::format("iter {:4}/{}  loglik {:.10e}  change {}  {:8.3f} s  (at most {:.0f} s more){}", r.iteration,
+                             m.mapper.training.max_iterations, r.log_likelihood, change_text(r.iteration, r.relative_change), r.seconds, eta,
+                             bounded_note(r)));
       for (const auto& e : r.events) print_line(fmt::format("           note: {}", e));
     }
   }, &report);
@@ -429,6 +435,7 @@ void add_av_commands(CLI::App& app, const Output& output) {
                     "Training's natural-form densities in double | single (float products; statistics in double) | mixed "
                     "(single until converged, then double until converged again); synthesis stays double");
   add_regularization_options(train, t->regularization);
+  add_bounded_density_options(train, t->bounded);
   train->add_option("--block-frames", t->block_frames,
                     "Frames a statistics block holds at least (default 8192): the unit of work an MPI rank gets; the model's last "
                     "bits change with it, not with the number of ranks");

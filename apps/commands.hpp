@@ -1,10 +1,13 @@
 // Subcommand registration for the avmap command line.
 #pragma once
 
+#include "avmap/hmm/baum_welch.hpp"
 #include "avmap/hmm/threads.hpp"
 #include "avmap/pipeline/distributed.hpp"
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <stdexcept>
 #include <string>
@@ -57,5 +60,26 @@ void add_corpus_command(CLI::App& app, const Output& output);
 void add_render_command(CLI::App& app, const Output& output);
 void add_stream_command(CLI::App& app, const Output& output);
 void add_adapt_command(CLI::App& app, const Output& output);
+
+// --bounded-densities and --bound-margin (hmm fit, train): into the Baum-Welch options.
+inline void add_bounded_density_options(CLI::App* command, hmm::TrainingOptions& options) {
+  command->add_flag("--bounded-densities", options.bounded_densities,
+                    "Compute a density exactly only where a bound from the previous iteration cannot put it --bound-margin nats below "
+                    "its frame's best; each iteration reports the pairs computed and an upper bound on the log-likelihood "
+                    "(results/engine/bounded.md)");
+  command->add_option("--bound-margin", options.bound_margin, "Nats below a frame's best beyond which bounded densities skip a pair (40)")
+      ->check(CLI::PositiveNumber);
+}
+
+// An iteration line's bounded-density part ("" unless it had bounded densities), and its JSON fields.
+inline void add_bounded_json(nlohmann::json& j, const hmm::IterationRecord& r) {
+  if (!r.bounded) return;
+  j["exact_fraction"] = r.exact_fraction;
+  j["log_likelihood_bound"] = r.log_likelihood_bound;
+}
+inline std::string bounded_note(const hmm::IterationRecord& r) {
+  if (!r.bounded) return {};
+  return fmt::format("  densities {:.1f}% of pairs, loglik ≤ {:.10e}", 100.0 * r.exact_fraction, r.log_likelihood_bound);
+}
 
 }  // namespace avmap::apps

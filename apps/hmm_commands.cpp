@@ -61,7 +61,6 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
                         {"relative_change", change_json(r.iteration, r.relative_change)}, {"seconds", r.seconds},
                         {"statistics_fraction", r.statistics_fraction}, {"density", hmm::to_string(r.density)},
                         {"precision", kernels::to_string(r.precision)},
-                        {"exact_fraction", r.exact_fraction}, {"log_likelihood_bound", r.log_likelihood_bound},
                         {"phase_seconds", {{"densities", r.phase_seconds.densities},
                                            {"forward_backward", r.phase_seconds.forward_backward},
                                            {"statistics", r.phase_seconds.statistics},
@@ -71,15 +70,13 @@ void print_iteration(const hmm::IterationRecord& r, const Output& output) {
                         {"exchanged_bytes", r.exchanged_bytes},
                         {"reduced_bytes", r.reduced_bytes},
                         {"events", r.events}};
+    add_bounded_json(j, r);
     std::printf("%s\n", j.dump().c_str());
   } else if (!output.quiet) {
     const std::string change = change_text(r.iteration, r.relative_change);
-    const std::string bounded = r.exact_fraction < 1.0 || r.log_likelihood_bound != r.log_likelihood
-                                    ? fmt::format("  densities {:.1f}% of pairs, loglik ≤ {:.10e}", 100.0 * r.exact_fraction, r.log_likelihood_bound)
-                                    : std::string();
     std::printf("iter %4d  loglik %.10e  change %s  %8.3f s  stats %5.1f%% of pairs%s%s\n", r.iteration, r.log_likelihood,
                 change.c_str(), r.seconds, 100.0 * r.statistics_fraction,
-                r.precision == kernels::Precision::single_precision ? "  (single)" : "", bounded.c_str());
+                r.precision == kernels::Precision::single_precision ? "  (single)" : "", bounded_note(r).c_str());
     for (const auto& e : r.events) std::printf("           note: %s\n", e.c_str());
   }
   std::fflush(stdout);
@@ -100,8 +97,7 @@ struct FitOptions {
   double diagonal_prior = 0.0;
   double posterior_threshold = 1e-10;
   std::string precision = "double";
-  bool bounded_densities = false;
-  double bound_margin = 40.0;
+  hmm::TrainingOptions bounded;  // --bounded-densities, --bound-margin
   long long block_frames = hmm::kStatisticsBlockFrames;
   double init_sample_mb = double(hmm::kInitializationSampleBytes) / 1e6;
   std::string out;
@@ -188,8 +184,8 @@ void run_fit(const FitOptions& o, const Output& output) {
   options.threads = o.data.threads;
   options.density = hmm::parse_density_form(o.data.density, "fit");
   hmm::parse_training_precision(o.precision, "fit", options);
-  options.bounded_densities = o.bounded_densities;
-  options.bound_margin = o.bound_margin;
+  options.bounded_densities = o.bounded.bounded_densities;
+  options.bound_margin = o.bounded.bound_margin;
   options.block_frames = Eigen::Index(o.block_frames);
   options.regularization = regularization;
   options.posterior_threshold = o.posterior_threshold;
@@ -458,11 +454,7 @@ void add_hmm_commands(CLI::App& app, const Output& output) {
   fit->add_option("--precision", fit_options->precision,
                   "Natural-form densities in double | single (float products; statistics in double) | mixed (single until "
                   "converged, then double until converged again); results/engine/precision.md");
-  fit->add_flag("--bounded-densities", fit_options->bounded_densities,
-               "Compute a density exactly only where a bound from the previous iteration cannot put it --bound-margin nats "
-               "below its frame's best; each iteration reports the pairs computed and an upper bound on the log-likelihood");
-  fit->add_option("--bound-margin", fit_options->bound_margin, "Nats below a frame's best beyond which bounded densities skip a pair (default 40)")
-      ->check(CLI::PositiveNumber);
+  add_bounded_density_options(fit, fit_options->bounded);
   fit->add_option("--block-frames", fit_options->block_frames,
                   "Frames a statistics block holds at least (default 8192): the unit of work an MPI rank gets; the model's last bits "
                   "change with it, not with the number of ranks");

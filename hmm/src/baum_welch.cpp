@@ -490,6 +490,7 @@ IterationRecord BaumWelch::iterate() {
     st.judge(root.log_likelihood(), stats, record);
     record.exact_fraction = root.exact_pairs() / (double(st.total_frames) * double(model.components()));
     record.log_likelihood_bound = root.log_likelihood_bound();
+    record.bounded = bound.has_value();
     if (st.expectation) {  // expectation(): the caller does the M-step
       *st.expectation = {root.log_likelihood(), initial_total, transition_total, stats};
       record.seconds = seconds_since(watch.start);

@@ -63,6 +63,19 @@ then
 else
   failed "train on a new speaker"; cat train.log train.err
 fi
+# train --bounded-densities: every JSON iteration record carries the pairs computed and its likelihood bound.
+if "$avmap" --json train --stem-e2va news --features lpc -N 4 --iterations 6 --bounded-densities -o bounded.npz > bounded.json 2> bounded.err &&
+   [ -s bounded.npz ] && /usr/bin/python3 - bounded.json <<'PY'
+import json, sys
+rows = [r for r in map(json.loads, open(sys.argv[1])) if "exact_fraction" in r]
+assert rows and rows[0]["exact_fraction"] == 1.0, rows
+assert all(r["log_likelihood_bound"] >= r["log_likelihood"] and 0 < r["exact_fraction"] <= 1 for r in rows), rows
+PY
+then
+  pass "train --bounded-densities: pairs computed and a likelihood bound per iteration"
+else
+  failed "train --bounded-densities"; cat bounded.json bounded.err
+fi
 expect_error "--strict makes the flaw an error" "1 of 6 utterances unusable (strict corpus policy): NEWSMA02: audio" strict.npz \
   "$avmap" train --stem-e2va news --features lpc -N 4 --strict -o strict.npz
 if "$avmap" train --stem-e2va news --features lpc -N 4 --length-tolerance 0.2 -o wide.npz > wide.log 2>&1 && grep -q "on 6 utterances (0 skipped)" wide.log; then

@@ -158,7 +158,8 @@ struct IterationRecord {
   double statistics_fraction = 1.0;  // fraction of (frame, component) pairs kept by the threshold
   // Bounded densities: the fraction of (frame, component) pairs computed exactly, and an upper bound on
   // the exact log-likelihood (log_likelihood, with the skipped pairs at zero, is a lower bound on it).
-  // Without them: 1 and log_likelihood.
+  // Without them (bounded false): 1 and log_likelihood.
+  bool bounded = false;
   double exact_fraction = 1.0;
   double log_likelihood_bound = 0.0;
   DensityForm density = DensityForm::cholesky;  // the kernel the E-step used
