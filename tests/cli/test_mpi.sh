@@ -50,6 +50,15 @@ for cfg in 14,5,1,full 14,12,2,full 14,24,4,full 14,48,8,full 40,5,1,full 40,12,
   [ $ok -eq 1 ] && pass "$what: 1, 2 and 3 ranks give the one-process model bit for bit"
 done
 
+# Bounded densities: each rank carries the distances of its own frames; the model is still one process's.
+bounded=(hmm fit --data d40.npz -N 16 --iterations 6 --tol 0 --seed 1 --bounded-densities --block-frames 4000)
+if "$avmap" -q "${bounded[@]}" -o bounded1.npz > /dev/null && mpi 3 "$avmap" -q "${bounded[@]}" --threads 1 -o bounded3.npz > bounded.log 2>&1 &&
+   same_model bounded1.npz bounded3.npz; then
+  pass "--bounded-densities: 3 ranks give the one-process model bit for bit"
+else
+  failed "--bounded-densities under mpirun"; cat bounded.log
+fi
+
 if mpi 3 "$avmap" --json hmm fit --data d14.npz -N 5 --iterations 2 --tol 0 -o json.npz > json.log 2>&1 &&
    [ "$(grep -c '"exchanged_bytes"' json.log)" -eq 2 ] && tail -1 json.log | grep -q '"ranks":3'; then
   pass "--json: one line per iteration (from rank 0 only) with the bytes exchanged, a summary with \"ranks\": 3"
