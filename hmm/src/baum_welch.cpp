@@ -474,6 +474,7 @@ IterationRecord BaumWelch::iterate() {
                                                                            : std::span<const Eigen::MatrixXd>(), st.options.bound_margin);
       st.previous_means = model.means;
       st.previous_lower = st.lower;
+      st.distances_valid = false;  // until every wave has recorded this model's (an exception leaves none)
     }
     const Chain chain = make_chain(model);
     record.density = emissions.form();
