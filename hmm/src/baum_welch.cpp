@@ -413,10 +413,8 @@ BaumWelch::BaumWelch(GmmHmm& model, SequenceShard data, const TrainingOptions& o
   if (!(options.posterior_threshold >= 0.0 && options.posterior_threshold < 1.0))
     fail("train: posterior threshold must be in [0, 1), got {}", options.posterior_threshold);
   if (options.bounded_densities) {
-    if (model.covariance != CovarianceType::full) fail("train: bounded densities need full covariances");
+    DensityBound::validate(model, options.bound_margin, "train");
     if (options.precision != kernels::Precision::double_precision) fail("train: bounded densities are computed in double precision only");
-    if (!(options.bound_margin > 0.0 && std::isfinite(options.bound_margin)))
-      fail("train: the bound's margin must be finite and > 0 nats, got {}", options.bound_margin);
   }
   state_ = std::make_unique<State>(model, std::move(data), options);
   state_->lower = detail::factor_all(model, state_->events);

@@ -14,7 +14,6 @@
 namespace avmap::hmm {
 namespace {
 
-constexpr double kLog2Pi = 1.8378770664093454836;  // log 2π
 constexpr double kNoPair = -std::numeric_limits<double>::infinity();
 // A task computes every pair with the model's own kernel when more than this fraction must be computed.
 constexpr double kDenseFraction = 1.0 / 3.0;
@@ -29,23 +28,29 @@ void store_distances(const Joint& joint, const Norm& log_norm, Out&& out) {
 
 }  // namespace
 
+void DensityBound::validate(const GmmHmm& model, double margin, std::string_view who) {
+  if (model.covariance != CovarianceType::full) fail("{}: bounded densities need full covariances", who);
+  if (!(margin > 0.0) || !std::isfinite(margin)) fail("{}: the bound's margin must be finite and > 0 nats, got {}", who, margin);
+}
+
 DensityBound::DensityBound(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, const Eigen::MatrixXd& previous_means,
                            std::span<const Eigen::MatrixXd> previous_lower, double margin)
     : dim_(model.dim), count_(model.components()), margin_(margin), means_(model.means) {
-  if (model.covariance != CovarianceType::full) fail("bounded densities: the model must have full covariances");
-  if (!(margin > 0.0) || !std::isfinite(margin)) fail("bounded densities: the margin must be finite and > 0 nats, got {}", margin);
+  validate(model, margin, "bounded densities");
   const Eigen::Index d = dim_;
   const bool previous = !previous_lower.empty();
   if (previous && (previous_means.rows() != d || previous_means.cols() != count_ || Eigen::Index(previous_lower.size()) != count_))
     fail("bounded densities: the previous model has another shape");
   log_norm_.resize(count_);
+  for (int k = 0; k < count_; ++k)
+    log_norm_(k) = model.log_weights(k / model.mixtures, k % model.mixtures) + kernels::log_normalizer(lower[std::size_t(k)]);
+  if (!previous) return;  // every pair goes through the model's own kernel: no whitening, no bound
   whitening_.resize(std::size_t(count_));
-  if (previous) shrink_.resize(std::size_t(count_)), shift_.resize(std::size_t(count_));
+  shrink_.resize(std::size_t(count_));
+  shift_.resize(std::size_t(count_));
   tbb::parallel_for(0, count_, [&](int k) {
     const Eigen::MatrixXd& l = lower[std::size_t(k)];
-    log_norm_(k) = model.log_weights(k / model.mixtures, k % model.mixtures) - 0.5 * (double(d) * kLog2Pi + 2.0 * l.diagonal().array().log().sum());
     whitening_[std::size_t(k)] = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(d, d)).transpose();
-    if (!previous) return;
     // s² = 1/‖R° L‖₂² = 1/λ_max((R° L)ᵀ (R° L)), lowered for the eigensolver's rounding (backward stable: within a
     // few ε of the largest eigenvalue); δ = ‖R° (μ − μ°)‖, raised likewise.
     const auto old = previous_lower[std::size_t(k)].triangularView<Eigen::Lower>();

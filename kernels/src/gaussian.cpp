@@ -77,6 +77,10 @@ FrameScaling mixture_scaling(const Eigen::MatrixXd& means, const Eigen::MatrixXd
 }
 
 // ---------------------------------------------------------------------------
+double log_normalizer(const Eigen::MatrixXd& lower) {
+  return -0.5 * (double(lower.rows()) * kLog2Pi + 2.0 * lower.diagonal().array().log().sum());
+}
+
 CholeskyGaussians::CholeskyGaussians(const Eigen::MatrixXd& means, std::span<const Eigen::MatrixXd> lower) {
   check_factors("CholeskyGaussians", means, lower);
   dim_ = static_cast<int>(means.rows());
@@ -91,7 +95,7 @@ CholeskyGaussians::CholeskyGaussians(const Eigen::MatrixXd& means, std::span<con
     const Eigen::MatrixXd r = l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(d, d));
     stacked_.middleCols(k * d, d) = r.transpose();
     offsets_.segment(k * d, d) = (r * (means.col(k) - center_)).transpose();
-    log_norm_(k) = -0.5 * (double(d) * kLog2Pi + 2.0 * l.diagonal().array().log().sum());
+    log_norm_(k) = log_normalizer(l);
   }
 }
 

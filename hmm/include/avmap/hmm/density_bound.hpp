@@ -44,6 +44,7 @@
 #include "avmap/kernels/linalg.hpp"
 
 #include <span>
+#include <string_view>
 #include <vector>
 
 namespace avmap::hmm {
@@ -67,6 +68,8 @@ class DensityBound {
   // previous_lower: the model whose distances the caller holds, or empty (every pair is computed).
   DensityBound(const GmmHmm& model, std::span<const Eigen::MatrixXd> lower, const Eigen::MatrixXd& previous_means,
                std::span<const Eigen::MatrixXd> previous_lower, double margin);
+  // Throws avmap::Error naming `who` unless `model` has full covariances and the margin is finite and > 0.
+  static void validate(const GmmHmm& model, double margin, std::string_view who);
 
   // For T frames: joint(t, k) = log c_k + log N(x_t; k) where computed and −∞ where skipped; upper(t, k) =
   // joint(t, k) where computed, the bound where skipped; distances (T×K) in: lower bounds on the previous
@@ -91,7 +94,7 @@ class DensityBound {
 
   int dim_ = 0, count_ = 0;
   double margin_ = 0.0;
-  std::vector<Eigen::MatrixXd> whitening_;  // per component: R_kᵀ, upper triangular
+  std::vector<Eigen::MatrixXd> whitening_;  // per component: R_kᵀ, upper triangular (with a previous model only)
   Eigen::MatrixXd means_;                   // d×K
   Eigen::RowVectorXd log_norm_;             // K: log c_k − ½ (d log 2π + log|U_k|)
   std::vector<double> shrink_, shift_;      // K: s², δ

@@ -131,6 +131,9 @@ class DiagonalGaussians {
   std::vector<double> packed_;  // the (2d + 1) × K weights, packed for kernels::multiply_packed
 };
 
+// −½ (d log 2π + log|U|), the log-density's constant, from U's lower Cholesky factor L (d×d).
+double log_normalizer(const Eigen::MatrixXd& lower);
+
 namespace reference {
 // log N(x; μ, U) for one frame and one full covariance, by an LLT solve.
 double gaussian_log_density(const Eigen::VectorXd& x, const Eigen::VectorXd& mean,
