@@ -52,7 +52,7 @@ void run_adapt(const AdaptCommandOptions& o, const Output& output) {
   pipeline::AdaptationOptions run = options;
   run.threads = o.corpus.threads;
   std::vector<std::string> warnings;
-  model.adaptation = pipeline::adapt_to_recordings(model, recordings, run, what, target, &warnings);
+  model.adapt(pipeline::adapt_to_recordings(model, recordings, run, what, target, &warnings));
   for (const auto& w : warnings) warn(who, w);
   const double rate = model.front_end.audio.framing.frame_rate;
   pipeline::save_av_model(o.out, model);

@@ -165,10 +165,10 @@ EvalRun compute_eval(const EvalOptions& o, const Output& output) {
   pipeline::Processes& processes = pipeline::Processes::world();
   pipeline::DatasetOptions data_options = o.corpus.dataset(model.front_end, output, who);
   data_options.processes = &processes;
-  const pipeline::Dataset data = pipeline::load_dataset(corpus, utterances, data_options, who);
-  report_dataset(data, who);
+  const pipeline::Dataset unwarped = pipeline::load_dataset(corpus, utterances, data_options, who);
+  report_dataset(unwarped, who);
   // A normalised model: what is known of each evaluated speaker.
-  const std::vector<std::string> evaluated = data.speakers();
+  const std::vector<std::string> evaluated = unwarped.speakers();
   std::optional<pipeline::Dataset> recordings;
   if (!o.target_split.empty()) {
     CorpusOptions own = o.corpus;
@@ -199,11 +199,18 @@ EvalRun compute_eval(const EvalOptions& o, const Output& output) {
     options.threads = o.corpus.threads;
     const auto t = targets.find(evaluated.front());
     std::vector<std::string> warnings;
-    run.model.adaptation =
+    run.model.adapt(
         pipeline::adapt_to_recordings(model, recordings_of_split, options, fmt::format("{} {} split", evaluated.front(), o.adapt_split),
-                                      t == targets.end() ? pipeline::TargetStatistics{} : t->second, &warnings);
+                                      t == targets.end() ? pipeline::TargetStatistics{} : t->second, &warnings));
     for (const auto& w : warnings) warn(who, w);
   }
+  // VTLN: the evaluated utterances again, read at the adapted front end's warp.
+  std::optional<pipeline::Dataset> warped;
+  if (model.front_end != data_options.front_end) {
+    data_options.front_end = model.front_end;
+    warped = pipeline::load_dataset(corpus, utterances, data_options, who);
+  }
+  const pipeline::Dataset& data = warped ? *warped : unwarped;
   pipeline::StreamOptions stream;
   stream.lag = o.stream_lag;
   stream.pitch_lookahead = o.pitch_lookahead;

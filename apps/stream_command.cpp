@@ -105,12 +105,13 @@ void run_stream(const StreamCommandOptions& o, const Output& output) {
     }
     try {
       const io::Audio start{held, source.sample_rate()};
-      const features::AudioFeatures f = pipeline::extract_audio_features(model.front_end, start, source.name());
-      if (auto reason = pipeline::too_short(model.front_end, f.pp.rows())) fail("{}", *reason);
+      const pipeline::AvModel plain = model.unadapted();
+      const features::WarpableAudioFeatures f = pipeline::warpable_audio_features(plain.front_end, start, source.name());
+      if (auto reason = pipeline::too_short(plain.front_end, f.frames())) fail("{}", *reason);
       pipeline::AdaptationOptions all = adaptation;
       all.seconds = 0.0;  // all of what was held
-      model.adaptation = pipeline::estimate_adaptation(
-          model, {&f}, all, fmt::format("the first {:.1f} s of {}", start.seconds(), source.name()), so.target);
+      model.adapt(pipeline::estimate_adaptation(plain, std::vector{&f}, all,
+                                                fmt::format("the first {:.1f} s of {}", start.seconds(), source.name()), so.target));
     } catch (const Error& e) {
       fail("{}: adapting to its first {:g} s: {}", source.name(), adaptation.seconds, e.what());
     }

@@ -7,6 +7,7 @@ add_library(avmap_features
   src/pitch.cpp
   src/transforms.cpp
   src/audio_features.cpp
+  src/vtln.cpp
   src/visual.cpp
 )
 target_include_directories(avmap_features PUBLIC include)

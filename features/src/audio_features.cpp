@@ -2,6 +2,7 @@
 
 #include "avmap/features/lpc.hpp"
 #include "avmap/features/transforms.hpp"
+#include "avmap/features/vtln.hpp"
 #include "avmap/kernels/error.hpp"
 
 #include <numbers>
@@ -28,8 +29,8 @@ FeatureSet parse_feature_set(std::string_view text, std::string_view who) {
 
 FrameAnalyzer::FrameAnalyzer(double sample_rate, const AudioFeatureOptions& o)
     : sample_rate_(sample_rate), options_(o), yin_(sample_rate, o.pitch),
-      mfcc_(FilterbankAnalyzer::mfcc(window_length(sample_rate, o.framing), sample_rate, o.mfcc)),
-      pcbf_(FilterbankAnalyzer::critical_bands(window_length(sample_rate, o.framing), sample_rate, o.pcbf)) {
+      mfcc_(FilterbankAnalyzer::mfcc(window_length(sample_rate, o.framing), sample_rate, o.mfcc, o.warp)),
+      pcbf_(FilterbankAnalyzer::critical_bands(window_length(sample_rate, o.framing), sample_rate, o.pcbf, o.warp)) {
   if (o.order < 1) fail("compute_audio_features: LPC order must be at least 1, got {}", o.order);
   const Eigen::Index length = window_length(sample_rate, o.framing);
   window_ = o.framing.hamming ? hamming_window(length) : Eigen::VectorXd::Ones(length);
@@ -66,21 +67,33 @@ const FrameAnalyzer::Frame& FrameAnalyzer::analyze(std::span<const double> view,
   frame_.voiced = yin_.analyze(view, offset, centre, frame_.f0, aperiodicity);
   autocorrelation({windowed_.data(), std::size_t(length)}, autocorrelation_);
   levinson_durbin(autocorrelation_, {frame_.lpc.data(), std::size_t(p)});
-  if (!line_spectral_frequencies({frame_.lpc.data(), std::size_t(p)}, {frame_.lsf.data(), std::size_t(p)})) {
-    // Not minimum phase in floating point: keep the previous frame's LSFs
-    // (or those of A(z) = 1).
-    for (int i = 0; i < p; ++i) frame_.lsf(i) = previous_lsf ? previous_lsf[i] : (i + 1) * std::numbers::pi / (p + 1);
+  const std::span<double> lsf(frame_.lsf.data(), std::size_t(p));
+  if (line_spectral_frequencies({frame_.lpc.data(), std::size_t(p)}, lsf)) {
+    warp_line_spectral_frequencies(lsf, options_.warp);
+  } else if (previous_lsf) {
+    // Not minimum phase in floating point: keep the previous frame's LSFs (already warped)
+    std::copy(previous_lsf, previous_lsf + p, lsf.begin());
+  } else {
+    // or those of A(z) = 1.
+    for (int i = 0; i < p; ++i) lsf[std::size_t(i)] = (i + 1) * std::numbers::pi / (p + 1);
+    warp_line_spectral_frequencies(lsf, options_.warp);
   }
   // The filterbank floors of MFCC (SPTK's 1.0) assume 16-bit sample values.
   for (Eigen::Index j = 0; j < length; ++j) scaled_(j) = 32768.0 * windowed_(j);
-  mfcc_.analyze(scaled_.data(), frame_.mfcc.data());
-  if (pcbf_.fft_length() == mfcc_.fft_length()) pcbf_.from_magnitudes(mfcc_.magnitudes(scaled_.data()), frame_.pcbf.data());
-  else pcbf_.analyze(scaled_.data(), frame_.pcbf.data());
+  mfcc_spectrum_ = &mfcc_.magnitudes(scaled_.data());
+  mfcc_.from_magnitudes(*mfcc_spectrum_, frame_.mfcc.data());
+  pcbf_spectrum_ = pcbf_.fft_length() == mfcc_.fft_length() ? mfcc_spectrum_ : &pcbf_.magnitudes(scaled_.data());
+  pcbf_.from_magnitudes(*pcbf_spectrum_, frame_.pcbf.data());
   return frame_;
 }
 
 AudioFeatures compute_audio_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
                                      const AudioFeatureOptions& o) {
+  return detail::compute_audio_features(samples, sample_rate, frames, o, nullptr, nullptr);
+}
+
+AudioFeatures detail::compute_audio_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
+                                             const AudioFeatureOptions& o, RowMatrix* mfcc_spectra, RowMatrix* pcbf_spectra) {
   if (samples.empty()) fail("compute_audio_features: no samples");
   if (frames < 1) fail("compute_audio_features: at least one frame is needed, got {}", frames);
   FrameAnalyzer analyzer(sample_rate, o);
@@ -102,6 +115,12 @@ AudioFeatures compute_audio_features(std::span<const double> samples, double sam
     f.lsf.row(t) = r.lsf.transpose();
     f.mfcc.row(t) = r.mfcc.transpose();
     f.pcbf.row(t) = r.pcbf.transpose();
+    const auto keep = [&](RowMatrix* spectra, std::span<const double> spectrum) {
+      if (t == 0) spectra->resize(frames, Eigen::Index(spectrum.size()));
+      std::copy(spectrum.begin(), spectrum.end(), spectra->row(t).data());
+    };
+    if (mfcc_spectra) keep(mfcc_spectra, analyzer.mfcc_spectrum());
+    if (pcbf_spectra && analyzer.pcbf_spectrum().data() != analyzer.mfcc_spectrum().data()) keep(pcbf_spectra, analyzer.pcbf_spectrum());
   }
   f.pp.col(1) = interpolate_unvoiced(track);
   return f;

@@ -1,5 +1,7 @@
 #include "avmap/features/spectral.hpp"
 
+#include "avmap/features/vtln.hpp"
+
 #include "avmap/kernels/error.hpp"
 
 #include <algorithm>
@@ -15,17 +17,20 @@ double mel(double hz) { return 1127.01048 * std::log(1.0 + hz / 700.0); }
 double bark(double hz) { return 13.0 * std::atan(0.00076 * hz) + 3.5 * std::atan(std::pow(hz / 7500.0, 2)); }
 
 // Weights of `channels` triangular filters with centres equally spaced in
-// warp(f) at c·warp(fs/2)/(channels+1), c = 1…channels, over FFT bins
-// first_bin…L/2 − 1 of frequency k·fs/L: (L/2 + 1) × channels.
-template <class Warp>
+// scale(f) at c·scale(fs/2)/(channels+1), c = 1…channels, over FFT bins
+// first_bin…L/2 − 1 of frequency k·fs/L read at φ(k·fs/L), φ the VTLN warp
+// by `warp` (vtln.hpp): (L/2 + 1) × channels.
+template <class Scale>
 Eigen::MatrixXd triangular_filters(Eigen::Index fft_length, double sample_rate, int channels, Eigen::Index first_bin,
-                                   Warp warp) {
+                                   Scale scale, double warp) {
   const Eigen::Index bins = fft_length / 2 + 1;
-  const double top = warp(sample_rate / 2.0);
+  const double nyquist = sample_rate / 2.0;
+  const double top = scale(nyquist);
   const double spacing = top / (channels + 1);
   Eigen::MatrixXd w = Eigen::MatrixXd::Zero(bins, channels);
   for (Eigen::Index k = first_bin; k < fft_length / 2; ++k) {
-    const double position = warp(double(k) * sample_rate / double(fft_length)) / spacing;  // in channel units
+    const double hz = double(k) * sample_rate / double(fft_length);
+    const double position = scale(warp_frequency(hz, warp, nyquist)) / spacing;  // in channel units
     for (int c = 1; c <= channels; ++c) {
       const double distance = std::abs(position - c);
       if (distance < 1.0) w(k, c - 1) = 1.0 - distance;
@@ -43,11 +48,12 @@ Eigen::Index fft_length_for(Eigen::Index length) {
 }
 
 FilterbankAnalyzer::FilterbankAnalyzer(Eigen::Index window, Eigen::Index fft_length, double sample_rate, int channels, bool mel_scale,
-                                       double floor)
+                                       double floor, double warp)
     : window_(window), fft_length_(fft_length), outputs_(channels), power_(!mel_scale), floor_(floor) {
   if (fft_length_ < window_) fail("FilterbankAnalyzer: FFT length {} below the frame length {}", fft_length_, window_);
-  const Eigen::MatrixXd w = mel_scale ? triangular_filters(fft_length_, sample_rate, channels, 1, mel)
-                                      : triangular_filters(fft_length_, sample_rate, channels, 1, bark);
+  validate_warp(warp, "FilterbankAnalyzer");
+  const Eigen::MatrixXd w = mel_scale ? triangular_filters(fft_length_, sample_rate, channels, 1, mel, warp)
+                                      : triangular_filters(fft_length_, sample_rate, channels, 1, bark, warp);
   filters_.resize(std::size_t(channels));
   for (int c = 0; c < channels; ++c) {
     Eigen::Index first = 0, last = w.rows();
@@ -62,10 +68,10 @@ FilterbankAnalyzer::FilterbankAnalyzer(Eigen::Index window, Eigen::Index fft_len
   energies_.resize(std::size_t(channels));
 }
 
-FilterbankAnalyzer FilterbankAnalyzer::mfcc(Eigen::Index window, double sample_rate, const MfccOptions& o) {
+FilterbankAnalyzer FilterbankAnalyzer::mfcc(Eigen::Index window, double sample_rate, const MfccOptions& o, double warp) {
   if (o.coefficients < 1 || o.channels < 1 || o.coefficients >= o.channels)
     fail("mfcc: need 1 ≤ coefficients < channels, got {} and {}", o.coefficients, o.channels);
-  FilterbankAnalyzer a(window, o.fft_length > 0 ? o.fft_length : fft_length_for(window), sample_rate, o.channels, true, o.floor);
+  FilterbankAnalyzer a(window, o.fft_length > 0 ? o.fft_length : fft_length_for(window), sample_rate, o.channels, true, o.floor, warp);
   // DCT-II (HTK): c_i = √(2/n) Σ_j e_j cos(π i (j − ½)/n), j = 1…n.
   a.dct_.resize(o.channels, o.coefficients);
   for (int j = 0; j < o.channels; ++j)
@@ -77,9 +83,10 @@ FilterbankAnalyzer FilterbankAnalyzer::mfcc(Eigen::Index window, double sample_r
   return a;
 }
 
-FilterbankAnalyzer FilterbankAnalyzer::critical_bands(Eigen::Index window, double sample_rate, const CriticalBandOptions& o) {
+FilterbankAnalyzer FilterbankAnalyzer::critical_bands(Eigen::Index window, double sample_rate, const CriticalBandOptions& o,
+                                                      double warp) {
   if (o.bands < 1) fail("critical_band_energies: need at least one band, got {}", o.bands);
-  return FilterbankAnalyzer(window, o.fft_length > 0 ? o.fft_length : fft_length_for(window), sample_rate, o.bands, false, o.floor);
+  return FilterbankAnalyzer(window, o.fft_length > 0 ? o.fft_length : fft_length_for(window), sample_rate, o.bands, false, o.floor, warp);
 }
 
 void FilterbankAnalyzer::analyze(const double* frame, double* out) { from_magnitudes(magnitudes(frame), out); }
@@ -91,7 +98,7 @@ const std::vector<double>& FilterbankAnalyzer::magnitudes(const double* frame) {
   return magnitudes_;
 }
 
-void FilterbankAnalyzer::from_magnitudes(const std::vector<double>& magnitudes, double* out) {
+void FilterbankAnalyzer::from_magnitudes(std::span<const double> magnitudes, double* out) {
   if (magnitudes.size() != spectrum_.size()) fail("FilterbankAnalyzer: {} magnitudes, expected {}", magnitudes.size(), spectrum_.size());
   for (std::size_t k = 0; k < spectrum_.size(); ++k) spectrum_[k] = power_ ? magnitudes[k] * magnitudes[k] : magnitudes[k];
   for (std::size_t c = 0; c < filters_.size(); ++c) {

@@ -15,6 +15,8 @@ namespace avmap::pipeline {
 
 void validate(const AdaptationOptions& o, std::string_view who) {
   if (!std::isfinite(o.seconds) || o.seconds < 0.0) fail("{}: the adaptation's seconds must be ≥ 0 (0: all), got {}", who, o.seconds);
+  if (o.method == AdaptationMethod::none && !o.vtln) fail("{}: adaptation method 'none' is VTLN alone: give vtln", who);
+  if (o.vtln) features::warp_grid(o.warp_low, o.warp_high, o.warp_step, who);
   hmm::CmllrOptions c;
   c.max_iterations = o.max_iterations;
   c.tolerance = o.tolerance;
@@ -37,15 +39,14 @@ std::vector<int> audio_streams(const AvModel& m) {
   return streams;
 }
 
-AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<const features::AudioFeatures*>& audio,
-                                    const AdaptationOptions& options, std::string source, const TargetStatistics& target) {
-  validate(options, "adapt");
-  if (audio.empty()) fail("adapt: no audio to adapt on");
-  AvModel plain = model;
-  plain.adaptation.reset();
-  const long wanted = options.seconds > 0.0 ? long(std::ceil(options.seconds * model.front_end.audio.framing.frame_rate)) : 0;
+namespace {
+
+// The mapper's audio input of the recordings, cut to the options' seconds; frames: how many.
+hmm::SequenceSet adaptation_data(const AvModel& plain, const std::vector<const features::AudioFeatures*>& audio, double seconds,
+                                 const TargetStatistics& target, long& frames) {
+  const long wanted = seconds > 0.0 ? long(std::ceil(seconds * plain.front_end.audio.framing.frame_rate)) : 0;
   std::vector<RowMatrix> vectors;
-  long frames = 0;
+  frames = 0;
   for (const auto* a : audio) {
     RowMatrix x = plain.audio_vectors(*a, target);
     if (wanted > 0 && frames + x.rows() > wanted) x = RowMatrix(x.topRows(wanted - frames));
@@ -53,16 +54,25 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
     if (x.rows() > 0) vectors.push_back(std::move(x));
     if (wanted > 0 && frames >= wanted) break;
   }
-  const hmm::SequenceSet data = hmm::SequenceSet::concatenate(vectors, "adapt");
-  const hmm::GmmHmm& audio_model = model.mapper.audio;
+  return hmm::SequenceSet::concatenate(vectors, "adapt");
+}
+
+// options.method (none included) on the unadapted model's input `data`.
+AudioAdaptation estimate_on(const AvModel& plain, const hmm::SequenceSet& data, long frames, const AdaptationOptions& options,
+                            std::string source) {
+  const hmm::GmmHmm& audio_model = plain.mapper.audio;
   AudioAdaptation a;
   a.method = options.method;
   a.form = options.form;
-  a.transform = hmm::FeatureTransform::identity(model.mapper.audio_dim);
+  a.transform = hmm::FeatureTransform::identity(plain.mapper.audio_dim);
   a.source = std::move(source);
   a.frames = frames;
   a.converged = true;
   const double n = double(frames);
+  if (options.method == AdaptationMethod::none) {
+    a.log_likelihood_before = a.log_likelihood_after = hmm::adapted_log_likelihood(audio_model, data, a.transform, options.threads) / n;
+    return a;
+  }
   // Per frame, unadapted: the first E-step's L (CMLLR's at the identity, or MAP's objective at the trained
   // means, where the prior term is 0); adapted: CMLLR's last, or with adapted means, a scoring pass.
   std::optional<double> before, after;
@@ -74,7 +84,7 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
     const hmm::MllrResult r = hmm::mllr_means(audio_model, data, l);
     a.mean_transform = r.transform;
     a.audio_means = r.means;
-    a.mapper = hmm::with_audio_means(model.mapper, r.means);
+    a.mapper = hmm::with_audio_means(plain.mapper, r.means);
     a.iterations = r.iterations;
     a.converged = r.converged;
     a.decreases = r.decreases;
@@ -85,7 +95,7 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
   if (options.method != AdaptationMethod::map) {
     hmm::CmllrOptions c;
     c.form = options.form;
-    if (options.form == hmm::TransformForm::block) c.blocks = audio_streams(model);
+    if (options.form == hmm::TransformForm::block) c.blocks = audio_streams(plain);
     c.max_iterations = options.max_iterations;
     c.tolerance = options.tolerance;
     c.threads = options.threads;
@@ -107,7 +117,7 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
     if (!before) before = r.objectives.front();
     a.prior_weight = options.prior_weight;
     a.audio_means = r.means;
-    a.mapper = hmm::with_audio_means(model.mapper, r.means);
+    a.mapper = hmm::with_audio_means(plain.mapper, r.means);
     a.iterations += r.iterations;
     a.converged = a.converged && r.converged;
     a.decreases += r.decreases;
@@ -118,20 +128,82 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
   return a;
 }
 
-std::vector<features::AudioFeatures> adaptation_audio(const AvModel& model, const std::vector<Recording>& recordings, double seconds,
-                                                      std::vector<std::string>* warnings) {
-  std::vector<features::AudioFeatures> out;
-  const double rate = model.front_end.audio.framing.frame_rate;
+}  // namespace
+
+AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<const features::AudioFeatures*>& audio,
+                                    const AdaptationOptions& options, std::string source, const TargetStatistics& target) {
+  validate(options, "adapt");
+  if (options.vtln) fail("adapt: VTLN needs the audio at every warp (features::WarpableAudioFeatures), not at one");
+  if (audio.empty()) fail("adapt: no audio to adapt on");
+  const AvModel plain = model.unadapted();
+  long frames = 0;
+  const hmm::SequenceSet data = adaptation_data(plain, audio, options.seconds, target, frames);
+  return estimate_on(plain, data, frames, options, std::move(source));
+}
+
+AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<const features::WarpableAudioFeatures*>& audio,
+                                    const AdaptationOptions& options, std::string source, const TargetStatistics& target) {
+  validate(options, "adapt");
+  if (audio.empty()) fail("adapt: no audio to adapt on");
+  const AvModel plain = model.unadapted();
+  const auto at = [&](double warp, std::vector<features::AudioFeatures>& kept) {
+    kept.clear();
+    for (const auto* a : audio) kept.push_back(a->at(warp));
+    std::vector<const features::AudioFeatures*> parts;
+    for (const auto& k : kept) parts.push_back(&k);
+    return parts;
+  };
+  std::vector<features::AudioFeatures> kept;
+  long frames = 0;
+  if (!options.vtln) {
+    const hmm::SequenceSet data = adaptation_data(plain, at(1.0, kept), options.seconds, target, frames);
+    return estimate_on(plain, data, frames, options, std::move(source));
+  }
+  if (target.audio)
+    fail("adapt: VTLN with the target's audio statistics ({}) is not supported: they are of its unwarped features", target.source);
+  // VTLN: each warp's log-likelihood per frame under the unadapted audio HMM; the best (the one nearest
+  // 1 among equals), and the method on the input at it.
+  const hmm::FeatureTransform identity = hmm::FeatureTransform::identity(plain.mapper.audio_dim);
+  const auto score = [&](double warp) {
+    const hmm::SequenceSet data = adaptation_data(plain, at(warp, kept), options.seconds, target, frames);
+    return hmm::adapted_log_likelihood(plain.mapper.audio, data, identity, options.threads) / double(frames);
+  };
+  const std::vector<double> warps = features::warp_grid(options.warp_low, options.warp_high, options.warp_step, "adapt");
+  std::vector<double> scores;
+  std::size_t best = 0;
+  for (std::size_t i = 0; i < warps.size(); ++i) {
+    scores.push_back(score(warps[i]));
+    if (scores[i] > scores[best] || (scores[i] == scores[best] && std::abs(warps[i] - 1.0) < std::abs(warps[best] - 1.0))) best = i;
+  }
+  const auto one = std::find(warps.begin(), warps.end(), 1.0);
+  const double unwarped = one != warps.end() ? scores[std::size_t(one - warps.begin())] : score(1.0);
+  AdaptationOptions rest = options;
+  rest.vtln = false;
+  const hmm::SequenceSet data = adaptation_data(plain, at(warps[best], kept), options.seconds, target, frames);
+  AudioAdaptation a = estimate_on(plain, data, frames, rest, std::move(source));
+  a.vtln = true;
+  a.warp = warps[best];
+  a.warps = warps;
+  a.warp_log_likelihoods = scores;
+  a.log_likelihood_before = unwarped;
+  return a;
+}
+
+std::vector<features::WarpableAudioFeatures> adaptation_audio(const AvModel& model, const std::vector<Recording>& recordings,
+                                                              double seconds, std::vector<std::string>* warnings) {
+  const AvModel plain = model.unadapted();
+  std::vector<features::WarpableAudioFeatures> out;
+  const double rate = plain.front_end.audio.framing.frame_rate;
   double have = 0.0;
   for (const Recording& r : recordings) {
     const io::Audio audio = r.read();
     if (warnings) {
-      std::string w = low_rate_warning(model.front_end, audio.sample_rate, r.source);
+      std::string w = low_rate_warning(plain.front_end, audio.sample_rate, r.source);
       if (!w.empty()) warnings->push_back(std::move(w));
     }
-    features::AudioFeatures f = extract_audio_features(model.front_end, audio, r.source);
-    if (auto reason = too_short(model.front_end, f.pp.rows())) fail("{}: {}", r.source, *reason);
-    have += double(f.pp.rows()) / rate;
+    features::WarpableAudioFeatures f = warpable_audio_features(plain.front_end, audio, r.source);
+    if (auto reason = too_short(plain.front_end, f.frames())) fail("{}: {}", r.source, *reason);
+    have += double(f.frames()) / rate;
     out.push_back(std::move(f));
     if (seconds > 0.0 && have >= seconds) break;
   }
@@ -141,10 +213,10 @@ std::vector<features::AudioFeatures> adaptation_audio(const AvModel& model, cons
 AudioAdaptation adapt_to_recordings(const AvModel& model, const std::vector<Recording>& recordings, const AdaptationOptions& options,
                                     std::string_view what, const TargetStatistics& target, std::vector<std::string>* warnings) {
   validate(options, "adapt");
-  const std::vector<features::AudioFeatures> audio = adaptation_audio(model, recordings, options.seconds, warnings);
-  std::vector<const features::AudioFeatures*> parts;
+  const std::vector<features::WarpableAudioFeatures> audio = adaptation_audio(model, recordings, options.seconds, warnings);
+  std::vector<const features::WarpableAudioFeatures*> parts;
   long frames = 0;
-  for (const auto& a : audio) parts.push_back(&a), frames += long(a.pp.rows());
+  for (const auto& a : audio) parts.push_back(&a), frames += long(a.frames());
   const double read = double(frames) / model.front_end.audio.framing.frame_rate;
   const double seconds = options.seconds > 0.0 ? std::min(options.seconds, read) : read;
   const std::string source =

@@ -62,6 +62,7 @@ Normalization parse_normalization(std::string_view text, std::string_view who) {
 
 std::string_view to_string(AdaptationMethod m) noexcept {
   switch (m) {
+    case AdaptationMethod::none: return "none";
     case AdaptationMethod::cmllr: return "cmllr";
     case AdaptationMethod::map: return "map";
     case AdaptationMethod::cmllr_map: return "cmllr+map";
@@ -70,10 +71,32 @@ std::string_view to_string(AdaptationMethod m) noexcept {
   return "cmllr";
 }
 
-AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view who) {
+std::string adaptation_name(bool vtln, AdaptationMethod m) {
+  if (!vtln) return std::string(to_string(m));
+  return m == AdaptationMethod::none ? "vtln" : "vtln+" + std::string(to_string(m));
+}
+
+AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view who, bool& vtln) {
+  vtln = text == "vtln" || text.starts_with("vtln+");
+  if (text == "vtln") return AdaptationMethod::none;
+  const std::string_view rest = vtln ? text.substr(5) : text;
   for (auto m : {AdaptationMethod::cmllr, AdaptationMethod::map, AdaptationMethod::cmllr_map, AdaptationMethod::mllr})
-    if (text == to_string(m)) return m;
-  fail("{}: unknown adaptation method '{}' (methods: cmllr, map, cmllr+map, mllr)", who, text);
+    if (rest == to_string(m)) return m;
+  fail("{}: unknown adaptation method '{}' (methods: cmllr, map, cmllr+map, mllr, each with or without vtln+ in front, "
+       "and vtln)",
+       who, text);
+}
+
+void AvModel::adapt(AudioAdaptation a) {
+  front_end.audio.warp = a.warp;
+  adaptation = std::move(a);
+}
+
+AvModel AvModel::unadapted() const {
+  AvModel m = *this;
+  m.adaptation.reset();
+  m.front_end.audio.warp = 1.0;
+  return m;
 }
 
 const SpeakerStatistics* AvModel::statistics_of(std::string_view speaker) const {

@@ -46,10 +46,15 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
                      {"speakers", speakers}};
   if (m.adaptation) {
     const AudioAdaptation& a = *m.adaptation;
-    meta["adaptation"] = {{"method", to_string(a.method)}, {"form", hmm::to_string(a.form)}, {"prior_weight", a.prior_weight},
+    meta["adaptation"] = {{"method", adaptation_name(a.vtln, a.method)}, {"form", hmm::to_string(a.form)}, {"prior_weight", a.prior_weight},
                           {"source", a.source}, {"frames", a.frames},
                           {"iterations", a.iterations}, {"converged", a.converged}, {"decreases", a.decreases},
                           {"log_likelihood_before", a.log_likelihood_before}, {"log_likelihood_after", a.log_likelihood_after}};
+    if (a.vtln) {
+      meta["adaptation"]["warp"] = a.warp;
+      meta["adaptation"]["warps"] = a.warps;
+      meta["adaptation"]["warp_log_likelihoods"] = a.warp_log_likelihoods;
+    }
   }
   io::NpzMembers members;
   members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
@@ -126,7 +131,14 @@ void read_version4(const json& meta, AvModel& m, const std::string& where) {
   if (it == meta.end()) return;
   const json& a = *it;
   AudioAdaptation r;
-  r.method = parse_adaptation_method(a.at("method").get<std::string>(), where);
+  r.method = parse_adaptation_method(a.at("method").get<std::string>(), where, r.vtln);
+  if (r.vtln) {
+    r.warp = io::number_field(a, "warp", where);
+    r.warps = a.at("warps").get<std::vector<double>>();
+    r.warp_log_likelihoods = a.at("warp_log_likelihoods").get<std::vector<double>>();
+    if (r.warps.size() != r.warp_log_likelihoods.size())
+      fail("{}: the adaptation's VTLN grid has {} warps and {} log-likelihoods", where, r.warps.size(), r.warp_log_likelihoods.size());
+  }
   r.prior_weight = io::number_field(a, "prior_weight", where);
   r.form = hmm::parse_transform_form(a.at("form").get<std::string>(), where);
   r.source = a.at("source").get<std::string>();
@@ -164,6 +176,8 @@ void read_header(const io::NpyArray& member, AvModel& m, const std::string& wher
 // That the parts read fit together: the LDA and the feature set, normalisation and speakers, the
 // dimensions of every statistic, transform and the mapper.
 void check_parts(const AvModel& m, const std::string& where) {
+  if (const double warp = m.adaptation ? m.adaptation->warp : 1.0; m.front_end.audio.warp != warp)
+    fail("{}: the front end's VTLN warp is {}, its adaptation's {}", where, m.front_end.audio.warp, warp);
   if (lda_features(m.features) != m.lda.has_value()) fail("{}: features '{}' {} an LDA", where, m.features, m.lda ? "but the file has" : "without");
   if ((m.normalization == Normalization::none) != m.speakers.empty())
     fail("{}: normalisation '{}' with statistics of {} speakers", where, to_string(m.normalization), m.speakers.size());
@@ -211,8 +225,8 @@ AvModel load_av_model(const std::filesystem::path& path) {
     AudioAdaptation& a = *m.adaptation;
     a.transform = io::feature_transform_from(arrays, "adaptation/", m.mapper.audio_dim, where);
     const auto means = arrays.find("adaptation/audio_means");
-    if ((means != arrays.end()) != (a.method != AdaptationMethod::cmllr))
-      fail("{}: adaptation '{}' {} adapted audio means", where, to_string(a.method), means != arrays.end() ? "with" : "without");
+    if ((means != arrays.end()) != (a.method != AdaptationMethod::cmllr && a.method != AdaptationMethod::none))
+      fail("{}: adaptation '{}' {} adapted audio means", where, adaptation_name(a.vtln, a.method), means != arrays.end() ? "with" : "without");
     if (means != arrays.end()) {
       const io::NpyArray& array = means->second;
       if (array.shape.size() != 2 || array.shape[0] != m.mapper.audio_dim || array.shape[1] != m.mapper.audio.components())
@@ -224,7 +238,7 @@ AvModel load_av_model(const std::filesystem::path& path) {
     }
     const auto w = arrays.find("adaptation/mllr_transform");
     if ((w != arrays.end()) != (a.method == AdaptationMethod::mllr))
-      fail("{}: adaptation '{}' {} an MLLR transform", where, to_string(a.method), w != arrays.end() ? "with" : "without");
+      fail("{}: adaptation '{}' {} an MLLR transform", where, adaptation_name(a.vtln, a.method), w != arrays.end() ? "with" : "without");
     if (w != arrays.end()) {
       const io::NpyArray& array = w->second;
       const auto d = std::int64_t(m.mapper.audio_dim);

@@ -1,5 +1,6 @@
 #include "avmap/pipeline/front_end.hpp"
 
+#include "avmap/features/vtln.hpp"
 #include "avmap/io/audio.hpp"
 #include "avmap/io/json_fields.hpp"
 #include "avmap/kernels/error.hpp"
@@ -41,11 +42,13 @@ void validate(const FrontEnd& f, std::string_view who) {
   need(std::isfinite(a.pitch.threshold) && a.pitch.threshold > 0.0 && a.pitch.threshold < 1.0, "YIN threshold", a.pitch.threshold,
        "in (0, 1)");
   need(a.context >= 1 && a.context <= 100, "context offset", a.context, "between 1 and 100 frames");
+  need(a.warp >= features::kMinWarp && a.warp <= features::kMaxWarp, "VTLN warp", a.warp,
+       fmt::format("between {} and {}", features::kMinWarp, features::kMaxWarp));
 }
 
 nlohmann::json to_json(const FrontEnd& f) {
   const auto& a = f.audio;
-  return {{"sample_rate", f.sample_rate},
+  nlohmann::json j = {{"sample_rate", f.sample_rate},
           {"frame_rate", a.framing.frame_rate},
           {"window_hops", a.framing.window_hops},
           {"preemphasis", a.framing.preemphasis},
@@ -56,6 +59,8 @@ nlohmann::json to_json(const FrontEnd& f) {
           {"pcbf", {{"bands", a.pcbf.bands}, {"floor", a.pcbf.floor}, {"fft_length", a.pcbf.fft_length}}},
           {"pitch", {{"min_f0", a.pitch.min_f0}, {"max_f0", a.pitch.max_f0}, {"threshold", a.pitch.threshold}}},
           {"context", a.context}};
+  if (a.warp != 1.0) j["warp"] = a.warp;
+  return j;
 }
 
 FrontEnd front_end_from_json(const nlohmann::json& j, std::string_view where) {
@@ -83,6 +88,7 @@ FrontEnd front_end_from_json(const nlohmann::json& j, std::string_view where) {
     a.pitch.max_f0 = io::number_field(pitch, "max_f0", where);
     a.pitch.threshold = io::number_field(pitch, "threshold", where);
     a.context = io::int_field(j, "context", where, 1, 100);
+    if (j.contains("warp")) a.warp = io::number_field(j, "warp", where);
   } catch (const nlohmann::json::exception& e) {
     fail("{}: front-end settings are invalid: {}", where, e.what());
   }
@@ -101,22 +107,36 @@ Eigen::Index frame_count(const FrontEnd& f, double seconds) {
   return features::frame_count(std::size_t(std::llround(seconds * f.sample_rate)), f.sample_rate, f.audio.framing.frame_rate);
 }
 
-features::AudioFeatures extract_audio_features(const FrontEnd& f, const io::Audio& audio, std::string_view where) {
+namespace {
+// The audio checked and at the analysis rate (resampled into `resampled` where it is not), and its frames.
+std::pair<std::span<const double>, Eigen::Index> analysis_samples(const FrontEnd& f, const io::Audio& audio, std::string_view where,
+                                                                  std::vector<double>& resampled) {
   if (audio.samples.empty()) fail("{}: the audio is empty", where);
   if (!(audio.sample_rate >= io::kMinSampleRate && audio.sample_rate <= io::kMaxSampleRate))
     fail("{}: sample rate {} Hz is outside {} Hz … {} Hz", where, audio.sample_rate, io::kMinSampleRate, io::kMaxSampleRate);
   for (std::size_t i = 0; i < audio.samples.size(); ++i)
     if (!std::isfinite(audio.samples[i]))
       fail("{}: sample {} ({:.3f} s) is NaN or infinite", where, i, double(i) / audio.sample_rate);
-  std::vector<double> resampled;
   std::span<const double> samples = audio.samples;
   if (audio.sample_rate != f.sample_rate) {
     resampled = io::resample(audio.samples, audio.sample_rate, f.sample_rate);
     samples = resampled;
   }
   if (samples.empty()) fail("{}: the audio is empty at {} Hz", where, f.sample_rate);
-  const Eigen::Index frames = features::frame_count(samples.size(), f.sample_rate, f.audio.framing.frame_rate);
+  return {samples, features::frame_count(samples.size(), f.sample_rate, f.audio.framing.frame_rate)};
+}
+}  // namespace
+
+features::AudioFeatures extract_audio_features(const FrontEnd& f, const io::Audio& audio, std::string_view where) {
+  std::vector<double> resampled;
+  const auto [samples, frames] = analysis_samples(f, audio, where, resampled);
   return features::compute_audio_features(samples, f.sample_rate, frames, f.audio);
+}
+
+features::WarpableAudioFeatures warpable_audio_features(const FrontEnd& f, const io::Audio& audio, std::string_view where) {
+  std::vector<double> resampled;
+  const auto [samples, frames] = analysis_samples(f, audio, where, resampled);
+  return features::WarpableAudioFeatures(samples, f.sample_rate, frames, f.audio);
 }
 
 const std::vector<std::string>& feature_set_names() {

@@ -67,9 +67,11 @@ void bind_pipeline(py::module_& module) {
       .def(
           "adapted",
           [](const pipeline::AvModel& m, const std::vector<std::string>& paths, const std::string& method, const std::string& form,
-             double prior, double seconds, int iterations, double tolerance, int threads) {
+             double prior, double seconds, int iterations, double tolerance, int threads, const std::vector<double>& warps) {
             pipeline::AdaptationOptions o;
-            o.method = pipeline::parse_adaptation_method(method, "adapt: method");
+            if (warps.size() != 3) throw py::value_error("adapt: warps must be (low, high, step)");
+            o.warp_low = warps[0], o.warp_high = warps[1], o.warp_step = warps[2];
+            o.method = pipeline::parse_adaptation_method(method, "adapt: method", o.vtln);
             o.form = hmm::parse_transform_form(form, "adapt: form");
             o.prior_weight = prior;
             o.seconds = seconds;
@@ -85,18 +87,23 @@ void bind_pipeline(py::module_& module) {
               for (const auto& p : paths) recordings.push_back(pipeline::file_recording(p, p));
               const std::string what =
                   paths.size() == 1 ? paths.front() : fmt::format("{} … ({} audio files)", paths.front(), paths.size());
-              out.adaptation = pipeline::adapt_to_recordings(m, recordings, o, what);
+              out.adapt(pipeline::adapt_to_recordings(m, recordings, o, what));
             }
             return out;
           },
           py::arg("paths"), py::arg("method"), py::arg("form"), py::arg("prior"), py::arg("seconds"), py::arg("iterations"),
-          py::arg("tolerance"), py::arg("threads"))
+          py::arg("tolerance"), py::arg("threads"), py::arg("warps"))
       .def_property_readonly("adaptation",
                              [](const pipeline::AvModel& m) -> py::object {
                                if (!m.adaptation) return py::none();
                                const pipeline::AudioAdaptation& a = *m.adaptation;
                                py::dict d;
-                               d["method"] = std::string(pipeline::to_string(a.method));
+                               d["method"] = pipeline::adaptation_name(a.vtln, a.method);
+                               if (a.vtln) {
+                                 d["warp"] = a.warp;
+                                 d["warps"] = a.warps;
+                                 d["warp_log_likelihoods"] = a.warp_log_likelihoods;
+                               }
                                d["form"] = std::string(hmm::to_string(a.form));
                                d["prior"] = a.prior_weight;
                                d["source"] = a.source;

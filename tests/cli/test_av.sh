@@ -213,6 +213,33 @@ if "$avmap" --json adapt --model news.npz --stem-e2va voice --split validation -
 else
   failed "adapt mllr"; cat mllr.json
 fi
+# VTLN, then CMLLR: the warp is chosen on the grid and recorded; the adapted bundle's front end reads at it in
+# eval (= eval --adapt-split, which reads the evaluated audio again at the warp), synth and stream. On an MFCC
+# model (news.npz's LPC is not warped): DPM's male voice under CXYF's model, a warp below 1.
+if "$avmap" -q train --stem-e2va news --speaker NEWS --features mfcc -N 4 --method lms -o news_mfcc.npz > /dev/null 2>&1 &&
+   "$avmap" --json adapt --model news_mfcc.npz --stem-e2va voice --split validation --adapt-method vtln+cmllr --adapt-seconds 6 \
+     -o voice_vtln.npz > vtln.json 2> vtln.err &&
+   /usr/bin/python3 - vtln.json <<'PY' &&
+import json, sys
+j = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+grid = j["warp_grid"]
+assert j["method"] == "vtln+cmllr" and len(grid) == 21 and grid[10]["warp"] == 1.0, j
+best = max(grid, key=lambda g: g["log_likelihood_per_frame"])
+assert j["warp"] == best["warp"] and j["log_likelihood_per_frame"]["before"] == grid[10]["log_likelihood_per_frame"], j
+assert j["warp"] < 1.0, j
+print("vtln warp", j["warp"])
+PY
+   "$avmap" -q eval --model voice_vtln.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 -o vtln.csv > /dev/null 2>&1 &&
+   "$avmap" -q eval --model news_mfcc.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 --adapt-split validation \
+     --adapt-method vtln+cmllr --adapt-seconds 6 -o vtln_split.csv > /dev/null 2>&1 &&
+   cmp -s vtln.csv vtln_split.csv &&
+   "$avmap" synth --model voice_vtln.npz --audio "$stem/wavfiles/DPMIA13.wav" -o vtln_synth.csv > /dev/null 2>&1 &&
+   "$avmap" stream --model voice_vtln.npz --input "$stem/wavfiles/DPMIA13.wav" --lag 100000 -o vtln_stream.csv > /dev/null 2>&1 &&
+   cmp -s vtln_synth.csv vtln_stream.csv; then
+  pass "adapt --adapt-method vtln+cmllr: the warp of the grid's best likelihood; the bundle, eval --adapt-split, synth and stream agree"
+else
+  failed "adapt vtln+cmllr"; cat vtln.json vtln.err
+fi
 # A stream adapting to its own first 2 s (of 3.5): the same as adapt --audio on a recording of those 2 s, then synth of the whole.
 /usr/bin/python3 - "$stem/wavfiles/DPMIA13.wav" first2.wav <<'PY'
 import sys, wave
@@ -230,12 +257,23 @@ if "$avmap" -q adapt --model news.npz --audio first2.wav -o self.npz > /dev/null
 else
   failed "stream --adapt-seconds"; cat self.json
 fi
+if "$avmap" -q adapt --model news_mfcc.npz --audio first2.wav --adapt-method vtln -o self_vtln.npz > /dev/null 2>&1 &&
+   "$avmap" -q synth --model self_vtln.npz --audio "$stem/wavfiles/DPMIA13.wav" -o self_vtln_synth.csv > /dev/null 2>&1 &&
+   "$avmap" -q stream --model news_mfcc.npz --input "$stem/wavfiles/DPMIA13.wav" --adapt-seconds 2 --adapt-method vtln --lag 100000 \
+     -o self_vtln_stream.csv > /dev/null 2>&1 &&
+   cmp -s self_vtln_synth.csv self_vtln_stream.csv; then
+  pass "stream --adapt-seconds 2 --adapt-method vtln: = adapt vtln on those 2 s, then synth"
+else
+  failed "stream --adapt-seconds with vtln"
+fi
 expect_error "stream --adapt-seconds: too little audio" "adapting to its first" x.csv \
   "$avmap" stream --model news.npz --input "$stem/wavfiles/DPMIA13.wav" --adapt-seconds 0.01 -o x.csv
 expect_error "adapt: an unknown form" "unknown transform form 'affine' (forms: full, block, diagonal, bias)" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-form affine -o x.npz
-expect_error "adapt: an unknown method" "unknown adaptation method 'vtln' (methods: cmllr, map, cmllr+map, mllr)" x.npz \
-  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method vtln -o x.npz
+expect_error "adapt: an unknown method" "unknown adaptation method 'sat' (methods: cmllr, map, cmllr+map, mllr, each with or without vtln+" x.npz \
+  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method sat -o x.npz
+expect_error "adapt: a bad VTLN grid" "the warp range .1.2, 0.8. is empty" x.npz \
+  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method vtln --adapt-warps 1.2,0.8,0.02 -o x.npz
 expect_error "adapt: audio and a corpus" "give --audio FILE… or a corpus" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --stem-e2va voice -o x.npz
 expect_error "eval --adapt-split: two speakers" "--adapt-split adapts to one speaker; the selection holds 2 (CXYF, DPM)" x.csv \

@@ -11,6 +11,7 @@
 #include "tiny_model.hpp"
 
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 using namespace avmap;
@@ -175,6 +176,71 @@ TEST_CASE("an adapted bundle applies its transform and round-trips bit for bit",
     CHECK((method == AdaptationMethod::mllr) == (again.adaptation->mean_transform.size() > 0));
     CHECK(again.mapper.audio.means == plain.mapper.audio.means);  // the bundle keeps the trained mapper
   }
+}
+
+TEST_CASE("VTLN picks the warp of a voice resampled to a shorter vocal tract, and the adapted bundle reads at it",
+          "[pipeline][av_model][adaptation][vtln]") {
+  Trained t = train(FrontEnd{}, "mfcc", hmm::MappingMethod::lms, "bundle_vtln");
+  const AvModel plain = t.model;
+  // The test split's audio with every frequency scaled by s: resampled from 16 kHz to 16/s kHz and read as
+  // 16 kHz (shorter by s, its F0 and formants higher by s).
+  const auto scaled = [&](double s) {
+    std::vector<Recording> recordings;
+    for (const Utterance& u : t.corpus.select("test"))
+      recordings.push_back({u.id, u.id + " scaled", [&t, u, s] {
+                              io::Audio a = utterance_recording(t.corpus, u).read();
+                              a.samples = io::resample(a.samples, a.sample_rate, a.sample_rate / s);
+                              return a;
+                            }});
+    return recordings;
+  };
+  AdaptationOptions o;
+  o.vtln = true;
+  o.method = AdaptationMethod::none;
+  for (const double s : {1.0, 1.1, 0.9}) {
+    CAPTURE(s);
+    const AudioAdaptation a = adapt_to_recordings(plain, scaled(s), o, "scaled");
+    CHECK(a.vtln);
+    CHECK(a.warp == Approx(s).margin(0.021));
+    REQUIRE(a.warps.size() == 21);
+    CHECK(a.log_likelihood_after == *std::max_element(a.warp_log_likelihoods.begin(), a.warp_log_likelihoods.end()));
+    CHECK(a.log_likelihood_before == a.warp_log_likelihoods[10]);  // at 1
+  }
+  // VTLN then CMLLR on the warped input: the bundle's front end reads at the warp, everywhere.
+  o.method = AdaptationMethod::cmllr;
+  o.max_iterations = 5;
+  const std::vector<Recording> voice = scaled(1.1);
+  t.model.adapt(adapt_to_recordings(plain, voice, o, "scaled"));
+  const AudioAdaptation& a = *t.model.adaptation;
+  CHECK(t.model.front_end.audio.warp == a.warp);
+  CHECK(a.warp != 1.0);
+  CHECK(a.log_likelihood_after > a.warp_log_likelihoods[std::size_t(std::find(a.warps.begin(), a.warps.end(), a.warp) - a.warps.begin())]);
+  const io::Audio audio = voice.front().read();
+  FrontEnd warped;
+  warped.audio.warp = a.warp;
+  const AvModel::Prediction p = t.model.predict(audio, "scaled");
+  CHECK(p.components == t.model.mapper.synthesize(a.transform.apply(plain.audio_vectors(extract_audio_features(warped, audio, "x")))));
+  CHECK_FALSE(p.components == plain.predict(audio, "scaled").components);
+  check_round_trip(t, "bundle_vtln");
+  const AvModel back = load_av_model(test::temp_dir("bundle_vtln") / "model.npz");
+  CHECK(back.adaptation->warp == a.warp);
+  CHECK(back.adaptation->warp_log_likelihoods == a.warp_log_likelihoods);
+  CHECK(back.predict(audio, "scaled").components == p.components);
+  // Adapting again starts from the unwarped front end; unadapted() is the trained bundle.
+  CHECK(t.model.unadapted().front_end == plain.front_end);
+  CHECK(adapt_to_recordings(t.model, voice, o, "scaled").transform.matrix == a.transform.matrix);
+  // Features at one warp cannot serve VTLN; "none" is VTLN alone.
+  std::vector<const features::AudioFeatures*> audio_features;
+  for (const auto& u : t.test.utterances) audio_features.push_back(&u.audio);
+  CHECK_THROWS_WITH(estimate_adaptation(plain, audio_features, o, "x"), Catch::Contains("VTLN needs the audio at every warp"));
+  AdaptationOptions none;
+  none.method = AdaptationMethod::none;
+  CHECK_THROWS_WITH(estimate_adaptation(plain, audio_features, none, "x"), Catch::Contains("'none' is VTLN alone"));
+  // A bundle whose front end's warp is not its adaptation's is refused.
+  AvModel inconsistent = t.model;
+  inconsistent.front_end.audio.warp = 1.0;
+  save_av_model(test::temp_dir("bundle_vtln") / "bad.npz", inconsistent);
+  CHECK_THROWS_WITH(load_av_model(test::temp_dir("bundle_vtln") / "bad.npz"), Catch::Contains("the front end's VTLN warp is 1, its adaptation's"));
 }
 
 TEST_CASE("a bundle with non-default front-end settings predicts the same after a round trip", "[pipeline][av_model]") {

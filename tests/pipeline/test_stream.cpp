@@ -111,4 +111,15 @@ TEST_CASE("a stream with an adapted bundle is offline synthesis with its transfo
   StreamOptions o;
   o.lag = int(offline.components.rows());
   check_same(stream_recording(model, audio, o, 1000), offline);
+  // VTLN in front: the stream's analyser reads at the bundle's warp, as offline synthesis does.
+  AvModel warped = train("mfcc", hmm::MappingMethod::lms, "stream_adapted_vtln");
+  const features::WarpableAudioFeatures w = warpable_audio_features(warped.front_end, audio, "test");
+  AdaptationOptions vtln;
+  vtln.vtln = true;
+  vtln.warp_low = vtln.warp_high = 0.9;  // a warp the stream must apply
+  warped.adapt(estimate_adaptation(warped, std::vector{&w}, vtln, "the test recording"));
+  REQUIRE(warped.front_end.audio.warp == 0.9);
+  const AvModel::Prediction at_warp = warped.predict(audio, "test");
+  CHECK_FALSE(at_warp.components == warped.unadapted().predict(audio, "test").components);
+  check_same(stream_recording(warped, audio, o, 1000), at_warp);
 }

@@ -95,5 +95,11 @@ def test_model_adapt_is_avmap_adapt(tmp_path):
     w, means = m["mean_transform"], m["audio_means"]
     assert w.shape == (means.shape[0], means.shape[0] + 1)
     assert not np.array_equal(mllr.predict_wav(target)["components"], model.predict_wav(target)["components"])
-    with pytest.raises(ValueError, match="unknown adaptation method 'vtln'"):
-        model.adapt(voice, method="vtln")
+    # VTLN warps the filterbanks and LSFs, not the LPC coefficients: on an LPC model every warp of the grid
+    # scores the same, and the tie goes to 1 (the bundle's front end unwarped).
+    v = model.adapt(voice, method="vtln+mllr", seconds=6, warps=(0.9, 1.1, 0.05)).adaptation
+    assert v["method"] == "vtln+mllr" and v["warp"] == 1.0 and list(v["warps"]) == [0.9, 0.95, 1.0, 1.05, 1.1]
+    assert len(set(v["warp_log_likelihoods"])) == 1
+    np.testing.assert_array_equal(v["mean_transform"], m["mean_transform"])
+    with pytest.raises(ValueError, match="unknown adaptation method 'sat'"):
+        model.adapt(voice, method="sat")

@@ -25,6 +25,7 @@ struct AudioFeatureOptions {
   CriticalBandOptions pcbf;
   PitchOptions pitch;
   int context = 5;  // tapped-delay offset in frames
+  double warp = 1.0;  // VTLN factor α of the filterbanks and LSFs (vtln.hpp; 1: none)
   bool operator==(const AudioFeatureOptions&) const = default;
 };
 
@@ -60,6 +61,10 @@ class FrameAnalyzer {
   // fallback where A(z) is not minimum phase in floating point), nullptr for
   // frame 0.
   const Frame& analyze(std::span<const double> view, Eigen::Index offset, Eigen::Index k, const double* previous_lsf);
+  // The last analysed frame's magnitude spectra |X(k)|, k = 0…L/2, that MFCC and PCBF were computed
+  // from (the same one when they share an FFT length).
+  std::span<const double> mfcc_spectrum() const noexcept { return *mfcc_spectrum_; }
+  std::span<const double> pcbf_spectrum() const noexcept { return *pcbf_spectrum_; }
 
  private:
   double sample_rate_;
@@ -68,6 +73,7 @@ class FrameAnalyzer {
   YinAnalyzer yin_;
   FilterbankAnalyzer mfcc_, pcbf_;
   std::vector<double> autocorrelation_;
+  const std::vector<double>*mfcc_spectrum_ = nullptr, *pcbf_spectrum_ = nullptr;
   Frame frame_;
 };
 
@@ -75,6 +81,12 @@ class FrameAnalyzer {
 // framing.frame_rate.
 AudioFeatures compute_audio_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
                                      const AudioFeatureOptions& options = {});
+namespace detail {
+// The same, also keeping every frame's spectra (frames × (L/2 + 1)); pcbf_spectra stays empty where
+// PCBF shares MFCC's FFT (vtln.hpp's WarpableAudioFeatures).
+AudioFeatures compute_audio_features(std::span<const double> samples, double sample_rate, Eigen::Index frames,
+                                     const AudioFeatureOptions& options, RowMatrix* mfcc_spectra, RowMatrix* pcbf_spectra);
+}  // namespace detail
 
 // One feature set, with the ±offset tapped-delay context (eq. 9) or
 // without; COMB is the concatenation of the five (150 dims with context, 50

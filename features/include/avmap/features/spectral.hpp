@@ -17,6 +17,7 @@
 #include <unsupported/Eigen/FFT>
 
 #include <complex>
+#include <span>
 #include <vector>
 
 namespace avmap::features {
@@ -53,8 +54,10 @@ RowMatrix critical_band_energies(ConstRowMatrixRef frames, double sample_rate, c
 // it row by row.
 class FilterbankAnalyzer {
  public:
-  static FilterbankAnalyzer mfcc(Eigen::Index window, double sample_rate, const MfccOptions& options);
-  static FilterbankAnalyzer critical_bands(Eigen::Index window, double sample_rate, const CriticalBandOptions& options);
+  // warp: the VTLN factor α of the frequency axis the filters are laid on (vtln.hpp; 1: none).
+  static FilterbankAnalyzer mfcc(Eigen::Index window, double sample_rate, const MfccOptions& options, double warp = 1.0);
+  static FilterbankAnalyzer critical_bands(Eigen::Index window, double sample_rate, const CriticalBandOptions& options,
+                                           double warp = 1.0);
 
   Eigen::Index window() const noexcept { return window_; }
   int outputs() const noexcept { return outputs_; }
@@ -65,14 +68,15 @@ class FilterbankAnalyzer {
   // outputs from such a spectrum (of another analyzer with the same FFT
   // length: MFCC and PCBF share one FFT).
   const std::vector<double>& magnitudes(const double* frame);
-  void from_magnitudes(const std::vector<double>& magnitudes, double* out);
+  void from_magnitudes(std::span<const double> magnitudes, double* out);
 
  private:
   struct Filter {
     Eigen::Index first_bin = 0;
     std::vector<double> weights;
   };
-  FilterbankAnalyzer(Eigen::Index window, Eigen::Index fft_length, double sample_rate, int channels, bool mel, double floor);
+  FilterbankAnalyzer(Eigen::Index window, Eigen::Index fft_length, double sample_rate, int channels, bool mel, double floor,
+                     double warp);
 
   Eigen::Index window_ = 0, fft_length_ = 0;
   int outputs_ = 0;

@@ -47,13 +47,24 @@ struct AvModelOptions {
 //              looks like the training speaker's;
 //   map        MAP adaptation of the audio means (hmm/map_adaptation.hpp; the joint model's audio
 //              means follow, its covariances and so its regressions are kept);
-//   cmllr+map  the transform, then MAP on the transformed audio.
-enum class AdaptationMethod { cmllr, map, cmllr_map, mllr };
-std::string_view to_string(AdaptationMethod method) noexcept;  // "cmllr", "map", "cmllr+map", "mllr"
-AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view who);
+//   cmllr+map  the transform, then MAP on the transformed audio;
+//   mllr       one affine transform of the audio means (hmm/mllr.hpp);
+// each optionally after VTLN ("vtln+cmllr", …; "vtln" alone is method none): the front end's warp
+// factor α (features/vtln.hpp) chosen on a grid by the audio HMM's likelihood of the warped input,
+// which the adapted bundle's front end then applies to everything it reads (so synth, eval, stream,
+// render and Python all see the warped features), and the method estimated on the warped audio.
+enum class AdaptationMethod { none, cmllr, map, cmllr_map, mllr };
+std::string_view to_string(AdaptationMethod method) noexcept;  // "none", "cmllr", "map", "cmllr+map", "mllr"
+// The method with VTLN in front: "vtln+cmllr", "vtln" (none), or the method alone.
+std::string adaptation_name(bool vtln, AdaptationMethod method);
+// The inverse of adaptation_name; throws naming `who` on an unknown name, and on "none" without VTLN.
+AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view who, bool& vtln);
 
 struct AudioAdaptation {
   AdaptationMethod method = AdaptationMethod::cmllr;
+  bool vtln = false;
+  double warp = 1.0;                 // VTLN's α (1 without VTLN): the bundle's front end reads the target at it
+  std::vector<double> warps, warp_log_likelihoods;  // VTLN's grid and each warp's log-likelihood per frame
   hmm::TransformForm form = hmm::TransformForm::full;
   hmm::FeatureTransform transform;  // the identity for map
   double prior_weight = 0.0;        // τ (map, cmllr+map)
@@ -87,8 +98,11 @@ struct AvModel {
   Normalization normalization = Normalization::none;
   std::vector<SpeakerStatistics> speakers;
   // Adaptation to a new voice (empty: none): its transform is applied to the mapper's audio input by
-  // project_audio, and synthesis uses synthesis_mapper().
+  // project_audio, and synthesis uses synthesis_mapper(); front_end.audio.warp is its VTLN warp (1
+  // without). Set and cleared through adapt() and unadapted(), which keep the two together.
   std::optional<AudioAdaptation> adaptation;
+  void adapt(AudioAdaptation adaptation);
+  AvModel unadapted() const;
   // The mapper synthesis uses: the adaptation's when it adapts the means, else `mapper`.
   const hmm::CrossModalHmm& synthesis_mapper() const noexcept {
     return adaptation && adaptation->adapts_means() ? adaptation->mapper : mapper;

@@ -7,6 +7,7 @@
 #pragma once
 
 #include "avmap/features/audio_features.hpp"
+#include "avmap/features/vtln.hpp"
 #include "avmap/io/audio.hpp"
 
 #include <nlohmann/json.hpp>
@@ -29,7 +30,10 @@ struct FrontEnd {
 void validate(const FrontEnd& front_end, std::string_view who);
 
 // Every field, by name; the inverse requires every field (a missing or
-// mistyped one throws naming `where`).
+// mistyped one throws naming `where`), except "warp", the VTLN factor of an
+// adapted bundle's front end (adaptation.hpp), written only when it is not 1:
+// the settings of every unwarped front end, and so the feature-cache keys
+// and bundles, are those of before VTLN.
 nlohmann::json to_json(const FrontEnd& front_end);
 FrontEnd front_end_from_json(const nlohmann::json& json, std::string_view where);
 
@@ -37,6 +41,8 @@ FrontEnd front_end_from_json(const nlohmann::json& json, std::string_view where)
 // into round(duration · frame rate) frames. Throws naming `where` when the
 // audio is empty.
 features::AudioFeatures extract_audio_features(const FrontEnd& front_end, const io::Audio& audio, std::string_view where);
+// The same, for any VTLN warp (features/vtln.hpp; front_end.audio.warp is ignored).
+features::WarpableAudioFeatures warpable_audio_features(const FrontEnd& front_end, const io::Audio& audio, std::string_view where);
 
 // Frames of a recording of `seconds` at the front end's frame rate.
 Eigen::Index frame_count(const FrontEnd& front_end, double seconds);
