@@ -36,6 +36,7 @@ struct TrainOptions {
   long long block_frames = hmm::kStatisticsBlockFrames;
   RegularizationOptions regularization;
   hmm::TrainingOptions bounded;  // --bounded-densities, --bound-margin
+  std::string sat_form = "diagonal";
 };
 
 void run_train(const TrainOptions& o, const Output& output) {
@@ -48,6 +49,8 @@ void run_train(const TrainOptions& o, const Output& output) {
   m.context = parse_switch(o.context, who);
   m.mapper.method = hmm::parse_mapping_method(o.method, who);
   m.normalization = pipeline::parse_normalization(o.normalize, who);
+  m.sat.form = hmm::parse_transform_form(o.sat_form, "train --sat-form");
+  pipeline::validate(m.sat, who);
   m.mapper.covariance = hmm::parse_covariance_type(o.covariance, who);
   m.mapper.training.max_iterations = o.iterations;
   m.mapper.training.tolerance = o.tolerance;
@@ -66,6 +69,7 @@ void run_train(const TrainOptions& o, const Output& output) {
   pipeline::DatasetOptions data = o.corpus.dataset(front_end, output, who);
   data.processes = &processes;
   const auto chosen = speakers_in(utterances);
+  pipeline::check_sat(m.sat, chosen);  // before any audio is read
   const std::string speakers = fmt::format(", {} {}", chosen.size() == 1 ? "speaker" : "speakers", fmt::join(chosen, "+"));
   if (!output.quiet && !output.json)
     print_line(fmt::format("train: {} of {} (split {}{}); features {}{}; {}, N={}, M={}, {} covariance{}", count_of(utterances.size(), "utterance"),
@@ -93,11 +97,22 @@ void run_train(const TrainOptions& o, const Output& output) {
     }
   }, &report);
   if (processes.root()) pipeline::save_av_model(o.out, model);
-  if (output.json)
-    print_json({{"model", o.out}, {"iterations", report.iterations.size()}, {"converged", report.converged}, {"seconds", report.seconds},
-                {"ranks", processes.size()},
-                {"decreases", report.decreases}, {"utterances", train.utterances.size()}, {"skipped", skipped_json(train.skipped)}});
-  else
+  nlohmann::json sat = nlohmann::json::array();
+  for (const auto& s : model.sat_speakers) {
+    sat.push_back({{"speaker", s.speaker}, {"frames", s.frames},
+                   {"log_likelihood_per_frame", {{"before", s.log_likelihood_before}, {"after", s.log_likelihood_after}}}});
+    if (!output.json && !output.quiet)
+      print_line(fmt::format("train: speaker-adaptive training, round {} of {}: {}'s CMLLR ({}) log-likelihood per frame {:.4f} → {:.4f}",
+                             model.sat.rounds, model.sat.rounds, s.speaker, hmm::to_string(model.sat.form), s.log_likelihood_before,
+                             s.log_likelihood_after));
+  }
+  if (output.json) {
+    nlohmann::json j = {{"model", o.out}, {"iterations", report.iterations.size()}, {"converged", report.converged},
+                        {"seconds", report.seconds}, {"ranks", processes.size()}, {"decreases", report.decreases},
+                        {"utterances", train.utterances.size()}, {"skipped", skipped_json(train.skipped)}};
+    if (model.sat.rounds > 0) j["sat"] = {{"rounds", model.sat.rounds}, {"form", hmm::to_string(model.sat.form)}, {"speakers", sat}};
+    print_json(j);
+  } else
     print_line(fmt::format("train: {} after {} ({:.2f} s{}) on {} ({} skipped){}; wrote {}",
                            report.converged ? "converged" : "stopped at the cap", count_of(report.iterations.size(), "iteration"),
                            report.seconds, decreases_note(report.decreases, m.mapper.training.regularization),
@@ -448,6 +463,10 @@ void add_av_commands(CLI::App& app, const Output& output) {
                     "bits change with it, not with the number of ranks");
   train->add_option("--normalize", t->normalize,
                     "none | speaker (audio and visual per speaker) | utterance (audio per utterance, visual per speaker)");
+  train->add_option("--sat", t->model.sat.rounds,
+                    "Speaker-adaptive training: rounds of a CMLLR transform per training speaker, then the mapper trained again "
+                    "on the transformed audio (pooled speakers; 0: none)");
+  train->add_option("--sat-form", t->sat_form, "The training speakers' CMLLR transforms: diagonal | full | block | bias");
   train->add_option("--seed", t->model.mapper.initialization.seed, "k-means++ seed (also of LDA's codebook)");
   train->add_option("--lda-dims", t->model.lda_dims, "LDA dimensions (features lda)");
   train->add_option("--lda-codewords", t->model.lda_codewords, "k-means codewords that are LDA's classes");

@@ -341,6 +341,27 @@ GmmHmm train_visual_model(const SequenceSet& visual, const MapperOptions& option
   return train_on_deltas(delta_observations(visual), options, on_iteration, report);
 }
 
+namespace {
+// LMS-HMM and HMMI: the HMM on [a; v]; the MLPG mappers: on [a; v; Δv]. Baum-Welch from `start`, or from
+// the k-means initialisation.
+CrossModalHmm train_joint(CrossModalHmm m, const GmmHmm* start, const SequenceSet& audio, const SequenceSet& visual,
+                          const MapperOptions& options, const IterationCallback& on_iteration, TrainingReport* report) {
+  std::optional<SequenceSet> deltas;
+  if (is_trajectory(options.method)) deltas = delta_observations(visual);
+  const SequenceSet& visual_part = deltas ? *deltas : visual;
+  RowMatrix frames(audio.total_frames(), audio.dim() + visual_part.dim());
+  frames << audio.frames(), visual_part.frames();
+  const SequenceSet joint_set(std::move(frames), audio.lengths(), "train_mapper");
+  m.joint = start ? *start
+                  : initialize_model(joint_set, options.states, options.mixtures, options.covariance, options.topology, options.initialization);
+  TrainingReport run = train(m.joint, joint_set, options.training, on_iteration);
+  if (report) *report = std::move(run);
+  m.audio = marginal(m.joint, 0, m.audio_dim);
+  m.prepare();
+  return m;
+}
+}  // namespace
+
 CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options, GmmHmm visual_model) {
   check_pairs(audio, visual, "train_mapper");
   if (options.method != MappingMethod::rhmm) fail("train_mapper: a trained visual HMM is for R-HMM, not {}", to_string(options.method));
@@ -358,20 +379,17 @@ CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, 
     return remapped_mapper(audio, visual, options, train_on_deltas(visual_observations, options, on_iteration, report),
                            visual_observations);
   }
-  CrossModalHmm m = untrained_mapper(audio, visual, options);
-  // LMS-HMM and HMMI: [a; v]; the MLPG mappers: [a; v; Δv].
-  std::optional<SequenceSet> deltas;
-  if (is_trajectory(options.method)) deltas = delta_observations(visual);
-  const SequenceSet& visual_part = deltas ? *deltas : visual;
-  RowMatrix frames(audio.total_frames(), audio.dim() + visual_part.dim());
-  frames << audio.frames(), visual_part.frames();
-  const SequenceSet joint_set(std::move(frames), audio.lengths(), "train_mapper");
-  m.joint = initialize_model(joint_set, options.states, options.mixtures, options.covariance, options.topology, options.initialization);
-  TrainingReport run = train(m.joint, joint_set, options.training, on_iteration);
-  if (report) *report = std::move(run);
-  m.audio = marginal(m.joint, 0, m.audio_dim);
-  m.prepare();
-  return m;
+  return train_joint(untrained_mapper(audio, visual, options), nullptr, audio, visual, options, on_iteration, report);
+}
+
+CrossModalHmm retrain_mapper(const CrossModalHmm& start, const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
+                             const IterationCallback& on_iteration, TrainingReport* report) {
+  check_pairs(audio, visual, "retrain_mapper");
+  if (start.method != options.method || start.audio_dim != audio.dim() || start.visual_dim != visual.dim())
+    fail("retrain_mapper: the mapper ({}, {} audio and {} visual dimensions) is not of these options and data ({}, {} and {})",
+         to_string(start.method), start.audio_dim, start.visual_dim, to_string(options.method), audio.dim(), visual.dim());
+  if (options.method == MappingMethod::rhmm) return remapped_mapper(audio, visual, options, start.visual, delta_observations(visual));
+  return train_joint(untrained_mapper(audio, visual, options), &start.joint, audio, visual, options, on_iteration, report);
 }
 
 }  // namespace avmap::hmm

@@ -261,13 +261,25 @@ AvModel train_av_model(const Dataset& train, const Corpus& corpus, const Dataset
   }
   m.audio_normalizer = features::Normalizer::fit(audio);
   for (auto& x : audio) x = m.audio_normalizer.apply(x);
-  const hmm::SequenceSet audio_set = hmm::SequenceSet::concatenate(audio, "train");
   const hmm::SequenceSet visual_set = hmm::SequenceSet::concatenate(components, "train");
-  if (o.mapper.method == hmm::MappingMethod::rhmm && o.visual_model) {
-    hmm::TrainingReport local;
-    m.mapper = hmm::train_mapper(audio_set, visual_set, o.mapper, o.visual_model(visual_set, o.mapper, report ? report : &local));
-  } else {
-    m.mapper = hmm::train_mapper(audio_set, visual_set, o.mapper, on_iteration, report);
+  const auto train_mapper = [&](const hmm::SequenceSet& audio_set) {
+    if (o.mapper.method == hmm::MappingMethod::rhmm && o.visual_model) {
+      hmm::TrainingReport local;
+      return hmm::train_mapper(audio_set, visual_set, o.mapper, o.visual_model(visual_set, o.mapper, report ? report : &local));
+    }
+    return hmm::train_mapper(audio_set, visual_set, o.mapper, on_iteration, report);
+  };
+  std::vector<std::string> speakers;
+  for (const auto& u : train.utterances) speakers.push_back(u.speaker);
+  check_sat(o.sat, speakers);
+  m.mapper = train_mapper(hmm::SequenceSet::concatenate(audio, "train"));
+  if (o.sat.rounds > 0) {
+    const Retrain retrain = [&](const hmm::CrossModalHmm& current, const hmm::SequenceSet& audio_set) {
+      return hmm::retrain_mapper(current, audio_set, visual_set, o.mapper, on_iteration, report);
+    };
+    m.mapper = speaker_adaptive_training(std::move(m.mapper), audio, speakers, o.sat, o.mapper.training.threads, retrain,
+                                         &m.sat_speakers);
+    m.sat = o.sat;
   }
   return m;
 }

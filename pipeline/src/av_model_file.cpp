@@ -56,6 +56,14 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
       meta["adaptation"]["warp_log_likelihoods"] = a.warp_log_likelihoods;
     }
   }
+  if (m.sat.rounds > 0) {
+    json speakers = json::array();
+    for (const auto& s : m.sat_speakers)
+      speakers.push_back({{"speaker", s.speaker}, {"frames", s.frames}, {"log_likelihood_before", s.log_likelihood_before},
+                          {"log_likelihood_after", s.log_likelihood_after}});
+    meta["sat"] = {{"rounds", m.sat.rounds}, {"form", hmm::to_string(m.sat.form)}, {"iterations", m.sat.max_iterations},
+                   {"tolerance", m.sat.tolerance}, {"speakers", speakers}};
+  }
   io::NpzMembers members;
   members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
   io::NpzMembers mapper;
@@ -151,6 +159,20 @@ void read_version4(const json& meta, AvModel& m, const std::string& where) {
   m.adaptation = std::move(r);
 }
 
+// Speaker-adaptive training, when the model had it (version 4 onwards; an optional key).
+void read_sat(const json& meta, AvModel& m, const std::string& where) {
+  const auto it = meta.find("sat");
+  if (it == meta.end()) return;
+  const json& s = *it;
+  m.sat.rounds = io::int_field(s, "rounds", where, 1, 100);
+  m.sat.form = hmm::parse_transform_form(s.at("form").get<std::string>(), where);
+  m.sat.max_iterations = io::int_field(s, "iterations", where, 1, 1 << 30);
+  m.sat.tolerance = io::number_field(s, "tolerance", where);
+  for (const auto& p : s.at("speakers"))
+    m.sat_speakers.push_back({p.at("speaker").get<std::string>(), long(io::integer_field(p, "frames", where, 0, std::int64_t(1) << 53)),
+                              io::number_field(p, "log_likelihood_before", where), io::number_field(p, "log_likelihood_after", where)});
+}
+
 // The header of any version, into m.
 void read_header(const io::NpyArray& member, AvModel& m, const std::string& where) {
   try {
@@ -167,7 +189,7 @@ void read_header(const io::NpyArray& member, AvModel& m, const std::string& wher
     if (version == 1) read_version1(meta, m, where);
     else read_version2(meta, m, where);
     if (version >= 3) read_version3(meta, m, where);
-    if (version >= 4) read_version4(meta, m, where);
+    if (version >= 4) read_version4(meta, m, where), read_sat(meta, m, where);
   } catch (const json::exception& e) {
     fail("{}: model header is invalid: {}", where, e.what());
   }

@@ -19,8 +19,12 @@ def label(r):
         return "unadapted"
     amount = "all 45 s" if r["adapt_seconds"] == "0" and r["adapt_split"] == "validation" else \
         "its own 102 s" if r["adapt_split"] == "test" else f"{r['adapt_seconds']} s"
-    what = {"cmllr": f"CMLLR {r['form']}", "map": f"MAP τ = {r['prior']}",
-            "cmllr+map": f"CMLLR {r['form']} + MAP τ = {r['prior']}", "mllr": "MLLR means"}[r["method"]]
+    vtln = r["method"].startswith("vtln")
+    method = r["method"][5:] if vtln else r["method"]
+    what = {"": "VTLN", "cmllr": f"CMLLR {r['form']}", "map": f"MAP τ = {r['prior']}",
+            "cmllr+map": f"CMLLR {r['form']} + MAP τ = {r['prior']}", "mllr": "MLLR means"}[method]
+    if vtln and method:
+        what = "VTLN + " + what
     where = "test audio" if r["adapt_split"] == "test" else "validation audio"
     return f"{what}, {where}, {amount}"
 

@@ -2,11 +2,12 @@
 # A mapper adapted to a voice it never heard, from that voice's audio alone (issue 26): STEM-E2VA's two
 # speakers, trained on one (train split) and tested on the other (test split), in both directions.
 # Each model (LMS-MLPG; MFCC, PCBF, LSF, LDA; N = 5, 8, 24; seeds 0-2) is scored unadapted and
-# adapted by CMLLR (full; diagonal), MAP of the audio means (τ = 10), diagonal CMLLR + MAP and MLLR of the means,
-# each estimated on the target's validation audio (its neutral takes, 45 s in all) cut to 5, 15
+# adapted by CMLLR (full; diagonal), MAP of the audio means (τ = 10), diagonal CMLLR + MAP, MLLR of the means,
+# VTLN (the front end's warp on 0.80…1.20 by 0.02) alone and before diagonal CMLLR or MLLR, each estimated on the target's validation audio (its neutral takes, 45 s in all) cut to 5, 15
 # and 30 s or whole, and on its test audio itself (unsupervised adaptation on the recordings
 # being animated, 102 s). The target's motion is read only to score. Writes runs.csv (resumable:
-# rows already there are kept) and tables.md. About 75 minutes on 2 cores (25 with SEEDS=0).
+# rows already there are kept) and tables.md. About 75 minutes on 2 cores (25 with SEEDS=0); METHODS="vtln:diagonal:0 …"
+# runs those settings only (MLLR and the VTLN settings were run with SEEDS=0).
 # Usage: results/adaptation/run.sh   (after scripts/build.sh native; AVMAP_DATA as results/common.sh)
 source "$(cd "$(dirname "$0")" && pwd)/../common.sh"
 here=$root/results/adaptation
@@ -24,7 +25,8 @@ print("%d,%.6f,%.6f" % (j.get("adaptation", {}).get("frames", 0), a["MH"]["cc"],
 }
 seeds=${SEEDS:-0 1 2}   # SEEDS=0: one seed (the table averages each configuration's seeds first)
 settings=(none:-:0:-:0)
-for method in cmllr:full:0 cmllr:diagonal:0 map:full:10 cmllr+map:diagonal:10 mllr:full:0; do
+methods=${METHODS:-cmllr:full:0 cmllr:diagonal:0 map:full:10 cmllr+map:diagonal:10 mllr:full:0 vtln:diagonal:0 vtln+cmllr:diagonal:0 vtln+mllr:full:0}
+for method in $methods; do
   for amount in validation:5 validation:15 validation:30 validation:0 test:0; do settings+=("$method:$amount"); done
 done
 for pair in CXYF:DPM DPM:CXYF; do

@@ -279,6 +279,28 @@ expect_error "adapt: audio and a corpus" "give --audio FILE… or a corpus" x.np
 expect_error "eval --adapt-split: two speakers" "--adapt-split adapts to one speaker; the selection holds 2 (CXYF, DPM)" x.csv \
   "$avmap" eval --model news.npz --stem-e2va "$stem" --speaker CXYF,DPM --utterance CXYFIA13,DPMIA13 --adapt-split validation -o x.csv
 
+# Speaker-adaptive training over two pooled speakers: a CMLLR transform per training speaker, then Baum-Welch
+# again on the transformed audio; the bundle and the JSON say how the last round went.
+if "$avmap" --json train --stem-e2va "$stem" --speaker CXYF+DPM --utterance CXYFIA01,CXYFIA02,CXYFMA03,DPMIA01,DPMIA02,DPMMA03 \
+     --features mfcc -N 3 --iterations 5 --method lms --sat 2 -o sat.npz > sat.json 2> sat.err &&
+   /usr/bin/python3 - sat.json sat.npz <<'PY'
+import json, sys, zipfile, numpy as np, io
+j = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+s = j["sat"]
+assert s["rounds"] == 2 and s["form"] == "diagonal" and [p["speaker"] for p in s["speakers"]] == ["CXYF", "DPM"], s
+for p in s["speakers"]:
+    ll = p["log_likelihood_per_frame"]
+    assert ll["after"] >= ll["before"], p
+meta = json.loads(np.load(io.BytesIO(zipfile.ZipFile(sys.argv[2]).read("meta.npy"))).tobytes())
+assert meta["sat"]["rounds"] == 2 and len(meta["sat"]["speakers"]) == 2, meta["sat"]
+PY
+then
+  pass "train --sat 2: speaker-adaptive training over CXYF+DPM, recorded in the bundle"
+else
+  failed "train --sat"; cat sat.json sat.err
+fi
+expect_error "train --sat: one speaker" "speaker-adaptive training pools several speakers; the training set has 1 (NEWS)" out.npz \
+  "$avmap" train --stem-e2va news --utterance NEWSIA01,NEWSIA02 --sat 1 -N 2 --features lpc -o out.npz
 expect_error "N < 1" "--states must be at least 1" out.npz "$avmap" train --stem-e2va news --states 0 -o out.npz
 expect_error "unknown feature" "unknown feature set 'plp' (expected one of pp, lpc, lsf, mfcc, pcbf, comb, lda)" out.npz \
   "$avmap" train --stem-e2va news --features plp -o out.npz

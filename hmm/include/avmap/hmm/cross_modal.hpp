@@ -127,6 +127,12 @@ void check_pairs(const SequenceSet& audio, const SequenceSet& visual, std::strin
 CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
                            const IterationCallback& on_iteration = {}, TrainingReport* report = nullptr);
 
+// Trains `start` (a mapper of these options' method and sizes) further on new audio of the same visual
+// sequences (speaker-adaptive training's model update): the joint HMM by Baum-Welch from start's
+// parameters; R-HMM's audio HMM remapped from start's visual HMM, which sees no audio and is kept.
+CrossModalHmm retrain_mapper(const CrossModalHmm& start, const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
+                             const IterationCallback& on_iteration = {}, TrainingReport* report = nullptr);
+
 // R-HMM's visual HMM on [v, Δv] (what train_mapper trains first for R-HMM):
 // the same model train_mapper would train from these sequences and options.
 GmmHmm train_visual_model(const SequenceSet& visual, const MapperOptions& options, const IterationCallback& on_iteration = {},

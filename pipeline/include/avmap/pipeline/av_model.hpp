@@ -11,6 +11,7 @@
 #include "avmap/hmm/cmllr.hpp"
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/pipeline/dataset.hpp"
+#include "avmap/pipeline/speaker_adaptive_training.hpp"
 #include "avmap/pipeline/speaker_normalization.hpp"
 
 #include <filesystem>
@@ -29,6 +30,7 @@ struct AvModelOptions {
   int lda_codewords = 32;
   int pca_components = 4;
   Normalization normalization = Normalization::none;  // speaker_normalization.hpp
+  SatOptions sat;  // speaker-adaptive training over the training speakers (speaker_adaptive_training.hpp)
   hmm::MapperOptions mapper;
   // R-HMM: where the visual HMM comes from when the caller has it or shares it (a sweep over feature
   // sets trains it once per training set, N, M, covariance and seed); given the training set's visual
@@ -97,6 +99,9 @@ struct AvModel {
   // Speaker normalisation: how, and each training speaker's statistics (empty when none).
   Normalization normalization = Normalization::none;
   std::vector<SpeakerStatistics> speakers;
+  // Speaker-adaptive training: its settings (rounds 0: none) and its last round's speakers.
+  SatOptions sat;
+  std::vector<SatSpeaker> sat_speakers;
   // Adaptation to a new voice (empty: none): its transform is applied to the mapper's audio input by
   // project_audio, and synthesis uses synthesis_mapper(); front_end.audio.warp is its VTLN warp (1
   // without). Set and cleared through adapt() and unadapted(), which keep the two together.
