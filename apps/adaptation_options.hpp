@@ -32,7 +32,7 @@ struct AdaptationFlags {
 inline void add_adaptation_options(CLI::App* c, AdaptationFlags& f) {
   c->add_option("--adapt-method", f.method,
                 "cmllr (a transform of the audio input) | map (MAP of the audio means) | cmllr+map (the transform, then MAP) | "
-                "mllr (one affine transform of the audio means) | vtln (the front end's warp factor, by likelihood on a grid), "
+                "mllr (one affine transform of the audio means) | mllr+var (that, then one transform of the audio covariances) | vtln (the front end's warp factor, by likelihood on a grid), "
                 "alone or in front of another: vtln+cmllr, …");
   c->add_option("--adapt-warps", f.warps, "VTLN's grid of warp factors: LOW,HIGH,STEP")->delimiter(',')->expected(3);
   c->add_option("--adapt-form", f.form,
@@ -56,6 +56,7 @@ inline std::string describe(const pipeline::AudioAdaptation& a) {
     case pipeline::AdaptationMethod::map: method = map; break;
     case pipeline::AdaptationMethod::cmllr_map: method = cmllr + " + " + map; break;
     case pipeline::AdaptationMethod::mllr: method = "MLLR (means, one global transform)"; break;
+    case pipeline::AdaptationMethod::mllr_variances: method = "MLLR (means and variances, one global transform each)"; break;
   }
   return a.vtln ? vtln + " + " + method : method;
 }

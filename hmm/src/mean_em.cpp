@@ -26,7 +26,7 @@ MeanEmTrace mean_em(GmmHmm& current, const SequenceSet& data, const MeanEmOption
       }
     }
     if (r.iterations == options.max_iterations) break;
-    update(component_statistics(data, post.components, CovarianceType::diagonal, options.posterior_threshold, options.threads),
+    update(component_statistics(data, post.components, options.statistics, options.posterior_threshold, options.threads),
            current);
     ++r.iterations;
   }

@@ -1,6 +1,7 @@
-// The EM loop that MAP (map_adaptation.cpp) and MLLR (mllr.cpp) share: both move only the means of a
-// model, so each iteration is the component posteriors under the current means, an objective judged as
-// Baum-Welch judges its log-likelihood, and an M-step from the component statistics.
+// The EM loop that MAP (map_adaptation.cpp) and MLLR (mllr.cpp) share: both move only the Gaussians of
+// a model (the means; MLLR's variance transform the covariances), so each iteration is the component
+// posteriors under the current model, an objective judged as Baum-Welch judges its log-likelihood, and
+// an M-step from the component statistics.
 #pragma once
 
 #include "avmap/hmm/baum_welch.hpp"
@@ -18,6 +19,7 @@ struct MeanEmOptions {
   double tolerance = 1e-6;  // on the relative increase of the objective
   double posterior_threshold = 1e-10;
   int threads = 0;
+  CovarianceType statistics = CovarianceType::diagonal;  // the second moments the M-step needs
 };
 
 struct MeanEmTrace {
@@ -29,7 +31,7 @@ struct MeanEmTrace {
 
 // Until the objective rises by at most `tolerance` (relative; converged) or max_iterations M-steps are
 // done: objective = log p(X | current) + extra(current); a fall beyond kLikelihoodSlack is counted, never
-// convergence; `update` sets current.means from the statistics of the posteriors under current. A
+// convergence; `update` sets current's means (or covariances) from the statistics of the posteriors under current. A
 // non-finite objective fails as "<what> is not finite after N iterations".
 MeanEmTrace mean_em(GmmHmm& current, const SequenceSet& data, const MeanEmOptions& options, std::string_view what,
                     const std::function<double(const GmmHmm&)>& extra,

@@ -8,6 +8,9 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
 #include <cmath>
 
 namespace avmap::hmm {
@@ -104,6 +107,116 @@ MllrResult mllr_means(const GmmHmm& model, const SequenceSet& data, const MllrOp
   r.converged = t.converged;
   r.decreases = t.decreases;
   return r;
+}
+
+namespace {
+
+// L_k of every component's covariance (diagonal: the standard deviations).
+std::vector<Eigen::MatrixXd> cholesky_factors(const GmmHmm& model) {
+  std::vector<Eigen::MatrixXd> l;
+  for (int k = 0; k < model.components(); ++k) {
+    if (model.covariance == CovarianceType::diagonal) {
+      l.push_back(model.variances.col(k).cwiseSqrt().asDiagonal());
+    } else {
+      l.push_back(kernels::cholesky(model.covariances[std::size_t(k)], fmt::format("MLLR: the covariance of component {}", k)).matrixL());
+    }
+  }
+  return l;
+}
+
+void check_variance_transform(const GmmHmm& model, const Eigen::MatrixXd& h) {
+  if (h.rows() != model.dim || h.cols() != model.dim) fail("MLLR: a {}×{} variance transform for a {}-dimensional model", h.rows(), h.cols(), model.dim);
+  if (!h.allFinite()) fail("MLLR: the variance transform holds a NaN or infinite value");
+  if (model.covariance == CovarianceType::diagonal && !h.isDiagonal(0.0))
+    fail("MLLR: a full variance transform for a diagonal-covariance model");
+}
+
+}  // namespace
+
+GmmHmm with_variance_transform(const GmmHmm& model, const Eigen::MatrixXd& h) {
+  check_variance_transform(model, h);
+  GmmHmm m = model;
+  const std::vector<Eigen::MatrixXd> l = cholesky_factors(model);
+  for (int k = 0; k < model.components(); ++k) {
+    const Eigen::MatrixXd u = l[std::size_t(k)] * h * l[std::size_t(k)].transpose();
+    if (m.covariance == CovarianceType::diagonal) m.variances.col(k) = u.diagonal();
+    else m.covariances[std::size_t(k)] = 0.5 * (u + u.transpose());
+  }
+  return m;
+}
+
+MllrVarianceResult mllr_variances(const GmmHmm& model, const SequenceSet& data, const MllrOptions& options) {
+  validate(model, "MLLR");
+  if (data.dim() != model.dim) fail("MLLR: {}-dimensional features for a {}-dimensional model", data.dim(), model.dim);
+  validate(options, "MLLR");
+  const Eigen::Index d = model.dim, count = model.components();
+  const bool diagonal = model.covariance == CovarianceType::diagonal;
+  const std::vector<Eigen::MatrixXd> l = cholesky_factors(model);
+  MllrVarianceResult r;
+  r.transform = Eigen::MatrixXd::Identity(d, d);
+  GmmHmm current = model;
+  detail::MeanEmOptions em{options.max_iterations, options.tolerance, options.posterior_threshold, options.threads};
+  em.statistics = model.covariance;
+  const detail::MeanEmTrace t = detail::mean_em(
+      current, data, em, "MLLR: the log-likelihood", [](const GmmHmm&) { return 0.0; },
+      [&](const ComponentStatistics& s, GmmHmm& m) {
+        // H = Σ_k L_k⁻¹ S_k L_k⁻ᵀ / Σ_k n_k, S_k the scatter about μ̂_k: n_k (C_k + (x̄_k − μ̂_k)(x̄_k − μ̂_k)ᵀ).
+        Eigen::MatrixXd h = Eigen::MatrixXd::Zero(d, d);
+        double total = 0.0;
+        for (Eigen::Index k = 0; k < count; ++k) {
+          const double n = s.occupancy(k);
+          if (!(n > 0.0)) continue;
+          const Eigen::VectorXd offset = s.means.col(k) - model.means.col(k);
+          Eigen::MatrixXd scatter = offset * offset.transpose();
+          if (diagonal) scatter.diagonal() += s.variances.col(k);
+          else scatter += s.covariances[std::size_t(k)];
+          const auto lk = l[std::size_t(k)].triangularView<Eigen::Lower>();
+          const Eigen::MatrixXd y = lk.solve(lk.solve(n * scatter).transpose());  // L⁻¹ S L⁻ᵀ (S symmetric)
+          h += y;
+          total += n;
+        }
+        if (!(total > 0.0)) fail("MLLR: no frame has a component posterior above the threshold");
+        h /= total;
+        h = 0.5 * (h + h.transpose());
+        if (diagonal) h = Eigen::MatrixXd(h.diagonal().asDiagonal());
+        r.transform = h;
+        m = with_variance_transform(model, h);
+      });
+  r.log_likelihoods = t.objectives;
+  r.iterations = t.iterations;
+  r.converged = t.converged;
+  r.decreases = t.decreases;
+  return r;
+}
+
+CrossModalHmm with_audio_variance_transform(const CrossModalHmm& mapper, const Eigen::MatrixXd& h) {
+  CrossModalHmm m = mapper;
+  if (!is_joint(m.method)) {
+    m.audio = with_variance_transform(mapper.audio, h);
+  } else {
+    check_variance_transform(mapper.audio, h);
+    if (m.joint.covariance != CovarianceType::full) fail("MLLR: the variance transform of a joint model needs full covariances");
+    // H^½ (symmetric) by its eigendecomposition.
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(h);
+    if (e.info() != Eigen::Success || !(e.eigenvalues().minCoeff() > 0.0)) fail("MLLR: the variance transform is not positive definite");
+    const Eigen::MatrixXd root = e.eigenvectors() * e.eigenvalues().cwiseSqrt().asDiagonal() * e.eigenvectors().transpose();
+    const Eigen::Index a = m.audio_dim;
+    const std::vector<Eigen::MatrixXd> l = cholesky_factors(mapper.audio);
+    for (int k = 0; k < m.joint.components(); ++k) {
+      const Eigen::MatrixXd& lk = l[std::size_t(k)];
+      const Eigen::MatrixXd map = lk * root * lk.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(a, a));  // L H^½ L⁻¹
+      Eigen::MatrixXd& u = m.joint.covariances[std::size_t(k)];
+      const Eigen::Index v = u.rows() - a;
+      u.topLeftCorner(a, a) = lk * h * lk.transpose();
+      u.topLeftCorner(a, a) = 0.5 * (u.topLeftCorner(a, a) + u.topLeftCorner(a, a).transpose()).eval();
+      u.topRightCorner(a, v) = (map * u.topRightCorner(a, v)).eval();
+      u.bottomLeftCorner(v, a) = u.topRightCorner(a, v).transpose();
+    }
+    m.audio = marginal(m.joint, 0, a);
+  }
+  m.synthesis_cache.reset();
+  m.prepare();
+  return m;
 }
 
 }  // namespace avmap::hmm

@@ -76,7 +76,7 @@ AudioAdaptation estimate_on(const AvModel& plain, const hmm::SequenceSet& data, 
   // Per frame, unadapted: the first E-step's L (CMLLR's at the identity, or MAP's objective at the trained
   // means, where the prior term is 0); adapted: CMLLR's last, or with adapted means, a scoring pass.
   std::optional<double> before, after;
-  if (options.method == AdaptationMethod::mllr) {
+  if (options.method == AdaptationMethod::mllr || options.method == AdaptationMethod::mllr_variances) {
     hmm::MllrOptions l;
     l.max_iterations = options.max_iterations;
     l.tolerance = options.tolerance;
@@ -90,6 +90,16 @@ AudioAdaptation estimate_on(const AvModel& plain, const hmm::SequenceSet& data, 
     a.decreases = r.decreases;
     a.log_likelihood_before = r.log_likelihoods.front() / n;
     a.log_likelihood_after = r.log_likelihoods.back() / n;
+    if (options.method == AdaptationMethod::mllr_variances) {
+      // The variances after the means, with the adapted means fixed.
+      const hmm::MllrVarianceResult v = hmm::mllr_variances(a.mapper.audio, data, l);
+      a.variance_transform = v.transform;
+      a.mapper = hmm::with_audio_variance_transform(a.mapper, v.transform);
+      a.iterations += v.iterations;
+      a.converged = a.converged && v.converged;
+      a.decreases += v.decreases;
+      a.log_likelihood_after = v.log_likelihoods.back() / n;
+    }
     return a;
   }
   if (options.method != AdaptationMethod::map) {

@@ -67,6 +67,7 @@ std::string_view to_string(AdaptationMethod m) noexcept {
     case AdaptationMethod::map: return "map";
     case AdaptationMethod::cmllr_map: return "cmllr+map";
     case AdaptationMethod::mllr: return "mllr";
+    case AdaptationMethod::mllr_variances: return "mllr+var";
   }
   return "cmllr";
 }
@@ -80,9 +81,10 @@ AdaptationMethod parse_adaptation_method(std::string_view text, std::string_view
   vtln = text == "vtln" || text.starts_with("vtln+");
   if (text == "vtln") return AdaptationMethod::none;
   const std::string_view rest = vtln ? text.substr(5) : text;
-  for (auto m : {AdaptationMethod::cmllr, AdaptationMethod::map, AdaptationMethod::cmllr_map, AdaptationMethod::mllr})
+  for (auto m : {AdaptationMethod::cmllr, AdaptationMethod::map, AdaptationMethod::cmllr_map, AdaptationMethod::mllr,
+                 AdaptationMethod::mllr_variances})
     if (rest == to_string(m)) return m;
-  fail("{}: unknown adaptation method '{}' (methods: cmllr, map, cmllr+map, mllr, each with or without vtln+ in front, "
+  fail("{}: unknown adaptation method '{}' (methods: cmllr, map, cmllr+map, mllr, mllr+var, each with or without vtln+ in front, "
        "and vtln)",
        who, text);
 }

@@ -2,6 +2,7 @@
 #include "avmap/pipeline/av_model_file.hpp"
 
 #include "avmap/hmm/map_adaptation.hpp"
+#include "avmap/hmm/mllr.hpp"
 #include "avmap/io/json_fields.hpp"
 #include "avmap/io/mapper_file.hpp"
 #include "avmap/io/npy.hpp"
@@ -81,6 +82,10 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
     if (m.adaptation->mean_transform.size() > 0) {
       const RowMatrix w = m.adaptation->mean_transform;
       members.emplace_back("adaptation/mllr_transform", io::format_npy(w.data(), {w.rows(), w.cols()}));
+    }
+    if (m.adaptation->variance_transform.size() > 0) {
+      const RowMatrix h = m.adaptation->variance_transform;
+      members.emplace_back("adaptation/mllr_variance_transform", io::format_npy(h.data(), {h.rows(), h.cols()}));
     }
     if (m.adaptation->adapts_means()) {
       const RowMatrix means = m.adaptation->audio_means;
@@ -259,7 +264,8 @@ AvModel load_av_model(const std::filesystem::path& path) {
       a.mapper = hmm::with_audio_means(m.mapper, a.audio_means);
     }
     const auto w = arrays.find("adaptation/mllr_transform");
-    if ((w != arrays.end()) != (a.method == AdaptationMethod::mllr))
+    const bool mllr = a.method == AdaptationMethod::mllr || a.method == AdaptationMethod::mllr_variances;
+    if ((w != arrays.end()) != mllr)
       fail("{}: adaptation '{}' {} an MLLR transform", where, adaptation_name(a.vtln, a.method), w != arrays.end() ? "with" : "without");
     if (w != arrays.end()) {
       const io::NpyArray& array = w->second;
@@ -268,6 +274,19 @@ AvModel load_av_model(const std::filesystem::path& path) {
         fail("{}: adaptation/mllr_transform is not {}×{} (the mapper's audio dimensions × one more)", where, d, d + 1);
       const std::vector<double> v = array.to_doubles(where);
       a.mean_transform = Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]);
+    }
+    const auto h = arrays.find("adaptation/mllr_variance_transform");
+    if ((h != arrays.end()) != (a.method == AdaptationMethod::mllr_variances))
+      fail("{}: adaptation '{}' {} an MLLR variance transform", where, adaptation_name(a.vtln, a.method), h != arrays.end() ? "with" : "without");
+    if (h != arrays.end()) {
+      const io::NpyArray& array = h->second;
+      const auto d = std::int64_t(m.mapper.audio_dim);
+      if (array.shape.size() != 2 || array.shape[0] != d || array.shape[1] != d)
+        fail("{}: adaptation/mllr_variance_transform is not {}×{} (the mapper's audio dimensions)", where, d, d);
+      const std::vector<double> v = array.to_doubles(where);
+      a.variance_transform = Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]);
+      if (!a.adapts_means()) fail("{}: an MLLR variance transform without adapted means", where);
+      a.mapper = hmm::with_audio_variance_transform(a.mapper, a.variance_transform);
     }
   } else if (arrays.count("adaptation/transform_matrix")) {
     fail("{}: an adaptation transform without its description in the header", where);

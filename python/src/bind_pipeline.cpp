@@ -117,6 +117,7 @@ void bind_pipeline(py::module_& module) {
                                d["offset"] = to_array(Eigen::MatrixXd(a.transform.offset.transpose()));
                                if (a.adapts_means()) d["audio_means"] = to_array(a.audio_means);
                                if (a.mean_transform.size() > 0) d["mean_transform"] = to_array(a.mean_transform);
+                               if (a.variance_transform.size() > 0) d["variance_transform"] = to_array(a.variance_transform);
                                return d;
                              })
       .def("save", [](const pipeline::AvModel& m, const std::string& path) { pipeline::save_av_model(path, m); }, py::arg("path"));

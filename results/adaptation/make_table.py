@@ -22,7 +22,7 @@ def label(r):
     vtln = r["method"].startswith("vtln")
     method = r["method"][5:] if vtln else r["method"]
     what = {"": "VTLN", "cmllr": f"CMLLR {r['form']}", "map": f"MAP τ = {r['prior']}",
-            "cmllr+map": f"CMLLR {r['form']} + MAP τ = {r['prior']}", "mllr": "MLLR means"}[method]
+            "cmllr+map": f"CMLLR {r['form']} + MAP τ = {r['prior']}", "mllr": "MLLR means", "mllr+var": "MLLR means + variances"}[method]
     if vtln and method:
         what = "VTLN + " + what
     where = "test audio" if r["adapt_split"] == "test" else "validation audio"

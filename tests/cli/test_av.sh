@@ -213,6 +213,17 @@ if "$avmap" --json adapt --model news.npz --stem-e2va voice --split validation -
 else
   failed "adapt mllr"; cat mllr.json
 fi
+# MLLR of the means, then of the variances: the bundle (with both transforms) and eval --adapt-split agree.
+if "$avmap" --json adapt --model news.npz --stem-e2va voice --split validation --adapt-method mllr+var --adapt-seconds 6 \
+     -o voice_mllr_var.npz > mllr_var.json 2>&1 && grep -q '"method":"mllr+var"' mllr_var.json &&
+   "$avmap" -q eval --model voice_mllr_var.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 -o mllr_var.csv > /dev/null 2>&1 &&
+   "$avmap" -q eval --model news.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 --adapt-split validation \
+     --adapt-method mllr+var --adapt-seconds 6 -o mllr_var_split.csv > /dev/null 2>&1 &&
+   cmp -s mllr_var.csv mllr_var_split.csv && ! cmp -s mllr_var.csv mllr.csv; then
+  pass "adapt --adapt-method mllr+var: the bundle and eval --adapt-split agree, and differ from MLLR of the means alone"
+else
+  failed "adapt mllr+var"; cat mllr_var.json
+fi
 # VTLN, then CMLLR: the warp is chosen on the grid and recorded; the adapted bundle's front end reads at it in
 # eval (= eval --adapt-split, which reads the evaluated audio again at the warp), synth and stream. On an MFCC
 # model (news.npz's LPC is not warped): DPM's male voice under CXYF's model, a warp below 1.
@@ -270,7 +281,7 @@ expect_error "stream --adapt-seconds: too little audio" "adapting to its first" 
   "$avmap" stream --model news.npz --input "$stem/wavfiles/DPMIA13.wav" --adapt-seconds 0.01 -o x.csv
 expect_error "adapt: an unknown form" "unknown transform form 'affine' (forms: full, block, diagonal, bias)" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-form affine -o x.npz
-expect_error "adapt: an unknown method" "unknown adaptation method 'sat' (methods: cmllr, map, cmllr+map, mllr, each with or without vtln+" x.npz \
+expect_error "adapt: an unknown method" "unknown adaptation method 'sat' (methods: cmllr, map, cmllr+map, mllr, mllr+var, each with or without vtln+" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method sat -o x.npz
 expect_error "adapt: a bad VTLN grid" "the warp range .1.2, 0.8. is empty" x.npz \
   "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method vtln --adapt-warps 1.2,0.8,0.02 -o x.npz

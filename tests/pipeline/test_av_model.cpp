@@ -156,7 +156,8 @@ TEST_CASE("an adapted bundle applies its transform and round-trips bit for bit",
   CHECK_THROWS_WITH(estimate_adaptation(plain, audio, o, "x"), Catch::Contains("seconds must be ≥ 0"));
   // MAP, the transform then MAP, and MLLR: the adapted means (and MLLR's transform) travel with the bundle and
   // synthesis uses them.
-  for (const AdaptationMethod method : {AdaptationMethod::map, AdaptationMethod::cmllr_map, AdaptationMethod::mllr}) {
+  for (const AdaptationMethod method :
+       {AdaptationMethod::map, AdaptationMethod::cmllr_map, AdaptationMethod::mllr, AdaptationMethod::mllr_variances}) {
     CAPTURE(to_string(method));
     AdaptationOptions m;
     m.method = method;
@@ -173,7 +174,10 @@ TEST_CASE("an adapted bundle applies its transform and round-trips bit for bit",
     CHECK(again.adaptation->audio_means == t.model.adaptation->audio_means);
     CHECK(again.adaptation->method == method);
     CHECK(again.adaptation->mean_transform == t.model.adaptation->mean_transform);
-    CHECK((method == AdaptationMethod::mllr) == (again.adaptation->mean_transform.size() > 0));
+    const bool mllr = method == AdaptationMethod::mllr || method == AdaptationMethod::mllr_variances;
+    CHECK(mllr == (again.adaptation->mean_transform.size() > 0));
+    CHECK(again.adaptation->variance_transform == t.model.adaptation->variance_transform);
+    CHECK((method == AdaptationMethod::mllr_variances) == (again.adaptation->variance_transform.size() > 0));
     CHECK(again.mapper.audio.means == plain.mapper.audio.means);  // the bundle keeps the trained mapper
   }
 }

@@ -16,8 +16,23 @@
 // Unlike CMLLR (cmllr.hpp) it changes the model, not the features: the
 // adapted means go to the mapper by with_audio_means (map_adaptation.hpp),
 // which keeps the joint covariances, so the visual side follows as for MAP.
+//
+// MLLR of the variances (Gales & Woodland 1996, Computer Speech and Language
+// 10(4); HTK's HERest -u v with one global transform), after the means:
+// Û_k = L_k H L_kᵀ with U_k = L_k L_kᵀ the trained covariance's Cholesky
+// factor and H one d × d symmetric positive-definite matrix (diagonal for a
+// diagonal model), the means μ̂_k fixed. Given the posteriors, the M-step is
+// exact: with y = L_k⁻¹ (x − μ̂_k), H = Σ_k Σ_t γ_t(k) y yᵀ / Σ_k n_k (the
+// diagonal of it for a diagonal model), so EM never lowers the likelihood.
+// In a joint model the audio part of every component is mapped by
+// M_k = L_k H^½ L_k⁻¹ (H^½ symmetric) about its mean: Û^aa = M U^aa Mᵀ =
+// L H Lᵀ and Û^av = M U^av, the visual block kept. The target's audio
+// deviations are the trained ones through M_k, and the regression of the
+// visual part on the audio, Û^va (Û^aa)⁻¹ = U^va (U^aa)⁻¹ M_k⁻¹, undoes M_k
+// first (with_audio_variance_transform).
 #pragma once
 
+#include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sequences.hpp"
 
@@ -49,5 +64,20 @@ void validate(const MllrOptions& options, std::string_view who);
 
 // The MLLR mean transform of `model` for `data`, by EM from the identity.
 MllrResult mllr_means(const GmmHmm& model, const SequenceSet& data, const MllrOptions& options = {});
+
+struct MllrVarianceResult {
+  Eigen::MatrixXd transform;            // H, d × d
+  std::vector<double> log_likelihoods;  // log p(X | λ̂) at each E-step (the first: H = I)
+  int iterations = 0;
+  bool converged = false;
+  int decreases = 0;
+};
+// The MLLR variance transform of `model` (its means already adapted) for `data`, by EM from H = I.
+MllrVarianceResult mllr_variances(const GmmHmm& model, const SequenceSet& data, const MllrOptions& options = {});
+// `model` with Û_k = L_k H L_kᵀ.
+GmmHmm with_variance_transform(const GmmHmm& model, const Eigen::MatrixXd& h);
+// A mapper whose audio HMM has Û_k (its means as they are): R-HMM's audio HMM; the joint model's audio
+// block mapped by M_k (above), its audio marginal taken again.
+CrossModalHmm with_audio_variance_transform(const CrossModalHmm& mapper, const Eigen::MatrixXd& h);
 
 }  // namespace avmap::hmm

@@ -51,12 +51,14 @@ struct AvModelOptions {
 //              means follow, its covariances and so its regressions are kept);
 //   cmllr+map  the transform, then MAP on the transformed audio;
 //   mllr       one affine transform of the audio means (hmm/mllr.hpp);
+//   mllr+var   that, then one variance transform Û_k = L_k H L_kᵀ of the audio covariances (hmm/mllr.hpp:
+//              the joint model's audio block mapped by L_k H^½ L_k⁻¹, so its regressions undo the map);
 // each optionally after VTLN ("vtln+cmllr", …; "vtln" alone is method none): the front end's warp
 // factor α (features/vtln.hpp) chosen on a grid by the audio HMM's likelihood of the warped input,
 // which the adapted bundle's front end then applies to everything it reads (so synth, eval, stream,
 // render and Python all see the warped features), and the method estimated on the warped audio.
-enum class AdaptationMethod { none, cmllr, map, cmllr_map, mllr };
-std::string_view to_string(AdaptationMethod method) noexcept;  // "none", "cmllr", "map", "cmllr+map", "mllr"
+enum class AdaptationMethod { none, cmllr, map, cmllr_map, mllr, mllr_variances };
+std::string_view to_string(AdaptationMethod method) noexcept;  // "none", "cmllr", "map", "cmllr+map", "mllr", "mllr+var"
 // The method with VTLN in front: "vtln+cmllr", "vtln" (none), or the method alone.
 std::string adaptation_name(bool vtln, AdaptationMethod method);
 // The inverse of adaptation_name; throws naming `who` on an unknown name, and on "none" without VTLN.
@@ -70,9 +72,10 @@ struct AudioAdaptation {
   hmm::TransformForm form = hmm::TransformForm::full;
   hmm::FeatureTransform transform;  // the identity for map
   double prior_weight = 0.0;        // τ (map, cmllr+map)
-  Eigen::MatrixXd mean_transform;   // MLLR's W = [A b], d × (d + 1): audio_means = A μ + b (mllr; empty otherwise)
+  Eigen::MatrixXd mean_transform;   // MLLR's W = [A b], d × (d + 1): audio_means = A μ + b (mllr, mllr+var; empty otherwise)
+  Eigen::MatrixXd variance_transform;  // MLLR's H, d × d (mllr+var; empty otherwise)
   Eigen::MatrixXd audio_means;      // d×K adapted audio means (map, cmllr+map, mllr); empty for cmllr
-  hmm::CrossModalHmm mapper;        // the bundle's mapper with audio_means, prepared (map, cmllr+map, mllr; rebuilt on load)
+  hmm::CrossModalHmm mapper;        // the bundle's mapper with audio_means (and H), prepared (rebuilt on load)
   std::string source;      // what it was estimated on, in words
   long frames = 0;         // of audio it was estimated on
   int iterations = 0;      // EM iterations (CMLLR's and MAP's)
