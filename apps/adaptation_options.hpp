@@ -34,6 +34,12 @@ inline void add_adaptation_options(CLI::App* c, AdaptationFlags& f) {
                 "cmllr (a transform of the audio input) | map (MAP of the audio means) | cmllr+map (the transform, then MAP) | "
                 "mllr (one affine transform of the audio means) | mllr+var (that, then one transform of the audio covariances) | vtln (the front end's warp factor, by likelihood on a grid), "
                 "alone or in front of another: vtln+cmllr, …");
+  c->add_option("--adapt-classes", f.options.classes,
+                "CMLLR's regression classes: the audio components clustered by their means, a transform each (default 1)")
+      ->check(CLI::Range(1, 4096));
+  c->add_option("--adapt-class-frames", f.options.class_frames,
+                "Occupancy a class needs for its own transform (0: 4× a transform's free parameters); below it, the global one")
+      ->check(CLI::NonNegativeNumber);
   c->add_option("--adapt-warps", f.warps, "VTLN's grid of warp factors: LOW,HIGH,STEP")->delimiter(',')->expected(3);
   c->add_option("--adapt-form", f.form,
                 "CMLLR transform: full | block (by feature stream: COMB's five; any other set is one) | diagonal | bias");
@@ -47,7 +53,10 @@ inline void add_adaptation_options(CLI::App* c, AdaptationFlags& f) {
 
 // An adaptation in words: "CMLLR (full)", "MAP (τ = 10)", "CMLLR (full) + MAP (τ = 10)", "VTLN (α = 0.92) + CMLLR (full)".
 inline std::string describe(const pipeline::AudioAdaptation& a) {
-  const std::string cmllr = fmt::format("CMLLR ({})", hmm::to_string(a.form)), map = fmt::format("MAP (τ = {:g})", a.prior_weight);
+  const std::string cmllr = a.class_transforms.empty() ? fmt::format("CMLLR ({})", hmm::to_string(a.form))
+                                                      : fmt::format("CMLLR ({}, {} regression classes)", hmm::to_string(a.form),
+                                                                    a.class_transforms.size()),
+                    map = fmt::format("MAP (τ = {:g})", a.prior_weight);
   const std::string vtln = fmt::format("VTLN (α = {:g})", a.warp);
   std::string method;
   switch (a.method) {
@@ -68,6 +77,7 @@ inline nlohmann::json adaptation_json(const pipeline::AudioAdaptation& a, double
                       {"seconds", double(a.frames) / frame_rate}, {"iterations", a.iterations}, {"converged", a.converged},
                       {"decreases", a.decreases},
                       {"log_likelihood_per_frame", {{"before", a.log_likelihood_before}, {"after", a.log_likelihood_after}}}};
+  if (!a.class_transforms.empty()) j["classes"] = a.class_transforms.size();
   if (a.vtln) {
     j["warp"] = a.warp;
     nlohmann::json grid = nlohmann::json::array();

@@ -3,12 +3,14 @@
 
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/kernels/error.hpp"
+#include "avmap/kernels/kmeans.hpp"
 #include "avmap/kernels/regularize.hpp"
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 
@@ -277,6 +279,126 @@ CmllrResult estimate_cmllr(const GmmHmm& model, const SequenceSet& data, const C
     if (r.iterations == options.max_iterations) break;
     const CmllrStatistics s = cmllr_statistics(data, post.components, options.posterior_threshold, options.threads);
     cmllr_maximize(model, s, options, r.transform);
+    ++r.iterations;
+  }
+  return r;
+}
+
+std::vector<int> regression_classes(const GmmHmm& model, int count) {
+  if (count < 1) fail("CMLLR: at least one regression class, got {}", count);
+  const int k = std::min(count, model.components());
+  if (k == 1) return std::vector<int>(std::size_t(model.components()), 0);
+  const RowMatrix points = model.means.transpose();
+  return kernels::kmeans(points, k, 0).labels;
+}
+
+GmmHmm model_space(const GmmHmm& model, const std::vector<FeatureTransform>& transforms, const std::vector<int>& classes) {
+  if (int(classes.size()) != model.components()) fail("CMLLR: {} component classes for {} components", classes.size(), model.components());
+  bool diagonal = model.covariance == CovarianceType::diagonal;
+  for (const auto& t : transforms) diagonal = diagonal && t.matrix.isDiagonal(0.0);
+  std::vector<Eigen::MatrixXd> inverses;
+  for (const auto& t : transforms) inverses.push_back(t.matrix.inverse());
+  GmmHmm m = model;
+  m.covariance = diagonal ? CovarianceType::diagonal : CovarianceType::full;
+  if (!diagonal) m.covariances.assign(std::size_t(model.components()), Eigen::MatrixXd());
+  for (int k = 0; k < model.components(); ++k) {
+    const int r = classes[std::size_t(k)];
+    if (r < 0 || r >= int(transforms.size())) fail("CMLLR: component {} is in class {} of {}", k, r, transforms.size());
+    const Eigen::MatrixXd& a = inverses[std::size_t(r)];
+    m.means.col(k) = a * (model.means.col(k) - transforms[std::size_t(r)].offset);
+    if (diagonal) {
+      m.variances.col(k) = a.diagonal().array().square() * model.variances.col(k).array();
+    } else {
+      const Eigen::MatrixXd u = a * model.covariance_of(k) * a.transpose();
+      m.covariances[std::size_t(k)] = 0.5 * (u + u.transpose());
+    }
+  }
+  if (!diagonal) m.variances.resize(0, 0);
+  return m;
+}
+
+CrossModalHmm with_class_transforms(const CrossModalHmm& mapper, const std::vector<FeatureTransform>& transforms,
+                                    const std::vector<int>& classes) {
+  if (int(classes.size()) != mapper.audio.components())
+    fail("CMLLR: {} component classes for {} components", classes.size(), mapper.audio.components());
+  std::vector<Eigen::MatrixXd> inverses, maps;
+  for (const auto& t : transforms) {
+    validate(t, mapper.audio_dim, "CMLLR: a class transform");
+    inverses.push_back(t.matrix.inverse());
+  }
+  Eigen::MatrixXd means(mapper.audio_dim, mapper.audio.components());
+  for (int k = 0; k < mapper.audio.components(); ++k) {
+    const int r = classes[std::size_t(k)];
+    if (r < 0 || r >= int(transforms.size())) fail("CMLLR: component {} is in class {} of {}", k, r, transforms.size());
+    maps.push_back(inverses[std::size_t(r)]);
+    means.col(k) = inverses[std::size_t(r)] * (mapper.audio.means.col(k) - transforms[std::size_t(r)].offset);
+  }
+  return with_audio_maps(mapper, maps, means);
+}
+
+Eigen::Index free_parameters(TransformForm form, Eigen::Index dim, const std::vector<int>& blocks) {
+  switch (form) {
+    case TransformForm::full: return dim * (dim + 1);
+    case TransformForm::block: {
+      Eigen::Index n = dim;
+      for (int b : blocks) n += Eigen::Index(b) * b;
+      return blocks.empty() ? dim * (dim + 1) : n;
+    }
+    case TransformForm::diagonal: return 2 * dim;
+    case TransformForm::bias: return dim;
+  }
+  return dim * (dim + 1);
+}
+
+CmllrClassResult estimate_cmllr_classes(const GmmHmm& model, const SequenceSet& data, const std::vector<int>& classes,
+                                        const CmllrOptions& options, double min_class_frames) {
+  CmllrClassResult r;
+  r.global = estimate_cmllr(model, data, options);
+  r.classes = classes;
+  if (int(classes.size()) != model.components()) fail("CMLLR: {} component classes for {} components", classes.size(), model.components());
+  if (!(min_class_frames >= 0.0)) fail("CMLLR: a class's minimum frames must be ≥ 0, got {}", min_class_frames);
+  const int count = classes.empty() ? 0 : *std::max_element(classes.begin(), classes.end()) + 1;
+  r.transforms.assign(std::size_t(count), r.global.transform);
+  r.class_frames.assign(std::size_t(count), 0.0);
+  r.estimated.assign(std::size_t(count), 0);
+  if (count <= 1) {
+    r.log_likelihoods = {r.global.log_likelihoods.back()};
+    r.converged = true;
+    return r;
+  }
+  for (;;) {
+    const Posteriors post = posteriors(model_space(model, r.transforms, classes), data, options.threads);
+    const double l = std::accumulate(post.log_likelihoods.begin(), post.log_likelihoods.end(), 0.0);
+    if (!std::isfinite(l)) fail("CMLLR: the adapted log-likelihood is not finite after {} class iterations", r.iterations);
+    r.log_likelihoods.push_back(l);
+    if (r.log_likelihoods.size() > 1) {
+      const double previous = r.log_likelihoods[r.log_likelihoods.size() - 2], change = l - previous;
+      if (change < -kLikelihoodSlack * std::abs(previous)) ++r.decreases;
+      else if (change <= options.tolerance * std::abs(previous)) {
+        r.converged = true;
+        break;
+      }
+    }
+    if (r.iterations == options.max_iterations) break;
+    const CmllrStatistics all = cmllr_statistics(data, post.components, options.posterior_threshold, options.threads);
+    for (int c = 0; c < count; ++c) {
+      // The class's own statistics: its components', the others' zero.
+      CmllrStatistics own = all;
+      own.frames = 0.0;
+      for (int k = 0; k < model.components(); ++k) {
+        if (classes[std::size_t(k)] == c) {
+          own.frames += all.occupancy(k);
+          continue;
+        }
+        own.occupancy(k) = 0.0;
+        own.first.col(k).setZero();
+        own.second[std::size_t(k)].setZero();
+      }
+      r.class_frames[std::size_t(c)] = own.frames;
+      r.estimated[std::size_t(c)] = own.frames >= min_class_frames && own.frames > 0.0;
+      if (r.estimated[std::size_t(c)]) cmllr_maximize(model, own, options, r.transforms[std::size_t(c)]);
+      else r.transforms[std::size_t(c)] = r.global.transform;
+    }
     ++r.iterations;
   }
   return r;

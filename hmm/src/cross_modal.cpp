@@ -382,6 +382,55 @@ CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, 
   return train_joint(untrained_mapper(audio, visual, options), nullptr, audio, visual, options, on_iteration, report);
 }
 
+CrossModalHmm with_audio_maps(const CrossModalHmm& mapper, const std::vector<Eigen::MatrixXd>& maps, const Eigen::MatrixXd& means) {
+  const int a = mapper.audio_dim, count = mapper.audio.components();
+  if (int(maps.size()) != count || means.rows() != a || means.cols() != count)
+    fail("with_audio_maps: {} maps and {}×{} means for {} components of {} audio dimensions", maps.size(), means.rows(), means.cols(),
+         count, a);
+  bool diagonal = mapper.audio.covariance == CovarianceType::diagonal;
+  for (const auto& m : maps) {
+    if (m.rows() != a || m.cols() != a || !m.allFinite()) fail("with_audio_maps: a map is not a finite {}×{} matrix", a, a);
+    diagonal = diagonal && m.isDiagonal(0.0);
+  }
+  if (!means.allFinite()) fail("with_audio_maps: the means hold a NaN or infinite value");
+  CrossModalHmm m = mapper;
+  if (is_joint(m.method)) {
+    if (m.joint.covariance != CovarianceType::full) fail("with_audio_maps: a joint model needs full covariances");
+    for (int k = 0; k < count; ++k) {
+      const Eigen::MatrixXd& map = maps[std::size_t(k)];
+      Eigen::MatrixXd& u = m.joint.covariances[std::size_t(k)];
+      const Eigen::Index v = u.rows() - a;
+      const Eigen::MatrixXd uaa = map * u.topLeftCorner(a, a) * map.transpose();
+      u.topLeftCorner(a, a) = 0.5 * (uaa + uaa.transpose());
+      u.topRightCorner(a, v) = (map * u.topRightCorner(a, v)).eval();
+      u.bottomLeftCorner(v, a) = u.topRightCorner(a, v).transpose();
+    }
+    m.joint.means.topRows(a) = means;
+    m.audio = marginal(m.joint, 0, a);
+  } else {
+    GmmHmm& audio = m.audio;
+    audio.means = means;
+    if (!diagonal && audio.covariance == CovarianceType::diagonal) {
+      audio.covariances.clear();
+      for (int k = 0; k < count; ++k) audio.covariances.push_back(mapper.audio.covariance_of(k));
+      audio.covariance = CovarianceType::full;
+      audio.variances.resize(0, 0);
+    }
+    for (int k = 0; k < count; ++k) {
+      const Eigen::MatrixXd& map = maps[std::size_t(k)];
+      if (diagonal) {
+        audio.variances.col(k) = map.diagonal().array().square() * audio.variances.col(k).array();
+      } else {
+        const Eigen::MatrixXd u = map * audio.covariances[std::size_t(k)] * map.transpose();
+        audio.covariances[std::size_t(k)] = 0.5 * (u + u.transpose());
+      }
+    }
+  }
+  m.synthesis_cache.reset();
+  m.prepare();
+  return m;
+}
+
 CrossModalHmm retrain_mapper(const CrossModalHmm& start, const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
                              const IterationCallback& on_iteration, TrainingReport* report) {
   check_pairs(audio, visual, "retrain_mapper");

@@ -190,33 +190,19 @@ MllrVarianceResult mllr_variances(const GmmHmm& model, const SequenceSet& data, 
 }
 
 CrossModalHmm with_audio_variance_transform(const CrossModalHmm& mapper, const Eigen::MatrixXd& h) {
-  CrossModalHmm m = mapper;
-  if (!is_joint(m.method)) {
-    m.audio = with_variance_transform(mapper.audio, h);
-  } else {
-    check_variance_transform(mapper.audio, h);
-    if (m.joint.covariance != CovarianceType::full) fail("MLLR: the variance transform of a joint model needs full covariances");
-    // H^½ (symmetric) by its eigendecomposition.
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(h);
-    if (e.info() != Eigen::Success || !(e.eigenvalues().minCoeff() > 0.0)) fail("MLLR: the variance transform is not positive definite");
-    const Eigen::MatrixXd root = e.eigenvectors() * e.eigenvalues().cwiseSqrt().asDiagonal() * e.eigenvectors().transpose();
-    const Eigen::Index a = m.audio_dim;
-    const std::vector<Eigen::MatrixXd> l = cholesky_factors(mapper.audio);
-    for (int k = 0; k < m.joint.components(); ++k) {
-      const Eigen::MatrixXd& lk = l[std::size_t(k)];
-      const Eigen::MatrixXd map = lk * root * lk.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(a, a));  // L H^½ L⁻¹
-      Eigen::MatrixXd& u = m.joint.covariances[std::size_t(k)];
-      const Eigen::Index v = u.rows() - a;
-      u.topLeftCorner(a, a) = lk * h * lk.transpose();
-      u.topLeftCorner(a, a) = 0.5 * (u.topLeftCorner(a, a) + u.topLeftCorner(a, a).transpose()).eval();
-      u.topRightCorner(a, v) = (map * u.topRightCorner(a, v)).eval();
-      u.bottomLeftCorner(v, a) = u.topRightCorner(a, v).transpose();
-    }
-    m.audio = marginal(m.joint, 0, a);
+  check_variance_transform(mapper.audio, h);
+  // H^½ (symmetric) by its eigendecomposition; M_k = L_k H^½ L_k⁻¹ about each mean.
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(h);
+  if (e.info() != Eigen::Success || !(e.eigenvalues().minCoeff() > 0.0)) fail("MLLR: the variance transform is not positive definite");
+  const Eigen::MatrixXd root = e.eigenvectors() * e.eigenvalues().cwiseSqrt().asDiagonal() * e.eigenvectors().transpose();
+  const Eigen::Index a = mapper.audio_dim;
+  std::vector<Eigen::MatrixXd> maps;
+  for (const Eigen::MatrixXd& l : cholesky_factors(mapper.audio)) {
+    Eigen::MatrixXd map = l * root * l.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(a, a));
+    if (mapper.audio.covariance == CovarianceType::diagonal) map = Eigen::MatrixXd(map.diagonal().asDiagonal());  // exactly diagonal
+    maps.push_back(std::move(map));
   }
-  m.synthesis_cache.reset();
-  m.prepare();
-  return m;
+  return with_audio_maps(mapper, maps, mapper.audio.means);
 }
 
 }  // namespace avmap::hmm

@@ -16,6 +16,10 @@ namespace avmap::pipeline {
 void validate(const AdaptationOptions& o, std::string_view who) {
   if (!std::isfinite(o.seconds) || o.seconds < 0.0) fail("{}: the adaptation's seconds must be ≥ 0 (0: all), got {}", who, o.seconds);
   if (o.method == AdaptationMethod::none && !o.vtln) fail("{}: adaptation method 'none' is VTLN alone: give vtln", who);
+  if (o.classes < 1 || o.classes > 4096) fail("{}: CMLLR's regression classes must be 1…4096, got {}", who, o.classes);
+  if (o.classes > 1 && o.method != AdaptationMethod::cmllr)
+    fail("{}: regression classes are CMLLR's (the cmllr or vtln+cmllr method), not {}'s", who, to_string(o.method));
+  if (!(o.class_frames >= 0.0) || !std::isfinite(o.class_frames)) fail("{}: a class's frames must be ≥ 0, got {}", who, o.class_frames);
   if (o.vtln) features::warp_grid(o.warp_low, o.warp_high, o.warp_step, who);
   hmm::CmllrOptions c;
   c.max_iterations = o.max_iterations;
@@ -109,6 +113,22 @@ AudioAdaptation estimate_on(const AvModel& plain, const hmm::SequenceSet& data, 
     c.max_iterations = options.max_iterations;
     c.tolerance = options.tolerance;
     c.threads = options.threads;
+    if (options.classes > 1) {
+      // Regression classes: the global transform, then one per class of components, in model space.
+      const double needed = options.class_frames > 0.0 ? options.class_frames
+                                                        : 4.0 * double(hmm::free_parameters(c.form, plain.mapper.audio_dim, c.blocks));
+      const hmm::CmllrClassResult r =
+          hmm::estimate_cmllr_classes(audio_model, data, hmm::regression_classes(audio_model, options.classes), c, needed);
+      a.class_transforms = r.transforms;
+      a.component_classes = r.classes;
+      a.mapper = hmm::with_class_transforms(plain.mapper, r.transforms, r.classes);
+      a.iterations = r.global.iterations + r.iterations;
+      a.converged = r.global.converged && r.converged;
+      a.decreases = r.global.decreases + r.decreases;
+      a.log_likelihood_before = r.global.log_likelihoods.front() / n;
+      a.log_likelihood_after = r.log_likelihoods.back() / n;
+      return a;
+    }
     const hmm::CmllrResult r = hmm::estimate_cmllr(audio_model, data, c);
     before = r.log_likelihoods.front();
     after = r.log_likelihoods.back();

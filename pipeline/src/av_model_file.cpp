@@ -1,6 +1,7 @@
 // The bundle's file: writing, and reading every version (av_model_file.hpp).
 #include "avmap/pipeline/av_model_file.hpp"
 
+#include "avmap/hmm/cmllr.hpp"
 #include "avmap/hmm/map_adaptation.hpp"
 #include "avmap/hmm/mllr.hpp"
 #include "avmap/io/json_fields.hpp"
@@ -12,6 +13,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <map>
 
 namespace avmap::pipeline {
@@ -51,6 +53,7 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
                           {"source", a.source}, {"frames", a.frames},
                           {"iterations", a.iterations}, {"converged", a.converged}, {"decreases", a.decreases},
                           {"log_likelihood_before", a.log_likelihood_before}, {"log_likelihood_after", a.log_likelihood_after}};
+    if (!a.class_transforms.empty()) meta["adaptation"]["classes"] = a.class_transforms.size();
     if (a.vtln) {
       meta["adaptation"]["warp"] = a.warp;
       meta["adaptation"]["warps"] = a.warps;
@@ -82,6 +85,12 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
     if (m.adaptation->mean_transform.size() > 0) {
       const RowMatrix w = m.adaptation->mean_transform;
       members.emplace_back("adaptation/mllr_transform", io::format_npy(w.data(), {w.rows(), w.cols()}));
+    }
+    for (std::size_t r = 0; r < m.adaptation->class_transforms.size(); ++r)
+      io::add_members(members, m.adaptation->class_transforms[r], fmt::format("adaptation/class/{}/", r));
+    if (!m.adaptation->component_classes.empty()) {
+      const std::vector<double> c(m.adaptation->component_classes.begin(), m.adaptation->component_classes.end());
+      members.emplace_back("adaptation/component_classes", io::format_npy(c.data(), {std::int64_t(c.size())}));
     }
     if (m.adaptation->variance_transform.size() > 0) {
       const RowMatrix h = m.adaptation->variance_transform;
@@ -145,6 +154,7 @@ void read_version4(const json& meta, AvModel& m, const std::string& where) {
   const json& a = *it;
   AudioAdaptation r;
   r.method = parse_adaptation_method(a.at("method").get<std::string>(), where, r.vtln);
+  if (a.contains("classes")) r.class_transforms.resize(std::size_t(io::int_field(a, "classes", where, 2, 4096)));
   if (r.vtln) {
     r.warp = io::number_field(a, "warp", where);
     r.warps = a.at("warps").get<std::vector<double>>();
@@ -274,6 +284,24 @@ AvModel load_av_model(const std::filesystem::path& path) {
         fail("{}: adaptation/mllr_transform is not {}×{} (the mapper's audio dimensions × one more)", where, d, d + 1);
       const std::vector<double> v = array.to_doubles(where);
       a.mean_transform = Eigen::Map<const RowMatrix>(v.data(), array.shape[0], array.shape[1]);
+    }
+    if (!a.class_transforms.empty()) {
+      if (a.method != AdaptationMethod::cmllr) fail("{}: regression classes with adaptation '{}'", where, adaptation_name(a.vtln, a.method));
+      for (std::size_t r = 0; r < a.class_transforms.size(); ++r)
+        a.class_transforms[r] = io::feature_transform_from(arrays, fmt::format("adaptation/class/{}/", r), m.mapper.audio_dim, where);
+      const auto c = arrays.find("adaptation/component_classes");
+      if (c == arrays.end()) fail("{}: regression classes without adaptation/component_classes", where);
+      const std::vector<double> v = c->second.to_doubles(where);
+      if (c->second.shape.size() != 1 || std::int64_t(v.size()) != m.mapper.audio.components())
+        fail("{}: adaptation/component_classes does not hold one class per audio component ({})", where, m.mapper.audio.components());
+      for (double x : v) {
+        if (!(x >= 0.0 && x < double(a.class_transforms.size())) || x != std::floor(x))
+          fail("{}: adaptation/component_classes holds {}, not a class of 0…{}", where, x, a.class_transforms.size() - 1);
+        a.component_classes.push_back(int(x));
+      }
+      a.mapper = hmm::with_class_transforms(m.mapper, a.class_transforms, a.component_classes);
+    } else if (arrays.count("adaptation/component_classes")) {
+      fail("{}: adaptation/component_classes without regression classes in the header", where);
     }
     const auto h = arrays.find("adaptation/mllr_variance_transform");
     if ((h != arrays.end()) != (a.method == AdaptationMethod::mllr_variances))

@@ -35,10 +35,10 @@ class AvModel:
         return self._bundle.predict_audio(real_array(samples, "samples", ndim=1), number(sample_rate, "sample_rate", 100.0, 1e6))
 
     def adapt(self, wavs, method="cmllr", form="diagonal", prior=10.0, seconds=0.0, iterations=20, tol=1e-6, threads=0,
-              warps=(0.80, 1.20, 0.02)):
+              warps=(0.80, 1.20, 0.02), classes=1):
         """A copy adapted to the voice of these recordings, from their audio alone (``avmap adapt``):
-        ``method`` "cmllr" | "map" | "cmllr+map" | "mllr", each optionally after VTLN ("vtln+cmllr", …, or "vtln"
-        alone; its grid ``warps`` = (low, high, step)), CMLLR's ``form`` "full" | "block" | "diagonal" | "bias", MAP's
+        ``method`` "cmllr" | "map" | "cmllr+map" | "mllr" | "mllr+var", each optionally after VTLN ("vtln+cmllr", …, or "vtln"
+        alone; its grid ``warps`` = (low, high, step)), CMLLR's regression ``classes`` and ``form`` "full" | "block" | "diagonal" | "bias", MAP's
         ``prior`` τ (frames), at most ``seconds`` of audio (0: all). ``adaptation`` describes the result (with
         ``audio_means`` for the mean-adapting methods, MLLR's ``mean_transform`` [A b], and VTLN's ``warp`` with its
         grid's ``warps`` and ``warp_log_likelihoods``)."""
@@ -46,7 +46,7 @@ class AvModel:
             wavs = [wavs]
         return AvModel(self._bundle.adapted([str(w) for w in wavs], str(method), str(form), number(prior, "prior", 0.0, 1e12),
                                             number(seconds, "seconds", 0.0, 1e9), int(iterations), number(tol, "tol", 0.0, 1.0),
-                                            int(threads), [number(w, "warps", 0.0, 10.0) for w in warps]))
+                                            int(threads), [number(w, "warps", 0.0, 10.0) for w in warps], int(classes)))
 
     def save(self, path):
         """Writes the bundle (``avmap-av-model`` .npz), its adaptation included."""

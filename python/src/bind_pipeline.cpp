@@ -67,10 +67,11 @@ void bind_pipeline(py::module_& module) {
       .def(
           "adapted",
           [](const pipeline::AvModel& m, const std::vector<std::string>& paths, const std::string& method, const std::string& form,
-             double prior, double seconds, int iterations, double tolerance, int threads, const std::vector<double>& warps) {
+             double prior, double seconds, int iterations, double tolerance, int threads, const std::vector<double>& warps, int classes) {
             pipeline::AdaptationOptions o;
             if (warps.size() != 3) throw py::value_error("adapt: warps must be (low, high, step)");
             o.warp_low = warps[0], o.warp_high = warps[1], o.warp_step = warps[2];
+            o.classes = classes;
             o.method = pipeline::parse_adaptation_method(method, "adapt: method", o.vtln);
             o.form = hmm::parse_transform_form(form, "adapt: form");
             o.prior_weight = prior;
@@ -92,7 +93,7 @@ void bind_pipeline(py::module_& module) {
             return out;
           },
           py::arg("paths"), py::arg("method"), py::arg("form"), py::arg("prior"), py::arg("seconds"), py::arg("iterations"),
-          py::arg("tolerance"), py::arg("threads"), py::arg("warps"))
+          py::arg("tolerance"), py::arg("threads"), py::arg("warps"), py::arg("classes"))
       .def_property_readonly("adaptation",
                              [](const pipeline::AvModel& m) -> py::object {
                                if (!m.adaptation) return py::none();
@@ -118,6 +119,10 @@ void bind_pipeline(py::module_& module) {
                                if (a.adapts_means()) d["audio_means"] = to_array(a.audio_means);
                                if (a.mean_transform.size() > 0) d["mean_transform"] = to_array(a.mean_transform);
                                if (a.variance_transform.size() > 0) d["variance_transform"] = to_array(a.variance_transform);
+                               if (!a.class_transforms.empty()) {
+                                 d["classes"] = a.class_transforms.size();
+                                 d["component_classes"] = a.component_classes;
+                               }
                                return d;
                              })
       .def("save", [](const pipeline::AvModel& m, const std::string& path) { pipeline::save_av_model(path, m); }, py::arg("path"));

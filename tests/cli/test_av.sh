@@ -224,6 +224,23 @@ if "$avmap" --json adapt --model news.npz --stem-e2va voice --split validation -
 else
   failed "adapt mllr+var"; cat mllr_var.json
 fi
+# CMLLR with regression classes: a transform per class of the audio components, applied in model space; the
+# bundle, eval --adapt-split, synth and stream agree.
+if "$avmap" --json adapt --model news.npz --stem-e2va voice --split validation --adapt-classes 2 --adapt-seconds 6 \
+     -o voice_classes.npz > classes.json 2>&1 && grep -q '"classes":2' classes.json &&
+   "$avmap" -q eval --model voice_classes.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 -o classes.csv > /dev/null 2>&1 &&
+   "$avmap" -q eval --model news.npz --stem-e2va "$stem" --speaker DPM --split test --utterance DPMIA13 --adapt-split validation \
+     --adapt-classes 2 --adapt-seconds 6 -o classes_split.csv > /dev/null 2>&1 &&
+   cmp -s classes.csv classes_split.csv && ! cmp -s classes.csv adapted.csv &&
+   "$avmap" synth --model voice_classes.npz --audio "$stem/wavfiles/DPMIA13.wav" -o classes_synth.csv > /dev/null 2>&1 &&
+   "$avmap" stream --model voice_classes.npz --input "$stem/wavfiles/DPMIA13.wav" --lag 100000 -o classes_stream.csv > /dev/null 2>&1 &&
+   cmp -s classes_synth.csv classes_stream.csv; then
+  pass "adapt --adapt-classes 2: the bundle, eval --adapt-split, synth and stream agree, and differ from one transform"
+else
+  failed "adapt --adapt-classes"; cat classes.json
+fi
+expect_error "adapt: classes for MAP" "regression classes are CMLLR's" x.npz \
+  "$avmap" adapt --model news.npz --audio "$stem/wavfiles/DPMNE01.wav" --adapt-method map --adapt-classes 2 -o x.npz
 # VTLN, then CMLLR: the warp is chosen on the grid and recorded; the adapted bundle's front end reads at it in
 # eval (= eval --adapt-split, which reads the evaluated audio again at the warp), synth and stream. On an MFCC
 # model (news.npz's LPC is not warped): DPM's male voice under CXYF's model, a warp below 1.

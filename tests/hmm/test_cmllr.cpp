@@ -14,7 +14,9 @@
 #include <Eigen/Dense>
 #include <catch2/catch.hpp>
 
+#include <numeric>
 #include <random>
+#include <set>
 
 using namespace avmap;
 using namespace avmap::hmm;
@@ -181,4 +183,78 @@ TEST_CASE("CMLLR refuses what cannot work", "[hmm][cmllr]") {
   singular.matrix(2, 2) = 0.0;
   CHECK_THROWS_WITH(validate(singular, 3, "x.npz"), Catch::Contains("x.npz: the feature transform's matrix is singular"));
   CHECK_THROWS_WITH(validate(FeatureTransform::identity(2), 3, "x.npz"), Catch::Contains("the features have 3 dimensions"));
+}
+
+TEST_CASE("CMLLR with regression classes recovers a transform per class, and one class is the global transform",
+          "[hmm][cmllr][classes]") {
+  const CovarianceType covariance = GENERATE(CovarianceType::full, CovarianceType::diagonal);
+  CAPTURE(to_string(covariance));
+  std::mt19937_64 rng(21);
+  const GmmHmm model = test::random_model(4, 1, 3, covariance, rng, 5.0);
+  const std::vector<int> classes = {0, 0, 1, 1};
+  // The new voice: class 0's components seen through one transform, class 1's through another.
+  FeatureTransform t0 = FeatureTransform::identity(3), t1 = FeatureTransform::identity(3);
+  t0.matrix.diagonal() << 1.3, 0.8, 1.1;
+  t0.offset << 0.5, -0.3, 0.2;
+  t1.matrix.diagonal() << 0.7, 1.25, 0.9;
+  t1.offset << -0.6, 0.4, 0.1;
+  const GmmHmm voice = model_space(model, {t0, t1}, classes);
+  CHECK(voice.covariance == covariance);  // diagonal transforms keep a diagonal model diagonal
+  const SequenceSet data = test::sample_set(voice, 20, 300, rng);
+  CmllrOptions o;
+  o.form = TransformForm::diagonal;
+  o.max_iterations = 60;
+  o.tolerance = 1e-10;
+  const CmllrClassResult r = estimate_cmllr_classes(model, data, classes, o, 50.0);
+  REQUIRE(r.transforms.size() == 2);
+  CHECK(r.estimated == std::vector<char>{1, 1});
+  CHECK(r.decreases == 0);
+  CHECK(r.global.decreases == 0);
+  for (std::size_t i = 1; i < r.log_likelihoods.size(); ++i)
+    CHECK(r.log_likelihoods[i] >= r.log_likelihoods[i - 1] - 1e-9 * std::abs(r.log_likelihoods[i - 1]));
+  CHECK(r.log_likelihoods.front() == Approx(r.global.log_likelihoods.back()).epsilon(1e-10));
+  CHECK(r.log_likelihoods.back() > r.global.log_likelihoods.back());
+  CHECK((r.transforms[0].matrix - t0.matrix).cwiseAbs().maxCoeff() < 0.06);
+  CHECK((r.transforms[1].matrix - t1.matrix).cwiseAbs().maxCoeff() < 0.06);
+  CHECK((r.transforms[0].offset - t0.offset).cwiseAbs().maxCoeff() < 0.15);
+  CHECK((r.transforms[1].offset - t1.offset).cwiseAbs().maxCoeff() < 0.15);
+  // In model space the likelihood is CMLLR's, Jacobian included.
+  const std::vector<double> l = score(model_space(model, {r.global.transform}, {0, 0, 0, 0}), data, 1);
+  CHECK(std::accumulate(l.begin(), l.end(), 0.0) ==
+        Approx(adapted_log_likelihood(model, data, r.global.transform, 1)).epsilon(1e-10));
+  // One class is the global transform; a class below the minimum occupancy keeps it.
+  const CmllrClassResult one = estimate_cmllr_classes(model, data, {0, 0, 0, 0}, o, 0.0);
+  CHECK(one.transforms.front().matrix == one.global.transform.matrix);
+  const CmllrClassResult starved = estimate_cmllr_classes(model, data, classes, o, 1e9);
+  CHECK(starved.estimated == std::vector<char>{0, 0});
+  CHECK(starved.transforms[1].matrix == starved.global.transform.matrix);
+  // k-means of the means: every class holds a component.
+  const std::vector<int> found = regression_classes(model, 2);
+  CHECK(std::set<int>(found.begin(), found.end()) == std::set<int>{0, 1});
+  CHECK(regression_classes(model, 9).size() == 4);
+}
+
+TEST_CASE("a mapper with class transforms reads each component's audio through its class's transform", "[hmm][cmllr][classes]") {
+  std::mt19937_64 rng(22);
+  const GmmHmm joint = test::random_model(2, 1, 5, CovarianceType::full, rng, 3.0);
+  CrossModalHmm mapper;
+  mapper.method = MappingMethod::lms;
+  mapper.audio_dim = 3;
+  mapper.visual_dim = 2;
+  mapper.joint = joint;
+  mapper.audio = marginal(joint, 0, 3);
+  FeatureTransform t0 = FeatureTransform::identity(3), t1 = FeatureTransform::identity(3);
+  t0.matrix << 1.2, 0.1, 0.0, 0.0, 0.9, 0.2, 0.1, 0.0, 1.1;
+  t0.offset << 0.3, -0.2, 0.5;
+  t1.matrix.diagonal() << 0.8, 1.3, 1.05;
+  t1.offset << -0.4, 0.1, 0.0;
+  const std::vector<FeatureTransform> t = {t0, t1};
+  const CrossModalHmm adapted = with_class_transforms(mapper, t, {0, 1});
+  for (int k = 0; k < 2; ++k) {
+    CAPTURE(k);
+    RowMatrix x = RowMatrix::Random(5, 3);
+    const RowMatrix seen = t[std::size_t(k)].apply(x);
+    const std::vector<int> states(5, k);
+    CHECK((conditional_mean(adapted.joint, 3, x, states) - conditional_mean(joint, 3, seen, states)).cwiseAbs().maxCoeff() < 1e-10);
+  }
 }

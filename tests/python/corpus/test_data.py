@@ -101,5 +101,9 @@ def test_model_adapt_is_avmap_adapt(tmp_path):
     assert v["method"] == "vtln+mllr" and v["warp"] == 1.0 and list(v["warps"]) == [0.9, 0.95, 1.0, 1.05, 1.1]
     assert len(set(v["warp_log_likelihoods"])) == 1
     np.testing.assert_array_equal(v["mean_transform"], m["mean_transform"])
+    # CMLLR with two regression classes adapts the model (the features are not transformed).
+    c = model.adapt(voice, method="cmllr", seconds=8, classes=2).adaptation
+    assert c["classes"] == 2 and len(c["component_classes"]) == 3 and c["log_likelihood_after"] > c["log_likelihood_before"]
+    np.testing.assert_array_equal(c["matrix"], np.eye(c["matrix"].shape[0]))
     with pytest.raises(ValueError, match="unknown adaptation method 'sat'"):
         model.adapt(voice, method="sat")

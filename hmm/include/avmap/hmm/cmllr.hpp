@@ -31,6 +31,7 @@
 //   (Σ_k n_k P_k) b = Σ_k P_k (n_k μ_k − A Σ_t γ_t(k) x_t)).
 #pragma once
 
+#include "avmap/hmm/cross_modal.hpp"
 #include "avmap/hmm/model.hpp"
 #include "avmap/hmm/sequences.hpp"
 #include "avmap/kernels/linalg.hpp"
@@ -87,6 +88,43 @@ CmllrResult estimate_cmllr(const GmmHmm& model, const SequenceSet& data, const C
 
 // L(W) = Σ_s log p(A x_s + b | λ) + T log|det A|.
 double adapted_log_likelihood(const GmmHmm& model, const SequenceSet& data, const FeatureTransform& transform, int threads = 0);
+
+// ---- Regression classes (HTK's regression classes, one level) ----
+// The components are clustered into classes by their means (k-means), and class r has its own W_r.
+// The likelihood of x under component k of class r is N(A_r x + b_r; μ_k, U_k) |det A_r|, which is no
+// longer a transform of the features but of the model: component k's Gaussian in the feature space is
+//   N(x; A_r⁻¹ (μ_k − b_r), A_r⁻¹ U_k A_r⁻ᵀ)                            (model_space)
+// with the same likelihood. EM: the posteriors under model_space(current W_r), then each class's
+// M-step (cmllr_maximize) on its own components' statistics, from the global transform (estimated
+// first). A class whose components hold fewer than min_class_frames of occupancy keeps the global
+// transform. With one class it is estimate_cmllr.
+
+// The class of every component: k-means (seed 0) of the means into min(count, K) classes.
+std::vector<int> regression_classes(const GmmHmm& model, int count);
+
+struct CmllrClassResult {
+  std::vector<FeatureTransform> transforms;  // per class
+  std::vector<int> classes;                  // per component
+  std::vector<double> class_frames;          // per class: its components' occupancy at the last M-step
+  std::vector<char> estimated;               // per class: its own transform (else the global one)
+  CmllrResult global;                        // the global transform's EM, first
+  std::vector<double> log_likelihoods;       // the class EM's L at each E-step (the first: the global transform's)
+  int iterations = 0;
+  bool converged = false;
+  int decreases = 0;
+};
+CmllrClassResult estimate_cmllr_classes(const GmmHmm& model, const SequenceSet& data, const std::vector<int>& classes,
+                                        const CmllrOptions& options, double min_class_frames);
+
+// `model` with component k's Gaussian in the feature space of class transforms[classes[k]] (above); a
+// diagonal model stays diagonal where every transform's A is diagonal, and becomes full otherwise.
+GmmHmm model_space(const GmmHmm& model, const std::vector<FeatureTransform>& transforms, const std::vector<int>& classes);
+// The mapper whose audio model is model_space of its own (with_audio_maps, M_k = A_r⁻¹): its joint
+// model's regressions read the audio through each class's transform.
+CrossModalHmm with_class_transforms(const CrossModalHmm& mapper, const std::vector<FeatureTransform>& transforms,
+                                    const std::vector<int>& classes);
+// The free parameters of one transform of this form (a class's default minimum frames is 4× that).
+Eigen::Index free_parameters(TransformForm form, Eigen::Index dim, const std::vector<int>& blocks);
 
 // ---- Building blocks (public for tests) ----
 

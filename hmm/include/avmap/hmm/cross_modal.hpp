@@ -127,6 +127,13 @@ void check_pairs(const SequenceSet& audio, const SequenceSet& visual, std::strin
 CrossModalHmm train_mapper(const SequenceSet& audio, const SequenceSet& visual, const MapperOptions& options,
                            const IterationCallback& on_iteration = {}, TrainingReport* report = nullptr);
 
+// A mapper whose audio model's component k is the trained one seen through a ↦ means_k + M_k (a − μ_k)
+// (μ_k its trained audio mean, M_k = maps[k] invertible): mean means_k, covariance M_k U_k M_kᵀ; in a
+// joint model the audio block's cross-covariance M_k U^av_k, the visual block kept, so E[v | a, k] reads
+// the audio through M_k⁻¹; the audio marginal taken again. (Model-space adaptation: CMLLR's regression
+// classes and MLLR's variance transform; a diagonal audio HMM stays diagonal where every M_k is.)
+CrossModalHmm with_audio_maps(const CrossModalHmm& mapper, const std::vector<Eigen::MatrixXd>& maps, const Eigen::MatrixXd& means);
+
 // Trains `start` (a mapper of these options' method and sizes) further on new audio of the same visual
 // sequences (speaker-adaptive training's model update): the joint HMM by Baum-Welch from start's
 // parameters; R-HMM's audio HMM remapped from start's visual HMM, which sees no audio and is kept.

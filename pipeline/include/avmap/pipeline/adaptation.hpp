@@ -24,6 +24,8 @@ struct AdaptationOptions {
   double warp_low = 0.80, warp_high = 1.20, warp_step = 0.02;  // VTLN's grid (SPEC §1.7)
   hmm::TransformForm form = hmm::TransformForm::diagonal;  // CMLLR's (diagonal: results/adaptation/)
   double prior_weight = 10.0;                          // MAP's τ (frames)
+  int classes = 1;           // CMLLR's regression classes (hmm/cmllr.hpp; cmllr and vtln+cmllr only)
+  double class_frames = 0.0;  // a class's own transform needs this much occupancy (0: 4× its free parameters)
   double seconds = 0.0;  // use at most this much audio (the recordings in order, the last one cut); 0: all of it
   int max_iterations = 20;
   double tolerance = 1e-6;

@@ -70,7 +70,11 @@ struct AudioAdaptation {
   double warp = 1.0;                 // VTLN's α (1 without VTLN): the bundle's front end reads the target at it
   std::vector<double> warps, warp_log_likelihoods;  // VTLN's grid and each warp's log-likelihood per frame
   hmm::TransformForm form = hmm::TransformForm::full;
-  hmm::FeatureTransform transform;  // the identity for map
+  hmm::FeatureTransform transform;  // the identity for map, mllr and with regression classes
+  // CMLLR with regression classes: a transform per class and each audio component's class (empty: one
+  // global transform, `transform`); the model-space form of them is `mapper`.
+  std::vector<hmm::FeatureTransform> class_transforms;
+  std::vector<int> component_classes;
   double prior_weight = 0.0;        // τ (map, cmllr+map)
   Eigen::MatrixXd mean_transform;   // MLLR's W = [A b], d × (d + 1): audio_means = A μ + b (mllr, mllr+var; empty otherwise)
   Eigen::MatrixXd variance_transform;  // MLLR's H, d × d (mllr+var; empty otherwise)
@@ -83,6 +87,8 @@ struct AudioAdaptation {
   int decreases = 0;
   double log_likelihood_before = 0.0, log_likelihood_after = 0.0;  // per frame: unadapted, adapted
   bool adapts_means() const noexcept { return audio_means.size() > 0; }
+  // Whether synthesis uses `mapper` (adapted means, or regression classes).
+  bool adapts_model() const noexcept { return adapts_means() || !class_transforms.empty(); }
 };
 
 struct AvModel {
@@ -111,9 +117,9 @@ struct AvModel {
   std::optional<AudioAdaptation> adaptation;
   void adapt(AudioAdaptation adaptation);
   AvModel unadapted() const;
-  // The mapper synthesis uses: the adaptation's when it adapts the means, else `mapper`.
+  // The mapper synthesis uses: the adaptation's when it adapts the model, else `mapper`.
   const hmm::CrossModalHmm& synthesis_mapper() const noexcept {
-    return adaptation && adaptation->adapts_means() ? adaptation->mapper : mapper;
+    return adaptation && adaptation->adapts_model() ? adaptation->mapper : mapper;
   }
 
   // A training speaker's statistics, or null.
