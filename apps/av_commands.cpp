@@ -37,6 +37,8 @@ struct TrainOptions {
   RegularizationOptions regularization;
   hmm::TrainingOptions bounded;  // --bounded-densities, --bound-margin
   std::string sat_form = "diagonal";
+  bool vtln = false;
+  std::vector<double> vtln_warps = {0.80, 1.20, 0.02};
 };
 
 void run_train(const TrainOptions& o, const Output& output) {
@@ -70,6 +72,12 @@ void run_train(const TrainOptions& o, const Output& output) {
   data.processes = &processes;
   const auto chosen = speakers_in(utterances);
   pipeline::check_sat(m.sat, chosen);  // before any audio is read
+  if (o.vtln) {
+    if (chosen.size() < 2)
+      fail("train --vtln: warping the training speakers pools several; the selection has {} ({})", chosen.size(), fmt::join(chosen, ", "));
+    if (o.vtln_warps.size() != 3) fail("train --vtln-warps: give LOW,HIGH,STEP (three numbers), got {}", o.vtln_warps.size());
+    features::warp_grid(o.vtln_warps[0], o.vtln_warps[1], o.vtln_warps[2], "train --vtln-warps");
+  }
   const std::string speakers = fmt::format(", {} {}", chosen.size() == 1 ? "speaker" : "speakers", fmt::join(chosen, "+"));
   if (!output.quiet && !output.json)
     print_line(fmt::format("train: {} of {} (split {}{}); features {}{}; {}, N={}, M={}, {} covariance{}", count_of(utterances.size(), "utterance"),
@@ -80,7 +88,7 @@ void run_train(const TrainOptions& o, const Output& output) {
   report_dataset(train, who);
   hmm::TrainingReport report;
   double elapsed = 0.0;
-  const pipeline::AvModel model = pipeline::train_av_model(train, corpus, data, m, [&](const hmm::IterationRecord& r) {
+  const auto on_iteration = [&](const hmm::IterationRecord& r) {
     if (output.json) {
       nlohmann::json j = {{"iteration", r.iteration}, {"log_likelihood", r.log_likelihood}, {"relative_change", change_json(r.iteration, r.relative_change)},
                           {"seconds", r.seconds}, {"decreased", r.decreased}, {"events", r.events}, {"density", hmm::to_string(r.density)},
@@ -95,7 +103,23 @@ void run_train(const TrainOptions& o, const Output& output) {
                              bounded_note(r)));
       for (const auto& e : r.events) print_line(fmt::format("           note: {}", e));
     }
-  }, &report);
+  };
+  std::optional<pipeline::Dataset> warped;
+  std::vector<pipeline::SpeakerWarp> warps;
+  if (o.vtln) {
+    // Each training speaker's warp to the first one's voice, then the pooled model on the warped features.
+    const pipeline::VtlnTrainingOptions v{true, o.vtln_warps[0], o.vtln_warps[1], o.vtln_warps[2]};
+    warps = pipeline::training_warps(corpus, utterances, train, data, m, v);
+    for (const auto& w : warps)
+      if (!output.quiet && !output.json)
+        print_line(w.warp == 1.0 && &w == &warps.front()
+                       ? fmt::format("train: VTLN: {} is the reference voice (α = 1)", w.speaker)
+                       : fmt::format("train: VTLN: {} warped by α = {:g} (audio log-likelihood per frame under {}'s model {:.4f} → {:.4f})",
+                                     w.speaker, w.warp, warps.front().speaker, w.log_likelihood_unwarped, w.log_likelihood_warped));
+    warped = pipeline::warped_dataset(corpus, utterances, data, warps, who);
+  }
+  pipeline::AvModel model = pipeline::train_av_model(warped ? *warped : train, corpus, data, m, on_iteration, &report);
+  model.speaker_warps = warps;
   if (processes.root()) pipeline::save_av_model(o.out, model);
   nlohmann::json sat = nlohmann::json::array();
   for (const auto& s : model.sat_speakers) {
@@ -111,6 +135,11 @@ void run_train(const TrainOptions& o, const Output& output) {
                         {"seconds", report.seconds}, {"ranks", processes.size()}, {"decreases", report.decreases},
                         {"utterances", train.utterances.size()}, {"skipped", skipped_json(train.skipped)}};
     if (model.sat.rounds > 0) j["sat"] = {{"rounds", model.sat.rounds}, {"form", hmm::to_string(model.sat.form)}, {"speakers", sat}};
+    if (!model.speaker_warps.empty()) {
+      nlohmann::json warps = nlohmann::json::array();
+      for (const auto& w : model.speaker_warps) warps.push_back({{"speaker", w.speaker}, {"warp", w.warp}, {"frames", w.frames}});
+      j["training_warps"] = warps;
+    }
     print_json(j);
   } else
     print_line(fmt::format("train: {} after {} ({:.2f} s{}) on {} ({} skipped){}; wrote {}",
@@ -467,6 +496,10 @@ void add_av_commands(CLI::App& app, const Output& output) {
                     "Speaker-adaptive training: rounds of a CMLLR transform per training speaker, then the mapper trained again "
                     "on the transformed audio (pooled speakers; 0: none)");
   train->add_option("--sat-form", t->sat_form, "The training speakers' CMLLR transforms: diagonal | full | block | bias");
+  train->add_flag("--vtln", t->vtln,
+                  "Warp each training speaker (pooled speakers): its VTLN warp under the model trained unwarped, then everything "
+                  "trained again on the warped features");
+  train->add_option("--vtln-warps", t->vtln_warps, "The training speakers' grid of warp factors: LOW,HIGH,STEP")->delimiter(',')->expected(3);
   train->add_option("--seed", t->model.mapper.initialization.seed, "k-means++ seed (also of LDA's codebook)");
   train->add_option("--lda-dims", t->model.lda_dims, "LDA dimensions (features lda)");
   train->add_option("--lda-codewords", t->model.lda_codewords, "k-means codewords that are LDA's classes");

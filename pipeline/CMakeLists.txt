@@ -10,6 +10,7 @@ add_library(avmap_pipeline
   src/av_model_file.cpp
   src/adaptation.cpp
   src/speaker_adaptive_training.cpp
+  src/vtln_training.cpp
   src/sweep_grid.cpp
   src/sweep_file.cpp
   src/sweep.cpp

@@ -22,7 +22,7 @@ avmap_test(test_hmm hmm/test_forward_backward.cpp hmm/test_baum_welch.cpp hmm/te
 avmap_test(test_features features/test_metrics.cpp features/test_audio_features.cpp features/test_transforms.cpp features/test_vtln.cpp)
 avmap_test(test_io io/test_npy.cpp io/test_model_file.cpp io/test_sequences_file.cpp io/test_mapper_file.cpp io/test_audio.cpp io/test_hostile_files.cpp)
 target_link_libraries(test_io PRIVATE PkgConfig::LIBZIP ZLIB::ZLIB)
-avmap_test(test_pipeline pipeline/test_sweep.cpp pipeline/test_synthetic_experiment.cpp pipeline/test_av_model.cpp pipeline/test_dataset.cpp pipeline/test_render.cpp pipeline/test_stream.cpp pipeline/test_speaker_normalization.cpp pipeline/test_speaker_adaptive_training.cpp)
+avmap_test(test_pipeline pipeline/test_sweep.cpp pipeline/test_synthetic_experiment.cpp pipeline/test_av_model.cpp pipeline/test_dataset.cpp pipeline/test_render.cpp pipeline/test_stream.cpp pipeline/test_speaker_normalization.cpp pipeline/test_speaker_adaptive_training.cpp pipeline/test_vtln_training.cpp)
 
 # Tests on the real corpora are always built and registered; without the data
 # folder they report Skipped (exit status 77), never Passed. The folder is

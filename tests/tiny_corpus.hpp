@@ -31,10 +31,10 @@ inline void write_wav(const std::filesystem::path& path, const std::vector<doubl
 }
 
 // How speaker B (the odd utterances) differs from A: its markers in another
-// sensor frame (scaled about the origin, then shifted) and its voice louder
-// or quieter.
+// sensor frame (scaled about the origin, then shifted), its voice louder or
+// quieter, and every frequency of its voice scaled (a shorter vocal tract).
 struct SpeakerDifference {
-  double visual_scale = 1.0, visual_offset = 0.0, audio_gain = 1.0;
+  double visual_scale = 1.0, visual_offset = 0.0, audio_gain = 1.0, audio_frequency_scale = 1.0;
 };
 
 // `count` utterances of `seconds` each (16 kHz audio, 100 Hz motion) under
@@ -60,7 +60,7 @@ inline std::filesystem::path make_tiny_corpus(const std::filesystem::path& dir, 
     double phase = 0.0, previous = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       const double t = double(i) / rate, m = opening(t);
-      phase += 2 * std::numbers::pi * (110.0 + 40.0 * m) / rate;
+      phase += 2 * std::numbers::pi * (110.0 + 40.0 * m) * (is_b ? b.audio_frequency_scale : 1.0) / rate;
       // A buzz whose loudness and brightness grow with the opening, low-passed less when open.
       double buzz = 0.0;
       for (int h = 1; h <= 12; ++h) buzz += std::pow(0.35 + 0.5 * m, h) * std::sin(h * phase);

@@ -68,6 +68,13 @@ void save_av_model(const std::filesystem::path& path, const AvModel& m) {
     meta["sat"] = {{"rounds", m.sat.rounds}, {"form", hmm::to_string(m.sat.form)}, {"iterations", m.sat.max_iterations},
                    {"tolerance", m.sat.tolerance}, {"speakers", speakers}};
   }
+  if (!m.speaker_warps.empty()) {
+    json warps = json::array();
+    for (const auto& w : m.speaker_warps)
+      warps.push_back({{"speaker", w.speaker}, {"warp", w.warp}, {"frames", w.frames}, {"log_likelihood_unwarped", w.log_likelihood_unwarped},
+                       {"log_likelihood_warped", w.log_likelihood_warped}});
+    meta["training_warps"] = warps;
+  }
   io::NpzMembers members;
   members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
   io::NpzMembers mapper;
@@ -188,6 +195,19 @@ void read_sat(const json& meta, AvModel& m, const std::string& where) {
                               io::number_field(p, "log_likelihood_before", where), io::number_field(p, "log_likelihood_after", where)});
 }
 
+// The training speakers' VTLN warps, when the model was trained with them (an optional key).
+void read_training_warps(const json& meta, AvModel& m, const std::string& where) {
+  const auto it = meta.find("training_warps");
+  if (it == meta.end()) return;
+  for (const auto& w : *it) {
+    SpeakerWarp s{w.at("speaker").get<std::string>(), io::number_field(w, "warp", where),
+                  long(io::integer_field(w, "frames", where, 0, std::int64_t(1) << 53)), io::number_field(w, "log_likelihood_unwarped", where),
+                  io::number_field(w, "log_likelihood_warped", where)};
+    features::validate_warp(s.warp, where);
+    m.speaker_warps.push_back(std::move(s));
+  }
+}
+
 // The header of any version, into m.
 void read_header(const io::NpyArray& member, AvModel& m, const std::string& where) {
   try {
@@ -204,7 +224,7 @@ void read_header(const io::NpyArray& member, AvModel& m, const std::string& wher
     if (version == 1) read_version1(meta, m, where);
     else read_version2(meta, m, where);
     if (version >= 3) read_version3(meta, m, where);
-    if (version >= 4) read_version4(meta, m, where), read_sat(meta, m, where);
+    if (version >= 4) read_version4(meta, m, where), read_sat(meta, m, where), read_training_warps(meta, m, where);
   } catch (const json::exception& e) {
     fail("{}: model header is invalid: {}", where, e.what());
   }

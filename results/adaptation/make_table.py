@@ -21,7 +21,8 @@ def label(r):
         "its own 102 s" if r["adapt_split"] == "test" else f"{r['adapt_seconds']} s"
     vtln = r["method"].startswith("vtln")
     method = r["method"][5:] if vtln else r["method"]
-    what = {"": "VTLN", "cmllr": f"CMLLR {r['form']}", "map": f"MAP τ = {r['prior']}",
+    form = r["form"].replace("/", ", ") + " classes" if "/" in r["form"] else r["form"]
+    what = {"": "VTLN", "cmllr": f"CMLLR {form}", "map": f"MAP τ = {r['prior']}",
             "cmllr+map": f"CMLLR {r['form']} + MAP τ = {r['prior']}", "mllr": "MLLR means", "mllr+var": "MLLR means + variances"}[method]
     if vtln and method:
         what = "VTLN + " + what

@@ -3,7 +3,8 @@
 # speakers, trained on one (train split) and tested on the other (test split), in both directions.
 # Each model (LMS-MLPG; MFCC, PCBF, LSF, LDA; N = 5, 8, 24; seeds 0-2) is scored unadapted and
 # adapted by CMLLR (full; diagonal), MAP of the audio means (τ = 10), diagonal CMLLR + MAP, MLLR of the means,
-# VTLN (the front end's warp on 0.80…1.20 by 0.02) alone and before diagonal CMLLR or MLLR, each estimated on the target's validation audio (its neutral takes, 45 s in all) cut to 5, 15
+# VTLN (the front end's warp on 0.80…1.20 by 0.02) alone and before diagonal CMLLR or MLLR, MLLR of means and
+# variances (alone and after VTLN) and diagonal CMLLR with 2 and 4 regression classes (form "diagonal/K"), each estimated on the target's validation audio (its neutral takes, 45 s in all) cut to 5, 15
 # and 30 s or whole, and on its test audio itself (unsupervised adaptation on the recordings
 # being animated, 102 s). The target's motion is read only to score. Writes runs.csv (resumable:
 # rows already there are kept) and tables.md. About 75 minutes on 2 cores (25 with SEEDS=0); METHODS="vtln:diagonal:0 …"
@@ -16,16 +17,19 @@ models=$build/adaptation-models   # trained models, kept out of the repository (
 mkdir -p "$models"
 runs=$dest/runs.csv
 [[ -s $runs ]] || echo "source,target,features,states,seed,method,form,prior,adapt_split,adapt_seconds,frames,cc_MH,cc_MW" > "$runs"
-score() {  # model target method form prior split seconds → frames,cc_MH,cc_MW
-  local extra=()
-  [[ $3 != none ]] && extra=(--adapt-split "$6" --adapt-method "$3" --adapt-form "$4" --adapt-prior "$5" --adapt-seconds "$7" --adapt-iterations 50)
+score() {  # model target method form[/classes] prior split seconds → frames,cc_MH,cc_MW
+  local extra=() form=${4%/*} classes=1
+  [[ $4 == */* ]] && classes=${4#*/}
+  [[ $3 != none ]] && extra=(--adapt-split "$6" --adapt-method "$3" --adapt-form "$form" --adapt-classes "$classes" --adapt-prior "$5"
+                             --adapt-seconds "$7" --adapt-iterations 50)
   "$avmap" eval --model "$1" --stem-e2va "$data/stem-e2va" --cache "$cache" --speaker "$2" --split test "${extra[@]}" --json | tail -n 1 |
     python3 -c 'import json, sys; j = json.load(sys.stdin); a = j["articulators"]
 print("%d,%.6f,%.6f" % (j.get("adaptation", {}).get("frames", 0), a["MH"]["cc"], a["MW"]["cc"]))'
 }
 seeds=${SEEDS:-0 1 2}   # SEEDS=0: one seed (the table averages each configuration's seeds first)
 settings=(none:-:0:-:0)
-methods=${METHODS:-cmllr:full:0 cmllr:diagonal:0 map:full:10 cmllr+map:diagonal:10 mllr:full:0 vtln:diagonal:0 vtln+cmllr:diagonal:0 vtln+mllr:full:0}
+methods=${METHODS:-cmllr:full:0 cmllr:diagonal:0 map:full:10 cmllr+map:diagonal:10 mllr:full:0 vtln:diagonal:0 vtln+cmllr:diagonal:0
+  vtln+mllr:full:0 mllr+var:full:0 vtln+mllr+var:full:0 cmllr:diagonal/2:0 cmllr:diagonal/4:0}
 for method in $methods; do
   for amount in validation:5 validation:15 validation:30 validation:0 test:0; do settings+=("$method:$amount"); done
 done

@@ -327,6 +327,26 @@ then
 else
   failed "train --sat"; cat sat.json sat.err
 fi
+# Pooled training with the training speakers warped: DPM warped to CXYF's voice (the first speaker), below 1 for
+# a male voice under a female one; the bundle's front end stays unwarped and records the warps.
+if "$avmap" --json train --stem-e2va "$stem" --speaker CXYF+DPM --utterance CXYFIA01,CXYFIA02,CXYFMA03,DPMIA01,DPMIA02,DPMMA03 \
+     --features mfcc -N 3 --iterations 5 --method lms --vtln -o vtln_train.npz > vtln_train.json 2> vtln_train.err &&
+   /usr/bin/python3 - vtln_train.json vtln_train.npz <<'PY'
+import json, sys, zipfile, numpy as np, io
+j = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+w = j["training_warps"]
+assert [x["speaker"] for x in w] == ["CXYF", "DPM"] and w[0]["warp"] == 1.0 and w[1]["warp"] < 1.0, w
+meta = json.loads(np.load(io.BytesIO(zipfile.ZipFile(sys.argv[2]).read("meta.npy"))).tobytes())
+assert "warp" not in meta["front_end"] and meta["training_warps"][1]["warp"] == w[1]["warp"], meta
+print("DPM warped to CXYF by", w[1]["warp"])
+PY
+then
+  pass "train --vtln: DPM's warp to CXYF's voice is below 1, recorded in the bundle, whose front end stays unwarped"
+else
+  failed "train --vtln"; cat vtln_train.json vtln_train.err
+fi
+expect_error "train --vtln: one speaker" "warping the training speakers pools several; the selection has 1 (NEWS)" out.npz \
+  "$avmap" train --stem-e2va news --utterance NEWSIA01,NEWSIA02 --vtln -N 2 --features lpc -o out.npz
 expect_error "train --sat: one speaker" "speaker-adaptive training pools several speakers; the training set has 1 (NEWS)" out.npz \
   "$avmap" train --stem-e2va news --utterance NEWSIA01,NEWSIA02 --sat 1 -N 2 --features lpc -o out.npz
 expect_error "N < 1" "--states must be at least 1" out.npz "$avmap" train --stem-e2va news --states 0 -o out.npz

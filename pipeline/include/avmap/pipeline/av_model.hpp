@@ -12,6 +12,7 @@
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/pipeline/dataset.hpp"
 #include "avmap/pipeline/speaker_adaptive_training.hpp"
+#include "avmap/pipeline/vtln_training.hpp"
 #include "avmap/pipeline/speaker_normalization.hpp"
 
 #include <filesystem>
@@ -111,6 +112,8 @@ struct AvModel {
   // Speaker-adaptive training: its settings (rounds 0: none) and its last round's speakers.
   SatOptions sat;
   std::vector<SatSpeaker> sat_speakers;
+  // Pooled training with each training speaker warped (vtln_training.hpp; empty: none).
+  std::vector<SpeakerWarp> speaker_warps;
   // Adaptation to a new voice (empty: none): its transform is applied to the mapper's audio input by
   // project_audio, and synthesis uses synthesis_mapper(); front_end.audio.warp is its VTLN warp (1
   // without). Set and cleared through adapt() and unadapted(), which keep the two together.
