@@ -1,4 +1,5 @@
 // avmap sweep: a grid of audio-to-visual models, one CSV row per configuration.
+#include "adaptation_options.hpp"
 #include "commands.hpp"
 #include "corpus_options.hpp"
 #include "output.hpp"
@@ -25,6 +26,9 @@ struct SweepCommandOptions {
   std::vector<std::string> speakers, eval_speakers, methods = {"rhmm", "lms", "hmmi"}, features = {"lda"}, contexts = {"on"},
                                      covariances = {"full"}, eval_splits, normalizations = {"none"};
   std::string target_split;
+  std::vector<std::string> adaptations;
+  std::string adapt_split = "validation";
+  AdaptationFlags adaptation;
   std::vector<int> states = {24}, mixtures = {1};
   std::vector<std::uint64_t> seeds = {0};
   std::string train_split = "train", out;
@@ -84,6 +88,8 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   grid.normalizations.clear();
   for (const auto& n : o.normalizations) grid.normalizations.push_back(pipeline::parse_normalization(n, who));
   grid.target_split = o.target_split;
+  grid.adaptations = o.adaptations;
+  if (o.adaptation.method != "cmllr") fail("sweep: the adaptation methods are an axis: give them with --adaptation, not --adapt-method");
   const auto known = corpus.speakers();
   std::vector<std::string> selections = o.eval_speakers;
   for (const auto& field : grid.speakers) {
@@ -99,6 +105,7 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   std::vector<std::string> used_splits = eval_splits;
   used_splits.push_back(o.train_split);
   if (!o.target_split.empty()) used_splits.push_back(o.target_split);
+  if (!o.adaptations.empty()) used_splits.push_back(o.adapt_split);
   for (const std::string& split : used_splits)
     if (std::find(splits.begin(), splits.end(), split) == splits.end())
       fail("sweep: no split '{}' in {} (splits: {})", split, corpus.name, fmt::join(splits, ", "));
@@ -142,6 +149,8 @@ void run_sweep_command(const SweepCommandOptions& o, const Output& output) {
   pipeline::SweepOptions options;
   options.train_split = o.train_split;
   options.eval_splits = eval_splits;
+  options.adaptation = o.adaptation.resolve(who);
+  options.adapt_split = o.adapt_split;
   options.data = o.corpus.dataset(front_end, output, who);
   // Under mpirun: features loaded in shares, configurations handed out to every rank, rank 0 writes the rows.
   options.data.processes = &pipeline::Processes::world();
@@ -215,6 +224,13 @@ void add_sweep_command(CLI::App& app, const Output& output) {
   c->add_option("--target-split", o->target_split,
                 "Normalised configurations: each evaluated speaker's statistics from its utterances of this split (default: the "
                 "model's own of a training speaker, else unknown)");
+  c->add_option("--adaptation", o->adaptations,
+                "An axis: each configuration adapted to its evaluated speaker by each of these (none, cmllr, vtln+cmllr, mllr, …; "
+                "see adapt) on its audio of --adapt-split, before scoring")
+      ->delimiter(',');
+  c->add_option("--adapt-split", o->adapt_split, "The split of the evaluated speaker's audio the adaptations are estimated on")
+      ->capture_default_str();
+  add_adaptation_options(c, o->adaptation);
   c->add_option("--method", o->methods, "any of rhmm,lms,hmmi,lms-mlpg,hmmi-mlpg")->delimiter(',')->capture_default_str();
   c->add_option("--features", o->features, "pp,lpc,lsf,mfcc,pcbf,comb,lda")->delimiter(',')->capture_default_str();
   c->add_option("--context", o->contexts, "on,off")->delimiter(',')->capture_default_str();

@@ -131,6 +131,8 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const std
   std::vector<SweepRow> rows;
   for (const auto& c : group) {
     model.mapper.method = c.method;
+    model.adaptation.reset();
+    model.front_end = d.front_end;
     SweepRow row;
     row.config = c;
     row.iterations = int(training.iterations.size());
@@ -144,7 +146,32 @@ std::vector<SweepRow> run_group(const std::vector<SweepConfig>& group, const std
     std::vector<const Dataset*> splits;
     for (const auto& split : s.eval) splits.push_back(split.get());
     const TargetMap targets = evaluation_targets(model, distinct_speakers(splits), s.targets.get(), s.target_split + " split");
-    for (const auto& split : s.eval) {
+    std::vector<std::shared_ptr<const Dataset>> eval = s.eval;
+    const SpeakerField field = parse_speaker_field(c.speaker, "sweep");
+    if (!field.adaptation.empty()) {
+      // Adapted to the evaluated speaker on its audio of the adaptation split (as eval --adapt-split), and with
+      // VTLN its evaluation splits read again at the warp.
+      AdaptationOptions a = options.adaptation;
+      a.method = parse_adaptation_method(field.adaptation, "sweep", a.vtln);
+      a.threads = 0;
+      const std::vector<Utterance> own = corpus.select(options.adapt_split, speakers_of(field.eval));
+      if (own.empty()) fail("sweep: {} has no utterances of {} in split '{}' to adapt on", corpus.name, field.eval, options.adapt_split);
+      std::vector<Recording> recordings;
+      for (const Utterance& u : own) recordings.push_back(utterance_recording(corpus, u));
+      const auto t = targets.find(field.eval);
+      model.adapt(adapt_to_recordings(model, recordings, a, fmt::format("{} {} split", field.eval, options.adapt_split),
+                                      t == targets.end() ? TargetStatistics{} : t->second));
+      if (model.front_end != d.front_end) {
+        DatasetOptions warped = d;
+        warped.front_end = model.front_end;
+        warped.on_progress = {};
+        for (std::size_t i = 0; i < eval.size(); ++i)
+          eval[i] = std::make_shared<const Dataset>(load_dataset(corpus, corpus.select(options.eval_splits[i], speakers_of(field.eval)), warped,
+                                                                 fmt::format("sweep: {} {} at warp {}", field.eval, options.eval_splits[i],
+                                                                             model.front_end.audio.warp)));
+      }
+    }
+    for (const auto& split : eval) {
       const AvEvaluation e = evaluate_av_model(model, *split, false, 0, {}, targets);
       SweepRow::Scores scores;
       for (Eigen::Index a = 0; a < e.articulators.pooled.correlation.size(); ++a) {

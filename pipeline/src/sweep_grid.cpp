@@ -41,6 +41,7 @@ std::string SpeakerField::to_string() const {
   if (normalization != Normalization::none) s += fmt::format(":{}", pipeline::to_string(normalization));
   if (!eval.empty() && eval != train) s += ">" + eval;
   if (!target_split.empty()) s += "@" + target_split;
+  if (!adaptation.empty()) s += "~" + adaptation;
   return s;
 }
 
@@ -49,10 +50,10 @@ SpeakerField parse_speaker_field(const std::string& field, std::string_view who)
   std::size_t at = 0;
   char kind = 0;  // 0: the training selection
   while (at <= field.size()) {
-    const std::size_t end = std::min(field.find_first_of(">:@", at), field.size());
+    const std::size_t end = std::min(field.find_first_of(">:@~", at), field.size());
     const std::string part = field.substr(at, end - at);
     if (part.empty()) fail("{}: speaker field '{}' has an empty part", who, field);
-    std::string& slot = kind == 0 ? f.train : kind == '>' ? f.eval : kind == '@' ? f.target_split : f.train;
+    std::string& slot = kind == 0 ? f.train : kind == '>' ? f.eval : kind == '@' ? f.target_split : kind == '~' ? f.adaptation : f.train;
     if (kind == ':') {
       if (f.normalization != Normalization::none) fail("{}: speaker field '{}' names a normalisation twice", who, field);
       f.normalization = parse_normalization(part, who);
@@ -66,6 +67,12 @@ SpeakerField parse_speaker_field(const std::string& field, std::string_view who)
     at = end + 1;
   }
   if (f.eval.empty()) f.eval = f.train;
+  if (!f.adaptation.empty()) {
+    bool vtln = false;
+    parse_adaptation_method(f.adaptation, fmt::format("{}: speaker field '{}'", who, field), vtln);  // a method adapt knows
+    if (f.eval.find('+') != std::string::npos || f.eval == "all")
+      fail("{}: speaker field '{}': an adaptation is to one evaluated speaker, not '{}'", who, field, f.eval);
+  }
   if (!f.target_split.empty() && f.normalization == Normalization::none)
     fail("{}: speaker field '{}': @{} names target statistics, which only a normalised model uses", who, field, f.target_split);
   return f;
@@ -102,20 +109,22 @@ std::vector<SweepConfig> SweepGrid::expand() const {
   for (const auto& s : speakers)
     if (s.empty() || s.find_first_of(",\"\n\r") != std::string::npos) fail("sweep: speaker name '{}' cannot be a CSV field", s);
   for (const auto& s : eval_speakers)
-    if (s.empty() || s.find_first_of(",\"\n\r>:@") != std::string::npos) fail("sweep: evaluation speakers '{}' cannot be a selection", s);
+    if (s.empty() || s.find_first_of(",\"\n\r>:@~") != std::string::npos) fail("sweep: evaluation speakers '{}' cannot be a selection", s);
   if (normalizations.empty()) fail("sweep: the grid has no normalisations");
   // The speaker fields: each training selection × evaluation selection × normalisation.
   std::vector<std::string> fields;
   for (const auto& s : speakers)
     for (const auto& e : eval_speakers.empty() ? std::vector<std::string>{""} : eval_speakers)
-      for (auto n : normalizations) {
-        SpeakerField f = parse_speaker_field(s, "sweep");
-        if (!e.empty()) f.eval = e;
-        if (n != Normalization::none) f.normalization = n;
-        if (f.normalization != Normalization::none && f.target_split.empty()) f.target_split = target_split;
-        const std::string text = f.to_string();
-        if (std::find(fields.begin(), fields.end(), text) == fields.end()) fields.push_back(text);
-      }
+      for (auto n : normalizations)
+        for (const auto& a : adaptations.empty() ? std::vector<std::string>{""} : adaptations) {
+          SpeakerField f = parse_speaker_field(s, "sweep");
+          if (!e.empty()) f.eval = e;
+          if (n != Normalization::none) f.normalization = n;
+          if (f.normalization != Normalization::none && f.target_split.empty()) f.target_split = target_split;
+          if (!a.empty() && a != "none") f.adaptation = a;
+          const std::string text = parse_speaker_field(f.to_string(), "sweep").to_string();  // checked as a field
+          if (std::find(fields.begin(), fields.end(), text) == fields.end()) fields.push_back(text);
+        }
   for (const auto& f : features) check_feature_set_name(f, "sweep");
   for (int n : states)
     if (n < 1) fail("sweep: N must be at least 1, got {}", n);

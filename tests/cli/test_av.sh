@@ -466,6 +466,28 @@ else
   failed "speaker-normalised eval"; cat cross.err blind.err own.err
 fi
 "$avmap" -q train --stem-e2va two --speaker ONE --features mfcc -N 3 --method lms -o plain.npz
+# The sweep's adaptation axis: each configuration also adapted to its evaluated speaker on its validation audio; the
+# adapted rows are eval --adapt-split's scores (VTLN's included, which reads the evaluated audio again at its warp).
+if "$avmap" -q sweep --stem-e2va two --speaker ONE --eval-speaker TWO --adaptation none,cmllr,vtln+cmllr --features mfcc -N 3 \
+     --method lms --eval-split test -o adapted_sweep.csv 2> adapted_sweep.err &&
+   "$avmap" --json eval --model plain.npz --stem-e2va two --speaker TWO --split test --adapt-split validation \
+     --adapt-method vtln+cmllr > adapted_eval.json 2>&1 &&
+   /usr/bin/python3 - adapted_sweep.csv adapted_eval.json <<'PY'
+import csv, json, sys
+rows = {r["speaker"]: r for r in csv.DictReader(open(sys.argv[1]))}
+assert set(rows) == {"ONE>TWO", "ONE>TWO~cmllr", "ONE>TWO~vtln+cmllr"}, rows.keys()
+j = json.loads(open(sys.argv[2]).read().splitlines()[-1])
+for a in ("MH", "MW"):
+    assert abs(float(rows["ONE>TWO~vtln+cmllr"][f"cc_{a}_test"]) - j["articulators"][a]["cc"]) < 1e-6, (a, rows, j["articulators"])
+assert rows["ONE>TWO~cmllr"]["cc_MH_test"] != rows["ONE>TWO"]["cc_MH_test"]
+PY
+then
+  pass "sweep --adaptation none,cmllr,vtln+cmllr: a row per adaptation, the adapted ones = eval --adapt-split"
+else
+  failed "sweep --adaptation"; cat adapted_sweep.err; cat adapted_sweep.csv
+fi
+expect_error "sweep --adapt-method" "give them with --adaptation, not --adapt-method" out.csv \
+  "$avmap" sweep --stem-e2va two --speaker ONE --eval-speaker TWO --adapt-method map -o out.csv
 expect_error "target statistics for a model that is not normalised" "are for a speaker-normalised model" out.csv \
   "$avmap" eval --model plain.npz --stem-e2va two --speaker TWO --target-split validation -o out.csv
 expect_error "an unknown target speaker lists the known ones" "no statistics of speaker 'TWO' (it has ONE)" out.csv \

@@ -6,6 +6,7 @@
 #include "tiny_corpus.hpp"
 
 #include <catch2/catch.hpp>
+#include <set>
 
 #include <cmath>
 #include <filesystem>
@@ -243,4 +244,25 @@ TEST_CASE("a covariance column names its regularisation, the default as before",
   CHECK(configs[0].key() == "CXYF,lms,lda,1,5,1,full,0");
   CHECK(configs[1].key() == "CXYF,lms,lda,1,5,1,full+eigen:0.01,0");
   CHECK_THROWS_WITH(parse_covariance_spec("full+ridge", "sweep"), Catch::Contains("unknown covariance regularisation"));
+}
+
+TEST_CASE("a speaker field's adaptation: parsed, written back, expanded as an axis, refused where it cannot be", "[pipeline][sweep]") {
+  const SpeakerField f = parse_speaker_field("A:speaker>B@validation~vtln+cmllr", "test");
+  CHECK(f.train == "A");
+  CHECK(f.eval == "B");
+  CHECK(f.target_split == "validation");
+  CHECK(f.adaptation == "vtln+cmllr");
+  CHECK(f.to_string() == "A:speaker>B@validation~vtln+cmllr");
+  CHECK(f.trained().to_string() == "A:speaker");
+  CHECK(parse_speaker_field("A~mllr+var", "test").to_string() == "A~mllr+var");
+  CHECK_THROWS_WITH(parse_speaker_field("A>B~sat", "test"), Catch::Contains("unknown adaptation method 'sat'"));
+  CHECK_THROWS_WITH(parse_speaker_field("A>B+C~cmllr", "test"), Catch::Contains("an adaptation is to one evaluated speaker, not 'B+C'"));
+  CHECK_THROWS_WITH(parse_speaker_field("A>B~", "test"), Catch::Contains("empty part"));
+  SweepGrid g = small_grid();
+  g.speakers = {"A"};
+  g.eval_speakers = {"B"};
+  g.adaptations = {"none", "cmllr", "vtln"};
+  std::set<std::string> fields;
+  for (const auto& c : g.expand()) fields.insert(c.speaker);
+  CHECK(fields == std::set<std::string>{"A>B", "A>B~cmllr", "A>B~vtln"});
 }

@@ -11,6 +11,7 @@
 
 #include "avmap/pipeline/av_model.hpp"
 #include "avmap/pipeline/sweep_file.hpp"
+#include "avmap/pipeline/adaptation.hpp"
 #include "avmap/pipeline/sweep_grid.hpp"
 
 #include <cstdint>
@@ -29,6 +30,10 @@ struct SweepOptions {
   DatasetOptions data;
   AvModelOptions model;  // everything but what the grid sets
   int threads = 0;       // 0: all cores
+  // Configurations with an adaptation (a speaker field's ~METHOD): the model adapted to the evaluated
+  // speaker on its audio of adapt_split, with these options (their method is the field's), before scoring.
+  AdaptationOptions adaptation;
+  std::string adapt_split = "validation";
 };
 
 // The cost model of the schedule and of the ETA: the Baum-Welch work of

@@ -36,9 +36,10 @@ struct SpeakerField {
   std::string train, eval;
   Normalization normalization = Normalization::none;
   std::string target_split;
+  std::string adaptation;  // "~cmllr", "~vtln+mllr", …: the model adapted to the evaluated speaker (empty: not)
   std::string to_string() const;
   // The field of the model it trains: the training selection and normalisation alone.
-  SpeakerField trained() const { return {train, train, normalization, {}}; }
+  SpeakerField trained() const { return {train, train, normalization, {}, {}}; }
 };
 SpeakerField parse_speaker_field(const std::string& field, std::string_view who);
 
@@ -71,6 +72,7 @@ struct SweepGrid {
   std::vector<std::string> eval_speakers;  // each training selection evaluated on each of these (empty: on itself)
   std::vector<Normalization> normalizations = {Normalization::none};
   std::string target_split;                // of normalised configurations (SpeakerField)
+  std::vector<std::string> adaptations;    // adaptation methods to the evaluated speaker ("none": unadapted; empty: none)
   std::vector<hmm::MappingMethod> methods;
   std::vector<std::string> features;
   std::vector<bool> contexts;
