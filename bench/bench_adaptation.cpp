@@ -1,6 +1,7 @@
 // Adapting a mapper to a new voice from 60 s of its audio (issue 26's target: ≤ 2 s on 2 cores):
 // CMLLR (full and diagonal; 20 EM iterations at most), MAP of the audio means (τ = 10) and the
-// diagonal transform then MAP, and MLLR of the means (20 at most), on 6,000 frames (60 s at 100 frames/s) drawn from the LMS-HMM
+// diagonal transform then MAP, MLLR of the means (20 at most) and then of the variances, diagonal CMLLR with 4
+// regression classes, on 6,000 frames (60 s at 100 frames/s) drawn from the LMS-HMM
 // mapper's audio model of mapper_setup.hpp and distorted by a fixed affine map, for LDA-sized (10)
 // and LPC-with-context-sized (36) audio.
 //   bench_adaptation --benchmark_format=json
@@ -27,7 +28,7 @@ SequenceSet new_voice(const GmmHmm& audio) {
   return SequenceSet::concatenate(parts);
 }
 
-enum class What { cmllr_full, cmllr_diagonal, map, cmllr_diagonal_map, mllr };
+enum class What { cmllr_full, cmllr_diagonal, map, cmllr_diagonal_map, mllr, mllr_variances, cmllr_diagonal_classes };
 
 void adaptation(benchmark::State& state, What what) {
   const int audio_dim = int(state.range(0)), n = int(state.range(1)), m = int(state.range(2)), threads = int(state.range(3));
@@ -43,10 +44,22 @@ void adaptation(benchmark::State& state, What what) {
   int iterations = 0;
   for (auto _ : state) {
     iterations = 0;
-    if (what == What::mllr) {
+    if (what == What::mllr || what == What::mllr_variances) {
       const MllrResult r = mllr_means(mapper.audio, data, l);
-      benchmark::DoNotOptimize(with_audio_means(mapper, r.means));
+      const CrossModalHmm adapted = with_audio_means(mapper, r.means);
       iterations += r.iterations;
+      if (what == What::mllr_variances) {
+        const MllrVarianceResult v = mllr_variances(adapted.audio, data, l);
+        benchmark::DoNotOptimize(with_audio_variance_transform(adapted, v.transform));
+        iterations += v.iterations;
+      }
+      continue;
+    }
+    if (what == What::cmllr_diagonal_classes) {
+      // 4 regression classes, each needing 4× a diagonal transform's parameters of occupancy.
+      const CmllrClassResult r = estimate_cmllr_classes(mapper.audio, data, regression_classes(mapper.audio, 4), c, 8.0 * audio_dim);
+      benchmark::DoNotOptimize(with_class_transforms(mapper, r.transforms, r.classes));
+      iterations += r.global.iterations + r.iterations;
       continue;
     }
     FeatureTransform t = FeatureTransform::identity(audio_dim);
@@ -79,4 +92,6 @@ BENCHMARK_CAPTURE(adaptation, cmllr_diagonal, What::cmllr_diagonal)->Apply(sizes
 BENCHMARK_CAPTURE(adaptation, map, What::map)->Apply(sizes);
 BENCHMARK_CAPTURE(adaptation, cmllr_diagonal_map, What::cmllr_diagonal_map)->Apply(sizes);
 BENCHMARK_CAPTURE(adaptation, mllr, What::mllr)->Apply(sizes);
+BENCHMARK_CAPTURE(adaptation, mllr_variances, What::mllr_variances)->Apply(sizes);
+BENCHMARK_CAPTURE(adaptation, cmllr_diagonal_classes, What::cmllr_diagonal_classes)->Apply(sizes);
 BENCHMARK_MAIN();
