@@ -12,6 +12,7 @@
 
 #include <catch2/catch.hpp>
 #include <algorithm>
+#include <functional>
 #include <nlohmann/json.hpp>
 
 using namespace avmap;
@@ -245,6 +246,25 @@ TEST_CASE("VTLN picks the warp of a voice resampled to a shorter vocal tract, an
   inconsistent.front_end.audio.warp = 1.0;
   save_av_model(test::temp_dir("bundle_vtln") / "bad.npz", inconsistent);
   CHECK_THROWS_WITH(load_av_model(test::temp_dir("bundle_vtln") / "bad.npz"), Catch::Contains("the front end's VTLN warp is 1, its adaptation's"));
+  // Crafted headers: a warp outside the range, a grid whose lengths disagree, regression classes without their arrays.
+  const auto craft = [&](const std::string& name, const std::function<void(nlohmann::json&)>& edit) {
+    const auto dir = test::temp_dir("bundle_vtln");
+    auto arrays = io::read_npz(dir / "model.npz");
+    nlohmann::json meta = nlohmann::json::parse(arrays.at("meta").to_bytes_string("t"));
+    edit(meta);
+    std::vector<std::pair<std::string, std::string>> members;
+    members.emplace_back("meta", io::format_npy_bytes(meta.dump()));
+    for (const auto& [member, array] : arrays)
+      if (member != "meta") members.emplace_back(member, io::format_npy(reinterpret_cast<const double*>(array.data.data()), array.shape));
+    io::write_npz(dir / name, members);
+    return dir / name;
+  };
+  CHECK_THROWS_WITH(load_av_model(craft("warp.npz", [](nlohmann::json& m) { m["front_end"]["warp"] = m["adaptation"]["warp"] = 5.0; })),
+                    Catch::Contains("VTLN warp = 5"));
+  CHECK_THROWS_WITH(load_av_model(craft("grid.npz", [](nlohmann::json& m) { m["adaptation"]["warps"].push_back(1.3); })),
+                    Catch::Contains("VTLN grid has 22 warps and 21 log-likelihoods"));
+  CHECK_THROWS_AS(load_av_model(craft("classes.npz", [](nlohmann::json& m) { m["adaptation"]["classes"] = 3; })), Error);
+  CHECK_THROWS_AS(load_av_model(craft("classes_many.npz", [](nlohmann::json& m) { m["adaptation"]["classes"] = 1 << 20; })), Error);
 }
 
 TEST_CASE("a bundle with non-default front-end settings predicts the same after a round trip", "[pipeline][av_model]") {
