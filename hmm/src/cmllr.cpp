@@ -5,6 +5,7 @@
 #include "avmap/kernels/error.hpp"
 #include "avmap/kernels/kmeans.hpp"
 #include "avmap/kernels/regularize.hpp"
+#include "mean_em.hpp"
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
@@ -137,9 +138,12 @@ void validate(const CmllrOptions& o, Eigen::Index dim, std::string_view who) {
 }
 
 CmllrStatistics cmllr_statistics(const SequenceSet& data, const RowMatrix& posteriors, double posterior_threshold, int threads) {
+  return cmllr_statistics(component_statistics(data, posteriors, CovarianceType::full, posterior_threshold, threads));
+}
+
+CmllrStatistics cmllr_statistics(const ComponentStatistics& c) {
   // The engine's weighted moments (occupancy, mean, full covariance), turned into s_k and S_k of ξ = [x; 1].
-  const ComponentStatistics c = component_statistics(data, posteriors, CovarianceType::full, posterior_threshold, threads);
-  const Eigen::Index d = data.dim(), k_count = posteriors.cols();
+  const Eigen::Index d = c.means.rows(), k_count = c.means.cols();
   CmllrStatistics s;
   s.occupancy = c.occupancy;
   s.frames = c.occupancy.sum();
@@ -366,41 +370,38 @@ CmllrClassResult estimate_cmllr_classes(const GmmHmm& model, const SequenceSet& 
     r.converged = true;
     return r;
   }
-  for (;;) {
-    const Posteriors post = posteriors(model_space(model, r.transforms, classes), data, options.threads);
-    const double l = std::accumulate(post.log_likelihoods.begin(), post.log_likelihoods.end(), 0.0);
-    if (!std::isfinite(l)) fail("CMLLR: the adapted log-likelihood is not finite after {} class iterations", r.iterations);
-    r.log_likelihoods.push_back(l);
-    if (r.log_likelihoods.size() > 1) {
-      const double previous = r.log_likelihoods[r.log_likelihoods.size() - 2], change = l - previous;
-      if (change < -kLikelihoodSlack * std::abs(previous)) ++r.decreases;
-      else if (change <= options.tolerance * std::abs(previous)) {
-        r.converged = true;
-        break;
-      }
-    }
-    if (r.iterations == options.max_iterations) break;
-    const CmllrStatistics all = cmllr_statistics(data, post.components, options.posterior_threshold, options.threads);
-    for (int c = 0; c < count; ++c) {
-      // The class's own statistics: its components', the others' zero.
-      CmllrStatistics own = all;
-      own.frames = 0.0;
-      for (int k = 0; k < model.components(); ++k) {
-        if (classes[std::size_t(k)] == c) {
-          own.frames += all.occupancy(k);
-          continue;
+  // The EM loop of MAP and MLLR (mean_em.hpp) over the model-space model: its posteriors, then each class's M-step.
+  GmmHmm current = model_space(model, r.transforms, classes);
+  detail::MeanEmOptions em{options.max_iterations, options.tolerance, options.posterior_threshold, options.threads};
+  em.statistics = CovarianceType::full;
+  const detail::MeanEmTrace t = detail::mean_em(
+      current, data, em, "CMLLR: the adapted log-likelihood with classes", [](const GmmHmm&) { return 0.0; },
+      [&](const ComponentStatistics& s, GmmHmm& m) {
+        const CmllrStatistics all = cmllr_statistics(s);
+        for (int c = 0; c < count; ++c) {
+          // The class's own statistics: its components', the others' zero.
+          CmllrStatistics own = all;
+          own.frames = 0.0;
+          for (int k = 0; k < model.components(); ++k) {
+            if (classes[std::size_t(k)] == c) {
+              own.frames += all.occupancy(k);
+              continue;
+            }
+            own.occupancy(k) = 0.0;
+            own.first.col(k).setZero();
+            own.second[std::size_t(k)].setZero();
+          }
+          r.class_frames[std::size_t(c)] = own.frames;
+          r.estimated[std::size_t(c)] = own.frames >= min_class_frames && own.frames > 0.0;
+          if (r.estimated[std::size_t(c)]) cmllr_maximize(model, own, options, r.transforms[std::size_t(c)]);
+          else r.transforms[std::size_t(c)] = r.global.transform;
         }
-        own.occupancy(k) = 0.0;
-        own.first.col(k).setZero();
-        own.second[std::size_t(k)].setZero();
-      }
-      r.class_frames[std::size_t(c)] = own.frames;
-      r.estimated[std::size_t(c)] = own.frames >= min_class_frames && own.frames > 0.0;
-      if (r.estimated[std::size_t(c)]) cmllr_maximize(model, own, options, r.transforms[std::size_t(c)]);
-      else r.transforms[std::size_t(c)] = r.global.transform;
-    }
-    ++r.iterations;
-  }
+        m = model_space(model, r.transforms, classes);
+      });
+  r.log_likelihoods = t.objectives;
+  r.iterations = t.iterations;
+  r.converged = t.converged;
+  r.decreases = t.decreases;
   return r;
 }
 

@@ -1,5 +1,6 @@
-// The EM loop that MAP (map_adaptation.cpp) and MLLR (mllr.cpp) share: both move only the Gaussians of
-// a model (the means; MLLR's variance transform the covariances), so each iteration is the component
+// The EM loop that MAP (map_adaptation.cpp), MLLR (mllr.cpp) and CMLLR's regression classes (cmllr.cpp)
+// share: each moves only the Gaussians of a model (the means; MLLR's variance transform the covariances;
+// the classes' model-space transforms both), so each iteration is the component
 // posteriors under the current model, an objective judged as Baum-Welch judges its log-likelihood, and
 // an M-step from the component statistics.
 #pragma once

@@ -137,6 +137,9 @@ struct CmllrStatistics {
 // From the untransformed `data` and component posteriors (T_total×K, in data order).
 CmllrStatistics cmllr_statistics(const SequenceSet& data, const RowMatrix& posteriors, double posterior_threshold = 1e-10,
                                  int threads = 0);
+// The same from the engine's full-covariance component statistics of those posteriors.
+struct ComponentStatistics;
+CmllrStatistics cmllr_statistics(const ComponentStatistics& statistics);
 
 // Q(W) above (without the terms free of W).
 double cmllr_auxiliary(const GmmHmm& model, const CmllrStatistics& statistics, const FeatureTransform& transform);
