@@ -194,23 +194,27 @@ AudioAdaptation estimate_adaptation(const AvModel& model, const std::vector<cons
   // VTLN: each warp's log-likelihood per frame under the unadapted audio HMM; the best (the one nearest
   // 1 among equals), and the method on the input at it.
   const hmm::FeatureTransform identity = hmm::FeatureTransform::identity(plain.mapper.audio_dim);
-  const auto score = [&](double warp) {
-    const hmm::SequenceSet data = adaptation_data(plain, at(warp, kept), options.seconds, target, frames);
+  const auto input = [&](double warp) { return adaptation_data(plain, at(warp, kept), options.seconds, target, frames); };
+  const auto score = [&](const hmm::SequenceSet& data) {
     return hmm::adapted_log_likelihood(plain.mapper.audio, data, identity, options.threads) / double(frames);
   };
   const std::vector<double> warps = features::warp_grid(options.warp_low, options.warp_high, options.warp_step, "adapt");
   std::vector<double> scores;
   std::size_t best = 0;
+  std::optional<hmm::SequenceSet> data;  // the input at the best warp so far
   for (std::size_t i = 0; i < warps.size(); ++i) {
-    scores.push_back(score(warps[i]));
-    if (scores[i] > scores[best] || (scores[i] == scores[best] && std::abs(warps[i] - 1.0) < std::abs(warps[best] - 1.0))) best = i;
+    hmm::SequenceSet x = input(warps[i]);
+    scores.push_back(score(x));
+    if (i == 0 || scores[i] > scores[best] || (scores[i] == scores[best] && std::abs(warps[i] - 1.0) < std::abs(warps[best] - 1.0))) {
+      best = i;
+      data = std::move(x);
+    }
   }
   const auto one = std::find(warps.begin(), warps.end(), 1.0);
-  const double unwarped = one != warps.end() ? scores[std::size_t(one - warps.begin())] : score(1.0);
+  const double unwarped = one != warps.end() ? scores[std::size_t(one - warps.begin())] : score(input(1.0));
   AdaptationOptions rest = options;
   rest.vtln = false;
-  const hmm::SequenceSet data = adaptation_data(plain, at(warps[best], kept), options.seconds, target, frames);
-  AudioAdaptation a = estimate_on(plain, data, frames, rest, std::move(source));
+  AudioAdaptation a = estimate_on(plain, *data, frames, rest, std::move(source));
   a.vtln = true;
   a.warp = warps[best];
   a.warps = warps;
