@@ -9,6 +9,7 @@
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/hmm/cross_modal.hpp"
 #include "avmap/kernels/error.hpp"
+#include "adaptation_support.hpp"
 #include "test_support.hpp"
 
 #include <Eigen/Dense>
@@ -219,8 +220,7 @@ TEST_CASE("CMLLR with regression classes recovers a transform per class, and one
   CHECK((r.transforms[0].offset - t0.offset).cwiseAbs().maxCoeff() < 0.15);
   CHECK((r.transforms[1].offset - t1.offset).cwiseAbs().maxCoeff() < 0.15);
   // In model space the likelihood is CMLLR's, Jacobian included.
-  const std::vector<double> l = score(model_space(model, {r.global.transform}, {0, 0, 0, 0}), data, 1);
-  CHECK(std::accumulate(l.begin(), l.end(), 0.0) ==
+  CHECK(test::total_log_likelihood(model_space(model, {r.global.transform}, {0, 0, 0, 0}), data) ==
         Approx(adapted_log_likelihood(model, data, r.global.transform, 1)).epsilon(1e-10));
   // One class is the global transform; a class below the minimum occupancy keeps it.
   const CmllrClassResult one = estimate_cmllr_classes(model, data, {0, 0, 0, 0}, o, 0.0);
@@ -237,12 +237,7 @@ TEST_CASE("CMLLR with regression classes recovers a transform per class, and one
 TEST_CASE("a mapper with class transforms reads each component's audio through its class's transform", "[hmm][cmllr][classes]") {
   std::mt19937_64 rng(22);
   const GmmHmm joint = test::random_model(2, 1, 5, CovarianceType::full, rng, 3.0);
-  CrossModalHmm mapper;
-  mapper.method = MappingMethod::lms;
-  mapper.audio_dim = 3;
-  mapper.visual_dim = 2;
-  mapper.joint = joint;
-  mapper.audio = marginal(joint, 0, 3);
+  const CrossModalHmm mapper = test::joint_mapper(joint, 3);
   FeatureTransform t0 = FeatureTransform::identity(3), t1 = FeatureTransform::identity(3);
   t0.matrix << 1.2, 0.1, 0.0, 0.0, 0.9, 0.2, 0.1, 0.0, 1.1;
   t0.offset << 0.3, -0.2, 0.5;

@@ -6,6 +6,7 @@
 
 #include "avmap/hmm/baum_welch.hpp"
 #include "avmap/kernels/error.hpp"
+#include "adaptation_support.hpp"
 #include "test_support.hpp"
 
 #include <Eigen/Cholesky>
@@ -22,8 +23,7 @@ namespace {
 double log_likelihood_with(const GmmHmm& model, const SequenceSet& data, const Eigen::MatrixXd& w) {
   GmmHmm moved = model;
   moved.means = w.leftCols(model.dim) * model.means + w.col(model.dim).replicate(1, model.components());
-  const std::vector<double> l = score(moved, data, 1);
-  return std::accumulate(l.begin(), l.end(), 0.0);
+  return test::total_log_likelihood(moved, data);
 }
 }  // namespace
 
@@ -113,10 +113,7 @@ TEST_CASE("MLLR of the variances recovers a known transform of the covariances a
   CHECK((r.transform - h).cwiseAbs().maxCoeff() < 0.12);  // 6,000 frames
   CHECK(r.transform.isApprox(r.transform.transpose()));
   // The converged H is a maximum of the likelihood over symmetric H (finite differences).
-  const auto log_likelihood = [&](const Eigen::MatrixXd& t) {
-    const std::vector<double> l = score(with_variance_transform(model, t), data, 1);
-    return std::accumulate(l.begin(), l.end(), 0.0);
-  };
+  const auto log_likelihood = [&](const Eigen::MatrixXd& t) { return test::total_log_likelihood(with_variance_transform(model, t), data); };
   const double top = log_likelihood(r.transform);
   CHECK(std::abs(top - r.log_likelihoods.back()) <= 1e-9 * std::abs(top));
   for (Eigen::Index i = 0; i < 3; ++i)
@@ -137,12 +134,7 @@ TEST_CASE("a joint model's variance transform maps each component's audio part, 
   std::mt19937_64 rng(12);
   // A joint model on [a (3); v (2)], one component per state.
   const GmmHmm joint = test::random_model(3, 1, 5, CovarianceType::full, rng, 3.0);
-  CrossModalHmm mapper;
-  mapper.method = MappingMethod::lms;
-  mapper.audio_dim = 3;
-  mapper.visual_dim = 2;
-  mapper.joint = joint;
-  mapper.audio = marginal(joint, 0, 3);
+  const CrossModalHmm mapper = test::joint_mapper(joint, 3);
   Eigen::Matrix3d h;
   h << 1.5, 0.2, 0.1, 0.2, 0.8, 0.0, 0.1, 0.0, 1.2;
   const CrossModalHmm adapted = with_audio_variance_transform(mapper, h);
